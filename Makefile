@@ -1,0 +1,45 @@
+# bearing_ros developer entry points. Needs only python3 (3.11: the ROS wheels are cp311) and make.
+#
+# The venv (.venv) holds the pinned requirements.txt, ROS 2 Jazzy wheels included; it is (re)built
+# from scratch whenever requirements.txt changes (stamp file .venv/.requirements.stamp).
+# The package itself is NOT pip-installed into it: tests and `make run` use the source tree on
+# PYTHONPATH (pytest.ini sets pythonpath for pytest) and run modules with `python -m`. The real
+# ROS install layout (lib/bearing_ros/<exe>, share/bearing_ros/...) is built with colcon by
+# test/test_colcon_build.py.
+
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.requirements.stamp
+
+export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
+
+.PHONY: .venv venv test run bench clean distclean
+
+.venv venv: $(STAMP)
+
+$(STAMP): requirements.txt
+	rm -rf $(VENV)
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -r requirements.txt
+	touch $@
+
+test: $(STAMP)
+	$(PY) -m pytest -q test
+
+# Placeholder until the node exists.
+run: $(STAMP)
+	$(PY) -m bearing_ros.cli.bearing_model spinup --bearing A --force 4000 --sync-speed 3000 --duration 0.5
+	$(PY) -m bearing_ros.cli.bearing_model figures --out docs/figures
+
+bench: $(STAMP)
+	$(PY) bench/run_all.py
+
+# Build/test leftovers. Keeps .venv, the model cache (.cache/) and runs/; `distclean` also removes
+# .venv and .cache (never runs/).
+clean:
+	rm -rf build install log .pytest_cache *.egg-info bench/*.tmp
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV) .cache

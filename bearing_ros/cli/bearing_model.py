@@ -1,0 +1,176 @@
+"""``bearing-model``: the bearing model from the command line (no ROS needed).
+
+    bearing-model accel   --bearing A --force 2000 --speed 100 --speed 3000 [--json]
+    bearing-model spinup  --bearing A --force 4000 --sync-speed 3000 --duration 0.5 [--json]
+    bearing-model loads   --bearing A --force 2000 [--json]
+    bearing-model figures --out DIR
+
+``--bearing`` takes A, B, C, D or the path of a ROS 2 params file. SI units throughout (N, rad/s, rad/s^2, W, J,
+Pa). Bad arguments exit with status 2 and one line saying what was wrong.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from bearing_ros.model.parameters import ParameterError, resolve_bearing
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _positive(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
+        return value
+    return parse
+
+
+def _non_negative(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or value < 0:
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text!r}")
+        return value
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="bearing-model", description="Quasi-static auxiliary-bearing model (Cole, Keogh & Burrows).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def bearing_arg(p):
+        p.add_argument("--bearing", default="A", help="A, B, C, D or a params file (default A)")
+        p.add_argument("--json", action="store_true", help="print one JSON document")
+
+    p = sub.add_parser("accel", help="race acceleration at given speeds and force")
+    bearing_arg(p)
+    p.add_argument("--force", type=_positive("--force"), required=True, help="rotor contact force W, N")
+    p.add_argument("--speed", type=_positive("--speed"), action="append", required=True,
+                   help="race speed Omega, rad/s (repeat for several)")
+    p = sub.add_parser("spinup", help="spin-up under constant force towards a sync speed")
+    bearing_arg(p)
+    p.add_argument("--force", type=_positive("--force"), required=True, help="rotor contact force W, N")
+    p.add_argument("--sync-speed", type=_positive("--sync-speed"), required=True, help="Omega_sync, rad/s")
+    p.add_argument("--duration", type=_positive("--duration"), default=0.5, help="simulated time, s")
+    p.add_argument("--initial-speed", type=_non_negative("--initial-speed"), default=0.0, help="rad/s")
+    p = sub.add_parser("loads", help="ball load distribution, flexible against rigid race")
+    bearing_arg(p)
+    p.add_argument("--force", type=_positive("--force"), required=True, help="rotor contact force W, N")
+    p = sub.add_parser("figures", help="write the paper's figures as PNG files")
+    p.add_argument("--out", required=True, help="output directory")
+    return parser
+
+
+def cmd_accel(params, args):
+    from bearing_ros.model.quasi_static import QuasiStaticSolver
+    solver = QuasiStaticSolver(params)
+    rows = []
+    previous = None
+    for speed in sorted(args.speed):
+        sol = solver.solve(speed, args.force, guess=previous)
+        previous = sol if sol.converged else None
+        rows.append({
+            "speed": speed, "force": args.force, "converged": sol.converged,
+            "acceleration": sol.race_acceleration_rad_s2 if sol.converged else None,
+            "normalized_acceleration": sol.normalized_acceleration if sol.converged else None,
+            "balls_sliding": sol.balls_sliding if sol.converged else None,
+            "heat_rate": sol.heat_rate_w if sol.converged else None,
+            "separator_force": sol.separator_force_n if sol.converged else None,
+            "reason": sol.reason,
+        })
+    order = {s: i for i, s in enumerate(args.speed)}
+    rows.sort(key=lambda r: order.get(r["speed"], 0))
+    if args.json:
+        return {"bearing": params.name, "accel": rows}
+    lines = [f"bearing {params.name}, W = {args.force:g} N, Omega_dot_max = {params.max_acceleration(args.force):.4g} rad/s^2",
+             f"{'speed rad/s':>12} {'accel rad/s^2':>14} {'normalised':>10} {'sliding':>7} {'heat W':>10}"]
+    for r in rows:
+        if r["converged"]:
+            lines.append(f"{r['speed']:12.1f} {r['acceleration']:14.4g} {r['normalized_acceleration']:10.3f} "
+                         f"{r['balls_sliding']:7d} {r['heat_rate']:10.1f}")
+        else:
+            lines.append(f"{r['speed']:12.1f} {'no quasi-static solution':>43}")
+    return "\n".join(lines)
+
+
+def cmd_spinup(params, args):
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.transient import spinup
+    amap = build_map(params)
+    result = spinup(amap, args.force, args.sync_speed, args.duration, initial_speed_rad_s=args.initial_speed)
+    doc = {"bearing": params.name, "force": args.force, "sync_speed": args.sync_speed, "duration": args.duration,
+           "reached_sync": result.reached_sync, "final_speed": result.final_speed_rad_s,
+           "time_to_sync": result.time_to_sync_s, "stall_speed": result.stall_speed_rad_s,
+           "peak_heat_rate": result.peak_heat_rate_w, "energy_dissipated": result.energy_dissipated_j}
+    if args.json:
+        return doc
+    stall = "none" if result.stall_speed_rad_s is None else f"{result.stall_speed_rad_s:.0f} rad/s"
+    tts = "not reached" if result.time_to_sync_s is None else f"{result.time_to_sync_s * 1e3:.1f} ms"
+    return (f"bearing {params.name}, W = {args.force:g} N, Omega_sync = {args.sync_speed:g} rad/s, {args.duration:g} s\n"
+            f"  reached sync: {'yes' if result.reached_sync else 'no'} (time to sync {tts})\n"
+            f"  final speed: {result.final_speed_rad_s:.1f} rad/s; stall speed: {stall}\n"
+            f"  peak heat rate inside the bearing: {result.peak_heat_rate_w:.0f} W; "
+            f"energy dissipated inside: {result.energy_dissipated_j:.0f} J")
+
+
+def cmd_loads(params, args):
+    from bearing_ros.model.load_distribution import solve_load_distribution
+    flexible = solve_load_distribution(params, args.force, mounting="flexible")
+    rigid = solve_load_distribution(params, args.force, mounting="rigid")
+    doc = {"bearing": params.name, "force": args.force, "theta": flexible.theta_rad.tolist(),
+           "ball_load": flexible.ball_load_n.tolist(), "rigid_ball_load": rigid.ball_load_n.tolist(),
+           "max_contact_pressure": flexible.max_contact_pressure_pa,
+           "rigid_max_contact_pressure": rigid.max_contact_pressure_pa}
+    if args.json:
+        return doc
+    lines = [f"bearing {params.name}, W = {args.force:g} N (ball 0 under the rotor contact)",
+             f"{'ball':>4} {'theta deg':>9} {'flexible N':>11} {'rigid N':>9}"]
+    for j, (t, q, qr) in enumerate(zip(flexible.theta_rad, flexible.ball_load_n, rigid.ball_load_n)):
+        if q > 0 or qr > 0:
+            lines.append(f"{j:4d} {math.degrees(t):9.1f} {q:11.1f} {qr:9.1f}")
+    lines.append(f"peak contact pressure: flexible {flexible.max_contact_pressure_pa / 1e9:.2f} GPa, "
+                 f"rigid {rigid.max_contact_pressure_pa / 1e9:.2f} GPa "
+                 f"(ratio {flexible.max_contact_pressure_pa / rigid.max_contact_pressure_pa:.2f})")
+    return "\n".join(lines)
+
+
+def cmd_figures(args):
+    from bearing_ros.model.figures import write_all
+    paths = write_all(args.out)
+    return "\n".join(str(p) for p in paths)
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "figures":
+            output = cmd_figures(args)
+        else:
+            params = resolve_bearing(args.bearing)
+            output = {"accel": cmd_accel, "spinup": cmd_spinup, "loads": cmd_loads}[args.command](params, args)
+    except ParameterError as error:
+        print(f"bearing-model: error: {error}", file=sys.stderr)
+        return 2
+    if isinstance(output, dict):
+        print(json.dumps(output, indent=2))
+    else:
+        print(output)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,275 @@
+"""Acceleration map: the quasi-static solution over a (race speed, rotor force) grid, built once per bearing.
+
+The map stores, per grid cell, normalised quantities that vary smoothly with the rotor force W:
+
+- ``nu = Omega_dot / Omega_dot_max`` (Omega_dot_max = mu W (R - d) / I_eff),
+- ``eta = heat rate inside the bearing / (mu W (R - d) Omega)`` (the fraction of the rotor's frictional power
+  dissipated inside; 1 - nu * I_eff / I_eff_exact at an exact solution),
+- the separator (or peak ball-ball) force, N, and the number of sliding balls,
+- for the race turning with the rotor (``locked``: Omega_dot = 0), the rotor friction needed to hold the speed
+  over mu W, and the heat rate then, W.
+
+Cells where no quasi-static solution exists are marked invalid (``valid`` False). The map is built by
+continuation: marching up in speed from rest (the branch a spin-up follows) and, where that branch ends,
+down from the top speed. It is cached on disk keyed by :meth:`BearingParameters.digest`, the grid and
+:data:`MAP_VERSION`.
+"""
+from __future__ import annotations
+
+import bisect
+import hashlib
+import json
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .parameters import BearingParameters
+from .quasi_static import QuasiStaticSolution, QuasiStaticSolver
+
+MAP_VERSION = "1"
+
+#: Default grid: 100 speeds from 10 to 4000 rad/s and 20 forces from 100 N to 20 kN (geometric).
+DEFAULT_SPEEDS_RAD_S = tuple(np.linspace(10.0, 4000.0, 100).round(6))
+DEFAULT_FORCES_N = tuple(np.geomspace(100.0, 20000.0, 20).round(6))
+
+
+def cache_dir() -> Path:
+    """Directory of on-disk caches: ``$BEARING_ROS_CACHE_DIR`` or ``~/.cache/bearing_ros``."""
+    return Path(os.environ.get("BEARING_ROS_CACHE_DIR", Path.home() / ".cache" / "bearing_ros"))
+
+
+@dataclass(frozen=True)
+class MapPoint:
+    """Interpolated map values at one (Omega, W)."""
+
+    normalized_acceleration: float
+    acceleration_rad_s2: float
+    heat_rate_w: float
+    separator_force_n: float
+    balls_sliding: float
+    valid: bool
+    in_range: bool
+
+
+class AccelerationMap:
+    """Gridded quasi-static solutions with bilinear interpolation in (speed, force)."""
+
+    def __init__(self, params: BearingParameters, speeds, forces, arrays: dict[str, np.ndarray]):
+        self.params = params
+        self.speeds = np.asarray(speeds, float)
+        self.forces = np.asarray(forces, float)
+        self.nu = arrays["nu"]
+        self.eta = arrays["eta"]
+        self.separator_force = arrays["separator_force"]
+        self.balls_sliding = arrays["balls_sliding"]
+        self.valid = arrays["valid"].astype(bool)
+        self.branch = arrays["branch"]
+        self.locked_friction_ratio = arrays["locked_friction_ratio"]
+        self.locked_heat_rate = arrays["locked_heat_rate"]
+        self.locked_valid = arrays["locked_valid"].astype(bool)
+        # rows with the gaps bridged, for integration (see filled_nu)
+        self.nu_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.nu, self.valid)])
+        self.eta_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.eta, self.valid)])
+        self.sep_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.separator_force, self.valid)])
+        self.lock_f_filled = np.vstack([_bridge(self.speeds, row, ok, default=1e9) for row, ok in
+                                        zip(self.locked_friction_ratio, self.locked_valid)])
+        self.lock_h_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in
+                                        zip(self.locked_heat_rate, self.locked_valid)])
+        self._speed_list = self.speeds.tolist()
+        self._force_list = self.forces.tolist()
+        self._max_accel_per_newton = params.rotor_race_friction * params.bore_radius_m / params.effective_inertia_kg_m2
+
+    # --- interpolation -----------------------------------------------------------------------------------
+    def _force_weights(self, force):
+        forces = self._force_list
+        if force <= forces[0]:
+            return 0, 0.0, True
+        if force >= forces[-1]:
+            return len(forces) - 2, 1.0, force <= forces[-1] * 1.000001
+        k = bisect.bisect_right(forces, force) - 1
+        return k, (force - forces[k]) / (forces[k + 1] - forces[k]), True
+
+    def _speed_weights(self, speed):
+        speeds = self._speed_list
+        if speed <= speeds[0]:
+            return 0, 0.0, True
+        if speed >= speeds[-1]:
+            return len(speeds) - 2, 1.0, speed <= speeds[-1] * 1.000001
+        i = bisect.bisect_right(speeds, speed) - 1
+        return i, (speed - speeds[i]) / (speeds[i + 1] - speeds[i]), True
+
+    @staticmethod
+    def _bilinear(table, k, fw, i, fs):
+        a = table[k, i] + fs * (table[k, i + 1] - table[k, i])
+        b = table[k + 1, i] + fs * (table[k + 1, i + 1] - table[k + 1, i])
+        return float(a + fw * (b - a))
+
+    def lookup(self, speed_rad_s: float, force_n: float) -> MapPoint:
+        """Interpolated quasi-static state at race speed (rad/s) and rotor force (N > 0).
+
+        Below the lowest grid force the normalised values of the lowest row are used (they tend to a constant
+        as W -> 0); outside the grid the values are clamped and ``in_range`` is False.
+        """
+        k, fw, in_f = self._force_weights(force_n)
+        i, fs, in_s = self._speed_weights(speed_rad_s)
+        nu = self._bilinear(self.nu_filled, k, fw, i, fs)
+        eta = self._bilinear(self.eta_filled, k, fw, i, fs)
+        valid = bool(self.valid[k, i] and self.valid[k, i + 1] and self.valid[k + 1, i] and self.valid[k + 1, i + 1])
+        accel = nu * self._max_accel_per_newton * force_n
+        input_power = self.params.rotor_race_friction * force_n * self.params.bore_radius_m * speed_rad_s
+        return MapPoint(nu, accel, max(eta, 0.0) * input_power, self._bilinear(self.sep_filled, k, fw, i, fs),
+                        self._bilinear(self.balls_sliding, k, fw, i, fs), valid, in_f and in_s)
+
+    def row(self, force_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(speeds, nu, eta) interpolated to force ``force_n``, gaps bridged (for integration in speed)."""
+        k, fw, _ = self._force_weights(force_n)
+        nu = self.nu_filled[k] + fw * (self.nu_filled[k + 1] - self.nu_filled[k])
+        eta = self.eta_filled[k] + fw * (self.eta_filled[k + 1] - self.eta_filled[k])
+        return self.speeds, nu, eta
+
+    def locked(self, speed_rad_s: float, force_n: float) -> tuple[float, float]:
+        """(rotor friction needed to hold the speed / (mu W), heat rate W) with the race turning with the rotor."""
+        k, fw, _ = self._force_weights(force_n)
+        i, fs, _ = self._speed_weights(speed_rad_s)
+        return (self._bilinear(self.lock_f_filled, k, fw, i, fs),
+                max(self._bilinear(self.lock_h_filled, k, fw, i, fs), 0.0))
+
+    def stall_speed(self, force_n: float, from_speed_rad_s: float, sync_speed_rad_s: float) -> float | None:
+        """First speed above ``from_speed`` and below ``sync_speed`` where Omega_dot falls to zero, rad/s."""
+        speeds, nu, _ = self.row(force_n)
+        start = max(from_speed_rad_s, float(speeds[0]))
+        i0 = int(np.searchsorted(speeds, start))
+        for i in range(max(i0, 1), len(speeds)):
+            if speeds[i - 1] >= sync_speed_rad_s:
+                return None
+            if nu[i] <= 0.0:
+                a, b = nu[i - 1], nu[i]
+                s = speeds[i - 1] + (speeds[i] - speeds[i - 1]) * (a / (a - b) if a != b else 0.0)
+                if s < start:
+                    return start
+                return float(s) if s < sync_speed_rad_s else None
+        return None
+
+    # --- persistence -------------------------------------------------------------------------------------
+    def arrays(self) -> dict[str, np.ndarray]:
+        return dict(nu=self.nu, eta=self.eta, separator_force=self.separator_force, balls_sliding=self.balls_sliding,
+                    valid=self.valid, branch=self.branch, locked_friction_ratio=self.locked_friction_ratio,
+                    locked_heat_rate=self.locked_heat_rate, locked_valid=self.locked_valid)
+
+
+def _bridge(speeds, values, ok, default=0.0):
+    """Values with invalid cells replaced by linear interpolation between the nearest valid cells."""
+    if np.all(ok):
+        return values.astype(float)
+    if not np.any(ok):
+        return np.full(len(values), default, float)
+    return np.interp(speeds, speeds[ok], values[ok])
+
+
+def _cell(solution: QuasiStaticSolution, params: BearingParameters):
+    if not solution.converged:
+        return math.nan, math.nan, math.nan, math.nan
+    return (solution.normalized_acceleration, solution.heat_rate_w / solution.input_power_w,
+            solution.separator_force_n if params.has_separator else float(np.max(solution.element_force_n)),
+            float(solution.balls_sliding))
+
+
+def _continuation(solver: QuasiStaticSolver, speeds, force, indices, max_jump=0.25):
+    """March over ``indices`` in order with continuation; a fresh start only where continuation fails.
+
+    A cell is accepted from continuation only when nu changed by less than ``max_jump`` (else a branch switch).
+    Returns {index: solution} for the contiguous run of converged cells from the first index.
+    """
+    out = {}
+    prev = None
+    failures = 0
+    for i in indices:
+        sol = solver.solve(speeds[i], force, guess=prev, fresh_starts=prev is None)
+        if sol.converged and prev is not None and abs(sol.normalized_acceleration - prev.normalized_acceleration) > max_jump:
+            sol = QuasiStaticSolution(speeds[i], force, False, "branch switch")
+        if not sol.converged and prev is not None:
+            sol = solver.solve(speeds[i], force)  # fresh start once
+            if sol.converged and abs(sol.normalized_acceleration - prev.normalized_acceleration) > max_jump:
+                sol = QuasiStaticSolution(speeds[i], force, False, "branch switch")
+        if not sol.converged:
+            failures += 1
+            break
+        out[i] = sol
+        prev = sol
+    return out
+
+
+def _build_row(args):
+    params, speeds, force = args
+    solver = QuasiStaticSolver(params)
+    n = len(speeds)
+    up = _continuation(solver, speeds, force, range(n))
+    chosen = dict(up)
+    branch = {i: 1 for i in up}
+    if len(up) < n:
+        down = _continuation(solver, speeds, force, range(n - 1, max(up) if up else -1, -1))
+        for i, sol in down.items():
+            chosen[i] = sol
+            branch[i] = 2
+    nu = np.full(n, np.nan)
+    eta = np.full(n, np.nan)
+    sep = np.full(n, np.nan)
+    sliding = np.full(n, np.nan)
+    br = np.zeros(n, int)
+    for i, sol in chosen.items():
+        nu[i], eta[i], sep[i], sliding[i] = _cell(sol, params)
+        br[i] = branch[i]
+    # locked layer: the race turning with the rotor, Omega_dot = 0
+    lf = np.full(n, np.nan)
+    lh = np.full(n, np.nan)
+    prev = None
+    for i in range(n):
+        sol = solver.solve(speeds[i], force, guess=prev, locked=True, fresh_starts=prev is None)
+        if not sol.converged and prev is not None:
+            sol = solver.solve(speeds[i], force, locked=True)
+        if sol.converged:
+            lf[i] = sol.rotor_friction_n / (params.rotor_race_friction * force)
+            lh[i] = sol.heat_rate_w
+            prev = sol
+        else:
+            prev = None
+    return nu, eta, sep, sliding, br, lf, lh
+
+
+def _cache_path(params: BearingParameters, speeds, forces, directory: Path) -> Path:
+    key = hashlib.sha256(json.dumps([params.digest(), list(map(float, speeds)), list(map(float, forces)),
+                                     MAP_VERSION]).encode()).hexdigest()[:24]
+    return directory / f"map-{key}.npz"
+
+
+def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEFAULT_FORCES_N,
+              use_cache: bool = True, workers: int | None = None, directory: Path | None = None) -> AccelerationMap:
+    """The acceleration map of ``params`` over ``speeds`` (rad/s) x ``forces`` (N), from cache when present."""
+    speeds = np.asarray(speeds, float)
+    forces = np.asarray(forces, float)
+    path = _cache_path(params, speeds, forces, directory or cache_dir())
+    if use_cache and path.is_file():
+        with np.load(path) as data:
+            return AccelerationMap(params, speeds, forces, {k: data[k] for k in data.files})
+    workers = workers if workers is not None else min(len(forces), os.cpu_count() or 1)
+    jobs = [(params, speeds, float(f)) for f in forces]
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            rows = list(pool.map(_build_row, jobs))
+    else:
+        rows = [_build_row(job) for job in jobs]
+    names = ("nu", "eta", "separator_force", "balls_sliding", "branch", "locked_friction_ratio", "locked_heat_rate")
+    arrays = {name: np.vstack([row[k] for row in rows]) for k, name in enumerate(names)}
+    arrays["valid"] = np.isfinite(arrays["nu"])
+    arrays["locked_valid"] = np.isfinite(arrays["locked_friction_ratio"])
+    result = AccelerationMap(params, speeds, forces, arrays)
+    if use_cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, **result.arrays())
+        os.replace(tmp, path)
+    return result

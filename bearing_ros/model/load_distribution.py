@@ -1,0 +1,838 @@
+"""Ball loads of the auxiliary bearing: the load function g(theta) of paper eq. 6, P_I(theta_j) = g(theta_j) W.
+
+The rotor presses on the bore of the inner race with a radial force W (N) at theta = 0. The race rests on N
+balls at theta_j = j alpha (alpha = 2 pi / N, ball 0 under the load); every ball is a compression-only Hertz
+spring (inner contact in series with outer contact); the outer race is rigid and fixed in the housing.
+
+Two race models (``mounting``):
+
+- ``"rigid"`` (shaft-mounted bearing, the comparison case): the race only translates by e towards the load,
+  ball compression delta_j = e cos(theta_j) - P_d / 2, Q_j = K [delta_j]_+^1.5 and sum_j Q_j cos(theta_j) = W.
+  With P_d = 0 this is Stribeck's problem: Q_max = W / sum_j cos^2.5(theta_j) = 4.37 W / N.
+- ``"flexible"`` (auxiliary bearing, the paper's case): the race is an elastic ring (curved Timoshenko beam with
+  extension) loaded by W at theta = 0 and by the ball reactions -Q_k at theta_k. Its radial displacement at
+  ball j is u_j = e cos(theta_j) + W G(theta_j) - sum_k G(theta_j - theta_k) Q_k, where G is the ring's radial
+  Green's function without its n = 1 (rigid-body) harmonic and e the race's rigid translation (unknown);
+  delta_j = u_j - P_d / 2, Q_j = K [delta_j]_+^1.5, and sum_j Q_j cos(theta_j) = W closes the system. The
+  n = 1 harmonic can be dropped because the loads on the ring are in equilibrium (that last equation).
+
+Hertz contact (:func:`hertz_contact`): the ball of radius r in a groove of radius f D (f = groove conformity,
+D = 2 r) on a race of radius R (inner, convex) or R + 2r (outer, concave), classical Hertz theory for an
+elliptical point contact (Harris, *Rolling Bearing Analysis*, ch. 6; Johnson, *Contact Mechanics*, sec. 4.2)
+with the exact complete elliptic integrals; the Brewe-Hamrock approximations are available for comparison.
+Q = K delta^1.5 at each contact; the ball's two contacts in series give
+K = (K_I^(-2/3) + K_O^(-2/3))^(-3/2). For Table 1 (r = 3.4 mm, R = 40 mm, f = 0.52 at both races, E = 228 GPa,
+nu = 0.3): K_I = 2.65e10, K_O = 2.71e10, K = 9.44e9 N/m^1.5 (MODEL_NOTES quotes "of order 1.8e10" for K_I).
+
+Race cross-section (:func:`race_section`). Geometry convention: the race is the ring R - d <= rho <= R of
+width w (Table 1: 35-40 mm x 20 mm; its polar inertia 2.58e-4 kg m^2 in Table 1 is that of this plain ring,
+2.6e-4 kg m^2 for steel, so the lands end at R, not above it), with the ball groove (radius f_I D) cut
+:data:`GROOVE_DEPTH_FRACTION` D = 0.2 D deep into its outer face. The ball contact is kept at the kinematic
+radius R of the paper (the true groove bottom is 1.36 mm lower; that changes the inner-contact curvature sum by
+0.3%). The ring's area, centroid radius (used as the ring's mean radius a) and second moment I are those of the
+grooved section (rectangle minus the circular segment of the groove); ``race_bending_thickness_m > 0`` instead
+gives a plain rectangular section of that thickness from the bore outwards. Table 1: groove 1.36 mm deep and
+5.57 mm wide, I = 1.85e-10 m^4 (equivalent rectangular thickness 4.81 mm), a = 37.36 mm.
+
+Ring compliance (:class:`RaceRing`): for a unit outward radial point load at phi on a free ring of mean radius
+a, the radial displacement is u(theta) = sum_n c_n cos(n (theta - phi)) with (curved beam, Love's kinematics
+plus Timoshenko shear; exact minimisation of the strain energy per harmonic)
+
+    c_0 = a / (2 pi E A)                                                        (uniform expansion)
+    c_n = [a^3 / (E I) + a / (E A) + n^2 a / (kappa G A)] / (pi (n^2 - 1)^2),  n >= 2
+    n = 1: rigid-body translation, carried by the unknown e.
+
+For d / a ~ 0.13 the extension term is 0.1% of the bending term and negligible, but the shear term is not: it
+is n^2 h^2 E / (12 kappa G a^2) ~ 0.5% n^2 of the bending term, i.e. as large as bending at n ~ 15, the
+wavelength of the ball spacing; including it raises the peak ball load by about 10%. It also makes the series
+converge only as 1/n^2, so the shear asymptote (a / (pi kappa G A)) / n^2 is summed in closed form
+(sum_{n>=1} cos(n t)/n^2 = pi^2/6 - pi t/2 + t^2/4 on [0, 2 pi]) and the remainder, O(1/n^4), is truncated
+at :data:`DEFAULT_HARMONICS`; see the convergence test. The curved-beam (Winkler) correction to I is of order
+(h/a)^2 / 12 ~ 0.1% and is left out. The rotor load is taken as a point load: spreading it over the Hertz line
+contact with the rotor (half-width 1.3 mm at 2 kN, 2.9 mm at 10 kN for c = 0.75 mm) lowers the peak ball load
+by 0.8% / 3.4% (contact pressure 0.3% / 1.1%).
+
+What the model gives for Table 1 (bearing A, 40 balls): rigid race 4.37 W/N (Stribeck); flexible race
+10.8 / 11.6 / 12.6 W/N at W = 2 / 4 / 10 kN, i.e. 2.5-2.9 times the rigid peak load, which is a peak contact
+pressure 1.36-1.42 times the rigid one (p_max ~ Q^(1/3)). The paper says "around twice" for the stress; a
+pressure ratio of 2 would need ball 0 to carry 0.87 W on its own (8 times the rigid peak), which no ring of
+realistic thickness on steel balls does; the ratio of peak ball *loads* is 2.5-2.9. See the module tests.
+
+Speed (:class:`LoadTable`): the quasi-static solver calls :meth:`LoadTable.ball_loads` for every solve. A table
+of g(theta_j; W) = Q_j / W on a log-spaced W grid is built once per geometry (memory and disk cache, see
+:func:`load_table`) and interpolated linearly in log W, then renormalised so that sum_j Q_j cos(theta_j) = W.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import ellipe, ellipk
+
+from .parameters import BearingParameters
+
+#: Bump when anything that changes the computed loads changes: it is part of the cache key.
+MODEL_VERSION = "load-distribution-1 (Hertz exact; Timoshenko ring, grooved section)"
+
+#: Depth of the inner-race ball groove below the race's outer face, as a fraction of the ball diameter D.
+#: Deep-groove ball bearings have groove (shoulder) depths of about 0.18-0.25 D; 0.2 D is taken.
+GROOVE_DEPTH_FRACTION = 0.2
+
+#: Timoshenko shear coefficient of the (near-rectangular) race section.
+SHEAR_COEFFICIENT = 5.0 / 6.0
+
+#: Harmonics of the ring's Green's function summed explicitly (the 1/n^2 shear tail is summed in closed form).
+DEFAULT_HARMONICS = 400
+
+#: Log-spaced contact-force grid of :class:`LoadTable`, N.
+TABLE_MIN_FORCE_N = 1.0
+TABLE_MAX_FORCE_N = 2.0e5
+TABLE_POINTS = 81
+
+#: Environment variable naming the on-disk cache directory of load tables.
+CACHE_ENV_VAR = "BEARING_ROS_CACHE_DIR"
+
+MOUNTINGS = ("flexible", "rigid")
+
+#: Fields of :class:`BearingParameters` that affect the ball loads (the cache key is built from these only).
+HERTZ_FIELDS = ("inner_race_radius_m", "ball_radius_m", "ball_count", "youngs_modulus_pa", "poisson_ratio",
+                "inner_groove_conformity", "outer_groove_conformity", "internal_clearance_m")
+RING_FIELDS = ("inner_race_thickness_m", "inner_race_width_m", "race_bending_thickness_m")
+
+
+class LoadDistributionError(RuntimeError):
+    """The ball-load equations could not be solved to tolerance (never returned as a result)."""
+
+
+# ======================================================================================================
+# Hertz point contact
+# ======================================================================================================
+@dataclass(frozen=True)
+class HertzContact:
+    """Hertz elliptical point contact of a ball in a race groove (SI units).
+
+    Curvature sums: rolling direction 1/R_x = 1/r + 1/R_race (R_race < 0 for the concave outer race),
+    transverse 1/R_y = 1/r - 1/(f D). The contact ellipse has semi-axes a (transverse, major) and b (rolling);
+    with eccentricity e (m = e^2 = 1 - (b/a)^2) and the complete elliptic integrals K(m), E(m) (Johnson eq. 4.7):
+
+        B/A = (E/(1 - m) - K) / (K - E),    A = 1/(2 R_y), B = 1/(2 R_x)
+        a^3 = 3 Q (K - E) / (2 pi m E* A),   b = a sqrt(1 - m)
+        p_max = 3 Q / (2 pi a b),            delta = p_max b K(m) / E*,   1/E* = 2 (1 - nu^2) / E
+
+    so that Q = K_contact delta^1.5 and a, b, p_max grow as Q^(1/3).
+    """
+
+    race: str                      # "inner" or "outer"
+    ball_radius_m: float
+    race_radius_m: float           # signed: > 0 convex (inner race), < 0 concave (outer race)
+    groove_radius_m: float
+    rx_m: float                    # effective radius in the rolling direction
+    ry_m: float                    # effective radius in the transverse direction
+    eccentricity_sq: float         # m = 1 - (b/a)^2
+    stiffness_n_m1_5: float        # K in Q = K delta^1.5, N/m^1.5
+    semi_major_per_cbrt_n_m: float  # a / Q^(1/3), m N^(-1/3)
+    semi_minor_per_cbrt_n_m: float  # b / Q^(1/3)
+    pressure_per_cbrt_n_pa: float  # p_max / Q^(1/3), Pa N^(-1/3)
+    method: str = "exact"
+
+    @property
+    def ellipticity(self) -> float:
+        """k = a / b."""
+        return self.semi_major_per_cbrt_n_m / self.semi_minor_per_cbrt_n_m
+
+    def deflection_m(self, load_n):
+        """Contact approach delta = (Q / K)^(2/3), m."""
+        return (np.maximum(load_n, 0.0) / self.stiffness_n_m1_5) ** (2.0 / 3.0)
+
+    def load_n(self, deflection_m):
+        """Q = K [delta]_+^1.5, N."""
+        return self.stiffness_n_m1_5 * np.maximum(deflection_m, 0.0) ** 1.5
+
+    def semi_axes_m(self, load_n):
+        """(a, b) semi-axes of the contact ellipse (transverse, rolling), m."""
+        c = np.cbrt(np.maximum(load_n, 0.0))
+        return self.semi_major_per_cbrt_n_m * c, self.semi_minor_per_cbrt_n_m * c
+
+    def max_pressure_pa(self, load_n):
+        """p_max = 3 Q / (2 pi a b), Pa (Hertz peak pressure at the centre of the ellipse)."""
+        return self.pressure_per_cbrt_n_pa * np.cbrt(np.maximum(load_n, 0.0))
+
+
+def _reduced_modulus_pa(params: BearingParameters) -> float:
+    """E* with 1/E* = (1 - nu^2)/E + (1 - nu^2)/E (ball and race of the same steel), Pa."""
+    return params.youngs_modulus_pa / (2.0 * (1.0 - params.poisson_ratio ** 2))
+
+
+def hertz_contact(params: BearingParameters, race: str = "inner", method: str = "exact") -> HertzContact:
+    """Hertz point contact of one ball with the inner or outer race (see :class:`HertzContact`).
+
+    Inner race: convex radius R (``inner_race_radius_m``) and groove radius f_I D; outer race: concave radius
+    R + 2 r and groove radius f_O D. ``method="exact"`` uses the complete elliptic integrals;
+    ``method="brewe-hamrock"`` the Brewe-Hamrock (1977) approximations k = (R_y/R_x)^(2/pi),
+    E = 1 + (pi/2 - 1) R_x/R_y, K = pi/2 + (pi/2 - 1) ln(R_y/R_x), accurate to a few per cent.
+    """
+    r = params.ball_radius_m
+    if race == "inner":
+        race_radius = params.inner_race_radius_m
+        conformity = params.inner_groove_conformity
+    elif race == "outer":
+        race_radius = -(params.inner_race_radius_m + 2.0 * r)
+        conformity = params.outer_groove_conformity
+    else:
+        raise ValueError(f"race must be 'inner' or 'outer', not {race!r}")
+    groove = conformity * 2.0 * r
+    inv_rx = 1.0 / r + 1.0 / race_radius
+    inv_ry = 1.0 / r - 1.0 / groove
+    if inv_rx <= 0 or inv_ry <= 0:
+        raise ValueError("non-positive curvature sum: the groove or race conforms more closely than the ball")
+    e_star = _reduced_modulus_pa(params)
+    if method == "exact":
+        a_coef = 0.5 * min(inv_rx, inv_ry)
+        b_coef = 0.5 * max(inv_rx, inv_ry)
+        ratio = b_coef / a_coef
+        if ratio - 1.0 < 1e-12:
+            m = 0.0
+            big_k = big_e = math.pi / 2
+            kme_over_m = math.pi / 4          # (K - E)/m as m -> 0
+        else:
+            def curvature_ratio(m_):
+                k_, e_ = ellipk(m_), ellipe(m_)
+                return (e_ / (1.0 - m_) - k_) / (k_ - e_) - ratio
+            m = brentq(curvature_ratio, 1e-14, 1.0 - 1e-15, xtol=1e-17, rtol=1e-15, maxiter=500)
+            big_k, big_e = float(ellipk(m)), float(ellipe(m))
+            kme_over_m = (big_k - big_e) / m
+        a1 = (3.0 * kme_over_m / (2.0 * math.pi * e_star * a_coef)) ** (1.0 / 3.0)   # a at Q = 1 N
+        b1 = a1 * math.sqrt(1.0 - m)
+        p1 = 3.0 / (2.0 * math.pi * a1 * b1)
+        delta1 = p1 * b1 * big_k / e_star
+        stiffness = delta1 ** -1.5
+    elif method == "brewe-hamrock":
+        rx, ry = 1.0 / inv_rx, 1.0 / inv_ry
+        alpha_r = ry / rx
+        k = alpha_r ** (2.0 / math.pi)
+        q = math.pi / 2 - 1.0
+        e_int = 1.0 + q / alpha_r
+        f_int = math.pi / 2 + q * math.log(alpha_r)
+        r_eff = 1.0 / (inv_rx + inv_ry)
+        e_prime = 2.0 * e_star
+        a1 = (6.0 * k * k * e_int * r_eff / (math.pi * e_prime)) ** (1.0 / 3.0)
+        b1 = (6.0 * e_int * r_eff / (math.pi * k * e_prime)) ** (1.0 / 3.0)
+        if a1 < b1:
+            a1, b1 = b1, a1
+        m = 1.0 - (b1 / a1) ** 2
+        p1 = 3.0 / (2.0 * math.pi * a1 * b1)
+        delta1 = f_int * (9.0 / (2.0 * e_int * r_eff) * (1.0 / (math.pi * k * e_prime)) ** 2) ** (1.0 / 3.0)
+        stiffness = delta1 ** -1.5
+    else:
+        raise ValueError(f"method must be 'exact' or 'brewe-hamrock', not {method!r}")
+    return HertzContact(race=race, ball_radius_m=r, race_radius_m=race_radius, groove_radius_m=groove,
+                        rx_m=1.0 / inv_rx, ry_m=1.0 / inv_ry, eccentricity_sq=m, stiffness_n_m1_5=stiffness,
+                        semi_major_per_cbrt_n_m=a1, semi_minor_per_cbrt_n_m=b1, pressure_per_cbrt_n_pa=p1,
+                        method=method)
+
+
+def series_stiffness(k_inner_n_m1_5: float, k_outer_n_m1_5: float) -> float:
+    """K of two Hertz contacts in series (same load Q, deflections add): (K_I^(-2/3) + K_O^(-2/3))^(-3/2)."""
+    return (k_inner_n_m1_5 ** (-2.0 / 3.0) + k_outer_n_m1_5 ** (-2.0 / 3.0)) ** -1.5
+
+
+def ball_stiffness(params: BearingParameters) -> float:
+    """Load-deflection constant of one ball between the races, Q = K delta^1.5, N/m^1.5."""
+    return series_stiffness(hertz_contact(params, "inner").stiffness_n_m1_5,
+                            hertz_contact(params, "outer").stiffness_n_m1_5)
+
+
+# ======================================================================================================
+# Race ring
+# ======================================================================================================
+@dataclass(frozen=True)
+class RaceSection:
+    """Cross-section of the inner race used for the ring (SI units; see the module docstring)."""
+
+    area_m2: float
+    second_moment_m4: float        # about the centroid, for in-plane bending
+    centroid_radius_m: float       # the ring's mean radius a
+    width_m: float
+    groove_depth_m: float          # 0 for an explicit rectangular section
+    groove_width_m: float
+
+    @property
+    def bending_thickness_m(self) -> float:
+        """Thickness of the rectangle of the race's width with the same second moment, (12 I / w)^(1/3), m."""
+        return (12.0 * self.second_moment_m4 / self.width_m) ** (1.0 / 3.0)
+
+
+def race_section(params: BearingParameters) -> RaceSection:
+    """Area, centroid radius and second moment of the inner race's cross-section.
+
+    ``race_bending_thickness_m > 0``: a rectangle of width w and that thickness from the bore (R - d) outwards.
+    ``race_bending_thickness_m == 0`` (automatic): the rectangle R - d <= rho <= R, |z| <= w/2, minus the
+    groove, a circle of radius f_I D centred at rho = R - h_g + f_I D (h_g = GROOVE_DEPTH_FRACTION D),
+    integrated numerically (Gauss-Legendre in rho over the groove band).
+    """
+    w = params.inner_race_width_m
+    bore = params.bore_radius_m
+    if params.race_bending_thickness_m > 0:
+        t = params.race_bending_thickness_m
+        return RaceSection(area_m2=w * t, second_moment_m4=w * t ** 3 / 12.0, centroid_radius_m=bore + t / 2.0,
+                           width_m=w, groove_depth_m=0.0, groove_width_m=0.0)
+    outer = params.inner_race_radius_m
+    d = params.inner_race_thickness_m
+    rho_g = params.inner_groove_conformity * 2.0 * params.ball_radius_m
+    h_g = min(GROOVE_DEPTH_FRACTION * 2.0 * params.ball_radius_m, 0.9 * d)
+    centre = outer - h_g + rho_g
+    # band without groove: bore .. outer - h_g, full width; groove band: chord of the groove circle removed
+    lo, hi = outer - d, outer - h_g
+    area = w * (hi - lo)
+    first = w * (hi ** 2 - lo ** 2) / 2.0
+    second = w * (hi ** 3 - lo ** 3) / 3.0
+    # substitution rho = hi + h_g s^2 removes the square-root singularity of the chord at the groove bottom
+    s, wts = np.polynomial.legendre.leggauss(64)
+    s = 0.5 * (s + 1.0)
+    wts = 0.5 * wts
+    rho = hi + h_g * s ** 2
+    jac = 2.0 * h_g * s
+    chord = 2.0 * np.sqrt(np.maximum(rho_g ** 2 - (rho - centre) ** 2, 0.0))
+    width = np.maximum(w - chord, 0.0)
+    area += float(np.sum(wts * jac * width))
+    first += float(np.sum(wts * jac * width * rho))
+    second += float(np.sum(wts * jac * width * rho ** 2))
+    centroid = first / area
+    inertia = second - area * centroid ** 2
+    groove_width = 2.0 * math.sqrt(max(rho_g ** 2 - (rho_g - h_g) ** 2, 0.0))
+    return RaceSection(area_m2=area, second_moment_m4=inertia, centroid_radius_m=centroid, width_m=w,
+                       groove_depth_m=h_g, groove_width_m=groove_width)
+
+
+def _sum_cos_over_n2(t: np.ndarray) -> np.ndarray:
+    """sum_{n>=1} cos(n t) / n^2 = pi^2/6 - pi t/2 + t^2/4 for t in [0, 2 pi] (t reduced mod 2 pi)."""
+    t = np.mod(t, 2.0 * math.pi)
+    return math.pi ** 2 / 6.0 - math.pi * t / 2.0 + t * t / 4.0
+
+
+class RaceRing:
+    """Radial Green's function of the free inner-race ring (curved beam with bending, extension and shear).
+
+    ``green(theta)`` is the outward radial displacement (m) at angle theta from a unit outward radial point load
+    (1 N) at 0, without the n = 1 (rigid-body) harmonic (valid for self-equilibrated load sets):
+
+        G(theta) = c_0 + sum_{n>=2} c_n cos(n theta)   (c_n in the module docstring).
+
+    ``shear`` / ``extension`` switch those terms (for checks against Euler-Bernoulli ring formulas);
+    ``tail`` sums the 1/n^2 shear asymptote in closed form (off: plain truncation at ``harmonics``).
+    """
+
+    def __init__(self, params: BearingParameters, harmonics: int = DEFAULT_HARMONICS, *, shear: bool = True,
+                 extension: bool = True, tail: bool = True, section: RaceSection | None = None):
+        if harmonics < 2:
+            raise ValueError("harmonics must be at least 2")
+        self.section = sec = section or race_section(params)
+        self.harmonics = int(harmonics)
+        e = params.youngs_modulus_pa
+        g_mod = e / (2.0 * (1.0 + params.poisson_ratio))
+        a = sec.centroid_radius_m
+        self.mean_radius_m = a
+        self.bending = a ** 3 / (e * sec.second_moment_m4) / math.pi
+        self.membrane = a / (e * sec.area_m2) / math.pi if extension else 0.0
+        self.shear = a / (SHEAR_COEFFICIENT * g_mod * sec.area_m2) / math.pi if shear else 0.0
+        # n = 0 (uniform expansion): u = q0 a^2 / (E A) with q0 = 1 / (2 pi a); kept even without 'extension'
+        # would be infinite, so use the membrane term always for n = 0.
+        self.c0 = a / (2.0 * math.pi * e * sec.area_m2)
+        self.tail = tail and shear
+        n = np.arange(2, self.harmonics + 1, dtype=float)
+        m = (n * n - 1.0) ** 2
+        coef = (self.bending + self.membrane) / m + self.shear * n * n / m
+        if self.tail:
+            coef = coef - self.shear / (n * n)
+        self._n = n
+        self._coef = coef
+
+    def green(self, theta_rad) -> np.ndarray:
+        """G(theta), m/N (see the class docstring)."""
+        theta = np.atleast_1d(np.asarray(theta_rad, dtype=float))
+        g = self.c0 + np.cos(np.outer(theta, self._n)) @ self._coef
+        if self.tail:
+            g = g + self.shear * (_sum_cos_over_n2(theta) - np.cos(theta))
+        return g
+
+    def compliance_matrix(self, ball_count: int) -> tuple[np.ndarray, np.ndarray]:
+        """(C, g_load): C[j, k] = G(theta_j - theta_k) and g_load[j] = G(theta_j) for theta_j = 2 pi j / N."""
+        theta = 2.0 * math.pi * np.arange(ball_count) / ball_count
+        g = self.green(theta)
+        idx = (np.arange(ball_count)[:, None] - np.arange(ball_count)[None, :]) % ball_count
+        return g[idx], g.copy()
+
+
+# ======================================================================================================
+# Solvers
+# ======================================================================================================
+@dataclass
+class LoadDistribution:
+    """Ball loads under a rotor force W on the inner race (SI; arrays per ball, ball 0 under the load)."""
+
+    theta_rad: np.ndarray                 # (N,) ball angles from the rotor contact
+    ball_load_n: np.ndarray               # (N,) inner-race ball loads P_I = Q_j >= 0
+    contact_force_n: float                # W
+    max_contact_pressure_pa: float        # peak Hertz pressure over the balls at the inner contact
+    mounting: str                         # "flexible" or "rigid"
+    race_displacement_m: float            # rigid-body translation e of the race towards the load
+    ring_displacement_m: np.ndarray       # (N,) outward radial displacement of the race at each ball (e cos + flex)
+    ball_compression_m: np.ndarray        # (N,) delta_j = ring displacement - P_d/2 (< 0: gap, ball unloaded)
+    contact_pressure_pa: np.ndarray       # (N,) Hertz peak pressure of each ball at the inner contact
+    residual: float = 0.0                 # max scaled residual of the equations solved (see the solvers)
+    iterations: int = 0
+
+    @property
+    def ball_count(self) -> int:
+        return int(self.ball_load_n.size)
+
+    @property
+    def peak_ball_load_n(self) -> float:
+        return float(self.ball_load_n.max()) if self.ball_load_n.size else 0.0
+
+    @property
+    def load_factor(self) -> float:
+        """Peak ball load in units of W / N (Stribeck's 4.37 for a rigid race without clearance)."""
+        if self.contact_force_n <= 0:
+            return 0.0
+        return self.peak_ball_load_n * self.ball_count / self.contact_force_n
+
+    @property
+    def g(self) -> np.ndarray:
+        """g(theta_j) = Q_j / W (paper eq. 6)."""
+        if self.contact_force_n <= 0:
+            return np.zeros_like(self.ball_load_n)
+        return self.ball_load_n / self.contact_force_n
+
+    def loaded_ball_count(self, fraction: float = 1e-6) -> int:
+        """Number of balls carrying more than ``fraction`` W / N."""
+        if self.contact_force_n <= 0:
+            return 0
+        return int(np.count_nonzero(self.ball_load_n > fraction * self.contact_force_n / self.ball_count))
+
+    @property
+    def equilibrium_error_n(self) -> float:
+        """sum_j Q_j cos(theta_j) - W, N."""
+        return float(np.dot(self.ball_load_n, np.cos(self.theta_rad)) - self.contact_force_n)
+
+
+def _check_mounting(mounting: str) -> str:
+    if mounting not in MOUNTINGS:
+        raise ValueError(f"mounting must be one of {MOUNTINGS}, not {mounting!r}")
+    return mounting
+
+
+def _check_force(contact_force_n: float) -> float:
+    w = float(contact_force_n)
+    if not math.isfinite(w) or w < 0:
+        raise ValueError(f"contact_force_n must be a finite force >= 0 N, not {contact_force_n!r}")
+    return w
+
+
+class _Model:
+    """Everything per geometry that the solvers need (Hertz constants, ring compliance)."""
+
+    def __init__(self, params: BearingParameters, mounting: str, harmonics: int = DEFAULT_HARMONICS,
+                 ring: RaceRing | None = None):
+        self.params = params
+        self.mounting = _check_mounting(mounting)
+        self.n = n = params.ball_count
+        self.theta = 2.0 * math.pi * np.arange(n) / n
+        self.cos = np.cos(self.theta)
+        self.inner = hertz_contact(params, "inner")
+        self.outer = hertz_contact(params, "outer")
+        self.k = series_stiffness(self.inner.stiffness_n_m1_5, self.outer.stiffness_n_m1_5)
+        self.gap = 0.5 * params.internal_clearance_m        # per-ball gap with the race centred, P_d / 2
+        self.ring = None
+        if mounting == "flexible":
+            self.ring = ring or RaceRing(params, harmonics)
+            self.c_matrix, self.g_load = self.ring.compliance_matrix(n)
+
+    # --- rigid race ------------------------------------------------------------------------------
+    def rigid(self, w: float) -> LoadDistribution:
+        """Rigid race: solve sum_j K [e cos(theta_j) - P_d/2]_+^1.5 cos(theta_j) = W for e (monotone in e)."""
+        k, gap, cos = self.k, self.gap, self.cos
+        if w == 0.0:
+            return self._result(np.zeros(self.n), w, 0.0, np.zeros(self.n), 0.0, 0)
+        pos = np.clip(cos, 0.0, None)
+        if gap == 0.0:
+            e = (w / (k * float(np.sum(pos ** 2.5)))) ** (2.0 / 3.0)     # closed form (Stribeck)
+            iterations = 0
+        else:
+            def f(e_):
+                return float(np.dot(k * np.clip(e_ * cos - gap, 0.0, None) ** 1.5, cos)) - w
+            hi = gap + (w / k) ** (2.0 / 3.0)                               # ball 0 alone carries W here
+            e = brentq(f, gap, hi, xtol=1e-18, rtol=1e-15, maxiter=300)
+            iterations = 1
+        u = e * cos
+        q = k * np.clip(u - gap, 0.0, None) ** 1.5
+        residual = abs(float(np.dot(q, cos)) - w) / w
+        return self._result(q, w, e, u, residual, iterations)
+
+    # --- flexible race ---------------------------------------------------------------------------
+    def flexible(self, w: float, start: np.ndarray | None = None, tol: float = 1e-12,
+                 max_iterations: int = 100) -> LoadDistribution:
+        """Flexible ring: Newton on x = (u_0..u_{N-1}, e) for
+
+            R_u = u - e cos(theta) - W g_load + C Q(u) = 0,   Q(u) = K [u - P_d/2]_+^1.5
+            R_e = sum_j Q_j cos(theta_j) - W = 0
+
+        (ball compression from ring displacement, compression-only Hertz, equilibrium). The Jacobian is
+        [[I + C diag(k_j), -cos], [(k cos)^T, 0]] with k_j = 1.5 K [delta_j]_+^0.5. Started from the rigid-race
+        solution (or ``start``), damped by backtracking on the scaled residual norm; converged when
+        max(|R_u| / delta_ref, |R_e| / W) < tol with delta_ref = (W / K)^(2/3). The loaded set is whatever
+        [.]_+ makes it: unloaded balls have Q = 0 exactly and a gap delta_j <= 0.
+        """
+        n, k, gap, cos = self.n, self.k, self.gap, self.cos
+        if w == 0.0:
+            return self._result(np.zeros(n), w, 0.0, np.zeros(n), 0.0, 0)
+        c_mat, g_load = self.c_matrix, self.g_load
+        delta_ref = (w / k) ** (2.0 / 3.0)
+        if start is None:
+            rig = self.rigid(w)
+            x = np.append(rig.ring_displacement_m, rig.race_displacement_m)
+        else:
+            x = np.array(start, dtype=float)
+
+        def residual(x_):
+            u_, e_ = x_[:n], x_[n]
+            q_ = k * np.clip(u_ - gap, 0.0, None) ** 1.5
+            r_ = np.empty(n + 1)
+            r_[:n] = (u_ - e_ * cos - w * g_load + c_mat @ q_) / delta_ref
+            r_[n] = (float(np.dot(q_, cos)) - w) / w
+            return r_, q_
+
+        r, q = residual(x)
+        norm = float(np.max(np.abs(r)))
+        jac = np.zeros((n + 1, n + 1))
+        iterations = 0
+        while norm > tol:
+            if iterations >= max_iterations:
+                raise LoadDistributionError(
+                    f"flexible-race ball loads did not converge at W = {w:g} N: residual {norm:.3g} after "
+                    f"{iterations} Newton iterations")
+            iterations += 1
+            stiff = 1.5 * k * np.sqrt(np.clip(x[:n] - gap, 0.0, None))
+            jac[:n, :n] = c_mat * stiff[None, :]
+            jac[:n, :n] += np.eye(n)
+            jac[:n, :n] /= delta_ref
+            jac[:n, n] = -cos / delta_ref
+            jac[n, :n] = stiff * cos / w
+            jac[n, n] = 0.0
+            try:
+                step = np.linalg.solve(jac, -r)
+            except np.linalg.LinAlgError:
+                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+            t = 1.0
+            merit = float(np.dot(r, r))
+            while True:
+                x_new = x + t * step
+                r_new, q_new = residual(x_new)
+                merit_new = float(np.dot(r_new, r_new))
+                if merit_new <= (1.0 - 1e-4 * t) * merit or t < 1e-6:
+                    break
+                t *= 0.5
+            x, r, q = x_new, r_new, q_new
+            norm = float(np.max(np.abs(r)))
+        u, e = x[:n], float(x[n])
+        return self._result(q, w, e, u, norm, iterations)
+
+    def solve(self, w: float, start: np.ndarray | None = None) -> LoadDistribution:
+        return self.rigid(w) if self.mounting == "rigid" else self.flexible(w, start)
+
+    def _result(self, q, w, e, u, residual, iterations) -> LoadDistribution:
+        pressure = self.inner.max_pressure_pa(q)
+        return LoadDistribution(
+            theta_rad=self.theta.copy(), ball_load_n=q, contact_force_n=w,
+            max_contact_pressure_pa=float(pressure.max()) if q.size else 0.0, mounting=self.mounting,
+            race_displacement_m=float(e), ring_displacement_m=np.asarray(u, dtype=float).copy(),
+            ball_compression_m=np.asarray(u, dtype=float) - self.gap, contact_pressure_pa=pressure,
+            residual=float(residual), iterations=int(iterations))
+
+
+_MODELS: dict[tuple, _Model] = {}
+_MODELS_LOCK = threading.Lock()
+
+
+def _model(params: BearingParameters, mounting: str, harmonics: int = DEFAULT_HARMONICS) -> _Model:
+    key = (_relevant_values_json(params, mounting), harmonics)
+    with _MODELS_LOCK:
+        model = _MODELS.get(key)
+    if model is None:
+        model = _Model(params, mounting, harmonics)
+        with _MODELS_LOCK:
+            if len(_MODELS) > 64:
+                _MODELS.clear()
+            _MODELS[key] = model
+    return model
+
+
+def solve_load_distribution(params: BearingParameters, contact_force_n: float, mounting: str | None = None,
+                            *, harmonics: int = DEFAULT_HARMONICS) -> LoadDistribution:
+    """Ball loads Q_j (N) under the rotor force W = ``contact_force_n`` (N) on the inner race, by direct solution.
+
+    ``mounting`` (default ``params.race_mounting``): ``"flexible"`` (elastic ring, auxiliary bearing) or
+    ``"rigid"`` (shaft-mounted race); equations in the module docstring and in ``_Model.rigid`` /
+    ``_Model.flexible``. Takes about 0.1-1 ms; in loops use :func:`load_table`. Raises
+    :class:`LoadDistributionError` if the equations are not solved to tolerance.
+    """
+    w = _check_force(contact_force_n)
+    mounting = _check_mounting(mounting or params.race_mounting)
+    return _model(params, mounting, harmonics).solve(w)
+
+
+def contact_pressure_ratio(params: BearingParameters, contact_force_n: float) -> float:
+    """Peak inner-contact Hertz pressure of the flexible race over that of the rigid race under the same W.
+
+    Both use the same ball contact, so the ratio is (Q_max,flexible / Q_max,rigid)^(1/3).
+    """
+    w = _check_force(contact_force_n)
+    if w == 0:
+        raise ValueError("contact_pressure_ratio needs a contact force > 0 N")
+    flexible = solve_load_distribution(params, w, "flexible")
+    rigid = solve_load_distribution(params, w, "rigid")
+    return flexible.max_contact_pressure_pa / rigid.max_contact_pressure_pa
+
+
+# ======================================================================================================
+# Table
+# ======================================================================================================
+class LoadTable:
+    """g(theta_j; W) = Q_j / W tabulated on a log-spaced W grid, for fast look-ups (about 5 microseconds).
+
+    Between grid points g is interpolated linearly in ln W. Every stored row satisfies
+    sum_j g_j cos(theta_j) = 1, which linear interpolation preserves; the result is still rescaled so that
+    sum_j Q_j cos(theta_j) = W to rounding. Outside the grid:
+
+    - W = 0: zeros; W < 0 or not finite: ValueError;
+    - 0 < W < W_min (1 N): the shape g at W_min (loads that small are negligible; for zero clearance the shape
+      tends to the rigid-race shape as W -> 0, from which g(1 N) differs by well under 1% of the peak);
+    - W > W_max (2e5 N, far beyond the elastic range of these contacts): solved directly (about 1 ms).
+    """
+
+    def __init__(self, key: str, mounting: str, theta_rad: np.ndarray, force_grid_n: np.ndarray,
+                 g_table: np.ndarray, pressure_per_cbrt_n_pa: float, params: BearingParameters | None = None,
+                 build_time_s: float = math.nan):
+        self.key = key
+        self.mounting = mounting
+        self.theta_rad = np.asarray(theta_rad, dtype=float)
+        self.force_grid_n = np.asarray(force_grid_n, dtype=float)
+        self.g_table = np.asarray(g_table, dtype=float)
+        self.pressure_per_cbrt_n_pa = float(pressure_per_cbrt_n_pa)
+        self.params = params
+        self.build_time_s = build_time_s
+        self.ball_count = self.theta_rad.size
+        self._cos = np.cos(self.theta_rad)
+        log_w = np.log(self.force_grid_n)
+        self._x0 = float(log_w[0])
+        self._x1 = float(log_w[-1])
+        self._w0 = float(self.force_grid_n[0])
+        self._w1 = float(self.force_grid_n[-1])
+        self._inv_dx = (len(log_w) - 1) / (self._x1 - self._x0)
+        self._last = len(log_w) - 1
+        self._rows = [np.ascontiguousarray(row) for row in self.g_table]
+        self._diffs = [self._rows[i + 1] - self._rows[i] for i in range(self._last)] + [np.zeros(self.ball_count)]
+
+    # --- look-ups --------------------------------------------------------------------------------
+    def g(self, contact_force_n: float) -> np.ndarray:
+        """g(theta_j; W) = Q_j / W, shape (N,) (zeros at W = 0)."""
+        w = float(contact_force_n)
+        if w == 0.0:
+            return np.zeros(self.ball_count)
+        return self.ball_loads(w) / w
+
+    def ball_loads(self, contact_force_n: float) -> np.ndarray:
+        """Inner-race ball loads P_I(theta_j) = g(theta_j; W) W, N, shape (N,), with sum_j P_I cos(theta_j) = W."""
+        w = float(contact_force_n)
+        if not w > 0.0:
+            if w == 0.0:
+                return np.zeros(self.ball_count)
+            raise ValueError(f"contact_force_n must be a finite force >= 0 N, not {contact_force_n!r}")
+        if w <= self._w0:
+            g = self._rows[0]
+        elif w >= self._w1:
+            if w == self._w1:
+                g = self._rows[-1]
+            else:
+                return self._direct(w)
+        else:
+            t = (math.log(w) - self._x0) * self._inv_dx
+            i = int(t)
+            if i >= self._last:
+                i = self._last - 1
+            g = self._rows[i] + (t - i) * self._diffs[i]
+        q = g * w
+        return q * (w / float(self._cos @ q))
+
+    def max_contact_pressure_pa(self, contact_force_n: float) -> float:
+        """Peak Hertz pressure at the inner contact over the balls, Pa."""
+        q = self.ball_loads(contact_force_n)
+        return self.pressure_per_cbrt_n_pa * float(np.cbrt(q.max())) if q.size else 0.0
+
+    def _direct(self, w: float) -> np.ndarray:
+        if not math.isfinite(w):
+            raise ValueError(f"contact_force_n must be a finite force >= 0 N, not {w!r}")
+        if self.params is None:
+            raise ValueError(f"W = {w:g} N is above the table ({self._w1:g} N) and the table has no parameters "
+                             "to solve it directly")
+        return solve_load_distribution(self.params, w, self.mounting).ball_load_n
+
+    # --- persistence -----------------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        """Write the table to ``path`` (np.savez format), atomically (temporary file then rename)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                np.savez(handle, key=np.array(self.key), model_version=np.array(MODEL_VERSION),
+                         mounting=np.array(self.mounting), theta_rad=self.theta_rad,
+                         force_grid_n=self.force_grid_n, g_table=self.g_table,
+                         pressure_per_cbrt_n_pa=np.array(self.pressure_per_cbrt_n_pa))
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
+
+    @classmethod
+    def load(cls, path: str | Path, expected_key: str | None = None,
+             params: BearingParameters | None = None) -> "LoadTable":
+        """Read a table written by :meth:`save`; ValueError if it is for another key or model version."""
+        with np.load(Path(path), allow_pickle=False) as data:
+            key = str(data["key"])
+            if str(data["model_version"]) != MODEL_VERSION:
+                raise ValueError(f"{path}: load table of another model version")
+            if expected_key is not None and key != expected_key:
+                raise ValueError(f"{path}: load table for another geometry")
+            table = cls(key=key, mounting=str(data["mounting"]), theta_rad=data["theta_rad"],
+                        force_grid_n=data["force_grid_n"], g_table=data["g_table"],
+                        pressure_per_cbrt_n_pa=float(data["pressure_per_cbrt_n_pa"]), params=params)
+        if (table.g_table.shape != (table.force_grid_n.size, table.theta_rad.size)
+                or not np.all(np.isfinite(table.g_table))):
+            raise ValueError(f"{path}: malformed load table")
+        return table
+
+    @classmethod
+    def build(cls, params: BearingParameters, mounting: str | None = None, *,
+              min_force_n: float = TABLE_MIN_FORCE_N, max_force_n: float = TABLE_MAX_FORCE_N,
+              points: int = TABLE_POINTS, harmonics: int = DEFAULT_HARMONICS) -> "LoadTable":
+        """Solve the ball loads on the grid (continuation in W for the flexible race) and tabulate Q_j / W."""
+        t0 = time.perf_counter()
+        mounting = _check_mounting(mounting or params.race_mounting)
+        model = _model(params, mounting, harmonics)
+        grid = np.geomspace(min_force_n, max_force_n, points)
+        table = np.empty((points, model.n))
+        start = None
+        for i, w in enumerate(grid):
+            if mounting == "flexible":
+                # continuation: previous solution scaled to the new load (u ~ W^(2/3) for the Hertz part)
+                guess = None if start is None else start * (w / grid[i - 1]) ** (2.0 / 3.0)
+                try:
+                    sol = model.flexible(float(w), guess)
+                except LoadDistributionError:
+                    sol = model.flexible(float(w), None)
+                start = np.append(sol.ring_displacement_m, sol.race_displacement_m)
+            else:
+                sol = model.rigid(float(w))
+            g = sol.ball_load_n / w
+            table[i] = g / float(np.dot(g, model.cos))
+        key = table_key(params, mounting, min_force_n=min_force_n, max_force_n=max_force_n, points=points,
+                        harmonics=harmonics)
+        return cls(key=key, mounting=mounting, theta_rad=model.theta, force_grid_n=grid, g_table=table,
+                   pressure_per_cbrt_n_pa=model.inner.pressure_per_cbrt_n_pa, params=params,
+                   build_time_s=time.perf_counter() - t0)
+
+
+def _relevant_values_json(params: BearingParameters, mounting: str) -> str:
+    fields = HERTZ_FIELDS + (RING_FIELDS if mounting == "flexible" else ())
+    values = {name: getattr(params, name) for name in fields}
+    values["mounting"] = mounting
+    return json.dumps(values, sort_keys=True)
+
+
+def table_key(params: BearingParameters, mounting: str | None = None, *, min_force_n: float = TABLE_MIN_FORCE_N,
+              max_force_n: float = TABLE_MAX_FORCE_N, points: int = TABLE_POINTS,
+              harmonics: int = DEFAULT_HARMONICS) -> str:
+    """SHA-256 of the fields that affect the ball loads, the mounting, the grid and :data:`MODEL_VERSION`.
+
+    Friction, traction, masses, speeds and the rotor clearance are not part of it (they do not change g).
+    """
+    mounting = _check_mounting(mounting or params.race_mounting)
+    payload = json.dumps({"fields": json.loads(_relevant_values_json(params, mounting)),
+                          "model": MODEL_VERSION, "grid": [min_force_n, max_force_n, points],
+                          "harmonics": harmonics, "groove_depth_fraction": GROOVE_DEPTH_FRACTION,
+                          "shear_coefficient": SHEAR_COEFFICIENT}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def default_cache_dir() -> Path:
+    """``$BEARING_ROS_CACHE_DIR`` if set, else ``<repo>/.cache/bearing_ros`` when this module runs from the source
+    tree (a directory holding package.xml and setup.py two levels above it), else ``<cwd>/.cache/bearing_ros``."""
+    env = os.environ.get(CACHE_ENV_VAR)
+    if env:
+        return Path(env).expanduser()
+    root = Path(__file__).resolve().parents[2]
+    if (root / "package.xml").is_file() and (root / "setup.py").is_file():
+        return root / ".cache" / "bearing_ros"
+    return Path.cwd() / ".cache" / "bearing_ros"
+
+
+_TABLES: dict[str, LoadTable] = {}
+_TABLES_LOCK = threading.Lock()
+
+
+def clear_memory_cache() -> None:
+    """Forget the load tables (and ring models) held in memory; the disk cache is untouched."""
+    with _TABLES_LOCK:
+        _TABLES.clear()
+    with _MODELS_LOCK:
+        _MODELS.clear()
+
+
+def load_table(params: BearingParameters, mounting: str | None = None, *, cache_dir: str | Path | None = None,
+               use_disk: bool = True) -> LoadTable:
+    """The :class:`LoadTable` of this geometry (mounting default ``params.race_mounting``), built at most once.
+
+    Looked up in memory by :func:`table_key` (only the load-relevant fields, so changing friction does not
+    rebuild), then on disk as ``<cache_dir>/load_table_<key[:24]>.npz`` (cache_dir default
+    :func:`default_cache_dir`), else built (about 0.1 s) and written there. An unreadable or stale file is
+    rebuilt; a cache directory that cannot be written is ignored.
+    """
+    mounting = _check_mounting(mounting or params.race_mounting)
+    key = table_key(params, mounting)
+    with _TABLES_LOCK:
+        table = _TABLES.get(key)
+    if table is not None:
+        return table
+    path = None
+    if use_disk:
+        directory = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        path = directory / f"load_table_{key[:24]}.npz"
+        if path.is_file():
+            try:
+                table = LoadTable.load(path, expected_key=key, params=params)
+            except (OSError, ValueError, KeyError):
+                table = None
+    if table is None:
+        table = LoadTable.build(params, mounting)
+        if path is not None:
+            try:
+                table.save(path)
+            except OSError:
+                pass
+    with _TABLES_LOCK:
+        _TABLES[key] = table
+    return table

@@ -1,0 +1,451 @@
+"""Quasi-static solution of the ball equations (paper eqs. 1-9) at a given race speed and rotor force.
+
+Unknowns at (Omega, W): every ball's spin w_bj (rad/s), the ball-ball or ball-pocket forces H_j (N), the
+race acceleration Omega_dot (rad/s^2) and the cage (ball-orbit) speed w_c (rad/s). Balls sit at
+theta_j = j alpha from the rotor contact and orbit towards increasing theta.
+
+Sign conventions (all tangential quantities positive in the direction of rotation):
+
+- ball spin w_b > 0 is the rolling sense; pure rolling on both races gives w_b = Omega R / (2 r),
+  w_c = Omega / (2 (1 + s));
+- slip at the inner race ``dv_I = Omega R - (R + r) w_c - r w_b`` and at the outer race
+  ``dv_O = r w_b - (R + r) w_c`` (race surface minus ball surface, m/s); the race tractions on the ball,
+  ``T_I = P_I mu(dv_I, u_I)`` and ``T_O = P_O mu(dv_O, u_O)``, drive each ball towards rolling (eq. 8);
+- full complement: H_j >= 0 presses ball j on ball j + 1; their surfaces slide at
+  ``v_j = r (w_bj + w_b(j+1)) + 2 sin(alpha/2) (R + r) w_c`` and rub with F_j = H_j f(v_j) (eq. 9);
+- separator: H_j is the pocket force on ball j (either sign); the ball slides on its pocket at
+  ``v_j = r (w_bj + w_c)`` with F_j = |H_j| f(v_j).
+
+Newton-Euler equations solved (derived for this geometry; the paper's eqs. 2 and 4 lost symbols):
+
+- spin (eq. 1):   I_b w_bj_dot = r (T_I - T_O) - r (F_(j-1) + F_j)              [separator: - r F_j]
+- orbit (eq. 2):  m_b (R + r) w_c_dot = T_I + T_O + cos(a/2)(H_(j-1) - H_j) - sin(a/2)(F_(j-1) + F_j)
+                                                                                 [separator: + H_j]
+- radial (eq. 3): P_O = P_I + m_b (R + r) w_c^2 + sin(a/2)(H_(j-1) + H_j) + cos(a/2)(F_(j-1) - F_j)
+                                                                                 [separator: + sgn(H_j) F_j]
+- separator (eq. 4): I_c w_c_dot = -(R + r) sum H_j - r sum F_j;  full complement: min_j H_j = 0 (the ring's
+  gap is open at one contact), a complementarity condition treated by an active set
+- race (eq. 5):   I_I Omega_dot = (R - d) mu W - R sum T_I
+- loads (eq. 6):  P_I = g(theta_j) W from :mod:`.load_distribution`
+- pattern (eq. 7): w_bj_dot = Omega_dot w_bj / Omega + w_c (w_bj - w_b(j-1)) / alpha, and likewise the steady
+  pattern scales the cage: w_c_dot = Omega_dot w_c / Omega.
+
+With these, power in = d/dt(kinetic energy) + sum of (traction x slip) holds exactly on every solution:
+:attr:`QuasiStaticSolution.energy_residual_w` reports the difference.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .parameters import BearingParameters
+from .traction import element_friction, race_traction
+
+#: Smallest race speed the solver accepts, rad/s (eq. 7 divides by Omega).
+MINIMUM_SPEED_RAD_S = 1.0
+
+
+@dataclass
+class QuasiStaticSolution:
+    """The state of the bearing at one (Omega, W); arrays are per ball (ball 0 under the rotor contact)."""
+
+    race_speed_rad_s: float
+    contact_force_n: float
+    converged: bool
+    reason: str
+    race_acceleration_rad_s2: float = math.nan
+    normalized_acceleration: float = math.nan
+    cage_speed_rad_s: float = math.nan
+    theta_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ball_spin_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    element_force_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    inner_load_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    outer_load_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    inner_traction_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    outer_traction_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    element_friction_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    inner_slip_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    outer_slip_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    element_sliding_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    inner_slip_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    outer_slip_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ball_sliding: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    heat_inner_w: float = math.nan
+    heat_outer_w: float = math.nan
+    heat_element_w: float = math.nan
+    input_power_w: float = math.nan
+    kinetic_power_w: float = math.nan
+    separator_force_n: float = math.nan
+    rotor_friction_n: float = math.nan
+    locked: bool = False
+    residual_norm: float = math.nan
+    iterations: int = 0
+    open_contact: int = -1
+    state_vector: np.ndarray | None = None
+
+    @property
+    def heat_rate_w(self) -> float:
+        """Heat generated inside the bearing: sum of traction x slip over all contacts, W."""
+        return self.heat_inner_w + self.heat_outer_w + self.heat_element_w
+
+    @property
+    def balls_sliding(self) -> int:
+        return int(np.count_nonzero(self.ball_sliding))
+
+    @property
+    def ball_spin_rolling_ratio(self) -> np.ndarray:
+        """w_bj over the rolling spin Omega R / (2 r)."""
+        return self.ball_spin_rad_s / self._rolling_spin
+
+    @property
+    def energy_residual_w(self) -> float:
+        """Power in - d/dt(kinetic energy) - dissipation, W (zero on an exact solution)."""
+        return self.input_power_w - self.kinetic_power_w - self.heat_rate_w
+
+    _rolling_spin: float = 1.0
+
+
+class NoSolution(RuntimeError):
+    """Raised by :meth:`QuasiStaticSolver.solve_or_raise` when no quasi-static solution exists."""
+
+
+def _cyclic_coloring(count: int, reach: int) -> list[np.ndarray]:
+    """Groups of ball indices whose members are more than ``reach`` apart around the ring."""
+    colors = np.full(count, -1)
+    for j in range(count):
+        used = {colors[(j + d) % count] for d in range(-reach, reach + 1) if d}
+        c = 0
+        while c in used:
+            c += 1
+        colors[j] = c
+    return [np.flatnonzero(colors == c) for c in range(colors.max() + 1)]
+
+
+class QuasiStaticSolver:
+    """Newton solver for eqs. 1-9 with an active set for the full-complement ring closure.
+
+    ``solve(speed, force)`` returns a :class:`QuasiStaticSolution`; ``converged`` is False (with the reason)
+    when no solution satisfying every equation and ``H >= 0`` was found: an unconverged iterate is never
+    returned as a result.
+    """
+
+    tolerance = 1e-10       # on the scaled residual (forces over mu W, torques over r mu W)
+    max_iterations = 60
+
+    def __init__(self, params: BearingParameters, load_table=None):
+        self.params = p = params
+        if load_table is None:
+            from .load_distribution import load_table as _load_table
+            load_table = _load_table(params)
+        self.load_table = load_table
+        self.n = n = p.ball_count
+        self.alpha = p.ball_spacing_rad
+        self.theta = self.alpha * np.arange(n)
+        self.R = p.inner_race_radius_m
+        self.r = p.ball_radius_m
+        self.Rp = p.pitch_radius_m
+        self.Rb = p.bore_radius_m
+        self.Ib = p.ball_inertia_kg_m2
+        self.mb = p.ball_mass_kg
+        self.Ic = p.separator_inertia_kg_m2
+        self.II = p.inner_race_inertia_kg_m2
+        self.mu = p.rotor_race_friction
+        self.kappa = p.rolling_cage_ratio
+        self.sep = p.has_separator
+        self.cos_h = math.cos(self.alpha / 2)
+        self.sin_h = math.sin(self.alpha / 2)
+        self.chord_speed_factor = 2 * self.sin_h * self.Rp  # (m) sliding from the orbit at a ball-ball contact
+        self.traction = race_traction(p)
+        self.friction = element_friction(p)
+        reach_w = 1 if self.sep else 2   # rows touched by a ball's spin: j-1..j+1 (full) or j..j+1 (separator)
+        self.omega_groups = _cyclic_coloring(n, reach_w)
+        self.force_groups = _cyclic_coloring(n, 1)
+        self.behind = np.roll(np.arange(n), 1)   # index of ball j - 1 (cyclic)
+        self.ahead = np.roll(np.arange(n), -1)   # index of ball j + 1 (cyclic)
+
+    # ---------------------------------------------------------------------------------------------------
+    def inner_loads(self, force_n: float) -> np.ndarray:
+        return self.load_table.ball_loads(force_n)
+
+    def _scales(self, speed, force, locked=False):
+        p = self.params
+        force_scale = max(self.mu * force, 1e-6)
+        return dict(w_roll=speed * self.R / (2 * self.r), f=force_scale,
+                    a_max=max(p.max_acceleration(force), 1e-9), wc=self.kappa * speed, locked=locked)
+
+    def _physics(self, x, speed, force, P_I, sc):
+        """All contact quantities for scaled state ``x``; returns a dict of per-ball arrays and globals."""
+        n = self.n
+        w = x[:n] * sc["w_roll"]
+        H = x[n:2 * n] * sc["f"]
+        if sc["locked"]:
+            acc = 0.0
+            drive = x[2 * n] * sc["f"]
+        else:
+            acc = x[2 * n] * sc["a_max"]
+            drive = sc["f"]
+        wc = x[2 * n + 1] * sc["wc"]
+        wc_dot = acc * wc / speed
+        R, r, Rp = self.R, self.r, self.Rp
+        if self.sep:
+            v_el = r * (w + wc)
+            F = np.abs(H) * self.friction.coefficient(v_el)
+            radial_extra = np.sign(H) * F
+        else:
+            v_el = r * (w + w[self.ahead]) + self.chord_speed_factor * wc
+            F = H * self.friction.coefficient(v_el)
+            F_back = F[self.behind]
+            radial_extra = self.sin_h * (H[self.behind] + H) + self.cos_h * (F_back - F)
+        P_O = np.maximum(P_I + self.mb * Rp * wc ** 2 + radial_extra, 0.0)
+        dv_I = speed * R - Rp * wc - r * w
+        u_I = 0.5 * ((speed - wc) * R + r * (w + wc))
+        dv_O = r * w - Rp * wc
+        u_O = 0.5 * ((R + 2 * r) * wc + r * (w + wc))
+        T_I = P_I * self.traction.coefficient(dv_I, u_I)
+        T_O = P_O * self.traction.coefficient(dv_O, u_O)
+        w_dot = acc * w / speed + wc * (w - w[self.behind]) / self.alpha
+        return dict(w=w, H=H, acc=acc, drive=drive, wc=wc, wc_dot=wc_dot, v_el=v_el, F=F, P_O=P_O, dv_I=dv_I, u_I=u_I,
+                    dv_O=dv_O, u_O=u_O, T_I=T_I, T_O=T_O, w_dot=w_dot)
+
+    def _local_residuals(self, q, sc):
+        """Spin (eq. 1) and orbit (eq. 2) residuals per ball, scaled."""
+        r = self.r
+        if self.sep:
+            spin = self.Ib * q["w_dot"] - r * (q["T_I"] - q["T_O"]) + r * q["F"]
+            orbit = self.mb * self.Rp * q["wc_dot"] - (q["T_I"] + q["T_O"] + q["H"])
+        else:
+            F_back = q["F"][self.behind]
+            spin = self.Ib * q["w_dot"] - r * (q["T_I"] - q["T_O"]) + r * (F_back + q["F"])
+            orbit = self.mb * self.Rp * q["wc_dot"] - (
+                q["T_I"] + q["T_O"] + self.cos_h * (q["H"][self.behind] - q["H"]) - self.sin_h * (F_back + q["F"]))
+        return spin / (r * sc["f"]), orbit / sc["f"]
+
+    def _global_residuals(self, q, force, sc, open_contact):
+        race = (self.II * q["acc"] - self.Rb * q["drive"] + self.R * np.sum(q["T_I"])) / (self.R * sc["f"])
+        if self.sep:
+            closure = (self.Ic * q["wc_dot"] + self.Rp * np.sum(q["H"]) + self.r * np.sum(q["F"])) / (self.Rp * sc["f"])
+        else:
+            closure = q["H"][open_contact] / sc["f"]
+        return race, closure
+
+    def residual(self, x, speed, force, P_I, sc, open_contact):
+        q = self._physics(x, speed, force, P_I, sc)
+        spin, orbit = self._local_residuals(q, sc)
+        race, closure = self._global_residuals(q, force, sc, open_contact)
+        return np.concatenate([spin, orbit, [race, closure]])
+
+    def jacobian(self, x, speed, force, P_I, sc, open_contact, base=None):
+        """Finite-difference Jacobian using the cyclic-banded structure (column groups evaluated together)."""
+        n = self.n
+        m = 2 * n + 2
+        J = np.zeros((m, m))
+        q0 = self._physics(x, speed, force, P_I, sc)
+        s0, o0 = self._local_residuals(q0, sc)
+        T0 = q0["T_I"]
+        H0, F0 = q0["H"], q0["F"]
+        h = 1e-7
+        reach_rows = (0, 1) if self.sep else (-1, 0, 1)
+        for group in self.omega_groups:
+            xp = x.copy()
+            xp[group] += h
+            q = self._physics(xp, speed, force, P_I, sc)
+            s, o = self._local_residuals(q, sc)
+            ds, do = (s - s0) / h, (o - o0) / h
+            for d in reach_rows:
+                rows = (group + d) % n
+                J[rows, group] = ds[rows]
+                J[n + rows, group] = do[rows]
+            J[2 * n, group] = self.R * (q["T_I"][group] - T0[group]) / h / (self.R * sc["f"])
+            if self.sep:
+                J[2 * n + 1, group] = self.r * (q["F"][group] - F0[group]) / h / (self.Rp * sc["f"])
+        for group in self.force_groups:
+            xp = x.copy()
+            xp[n + group] += h
+            q = self._physics(xp, speed, force, P_I, sc)
+            s, o = self._local_residuals(q, sc)
+            ds, do = (s - s0) / h, (o - o0) / h
+            for d in (0, 1):
+                rows = (group + d) % n
+                J[rows, n + group] = ds[rows]
+                J[n + rows, n + group] = do[rows]
+            J[2 * n, n + group] = self.R * (q["T_I"][group] - T0[group]) / h / (self.R * sc["f"])
+            if self.sep:
+                J[2 * n + 1, n + group] = (self.Rp * (q["H"][group] - H0[group]) + self.r * (
+                    q["F"][group] - F0[group])) / h / (self.Rp * sc["f"])
+        if not self.sep:
+            J[2 * n + 1, n + open_contact] = 1.0
+        r0 = base if base is not None else self.residual(x, speed, force, P_I, sc, open_contact)
+        for col in (2 * n, 2 * n + 1):
+            xp = x.copy()
+            xp[col] += h
+            J[:, col] = (self.residual(xp, speed, force, P_I, sc, open_contact) - r0) / h
+        return J
+
+    def _newton(self, x, speed, force, P_I, sc, open_contact):
+        """Damped Newton; returns (x, residual max-norm, iterations)."""
+        res = self.residual(x, speed, force, P_I, sc, open_contact)
+        norm = float(np.max(np.abs(res)))
+        it = 0
+        for it in range(1, self.max_iterations + 1):
+            if norm < self.tolerance:
+                return x, norm, it - 1
+            J = self.jacobian(x, speed, force, P_I, sc, open_contact, base=res)
+            try:
+                dx = np.linalg.solve(J, -res)
+            except np.linalg.LinAlgError:
+                dx = np.linalg.lstsq(J, -res, rcond=None)[0]
+            if not np.all(np.isfinite(dx)):
+                break
+            t = 1.0
+            merit = float(res @ res)
+            accepted = False
+            for _ in range(12):
+                xt = x + t * dx
+                rt = self.residual(xt, speed, force, P_I, sc, open_contact)
+                mt = float(rt @ rt)
+                if np.isfinite(mt) and mt <= (1 - 1e-4 * t) * merit:
+                    accepted = True
+                    break
+                t *= 0.5
+            if not accepted:
+                # accept a tiny step anyway to leave a kink; stop if nothing improves
+                if not np.isfinite(mt) or mt >= merit:
+                    break
+            x, res = xt, rt
+            norm = float(np.max(np.abs(res)))
+        return x, norm, it
+
+    # ---------------------------------------------------------------------------------------------------
+    def initial_guesses(self, speed, force, P_I, sc):
+        """Rolling pattern, and the pattern with the unloaded balls at rest (the paper's low-speed branch)."""
+        n = self.n
+        loaded = P_I > 1e-9 * max(force, 1e-9)
+        guesses = []
+        for accel in (0.9, 0.5, 0.1):
+            x = np.zeros(2 * n + 2)
+            x[:n] = 1.0
+            x[2 * n] = accel
+            x[2 * n + 1] = 1.0
+            guesses.append(x)
+            y = x.copy()
+            y[:n] = np.where(loaded, 1.0, 0.0)
+            guesses.append(y)
+        return guesses
+
+    def solve(self, speed_rad_s: float, force_n: float, guess: QuasiStaticSolution | np.ndarray | None = None,
+              inner_loads_n: np.ndarray | None = None, locked: bool = False,
+              fresh_starts: bool = True) -> QuasiStaticSolution:
+        """Solve eqs. 1-9 at race speed ``speed_rad_s`` (rad/s) and rotor contact force ``force_n`` (N).
+
+        ``guess``: a neighbouring solution (continuation in speed or force) to start from; ``fresh_starts``
+        False tries only that guess. ``locked``: the race turns with the rotor (Omega_dot = 0) and the rotor-race
+        friction force is the unknown instead (eq. 5 with (R - d) f in place of (R - d) mu W); the solution's
+        ``rotor_friction_n`` then says whether sync can be held (f <= mu W). Returns a solution with
+        ``converged`` False and the reason when none exists or none was found.
+        """
+        speed = float(speed_rad_s)
+        force = float(force_n)
+        if not (math.isfinite(speed) and speed >= MINIMUM_SPEED_RAD_S):
+            raise ValueError(f"race speed {speed!r} rad/s: allowed >= {MINIMUM_SPEED_RAD_S} rad/s")
+        if not (math.isfinite(force) and force > 0):
+            raise ValueError(f"contact force {force!r} N: allowed > 0 N")
+        P_I = self.inner_loads(force) if inner_loads_n is None else np.asarray(inner_loads_n, float)
+        sc = self._scales(speed, force, locked)
+        starts = []
+        if isinstance(guess, QuasiStaticSolution) and guess.converged and guess.state_vector is not None:
+            starts.append((self._rescale(guess, sc), guess.open_contact))
+        elif isinstance(guess, np.ndarray):
+            starts.append((guess.copy(), -1))
+        if fresh_starts or not starts:
+            starts += [(g, -1) for g in self.initial_guesses(speed, force, P_I, sc)]
+        best = None
+        total_iterations = 0
+        for x0, open_contact in starts:
+            x, norm, its, open_contact = self._solve_from(x0, speed, force, P_I, sc, open_contact)
+            total_iterations += its
+            if norm < self.tolerance and self._valid(x, sc):
+                return self._package(x, speed, force, P_I, sc, open_contact, norm, total_iterations)
+            if best is None or norm < best:
+                best = norm
+        return QuasiStaticSolution(
+            race_speed_rad_s=speed, contact_force_n=force, converged=False, iterations=total_iterations,
+            residual_norm=best if best is not None else math.nan,
+            reason="no quasi-static solution: Newton from every start ended with scaled residual "
+                   f"{best:.2e} > {self.tolerance:.0e} or with a negative ball-ball force")
+
+    def _rescale(self, solution: QuasiStaticSolution, sc) -> np.ndarray:
+        n = self.n
+        x = np.empty(2 * n + 2)
+        x[:n] = solution.ball_spin_rad_s / sc["w_roll"]
+        x[n:2 * n] = solution.element_force_n / sc["f"]
+        x[2 * n] = (solution.rotor_friction_n / sc["f"]) if sc["locked"] else (
+            solution.race_acceleration_rad_s2 / sc["a_max"])
+        x[2 * n + 1] = solution.cage_speed_rad_s / sc["wc"]
+        return x
+
+    def _solve_from(self, x, speed, force, P_I, sc, open_contact):
+        """Newton, then (full complement) move the open contact to the most negative H and repeat."""
+        n = self.n
+        total = 0
+        if self.sep:
+            x, norm, its = self._newton(x, speed, force, P_I, sc, 0)
+            return x, norm, its, -1
+        if open_contact < 0:
+            open_contact = int(np.argmin(x[n:2 * n])) if np.any(x[n:2 * n] != 0) else n // 2
+        tried = set()
+        for _ in range(n):
+            tried.add(open_contact)
+            H = x[n:2 * n].copy()
+            x = x.copy()
+            x[n:2 * n] = H - H[open_contact]       # shift the ring constant so the open contact starts at zero
+            x, norm, its = self._newton(x, speed, force, P_I, sc, open_contact)
+            total += its
+            if norm >= self.tolerance:
+                return x, norm, total, open_contact
+            H = x[n:2 * n]
+            worst = int(np.argmin(H))
+            if H[worst] >= -1e-9:
+                return x, norm, total, open_contact
+            if worst in tried:
+                return x, math.inf, total, open_contact
+            open_contact = worst
+        return x, math.inf, total, open_contact
+
+    def _valid(self, x, sc) -> bool:
+        if self.sep:
+            return True
+        return bool(np.min(x[self.n:2 * self.n]) >= -1e-9)
+
+    def _package(self, x, speed, force, P_I, sc, open_contact, norm, iterations) -> QuasiStaticSolution:
+        q = self._physics(x, speed, force, P_I, sc)
+        p = self.params
+        heat_inner = float(np.sum(q["T_I"] * q["dv_I"]))
+        heat_outer = float(np.sum(q["T_O"] * q["dv_O"]))
+        heat_el = float(np.sum(q["F"] * q["v_el"]))
+        input_power = q["drive"] * self.Rb * speed
+        kinetic = (self.II * speed * q["acc"] + self.Ib * float(np.sum(q["w"] * q["w_dot"]))
+                   + (self.n * self.mb * self.Rp ** 2 + self.Ic) * q["wc"] * q["wc_dot"])
+        rolling = np.maximum(np.abs(q["u_I"]), p.minimum_rolling_speed_m_s)
+        rolling_o = np.maximum(np.abs(q["u_O"]), p.minimum_rolling_speed_m_s)
+        loaded = P_I > 0
+        sliding = (self.traction.is_sliding(q["dv_I"], q["u_I"]) & loaded) | (
+            self.traction.is_sliding(q["dv_O"], q["u_O"]) & (q["P_O"] > 0))
+        if self.sep:
+            separator_force = float(np.sum(np.abs(q["H"])) / 2)
+        else:
+            separator_force = 0.0
+        solution = QuasiStaticSolution(
+            race_speed_rad_s=speed, contact_force_n=force, converged=True, reason="converged",
+            race_acceleration_rad_s2=q["acc"], normalized_acceleration=q["acc"] / p.max_acceleration(force),
+            cage_speed_rad_s=q["wc"], theta_rad=self.theta.copy(), ball_spin_rad_s=q["w"],
+            element_force_n=q["H"], inner_load_n=P_I.copy(), outer_load_n=q["P_O"], inner_traction_n=q["T_I"],
+            outer_traction_n=q["T_O"], element_friction_n=q["F"], inner_slip_m_s=q["dv_I"],
+            outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=q["dv_I"] / rolling,
+            outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
+            heat_outer_w=heat_outer, heat_element_w=heat_el, input_power_w=input_power, kinetic_power_w=kinetic,
+            separator_force_n=separator_force, rotor_friction_n=q["drive"], locked=sc["locked"], residual_norm=norm, iterations=iterations,
+            open_contact=open_contact, state_vector=x.copy())
+        solution._rolling_spin = sc["w_roll"]
+        return solution

@@ -1,0 +1,114 @@
+"""Traction laws at the contacts of the bearing (paper eqs. 8 and 9, Fig. 3).
+
+Two kinds of contact:
+
+- ball-race contacts, eq. 8: ``T = P * mu(slip, rolling)``, where ``slip`` is the sliding speed of the race
+  surface over the ball surface (m/s, signed) and ``rolling`` the entrainment (mean surface) speed (m/s);
+- ball-ball or ball-pocket contacts, eq. 9: ``F = H * mu(sliding)`` for pure sliding (m/s, signed).
+
+Each law returns the traction coefficient and its derivative with respect to the slip speed, so that the
+quasi-static solver can build its Jacobian. A new law is a new class with the same two methods.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from .parameters import BearingParameters
+
+
+class RaceTraction(Protocol):
+    """Traction coefficient T/P at a ball-race contact as a function of slip and rolling speed (m/s)."""
+
+    def coefficient(self, slip_m_s: np.ndarray, rolling_m_s: np.ndarray) -> np.ndarray: ...
+
+    def is_sliding(self, slip_m_s: np.ndarray, rolling_m_s: np.ndarray) -> np.ndarray: ...
+
+    limiting_coefficient: float
+
+
+class SlidingFriction(Protocol):
+    """Friction coefficient F/H at a sliding ball-ball or ball-pocket contact, sliding speed in m/s."""
+
+    def coefficient(self, sliding_m_s: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class DryTraction:
+    """Dry contact (paper Fig. 3a): linear creep capped by Coulomb friction.
+
+    ``mu = sign(xi) * min(k |xi|, mu_c)`` with creep ratio ``xi = slip / max(|rolling|, u_min)``,
+    creep coefficient ``k`` and Coulomb coefficient ``mu_c``.
+    """
+
+    coulomb: float
+    creep_coefficient: float
+    minimum_rolling_m_s: float
+
+    @property
+    def limiting_coefficient(self) -> float:
+        return self.coulomb
+
+    def creep_ratio(self, slip_m_s, rolling_m_s):
+        return slip_m_s / np.maximum(np.abs(rolling_m_s), self.minimum_rolling_m_s)
+
+    def coefficient(self, slip_m_s, rolling_m_s):
+        c = self.coulomb
+        return np.minimum(np.maximum(self.creep_coefficient * self.creep_ratio(slip_m_s, rolling_m_s), -c), c)
+
+    def is_sliding(self, slip_m_s, rolling_m_s):
+        """Gross sliding: the creep law has reached the Coulomb cap."""
+        return self.creep_coefficient * np.abs(self.creep_ratio(slip_m_s, rolling_m_s)) >= self.coulomb
+
+
+@dataclass(frozen=True)
+class EhlTraction:
+    """Lubricated (EHL) contact (paper Fig. 3b): traction rising with sliding speed to a limiting value.
+
+    ``mu = mu_L * tanh(slip / v_e)``: the linear (Newtonian) region at small slip, the plateau of the
+    limiting shear stress of the lubricant at large slip (a Johnson-Tevaarwerk-type curve at fixed film).
+    A contact counts as sliding once the traction exceeds 90 % of its limit.
+    """
+
+    limiting: float
+    slip_speed_m_s: float
+
+    @property
+    def limiting_coefficient(self) -> float:
+        return self.limiting
+
+    def coefficient(self, slip_m_s, rolling_m_s):
+        return self.limiting * np.tanh(slip_m_s / self.slip_speed_m_s)
+
+    def is_sliding(self, slip_m_s, rolling_m_s):
+        return np.abs(slip_m_s) >= self.slip_speed_m_s * np.arctanh(0.9)
+
+
+@dataclass(frozen=True)
+class CoulombSliding:
+    """Sliding friction at a ball-ball or ball-pocket contact: ``mu = mu_s * clip(v / v_ref, -1, 1)``.
+
+    Linear micro-slip below ``v_ref`` (the contact sticks elastically), Coulomb above; for a lubricated
+    bearing the same law with a lubricated coefficient.
+    """
+
+    coulomb: float
+    reference_speed_m_s: float
+
+    def coefficient(self, sliding_m_s):
+        return self.coulomb * np.minimum(np.maximum(sliding_m_s / self.reference_speed_m_s, -1.0), 1.0)
+
+
+def race_traction(params: BearingParameters) -> RaceTraction:
+    """The ball-race traction law named by ``params.traction_model``."""
+    if params.traction_model == "dry":
+        return DryTraction(params.ball_race_friction, params.creep_coefficient, params.minimum_rolling_speed_m_s)
+    return EhlTraction(params.ehl_limiting_traction, params.ehl_slip_speed_m_s)
+
+
+def element_friction(params: BearingParameters) -> SlidingFriction:
+    """Friction at ball-ball contacts (full complement) or ball-pocket contacts (separator)."""
+    mu = params.ball_separator_friction if params.has_separator else params.ball_ball_friction
+    return CoulombSliding(mu, params.sliding_reference_speed_m_s)

@@ -1,0 +1,40 @@
+"""Shared pytest fixtures. rclpy is imported lazily so that the ROS-free tests never need it.
+
+Helpers (wait_for, ros_env, allocate_domain_id) live in test/ros_helpers.py: ``from ros_helpers import
+wait_for`` (test/ is on sys.path through pytest.ini).
+"""
+from __future__ import annotations
+
+import pytest
+
+from ros_helpers import UNSET_VARS, allocate_domain_id, ros_env_overrides
+
+
+@pytest.fixture
+def ros_domain(monkeypatch) -> int:
+    """Give this test its own ROS_DOMAIN_ID (1..101) with localhost-only discovery, in os.environ.
+
+    Must be set before rclpy.init: rcl reads both variables when a context is initialised.
+    Subprocesses started by the test inherit them. Restored after the test. Returns the id.
+    """
+    domain_id = allocate_domain_id()
+    for name, value in ros_env_overrides(domain_id).items():
+        monkeypatch.setenv(name, value)
+    for name in UNSET_VARS:
+        monkeypatch.delenv(name, raising=False)
+    return domain_id
+
+
+@pytest.fixture
+def ros_context(ros_domain):
+    """An initialised rclpy Context of its own on the test's domain; shut down after the test."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    try:
+        yield context
+    finally:
+        if context.ok():
+            rclpy.shutdown(context=context)
