@@ -148,7 +148,7 @@ def cmd_loads(params, args):
 
 
 def cmd_figures(args):
-    from bearing_ros.model.figures import write_all
+    from bearing_ros.figures import write_all
     paths = write_all(args.out)
     return "\n".join(str(p) for p in paths)
 

@@ -22,41 +22,48 @@ elliptical point contact (Harris, *Rolling Bearing Analysis*, ch. 6; Johnson, *C
 with the exact complete elliptic integrals; the Brewe-Hamrock approximations are available for comparison.
 Q = K delta^1.5 at each contact; the ball's two contacts in series give
 K = (K_I^(-2/3) + K_O^(-2/3))^(-3/2). For Table 1 (r = 3.4 mm, R = 40 mm, f = 0.52 at both races, E = 228 GPa,
-nu = 0.3): K_I = 2.65e10, K_O = 2.71e10, K = 9.44e9 N/m^1.5 (MODEL_NOTES quotes "of order 1.8e10" for K_I).
+nu = 0.3): K_I = 2.65e10, K_O = 2.71e10, K = 9.46e9 N/m^1.5 (MODEL_NOTES quotes "of order 1.8e10" for K_I).
 
 Race cross-section (:func:`race_section`). Geometry convention: the race is the ring R - d <= rho <= R of
-width w (Table 1: 35-40 mm x 20 mm; its polar inertia 2.58e-4 kg m^2 in Table 1 is that of this plain ring,
-2.6e-4 kg m^2 for steel, so the lands end at R, not above it), with the ball groove (radius f_I D) cut
-:data:`GROOVE_DEPTH_FRACTION` D = 0.2 D deep into its outer face. The ball contact is kept at the kinematic
-radius R of the paper (the true groove bottom is 1.36 mm lower; that changes the inner-contact curvature sum by
-0.3%). The ring's area, centroid radius (used as the ring's mean radius a) and second moment I are those of the
-grooved section (rectangle minus the circular segment of the groove); ``race_bending_thickness_m > 0`` instead
-gives a plain rectangular section of that thickness from the bore outwards. Table 1: groove 1.36 mm deep and
-5.57 mm wide, I = 1.85e-10 m^4 (equivalent rectangular thickness 4.81 mm), a = 37.36 mm.
+width w (Table 1: 35-40 mm x 20 mm). Table 1's race inertia, 2.58e-4 kg m^2, is that of this plain ring
+(2.6e-4 kg m^2 in steel); lands rising above R would make it about 3.2e-4. So the ball groove, radius f_I D, is
+cut :data:`GROOVE_DEPTH_FRACTION` D = 0.2 D deep into the outer face (deep-groove bearings: 0.18-0.25 D), and
+the thinnest section, under the groove bottom, is d - 0.2 D = 3.64 mm. The ball contact stays at the paper's
+kinematic radius R (the groove bottom is really 1.36 mm lower; that changes the inner curvature sum by 0.3%).
+The ring's area, centroid radius (used as its mean radius a) and second moment I are those of the grooved
+section (rectangle minus the circular segment of the groove), because the lands beside the groove (72% of the
+width) bend with the rest of the ring. ``race_bending_thickness_m > 0`` instead gives a plain rectangle of that
+thickness, measured outwards from the bore. Table 1: groove 1.36 mm deep, 5.57 mm wide; I = 1.865e-10 m^4
+(equivalent rectangular thickness 4.82 mm); a = 37.39 mm.
 
 Ring compliance (:class:`RaceRing`): for a unit outward radial point load at phi on a free ring of mean radius
-a, the radial displacement is u(theta) = sum_n c_n cos(n (theta - phi)) with (curved beam, Love's kinematics
-plus Timoshenko shear; exact minimisation of the strain energy per harmonic)
+a, the radial displacement is u(theta) = sum_n c_n cos(n (theta - phi)), where (curved beam with Love's
+kinematics plus Timoshenko shear, strain energy minimised exactly for each harmonic)
 
     c_0 = a / (2 pi E A)                                                        (uniform expansion)
     c_n = [a^3 / (E I) + a / (E A) + n^2 a / (kappa G A)] / (pi (n^2 - 1)^2),  n >= 2
     n = 1: rigid-body translation, carried by the unknown e.
 
-For d / a ~ 0.13 the extension term is 0.1% of the bending term and negligible, but the shear term is not: it
-is n^2 h^2 E / (12 kappa G a^2) ~ 0.5% n^2 of the bending term, i.e. as large as bending at n ~ 15, the
-wavelength of the ball spacing; including it raises the peak ball load by about 10%. It also makes the series
-converge only as 1/n^2, so the shear asymptote (a / (pi kappa G A)) / n^2 is summed in closed form
-(sum_{n>=1} cos(n t)/n^2 = pi^2/6 - pi t/2 + t^2/4 on [0, 2 pi]) and the remainder, O(1/n^4), is truncated
-at :data:`DEFAULT_HARMONICS`; see the convergence test. The curved-beam (Winkler) correction to I is of order
-(h/a)^2 / 12 ~ 0.1% and is left out. The rotor load is taken as a point load: spreading it over the Hertz line
-contact with the rotor (half-width 1.3 mm at 2 kN, 2.9 mm at 10 kN for c = 0.75 mm) lowers the peak ball load
-by 0.8% / 3.4% (contact pressure 0.3% / 1.1%).
+At d/a ~ 0.13 the extension term is 0.1% of the bending term, which is negligible. The shear term is not
+negligible: it is n^2 h^2 E / (12 kappa G a^2) ~ 0.5% n^2 of the bending term, as large as bending at n ~ 15,
+the wavelength of the ball spacing. Including it raises the peak ball load by 5.5% at 2 kN and 7% at 10 kN.
+It also makes the series converge only as 1/n^2. So the asymptote of c_n to O(1/n^4) is summed in closed form
+(sum_{n>=1} cos(n t)/n^2 and /n^4 are Bernoulli polynomials in t), and only the O(1/n^6) remainder is
+truncated at :data:`DEFAULT_HARMONICS`; the convergence test checks this. The curved-beam (Winkler)
+correction to I is of order (h/a)^2 / 12 ~ 0.1% and is left out. The rotor load is a point load: spreading it
+over the Hertz line contact with the rotor (half-width 1.3 mm at 2 kN, 2.9 mm at 10 kN for c = 0.75 mm) would
+lower the peak ball load by 0.8% / 3.4% (contact pressure 0.3% / 1.1%). The axial (across-width) plate
+bending of the 20 mm wide race between the rotor line load and the central ball contact is not modelled; it
+would add compliance in series with each ball and spread the load slightly more.
 
-What the model gives for Table 1 (bearing A, 40 balls): rigid race 4.37 W/N (Stribeck); flexible race
-10.8 / 11.6 / 12.6 W/N at W = 2 / 4 / 10 kN, i.e. 2.5-2.9 times the rigid peak load, which is a peak contact
-pressure 1.36-1.42 times the rigid one (p_max ~ Q^(1/3)). The paper says "around twice" for the stress; a
-pressure ratio of 2 would need ball 0 to carry 0.87 W on its own (8 times the rigid peak), which no ring of
-realistic thickness on steel balls does; the ratio of peak ball *loads* is 2.5-2.9. See the module tests.
+What the model gives for Table 1 (bearing A, 40 balls, zero clearance). The rigid race peaks at 4.37 W/N
+(Stribeck). The flexible race peaks at 11.1 / 11.9 / 12.9 W/N at W = 2 / 4 / 10 kN: 2.5-3.0 times the rigid
+peak load, and ball 0 alone carries 28-32% of W. That is a peak contact pressure 1.37 / 1.39 / 1.44 times the
+rigid one (p_max ~ Q^(1/3)). It falls to 1.15-1.20 for d = 10 mm and 1.07-1.10 for d = 15 mm. Bearing C
+(30 balls): 1.34 / 1.37 / 1.41. The paper says "around twice" for the contact stress. A pressure ratio of 2
+would need ball 0 to carry 0.87 W by itself, 8 times the rigid peak, and this ring model gets there only with
+a race about 1 mm thick. The ratio of peak ball *loads*, 2.5-3.0, is "around twice". With zero clearance the
+ring's ovalisation also lightly loads the balls opposite the rotor (about 0.1 W/N each, about 1% of W).
 
 Speed (:class:`LoadTable`): the quasi-static solver calls :meth:`LoadTable.ball_loads` for every solve. A table
 of g(theta_j; W) = Q_j / W on a log-spaced W grid is built once per geometry (memory and disk cache, see
@@ -173,29 +180,15 @@ def _reduced_modulus_pa(params: BearingParameters) -> float:
     return params.youngs_modulus_pa / (2.0 * (1.0 - params.poisson_ratio ** 2))
 
 
-def hertz_contact(params: BearingParameters, race: str = "inner", method: str = "exact") -> HertzContact:
-    """Hertz point contact of one ball with the inner or outer race (see :class:`HertzContact`).
+def elliptic_contact(inv_rx_per_m: float, inv_ry_per_m: float, reduced_modulus_pa: float,
+                     method: str = "exact") -> tuple[float, float, float, float, float]:
+    """Hertz elliptical contact for curvature sums 1/R_x, 1/R_y (1/m) and E* (Pa), per unit load.
 
-    Inner race: convex radius R (``inner_race_radius_m``) and groove radius f_I D; outer race: concave radius
-    R + 2 r and groove radius f_O D. ``method="exact"`` uses the complete elliptic integrals;
-    ``method="brewe-hamrock"`` the Brewe-Hamrock (1977) approximations k = (R_y/R_x)^(2/pi),
-    E = 1 + (pi/2 - 1) R_x/R_y, K = pi/2 + (pi/2 - 1) ln(R_y/R_x), accurate to a few per cent.
+    Returns (m, a_1, b_1, p_1, K): m = 1 - (b/a)^2, the semi-axes a_1 >= b_1 (m) and the peak pressure p_1 (Pa)
+    at Q = 1 N (they scale as Q^(1/3)), and K (N/m^1.5) in Q = K delta^1.5. Equations in :class:`HertzContact`
+    (``"exact"``) or the Brewe-Hamrock approximations (``"brewe-hamrock"``).
     """
-    r = params.ball_radius_m
-    if race == "inner":
-        race_radius = params.inner_race_radius_m
-        conformity = params.inner_groove_conformity
-    elif race == "outer":
-        race_radius = -(params.inner_race_radius_m + 2.0 * r)
-        conformity = params.outer_groove_conformity
-    else:
-        raise ValueError(f"race must be 'inner' or 'outer', not {race!r}")
-    groove = conformity * 2.0 * r
-    inv_rx = 1.0 / r + 1.0 / race_radius
-    inv_ry = 1.0 / r - 1.0 / groove
-    if inv_rx <= 0 or inv_ry <= 0:
-        raise ValueError("non-positive curvature sum: the groove or race conforms more closely than the ball")
-    e_star = _reduced_modulus_pa(params)
+    inv_rx, inv_ry, e_star = inv_rx_per_m, inv_ry_per_m, reduced_modulus_pa
     if method == "exact":
         a_coef = 0.5 * min(inv_rx, inv_ry)
         b_coef = 0.5 * max(inv_rx, inv_ry)
@@ -208,7 +201,9 @@ def hertz_contact(params: BearingParameters, race: str = "inner", method: str = 
             def curvature_ratio(m_):
                 k_, e_ = ellipk(m_), ellipe(m_)
                 return (e_ / (1.0 - m_) - k_) / (k_ - e_) - ratio
-            m = brentq(curvature_ratio, 1e-14, 1.0 - 1e-15, xtol=1e-17, rtol=1e-15, maxiter=500)
+            # B/A = 1 + 3m/4 + O(m^2) for small m: bracket below the root without evaluating K - E at m ~ 0
+            m_low = min(0.5 * (ratio - 1.0), 0.5)
+            m = brentq(curvature_ratio, m_low, 1.0 - 1e-15, xtol=1e-17, rtol=1e-15, maxiter=500)
             big_k, big_e = float(ellipk(m)), float(ellipe(m))
             kme_over_m = (big_k - big_e) / m
         a1 = (3.0 * kme_over_m / (2.0 * math.pi * e_star * a_coef)) ** (1.0 / 3.0)   # a at Q = 1 N
@@ -235,6 +230,32 @@ def hertz_contact(params: BearingParameters, race: str = "inner", method: str = 
         stiffness = delta1 ** -1.5
     else:
         raise ValueError(f"method must be 'exact' or 'brewe-hamrock', not {method!r}")
+    return m, a1, b1, p1, stiffness
+
+
+def hertz_contact(params: BearingParameters, race: str = "inner", method: str = "exact") -> HertzContact:
+    """Hertz point contact of one ball with the inner or outer race (see :class:`HertzContact`).
+
+    Inner race: convex radius R (``inner_race_radius_m``) and groove radius f_I D; outer race: concave radius
+    R + 2 r and groove radius f_O D. ``method="exact"`` uses the complete elliptic integrals;
+    ``method="brewe-hamrock"`` the Brewe-Hamrock (1977) approximations k = (R_y/R_x)^(2/pi),
+    E = 1 + (pi/2 - 1) R_x/R_y, K = pi/2 + (pi/2 - 1) ln(R_y/R_x), accurate to a few per cent.
+    """
+    r = params.ball_radius_m
+    if race == "inner":
+        race_radius = params.inner_race_radius_m
+        conformity = params.inner_groove_conformity
+    elif race == "outer":
+        race_radius = -(params.inner_race_radius_m + 2.0 * r)
+        conformity = params.outer_groove_conformity
+    else:
+        raise ValueError(f"race must be 'inner' or 'outer', not {race!r}")
+    groove = conformity * 2.0 * r
+    inv_rx = 1.0 / r + 1.0 / race_radius
+    inv_ry = 1.0 / r - 1.0 / groove
+    if inv_rx <= 0 or inv_ry <= 0:
+        raise ValueError("non-positive curvature sum: the groove or race conforms more closely than the ball")
+    m, a1, b1, p1, stiffness = elliptic_contact(inv_rx, inv_ry, _reduced_modulus_pa(params), method)
     return HertzContact(race=race, ball_radius_m=r, race_radius_m=race_radius, groove_radius_m=groove,
                         rx_m=1.0 / inv_rx, ry_m=1.0 / inv_ry, eccentricity_sq=m, stiffness_n_m1_5=stiffness,
                         semi_major_per_cbrt_n_m=a1, semi_minor_per_cbrt_n_m=b1, pressure_per_cbrt_n_pa=p1,
@@ -320,6 +341,12 @@ def _sum_cos_over_n2(t: np.ndarray) -> np.ndarray:
     return math.pi ** 2 / 6.0 - math.pi * t / 2.0 + t * t / 4.0
 
 
+def _sum_cos_over_n4(t: np.ndarray) -> np.ndarray:
+    """sum_{n>=1} cos(n t) / n^4 = pi^4/90 - pi^2 t^2/12 + pi t^3/12 - t^4/48 for t in [0, 2 pi]."""
+    t = np.mod(t, 2.0 * math.pi)
+    return math.pi ** 4 / 90.0 - math.pi ** 2 * t * t / 12.0 + math.pi * t ** 3 / 12.0 - t ** 4 / 48.0
+
+
 class RaceRing:
     """Radial Green's function of the free inner-race ring (curved beam with bending, extension and shear).
 
@@ -328,8 +355,10 @@ class RaceRing:
 
         G(theta) = c_0 + sum_{n>=2} c_n cos(n theta)   (c_n in the module docstring).
 
-    ``shear`` / ``extension`` switch those terms (for checks against Euler-Bernoulli ring formulas);
-    ``tail`` sums the 1/n^2 shear asymptote in closed form (off: plain truncation at ``harmonics``).
+    ``shear`` / ``extension`` switch those terms (for checks against Euler-Bernoulli ring formulas).
+    ``tail``: the asymptote of c_n, s/n^2 + (b + 2 s)/n^4 (s shear, b bending + extension coefficient), is
+    summed in closed form for all n >= 2 and only the O(1/n^6) remainder is truncated at ``harmonics``
+    (off: plain truncation of the series at ``harmonics``).
     """
 
     def __init__(self, params: BearingParameters, harmonics: int = DEFAULT_HARMONICS, *, shear: bool = True,
@@ -345,15 +374,17 @@ class RaceRing:
         self.bending = a ** 3 / (e * sec.second_moment_m4) / math.pi
         self.membrane = a / (e * sec.area_m2) / math.pi if extension else 0.0
         self.shear = a / (SHEAR_COEFFICIENT * g_mod * sec.area_m2) / math.pi if shear else 0.0
-        # n = 0 (uniform expansion): u = q0 a^2 / (E A) with q0 = 1 / (2 pi a); kept even without 'extension'
-        # would be infinite, so use the membrane term always for n = 0.
-        self.c0 = a / (2.0 * math.pi * e * sec.area_m2)
-        self.tail = tail and shear
+        # n = 0 (uniform expansion): u = q0 a^2 / (E A) with q0 = 1 / (2 pi a) (0 for an inextensible ring)
+        self.c0 = a / (2.0 * math.pi * e * sec.area_m2) if extension else 0.0
+        self.tail = tail
         n = np.arange(2, self.harmonics + 1, dtype=float)
         m = (n * n - 1.0) ** 2
-        coef = (self.bending + self.membrane) / m + self.shear * n * n / m
+        flexural = self.bending + self.membrane
+        coef = flexural / m + self.shear * n * n / m
+        self._tail2 = self.shear
+        self._tail4 = flexural + 2.0 * self.shear
         if self.tail:
-            coef = coef - self.shear / (n * n)
+            coef = coef - self._tail2 / n ** 2 - self._tail4 / n ** 4
         self._n = n
         self._coef = coef
 
@@ -361,8 +392,9 @@ class RaceRing:
         """G(theta), m/N (see the class docstring)."""
         theta = np.atleast_1d(np.asarray(theta_rad, dtype=float))
         g = self.c0 + np.cos(np.outer(theta, self._n)) @ self._coef
-        if self.tail:
-            g = g + self.shear * (_sum_cos_over_n2(theta) - np.cos(theta))
+        if self.tail:   # closed-form sums over n >= 2 (the n = 1 terms taken out)
+            g = g + self._tail2 * (_sum_cos_over_n2(theta) - np.cos(theta))
+            g = g + self._tail4 * (_sum_cos_over_n4(theta) - np.cos(theta))
         return g
 
     def compliance_matrix(self, ball_count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -449,6 +481,7 @@ class _Model:
         self.n = n = params.ball_count
         self.theta = 2.0 * math.pi * np.arange(n) / n
         self.cos = np.cos(self.theta)
+        self.cos[np.abs(self.cos) < 1e-12] = 0.0      # balls at exactly +-90 degrees: cos = 0, not 6e-17
         self.inner = hertz_contact(params, "inner")
         self.outer = hertz_contact(params, "outer")
         self.k = series_stiffness(self.inner.stiffness_n_m1_5, self.outer.stiffness_n_m1_5)
@@ -471,7 +504,7 @@ class _Model:
         else:
             def f(e_):
                 return float(np.dot(k * np.clip(e_ * cos - gap, 0.0, None) ** 1.5, cos)) - w
-            hi = gap + (w / k) ** (2.0 / 3.0)                               # ball 0 alone carries W here
+            hi = gap + 1.01 * (w / k) ** (2.0 / 3.0)                        # ball 0 alone carries > W here
             e = brentq(f, gap, hi, xtol=1e-18, rtol=1e-15, maxiter=300)
             iterations = 1
         u = e * cos
@@ -480,71 +513,133 @@ class _Model:
         return self._result(q, w, e, u, residual, iterations)
 
     # --- flexible race ---------------------------------------------------------------------------
+    def _ring_stiffness(self) -> np.ndarray:
+        """Kr: stiffness of the ring at the ball nodes, the pseudo-inverse of C without the rigid modes.
+
+        C is circulant, C = F diag(c_m) F^-1 with c_m the DFT of G(theta_j); Kr has eigenvalues 1 / c_m except
+        0 for m = 1, N - 1 (the rigid translations, whose content cos(theta_j), sin(theta_j) is exactly m = +-1).
+        """
+        if getattr(self, "_kr", None) is None:
+            c_m = np.real(np.fft.fft(self.g_load))
+            c_m[1] = c_m[-1] = np.inf
+            if np.any(c_m <= 0):
+                raise LoadDistributionError("ring compliance is not positive definite (check the race section)")
+            column = np.real(np.fft.ifft(1.0 / c_m))
+            idx = (np.arange(self.n)[:, None] - np.arange(self.n)[None, :]) % self.n
+            self._kr = column[idx]
+            sin = np.sin(self.theta)
+            self._rigid = (2.0 / self.n) * (np.outer(self.cos, self.cos) + np.outer(sin, sin))
+        return self._kr
+
     def flexible(self, w: float, start: np.ndarray | None = None, tol: float = 1e-12,
                  max_iterations: int = 100) -> LoadDistribution:
-        """Flexible ring: Newton on x = (u_0..u_{N-1}, e) for
+        """Flexible ring: solve, for the ring displacements u_j at the balls and the race translation e,
 
             R_u = u - e cos(theta) - W g_load + C Q(u) = 0,   Q(u) = K [u - P_d/2]_+^1.5
             R_e = sum_j Q_j cos(theta_j) - W = 0
 
-        (ball compression from ring displacement, compression-only Hertz, equilibrium). The Jacobian is
-        [[I + C diag(k_j), -cos], [(k cos)^T, 0]] with k_j = 1.5 K [delta_j]_+^0.5. Started from the rigid-race
-        solution (or ``start``), damped by backtracking on the scaled residual norm; converged when
-        max(|R_u| / delta_ref, |R_e| / W) < tol with delta_ref = (W / K)^(2/3). The loaded set is whatever
-        [.]_+ makes it: unloaded balls have Q = 0 exactly and a gap delta_j <= 0.
+        (ball compression from ring displacement, compression-only Hertz, equilibrium), with C[j, k] =
+        G(theta_j - theta_k) and g_load[j] = G(theta_j).
+
+        Phase 1 minimises the total potential energy, which is convex in u:
+        Pi(u) = 1/2 u^T Kr u + sum_j (2/5) K [u_j - P_d/2]_+^2.5 - W u_0 (Kr: :meth:`_ring_stiffness`), by
+        Newton's method with an Armijo line search (globally convergent; its stationary point is the solution
+        of the equations above) down to an energy gradient of 1e-9 W. Phase 2 polishes with Newton steps on the better-conditioned compliance form,
+        Jacobian [[I + C diag(k_j), -cos], [(k cos)^T, 0]], k_j = 1.5 K [delta_j]_+^0.5. Converged when
+        max(|R_u| / delta_ref, |R_e| / W) < tol, delta_ref = (W / K)^(2/3) (floored at the rounding level of
+        u). Unloaded balls have Q = 0 exactly and a gap delta_j <= 0. ``start``: (u, e) to start from
+        (default: the rigid-race solution).
         """
         n, k, gap, cos = self.n, self.k, self.gap, self.cos
         if w == 0.0:
             return self._result(np.zeros(n), w, 0.0, np.zeros(n), 0.0, 0)
         c_mat, g_load = self.c_matrix, self.g_load
+        kr = self._ring_stiffness()
+        rigid_proj = self._rigid
         delta_ref = (w / k) ** (2.0 / 3.0)
         if start is None:
-            rig = self.rigid(w)
-            x = np.append(rig.ring_displacement_m, rig.race_displacement_m)
+            u = self.rigid(w).ring_displacement_m.copy()
         else:
-            x = np.array(start, dtype=float)
+            u = np.array(start, dtype=float)[:n].copy()
+        load = np.zeros(n)
+        load[0] = w
 
-        def residual(x_):
-            u_, e_ = x_[:n], x_[n]
+        def energy(u_):
+            d_ = np.clip(u_ - gap, 0.0, None)
+            uf = u_ - rigid_proj @ u_
+            return 0.5 * float(uf @ (kr @ uf)) + 0.4 * k * float(np.sum(d_ ** 2.5)) - w * float(u_[0])
+
+        def gradient(u_):
+            d_ = np.clip(u_ - gap, 0.0, None)
+            uf = u_ - rigid_proj @ u_
+            return kr @ uf + k * d_ ** 1.5 - load, d_
+
+        iterations = 0
+        mu = 1e-9 * float(np.max(np.diag(kr)))
+        pi0 = energy(u)
+        grad, d = gradient(u)
+        while float(np.max(np.abs(grad))) > 1e-9 * w and iterations < max_iterations:
+            iterations += 1
+            hess = kr + np.diag(1.5 * k * np.sqrt(d)) + mu * rigid_proj
+            step = np.linalg.solve(hess, -grad)
+            slope = float(grad @ step)
+            if slope >= 0:
+                break
+            t = 1.0
+            roundoff = 1e-14 * (abs(pi0) + w * float(np.max(np.abs(u))))
+            accepted = False
+            while t >= 1e-10:
+                u_new = u + t * step
+                pi_new = energy(u_new)
+                if pi_new <= pi0 + 1e-4 * t * slope:
+                    accepted = True
+                    break
+                if abs(pi_new - pi0) <= roundoff:       # energy flat to rounding: judge by the gradient
+                    grad_new, _ = gradient(u_new)
+                    accepted = float(np.max(np.abs(grad_new))) < float(np.max(np.abs(grad)))
+                    break
+                t *= 0.5
+            if not accepted:
+                break                                   # at rounding level: phase 2 decides
+            u, pi0 = u_new, pi_new
+            grad, d = gradient(u)
+
+        # phase 2: compliance form
+        def residual(u_, e_):
             q_ = k * np.clip(u_ - gap, 0.0, None) ** 1.5
             r_ = np.empty(n + 1)
             r_[:n] = (u_ - e_ * cos - w * g_load + c_mat @ q_) / delta_ref
             r_[n] = (float(np.dot(q_, cos)) - w) / w
             return r_, q_
 
-        r, q = residual(x)
+        q = k * np.clip(u - gap, 0.0, None) ** 1.5
+        e = (2.0 / n) * float(cos @ (u - w * g_load + c_mat @ q))
+        r, q = residual(u, e)
         norm = float(np.max(np.abs(r)))
+        floor = max(tol, 64.0 * np.finfo(float).eps * (float(np.max(np.abs(u))) + gap) / delta_ref)
         jac = np.zeros((n + 1, n + 1))
-        iterations = 0
-        while norm > tol:
-            if iterations >= max_iterations:
-                raise LoadDistributionError(
-                    f"flexible-race ball loads did not converge at W = {w:g} N: residual {norm:.3g} after "
-                    f"{iterations} Newton iterations")
-            iterations += 1
-            stiff = 1.5 * k * np.sqrt(np.clip(x[:n] - gap, 0.0, None))
-            jac[:n, :n] = c_mat * stiff[None, :]
-            jac[:n, :n] += np.eye(n)
-            jac[:n, :n] /= delta_ref
+        for _ in range(12):
+            if norm <= floor:
+                break
+            stiff = 1.5 * k * np.sqrt(np.clip(u - gap, 0.0, None))
+            jac[:n, :n] = (np.eye(n) + c_mat * stiff[None, :]) / delta_ref
             jac[:n, n] = -cos / delta_ref
             jac[n, :n] = stiff * cos / w
-            jac[n, n] = 0.0
             try:
                 step = np.linalg.solve(jac, -r)
             except np.linalg.LinAlgError:
-                step = np.linalg.lstsq(jac, -r, rcond=None)[0]
-            t = 1.0
-            merit = float(np.dot(r, r))
-            while True:
-                x_new = x + t * step
-                r_new, q_new = residual(x_new)
-                merit_new = float(np.dot(r_new, r_new))
-                if merit_new <= (1.0 - 1e-4 * t) * merit or t < 1e-6:
-                    break
-                t *= 0.5
-            x, r, q = x_new, r_new, q_new
-            norm = float(np.max(np.abs(r)))
-        u, e = x[:n], float(x[n])
+                break
+            u_new, e_new = u + step[:n], e + step[n]
+            r_new, q_new = residual(u_new, e_new)
+            norm_new = float(np.max(np.abs(r_new)))
+            iterations += 1
+            if not norm_new < norm:
+                break
+            u, e, r, q, norm = u_new, e_new, r_new, q_new, norm_new
+        if norm > max(floor, 1e3 * tol):
+            raise LoadDistributionError(
+                f"flexible-race ball loads did not converge at W = {w:g} N: residual {norm:.3g} after "
+                f"{iterations} Newton iterations")
         return self._result(q, w, e, u, norm, iterations)
 
     def solve(self, w: float, start: np.ndarray | None = None) -> LoadDistribution:
@@ -615,9 +710,10 @@ class LoadTable:
     sum_j Q_j cos(theta_j) = W to rounding. Outside the grid:
 
     - W = 0: zeros; W < 0 or not finite: ValueError;
-    - 0 < W < W_min (1 N): the shape g at W_min (loads that small are negligible; for zero clearance the shape
-      tends to the rigid-race shape as W -> 0, from which g(1 N) differs by well under 1% of the peak);
-    - W > W_max (2e5 N, far beyond the elastic range of these contacts): solved directly (about 1 ms).
+    - 0 < W < W_min (1 N) or W > W_max (2e5 N, far beyond the elastic range of these contacts): solved
+      directly (:func:`solve_load_distribution`, about 0.6 ms), so the answer is right but slow there. (The shape
+      does change below 1 N: as W -> 0 the balls soften relative to the ring, Q^(1/3) stiffening, and g drifts
+      slowly towards the rigid-race shape; for Table 1 the peak is 5.97 W/N at 1 N, 11.1 W/N at 2 kN.)
     """
 
     def __init__(self, key: str, mounting: str, theta_rad: np.ndarray, force_grid_n: np.ndarray,
@@ -659,20 +755,21 @@ class LoadTable:
                 return np.zeros(self.ball_count)
             raise ValueError(f"contact_force_n must be a finite force >= 0 N, not {contact_force_n!r}")
         if w <= self._w0:
+            if w < self._w0:
+                return self._direct(w)
             g = self._rows[0]
         elif w >= self._w1:
-            if w == self._w1:
-                g = self._rows[-1]
-            else:
+            if w > self._w1:
                 return self._direct(w)
+            g = self._rows[-1]
         else:
             t = (math.log(w) - self._x0) * self._inv_dx
             i = int(t)
             if i >= self._last:
                 i = self._last - 1
             g = self._rows[i] + (t - i) * self._diffs[i]
-        q = g * w
-        return q * (w / float(self._cos @ q))
+        # rows satisfy cos . g = 1, kept by the interpolation; dividing by it removes the rounding
+        return g * (w / float(self._cos @ g))
 
     def max_contact_pressure_pa(self, contact_force_n: float) -> float:
         """Peak Hertz pressure at the inner contact over the balls, Pa."""
@@ -683,8 +780,8 @@ class LoadTable:
         if not math.isfinite(w):
             raise ValueError(f"contact_force_n must be a finite force >= 0 N, not {w!r}")
         if self.params is None:
-            raise ValueError(f"W = {w:g} N is above the table ({self._w1:g} N) and the table has no parameters "
-                             "to solve it directly")
+            raise ValueError(f"W = {w:g} N is outside the table ({self._w0:g}-{self._w1:g} N) and the table has "
+                             "no parameters to solve it directly")
         return solve_load_distribution(self.params, w, self.mounting).ball_load_n
 
     # --- persistence -----------------------------------------------------------------------------

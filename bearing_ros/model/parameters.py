@@ -141,8 +141,9 @@ class BearingParameters:
         "", 0.5, 0.7, low_inclusive=False, description="outer groove radius / ball diameter",
         source="Harris, Rolling Bearing Analysis: typical deep-groove value"))
     race_bending_thickness_m: float = _f(0.0, FieldSpec(
-        "m", 0.0, 0.5, description="ring thickness used for bending stiffness; 0 = inner_race_thickness_m minus "
-        "the groove depth (see load_distribution)", source="chosen"))
+        "m", 0.0, 0.5, description="ring thickness used for bending stiffness (a plain rectangle from the bore "
+        "outwards); 0 = automatic: the grooved section, the inner_race_thickness_m ring less a 0.2 D deep ball "
+        "groove (see load_distribution.race_section)", source="chosen"))
     internal_clearance_m: float = _f(0.0, FieldSpec(
         "m", 0.0, 1e-3, description="radial internal clearance between balls and races",
         source="chosen: zero clearance, as in the Stribeck reference"))

@@ -175,42 +175,104 @@ class QuasiStaticSolver:
         return dict(w_roll=speed * self.R / (2 * self.r), f=force_scale,
                     a_max=max(p.max_acceleration(force), 1e-9), wc=self.kappa * speed, locked=locked)
 
-    def _physics(self, x, speed, force, P_I, sc):
-        """All contact quantities for scaled state ``x``; returns a dict of per-ball arrays and globals."""
+    # --- residual and Jacobian ---------------------------------------------------------------------------
+    #: False: Newton uses the colored finite-difference Jacobian (:meth:`jacobian_fd`) instead of the analytic one.
+    analytic_jacobian = True
+
+    def _kernel(self, x, speed, P_I, sc):
+        """One evaluation of the contact quantities for scaled state ``x`` (the physics of eqs. 1-9).
+
+        Returns a tuple of arrays and floats used by :meth:`_physics`, :meth:`_residual_from` and
+        :meth:`_jacobian_from`. The ball-race contacts are stacked as (2, N) arrays: row 0 the inner race,
+        row 1 the outer race.
+        """
         n = self.n
+        r, Rp = self.r, self.Rp
         w = x[:n] * sc["w_roll"]
         H = x[n:2 * n] * sc["f"]
         if sc["locked"]:
             acc = 0.0
-            drive = x[2 * n] * sc["f"]
+            drive = float(x[2 * n]) * sc["f"]
         else:
-            acc = x[2 * n] * sc["a_max"]
+            acc = float(x[2 * n]) * sc["a_max"]
             drive = sc["f"]
-        wc = x[2 * n + 1] * sc["wc"]
-        wc_dot = acc * wc / speed
-        R, r, Rp = self.R, self.r, self.Rp
+        wc = float(x[2 * n + 1]) * sc["wc"]
+        rw = r * w
+        r_wwc = r * (w + wc)
         if self.sep:
-            v_el = r * (w + wc)
-            F = np.abs(H) * self.friction.coefficient(v_el)
-            radial_extra = np.sign(H) * F
+            v_el = r_wwc
+            f = self.friction.coefficient(v_el)
+            F = np.abs(H) * f
+            H_back = F_back = None
+            radial_extra = H * f          # == sign(H) |H| f exactly
         else:
             v_el = r * (w + w[self.ahead]) + self.chord_speed_factor * wc
-            F = H * self.friction.coefficient(v_el)
+            f = self.friction.coefficient(v_el)
+            F = H * f
             F_back = F[self.behind]
-            radial_extra = self.sin_h * (H[self.behind] + H) + self.cos_h * (F_back - F)
-        P_O = np.maximum(P_I + self.mb * Rp * wc ** 2 + radial_extra, 0.0)
-        dv_I = speed * R - Rp * wc - r * w
-        u_I = 0.5 * ((speed - wc) * R + r * (w + wc))
-        dv_O = r * w - Rp * wc
-        u_O = 0.5 * ((R + 2 * r) * wc + r * (w + wc))
-        T_I = P_I * self.traction.coefficient(dv_I, u_I)
-        T_O = P_O * self.traction.coefficient(dv_O, u_O)
-        w_dot = acc * w / speed + wc * (w - w[self.behind]) / self.alpha
-        return dict(w=w, H=H, acc=acc, drive=drive, wc=wc, wc_dot=wc_dot, v_el=v_el, F=F, P_O=P_O, dv_I=dv_I, u_I=u_I,
-                    dv_O=dv_O, u_O=u_O, T_I=T_I, T_O=T_O, w_dot=w_dot)
+            H_back = H[self.behind]
+            radial_extra = self.sin_h * (H_back + H) + self.cos_h * (F_back - F)
+        P_O_raw = (P_I + self.mb * Rp * wc ** 2) + radial_extra
+        slip = np.empty((2, n))
+        np.subtract(speed * self.R - Rp * wc, rw, out=slip[0])         # dv_I
+        np.subtract(rw, Rp * wc, out=slip[1])                          # dv_O
+        rolling = np.empty((2, n))
+        np.add((speed - wc) * self.R, r_wwc, out=rolling[0])           # 2 u_I
+        np.add((self.R + 2 * r) * wc, r_wwc, out=rolling[1])           # 2 u_O
+        rolling *= 0.5
+        load = np.empty((2, n))
+        load[0] = P_I
+        np.maximum(P_O_raw, 0.0, out=load[1])
+        w_back = w[self.behind]
+        return (w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back)
+
+    def _traction_of(self, k):
+        """Race tractions (2, N) from the kernel tuple."""
+        mu = self.traction.coefficient(k[12], k[13])
+        return k[11] * mu
+
+    def _physics(self, x, speed, force, P_I, sc):
+        """All contact quantities for scaled state ``x``; returns a dict of per-ball arrays and globals."""
+        k = self._kernel(x, speed, P_I, sc)
+        w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back = k
+        T = self._traction_of(k)
+        w_dot = acc * w / speed + wc * (w - w_back) / self.alpha
+        return dict(w=w, H=H, acc=acc, drive=drive, wc=wc, wc_dot=acc * wc / speed, v_el=v_el, F=F, P_O=load[1],
+                    dv_I=slip[0], u_I=rolling[0], dv_O=slip[1], u_O=rolling[1], T_I=T[0], T_O=T[1], w_dot=w_dot)
+
+    def _residual_from(self, k, T, speed, sc, open_contact):
+        """Scaled residual [spin (N), orbit (N), race, closure] from the kernel tuple and the tractions."""
+        n = self.n
+        w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back = k
+        inv_f = 1.0 / sc["f"]
+        r = self.r
+        T_I, T_O = T[0], T[1]
+        res = np.empty(2 * n + 2)
+        # Ib w_dot / r = (Ib / r) (acc / speed) w + (Ib / r) (wc / alpha) (w - w_(j-1))
+        ib_r = self.Ib / r
+        spin = (ib_r * acc / speed) * w + (ib_r * wc / self.alpha) * (w - w_back) - (T_I - T_O)
+        wc_dot = acc * wc / speed
+        if self.sep:
+            spin += F
+            np.multiply(spin, inv_f, out=res[:n])
+            orbit = (T_I + T_O) + H
+        else:
+            FF = F_back + F
+            spin += FF
+            np.multiply(spin, inv_f, out=res[:n])
+            orbit = (T_I + T_O) + (self.cos_h * (H_back - H) - self.sin_h * FF)
+        np.multiply(orbit, -inv_f, out=res[n:2 * n])
+        res[n:2 * n] += self.mb * self.Rp * wc_dot * inv_f
+        res[2 * n] = (self.II * acc - self.Rb * drive + self.R * float(np.add.reduce(T_I))) / (self.R * sc["f"])
+        if self.sep:
+            res[2 * n + 1] = (self.Ic * wc_dot + self.Rp * float(np.add.reduce(H)) + r * float(np.add.reduce(F))) / (
+                self.Rp * sc["f"])
+        else:
+            res[2 * n + 1] = H[open_contact] * inv_f
+        return res
 
     def _local_residuals(self, q, sc):
-        """Spin (eq. 1) and orbit (eq. 2) residuals per ball, scaled."""
+        """Spin (eq. 1) and orbit (eq. 2) residuals per ball, scaled (from a :meth:`_physics` dict)."""
         r = self.r
         if self.sep:
             spin = self.Ib * q["w_dot"] - r * (q["T_I"] - q["T_O"]) + r * q["F"]
@@ -231,12 +293,184 @@ class QuasiStaticSolver:
         return race, closure
 
     def residual(self, x, speed, force, P_I, sc, open_contact):
-        q = self._physics(x, speed, force, P_I, sc)
-        spin, orbit = self._local_residuals(q, sc)
-        race, closure = self._global_residuals(q, force, sc, open_contact)
-        return np.concatenate([spin, orbit, [race, closure]])
+        k = self._kernel(x, speed, P_I, sc)
+        return self._residual_from(k, self._traction_of(k), speed, sc, open_contact)
+
+    def _evaluate(self, x, speed, P_I, sc, open_contact):
+        """(scaled residual, kernel tuple): the tuple lets :meth:`_jacobian_at` build J without re-evaluating."""
+        k = self._kernel(x, speed, P_I, sc)
+        return self._residual_from(k, self._traction_of(k), speed, sc, open_contact), k
+
+    def _jacobian_at(self, k, speed, sc, open_contact):
+        mu, d_slip, d_rolling = self.traction.derivatives(k[12], k[13])
+        return self._jacobian_from(k, mu, d_slip, d_rolling, speed, sc, open_contact)
 
     def jacobian(self, x, speed, force, P_I, sc, open_contact, base=None):
+        """Analytic Jacobian d residual / d x of the scaled residual (``base`` is accepted and ignored).
+
+        At the kinks of the laws (Coulomb caps, the rolling-speed floor, ``max(P_O, 0)``, ``|H|``) it is the
+        derivative of the active branch; at ``H_j = 0`` exactly (separator) the right derivative.
+        """
+        return self._jacobian_at(self._kernel(x, speed, P_I, sc), speed, sc, open_contact)
+
+    # Layout of the analytic Jacobian: every per-ball derivative fills one row of a (K, N) block ``V`` whose
+    # row k holds the entries J[row_k(j), col_k(j)], j = 0..N-1; one scatter J.flat[index] = V.ravel() builds J.
+    # (row block, row shift, column block, column shift): blocks 0 spin, 1 orbit, 2 race row, 3 closure row for
+    # rows; 0 spins, 1 forces, 2 the x[2N] column, 3 the cage column for columns.
+    _FULL_LAYOUT = ((0, 0, 0, -1), (0, 0, 0, 0), (0, 0, 0, 1), (0, 0, 1, -1), (0, 0, 1, 0), (0, 0, 2, 0), (0, 0, 3, 0),
+                    (1, 0, 0, -1), (1, 0, 0, 0), (1, 0, 0, 1), (1, 0, 1, -1), (1, 0, 1, 0), (1, 0, 2, 0), (1, 0, 3, 0),
+                    (2, 0, 0, 0))
+    _SEP_LAYOUT = ((0, 0, 0, -1), (0, 0, 0, 0), (0, 0, 1, 0), (0, 0, 2, 0), (0, 0, 3, 0),
+                   (1, 0, 0, 0), (1, 0, 1, 0), (1, 0, 2, 0), (1, 0, 3, 0),
+                   (2, 0, 0, 0), (3, 0, 0, 0), (3, 0, 1, 0))
+
+    def _jacobian_layout(self):
+        layout = getattr(self, "_layout_cache", None)
+        if layout is None:
+            n = self.n
+            m = 2 * n + 2
+            j = np.arange(n)
+            spec = self._SEP_LAYOUT if self.sep else self._FULL_LAYOUT
+            index = np.empty((len(spec), n), dtype=np.intp)
+            for kk, (rb, rs, cb, cs) in enumerate(spec):
+                rows = (j + rs) % n + rb * n if rb < 2 else np.full(n, 2 * n + rb - 2)
+                cols = (j + cs) % n + cb * n if cb < 2 else np.full(n, 2 * n + cb - 2)
+                index[kk] = rows * m + cols
+            if len(np.unique(index)) != index.size:   # N < 3 would alias the band: not a valid ring anyway
+                raise ValueError("ball count too small for the banded Jacobian layout")
+            layout = self._layout_cache = (spec, index.ravel(), [(s[0], s[2]) for s in spec])
+        return layout
+
+    def _entry_scales(self, sc):
+        """Per-row factors of V: (row scale) x (column scale) of the scaled residual and state."""
+        key = (sc["w_roll"], sc["f"], sc["a_max"], sc["wc"], sc["locked"])
+        cache = getattr(self, "_scale_cache", None)
+        if cache is not None and cache[0] == key:
+            return cache[1]
+        spec, _, blocks = self._jacobian_layout()
+        f = sc["f"]
+        row_scale = (1.0 / f, 1.0 / f, 1.0 / f, 1.0 / (self.Rp * f))   # spin rows already divided by r
+        col_scale = (sc["w_roll"], f, f if sc["locked"] else sc["a_max"], sc["wc"])
+        scales = np.array([row_scale[rb] * col_scale[cb] for rb, cb in blocks])[:, None]
+        self._scale_cache = (key, scales)
+        return scales
+
+    def _jacobian_from(self, k, mu, d_slip, d_rolling, speed, sc, open_contact):
+        """Analytic Jacobian of the scaled residual from one kernel evaluation (see the module docstring)."""
+        n = self.n
+        m = 2 * n + 2
+        w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back = k
+        r, R, Rp, mb = self.r, self.R, self.Rp, self.mb
+        # race traction at fixed normal load: E_w = d T / d w_j, E_c = d T / d w_c (rows: inner, outer)
+        # d dv_I/dw = -r, d dv_O/dw = r, d u/dw = r/2;  d dv/dw_c = -Rp, d u_I/dw_c = (r - R)/2, d u_O/dw_c = (R + 3r)/2
+        if isinstance(d_rolling, float) and d_rolling == 0.0:
+            E_w = load * (self._slip_sign_r() * d_slip)
+            E_c = load * (-Rp * d_slip)
+        else:
+            E_w = load * (self._slip_sign_r() * d_slip + (0.5 * r) * d_rolling)
+            E_c = load * (self._rolling_wc() * d_rolling - Rp * d_slip)
+        dTI_w, eO_w = E_w[0], E_w[1]
+        dTI_c, eO_c = E_c[0], E_c[1]
+        _, f_slope = self.friction.derivatives(v_el)
+        # d T_O / d P_O where the outer contact is loaded (max(P_O, 0): the active branch)
+        am = mu[1] * (P_O_raw > 0.0)
+        ib_r = self.Ib / r
+        spin_w0 = ib_r * (acc / speed + wc / self.alpha)
+        spin_wm = -ib_r * wc / self.alpha
+        spin_c = (ib_r / self.alpha) * (w - w_back)
+        orbit_c = mb * Rp * acc / speed
+        centrifugal = 2.0 * mb * Rp * wc
+        V = np.empty((len(self._jacobian_layout()[0]), n))
+        if self.sep:
+            # F = |H| f(r (w + w_c)): right derivative in H at H = 0 (sign +1), as a forward difference sees it
+            positive = H >= 0.0
+            dF_dH = np.where(positive, f, -f)
+            g = np.abs(H) * f_slope
+            g *= r                                      # dF/dw_j = dF/dw_c
+            hp = H * f_slope
+            hp *= r                                     # d(H f)/dw_j = d(H f)/dw_c (radial eq.)
+            dTO_w = am * hp + eO_w
+            dTO_H = am * f
+            dTO_c = am * (centrifugal + hp) + eO_c
+            V[0] = spin_wm
+            np.add(spin_w0 - dTI_w + dTO_w, g, out=V[1])
+            np.add(dTO_H, dF_dH, out=V[2])
+            np.multiply(w, ib_r / speed if not sc["locked"] else 0.0, out=V[3])
+            np.add(spin_c - dTI_c + dTO_c, g, out=V[4])
+            np.negative(dTI_w + dTO_w, out=V[5])
+            np.subtract(-1.0, dTO_H, out=V[6])
+            V[7] = 0.0 if sc["locked"] else mb * Rp * wc / speed
+            np.subtract(orbit_c - dTI_c, dTO_c, out=V[8])
+            V[9] = dTI_w
+            np.multiply(g, r, out=V[10])
+            np.multiply(dF_dH, r, out=V[11])
+            V[11] += Rp
+            closure_c = (self.Ic * acc / speed + r * float(np.add.reduce(g))) / (Rp * sc["f"]) * sc["wc"]
+        else:
+            cos_h, sin_h = self.cos_h, self.sin_h
+            behind = self.behind
+            g = H * f_slope
+            g *= r                                      # dF_j/dw_j = dF_j/dw_(j+1)
+            g_b = g[behind]
+            f_b = f[behind]
+            Fc = g * (self.chord_speed_factor / r)      # dF_j/dw_c
+            Fc_b = Fc[behind]
+            amc = am * cos_h
+            dTO_wm = amc * g_b
+            dTO_w0 = amc * (g_b - g) + eO_w
+            dTO_Hm = am * (sin_h + cos_h * f_b)
+            dTO_H0 = am * (sin_h - cos_h * f)
+            dTO_c = am * (centrifugal + cos_h * (Fc_b - Fc)) + eO_c
+            gg = g_b + g
+            FcFc = Fc_b + Fc
+            np.add(dTO_wm + g_b, spin_wm, out=V[0])
+            np.add((spin_w0 - dTI_w) + dTO_w0, gg, out=V[1])
+            np.multiply(g, 1.0 - amc, out=V[2])
+            np.add(dTO_Hm, f_b, out=V[3])
+            np.add(dTO_H0, f, out=V[4])
+            np.multiply(w, ib_r / speed if not sc["locked"] else 0.0, out=V[5])
+            np.add((spin_c - dTI_c) + dTO_c, FcFc, out=V[6])
+            np.subtract(sin_h * g_b, dTO_wm, out=V[7])
+            np.subtract(sin_h * gg - dTI_w, dTO_w0, out=V[8])
+            np.multiply(g, amc + sin_h, out=V[9])
+            np.subtract(sin_h * f_b - cos_h, dTO_Hm, out=V[10])
+            np.subtract(sin_h * f + cos_h, dTO_H0, out=V[11])
+            V[12] = 0.0 if sc["locked"] else mb * Rp * wc / speed
+            np.subtract((sin_h * FcFc + orbit_c) - dTI_c, dTO_c, out=V[13])
+            V[14] = dTI_w
+        V *= self._entry_scales(sc)
+        J = np.zeros(m * m)
+        J[self._jacobian_layout()[1]] = V.ravel()
+        J = J.reshape(m, m)
+        f_scale = sc["f"]
+        if sc["locked"]:
+            J[2 * n, 2 * n] = -self.Rb / R
+        else:
+            J[2 * n, 2 * n] = self.II / (R * f_scale) * sc["a_max"]
+        J[2 * n, 2 * n + 1] = float(np.add.reduce(dTI_c)) / f_scale * sc["wc"]
+        if self.sep:
+            J[2 * n + 1, 2 * n + 1] = closure_c
+            if not sc["locked"]:
+                J[2 * n + 1, 2 * n] = self.Ic * wc / speed / (Rp * f_scale) * sc["a_max"]
+        else:
+            J[2 * n + 1, n + open_contact] = 1.0
+        return J
+
+    def _slip_sign_r(self):
+        """(2, 1): d slip / d w_j for the inner (-r) and outer (+r) contacts."""
+        c = getattr(self, "_slip_sign_cache", None)
+        if c is None:
+            c = self._slip_sign_cache = np.array([[-self.r], [self.r]])
+        return c
+
+    def _rolling_wc(self):
+        """(2, 1): d rolling / d w_c for the inner and outer contacts."""
+        c = getattr(self, "_rolling_wc_cache", None)
+        if c is None:
+            c = self._rolling_wc_cache = np.array([[0.5 * (self.r - self.R)], [0.5 * (self.R + 3 * self.r)]])
+        return c
+
+    def jacobian_fd(self, x, speed, force, P_I, sc, open_contact, base=None):
         """Finite-difference Jacobian using the cyclic-banded structure (column groups evaluated together)."""
         n = self.n
         m = 2 * n + 2
@@ -285,13 +519,16 @@ class QuasiStaticSolver:
 
     def _newton(self, x, speed, force, P_I, sc, open_contact):
         """Damped Newton; returns (x, residual max-norm, iterations)."""
-        res = self.residual(x, speed, force, P_I, sc, open_contact)
+        res, state = self._evaluate(x, speed, P_I, sc, open_contact)
         norm = float(np.max(np.abs(res)))
         it = 0
         for it in range(1, self.max_iterations + 1):
             if norm < self.tolerance:
                 return x, norm, it - 1
-            J = self.jacobian(x, speed, force, P_I, sc, open_contact, base=res)
+            if self.analytic_jacobian:
+                J = self._jacobian_at(state, speed, sc, open_contact)
+            else:
+                J = self.jacobian_fd(x, speed, force, P_I, sc, open_contact, base=res)
             try:
                 dx = np.linalg.solve(J, -res)
             except np.linalg.LinAlgError:
@@ -303,7 +540,7 @@ class QuasiStaticSolver:
             accepted = False
             for _ in range(12):
                 xt = x + t * dx
-                rt = self.residual(xt, speed, force, P_I, sc, open_contact)
+                rt, st = self._evaluate(xt, speed, P_I, sc, open_contact)
                 mt = float(rt @ rt)
                 if np.isfinite(mt) and mt <= (1 - 1e-4 * t) * merit:
                     accepted = True
@@ -313,7 +550,7 @@ class QuasiStaticSolver:
                 # accept a tiny step anyway to leave a kink; stop if nothing improves
                 if not np.isfinite(mt) or mt >= merit:
                     break
-            x, res = xt, rt
+            x, res, state = xt, rt, st
             norm = float(np.max(np.abs(res)))
         return x, norm, it
 

@@ -6,8 +6,11 @@ Two kinds of contact:
   surface over the ball surface (m/s, signed) and ``rolling`` the entrainment (mean surface) speed (m/s);
 - ball-ball or ball-pocket contacts, eq. 9: ``F = H * mu(sliding)`` for pure sliding (m/s, signed).
 
-Each law returns the traction coefficient and its derivative with respect to the slip speed, so that the
-quasi-static solver can build its Jacobian. A new law is a new class with the same two methods.
+Each law returns the traction coefficient and, through ``derivatives``, the coefficient together with its
+partial derivatives (slip and rolling speed for a race law, sliding speed for an element law), so that the
+quasi-static solver can build its Jacobian analytically. At a kink (the Coulomb cap, the floor on the rolling
+speed) the derivative is the one of the branch that is active there: a generalized derivative. A new law is
+a new class with the same methods.
 """
 from __future__ import annotations
 
@@ -26,6 +29,10 @@ class RaceTraction(Protocol):
 
     def is_sliding(self, slip_m_s: np.ndarray, rolling_m_s: np.ndarray) -> np.ndarray: ...
 
+    def derivatives(self, slip_m_s: np.ndarray, rolling_m_s: np.ndarray):
+        """``(mu, d mu / d slip, d mu / d rolling)`` (s/m); the last may be the float 0.0 (no dependence)."""
+        ...
+
     limiting_coefficient: float
 
 
@@ -33,6 +40,10 @@ class SlidingFriction(Protocol):
     """Friction coefficient F/H at a sliding ball-ball or ball-pocket contact, sliding speed in m/s."""
 
     def coefficient(self, sliding_m_s: np.ndarray) -> np.ndarray: ...
+
+    def derivatives(self, sliding_m_s: np.ndarray):
+        """``(mu, d mu / d sliding)`` (s/m)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -62,6 +73,22 @@ class DryTraction:
         """Gross sliding: the creep law has reached the Coulomb cap."""
         return self.creep_coefficient * np.abs(self.creep_ratio(slip_m_s, rolling_m_s)) >= self.coulomb
 
+    def derivatives(self, slip_m_s, rolling_m_s):
+        """``(mu, d mu/d slip, d mu/d rolling)``; zero slopes on the Coulomb cap (``is_sliding``) and in
+        rolling below the floor ``u_min`` (the active branches at those kinks)."""
+        c = self.coulomb
+        k = self.creep_coefficient
+        rolling_abs = np.abs(rolling_m_s)
+        denominator = np.maximum(rolling_abs, self.minimum_rolling_m_s)
+        creep = k * (slip_m_s / denominator)
+        mu = np.minimum(np.maximum(creep, -c), c)
+        linear = np.abs(creep) < c
+        d_slip = (k / denominator) * linear
+        # d(k s / |u|)/du = -(k s / |u|) / |u| * sign(u), where the floor is not active
+        floor_free = linear & (rolling_abs > self.minimum_rolling_m_s)
+        d_rolling = (creep / denominator) * np.where(floor_free, -np.sign(rolling_m_s), 0.0)
+        return mu, d_slip, d_rolling
+
 
 @dataclass(frozen=True)
 class EhlTraction:
@@ -85,6 +112,11 @@ class EhlTraction:
     def is_sliding(self, slip_m_s, rolling_m_s):
         return np.abs(slip_m_s) >= self.slip_speed_m_s * np.arctanh(0.9)
 
+    def derivatives(self, slip_m_s, rolling_m_s):
+        """``(mu, d mu/d slip, 0.0)``: no dependence on the rolling speed."""
+        t = np.tanh(slip_m_s / self.slip_speed_m_s)
+        return self.limiting * t, (self.limiting / self.slip_speed_m_s) * (1.0 - t * t), 0.0
+
 
 @dataclass(frozen=True)
 class CoulombSliding:
@@ -99,6 +131,12 @@ class CoulombSliding:
 
     def coefficient(self, sliding_m_s):
         return self.coulomb * np.minimum(np.maximum(sliding_m_s / self.reference_speed_m_s, -1.0), 1.0)
+
+    def derivatives(self, sliding_m_s):
+        """``(mu, d mu/d sliding)``; zero slope at and beyond ``v_ref`` (the Coulomb branch)."""
+        ratio = sliding_m_s / self.reference_speed_m_s
+        mu = self.coulomb * np.minimum(np.maximum(ratio, -1.0), 1.0)
+        return mu, (self.coulomb / self.reference_speed_m_s) * (np.abs(ratio) < 1.0)
 
 
 def race_traction(params: BearingParameters) -> RaceTraction:
