@@ -13,8 +13,9 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.requirements.stamp
 
 export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
+export BEARING_ROS_CACHE_DIR ?= $(CURDIR)/.cache/bearing_ros
 
-.PHONY: .venv venv test run bench clean distclean
+.PHONY: .venv venv test run bench clean distclean configs
 
 .venv venv: $(STAMP)
 
@@ -43,3 +44,7 @@ clean:
 
 distclean: clean
 	rm -rf $(VENV) .cache
+
+# Regenerate config/bearing_[abcd].yaml from the presets in bearing_ros/model/parameters.py.
+configs: $(STAMP)
+	$(PY) -c "from bearing_ros.model.parameters import preset, params_file_text; [open(f'config/bearing_{c.lower()}.yaml', 'w').write(params_file_text(preset(c))) for c in 'ABCD']"

@@ -38,3 +38,11 @@ def ros_context(ros_domain):
     finally:
         if context.ok():
             rclpy.shutdown(context=context)
+
+
+@pytest.fixture(scope="session")
+def model_maps():
+    """Acceleration maps of bearings A-D (built once, cached on disk under BEARING_ROS_CACHE_DIR)."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.parameters import preset
+    return {name: build_map(preset(name)) for name in "ABCD"}

@@ -230,7 +230,7 @@ def test_ring_green_function_matches_ring_formulas():
     full = ld.RaceRing(p, 400, shear=True, extension=False)
     beta = e * sec.second_moment_m4 / (ld.SHEAR_COEFFICIENT * g_mod * sec.area_m2 * a ** 2)
     g = full.green(np.array([0.0, math.pi]))
-    assert 2 * (g[0] + g[1]) / unit == pytest.approx(math.pi / 4 - 2 / math.pi + beta * math.pi / 4, rel=1e-8)
+    assert 2 * (g[0] + g[1]) / unit == pytest.approx(math.pi / 4 - 2 / math.pi + beta * math.pi / 4, rel=1e-9)
     # the closed-form shear tail equals brute-force summation
     brute = ld.RaceRing(p, 200000, tail=False)
     theta = np.linspace(0.0, math.pi, 7)
@@ -239,16 +239,20 @@ def test_ring_green_function_matches_ring_formulas():
 
 def test_ring_model_converges_with_harmonics():
     p = table1()
-    peaks = {}
-    for harmonics in (25, 50, 100, 400, 1600):
-        peaks[harmonics] = ld.solve_load_distribution(p, 4000.0, harmonics=harmonics).peak_ball_load_n
-    assert peaks[400] == pytest.approx(peaks[1600], rel=1e-7)
-    assert peaks[100] == pytest.approx(peaks[1600], rel=1e-5)
-    errors = [abs(peaks[h] / peaks[1600] - 1) for h in (25, 50, 100)]
-    assert errors[0] > errors[1] > errors[2]
-    # without the closed-form tail, plain truncation converges slowly (error ~ 1/M) to the same answer
-    model = ld._Model(p, "flexible", ring=ld.RaceRing(p, 20000, tail=False))
-    assert model.flexible(4000.0).peak_ball_load_n == pytest.approx(peaks[1600], rel=1e-3)
+    peaks = {h: ld.solve_load_distribution(p, 4000.0, harmonics=h).peak_ball_load_n
+             for h in (10, 25, 50, 100, 400, 1600, 6400)}
+    errors = {h: abs(peaks[h] / peaks[6400] - 1) for h in peaks}
+    assert errors[10] > errors[25] > errors[50] > errors[100]       # the O(1/n^6) remainder: error ~ M^-5
+    assert errors[25] < 1e-5
+    assert errors[100] < 1e-8
+    assert errors[400] < 1e-10                                      # the default
+    # without the closed-form asymptote, plain truncation converges as 1/M to the same answer
+    plain = {m: ld._Model(p, "flexible", ring=ld.RaceRing(p, m, tail=False)).flexible(4000.0).peak_ball_load_n
+             for m in (200, 2000, 20000)}
+    plain_errors = [abs(plain[m] / peaks[6400] - 1) for m in (200, 2000, 20000)]
+    assert plain_errors[2] < 2e-5
+    assert plain_errors[0] / plain_errors[1] == pytest.approx(10, rel=0.1)
+    assert plain_errors[1] / plain_errors[2] == pytest.approx(10, rel=0.1)
 
 
 def test_groove_and_section():

@@ -178,28 +178,44 @@ def _cell(solution: QuasiStaticSolution, params: BearingParameters):
             float(solution.balls_sliding))
 
 
-def _continuation(solver: QuasiStaticSolver, speeds, force, indices, max_jump=0.25):
-    """March over ``indices`` in order with continuation; a fresh start only where continuation fails.
+def _continuation(solver: QuasiStaticSolver, speeds, force, indices, max_jump=0.1, min_fraction=1.0 / 64,
+                  locked=False):
+    """March over the grid cells ``indices`` (in that order) along one solution branch.
 
-    A cell is accepted from continuation only when nu changed by less than ``max_jump`` (else a branch switch).
-    Returns {index: solution} for the contiguous run of converged cells from the first index.
+    Between grid points the speed step adapts: a failed or jumping step (|d nu| > ``max_jump``, a switch to
+    another branch) is halved down to ``min_fraction`` of the grid spacing; the branch ends there (a fold, or
+    the edge of the region with no quasi-static solution). The first cell gets fresh starts.
+    Returns {index: solution} for the converged cells, contiguous from the first index.
     """
     out = {}
-    prev = None
-    failures = 0
-    for i in indices:
-        sol = solver.solve(speeds[i], force, guess=prev, fresh_starts=prev is None)
-        if sol.converged and prev is not None and abs(sol.normalized_acceleration - prev.normalized_acceleration) > max_jump:
-            sol = QuasiStaticSolution(speeds[i], force, False, "branch switch")
-        if not sol.converged and prev is not None:
-            sol = solver.solve(speeds[i], force)  # fresh start once
-            if sol.converged and abs(sol.normalized_acceleration - prev.normalized_acceleration) > max_jump:
-                sol = QuasiStaticSolution(speeds[i], force, False, "branch switch")
-        if not sol.converged:
-            failures += 1
-            break
-        out[i] = sol
-        prev = sol
+    indices = list(indices)
+    if not indices:
+        return out
+    first = indices[0]
+    prev = solver.solve(speeds[first], force, locked=locked)
+    if not prev.converged:
+        return out
+    out[first] = prev
+    key = "rotor_friction_n" if locked else "normalized_acceleration"
+    scale = (solver.params.rotor_race_friction * force) if locked else 1.0
+    for i in indices[1:]:
+        target = float(speeds[i])
+        here = prev.race_speed_rad_s
+        spacing = abs(target - here)
+        step = target - here
+        while True:
+            trial = here + step
+            sol = solver.solve(trial, force, guess=prev, fresh_starts=False, locked=locked)
+            if sol.converged and abs(getattr(sol, key) - getattr(prev, key)) <= max_jump * scale:
+                prev, here = sol, trial
+                if here == target:
+                    break
+                step = min(abs(2 * step), abs(target - here)) * (1 if target > here else -1)
+            else:
+                step /= 2
+                if abs(step) < min_fraction * spacing:
+                    return out
+        out[i] = prev
     return out
 
 
@@ -226,17 +242,10 @@ def _build_row(args):
     # locked layer: the race turning with the rotor, Omega_dot = 0
     lf = np.full(n, np.nan)
     lh = np.full(n, np.nan)
-    prev = None
-    for i in range(n):
-        sol = solver.solve(speeds[i], force, guess=prev, locked=True, fresh_starts=prev is None)
-        if not sol.converged and prev is not None:
-            sol = solver.solve(speeds[i], force, locked=True)
-        if sol.converged:
-            lf[i] = sol.rotor_friction_n / (params.rotor_race_friction * force)
-            lh[i] = sol.heat_rate_w
-            prev = sol
-        else:
-            prev = None
+    locked = _continuation(solver, speeds, force, range(n), locked=True)
+    for i, sol in locked.items():
+        lf[i] = sol.rotor_friction_n / (params.rotor_race_friction * force)
+        lh[i] = sol.heat_rate_w
     return nu, eta, sep, sliding, br, lf, lh
 
 

@@ -71,7 +71,7 @@ of g(theta_j; W) = Q_j / W on a log-spaced W grid is built once per geometry (me
 """
 from __future__ import annotations
 
-import dataclasses
+import bisect
 import hashlib
 import json
 import math
@@ -79,7 +79,7 @@ import os
 import tempfile
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -89,7 +89,7 @@ from scipy.special import ellipe, ellipk
 from .parameters import BearingParameters
 
 #: Bump when anything that changes the computed loads changes: it is part of the cache key.
-MODEL_VERSION = "load-distribution-1 (Hertz exact; Timoshenko ring, grooved section)"
+MODEL_VERSION = "load-distribution-2 (Hertz exact; Timoshenko ring, grooved section; refined table)"
 
 #: Depth of the inner-race ball groove below the race's outer face, as a fraction of the ball diameter D.
 #: Deep-groove ball bearings have groove (shoulder) depths of about 0.18-0.25 D; 0.2 D is taken.
@@ -98,13 +98,17 @@ GROOVE_DEPTH_FRACTION = 0.2
 #: Timoshenko shear coefficient of the (near-rectangular) race section.
 SHEAR_COEFFICIENT = 5.0 / 6.0
 
-#: Harmonics of the ring's Green's function summed explicitly (the 1/n^2 shear tail is summed in closed form).
+#: Harmonics of the ring Green's function summed explicitly (its asymptote to O(1/n^4) is summed in closed form).
 DEFAULT_HARMONICS = 400
 
 #: Log-spaced contact-force grid of :class:`LoadTable`, N.
 TABLE_MIN_FORCE_N = 1.0
 TABLE_MAX_FORCE_N = 2.0e5
 TABLE_POINTS = 81
+#: Refinement of the table: an interval is halved while linear interpolation at its midpoint is off by more than
+#: this fraction of the peak ball load (at most TABLE_REFINE_DEPTH halvings).
+TABLE_REFINE_TOLERANCE = 1e-4
+TABLE_REFINE_DEPTH = 8
 
 #: Environment variable naming the on-disk cache directory of load tables.
 CACHE_ENV_VAR = "BEARING_ROS_CACHE_DIR"
@@ -544,8 +548,8 @@ class _Model:
         Phase 1 minimises the total potential energy, which is convex in u:
         Pi(u) = 1/2 u^T Kr u + sum_j (2/5) K [u_j - P_d/2]_+^2.5 - W u_0 (Kr: :meth:`_ring_stiffness`), by
         Newton's method with an Armijo line search (globally convergent; its stationary point is the solution
-        of the equations above) down to an energy gradient of 1e-9 W. Phase 2 polishes with Newton steps on the better-conditioned compliance form,
-        Jacobian [[I + C diag(k_j), -cos], [(k cos)^T, 0]], k_j = 1.5 K [delta_j]_+^0.5. Converged when
+        of the equations above) down to an energy gradient of 1e-9 W. Phase 2 polishes with Newton steps on
+        the better-conditioned compliance form, Jacobian [[I + C diag(k_j), -cos], [(k cos)^T, 0]], k_j = 1.5 K [delta_j]_+^0.5. Converged when
         max(|R_u| / delta_ref, |R_e| / W) < tol, delta_ref = (W / K)^(2/3) (floored at the rounding level of
         u). Unloaded balls have Q = 0 exactly and a gap delta_j <= 0. ``start``: (u, e) to start from
         (default: the rigid-race solution).
@@ -705,7 +709,9 @@ def contact_pressure_ratio(params: BearingParameters, contact_force_n: float) ->
 class LoadTable:
     """g(theta_j; W) = Q_j / W tabulated on a log-spaced W grid, for fast look-ups (about 5 microseconds).
 
-    Between grid points g is interpolated linearly in ln W. Every stored row satisfies
+    The grid (:meth:`build`): 81 log-spaced forces from 1 N to 2e5 N, refined where a ball comes into contact,
+    so that linear interpolation is within 1e-4 of the peak ball load of a direct solve (checked at every
+    interval's midpoint). Between grid points g is interpolated linearly in ln W. Every stored row satisfies
     sum_j g_j cos(theta_j) = 1, which linear interpolation preserves; the result is still rescaled so that
     sum_j Q_j cos(theta_j) = W to rounding. Outside the grid:
 
@@ -729,15 +735,17 @@ class LoadTable:
         self.build_time_s = build_time_s
         self.ball_count = self.theta_rad.size
         self._cos = np.cos(self.theta_rad)
+        self._cos[np.abs(self._cos) < 1e-12] = 0.0
         log_w = np.log(self.force_grid_n)
-        self._x0 = float(log_w[0])
-        self._x1 = float(log_w[-1])
+        if log_w.size < 2 or not np.all(np.diff(log_w) > 0):
+            raise ValueError("the force grid must be increasing with at least 2 points")
+        self._logw = [float(x) for x in log_w]
         self._w0 = float(self.force_grid_n[0])
         self._w1 = float(self.force_grid_n[-1])
-        self._inv_dx = (len(log_w) - 1) / (self._x1 - self._x0)
         self._last = len(log_w) - 1
+        self._inv_dx = [1.0 / (self._logw[i + 1] - self._logw[i]) for i in range(self._last)]
         self._rows = [np.ascontiguousarray(row) for row in self.g_table]
-        self._diffs = [self._rows[i + 1] - self._rows[i] for i in range(self._last)] + [np.zeros(self.ball_count)]
+        self._diffs = [self._rows[i + 1] - self._rows[i] for i in range(self._last)]
 
     # --- look-ups --------------------------------------------------------------------------------
     def g(self, contact_force_n: float) -> np.ndarray:
@@ -763,11 +771,11 @@ class LoadTable:
                 return self._direct(w)
             g = self._rows[-1]
         else:
-            t = (math.log(w) - self._x0) * self._inv_dx
-            i = int(t)
+            x = math.log(w)
+            i = bisect.bisect_right(self._logw, x) - 1
             if i >= self._last:
                 i = self._last - 1
-            g = self._rows[i] + (t - i) * self._diffs[i]
+            g = self._rows[i] + ((x - self._logw[i]) * self._inv_dx[i]) * self._diffs[i]
         # rows satisfy cos . g = 1, kept by the interpolation; dividing by it removes the rounding
         return g * (w / float(self._cos @ g))
 
@@ -796,6 +804,7 @@ class LoadTable:
                          mounting=np.array(self.mounting), theta_rad=self.theta_rad,
                          force_grid_n=self.force_grid_n, g_table=self.g_table,
                          pressure_per_cbrt_n_pa=np.array(self.pressure_per_cbrt_n_pa))
+            os.chmod(tmp, 0o644)                        # mkstemp makes it 0600; a cache is shared
             os.replace(tmp, path)
         except BaseException:
             try:
@@ -826,26 +835,55 @@ class LoadTable:
     def build(cls, params: BearingParameters, mounting: str | None = None, *,
               min_force_n: float = TABLE_MIN_FORCE_N, max_force_n: float = TABLE_MAX_FORCE_N,
               points: int = TABLE_POINTS, harmonics: int = DEFAULT_HARMONICS) -> "LoadTable":
-        """Solve the ball loads on the grid (continuation in W for the flexible race) and tabulate Q_j / W."""
+        """Tabulate g = Q_j / W on ``points`` log-spaced forces, refined where linear interpolation is poor.
+
+        The flexible race is solved by continuation in W (each solve starts from the previous one, scaled by
+        W^(2/3)). Then every interval is checked at its geometric midpoint (where linear interpolation in ln W
+        is worst) against a direct solve and halved while the error exceeds :data:`TABLE_REFINE_TOLERANCE` of
+        the peak load, at most :data:`TABLE_REFINE_DEPTH` times. Refinement happens where a ball comes into
+        contact (g_j ~ (W - W_on)^1.5, a kink that a uniform grid resolves poorly), i.e. with clearance.
+        """
         t0 = time.perf_counter()
         mounting = _check_mounting(mounting or params.race_mounting)
         model = _model(params, mounting, harmonics)
-        grid = np.geomspace(min_force_n, max_force_n, points)
-        table = np.empty((points, model.n))
-        start = None
-        for i, w in enumerate(grid):
+        rows: dict[float, np.ndarray] = {}
+        states: dict[float, np.ndarray] = {}
+
+        def solve(w_, near=None):
             if mounting == "flexible":
-                # continuation: previous solution scaled to the new load (u ~ W^(2/3) for the Hertz part)
-                guess = None if start is None else start * (w / grid[i - 1]) ** (2.0 / 3.0)
+                guess = None
+                if near is not None:
+                    # continuation: a neighbouring solution scaled to the new load (u ~ W^(2/3) for Hertz)
+                    guess = states[near] * (w_ / near) ** (2.0 / 3.0)
                 try:
-                    sol = model.flexible(float(w), guess)
+                    sol_ = model.flexible(w_, guess)
                 except LoadDistributionError:
-                    sol = model.flexible(float(w), None)
-                start = np.append(sol.ring_displacement_m, sol.race_displacement_m)
+                    sol_ = model.flexible(w_, None)
+                states[w_] = sol_.ring_displacement_m
             else:
-                sol = model.rigid(float(w))
-            g = sol.ball_load_n / w
-            table[i] = g / float(np.dot(g, model.cos))
+                sol_ = model.rigid(w_)
+            g_ = sol_.ball_load_n / w_
+            return g_ / float(np.dot(g_, model.cos))
+
+        coarse = [float(w) for w in np.geomspace(min_force_n, max_force_n, points)]
+        previous = None
+        for w in coarse:
+            rows[w] = solve(w, previous)
+            previous = w
+        pending = [(coarse[i], coarse[i + 1], 0) for i in range(len(coarse) - 1)]
+        while pending:
+            lo, hi, depth = pending.pop()
+            if depth >= TABLE_REFINE_DEPTH:
+                continue
+            mid = math.sqrt(lo * hi)
+            g_mid = solve(mid, lo)
+            error = float(np.max(np.abs(0.5 * (rows[lo] + rows[hi]) - g_mid))) / float(np.max(g_mid))
+            if error > TABLE_REFINE_TOLERANCE:
+                rows[mid] = g_mid
+                pending.append((lo, mid, depth + 1))
+                pending.append((mid, hi, depth + 1))
+        grid = np.array(sorted(rows))
+        table = np.array([rows[w] for w in grid])
         key = table_key(params, mounting, min_force_n=min_force_n, max_force_n=max_force_n, points=points,
                         harmonics=harmonics)
         return cls(key=key, mounting=mounting, theta_rad=model.theta, force_grid_n=grid, g_table=table,
@@ -869,7 +907,8 @@ def table_key(params: BearingParameters, mounting: str | None = None, *, min_for
     """
     mounting = _check_mounting(mounting or params.race_mounting)
     payload = json.dumps({"fields": json.loads(_relevant_values_json(params, mounting)),
-                          "model": MODEL_VERSION, "grid": [min_force_n, max_force_n, points],
+                          "model": MODEL_VERSION,
+                          "grid": [min_force_n, max_force_n, points, TABLE_REFINE_TOLERANCE, TABLE_REFINE_DEPTH],
                           "harmonics": harmonics, "groove_depth_fraction": GROOVE_DEPTH_FRACTION,
                           "shear_coefficient": SHEAR_COEFFICIENT}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()
@@ -921,7 +960,7 @@ def load_table(params: BearingParameters, mounting: str | None = None, *, cache_
         if path.is_file():
             try:
                 table = LoadTable.load(path, expected_key=key, params=params)
-            except (OSError, ValueError, KeyError):
+            except Exception:           # unreadable, truncated, stale or foreign: rebuild it
                 table = None
     if table is None:
         table = LoadTable.build(params, mounting)

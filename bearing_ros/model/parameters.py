@@ -336,10 +336,20 @@ def load_params_file(path: str | Path, node_name: str = "bearing_node") -> Beari
     if section is None:
         raise ParameterError("bearing", str(path), f"a params file with '{node_name}: ros__parameters:'")
     specs = BearingParameters.field_specs()
-    values = {k: v for k, v in section.items() if k in specs or k == "name"}
+    values = {k: _rcl_scalar(v) for k, v in section.items() if k in specs or k == "name"}
     base_name = str(values.get("name", "A")).upper()
     base = preset(base_name) if base_name in PRESET_VALUES else preset("A")
     return BearingParameters.from_mapping(values, base=base)
+
+
+def _rcl_scalar(value):
+    """Numbers written without a dot (``2e-06``) are strings to PyYAML but doubles to ROS 2: read them as ROS does."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
 
 
 def _ros_parameters(document: Any, node_name: str) -> dict | None:
@@ -362,6 +372,17 @@ def resolve_bearing(spec: str) -> BearingParameters:
     return load_params_file(spec)
 
 
+def _yaml_number(value) -> str:
+    """A number both PyYAML (YAML 1.1: a float needs a dot) and rcl's params parser read back exactly."""
+    if isinstance(value, int):
+        return str(value)
+    text = repr(float(value))
+    if "e" in text and "." not in text.split("e")[0]:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}.0e{exponent}"
+    return text
+
+
 def params_file_text(params: BearingParameters, node_name: str = "bearing_node") -> str:
     """A ROS 2 params file (``<node>: ros__parameters:``) holding every bearing parameter, with units."""
     specs = BearingParameters.field_specs()
@@ -371,7 +392,7 @@ def params_file_text(params: BearingParameters, node_name: str = "bearing_node")
     for key, spec in specs.items():
         value = getattr(params, key)
         text = ("true" if value else "false") if isinstance(value, bool) else (
-            value if isinstance(value, str) else repr(value))
+            value if isinstance(value, str) else _yaml_number(value))
         unit = f" [{spec.unit}]" if spec.unit and spec.unit not in ("bool", "count") else ""
         lines.append(f"    {key}: {text}  # {spec.description}{unit}; {spec.source}")
     return "\n".join(lines) + "\n"

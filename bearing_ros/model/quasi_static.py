@@ -39,6 +39,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dgbsv as _dgbsv, dgesv as _dgesv
 
 from .parameters import BearingParameters
 from .traction import element_friction, race_traction
@@ -313,148 +314,226 @@ class QuasiStaticSolver:
         """
         return self._jacobian_at(self._kernel(x, speed, P_I, sc), speed, sc, open_contact)
 
-    # Layout of the analytic Jacobian: every per-ball derivative fills one row of a (K, N) block ``V`` whose
-    # row k holds the entries J[row_k(j), col_k(j)], j = 0..N-1; one scatter J.flat[index] = V.ravel() builds J.
-    # (row block, row shift, column block, column shift): blocks 0 spin, 1 orbit, 2 race row, 3 closure row for
-    # rows; 0 spins, 1 forces, 2 the x[2N] column, 3 the cage column for columns.
-    _FULL_LAYOUT = ((0, 0, 0, -1), (0, 0, 0, 0), (0, 0, 0, 1), (0, 0, 1, -1), (0, 0, 1, 0), (0, 0, 2, 0), (0, 0, 3, 0),
-                    (1, 0, 0, -1), (1, 0, 0, 0), (1, 0, 0, 1), (1, 0, 1, -1), (1, 0, 1, 0), (1, 0, 2, 0), (1, 0, 3, 0),
-                    (2, 0, 0, 0))
-    _SEP_LAYOUT = ((0, 0, 0, -1), (0, 0, 0, 0), (0, 0, 1, 0), (0, 0, 2, 0), (0, 0, 3, 0),
-                   (1, 0, 0, 0), (1, 0, 1, 0), (1, 0, 2, 0), (1, 0, 3, 0),
-                   (2, 0, 0, 0), (3, 0, 0, 0), (3, 0, 1, 0))
+    # --- analytic Jacobian ---------------------------------------------------------------------------------
+    # Ball j's spin and orbit rows depend on balls j-1, j, j+1 (cyclic) and on the two global unknowns; the race
+    # row on every spin (and w_c, x[2N]); the separator's closure row on every spin and force. Every per-ball
+    # derivative is a linear combination of a few per-ball "features" (arrays over the balls: loads times
+    # traction slopes, H f'(v), f, ...) with coefficients that are constants of the bearing times one of the
+    # scalars of ``_DYNAMIC``. So V = Coef @ Feat with V[k, j] = J[row_k(j), col_k(j)] (row k of the table), and
+    # one scatter J.flat[index] = V.ravel() builds J.
+    #
+    # Table rows: (row block, column block, column shift, terms); row blocks 0 spin, 1 orbit, 2 race, 3 closure
+    # (row j for blocks 0, 1); column blocks 0 spins, 1 forces (column j + shift), 2 x[2N], 3 cage. A term is
+    # (feature, constant[, dynamic scalar]). The spin rows are the torque balance divided by r.
+    _DYNAMIC = ("acc/speed", "wc/alpha", "1/speed", "wc", "wc/speed")   # "1/speed", "wc/speed": 0 when locked
 
-    def _jacobian_layout(self):
-        layout = getattr(self, "_layout_cache", None)
-        if layout is None:
-            n = self.n
-            m = 2 * n + 2
-            j = np.arange(n)
-            spec = self._SEP_LAYOUT if self.sep else self._FULL_LAYOUT
-            index = np.empty((len(spec), n), dtype=np.intp)
-            for kk, (rb, rs, cb, cs) in enumerate(spec):
-                rows = (j + rs) % n + rb * n if rb < 2 else np.full(n, 2 * n + rb - 2)
-                cols = (j + cs) % n + cb * n if cb < 2 else np.full(n, 2 * n + cb - 2)
-                index[kk] = rows * m + cols
-            if len(np.unique(index)) != index.size:   # N < 3 would alias the band: not a valid ring anyway
-                raise ValueError("ball count too small for the banded Jacobian layout")
-            layout = self._layout_cache = (spec, index.ravel(), [(s[0], s[2]) for s in spec])
-        return layout
+    def _jacobian_tables(self):
+        tables = getattr(self, "_jac_tables", None)
+        if tables is not None:
+            return tables
+        r, Rp, ch, sh, cf = self.r, self.Rp, self.cos_h, self.sin_h, self.chord_speed_factor
+        ib_r, ia = self.Ib / r, self.Ib / r / self.alpha
+        mr = self.mb * Rp
+        if self.sep:
+            # F = |H| f(v), v = r (w + w_c); radial eq. has H f(v); am = mu_O [P_O > 0]
+            features = ("one", "w", "w_back", "dTI_w", "eTO_w", "dTI_c", "eTO_c", "habs_fp", "hfp", "f", "dF_dH",
+                        "am", "am_hfp", "am_f")
+            rows = (
+                (0, 0, -1, [("one", -ib_r, "wc/alpha")]),
+                (0, 0, 0, [("one", ib_r, "acc/speed"), ("one", ib_r, "wc/alpha"), ("dTI_w", -1.0), ("am_hfp", r),
+                           ("eTO_w", 1.0), ("habs_fp", r)]),
+                (0, 1, 0, [("am_f", 1.0), ("dF_dH", 1.0)]),
+                (0, 2, 0, [("w", ib_r, "1/speed")]),
+                (0, 3, 0, [("w", ia), ("w_back", -ia), ("dTI_c", -1.0), ("am", 2 * mr, "wc"), ("am_hfp", r),
+                           ("eTO_c", 1.0), ("habs_fp", r)]),
+                (1, 0, 0, [("dTI_w", -1.0), ("am_hfp", -r), ("eTO_w", -1.0)]),
+                (1, 1, 0, [("am_f", -1.0), ("one", -1.0)]),
+                (1, 2, 0, [("one", mr, "wc/speed")]),
+                (1, 3, 0, [("one", mr, "acc/speed"), ("dTI_c", -1.0), ("am", -2 * mr, "wc"), ("am_hfp", -r),
+                           ("eTO_c", -1.0)]),
+                (2, 0, 0, [("dTI_w", 1.0)]),
+                (3, 0, 0, [("habs_fp", r * r)]),
+                (3, 1, 0, [("one", Rp), ("dF_dH", r)]),
+            )
+        else:
+            # F_j = H_j f(v_j), v_j = r (w_j + w_(j+1)) + cf w_c; hf = H f'(v) (dF/dw = r hf, dF/dw_c = cf hf)
+            features = ("one", "w", "w_back", "dTI_w", "eTO_w", "dTI_c", "eTO_c", "hf", "hf_back", "f", "f_back",
+                        "am", "am_hf", "am_hf_back", "am_f", "am_f_back")
+            rows = (
+                (0, 0, -1, [("one", -ib_r, "wc/alpha"), ("am_hf_back", ch * r), ("hf_back", r)]),
+                (0, 0, 0, [("one", ib_r, "acc/speed"), ("one", ib_r, "wc/alpha"), ("dTI_w", -1.0),
+                           ("am_hf_back", ch * r), ("am_hf", -ch * r), ("eTO_w", 1.0), ("hf_back", r), ("hf", r)]),
+                (0, 0, 1, [("hf", r), ("am_hf", -ch * r)]),
+                (0, 1, -1, [("am", sh), ("am_f_back", ch), ("f_back", 1.0)]),
+                (0, 1, 0, [("am", sh), ("am_f", -ch), ("f", 1.0)]),
+                (0, 2, 0, [("w", ib_r, "1/speed")]),
+                (0, 3, 0, [("w", ia), ("w_back", -ia), ("dTI_c", -1.0), ("am", 2 * mr, "wc"),
+                           ("am_hf_back", ch * cf), ("am_hf", -ch * cf), ("eTO_c", 1.0), ("hf_back", cf),
+                           ("hf", cf)]),
+                (1, 0, -1, [("am_hf_back", -ch * r), ("hf_back", sh * r)]),
+                (1, 0, 0, [("dTI_w", -1.0), ("am_hf_back", -ch * r), ("am_hf", ch * r), ("eTO_w", -1.0),
+                           ("hf_back", sh * r), ("hf", sh * r)]),
+                (1, 0, 1, [("am_hf", ch * r), ("hf", sh * r)]),
+                (1, 1, -1, [("am", -sh), ("am_f_back", -ch), ("one", -ch), ("f_back", sh)]),
+                (1, 1, 0, [("am", -sh), ("am_f", ch), ("one", ch), ("f", sh)]),
+                (1, 2, 0, [("one", mr, "wc/speed")]),
+                (1, 3, 0, [("one", mr, "acc/speed"), ("dTI_c", -1.0), ("am", -2 * mr, "wc"),
+                           ("am_hf_back", -ch * cf), ("am_hf", ch * cf), ("eTO_c", -1.0), ("hf_back", sh * cf),
+                           ("hf", sh * cf)]),
+                (2, 0, 0, [("dTI_w", 1.0)]),
+            )
+        n = self.n
+        m = 2 * n + 2
+        j = np.arange(n)
+        K, Q = len(rows), len(features)
+        coefficients = np.zeros((1 + len(self._DYNAMIC), K, Q))
+        index = np.empty((K, n), dtype=np.intp)
+        for kk, (rb, cb, shift, terms) in enumerate(rows):
+            row = j + rb * n if rb < 2 else np.full(n, 2 * n + rb - 2)
+            col = (j + shift) % n + cb * n if cb < 2 else np.full(n, 2 * n + cb - 2)
+            index[kk] = row * m + col
+            for term in terms:
+                dyn = 0 if len(term) == 2 else 1 + self._DYNAMIC.index(term[2])
+                coefficients[dyn, kk, features.index(term[0])] += term[1]
+        if len(np.unique(index)) != index.size:    # N >= 3 always: the band entries are distinct
+            raise ValueError("ball count too small for the banded Jacobian layout")
+        blocks = [(rb, cb) for rb, cb, _, _ in rows]
+        tables = self._jac_tables = (K, Q, coefficients, index.ravel(), blocks)
+        return tables
 
-    def _entry_scales(self, sc):
-        """Per-row factors of V: (row scale) x (column scale) of the scaled residual and state."""
+    def _scaled_coefficients(self, sc):
+        """Table coefficients times (row scale) x (column scale) of the scaled residual and state: (D, K Q)."""
         key = (sc["w_roll"], sc["f"], sc["a_max"], sc["wc"], sc["locked"])
-        cache = getattr(self, "_scale_cache", None)
+        cache = getattr(self, "_coef_cache", None)
         if cache is not None and cache[0] == key:
             return cache[1]
-        spec, _, blocks = self._jacobian_layout()
+        K, Q, coefficients, _, blocks = self._jacobian_tables()
         f = sc["f"]
-        row_scale = (1.0 / f, 1.0 / f, 1.0 / f, 1.0 / (self.Rp * f))   # spin rows already divided by r
+        row_scale = (1.0 / f, 1.0 / f, 1.0 / f, 1.0 / (self.Rp * f))
         col_scale = (sc["w_roll"], f, f if sc["locked"] else sc["a_max"], sc["wc"])
-        scales = np.array([row_scale[rb] * col_scale[cb] for rb, cb in blocks])[:, None]
-        self._scale_cache = (key, scales)
-        return scales
+        scales = np.array([row_scale[rb] * col_scale[cb] for rb, cb in blocks])
+        scaled = (coefficients * scales[None, :, None]).reshape(len(coefficients), K * Q)
+        self._coef_cache = (key, scaled)
+        return scaled
 
     def _jacobian_from(self, k, mu, d_slip, d_rolling, speed, sc, open_contact):
-        """Analytic Jacobian of the scaled residual from one kernel evaluation (see the module docstring)."""
+        """Analytic Jacobian of the scaled residual from one kernel evaluation (see the module docstring).
+
+        Generalized derivative at kinks: the branch active at the point (``max(P_O, 0)``: the slope where
+        P_O > 0; ``|H|`` at H = 0 (separator): the right derivative, as a forward difference sees it).
+        """
         n = self.n
         m = 2 * n + 2
         w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back = k
-        r, R, Rp, mb = self.r, self.R, self.Rp, self.mb
-        # race traction at fixed normal load: E_w = d T / d w_j, E_c = d T / d w_c (rows: inner, outer)
+        K, Q, _, index, _ = self._jacobian_tables()
+        Rp = self.Rp
+        locked = sc["locked"]
+        feat = np.empty((Q, n))
+        feat[0] = 1.0
+        feat[1] = w
+        feat[2] = w_back
+        # race tractions at fixed normal load: d T / d w_j (rows 3, 4) and d T / d w_c (rows 5, 6), inner/outer
         # d dv_I/dw = -r, d dv_O/dw = r, d u/dw = r/2;  d dv/dw_c = -Rp, d u_I/dw_c = (r - R)/2, d u_O/dw_c = (R + 3r)/2
         if isinstance(d_rolling, float) and d_rolling == 0.0:
-            E_w = load * (self._slip_sign_r() * d_slip)
-            E_c = load * (-Rp * d_slip)
+            np.multiply(load, self._slip_sign_r() * d_slip, out=feat[3:5])
+            np.multiply(load, -Rp * d_slip, out=feat[5:7])
         else:
-            E_w = load * (self._slip_sign_r() * d_slip + (0.5 * r) * d_rolling)
-            E_c = load * (self._rolling_wc() * d_rolling - Rp * d_slip)
-        dTI_w, eO_w = E_w[0], E_w[1]
-        dTI_c, eO_c = E_c[0], E_c[1]
+            np.multiply(load, self._slip_sign_r() * d_slip + (0.5 * self.r) * d_rolling, out=feat[3:5])
+            np.multiply(load, self._rolling_wc() * d_rolling - Rp * d_slip, out=feat[5:7])
         _, f_slope = self.friction.derivatives(v_el)
-        # d T_O / d P_O where the outer contact is loaded (max(P_O, 0): the active branch)
-        am = mu[1] * (P_O_raw > 0.0)
-        ib_r = self.Ib / r
-        spin_w0 = ib_r * (acc / speed + wc / self.alpha)
-        spin_wm = -ib_r * wc / self.alpha
-        spin_c = (ib_r / self.alpha) * (w - w_back)
-        orbit_c = mb * Rp * acc / speed
-        centrifugal = 2.0 * mb * Rp * wc
-        V = np.empty((len(self._jacobian_layout()[0]), n))
+        am = feat[11]
+        np.multiply(mu[1], P_O_raw > 0.0, out=am)      # d T_O / d P_O on the active branch of max(P_O, 0)
         if self.sep:
-            # F = |H| f(r (w + w_c)): right derivative in H at H = 0 (sign +1), as a forward difference sees it
-            positive = H >= 0.0
-            dF_dH = np.where(positive, f, -f)
-            g = np.abs(H) * f_slope
-            g *= r                                      # dF/dw_j = dF/dw_c
-            hp = H * f_slope
-            hp *= r                                     # d(H f)/dw_j = d(H f)/dw_c (radial eq.)
-            dTO_w = am * hp + eO_w
-            dTO_H = am * f
-            dTO_c = am * (centrifugal + hp) + eO_c
-            V[0] = spin_wm
-            np.add(spin_w0 - dTI_w + dTO_w, g, out=V[1])
-            np.add(dTO_H, dF_dH, out=V[2])
-            np.multiply(w, ib_r / speed if not sc["locked"] else 0.0, out=V[3])
-            np.add(spin_c - dTI_c + dTO_c, g, out=V[4])
-            np.negative(dTI_w + dTO_w, out=V[5])
-            np.subtract(-1.0, dTO_H, out=V[6])
-            V[7] = 0.0 if sc["locked"] else mb * Rp * wc / speed
-            np.subtract(orbit_c - dTI_c, dTO_c, out=V[8])
-            V[9] = dTI_w
-            np.multiply(g, r, out=V[10])
-            np.multiply(dF_dH, r, out=V[11])
-            V[11] += Rp
-            closure_c = (self.Ic * acc / speed + r * float(np.add.reduce(g))) / (Rp * sc["f"]) * sc["wc"]
+            np.multiply(np.abs(H), f_slope, out=feat[7])
+            np.multiply(H, f_slope, out=feat[8])
+            feat[9] = f
+            feat[10] = np.where(H >= 0.0, f, -f)       # d|H|/dH f: right derivative at H = 0
+            np.multiply(feat[8:10], am, out=feat[12:14])
         else:
-            cos_h, sin_h = self.cos_h, self.sin_h
-            behind = self.behind
-            g = H * f_slope
-            g *= r                                      # dF_j/dw_j = dF_j/dw_(j+1)
-            g_b = g[behind]
-            f_b = f[behind]
-            Fc = g * (self.chord_speed_factor / r)      # dF_j/dw_c
-            Fc_b = Fc[behind]
-            amc = am * cos_h
-            dTO_wm = amc * g_b
-            dTO_w0 = amc * (g_b - g) + eO_w
-            dTO_Hm = am * (sin_h + cos_h * f_b)
-            dTO_H0 = am * (sin_h - cos_h * f)
-            dTO_c = am * (centrifugal + cos_h * (Fc_b - Fc)) + eO_c
-            gg = g_b + g
-            FcFc = Fc_b + Fc
-            np.add(dTO_wm + g_b, spin_wm, out=V[0])
-            np.add((spin_w0 - dTI_w) + dTO_w0, gg, out=V[1])
-            np.multiply(g, 1.0 - amc, out=V[2])
-            np.add(dTO_Hm, f_b, out=V[3])
-            np.add(dTO_H0, f, out=V[4])
-            np.multiply(w, ib_r / speed if not sc["locked"] else 0.0, out=V[5])
-            np.add((spin_c - dTI_c) + dTO_c, FcFc, out=V[6])
-            np.subtract(sin_h * g_b, dTO_wm, out=V[7])
-            np.subtract(sin_h * gg - dTI_w, dTO_w0, out=V[8])
-            np.multiply(g, amc + sin_h, out=V[9])
-            np.subtract(sin_h * f_b - cos_h, dTO_Hm, out=V[10])
-            np.subtract(sin_h * f + cos_h, dTO_H0, out=V[11])
-            V[12] = 0.0 if sc["locked"] else mb * Rp * wc / speed
-            np.subtract((sin_h * FcFc + orbit_c) - dTI_c, dTO_c, out=V[13])
-            V[14] = dTI_w
-        V *= self._entry_scales(sc)
+            np.multiply(H, f_slope, out=feat[7])
+            np.take(feat[7], self.behind, out=feat[8], mode="wrap")
+            feat[9] = f
+            np.take(f, self.behind, out=feat[10], mode="wrap")
+            np.multiply(feat[7:11], am, out=feat[12:16])
+        normal = 0.0 if locked else 1.0
+        dyn = np.array((1.0, acc / speed, wc / self.alpha, normal / speed, wc, normal * wc / speed))
+        V = (dyn @ self._scaled_coefficients(sc)).reshape(K, Q) @ feat
         J = np.zeros(m * m)
-        J[self._jacobian_layout()[1]] = V.ravel()
+        J[index] = V.ravel()
         J = J.reshape(m, m)
         f_scale = sc["f"]
-        if sc["locked"]:
+        R = self.R
+        if locked:
             J[2 * n, 2 * n] = -self.Rb / R
         else:
             J[2 * n, 2 * n] = self.II / (R * f_scale) * sc["a_max"]
-        J[2 * n, 2 * n + 1] = float(np.add.reduce(dTI_c)) / f_scale * sc["wc"]
+        J[2 * n, 2 * n + 1] = float(np.add.reduce(feat[5])) / f_scale * sc["wc"]
         if self.sep:
-            J[2 * n + 1, 2 * n + 1] = closure_c
-            if not sc["locked"]:
+            J[2 * n + 1, 2 * n + 1] = (self.Ic * acc / speed + self.r ** 2 * float(np.add.reduce(feat[7]))) / (
+                Rp * f_scale) * sc["wc"]
+            if not locked:
                 J[2 * n + 1, 2 * n] = self.Ic * wc / speed / (Rp * f_scale) * sc["a_max"]
         else:
             J[2 * n + 1, n + open_contact] = 1.0
         return J
+
+    def _bordered_tables(self):
+        """Index maps of J for :meth:`_solve_linear`: balls 0..N-2 (interleaved w_j, H_j; rows spin_j, orbit_j)
+        form a banded block (lower 3, upper 2 diagonals); ball N-1 and the two global unknowns are the border."""
+        tables = getattr(self, "_bordered_cache", None)
+        if tables is None:
+            n = self.n
+            m = 2 * n + 2
+            kl, ku = 3, 2
+            interior = np.array([j + t * n for j in range(n - 1) for t in (0, 1)])
+            border = np.array([n - 1, 2 * n - 1, 2 * n, 2 * n + 1])
+            size = interior.size
+            band_src = np.zeros((size, 2 * kl + ku + 1), dtype=np.intp)   # transposed LAPACK band storage
+            band_mask = np.zeros((size, 2 * kl + ku + 1))
+            for i in range(size):
+                for jj in range(max(0, i - kl), min(size, i + ku + 1)):
+                    band_src[jj, kl + ku + i - jj] = interior[i] * m + interior[jj]
+                    band_mask[jj, kl + ku + i - jj] = 1.0
+            # the band must hold every interior entry of the layout (checked once)
+            _, _, _, index, _ = self._jacobian_tables()
+            rows, cols = np.divmod(index, m)
+            pos = np.full(m, -1)
+            pos[interior] = np.arange(size)
+            both = (pos[rows] >= 0) & (pos[cols] >= 0)
+            offset = pos[rows][both] - pos[cols][both]
+            if offset.size and (offset.max() > kl or offset.min() < -ku):
+                raise ValueError("Jacobian layout does not fit the band")
+            tables = self._bordered_cache = (
+                kl, ku, interior, border, band_src, band_mask,
+                border[:, None] + interior[None, :] * m,            # B^T: J[interior, border]
+                border[:, None] * m + interior[None, :],            # C:   J[border, interior]
+                border[:, None] * m + border[None, :])              # D:   J[border, border]
+        return tables
+
+    def _solve_linear(self, J, rhs):
+        """Solve J dx = rhs exploiting the cyclic-banded-bordered structure (banded LU + 4x4 Schur complement);
+        falls back to dense LU when the banded block is singular or the solution does not satisfy J dx = rhs."""
+        kl, ku, interior, border, band_src, band_mask, bt_src, c_src, d_src = self._bordered_tables()
+        flat = J.reshape(-1)
+        band = flat[band_src]
+        band *= band_mask
+        stacked = np.empty((5, interior.size))
+        stacked[:4] = flat[bt_src]
+        stacked[4] = rhs[interior]
+        _, _, x, info = _dgbsv(kl, ku, band.T, stacked.T, overwrite_ab=1, overwrite_b=1)
+        if info == 0:
+            Z = x[:, :4]
+            C = flat[c_src]
+            schur = flat[d_src] - C @ Z
+            _, _, y2, info = _dgesv(schur, rhs[border] - C @ x[:, 4], overwrite_a=1, overwrite_b=1)
+            if info == 0:
+                dx = np.empty(J.shape[0])
+                dx[interior] = x[:, 4] - Z @ y2
+                dx[border] = y2
+                defect = float(np.max(np.abs(J @ dx - rhs)))
+                if defect <= 1e-9 * float(np.max(np.abs(rhs))):
+                    return dx
+        return np.linalg.solve(J, rhs)
 
     def _slip_sign_r(self):
         """(2, 1): d slip / d w_j for the inner (-r) and outer (+r) contacts."""
@@ -530,7 +609,7 @@ class QuasiStaticSolver:
             else:
                 J = self.jacobian_fd(x, speed, force, P_I, sc, open_contact, base=res)
             try:
-                dx = np.linalg.solve(J, -res)
+                dx = self._solve_linear(J, -res)
             except np.linalg.LinAlgError:
                 dx = np.linalg.lstsq(J, -res, rcond=None)[0]
             if not np.all(np.isfinite(dx)):

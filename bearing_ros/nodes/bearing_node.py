@@ -1,0 +1,561 @@
+"""bearing_node: a real-time touchdown monitor of one auxiliary bearing on ROS 2 topics.
+
+Run it with ``ros2 run bearing_ros bearing_node [--ros-args --params-file config/bearing_c.yaml]`` (bearing A without
+a file), or from the source tree with ``python -m bearing_ros.nodes.bearing_node``. Topics are relative to the node
+namespace (``--ros-args -r __ns:=/rotor1``) so several bearings can run side by side:
+
+- subscribes ``rotor/contact_force`` (geometry_msgs/WrenchStamped, W = hypot(force.x, force.y), N) and
+  ``rotor/speed`` (std_msgs/Float64, rad/s), best-effort QoS depth 10 (takes reliable and best-effort publishers);
+- publishes ``bearing/race_speed``, ``bearing/heat_rate``, ``bearing/contact_heat_rate`` (std_msgs/Float64),
+  ``bearing/whirl_risk`` (std_msgs/Bool), ``bearing/state`` (sensor_msgs/JointState: joints inner_race and cage,
+  position (rad, wrapped to [0, 2 pi)), velocity (rad/s), effort (N m: net torque on the race; 0 for the cage,
+  whose torque is not modelled)), and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
+
+Timing: a timer on the steady clock at ``publish_rate`` advances the model to "now" in sub-steps of 1/``step_rate``
+(exact integration of the transient over each sub-step, inputs held) and publishes. Each accepted input sample
+also advances the model to its arrival (plus one sub-step, so the state published in response already reflects
+it) and, with ``publish_on_input``, publishes at once. With ``use_sim_time`` the model clock is ROS time (/clock):
+the steady timer keeps polling and the model advances by the simulated time that has passed; a clock that jumps
+back restarts the model clock (the state is kept).
+
+An *overrun* is a tick (or input callback) whose work took longer than one tick period 1/``publish_rate``, so the
+next tick was already due; a *late tick* is one that started more than two periods after the previous tick; a
+*catch-up* is a call that found more sub-steps due than 0.1 s (or two ticks) worth and integrated the excess in one
+exact step. All three are counted in the diagnostics.
+
+Whirl-risk rule, bad-input policy and diagnostics levels: see :mod:`bearing_ros.nodes.monitor`.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.utilities import remove_ros_args
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64
+
+from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
+from bearing_ros.model.transient import BearingTransient, predict
+from bearing_ros.nodes.map_loader import MapLoader, load_map
+from bearing_ros.nodes.monitor import (ERROR, LEVEL_NAMES, NODE_PARAMETERS, OK, InputGate, ModelRunner,
+                                       NodeSettings, Predictor, WhirlMonitor, WhirlStatus, bearing_overrides,
+                                       diagnostic_level, fault_text, finite, fmt)
+
+NODE_NAME = 'bearing_node'
+INPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT,
+                       durability=QoSDurabilityPolicy.VOLATILE)
+OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                        durability=QoSDurabilityPolicy.VOLATILE)
+BEARING_CHOICES = ('',) + tuple(PRESET_VALUES)
+BEARING_SPECS = BearingParameters.field_specs()
+
+
+class StartupError(Exception):
+    """A one-line reason why the node cannot start (invalid parameter, map build failure)."""
+
+
+def _descriptor(name: str, spec, read_only: bool = False) -> ParameterDescriptor:
+    """A ParameterDescriptor from a model FieldSpec: type, description with unit and range, numeric range."""
+    unit = f' [{spec.unit}]' if spec.unit and spec.unit not in ('count', 'bool') else ''
+    d = ParameterDescriptor(name=name, description=f'{spec.description}{unit}', read_only=read_only)
+    if spec.choices is not None:
+        d.type = ParameterType.PARAMETER_STRING
+        d.additional_constraints = spec.allowed()
+    elif spec.unit == 'bool':
+        d.type = ParameterType.PARAMETER_BOOL
+    elif spec.unit == 'count':
+        d.type = ParameterType.PARAMETER_INTEGER
+        d.additional_constraints = 'allowed ' + spec.allowed()
+        if spec.low is not None and spec.high is not None:
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    else:
+        d.type = ParameterType.PARAMETER_DOUBLE
+        d.additional_constraints = 'allowed ' + spec.allowed()
+        if spec.low is not None and spec.high is not None:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high),
+                                                         step=0.0)]
+    return d
+
+
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class BearingNode(Node):
+    """The bearing monitor node (module docstring). Construct after rclpy.init; raises StartupError."""
+
+    def __init__(self, node_name: str = NODE_NAME, **kwargs: Any):
+        super().__init__(node_name, **kwargs)
+        self._declaring = True
+        self._candidate: tuple[BearingParameters, NodeSettings] | None = None
+        self._coerce_overrides()
+        self.add_pre_set_parameters_callback(self._pre_set_parameters)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self._params, self._settings = self._declare_all()
+        self._declaring = False
+
+        self._map_params = self._params
+        try:
+            amap = load_map(self._params, log=self.get_logger().info)
+        except Exception as exc:  # noqa: BLE001
+            raise StartupError(f'cannot load the acceleration map of bearing {self._params.name}: {exc}') from exc
+        self._loader = MapLoader(log=self.get_logger().info)
+        self._map_status = 'ok'
+        self._runner = ModelRunner(BearingTransient(amap), self._settings.step_rate)
+        self._predictor = Predictor(lambda f, s, y: predict(self._runner.sim.map, f, s, y))
+        self._whirl = WhirlMonitor(self._settings)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._time_source = None
+        self._gate = InputGate(self._settings, 0.0)
+
+        self._overruns = 0
+        self._late_ticks = 0
+        self._last_tick_steady_ns: int | None = None
+        self._published_since_tick = False
+        self._last_input_publish_ns = 0
+        self._level = OK
+        self._message = ''
+        self._faults: list[str] = []
+        self._whirl_status: WhirlStatus | None = None
+        self._last_diag_steady_ns = 0
+        self._diag_steps = 0
+        self._diag_model_ns: int | None = None
+        self._step_rate_measured = 0.0
+
+        self._pub_state = self.create_publisher(JointState, 'bearing/state', OUTPUT_QOS)
+        self._pub_speed = self.create_publisher(Float64, 'bearing/race_speed', OUTPUT_QOS)
+        self._pub_heat = self.create_publisher(Float64, 'bearing/heat_rate', OUTPUT_QOS)
+        self._pub_contact_heat = self.create_publisher(Float64, 'bearing/contact_heat_rate', OUTPUT_QOS)
+        self._pub_whirl = self.create_publisher(Bool, 'bearing/whirl_risk', OUTPUT_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+        self._joint_state = JointState(name=['inner_race', 'cage'])
+        self._diag_name = f'bearing_ros: {self.get_fully_qualified_name()}'
+
+        self.create_subscription(WrenchStamped, 'rotor/contact_force', self._on_force, INPUT_QOS)
+        self.create_subscription(Float64, 'rotor/speed', self._on_speed, INPUT_QOS)
+        self._timer = None
+        self._start_timer()
+        self.get_logger().info(
+            f'bearing {self._params.name} ({self._params.ball_count} balls, '
+            f'{"separator" if self._params.has_separator else "full complement"}, {self._params.traction_model}), '
+            f'step_rate {self._settings.step_rate:g} Hz, publish_rate {self._settings.publish_rate:g} Hz, '
+            f'rotor_radius {self._settings.rotor_radius:g} m')
+
+    # --- parameters ------------------------------------------------------------------------------------------
+    def _coerce_overrides(self) -> None:
+        """Let a params file give ``0`` for a double parameter (rclpy would refuse the INTEGER type)."""
+        overrides = getattr(self, '_parameter_overrides', None)
+        if not isinstance(overrides, dict):
+            return
+        values = {name: p.value for name, p in overrides.items()}
+        for name, value in bearing_overrides(values).items():
+            if value is not values[name]:
+                overrides[name] = Parameter(name, value=value)
+
+    def _override(self, name: str):
+        overrides = getattr(self, '_parameter_overrides', None) or {}
+        p = overrides.get(name)
+        return None if p is None else p.value
+
+    def _declare(self, name: str, default: Any, descriptor: ParameterDescriptor, spec=None) -> Any:
+        value = self._override(name)
+        if spec is not None and value is not None:
+            try:
+                spec.check(name, value)
+            except ParameterError as exc:
+                raise StartupError(str(exc)) from None
+        try:
+            return self.declare_parameter(name, default, descriptor).value
+        except Exception as exc:  # noqa: BLE001 - rclpy's InvalidParameter*Exception: make it one line
+            reason = getattr(exc, 'reason', None) or str(exc).replace('\n', ' ')
+            raise StartupError(f"parameter '{name}' = {value!r} is invalid: {reason}") from None
+
+    def _declare_all(self) -> tuple[BearingParameters, NodeSettings]:
+        choice = self._declare('bearing', '', ParameterDescriptor(
+            name='bearing', type=ParameterType.PARAMETER_STRING,
+            description='preset bearing A-D of the paper; setting it (also at run time) sets every bearing '
+                        "parameter to the preset's values, except those given explicitly. Empty: the preset named by "
+                        "'name' if that is A-D, else A",
+            additional_constraints="one of '', 'A', 'B', 'C', 'D'"))
+        if str(choice).upper() not in BEARING_CHOICES:
+            raise StartupError(f"parameter 'bearing' = {choice!r} is invalid: allowed one of '', 'A', 'B', 'C', 'D'")
+        name_override = self._override('name')
+        if choice:
+            base = preset(choice)
+        elif isinstance(name_override, str) and name_override.upper() in PRESET_VALUES:
+            base = preset(name_override)
+        else:
+            base = preset('A')
+        values: dict[str, Any] = {'name': self._declare('name', base.name, ParameterDescriptor(
+            name='name', type=ParameterType.PARAMETER_STRING,
+            description='bearing name (the hardware_id of its diagnostics status)'))}
+        if not values['name']:
+            raise StartupError("parameter 'name' = '' is invalid: allowed a non-empty string")
+        for field, spec in BEARING_SPECS.items():
+            values[field] = self._declare(field, getattr(base, field), _descriptor(field, spec), spec)
+        try:
+            params = BearingParameters.from_mapping(values, base=base)
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from None
+        node_values = {}
+        for field, (default, spec) in NODE_PARAMETERS.items():
+            if field == 'rotor_radius':
+                default = params.rotor_radius_m
+            node_values[field] = self._declare(field, default, _descriptor(field, spec), spec)
+        try:
+            settings = NodeSettings().replace(bore_radius_m=params.bore_radius_m, **node_values)
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from None
+        return params, settings
+
+    def _pre_set_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
+        """ros2/demos style: coerce ``ros2 param set x 5`` to 5.0 for doubles; expand ``bearing`` to its preset."""
+        out = []
+        names = {p.name for p in parameters}
+        for p in parameters:
+            coerced = bearing_overrides({p.name: p.value})[p.name]
+            out.append(Parameter(p.name, value=coerced) if coerced is not p.value else p)
+            if p.name == 'bearing' and isinstance(p.value, str) and p.value.upper() in PRESET_VALUES:
+                base = preset(p.value)
+                for field in ('name', *BEARING_SPECS):
+                    if field not in names:
+                        out.append(Parameter(field, value=getattr(base, field)))
+        return out
+
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        bearing_changes, node_changes = {}, {}
+        try:
+            for p in parameters:
+                if p.name == 'bearing':
+                    if not isinstance(p.value, str) or p.value.upper() not in BEARING_CHOICES:
+                        raise ParameterError('bearing', p.value, "one of '', 'A', 'B', 'C', 'D'")
+                elif p.name == 'name':
+                    if not isinstance(p.value, str) or not p.value:
+                        raise ParameterError('name', p.value, 'a non-empty string')
+                    bearing_changes['name'] = p.value
+                elif p.name in BEARING_SPECS:
+                    bearing_changes[p.name] = BEARING_SPECS[p.name].check(p.name, p.value)
+                elif p.name in NODE_PARAMETERS:
+                    node_changes[p.name] = NODE_PARAMETERS[p.name][1].check(p.name, p.value)
+            if self._declaring:   # one at a time while declaring: the cross-field checks come after
+                return SetParametersResult(successful=True)
+            params = self._params.replace(**bearing_changes) if bearing_changes else self._params
+            settings = self._settings.replace(bore_radius_m=params.bore_radius_m, **node_changes)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._candidate = (params, settings)
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        if self._declaring or self._candidate is None:
+            return
+        params, settings = self._candidate
+        self._candidate = None
+        old_settings = self._settings
+        self._params, self._settings = params, settings
+        for holder in (self._gate, self._whirl):
+            holder.settings = settings
+        if params.digest() != self._map_params.digest():
+            self._map_status = 'rebuilding'
+            self.get_logger().info(f'bearing parameters changed: loading the map of bearing {params.name} '
+                                   f'in the background (the old map runs until it is ready)')
+            self._loader.request(params)
+        elif params.name != self._map_params.name:
+            self._map_params = params
+        if settings.step_rate != old_settings.step_rate:
+            self._runner.set_step_rate(settings.step_rate)
+        if settings.publish_rate != old_settings.publish_rate:
+            self._start_timer()
+        self._predictor.invalidate()
+
+    def _start_timer(self) -> None:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        self._period_s = 1.0 / self._settings.publish_rate
+        self._timer = self.create_timer(self._period_s, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _poll_map(self) -> None:
+        result = self._loader.take()
+        if result is None:
+            return
+        params, amap, error = result
+        if amap is None:
+            self._map_status = f'rebuild failed: {error}'
+            self.get_logger().error(f'map of bearing {params.name} failed, keeping the old map: {error}')
+            return
+        self._runner.replace_sim(BearingTransient(amap))
+        self._map_params = params
+        self._map_status = 'ok'
+        self._predictor.invalidate()
+        self.get_logger().info(f'now running the map of bearing {params.name}')
+
+    # --- time and stepping -------------------------------------------------------------------------------------
+    def _model_now_ns(self) -> int | None:
+        """Model clock: steady time, or ROS time under use_sim_time (None before the first /clock)."""
+        clock = self.get_clock()
+        if clock.ros_time_is_active:
+            source, now = 'ros', clock.now().nanoseconds
+            if now == 0:
+                return None
+        else:
+            source, now = 'steady', self._steady.now().nanoseconds
+        runner = self._runner
+        if source != self._time_source or (runner.time_ns is not None and now < runner.time_ns - runner.step_ns):
+            if self._time_source is not None:
+                self.get_logger().warning(f'model clock restarted ({self._time_source} -> {source})'
+                                          if source != self._time_source else 'model clock jumped backwards')
+            self._time_source = source
+            runner.anchor(now)
+            self._gate.reset_time(now * 1e-9)
+            self._whirl.reset()
+            self._diag_model_ns = None
+        return now
+
+    def _sync_speed(self) -> float:
+        return self._gate.rotor_speed_rad_s * self._settings.rotor_radius / self._map_params.bore_radius_m
+
+    def _step(self, now_ns: int, ahead: bool = False) -> None:
+        runner = self._runner
+        s = self._settings
+        max_steps = max(int(s.step_rate * max(0.1, 2.0 * self._period_s)), 1)
+        runner.advance_to(now_ns, self._gate.force_n, self._sync_speed(), max_steps)
+        if ahead and runner.time_ns is not None and runner.time_ns <= now_ns:
+            runner.advance_to(runner.time_ns + runner.step_ns, self._gate.force_n, self._sync_speed(), 1)
+        state = runner.state
+        if not (math.isfinite(state.race_speed_rad_s) and math.isfinite(state.heat_energy_j)):
+            self.get_logger().error('model state became non-finite; restarting the race from rest')
+            runner.sim.reset(0.0)
+
+    def _evaluate(self, now_ns: int) -> None:
+        now_s = now_ns * 1e-9
+        self._faults = self._gate.faults(now_s)
+        state = self._runner.state
+        self._whirl_status = self._whirl.update(now_s, self._gate.force_n, state.race_speed_rad_s,
+                                                self._sync_speed(), state.locked, self._predictor)
+        problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
+        level, message = diagnostic_level(self._whirl_status, self._faults, problems)
+        changed = level != self._level
+        self._level, self._message = level, message
+        if changed:
+            self._publish_diagnostics()
+
+    # --- callbacks ---------------------------------------------------------------------------------------------
+    def _on_tick(self) -> None:
+        t0 = time.perf_counter()
+        steady_ns = self._steady.now().nanoseconds
+        if self._last_tick_steady_ns is not None and steady_ns - self._last_tick_steady_ns > 2e9 * self._period_s:
+            self._late_ticks += 1
+        self._last_tick_steady_ns = steady_ns
+        self._poll_map()
+        now = self._model_now_ns()
+        if now is not None:
+            self._step(now)
+            self._evaluate(now)
+            if not (self._published_since_tick and self._settings.publish_on_input):
+                self._publish()
+        self._published_since_tick = False
+        if steady_ns - self._last_diag_steady_ns >= self._settings.diagnostic_period * 1e9:
+            self._publish_diagnostics()
+        if time.perf_counter() - t0 > self._period_s:
+            self._overruns += 1
+
+    def _on_input(self, t0: float, now: int | None, accepted: bool) -> None:
+        if now is None:
+            return
+        if accepted:
+            self._step(now, ahead=True)
+        self._evaluate(now)
+        if self._settings.publish_on_input:
+            steady_ns = self._steady.now().nanoseconds
+            if steady_ns - self._last_input_publish_ns >= 1e9 / self._settings.max_output_rate:
+                self._last_input_publish_ns = steady_ns
+                self._publish()
+                self._published_since_tick = True
+        if time.perf_counter() - t0 > self._period_s:
+            self._overruns += 1
+
+    def _on_force(self, msg: WrenchStamped) -> None:
+        t0 = time.perf_counter()
+        now = self._model_now_ns()
+        if now is not None:
+            self._step(now)   # the previous inputs up to this sample's arrival
+        now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
+        f = msg.wrench.force
+        accepted = self._gate.offer_force(f.x, f.y, _stamp_ns(msg.header.stamp), now_s)
+        self._on_input(t0, now, accepted)
+
+    def _on_speed(self, msg: Float64) -> None:
+        t0 = time.perf_counter()
+        now = self._model_now_ns()
+        if now is not None:
+            self._step(now)
+        now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
+        accepted = self._gate.offer_speed(msg.data, now_s)
+        self._on_input(t0, now, accepted)
+
+    # --- outputs -----------------------------------------------------------------------------------------------
+    def _publish(self) -> None:
+        st = self._runner.state
+        js = self._joint_state
+        js.header.stamp = self.get_clock().now().to_msg()
+        js.position = [finite(self._runner.race_angle), finite(self._runner.cage_angle)]
+        js.velocity = [finite(st.race_speed_rad_s), finite(st.cage_speed_rad_s)]
+        js.effort = [finite(st.net_torque_n_m), 0.0]
+        self._pub_state.publish(js)
+        self._pub_speed.publish(Float64(data=finite(st.race_speed_rad_s)))
+        self._pub_heat.publish(Float64(data=finite(st.heat_rate_w)))
+        self._pub_contact_heat.publish(Float64(data=finite(st.contact_heat_rate_w)))
+        self._pub_whirl.publish(Bool(data=bool(self._whirl_status.risk) if self._whirl_status else False))
+
+    def diagnostic_values(self) -> dict[str, str]:
+        """The key/value pairs of the bearing's DiagnosticStatus (strings, never 'nan')."""
+        st = self._runner.state
+        w = self._whirl_status
+        sync = self._sync_speed()
+        slip = (sync - st.race_speed_rad_s) / sync if sync > 0 else 0.0
+        runner = self._runner
+        if self._diag_model_ns is not None and runner.time_ns is not None and runner.time_ns > self._diag_model_ns:
+            self._step_rate_measured = (runner.steps - self._diag_steps) / ((runner.time_ns - self._diag_model_ns)
+                                                                           * 1e-9)
+        self._diag_steps, self._diag_model_ns = runner.steps, runner.time_ns
+        return {
+            'race_speed': fmt(finite(st.race_speed_rad_s)),
+            'race_acceleration': fmt(finite(st.race_acceleration_rad_s2)),
+            'sync_speed': fmt(finite(sync)),
+            'rotor_speed': fmt(finite(self._gate.rotor_speed_rad_s)),
+            'slip_ratio': fmt(finite(slip)),
+            'contact_force': fmt(finite(self._gate.force_n)),
+            'heat_rate': fmt(finite(st.heat_rate_w)),
+            'contact_heat_rate': fmt(finite(st.contact_heat_rate_w)),
+            'heat_energy': fmt(finite(st.heat_energy_j)),
+            'contact_heat_energy': fmt(finite(st.contact_heat_energy_j)),
+            'stall_predicted': fmt(bool(w and w.stall_predicted)),
+            'stall_speed': fmt(w.stall_speed_rad_s if w else None),
+            'time_to_sync': fmt(w.time_to_sync_s if w else None),
+            'whirl_risk': fmt(bool(w and w.risk)),
+            'contact': fmt(bool(w and w.in_contact)),
+            'contact_time': fmt(w.contact_time_s if w else 0.0),
+            'sustained_contact': fmt(bool(w and w.sustained)),
+            'synchronized': fmt(bool(w and w.synchronized)),
+            'locked': fmt(bool(st.locked)),
+            'solution_exists': fmt(bool(st.solution_exists)),
+            'separator_force': fmt(finite(st.separator_force_n)),
+            'input_fault': fault_text(self._faults),
+            'inputs_received': fmt(self._gate.received),
+            'inputs_rejected': fmt(self._gate.rejected),
+            'overruns': fmt(self._overruns),
+            'late_ticks': fmt(self._late_ticks),
+            'catchups': fmt(runner.catchups),
+            'steps': fmt(runner.steps),
+            'step_rate': fmt(float(self._settings.step_rate)),
+            'step_rate_measured': fmt(finite(self._step_rate_measured)),
+            'publish_rate': fmt(float(self._settings.publish_rate)),
+            'model_time': fmt(finite((runner.time_ns or 0) * 1e-9)),
+            'map_status': self._map_status,
+            'bearing': self._map_params.name,
+        }
+
+    def _publish_diagnostics(self) -> None:
+        self._last_diag_steady_ns = self._steady.now().nanoseconds
+        status = DiagnosticStatus(level=bytes([self._level]), name=self._diag_name,
+                                  message=self._message or LEVEL_NAMES[self._level],
+                                  hardware_id=self._params.name)
+        status.values = [KeyValue(key=k, value=v) for k, v in self.diagnostic_values().items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._pub_diag.publish(array)
+
+    # --- introspection (tests, the scenario driver) ------------------------------------------------------------
+    @property
+    def settings(self) -> NodeSettings:
+        return self._settings
+
+    @property
+    def bearing(self) -> BearingParameters:
+        return self._params
+
+    @property
+    def level(self) -> int:
+        return self._level
+
+    def destroy_node(self) -> None:
+        loader = getattr(self, '_loader', None)
+        if loader is not None:
+            loader.close()
+        super().destroy_node()
+
+
+# --- command line ---------------------------------------------------------------------------------------------
+def parameter_table() -> str:
+    """Markdown table of every parameter (for the README and --help)."""
+    rows = ['| parameter | default | unit | allowed | description |', '|---|---|---|---|---|']
+    a = preset('A')
+    rows.append("| `bearing` | '' | | '', A, B, C, D | preset A-D; sets every bearing parameter (explicit ones win) |")
+    rows.append('| `name` | A | | non-empty | bearing name, hardware_id of the diagnostics |')
+    for field, spec in BEARING_SPECS.items():
+        rows.append(f'| `{field}` | {getattr(a, field)!r} | {spec.unit} | {spec.allowed()} | {spec.description} |')
+    for field, (default, spec) in NODE_PARAMETERS.items():
+        default = f'{a.rotor_radius_m:g} (R - d - c)' if field == 'rotor_radius' else repr(default)
+        rows.append(f'| `{field}` | {default} | {spec.unit} | {spec.allowed()} | {spec.description} |')
+    rows.append('| `use_sim_time` | False | bool | | advance the model by ROS time from /clock |')
+    return '\n'.join(rows)
+
+
+def _parse_cli(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog='bearing_node', formatter_class=argparse.RawDescriptionHelpFormatter,
+        description='Real-time touchdown monitor of an auxiliary ball bearing (race speed, heat, backward-whirl '
+                    'risk, diagnostics).',
+        epilog='Parameters go after --ros-args, e.g.\n'
+               '  bearing_node --ros-args --params-file config/bearing_c.yaml -p publish_rate:=200.0\n'
+               '  bearing_node --ros-args -p bearing:=B -r __ns:=/rotor1\n'
+               'Without a params file the node runs bearing A. --list-parameters prints them all.')
+    parser.add_argument('--list-parameters', action='store_true', help='print the parameter table and exit')
+    return parser.parse_args(argv)
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    cli = _parse_cli(remove_ros_args(argv)[1:])
+    if cli.list_parameters:
+        print(parameter_table())
+        return 0
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = BearingNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except StartupError as exc:
+        print(f'bearing_node: error: {exc}', file=sys.stderr)
+        code = 2
+    except Exception:  # noqa: BLE001
+        # SIGTERM/SIGINT shut the context down while a callback was publishing: that is a clean shutdown too
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

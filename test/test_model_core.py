@@ -1,0 +1,147 @@
+"""Core model behaviour: traction laws, solver bookkeeping, map cache, transient regimes (ROS-free)."""
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bearing_ros.model import accel_map as accel_map_module
+from bearing_ros.model.accel_map import build_map
+from bearing_ros.model.parameters import preset
+from bearing_ros.model.quasi_static import QuasiStaticSolver
+from bearing_ros.model.traction import DryTraction, EhlTraction, race_traction
+from bearing_ros.model.transient import BearingTransient, predict
+
+
+def test_dry_law_is_linear_creep_capped_by_coulomb():
+    law = DryTraction(coulomb=0.2, creep_coefficient=10.0, minimum_rolling_m_s=0.05)
+    rolling = np.full(5, 10.0)
+    slip = np.array([-5.0, -0.1, 0.0, 0.1, 5.0])
+    assert law.coefficient(slip, rolling) == pytest.approx([-0.2, -0.1, 0.0, 0.1, 0.2])
+    assert list(law.is_sliding(slip, rolling)) == [True, False, False, False, True]
+
+
+def test_ehl_law_rises_to_its_limit_and_is_odd():
+    law = EhlTraction(limiting=0.06, slip_speed_m_s=0.5)
+    slip = np.linspace(-20, 20, 81)
+    mu = law.coefficient(slip, np.ones_like(slip))
+    assert np.all(np.abs(mu) < 0.06) and mu[-1] == pytest.approx(0.06, rel=1e-6)
+    assert mu == pytest.approx(-mu[::-1])
+    assert np.all(np.diff(mu) >= 0)
+
+
+@pytest.mark.parametrize("name", "ABCD")
+@pytest.mark.parametrize("speed,force", [(100.0, 2000.0), (500.0, 2000.0), (1000.0, 10000.0), (300.0, 500.0)])
+def test_energy_bookkeeping_holds_on_every_solution(name, speed, force):
+    sol = QuasiStaticSolver(preset(name)).solve(speed, force)
+    if not sol.converged:
+        pytest.skip(f"no solution for {name} at {speed}, {force}")
+    assert abs(sol.energy_residual_w) <= 1e-6 * sol.input_power_w
+    assert sol.heat_inner_w >= 0 and sol.heat_outer_w >= 0 and sol.heat_element_w >= 0
+    assert sol.residual_norm < QuasiStaticSolver.tolerance
+
+
+def test_locked_mode_needs_less_than_full_friction_for_a_separator_bearing():
+    sol = QuasiStaticSolver(preset("C")).solve(3000.0, 2000.0, locked=True)
+    assert sol.converged and sol.race_acceleration_rad_s2 == 0.0
+    assert 0.0 < sol.rotor_friction_n < preset("C").rotor_race_friction * 2000.0
+    assert sol.heat_rate_w == pytest.approx(sol.input_power_w, rel=1e-6)
+
+
+def test_solver_never_returns_an_unconverged_iterate():
+    solver = QuasiStaticSolver(preset("A"))
+    solver.max_iterations = 2          # cannot converge from a cold start in two steps
+    sol = solver.solve(1500.0, 2000.0)
+    assert not sol.converged
+    assert "no quasi-static solution" in sol.reason
+    assert math.isnan(sol.race_acceleration_rad_s2)
+
+
+def test_solver_rejects_bad_operating_points():
+    solver = QuasiStaticSolver(preset("A"))
+    for speed, force in ((0.0, 100.0), (100.0, -1.0), (float("nan"), 100.0), (100.0, float("inf"))):
+        with pytest.raises(ValueError):
+            solver.solve(speed, force)
+
+
+def test_map_is_cached_and_interpolates_solutions(tmp_path, monkeypatch):
+    monkeypatch.setenv("BEARING_ROS_CACHE_DIR", str(tmp_path))
+    params = preset("C")
+    speeds, forces = np.linspace(100, 1000, 4), np.array([1000.0, 4000.0])
+    cold = build_map(params, speeds, forces, workers=1)
+    assert list(tmp_path.glob("map-*.npz"))
+    calls = []
+    monkeypatch.setattr(accel_map_module, "_build_row", lambda *a: calls.append(a))
+    warm = build_map(params, speeds, forces)
+    assert not calls
+    assert np.array_equal(cold.nu, warm.nu)
+    direct = QuasiStaticSolver(params).solve(400.0, 1000.0)
+    assert warm.lookup(400.0, 1000.0).normalized_acceleration == pytest.approx(direct.normalized_acceleration, abs=1e-9)
+    middle = warm.lookup(550.0, 2500.0).normalized_acceleration
+    assert min(cold.nu.min(), middle) == cold.nu.min() and middle <= cold.nu.max()
+
+
+def test_map_marks_cells_without_solution(model_maps):
+    amap = model_maps["A"]
+    assert not amap.valid.all(), "bearing A has a speed range with no quasi-static solution"
+    assert model_maps["C"].valid.all()
+
+
+def test_transient_locks_at_sync_and_coasts_down(model_maps):
+    amap = model_maps["C"]
+    sim = BearingTransient(amap)
+    for _ in range(100):
+        state = sim.advance(0.005, 4000.0, 3000.0)
+    assert state.locked and state.race_speed_rad_s == pytest.approx(3000.0)
+    assert state.contact_heat_rate_w == 0.0
+    energy = state.heat_energy_j
+    for _ in range(10):
+        state = sim.advance(0.1, 0.0, 3000.0)
+    assert not state.locked and 0 < state.race_speed_rad_s < 3000.0 and state.race_acceleration_rad_s2 < 0
+    assert state.heat_energy_j > energy
+
+
+def test_transient_step_size_does_not_change_the_answer(model_maps):
+    amap = model_maps["A"]
+    coarse, fine = BearingTransient(amap), BearingTransient(amap)
+    for _ in range(10):
+        a = coarse.advance(0.02, 4000.0, 3000.0)
+    for _ in range(200):
+        b = fine.advance(0.001, 4000.0, 3000.0)
+    assert a.race_speed_rad_s == pytest.approx(b.race_speed_rad_s, rel=1e-9)
+    assert a.heat_energy_j == pytest.approx(b.heat_energy_j, rel=1e-3)
+
+
+def test_prediction_warns_before_the_stall(model_maps):
+    amap = model_maps["A"]
+    early = predict(amap, 4000.0, 200.0, 3000.0)
+    assert early.stall_speed_rad_s is not None and early.time_to_sync_s is None
+    c = predict(model_maps["C"], 4000.0, 200.0, 3000.0)
+    assert c.stall_speed_rad_s is None and 0 < c.time_to_sync_s < 0.5
+
+
+def test_cli_bad_arguments_exit_2_with_one_line():
+    for args in (["accel", "--bearing", "A", "--force", "-5", "--speed", "100"],
+                 ["accel", "--bearing", "Z", "--force", "5", "--speed", "100"],
+                 ["spinup", "--bearing", "/no/such.yaml", "--force", "5", "--sync-speed", "100"]):
+        proc = subprocess.run([sys.executable, "-m", "bearing_ros.cli.bearing_model", *args], capture_output=True,
+                              text=True)
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_cli_json_outputs(model_maps):
+    import json
+    run = lambda *a: json.loads(subprocess.run([sys.executable, "-m", "bearing_ros.cli.bearing_model", *a, "--json"],
+                                               capture_output=True, text=True, check=True).stdout)
+    accel = run("accel", "--bearing", "C", "--force", "2000", "--speed", "100", "--speed", "3000")["accel"]
+    assert [row["speed"] for row in accel] == [100.0, 3000.0]
+    assert set(accel[0]) >= {"speed", "force", "acceleration", "normalized_acceleration", "converged",
+                             "balls_sliding", "heat_rate"}
+    spin = run("spinup", "--bearing", "B", "--force", "4000", "--sync-speed", "3000", "--duration", "0.5")
+    assert set(spin) >= {"reached_sync", "final_speed", "time_to_sync", "stall_speed", "peak_heat_rate",
+                         "energy_dissipated"}
+    loads = run("loads", "--bearing", "A", "--force", "2000")
+    assert len(loads["theta"]) == len(loads["ball_load"]) == 40
+    assert loads["max_contact_pressure"] > loads["rigid_max_contact_pressure"] > 0
