@@ -46,3 +46,21 @@ def model_maps():
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import preset
     return {name: build_map(preset(name)) for name in "ABCD"}
+
+
+class _MapCache(dict):
+    """bearing letter -> AccelerationMap, built on first use (build_map's disk cache makes later sessions fast)."""
+
+    def __missing__(self, letter):
+        from bearing_ros.model.accel_map import build_map
+        from bearing_ros.model.parameters import preset
+        amap = build_map(preset(letter))
+        self[letter] = amap
+        return amap
+
+
+@pytest.fixture(scope='session')
+def bearing_maps():
+    """Acceleration maps of the preset bearings, ``bearing_maps['A']``; built once per session (and cached on disk,
+    in $BEARING_ROS_CACHE_DIR), so nodes started by the tests load them in well under a second."""
+    return _MapCache()

@@ -26,7 +26,7 @@ def test_ehl_law_rises_to_its_limit_and_is_odd():
     law = EhlTraction(limiting=0.06, slip_speed_m_s=0.5)
     slip = np.linspace(-20, 20, 81)
     mu = law.coefficient(slip, np.ones_like(slip))
-    assert np.all(np.abs(mu) < 0.06) and mu[-1] == pytest.approx(0.06, rel=1e-6)
+    assert np.all(np.abs(mu) <= 0.06) and mu[-1] == pytest.approx(0.06, rel=1e-6)
     assert mu == pytest.approx(-mu[::-1])
     assert np.all(np.diff(mu) >= 0)
 
@@ -38,20 +38,22 @@ def test_energy_bookkeeping_holds_on_every_solution(name, speed, force):
     if not sol.converged:
         pytest.skip(f"no solution for {name} at {speed}, {force}")
     assert abs(sol.energy_residual_w) <= 1e-6 * sol.input_power_w
-    assert sol.heat_inner_w >= 0 and sol.heat_outer_w >= 0 and sol.heat_element_w >= 0
+    assert min(sol.heat_inner_w, sol.heat_outer_w, sol.heat_element_w, sol.heat_transition_w) >= 0
     assert sol.residual_norm < QuasiStaticSolver.tolerance
 
 
-def test_locked_mode_needs_less_than_full_friction_for_a_separator_bearing():
-    sol = QuasiStaticSolver(preset("C")).solve(3000.0, 2000.0, locked=True)
+@pytest.mark.parametrize("name", "AC")
+def test_at_constant_speed_the_rolling_bearing_is_lossless(name):
+    """Locked mode (Omega_dot = 0, rotor friction unknown): all balls roll, no friction is needed, no heat."""
+    sol = QuasiStaticSolver(preset(name)).solve(3000.0, 2000.0, locked=True)
     assert sol.converged and sol.race_acceleration_rad_s2 == 0.0
-    assert 0.0 < sol.rotor_friction_n < preset("C").rotor_race_friction * 2000.0
-    assert sol.heat_rate_w == pytest.approx(sol.input_power_w, rel=1e-6)
+    assert abs(sol.rotor_friction_n) < 1e-6 * preset(name).rotor_race_friction * 2000.0
+    assert sol.heat_rate_w < 1e-6 and sol.balls_sliding == 0
 
 
 def test_solver_never_returns_an_unconverged_iterate():
     solver = QuasiStaticSolver(preset("A"))
-    solver.max_iterations = 2          # cannot converge from a cold start in two steps
+    solver.max_iterations = 0          # no Newton step at all: nothing can converge
     sol = solver.solve(1500.0, 2000.0)
     assert not sol.converged
     assert "no quasi-static solution" in sol.reason

@@ -5,11 +5,11 @@ The map stores, per grid cell, normalised quantities that vary smoothly with the
 - ``nu = Omega_dot / Omega_dot_max`` (Omega_dot_max = mu W (R - d) / I_eff),
 - ``eta = heat rate inside the bearing / (mu W (R - d) Omega)`` (the fraction of the rotor's frictional power
   dissipated inside; 1 - nu * I_eff / I_eff_exact at an exact solution),
-- the separator (or peak ball-ball) force, N, and the number of sliding balls,
-- for the race turning with the rotor (``locked``: Omega_dot = 0), the rotor friction needed to hold the speed
-  over mu W, and the heat rate then, W.
+- the separator (or peak ball-ball) force, N, and the number of sliding balls.
 
-Cells where no quasi-static solution exists are marked invalid (``valid`` False). The map is built by
+Cells where no quasi-static solution exists are marked invalid (``valid`` False); for integration the race takes
+``nu = 0`` and ``eta = 1`` there (it cannot accelerate into a state with no solution; energy balance then puts all
+of the rotor's frictional power into heat). The map is built by
 continuation: marching up in speed from rest (the branch a spin-up follows) and, where that branch ends,
 down from the top speed. It is cached on disk keyed by :meth:`BearingParameters.digest`, the grid and
 :data:`MAP_VERSION`.
@@ -27,19 +27,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
 from .quasi_static import QuasiStaticSolution, QuasiStaticSolver
 
-MAP_VERSION = "1"
+MAP_VERSION = "2"
 
 #: Default grid: 100 speeds from 10 to 4000 rad/s and 20 forces from 100 N to 20 kN (geometric).
 DEFAULT_SPEEDS_RAD_S = tuple(np.linspace(10.0, 4000.0, 100).round(6))
 DEFAULT_FORCES_N = tuple(np.geomspace(100.0, 20000.0, 20).round(6))
 
 
-def cache_dir() -> Path:
-    """Directory of on-disk caches: ``$BEARING_ROS_CACHE_DIR`` or ``~/.cache/bearing_ros``."""
-    return Path(os.environ.get("BEARING_ROS_CACHE_DIR", Path.home() / ".cache" / "bearing_ros"))
+cache_dir = default_cache_dir
 
 
 @dataclass(frozen=True)
@@ -68,17 +67,12 @@ class AccelerationMap:
         self.balls_sliding = arrays["balls_sliding"]
         self.valid = arrays["valid"].astype(bool)
         self.branch = arrays["branch"]
-        self.locked_friction_ratio = arrays["locked_friction_ratio"]
-        self.locked_heat_rate = arrays["locked_heat_rate"]
-        self.locked_valid = arrays["locked_valid"].astype(bool)
-        # rows with the gaps bridged, for integration (see filled_nu)
-        self.nu_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.nu, self.valid)])
-        self.eta_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.eta, self.valid)])
+        # Where no quasi-static solution exists the race cannot accelerate into it: nu = 0 there, and by energy
+        # balance all the rotor's frictional power is dissipated inside (eta = 1) -- the paper's bearing A stops
+        # accelerating at the end of its steady solution (Fig. 8).
+        self.nu_filled = np.where(self.valid, self.nu, 0.0)
+        self.eta_filled = np.where(self.valid, self.eta, 1.0)
         self.sep_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.separator_force, self.valid)])
-        self.lock_f_filled = np.vstack([_bridge(self.speeds, row, ok, default=1e9) for row, ok in
-                                        zip(self.locked_friction_ratio, self.locked_valid)])
-        self.lock_h_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in
-                                        zip(self.locked_heat_rate, self.locked_valid)])
         self._speed_list = self.speeds.tolist()
         self._force_list = self.forces.tolist()
         self._max_accel_per_newton = params.rotor_race_friction * params.bore_radius_m / params.effective_inertia_kg_m2
@@ -131,13 +125,6 @@ class AccelerationMap:
         eta = self.eta_filled[k] + fw * (self.eta_filled[k + 1] - self.eta_filled[k])
         return self.speeds, nu, eta
 
-    def locked(self, speed_rad_s: float, force_n: float) -> tuple[float, float]:
-        """(rotor friction needed to hold the speed / (mu W), heat rate W) with the race turning with the rotor."""
-        k, fw, _ = self._force_weights(force_n)
-        i, fs, _ = self._speed_weights(speed_rad_s)
-        return (self._bilinear(self.lock_f_filled, k, fw, i, fs),
-                max(self._bilinear(self.lock_h_filled, k, fw, i, fs), 0.0))
-
     def stall_speed(self, force_n: float, from_speed_rad_s: float, sync_speed_rad_s: float) -> float | None:
         """First speed above ``from_speed`` and below ``sync_speed`` where Omega_dot falls to zero, rad/s."""
         speeds, nu, _ = self.row(force_n)
@@ -157,8 +144,7 @@ class AccelerationMap:
     # --- persistence -------------------------------------------------------------------------------------
     def arrays(self) -> dict[str, np.ndarray]:
         return dict(nu=self.nu, eta=self.eta, separator_force=self.separator_force, balls_sliding=self.balls_sliding,
-                    valid=self.valid, branch=self.branch, locked_friction_ratio=self.locked_friction_ratio,
-                    locked_heat_rate=self.locked_heat_rate, locked_valid=self.locked_valid)
+                    valid=self.valid, branch=self.branch)
 
 
 def _bridge(speeds, values, ok, default=0.0):
@@ -214,6 +200,13 @@ def _continuation(solver: QuasiStaticSolver, speeds, force, indices, max_jump=0.
             else:
                 step /= 2
                 if abs(step) < min_fraction * spacing:
+                    # continuation stalled (Newton at a kink): follow the branch through the regularisation
+                    # homotopy, accepted only if it stays on this branch
+                    sol = solver.solve_along(target, force, prev, locked=locked)
+                    if sol.converged and abs(getattr(sol, key) - getattr(prev, key)) <= max_jump * scale * max(
+                            1.0, 2 * abs(target - here) / spacing):
+                        prev, here = sol, target
+                        break
                     return out
         out[i] = prev
     return out
@@ -239,19 +232,21 @@ def _build_row(args):
     for i, sol in chosen.items():
         nu[i], eta[i], sep[i], sliding[i] = _cell(sol, params)
         br[i] = branch[i]
-    # locked layer: the race turning with the rotor, Omega_dot = 0
-    lf = np.full(n, np.nan)
-    lh = np.full(n, np.nan)
-    locked = _continuation(solver, speeds, force, range(n), locked=True)
-    for i, sol in locked.items():
-        lf[i] = sol.rotor_friction_n / (params.rotor_race_friction * force)
-        lh[i] = sol.heat_rate_w
-    return nu, eta, sep, sliding, br, lf, lh
+    return nu, eta, sep, sliding, br
+
+
+def model_source_digest() -> str:
+    """SHA-256 of the model's source files: a map cached by other model code is never reused."""
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for name in ("quasi_static.py", "traction.py", "load_distribution.py", "accel_map.py", "parameters.py"):
+        digest.update((here / name).read_bytes())
+    return digest.hexdigest()
 
 
 def _cache_path(params: BearingParameters, speeds, forces, directory: Path) -> Path:
     key = hashlib.sha256(json.dumps([params.digest(), list(map(float, speeds)), list(map(float, forces)),
-                                     MAP_VERSION]).encode()).hexdigest()[:24]
+                                     MAP_VERSION, model_source_digest()]).encode()).hexdigest()[:24]
     return directory / f"map-{key}.npz"
 
 
@@ -271,10 +266,9 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
             rows = list(pool.map(_build_row, jobs))
     else:
         rows = [_build_row(job) for job in jobs]
-    names = ("nu", "eta", "separator_force", "balls_sliding", "branch", "locked_friction_ratio", "locked_heat_rate")
+    names = ("nu", "eta", "separator_force", "balls_sliding", "branch")
     arrays = {name: np.vstack([row[k] for row in rows]) for k, name in enumerate(names)}
     arrays["valid"] = np.isfinite(arrays["nu"])
-    arrays["locked_valid"] = np.isfinite(arrays["locked_friction_ratio"])
     result = AccelerationMap(params, speeds, forces, arrays)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)

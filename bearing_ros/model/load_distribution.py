@@ -915,15 +915,13 @@ def table_key(params: BearingParameters, mounting: str | None = None, *, min_for
 
 
 def default_cache_dir() -> Path:
-    """``$BEARING_ROS_CACHE_DIR`` if set, else ``<repo>/.cache/bearing_ros`` when this module runs from the source
-    tree (a directory holding package.xml and setup.py two levels above it), else ``<cwd>/.cache/bearing_ros``."""
+    """Directory of the model's disk caches (load tables, acceleration maps): ``$BEARING_ROS_CACHE_DIR`` if set,
+    else ``$XDG_CACHE_HOME/bearing_ros`` (default ``~/.cache/bearing_ros``). ``make`` sets the variable to the
+    checkout's ``.cache/bearing_ros``."""
     env = os.environ.get(CACHE_ENV_VAR)
     if env:
         return Path(env).expanduser()
-    root = Path(__file__).resolve().parents[2]
-    if (root / "package.xml").is_file() and (root / "setup.py").is_file():
-        return root / ".cache" / "bearing_ros"
-    return Path.cwd() / ".cache" / "bearing_ros"
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")).expanduser() / "bearing_ros"
 
 
 _TABLES: dict[str, LoadTable] = {}

@@ -153,19 +153,26 @@ class BearingParameters:
     traction_model: str = _f("dry", FieldSpec(
         "", choices=("dry", "ehl"), description="traction law at ball-race contacts (paper Fig. 3a dry, 3b EHL)",
         source="paper text"))
-    ball_race_friction: float = _f(0.15, FieldSpec(
+    ball_race_friction: float = _f(0.25, FieldSpec(
         "", 0.0, 1.0, low_inclusive=False, description="dry: Coulomb coefficient at ball-race contacts (gross sliding)",
         source="MODEL_NOTES range 0.1-0.3 for dry steel"))
-    creep_coefficient: float = _f(10.0, FieldSpec(
+    creep_coefficient: float = _f(100.0, FieldSpec(
         "", 0.0, 1e4, low_inclusive=False, description="dry: linear creep slope d(T/P)/d(slip ratio)",
-        source="chosen; Kalker-type creep for point contacts"))
+        source="Kalker: G a b C11 / P ~ 100-200 for these Hertz contacts at 100-1000 N"))
+    high_speed_friction_fraction: float = _f(0.25, FieldSpec(
+        "", 0.0, 1.0, low_inclusive=False, description="dry contacts: Coulomb coefficient at high sliding speed over "
+        "its low-speed value (velocity weakening by flash heating; 1 = constant Coulomb friction)",
+        source="chosen: dry steel friction falls with sliding speed (Bowden & Tabor; Montgomery 1976)"))
+    friction_weakening_speed_m_s: float = _f(30.0, FieldSpec(
+        "m/s", 0.0, 1e4, low_inclusive=False, description="dry contacts: sliding speed at which the Coulomb "
+        "coefficient has fallen half-way to its high-speed value", source="chosen"))
     ehl_limiting_traction: float = _f(0.06, FieldSpec(
         "", 0.0, 1.0, low_inclusive=False, description="EHL: limiting traction coefficient of the lubricant",
         source="MODEL_NOTES range 0.05-0.1"))
     ehl_slip_speed_m_s: float = _f(0.5, FieldSpec(
         "m/s", 0.0, 100.0, low_inclusive=False, description="EHL: sliding speed at which traction reaches tanh(1) of "
         "its limit", source="chosen"))
-    ball_ball_friction: float = _f(0.15, FieldSpec(
+    ball_ball_friction: float = _f(0.3, FieldSpec(
         "", 0.0, 1.0, description="friction coefficient at ball-ball contacts (full complement)",
         source="chosen: dry steel 0.1-0.3; lubricated lower"))
     ball_separator_friction: float = _f(0.1, FieldSpec(
@@ -302,12 +309,15 @@ class BearingParameters:
 
 
 # The four bearings of the paper. config/bearing_[abcd].yaml hold the same values (checked by a test).
-_COMMON: dict[str, Any] = {}
+# Calibrated (README "Calibration") against findings 2 and 7 (A's collapse and stall), 1 and 6 (C/D), 5 and 7 (B).
 PRESET_VALUES: dict[str, dict[str, Any]] = {
     "A": {"name": "A", "ball_count": 40, "has_separator": False, "traction_model": "dry"},
-    "B": {"name": "B", "ball_count": 40, "has_separator": False, "traction_model": "ehl"},
-    "C": {"name": "C", "ball_count": 30, "has_separator": True, "traction_model": "dry"},
-    "D": {"name": "D", "ball_count": 30, "has_separator": True, "traction_model": "ehl"},
+    "B": {"name": "B", "ball_count": 40, "has_separator": False, "traction_model": "ehl",
+          "ball_ball_friction": 0.1},
+    "C": {"name": "C", "ball_count": 30, "has_separator": True, "traction_model": "dry",
+          "separator_mass_kg": 0.005, "ball_separator_friction": 0.15},
+    "D": {"name": "D", "ball_count": 30, "has_separator": True, "traction_model": "ehl",
+          "separator_mass_kg": 0.005, "ball_separator_friction": 0.1},
 }
 
 

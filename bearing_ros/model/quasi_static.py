@@ -32,6 +32,12 @@ Newton-Euler equations solved (derived for this geometry; the paper's eqs. 2 and
 
 With these, power in = d/dt(kinetic energy) + sum of (traction x slip) holds exactly on every solution:
 :attr:`QuasiStaticSolution.energy_residual_w` reports the difference.
+
+Numerics: Newton on the scaled residual with an analytic Jacobian (:meth:`QuasiStaticSolver.jacobian`; cyclic
+banded in the balls plus the two global columns and rows), built from the same single evaluation as the
+residual. At the kinks of the laws (Coulomb caps, the rolling-speed floor, ``max(P_O, 0)``, ``|H|``) it is the
+derivative of the branch active at the point. :meth:`QuasiStaticSolver.jacobian_fd` is the colored
+finite-difference reference (``analytic_jacobian = False`` makes Newton use it).
 """
 from __future__ import annotations
 
@@ -43,6 +49,10 @@ from scipy.linalg.lapack import dgbsv as _dgbsv, dgesv as _dgesv
 
 from .parameters import BearingParameters
 from .traction import element_friction, race_traction
+
+#: A ball slides (rather than rolls) when a loaded race contact slips by more than this fraction of its rolling
+#: speed (creep within the linear range of a dry contact stays far below it).
+GROSS_SLIP_RATIO = 0.01
 
 #: Smallest race speed the solver accepts, rad/s (eq. 7 divides by Omega).
 MINIMUM_SPEED_RAD_S = 1.0
@@ -76,6 +86,7 @@ class QuasiStaticSolution:
     heat_inner_w: float = math.nan
     heat_outer_w: float = math.nan
     heat_element_w: float = math.nan
+    heat_transition_w: float = math.nan
     input_power_w: float = math.nan
     kinetic_power_w: float = math.nan
     separator_force_n: float = math.nan
@@ -88,8 +99,9 @@ class QuasiStaticSolution:
 
     @property
     def heat_rate_w(self) -> float:
-        """Heat generated inside the bearing: sum of traction x slip over all contacts, W."""
-        return self.heat_inner_w + self.heat_outer_w + self.heat_element_w
+        """Heat generated inside the bearing, W: traction x slip summed over all contacts, plus the spin energy lost
+        in transitions between ball positions (``heat_transition_w``, see :meth:`QuasiStaticSolver._package`)."""
+        return self.heat_inner_w + self.heat_outer_w + self.heat_element_w + self.heat_transition_w
 
     @property
     def balls_sliding(self) -> int:
@@ -510,9 +522,15 @@ class QuasiStaticSolver:
                 border[:, None] * m + border[None, :])              # D:   J[border, border]
         return tables
 
+    #: From this ball count on, :meth:`_solve_linear` uses the banded solver (measured: dense LU costs ~25 us at
+    #: N = 30 and ~45 us at N = 40, the banded one ~25 us at both).
+    banded_min_balls = 36
+
     def _solve_linear(self, J, rhs):
         """Solve J dx = rhs exploiting the cyclic-banded-bordered structure (banded LU + 4x4 Schur complement);
         falls back to dense LU when the banded block is singular or the solution does not satisfy J dx = rhs."""
+        if self.n < self.banded_min_balls:
+            return np.linalg.solve(J, rhs)
         kl, ku, interior, border, band_src, band_mask, bt_src, c_src, d_src = self._bordered_tables()
         flat = J.reshape(-1)
         band = flat[band_src]
@@ -530,8 +548,9 @@ class QuasiStaticSolver:
                 dx = np.empty(J.shape[0])
                 dx[interior] = x[:, 4] - Z @ y2
                 dx[border] = y2
-                defect = float(np.max(np.abs(J @ dx - rhs)))
-                if defect <= 1e-9 * float(np.max(np.abs(rhs))):
+                defect = J @ dx
+                defect -= rhs
+                if float(np.abs(defect).max()) <= 1e-9 * float(np.abs(rhs).max()):
                     return dx
         return np.linalg.solve(J, rhs)
 
@@ -550,7 +569,10 @@ class QuasiStaticSolver:
         return c
 
     def jacobian_fd(self, x, speed, force, P_I, sc, open_contact, base=None):
-        """Finite-difference Jacobian using the cyclic-banded structure (column groups evaluated together)."""
+        """Finite-difference Jacobian using the cyclic-banded structure (column groups evaluated together).
+
+        The reference for :meth:`jacobian` (forward differences, step 1e-7 on the scaled state; its band rows
+        come from the dict-based :meth:`_local_residuals`, an independent spelling of the residual)."""
         n = self.n
         m = 2 * n + 2
         J = np.zeros((m, m))
@@ -599,7 +621,7 @@ class QuasiStaticSolver:
     def _newton(self, x, speed, force, P_I, sc, open_contact):
         """Damped Newton; returns (x, residual max-norm, iterations)."""
         res, state = self._evaluate(x, speed, P_I, sc, open_contact)
-        norm = float(np.max(np.abs(res)))
+        norm = float(np.abs(res).max())
         it = 0
         for it in range(1, self.max_iterations + 1):
             if norm < self.tolerance:
@@ -612,7 +634,7 @@ class QuasiStaticSolver:
                 dx = self._solve_linear(J, -res)
             except np.linalg.LinAlgError:
                 dx = np.linalg.lstsq(J, -res, rcond=None)[0]
-            if not np.all(np.isfinite(dx)):
+            if not np.isfinite(dx).all():
                 break
             t = 1.0
             merit = float(res @ res)
@@ -621,16 +643,16 @@ class QuasiStaticSolver:
                 xt = x + t * dx
                 rt, st = self._evaluate(xt, speed, P_I, sc, open_contact)
                 mt = float(rt @ rt)
-                if np.isfinite(mt) and mt <= (1 - 1e-4 * t) * merit:
+                if math.isfinite(mt) and mt <= (1 - 1e-4 * t) * merit:
                     accepted = True
                     break
                 t *= 0.5
             if not accepted:
                 # accept a tiny step anyway to leave a kink; stop if nothing improves
-                if not np.isfinite(mt) or mt >= merit:
+                if not math.isfinite(mt) or mt >= merit:
                     break
             x, res, state = xt, rt, st
-            norm = float(np.max(np.abs(res)))
+            norm = float(np.abs(res).max())
         return x, norm, it
 
     # ---------------------------------------------------------------------------------------------------
@@ -685,13 +707,75 @@ class QuasiStaticSolver:
                 return self._package(x, speed, force, P_I, sc, open_contact, norm, total_iterations)
             if best is None or norm < best:
                 best = norm
+        if fresh_starts and self.homotopy_factors and not isinstance(guess, QuasiStaticSolution):
+            for x0 in self.initial_guesses(speed, force, P_I, sc)[:2]:
+                found = self._homotopy(x0, speed, force, inner_loads_n, locked)
+                if found is not None:
+                    found.iterations += total_iterations
+                    return found
         return QuasiStaticSolution(
             race_speed_rad_s=speed, contact_force_n=force, converged=False, iterations=total_iterations,
             residual_norm=best if best is not None else math.nan,
             reason="no quasi-static solution: Newton from every start ended with scaled residual "
                    f"{best:.2e} > {self.tolerance:.0e} or with a negative ball-ball force")
 
+    #: Regularisation homotopy for cold starts: the micro-slip band of ball-ball / pocket friction and the linear
+    #: region of the ball-race traction are widened by a factor (up to ``homotopy_start``), solved there, and the
+    #: factor is brought back to 1 (the real parameters) in adaptive steps of log10(factor). Only a solution of the
+    #: real parameters is ever returned.
+    homotopy_start = 1000.0
+    homotopy_factors = True
+
+    def _smoothed(self, factor: float) -> "QuasiStaticSolver":
+        p = self.params
+        changes = {"sliding_reference_speed_m_s": min(p.sliding_reference_speed_m_s * factor, 100.0)}
+        if p.traction_model == "dry":
+            changes["creep_coefficient"] = p.creep_coefficient / factor
+        else:
+            changes["ehl_slip_speed_m_s"] = min(p.ehl_slip_speed_m_s * factor, 100.0)
+        solver = QuasiStaticSolver(p.replace(**changes), load_table=self.load_table)
+        solver.homotopy_factors = False
+        return solver
+
+    def _homotopy(self, x0, speed, force, inner_loads_n, locked, start: float | None = None):
+        """Solve with the regularisation widened by ``start`` (default ``homotopy_start``) from ``x0`` (a state
+        vector or a neighbouring solution), then narrow it back to the real parameters; None if that fails."""
+        level = math.log10(start or self.homotopy_start)
+        current = self._smoothed(10 ** level).solve(speed, force, guess=x0, inner_loads_n=inner_loads_n,
+                                                     locked=locked, fresh_starts=False)
+        if not current.converged:
+            return None
+        step = 0.5
+        while level > 0.0:
+            trial_level = max(level - step, 0.0)
+            solver = self if trial_level == 0.0 else self._smoothed(10 ** trial_level)
+            trial = solver.solve(speed, force, guess=current, inner_loads_n=inner_loads_n, locked=locked,
+                                 fresh_starts=False)
+            if trial.converged:
+                current, level = trial, trial_level
+                step = min(step * 1.5, 1.0)
+            else:
+                step /= 2
+                if step < 1.0 / 64:
+                    return None
+        return current
+
+    def solve_along(self, speed_rad_s: float, force_n: float, neighbour: QuasiStaticSolution,
+                    locked: bool = False) -> QuasiStaticSolution:
+        """Continue the branch of ``neighbour`` to (speed, force) through the regularisation homotopy (for
+        continuation stalled at a kink of the friction laws). Returns an unconverged solution if that fails."""
+        for start in (3.0, 10.0, 100.0):
+            found = self._homotopy(neighbour, float(speed_rad_s), float(force_n), None, locked, start=start)
+            if found is not None:
+                return found
+        return QuasiStaticSolution(float(speed_rad_s), float(force_n), False,
+                                   "no quasi-static solution found along the branch")
+
     def _rescale(self, solution: QuasiStaticSolution, sc) -> np.ndarray:
+        """Start vector from a neighbouring solution: its scaled state (spins over the rolling spin, forces over
+        mu W, ...) is nearly speed- and force-invariant, so it is reused as it is."""
+        if solution.locked == sc["locked"]:
+            return solution.state_vector.copy()
         n = self.n
         x = np.empty(2 * n + 2)
         x[:n] = solution.ball_spin_rad_s / sc["w_roll"]
@@ -741,13 +825,21 @@ class QuasiStaticSolver:
         heat_outer = float(np.sum(q["T_O"] * q["dv_O"]))
         heat_el = float(np.sum(q["F"] * q["v_el"]))
         input_power = q["drive"] * self.Rb * speed
-        kinetic = (self.II * speed * q["acc"] + self.Ib * float(np.sum(q["w"] * q["w_dot"]))
+        # d/dt of the kinetic energy of the steady pattern: it only scales with Omega (eq. 7's first term) ...
+        w = q["w"]
+        kinetic = (self.II * speed * q["acc"] + self.Ib * float(np.sum(w * w)) * q["acc"] / speed
                    + (self.n * self.mb * self.Rp ** 2 + self.Ic) * q["wc"] * q["wc_dot"])
+        # ... while eq. 7's backward difference takes I_b w_c/alpha sum w_j (w_j - w_(j-1)) = 1/2 I_b w_c/alpha
+        # sum (w_j - w_(j-1))^2 >= 0 from the balls: the spin a ball gains or loses between two positions, i.e. the
+        # heat of spin-ups and stops too abrupt for the ball spacing to resolve. It is booked as heat.
+        jump = w - w[self.behind]
+        heat_transition = 0.5 * self.Ib * q["wc"] / self.alpha * float(np.sum(jump * jump))
         rolling = np.maximum(np.abs(q["u_I"]), p.minimum_rolling_speed_m_s)
         rolling_o = np.maximum(np.abs(q["u_O"]), p.minimum_rolling_speed_m_s)
         loaded = P_I > 0
-        sliding = (self.traction.is_sliding(q["dv_I"], q["u_I"]) & loaded) | (
-            self.traction.is_sliding(q["dv_O"], q["u_O"]) & (q["P_O"] > 0))
+        # gross sliding: a loaded race contact slips by more than GROSS_SLIP_RATIO of its rolling speed
+        sliding = ((np.abs(q["dv_I"]) > GROSS_SLIP_RATIO * rolling) & loaded) | (
+            (np.abs(q["dv_O"]) > GROSS_SLIP_RATIO * rolling_o) & (q["P_O"] > 0))
         if self.sep:
             separator_force = float(np.sum(np.abs(q["H"])) / 2)
         else:
@@ -760,7 +852,7 @@ class QuasiStaticSolver:
             outer_traction_n=q["T_O"], element_friction_n=q["F"], inner_slip_m_s=q["dv_I"],
             outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=q["dv_I"] / rolling,
             outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
-            heat_outer_w=heat_outer, heat_element_w=heat_el, input_power_w=input_power, kinetic_power_w=kinetic,
+            heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=heat_transition, input_power_w=input_power, kinetic_power_w=kinetic,
             separator_force_n=separator_force, rotor_friction_n=q["drive"], locked=sc["locked"], residual_norm=norm, iterations=iterations,
             open_contact=open_contact, state_vector=x.copy())
         solution._rolling_spin = sc["w_roll"]

@@ -10,8 +10,10 @@ Regimes:
 
 - sliding (W > 0, Omega < Omega_sync): the map above; heat inside the bearing eta(Omega, W) mu W (R - d) Omega, heat
   at the rotor-race contact mu W (R - d)(Omega_sync - Omega) (MODEL_NOTES "Energy and heat");
-- locked (the race reached Omega_sync = w_rotor r_rotor / (R - d)): the race turns with the rotor while the friction
-  needed to hold it, from the map's locked layer, is at most mu W; the contact then rolls (no contact heat);
+- locked (the race reached Omega_sync = w_rotor r_rotor / (R - d)): the race turns with the rotor, and follows changes
+  of the rotor speed no faster than the map's acceleration (or the braking mu W (R - d) / I_eff) allows; at constant
+  speed the quasi-static equations have the lossless all-rolling solution (no rolling resistance is modelled), so
+  the contact rolls and neither contact heat nor bearing heat is generated;
 - race faster than the rotor surface (Omega > Omega_sync with contact): friction brakes the race at mu W (R - d) / I_eff
   until it locks;
 - no contact (W = 0): coast-down under the idle drag torque T_0 + c Omega of seals and lubricant.
@@ -22,6 +24,7 @@ sync, from the map row before it happens.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -117,7 +120,11 @@ def _advance_linear(start, a, b, dt):
 
 
 class BearingTransient:
-    """Steps the race speed, heat and state of one bearing through time (see module docstring)."""
+    """Steps the race speed, heat and state of one bearing through time (see module docstring).
+
+    :meth:`advance` updates :attr:`state` in place and returns it (copy it with ``dataclasses.replace`` to keep a
+    history); the hot path works on Python lists so that one step costs a few microseconds.
+    """
 
     def __init__(self, accel_map: AccelerationMap, initial_speed_rad_s: float = 0.0):
         self.map = accel_map
@@ -125,40 +132,88 @@ class BearingTransient:
         self.params = p
         self.inertia = p.effective_inertia_kg_m2
         self.drive_per_newton = p.rotor_race_friction * p.bore_radius_m   # N m per N of contact force
-        self.state = TransientState(race_speed_rad_s=float(initial_speed_rad_s))
+        self.accel_per_newton = self.drive_per_newton / self.inertia       # Omega_dot_max / W
+        self.idle_a = -p.idle_drag_torque_n_m / self.inertia
+        self.idle_b = -p.idle_viscous_drag_n_m_s / self.inertia
+        # speed grid with a leading 0 (nu, eta held at the first grid speed below it)
         self._grid = [0.0] + accel_map.speeds.tolist()
-        self._row_force = None
-        self._row = None
+        self._forces = accel_map.forces.tolist()
+
+        def extend(table):
+            return [[row[0]] + row for row in np.asarray(table, float).tolist()]
+        self._nu = extend(accel_map.nu_filled)
+        self._eta = extend(accel_map.eta_filled)
+        self._sep = extend(accel_map.sep_filled)
+        self._valid = [[bool(row[0])] + [bool(v) for v in row] for row in accel_map.valid]
+        self.state = TransientState(race_speed_rad_s=float(initial_speed_rad_s))
 
     def reset(self, speed_rad_s: float = 0.0) -> None:
         self.state = TransientState(race_speed_rad_s=float(speed_rad_s))
 
-    def _row_for(self, force):
-        if force != self._row_force:
-            speeds, nu, eta = self.map.row(force)
-            self._row = ([nu[0]] + nu.tolist(), [eta[0]] + eta.tolist())
-            self._row_force = force
-        return self._row
+    # --- map access on lists ---------------------------------------------------------------------------------
+    def _force_index(self, force):
+        forces = self._forces
+        if force <= forces[0]:
+            return 0, 0.0
+        if force >= forces[-1]:
+            return len(forces) - 2, 1.0
+        k = bisect_right(forces, force) - 1
+        return k, (force - forces[k]) / (forces[k + 1] - forces[k])
 
+    def _speed_index(self, omega):
+        grid = self._grid
+        i = bisect_right(grid, omega) - 1
+        if i < 0:
+            return 0
+        if i > len(grid) - 2:
+            return len(grid) - 2
+        return i
+
+    @staticmethod
+    def _blend(table, k, fw, i):
+        lo = table[k][i] + fw * (table[k + 1][i] - table[k][i])
+        hi = table[k][i + 1] + fw * (table[k + 1][i + 1] - table[k][i + 1])
+        return lo, hi
+
+    def _value(self, table, k, fw, omega):
+        i = self._speed_index(omega)
+        lo, hi = self._blend(table, k, fw, i)
+        grid = self._grid
+        f = (omega - grid[i]) / (grid[i + 1] - grid[i])
+        if f > 1.0:
+            f = 1.0
+        return lo + f * (hi - lo)
+
+    @staticmethod
+    def _locked_values(k, fw, omega):
+        """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed: the quasi-static
+        equations then have the lossless all-rolling solution (the model has no rolling resistance)."""
+        return 0.0, 0.0
+
+    # --- stepping --------------------------------------------------------------------------------------------
     def advance(self, dt_s: float, force_n: float, sync_speed_rad_s: float) -> TransientState:
         """Advance by ``dt_s`` (s) with the rotor force (N) and sync speed (rad/s) held constant."""
         s = self.state
-        force = max(float(force_n), 0.0)
-        sync = max(float(sync_speed_rad_s), 0.0)
+        force = force_n if force_n > 0.0 else 0.0
+        sync = sync_speed_rad_s if sync_speed_rad_s > 0.0 else 0.0
         omega = s.race_speed_rad_s
-        remaining = float(dt_s)
+        remaining = dt_s
         heat_j = 0.0
         contact_j = 0.0
-        locked = s.locked and force > 0.0
-        scale = self.params.max_acceleration(force) if force > 0 else 0.0
-        drive = self.drive_per_newton * force
         accel = 0.0
+        locked = s.locked and force > 0.0
+        grid = self._grid
+        top = grid[-1]
+        if force > 0.0:
+            k, fw = self._force_index(force)
+            scale = self.accel_per_newton * force
+            drive = self.drive_per_newton * force
         if locked:
-            # Keep turning with the rotor while the friction can supply what the bearing needs.
-            needed = (sync - omega) / max(remaining, 1e-12)
-            ratio, heat_locked = self.map.locked(sync, force)
-            available_up = scale * max(self.map.lookup(max(omega, 1.0), force).normalized_acceleration, 0.0)
-            if ratio <= 1.0 and -scale <= needed <= available_up:
+            # keep turning with the rotor while the friction can supply what the bearing needs
+            needed = (sync - omega) / remaining if remaining > 0 else 0.0
+            ratio, heat_locked = self._locked_values(k, fw, sync)
+            available = scale * max(self._value(self._nu, k, fw, omega), 0.0)
+            if ratio <= 1.0 and -scale <= needed <= available:
                 accel = needed
                 heat_j = heat_locked * remaining
                 omega = sync
@@ -166,103 +221,109 @@ class BearingTransient:
             else:
                 locked = False
         guard = 0
-        while remaining > 0.0 and guard < 10000:
+        while remaining > 0.0 and guard < 1000:
             guard += 1
-            if force <= 0.0:
-                p = self.params
-                a = -p.idle_drag_torque_n_m / self.inertia
-                b = -p.idle_viscous_drag_n_m_s / self.inertia
+            if force <= 0.0:                                  # coast-down under idle drag
                 if omega <= 0.0:
                     omega = 0.0
                     break
+                a, b = self.idle_a, self.idle_b
                 t_stop = _time_to(omega, 0.0, a, b)
-                step = min(remaining, t_stop)
+                step = remaining if remaining < t_stop else t_stop
                 omega, _ = _advance_linear(omega, a, b, step)
                 accel = a + b * omega
                 if step >= t_stop:
                     omega = 0.0
                 remaining -= step
                 continue
-            if omega >= sync:
-                # race faster than the rotor surface: braked by sliding friction until it locks
+            if omega >= sync:                                 # braked by the rotor until it locks
                 a = -scale
-                t_lock = (sync - omega) / a if a < 0 else math.inf
-                step = min(remaining, t_lock)
-                omega_end = omega + a * step
-                contact_j += drive * 0.5 * ((omega - sync) + (omega_end - sync)) * step
-                omega = omega_end
+                t_lock = (sync - omega) / a
+                step = remaining if remaining < t_lock else t_lock
+                end = omega + a * step
+                contact_j += drive * 0.5 * ((omega - sync) + (end - sync)) * step
+                omega = end
                 accel = a
                 remaining -= step
                 if step >= t_lock:
                     omega = sync
                     locked = True
-                    ratio, heat_locked = self.map.locked(sync, force)
-                    heat_j += heat_locked * remaining
+                    heat_j += self._locked_values(k, fw, sync)[1] * remaining
                     accel = 0.0
                     remaining = 0.0
                 continue
-            nu_row, eta_row = self._row_for(force)
-            grid = self._grid
-            i = max(min(_bisect(grid, omega), len(grid) - 2), 0)
+            i = self._speed_index(omega)
             lo, hi = grid[i], grid[i + 1]
-            slope = (nu_row[i + 1] - nu_row[i]) / (hi - lo)
-            a = scale * (nu_row[i] - slope * lo)
-            b = scale * slope
-            rate = a + b * omega
-            if omega >= grid[-1] and rate > 0:
-                a, b = scale * nu_row[-1], 0.0
-                rate = a
-                target = sync
-            elif rate > 0:
-                target = min(hi, sync) if hi > omega else min(grid[min(i + 2, len(grid) - 1)], sync)
+            nu_lo, nu_hi = self._blend(self._nu, k, fw, i)
+            if omega >= top:
+                a, b = scale * nu_hi, 0.0
             else:
+                slope = (nu_hi - nu_lo) / (hi - lo)
+                a = scale * (nu_lo - slope * lo)
+                b = scale * slope
+            rate = a + b * omega
+            if rate > 0.0:
+                target = sync if omega >= top else (hi if hi < sync else sync)
+                if target <= omega:                           # on a cell boundary: the next cell
+                    target = grid[i + 2] if i + 2 < len(grid) and grid[i + 2] < sync else sync
+            elif rate < 0.0:
                 target = lo if lo < omega else (grid[i - 1] if i > 0 else 0.0)
-            t_cross = _time_to(omega, target, a, b)
-            step = min(remaining, t_cross)
+            else:
+                target = omega
+            t_cross = _time_to(omega, target, a, b) if rate != 0.0 else math.inf
+            step = remaining if remaining < t_cross else t_cross
             start = omega
             omega, integral = _advance_linear(omega, a, b, step)
             if step >= t_cross:
                 omega = target
             accel = a + b * omega
-            eta0 = _interp(grid, eta_row, start)
-            eta1 = _interp(grid, eta_row, omega)
-            heat_j += drive * 0.5 * (eta0 * start + eta1 * omega) * step
+            eta_lo, eta_hi = self._blend(self._eta, k, fw, i)
+            span = hi - lo
+            e0 = eta_lo + (eta_hi - eta_lo) * min((start - lo) / span, 1.0)
+            e1 = eta_lo + (eta_hi - eta_lo) * min(max((omega - lo) / span, 0.0), 1.0)
+            heat_j += drive * 0.5 * (e0 * start + e1 * omega) * step
             contact_j += drive * (sync * step - integral)
             remaining -= step
-            if omega <= 0.0 and rate <= 0:
+            if omega <= 0.0 and rate <= 0.0:
                 omega = 0.0
                 break
-            if step >= t_cross and target == sync:
+            if step >= t_cross and target == sync and rate > 0.0:
                 locked = True
-                ratio, heat_locked = self.map.locked(sync, force)
-                heat_j += heat_locked * remaining
+                heat_j += self._locked_values(k, fw, sync)[1] * remaining
                 accel = 0.0
                 remaining = 0.0
-        return self._finish(dt_s, omega, accel, force, sync, locked, heat_j, contact_j)
-
-    def _finish(self, dt_s, omega, accel, force, sync, locked, heat_j, contact_j):
-        s = self.state
-        point = self.map.lookup(max(omega, 1.0), force) if force > 0 else None
-        if locked:
-            heat_rate = self.map.locked(sync, force)[1]
-            contact_rate = 0.0
-        elif force > 0:
-            heat_rate = point.heat_rate_w
-            contact_rate = self.drive_per_newton * force * abs(sync - omega)
+        # --- outputs
+        s.time_s += dt_s
+        s.race_speed_rad_s = omega
+        s.race_acceleration_rad_s2 = accel
+        s.sync_speed_rad_s = sync
+        s.contact_force_n = force
+        s.locked = locked
+        s.net_torque_n_m = self.inertia * accel
+        s.cage_speed_rad_s = omega * self.params.rolling_cage_ratio
+        if force > 0.0:
+            i = self._speed_index(omega)
+            s.separator_force_n = self._value(self._sep, k, fw, omega)
+            s.solution_exists = self._valid[k][i] and self._valid[k][i + 1] and self._valid[k + 1][i] and \
+                self._valid[k + 1][i + 1]
+            if locked:
+                s.heat_rate_w = self._locked_values(k, fw, sync)[1]
+                s.contact_heat_rate_w = 0.0
+                s.stalled = False
+            else:
+                s.heat_rate_w = max(self._value(self._eta, k, fw, omega), 0.0) * drive * omega
+                s.contact_heat_rate_w = drive * abs(sync - omega)
+                s.stalled = omega < sync and self._value(self._nu, k, fw, omega) <= STALL_NU
         else:
-            heat_rate = self.params.idle_drag_torque_n_m * omega + self.params.idle_viscous_drag_n_m_s * omega ** 2
-            contact_rate = 0.0
-            heat_j = heat_rate * dt_s  # idle drag dissipates the kinetic energy lost
-        stalled = bool(force > 0 and not locked and omega < sync and point is not None
-                       and point.normalized_acceleration <= STALL_NU)
-        self.state = TransientState(
-            time_s=s.time_s + dt_s, race_speed_rad_s=omega, race_acceleration_rad_s2=accel, sync_speed_rad_s=sync,
-            contact_force_n=force, heat_rate_w=heat_rate, contact_heat_rate_w=contact_rate,
-            heat_energy_j=s.heat_energy_j + heat_j, contact_heat_energy_j=s.contact_heat_energy_j + contact_j,
-            separator_force_n=point.separator_force_n if point is not None else 0.0, locked=locked,
-            solution_exists=point.valid if point is not None else True, stalled=stalled,
-            net_torque_n_m=self.inertia * accel, cage_speed_rad_s=omega * self.params.rolling_cage_ratio)
-        return self.state
+            s.separator_force_n = 0.0
+            s.solution_exists = True
+            s.heat_rate_w = -self.inertia * accel * omega if omega > 0 else 0.0   # idle drag dissipates
+            s.contact_heat_rate_w = 0.0
+            s.stalled = False
+            heat_j = s.heat_rate_w * dt_s
+        s.heat_energy_j += heat_j
+        s.contact_heat_energy_j += contact_j
+        return s
 
 
 def _bisect(grid, value):

@@ -119,7 +119,7 @@ class BearingNode(Node):
         self._runner = ModelRunner(BearingTransient(amap), self._settings.step_rate)
         self._predictor = Predictor(lambda f, s, y: predict(self._runner.sim.map, f, s, y))
         self._whirl = WhirlMonitor(self._settings)
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = None
         self._gate = InputGate(self._settings, 0.0)
 
@@ -307,13 +307,12 @@ class BearingNode(Node):
     # --- time and stepping -------------------------------------------------------------------------------------
     def _model_now_ns(self) -> int | None:
         """Model clock: steady time, or ROS time under use_sim_time (None before the first /clock)."""
-        clock = self.get_clock()
-        if clock.ros_time_is_active:
-            source, now = 'ros', clock.now().nanoseconds
+        if self._ros_time_active:
+            source, now = 'ros', self.get_clock().now().nanoseconds
             if now == 0:
                 return None
         else:
-            source, now = 'steady', self._steady.now().nanoseconds
+            source, now = 'steady', time.monotonic_ns()   # CLOCK_MONOTONIC, rclpy's STEADY_TIME
         runner = self._runner
         if source != self._time_source or (runner.time_ns is not None and now < runner.time_ns - runner.step_ns):
             if self._time_source is not None:
@@ -357,7 +356,8 @@ class BearingNode(Node):
     # --- callbacks ---------------------------------------------------------------------------------------------
     def _on_tick(self) -> None:
         t0 = time.perf_counter()
-        steady_ns = self._steady.now().nanoseconds
+        steady_ns = time.monotonic_ns()
+        self._ros_time_active = self.get_clock().ros_time_is_active
         if self._last_tick_steady_ns is not None and steady_ns - self._last_tick_steady_ns > 2e9 * self._period_s:
             self._late_ticks += 1
         self._last_tick_steady_ns = steady_ns
@@ -381,7 +381,7 @@ class BearingNode(Node):
             self._step(now, ahead=True)
         self._evaluate(now)
         if self._settings.publish_on_input:
-            steady_ns = self._steady.now().nanoseconds
+            steady_ns = time.monotonic_ns()
             if steady_ns - self._last_input_publish_ns >= 1e9 / self._settings.max_output_rate:
                 self._last_input_publish_ns = steady_ns
                 self._publish()
@@ -471,7 +471,7 @@ class BearingNode(Node):
         }
 
     def _publish_diagnostics(self) -> None:
-        self._last_diag_steady_ns = self._steady.now().nanoseconds
+        self._last_diag_steady_ns = time.monotonic_ns()
         status = DiagnosticStatus(level=bytes([self._level]), name=self._diag_name,
                                   message=self._message or LEVEL_NAMES[self._level],
                                   hardware_id=self._params.name)
@@ -526,7 +526,22 @@ def _parse_cli(argv: list[str]) -> argparse.Namespace:
                '  bearing_node --ros-args -p bearing:=B -r __ns:=/rotor1\n'
                'Without a params file the node runs bearing A. --list-parameters prints them all.')
     parser.add_argument('--list-parameters', action='store_true', help='print the parameter table and exit')
+    parser.add_argument('--executor', choices=('events', 'single'), default='events',
+                        help="rclpy executor: 'events' (rclpy.experimental.EventsExecutor, about a third of the CPU "
+                             "per callback; the default when available) or 'single' (SingleThreadedExecutor)")
     return parser.parse_args(argv)
+
+
+def make_executor(kind: str = 'events'):
+    """The executor for ``main``: the EventsExecutor when asked for and available, else SingleThreadedExecutor."""
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
 
 
 def main(args: list[str] | None = None) -> int:
@@ -540,7 +555,7 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = BearingNode()
-        rclpy.spin(node)
+        rclpy.spin(node, make_executor(cli.executor))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except StartupError as exc:

@@ -44,7 +44,7 @@ def load_map(params: BearingParameters, log: Callable[[str], None] | None = None
             log(f'building the acceleration map of bearing {params.name} (cold build, 10-60 s; cached afterwards '
                 f'in {_accel_map.cache_dir()})')
         ctx = multiprocessing.get_context('spawn')
-        child = ctx.Process(target=_build_in_child, args=(params,), name='bearing_map_build', daemon=True)
+        child = ctx.Process(target=_build_in_child, args=(params,), name='bearing_map_build')
         child.start()
         child.join()
         if child.exitcode != 0:

@@ -1,0 +1,365 @@
+#!/usr/bin/env python3
+"""Benchmark of bearing_node on this machine, beside a bare rclpy echo node as the reference.
+
+In one run, on a private ROS domain with localhost-only discovery:
+
+1. latency: ping-pong, one WrenchStamped on ``rotor/contact_force`` at a time, to the first ``bearing/state`` the
+   node publishes in response (``publish_on_input``), and the same to a bare rclpy echo node (subscribe, publish
+   the message back). Pings to the two alternate in blocks, so both see the same machine load. p50 / p99, ms;
+2. input rate: the highest rate of ``rotor/contact_force`` (ladder ``--rates``, ``--rate-duration`` s each) that the
+   node takes without loss (its ``inputs_received`` diagnostics counter against the number sent);
+3. step rate: the node with ``publish_rate`` 1000 Hz and ``step_rate`` from ``--step-rates`` (stopping at the first
+   with overruns), fed at 1 kHz with a repeating touchdown (0.5 s at 4000 N, 0.5 s free) for ``--duration`` s
+   each: sub-steps per second of model time, overruns, and the node's CPU share over the run (psutil, else
+   /proc). ``step_rate_hz`` is the highest measured rate with zero overruns.
+
+Prints a table and the result dict ``{'node': {...}}``; ``--json PATH`` also writes it (the keys of
+bench/results.json are ``node.<key>``). Targets: latency_ratio_p99 <= 1.5, step_rate_hz >= 5000 with 0 overruns,
+cpu_fraction < 0.5. Nothing here asserts: it measures.
+
+    python bench/node_bench.py [--duration 60] [--step-rates 5000,10000,20000] [--json out.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+SYNC = 3000.0
+ROTOR_FOR_SYNC = SYNC * 0.035 / 0.03425
+
+
+# --- the reference: a bare rclpy echo node (run as a subprocess of this script) ----------------------------------
+def echo_main() -> int:
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import QoSProfile, QoSReliabilityPolicy
+
+    rclpy.init()
+    node = rclpy.create_node('echo', namespace='/bench_echo')
+    pub = node.create_publisher(WrenchStamped, 'echo/contact_force', 10)
+    node.create_subscription(WrenchStamped, 'rotor/contact_force', pub.publish,
+                             QoSProfile(depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:  # noqa: BLE001 - shut down mid-publish
+        if rclpy.ok():
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+# --- helpers -----------------------------------------------------------------------------------------------------
+def cpu_seconds(pid: int) -> float:
+    try:
+        import psutil
+        t = psutil.Process(pid).cpu_times()
+        return t.user + t.system
+    except ImportError:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def percentile(values, q):
+    if not values:
+        return math.nan
+    s = sorted(values)
+    k = min(max(int(math.ceil(q / 100.0 * len(s))) - 1, 0), len(s) - 1)
+    return s[k]
+
+
+class Bench:
+    def __init__(self, context_domain: int):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        rclpy.init(domain_id=context_domain)
+        self.rclpy = rclpy
+        self.WrenchStamped, self.Float64 = WrenchStamped, Float64
+        self.node = rclpy.create_node('node_bench')
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.pub_node = self.node.create_publisher(WrenchStamped, '/bench_node/rotor/contact_force', 10)
+        self.pub_speed = self.node.create_publisher(Float64, '/bench_node/rotor/speed', 10)
+        self.pub_echo = self.node.create_publisher(WrenchStamped, '/bench_echo/rotor/contact_force', 10)
+        self.got_node = 0
+        self.got_echo = 0
+        self.diag: dict[str, str] = {}
+        self.diag_count = 0
+        self.node.create_subscription(JointState, '/bench_node/bearing/state', self._on_node, 10)
+        self.node.create_subscription(WrenchStamped, '/bench_echo/echo/contact_force', self._on_echo, 10)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+        self.msg = WrenchStamped()
+        self._t_recv = None
+
+    def _on_node(self, msg):
+        self.got_node += 1
+        self._t_recv = time.perf_counter()
+
+    def _on_echo(self, msg):
+        self.got_echo += 1
+        self._t_recv = time.perf_counter()
+
+    def _on_diag(self, msg):
+        for status in msg.status:
+            if status.name == 'bearing_ros: /bench_node/bearing_node':
+                self.diag = {kv.key: kv.value for kv in status.values}
+                self.diag_count += 1
+
+    def spin_until(self, predicate, timeout_s, what):
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'timed out after {timeout_s} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def spin_for(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(min(end - time.monotonic(), 0.01), 0.0))
+
+    def publish_force(self, pub, force):
+        m = self.msg
+        m.header.stamp = self.node.get_clock().now().to_msg()
+        m.wrench.force.x = force
+        pub.publish(m)
+
+    def fresh_diag(self, timeout_s=5.0):
+        n = self.diag_count
+        self.spin_until(lambda: self.diag_count > n, timeout_s, 'node diagnostics')
+        return dict(self.diag)
+
+    def set_node_parameters(self, **values):
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        client = getattr(self, '_client', None)
+        if client is None:
+            client = self._client = self.node.create_client(SetParameters, '/bench_node/bearing_node/set_parameters')
+        self.spin_until(client.service_is_ready, 10.0, 'set_parameters service')
+        future = client.call_async(SetParameters.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]))
+        self.spin_until(future.done, 10.0, 'set_parameters response')
+        for r in future.result().results:
+            if not r.successful:
+                raise RuntimeError(f'set_parameters {values}: {r.reason}')
+
+    # --- phases ----------------------------------------------------------------------------------------------------
+    def ping(self, pub, counter_name, force):
+        before = getattr(self, counter_name)
+        self._t_recv = None
+        t0 = time.perf_counter()
+        self.publish_force(pub, force)
+        deadline = t0 + 1.0
+        while getattr(self, counter_name) == before:
+            if time.perf_counter() > deadline:
+                return None
+            self.executor.spin_once(timeout_sec=0.001)
+        return (self._t_recv - t0) * 1e3
+
+    def latency(self, samples: int, block: int = 50):
+        node_ms, echo_ms = [], []
+        warm = 100
+        k = 0
+        while len(node_ms) < samples + warm or len(echo_ms) < samples + warm:
+            for pub, name, out in ((self.pub_node, 'got_node', node_ms), (self.pub_echo, 'got_echo', echo_ms)):
+                for _ in range(block):
+                    # more than 1/max_output_rate (1 ms) apart, so the node answers every ping at once
+                    self.spin_for(0.0015)
+                    v = self.ping(pub, name, 3000.0 + (k % 7) * 100.0)
+                    k += 1
+                    if v is not None:
+                        out.append(v)
+        return node_ms[warm:], echo_ms[warm:]
+
+    def input_rate(self, rates, duration_s):
+        best = 0.0
+        details = []
+        for rate in rates:
+            self.spin_for(0.3)
+            before = int(self.fresh_diag()['inputs_received'])
+            period = 1.0 / rate
+            sent = 0
+            t0 = time.perf_counter()
+            next_t = t0
+            end = t0 + duration_s
+            while True:
+                now = time.perf_counter()
+                if now >= end:
+                    break
+                if now >= next_t:
+                    self.publish_force(self.pub_node, 4000.0 if (sent // 1000) % 2 else 0.0)
+                    sent += 1
+                    next_t += period
+                    if next_t < now - 0.01:       # cannot keep up: do not build a burst
+                        next_t = now
+                else:
+                    self.executor.spin_once(timeout_sec=0.0)
+            achieved = sent / (time.perf_counter() - t0)
+            self.spin_for(0.3)
+            after = int(self.fresh_diag()['inputs_received'])
+            received = after - before
+            lost = sent - received
+            details.append({'rate_hz': rate, 'achieved_hz': round(achieved, 1), 'sent': sent, 'received': received,
+                            'lost': lost})
+            print(f'  input {rate:>6} Hz (achieved {achieved:8.1f}): sent {sent}, received {received}, lost {lost}')
+            if lost <= 0 and achieved >= 0.95 * rate:
+                best = max(best, achieved)
+            elif lost > 0:
+                break
+        return best, details
+
+    def step_run(self, node_pid, step_rate, duration_s):
+        self.set_node_parameters(step_rate=float(step_rate), publish_rate=1000.0)
+        self.spin_for(0.5)
+        d0 = self.fresh_diag()
+        cpu0, wall0 = cpu_seconds(node_pid), time.monotonic()
+        period = 0.001
+        t0 = time.perf_counter()
+        next_t = t0
+        sent = 0
+        while True:
+            now = time.perf_counter()
+            if now - t0 >= duration_s:
+                break
+            if now >= next_t:
+                phase = (now - t0) % 1.0
+                self.publish_force(self.pub_node, 4000.0 if phase < 0.5 else 0.0)
+                self.pub_speed.publish(self.Float64(data=ROTOR_FOR_SYNC))
+                sent += 1
+                next_t += period
+            else:
+                self.executor.spin_once(timeout_sec=min(max(next_t - now, 0.0), 0.0005))
+        cpu1, wall1 = cpu_seconds(node_pid), time.monotonic()
+        d1 = self.fresh_diag()
+        steps = int(d1['steps']) - int(d0['steps'])
+        model_s = float(d1['model_time']) - float(d0['model_time'])
+        result = {'step_rate_set_hz': step_rate, 'step_rate_measured_hz': round(steps / model_s, 1) if model_s else 0.0,
+                  'overruns': int(d1['overruns']) - int(d0['overruns']),
+                  'late_ticks': int(d1['late_ticks']) - int(d0['late_ticks']),
+                  'catchups': int(d1['catchups']) - int(d0['catchups']),
+                  'cpu_fraction': round((cpu1 - cpu0) / (wall1 - wall0), 3), 'duration_s': round(wall1 - wall0, 1),
+                  'inputs_sent_hz': round(sent / (wall1 - wall0), 1)}
+        print(f"  step_rate {step_rate:>6} Hz: measured {result['step_rate_measured_hz']:.0f} Hz, overruns "
+              f"{result['overruns']}, late ticks {result['late_ticks']}, catch-ups {result['catchups']}, "
+              f"node CPU {result['cpu_fraction']:.2f} core over {result['duration_s']} s")
+        return result
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_samples: int = 2000,
+        rates=(500, 1000, 2000, 5000, 10000), rate_duration_s: float = 2.0, bearing: str = 'A') -> dict:
+    """Run the benchmark; returns ``{'node': {...}}``."""
+    domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', 60 + os.getpid() % 40))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    for name in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER'):
+        env.pop(name, None)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (str(REPO), env.get('PYTHONPATH', '')) if p)
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.parameters import preset
+    build_map(preset(bearing))   # cold build here, not inside the measured node
+
+    node_proc = subprocess.Popen([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--ros-args',
+                                  '-r', '__ns:=/bench_node', '-p', f'bearing:={bearing}', '-p', 'input_timeout:=3600.0',
+                                  '--log-level', 'warn'], env=env, stdin=subprocess.DEVNULL)
+    echo_proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--echo-node'], env=env,
+                                 stdin=subprocess.DEVNULL)
+    bench = None
+    try:
+        bench = Bench(domain)
+        bench.spin_until(lambda: bench.pub_node.get_subscription_count() and bench.pub_echo.get_subscription_count()
+                         and bench.diag_count, 60.0, 'the node and the echo node')
+        print(f'node_bench: domain {domain}, bearing {bearing}, python {sys.version.split()[0]}, '
+              f'{os.cpu_count()} CPUs')
+        bench.pub_speed.publish(bench.Float64(data=ROTOR_FOR_SYNC))
+        bench.spin_for(0.1)
+        node_ms, echo_ms = bench.latency(latency_samples)
+        p50, p99 = percentile(node_ms, 50), percentile(node_ms, 99)
+        e50, e99 = percentile(echo_ms, 50), percentile(echo_ms, 99)
+        print(f'  latency node p50 {p50:.3f} ms p99 {p99:.3f} ms | echo p50 {e50:.3f} ms p99 {e99:.3f} ms | '
+              f'ratio p99 {p99 / e99:.2f} ({len(node_ms)} / {len(echo_ms)} samples)')
+        max_rate, rate_details = bench.input_rate(rates, rate_duration_s)
+        runs = []
+        for rate in step_rates:
+            r = bench.step_run(node_proc.pid, rate, duration_s)
+            runs.append(r)
+            if r['overruns'] > 0:
+                break
+        clean = [r for r in runs if r['overruns'] == 0]
+        target = runs[0]
+        result = {
+            'latency_p50_ms': round(p50, 4), 'latency_p99_ms': round(p99, 4),
+            'echo_latency_p50_ms': round(e50, 4), 'echo_latency_p99_ms': round(e99, 4),
+            'latency_ratio_p99': round(p99 / e99, 3),
+            'max_input_rate_hz': round(max_rate, 1),
+            'step_rate_hz': max((r['step_rate_measured_hz'] for r in clean), default=0.0),
+            'overruns': target['overruns'],
+            'cpu_fraction': target['cpu_fraction'],
+            'late_ticks': target['late_ticks'],
+            'step_runs': runs, 'input_rates': rate_details,
+            'config': {'duration_s': duration_s, 'publish_rate_hz': 1000.0, 'input_rate_hz': 1000.0,
+                       'bearing': bearing, 'latency_samples': latency_samples},
+        }
+        return {'node': result}
+    finally:
+        if bench is not None:
+            bench.close()
+        for proc in (node_proc, echo_proc):
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=float, default=60.0, help='seconds per step-rate run (default 60)')
+    parser.add_argument('--step-rates', default='5000,10000,20000',
+                        help='step rates to try, Hz, in order; stops at the first with overruns')
+    parser.add_argument('--latency-samples', type=int, default=2000)
+    parser.add_argument('--rates', default='500,1000,2000,5000,10000', help='input-rate ladder, Hz')
+    parser.add_argument('--rate-duration', type=float, default=2.0, help='seconds per input rate')
+    parser.add_argument('--bearing', default='A')
+    parser.add_argument('--json', help='also write the result dict to this file')
+    parser.add_argument('--echo-node', action='store_true', help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.echo_node:
+        return echo_main()
+    result = run(args.duration, [int(x) for x in args.step_rates.split(',') if x],
+                 args.latency_samples, [int(x) for x in args.rates.split(',') if x], args.rate_duration, args.bearing)
+    flat = {f'node.{k}': v for k, v in result['node'].items() if not isinstance(v, (list, dict))}
+    width = max(map(len, flat))
+    for k, v in flat.items():
+        print(f'{k:<{width}}  {v}')
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2) + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

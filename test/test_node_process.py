@@ -1,0 +1,152 @@
+"""bearing_node as a process, the way users run it: params files, start-up validation, Ctrl-C and SIGTERM.
+
+Each test has its own ROS domain (``ros_domain``, inherited by the subprocess); waits are conditions with deadlines.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros_helpers import wait_for
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def node_command(*ros_args: str) -> list[str]:
+    cmd = [sys.executable, '-m', 'bearing_ros.nodes.bearing_node']
+    return cmd + (['--ros-args', *ros_args] if ros_args else [])
+
+
+def node_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (str(REPO), env.get('PYTHONPATH', '')) if p)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def params_file_c(tmp_path) -> Path:
+    """config/bearing_c.yaml when it exists, else an equivalent file written from preset C."""
+    real = REPO / 'config' / 'bearing_c.yaml'
+    if real.is_file():
+        return real
+    from bearing_ros.model.parameters import preset
+    path = tmp_path / 'bearing_c.yaml'
+    path.write_text(yaml.safe_dump({'bearing_node': {'ros__parameters': preset('C').to_mapping()}}))
+    return path
+
+
+@pytest.fixture
+def diagnostics_listener(ros_context):
+    """(latest-status getter, executor) on /diagnostics of the test's domain."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    node = rclpy.create_node('diag_listener', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    seen = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: seen.extend(m.status), 10)
+    yield seen, executor
+    executor.shutdown(timeout_sec=2.0)
+    node.destroy_node()
+
+
+@pytest.fixture
+def run_node(bearing_maps):
+    procs = []
+
+    def start(*ros_args, bearing='A'):
+        bearing_maps[bearing]
+        proc = subprocess.Popen(node_command(*ros_args), env=node_env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+
+
+def stop(proc, sig) -> tuple[int, str]:
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+        pytest.fail(f'bearing_node did not exit on {sig!r}:\n{err}')
+    return proc.returncode, err
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'SIGINT'])
+def test_params_file_and_clean_shutdown(run_node, diagnostics_listener, tmp_path, sig):
+    seen, executor = diagnostics_listener
+    proc = run_node('--params-file', str(params_file_c(tmp_path)), bearing='C')
+    status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_ros: /bearing_node'), None), 30.0,
+                      executor, what='diagnostics of the node started with bearing_c.yaml')
+    assert proc.poll() is None
+    assert status.hardware_id == 'C'
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['bearing'] == 'C'
+    code, err = stop(proc, sig)
+    assert code == 0, f'exit code {code} on {sig!r}:\n{err}'
+    assert 'Traceback' not in err, err
+
+
+def test_no_params_file_runs_bearing_a(run_node, diagnostics_listener):
+    seen, executor = diagnostics_listener
+    proc = run_node()
+    status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_ros: /bearing_node'), None), 30.0,
+                      executor, what='diagnostics of the node')
+    assert status.hardware_id == 'A'
+    code, err = stop(proc, signal.SIGTERM)
+    assert code == 0, err
+
+
+@pytest.mark.parametrize('args, words', [
+    (('-p', 'ball_count:=2'), "parameter 'ball_count' = 2 is invalid: allowed [3, 200]"),
+    (('-p', 'step_rate:=-1.0'), "parameter 'step_rate' = -1.0 is invalid"),
+    (('-p', 'bearing:=Q'), "parameter 'bearing' = 'Q' is invalid"),
+    (('-p', 'rotor_radius:=0.036'), "parameter 'rotor_radius' = 0.036 is invalid"),
+])
+def test_invalid_parameter_at_start_exits_nonzero_with_one_line(ros_domain, args, words):
+    proc = subprocess.run(node_command(*args), env=node_env(), capture_output=True, text=True, timeout=60,
+                          stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert lines and lines[-1].startswith('bearing_node: error: '), proc.stderr
+    assert words in lines[-1], proc.stderr
+    assert 'Traceback' not in proc.stderr
+
+
+def test_invalid_value_in_params_file_is_refused(ros_domain, tmp_path):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(yaml.safe_dump({'bearing_node': {'ros__parameters': {'name': 'A', 'ball_race_friction': 3.0}}}))
+    proc = subprocess.run(node_command('--params-file', str(path)), env=node_env(), capture_output=True, text=True,
+                          timeout=60, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2, proc.stderr
+    assert "parameter 'ball_race_friction' = 3.0 is invalid" in proc.stderr
+
+
+def test_help_and_parameter_table():
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--list-parameters'],
+                          env=node_env(), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    from bearing_ros.model.parameters import BearingParameters
+    from bearing_ros.nodes.monitor import NODE_PARAMETERS
+    for name in (*BearingParameters.field_specs(), *NODE_PARAMETERS, 'bearing', 'use_sim_time'):
+        assert f'`{name}`' in proc.stdout
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--help'], env=node_env(),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and 'params-file' in proc.stdout

@@ -1,0 +1,386 @@
+"""bearing_node over real DDS topics: each test on its own domain (``ros_context``), the node in-process on its own
+executor thread, a probe node on the test's thread feeding the inputs and recording the outputs. Every wait is a
+condition with a deadline (``wait_for``); the only time limits asserted are in model time (diagnostics values).
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import pytest
+
+from ros_helpers import wait_for
+
+pytestmark = pytest.mark.ros
+
+R_BORE = 0.035
+ROTOR_RADIUS = 0.03425
+SYNC = 3000.0
+ROTOR_FOR_SYNC = SYNC * R_BORE / ROTOR_RADIUS     # rotor speed giving Omega_sync = 3000 rad/s
+NODE_FQN = '/bearing_node'
+
+
+# --- fixtures --------------------------------------------------------------------------------------------------
+@pytest.fixture
+def start_node(ros_context, bearing_maps):
+    """start_node(bearing='A', **parameters) -> the BearingNode, spinning on its own executor thread."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from bearing_ros.nodes.bearing_node import BearingNode
+
+    started = []
+
+    def start(bearing: str = 'A', **parameters):
+        bearing_maps[bearing]            # built once per session; the node then loads it from the disk cache
+        overrides = [Parameter('bearing', value=bearing)] + [Parameter(k, value=v) for k, v in parameters.items()]
+        node = BearingNode(context=ros_context, parameter_overrides=overrides)
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(node)
+        thread = threading.Thread(target=executor.spin, name='bearing_node_executor', daemon=True)
+        thread.start()
+        started.append((node, executor, thread))
+        return node
+
+    yield start
+    for node, executor, thread in started:
+        executor.shutdown(timeout_sec=5.0)
+        thread.join(timeout=5.0)
+        node.destroy_node()
+
+
+class Probe:
+    """Feeds rotor/contact_force and rotor/speed at 200 Hz (while the test waits) and records every output."""
+
+    FEED_PERIOD = 0.005
+
+    def __init__(self, context):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Bool, Float64
+
+        self._WrenchStamped, self._Float64, self._Clock = WrenchStamped, Float64, Clock
+        self.node = rclpy.create_node('probe', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.outputs: dict[str, list] = {k: [] for k in ('state', 'race_speed', 'heat_rate', 'contact_heat_rate',
+                                                          'whirl_risk', 'diagnostics')}
+        for key, msg_type in (('race_speed', Float64), ('heat_rate', Float64), ('contact_heat_rate', Float64),
+                              ('whirl_risk', Bool)):
+            self.node.create_subscription(msg_type, f'bearing/{key}', self._recorder(key, lambda m: m.data), 100)
+        self.node.create_subscription(JointState, 'bearing/state', self._recorder('state', lambda m: m), 100)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.pub_force = self.node.create_publisher(WrenchStamped, 'rotor/contact_force', 10)
+        self.pub_speed = self.node.create_publisher(Float64, 'rotor/speed', 10)
+        self.pub_clock = None
+        self.force = (0.0, 0.0)
+        self.speed = 0.0
+        self.feed_force = True
+        self.feed_speed = True
+        self.bad_force: tuple | None = None        # (fx, fy, stamp_offset_s) published instead of the good value
+        self.bad_speed: float | None = None
+        self.bad_left = 0
+        self.sim_time: float | None = None          # published on /clock when set
+        self.sim_step = 0.0
+        self.node.create_timer(self.FEED_PERIOD, self._feed)
+
+    def _recorder(self, key, extract):
+        def record(msg):
+            self.outputs[key].append((time.monotonic(), extract(msg)))
+        return record
+
+    def _on_diag(self, msg):
+        for status in msg.status:
+            if status.name == f'bearing_ros: {NODE_FQN}':
+                values = {kv.key: kv.value for kv in status.values}
+                self.outputs['diagnostics'].append((time.monotonic(), (status.level[0] if isinstance(
+                    status.level, bytes) else int(status.level), status.message, status.hardware_id, values)))
+
+    def _feed(self):
+        if self.sim_time is not None:
+            from builtin_interfaces.msg import Time
+            if self.pub_clock is None:
+                self.pub_clock = self.node.create_publisher(self._Clock, '/clock', 10)
+            self.sim_time += self.sim_step
+            sec = int(self.sim_time)
+            self.pub_clock.publish(self._Clock(clock=Time(sec=sec, nanosec=int((self.sim_time - sec) * 1e9))))
+        bad = self.bad_left > 0
+        if self.feed_force:
+            msg = self._WrenchStamped()
+            fx, fy = self.force
+            offset = 0.0
+            if bad and self.bad_force is not None:
+                fx, fy, offset = self.bad_force
+            stamp = self.node.get_clock().now().nanoseconds + int(offset * 1e9)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            msg.wrench.force.x, msg.wrench.force.y = fx, fy
+            self.pub_force.publish(msg)
+        if self.feed_speed:
+            value = self.bad_speed if bad and self.bad_speed is not None else self.speed
+            self.pub_speed.publish(self._Float64(data=value))
+        if bad:
+            self.bad_left -= 1
+
+    # --- waiting and reading ---------------------------------------------------------------------------------
+    def wait(self, predicate, timeout_s, what):
+        return wait_for(predicate, timeout_s, self.executor, what=what, poll_s=0.002)
+
+    def connect(self):
+        self.wait(lambda: self.pub_force.get_subscription_count() >= 1 and self.pub_speed.get_subscription_count()
+                  >= 1, 15.0, 'the node to subscribe to the inputs')
+        self.wait(lambda: self.outputs['state'] and self.outputs['diagnostics'], 15.0, 'first outputs')
+        self.wait(lambda: int(self.diag()[3].get('inputs_received', '0')) >= 2
+                  and self.diag()[3].get('input_fault') == 'none', 10.0, 'inputs to reach the node')
+
+    def last(self, key):
+        return self.outputs[key][-1][1]
+
+    def diag(self):
+        return self.outputs['diagnostics'][-1][1] if self.outputs['diagnostics'] else (None, '', '', {})
+
+    def diag_value(self, key, default=None):
+        return self.diag()[3].get(key, default)
+
+    def count(self, key):
+        return len(self.outputs[key])
+
+    def since(self, key, t):
+        return [v for (tr, v) in self.outputs[key] if tr > t]
+
+    def assert_outputs_finite(self):
+        for key in ('race_speed', 'heat_rate', 'contact_heat_rate'):
+            bad = [v for _, v in self.outputs[key] if not math.isfinite(v)]
+            assert not bad, f'non-finite bearing/{key}: {bad[:5]}'
+        for _, js in self.outputs['state']:
+            for v in (*js.position, *js.velocity, *js.effort):
+                assert math.isfinite(v), f'non-finite bearing/state {js}'
+            assert list(js.name) == ['inner_race', 'cage']
+        for _, (_, _, _, values) in self.outputs['diagnostics']:
+            for k, v in values.items():
+                assert v.lower() not in ('nan', 'inf', '-inf'), f'diagnostics {k} = {v}'
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def probe(ros_context):
+    p = Probe(ros_context)
+    yield p
+    p.close()
+
+
+def settled(probe, since_t, window_s=0.1, tolerance=1.0):
+    """The race speed has changed by less than ``tolerance`` rad/s over the last ``window_s`` (after since_t)."""
+    samples = [(t, v) for t, v in probe.outputs['race_speed'] if t > since_t]
+    if len(samples) < 10 or samples[-1][0] - samples[0][0] < 3 * window_s:
+        return False
+    recent = [v for t, v in samples if t >= samples[-1][0] - window_s]
+    return len(recent) >= 5 and max(recent) - min(recent) < tolerance
+
+
+def first_diag(probe, predicate):
+    for _, d in probe.outputs['diagnostics']:
+        if predicate(d):
+            return d
+    return None
+
+
+# --- the issue's spin-up cases ---------------------------------------------------------------------------------
+def test_bearing_a_stalls_below_sync_and_whirl_risk_comes_early(start_node, probe):
+    """A at W = 4000 N, Omega_sync = 3000 rad/s: settles at 1500-2100 rad/s, risk within 200 ms and stays."""
+    start_node('A')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    assert abs(float(probe.diag_value('sync_speed')) - SYNC) < 1e-6 * SYNC
+    t_contact = time.monotonic()
+    probe.force = (4000.0, 0.0)
+    probe.wait(lambda: settled(probe, t_contact) and time.monotonic() - t_contact > 0.6, 10.0,
+               'the race speed to settle')
+    speed = probe.last('race_speed')
+    onset = first_diag(probe, lambda d: d[3].get('whirl_risk') == 'true')
+    assert 1500.0 <= speed <= 2100.0, (
+        f'bearing A at 4000 N settled at {speed:.0f} rad/s, expected a stall in 1500-2100 rad/s below sync '
+        f'(whirl onset diagnostics: {onset and onset[3]})')
+    assert onset is not None, 'whirl_risk never became true'
+    assert float(onset[3]['contact_time']) <= 0.2, f'whirl risk came {onset[3]["contact_time"]} s after contact'
+    risks = [v for t, v in probe.outputs['whirl_risk'] if t > t_contact]
+    first_true = risks.index(True)
+    assert all(risks[first_true:]), 'whirl_risk did not stay true under sustained contact'
+    assert probe.diag()[0] == 2 and probe.diag_value('stall_predicted') == 'true'
+    probe.assert_outputs_finite()
+
+
+def test_bearing_c_reaches_sync_and_has_no_whirl_risk(start_node, probe):
+    start_node('C')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    probe.force = (4000.0, 0.0)
+    probe.wait(lambda: probe.outputs['race_speed'] and probe.last('race_speed') >= 0.98 * SYNC, 10.0,
+               'bearing C to reach sync')
+    t_sync = time.monotonic()
+    probe.wait(lambda: len(probe.since('whirl_risk', t_sync)) >= 20 and settled(probe, t_sync), 10.0,
+               'outputs after sync')
+    assert abs(probe.last('race_speed') - SYNC) <= 0.02 * SYNC
+    assert not any(probe.since('whirl_risk', t_sync + 0.02)), 'whirl_risk true after bearing C synchronised'
+    probe.wait(lambda: probe.diag_value('synchronized') == 'true', 5.0, 'diagnostics to report sync')
+    assert probe.diag()[0] == 0, probe.diag()
+    probe.assert_outputs_finite()
+
+
+def test_lift_off_coasts_down_and_clears_the_risk(start_node, probe):
+    """A at 200 N stalls low (or spins up slowly): risk; W back to 0: the race coasts down and the risk clears."""
+    start_node('A')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    probe.force = (200.0, 0.0)
+    probe.wait(lambda: probe.outputs['whirl_risk'] and probe.last('whirl_risk'), 5.0, 'whirl risk at 200 N')
+    probe.wait(lambda: probe.last('race_speed') > 150.0, 10.0, 'the race to spin up')
+    t_lift = time.monotonic()
+    probe.force = (0.0, 0.0)
+    probe.wait(lambda: probe.since('whirl_risk', t_lift) and not probe.last('whirl_risk'), 5.0,
+               'the risk to clear after lift-off')
+    probe.wait(lambda: probe.diag_value('contact') == 'false', 5.0, 'diagnostics: contact ended')
+    probe.wait(lambda: len(probe.since('race_speed', t_lift + 0.05)) >= 30, 5.0, 'coast-down samples')
+    coast = probe.since('race_speed', t_lift + 0.05)
+    assert all(b <= a + 1e-9 for a, b in zip(coast, coast[1:])), 'race speed rose without contact'
+    assert 0.0 < coast[-1] < coast[0], f'race did not coast down: {coast[0]} -> {coast[-1]}'
+    assert probe.diag()[0] == 0
+    probe.assert_outputs_finite()
+
+
+# --- bad input -------------------------------------------------------------------------------------------------
+BAD_INPUTS = {
+    'force_nan': (dict(bad_force=(math.nan, 0.0, 0.0)), 'contact_force:nonfinite'),
+    'force_inf': (dict(bad_force=(0.0, math.inf, 0.0)), 'contact_force:nonfinite'),
+    'force_absurd': (dict(bad_force=(1e9, 0.0, 0.0)), 'contact_force:absurd'),
+    'force_stamp_out_of_order': (dict(bad_force=(2000.0, 0.0, -10.0)), 'contact_force:stamp_order'),
+    'force_stops': (dict(feed_force=False), 'contact_force:timeout'),
+    'speed_nan': (dict(bad_speed=math.nan), 'rotor_speed:nonfinite'),
+    'speed_inf': (dict(bad_speed=-math.inf), 'rotor_speed:nonfinite'),
+    'speed_negative': (dict(bad_speed=-100.0), 'rotor_speed:negative'),
+    'speed_absurd': (dict(bad_speed=1e7), 'rotor_speed:absurd'),
+    'speed_stops': (dict(feed_speed=False), 'rotor_speed:timeout'),
+}
+
+
+@pytest.mark.parametrize('kind', sorted(BAD_INPUTS))
+def test_bad_input_is_rejected_held_and_reported(start_node, probe, kind):
+    changes, code = BAD_INPUTS[kind]
+    node = start_node('C', input_timeout=0.3, fault_hold_time=0.5)
+    probe.speed = ROTOR_FOR_SYNC
+    probe.force = (4000.0, 0.0)
+    probe.connect()
+    probe.wait(lambda: probe.diag()[0] == 0 and probe.diag_value('synchronized') == 'true', 5.0,
+               'a healthy synchronised baseline')
+    t_bad = time.monotonic()
+    for attr, value in changes.items():
+        setattr(probe, attr, value)
+    probe.bad_left = 5
+    fault = probe.wait(lambda: first_diag(probe, lambda d: code in d[3].get('input_fault', '')), 5.0,
+                       f'diagnostics to report {code}')
+    level, message, hardware_id, values = fault
+    assert level == 1, f'expected WARN, got {level}: {message}'
+    assert code in message and hardware_id == 'C'
+    # held: the model kept the last good values
+    assert float(values['contact_force']) == 4000.0
+    assert abs(float(values['sync_speed']) - SYNC) < 1e-6 * SYNC
+    # the node stays up: outputs keep coming, finite
+    n = probe.count('state')
+    probe.wait(lambda: probe.count('state') >= n + 20, 5.0, 'outputs after the bad input')
+    probe.feed_force = probe.feed_speed = True
+    probe.wait(lambda: probe.diag()[0] == 0 and probe.diag_value('input_fault') == 'none', 5.0,
+               'the fault to clear once good input resumes')
+    assert abs(probe.last('race_speed') - SYNC) <= 0.02 * SYNC
+    assert all(math.isfinite(v) for v in probe.since('race_speed', t_bad))
+    probe.assert_outputs_finite()
+    assert node.context.ok()
+
+
+def test_negative_force_components_are_a_direction_not_a_fault(start_node, probe):
+    start_node('C')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.force = (-2400.0, -3200.0)         # W = 4000 N
+    probe.connect()
+    probe.wait(lambda: probe.diag_value('synchronized') == 'true', 5.0, 'sync')
+    assert float(probe.diag_value('contact_force')) == pytest.approx(4000.0)
+    assert probe.diag_value('input_fault') == 'none'
+
+
+# --- parameters at run time ------------------------------------------------------------------------------------
+def set_parameters(probe, parameters, service=f'{NODE_FQN}/set_parameters'):
+    from rcl_interfaces.srv import SetParameters
+    client = getattr(probe, '_set_client', None)
+    if client is None:
+        client = probe._set_client = probe.node.create_client(SetParameters, service)
+    probe.wait(client.service_is_ready, 10.0, 'the set_parameters service')
+    future = client.call_async(SetParameters.Request(parameters=[p.to_parameter_msg() for p in parameters]))
+    probe.wait(future.done, 10.0, 'the set_parameters response')
+    return future.result().results
+
+
+def test_runtime_parameters_refused_when_invalid_and_applied_when_valid(start_node, probe):
+    from rclpy.parameter import Parameter
+    node = start_node('A')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    for name, value, words in (('ball_count', 2, 'ball_count'), ('publish_rate', 0.0, 'publish_rate'),
+                               ('rotor_radius', 0.05, 'rotor_radius'), ('bearing', 'Z', 'bearing'),
+                               ('traction_model', 'wet', 'traction_model'), ('step_rate', 'fast', 'type'),
+                               ('inner_race_thickness_m', 0.045, 'inner_race_thickness_m')):
+        [result] = set_parameters(probe, [Parameter(name, value=value)])
+        assert not result.successful, f'{name} = {value!r} was accepted'
+        assert words in result.reason, result.reason
+    assert node.get_parameter('ball_count').value == 40
+    assert node.get_parameter('rotor_radius').value == pytest.approx(ROTOR_RADIUS)
+    assert node.bearing.ball_count == 40
+
+    # valid: a new rotor radius changes Omega_sync at once
+    [result] = set_parameters(probe, [Parameter('rotor_radius', value=0.030)])
+    assert result.successful, result.reason
+    expected = ROTOR_FOR_SYNC * 0.030 / R_BORE
+    probe.wait(lambda: abs(float(probe.diag_value('sync_speed')) - expected) < 1e-5 * expected, 5.0,
+               'the new sync speed')
+    # an integer for a double parameter is taken (ros2 param set x 50)
+    [result] = set_parameters(probe, [Parameter('publish_rate', value=50)])
+    assert result.successful, result.reason
+    assert node.get_parameter('publish_rate').value == 50.0
+    probe.wait(lambda: probe.diag_value('publish_rate') == '50', 5.0, 'the new publish rate')
+    # a bearing change reloads the map in the background; the preset sets every bearing parameter
+    [result] = set_parameters(probe, [Parameter('bearing', value='C')])
+    assert result.successful, result.reason
+    assert node.get_parameter('ball_count').value == 30 and node.get_parameter('has_separator').value is True
+    probe.wait(lambda: probe.diag()[2] == 'C' and probe.diag_value('bearing') == 'C'
+               and probe.diag_value('map_status') == 'ok', 60.0, 'the node to run bearing C')
+    probe.assert_outputs_finite()
+
+
+# --- simulated time --------------------------------------------------------------------------------------------
+def test_use_sim_time_advances_the_model_by_clock(start_node, probe):
+    start_node('A', use_sim_time=True)
+    probe.speed = ROTOR_FOR_SYNC
+    probe.sim_time = 100.0
+    probe.sim_step = 0.0005                       # 0.5 ms of sim time per 5 ms feed: 10x slower than real time
+    probe.connect()
+    model_t0 = float(probe.diag_value('model_time'))
+    assert 99.0 < model_t0 < 200.0, model_t0
+    probe.force = (4000.0, 0.0)
+    t_contact = probe.sim_time
+    probe.wait(lambda: probe.sim_time >= t_contact + 0.02, 5.0, '20 ms of sim time')
+    probe.sim_step = 0.0                          # the clock stops: so does the model
+    t_stop = time.monotonic()
+    probe.wait(lambda: len(probe.since('race_speed', t_stop + 0.05)) >= 20, 5.0, 'outputs with the clock stopped')
+    frozen = probe.since('race_speed', t_stop + 0.05)
+    assert max(frozen) - min(frozen) < 1e-9, 'the model advanced without /clock'
+    # about 20 ms of spin-up: far below what the wall time since contact would give
+    max_accel = 0.1 * 4000.0 * R_BORE / 2.871e-4
+    assert 0.0 < frozen[-1] <= max_accel * 0.03, frozen[-1]
+    stamp = probe.last('state').header.stamp
+    assert 100.0 <= stamp.sec + stamp.nanosec * 1e-9 < 101.0
+    probe.assert_outputs_finite()
