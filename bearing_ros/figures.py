@@ -49,10 +49,12 @@ def _plot_accel(ax, params, force_n, color):
     speeds, up, down = acceleration_curve(params, force_n)
     ax.plot(speeds, up, "-", color=color, label=f"bearing {params.name}")
     same = np.isfinite(up) & np.isfinite(down) & (np.abs(up - down) < 1e-6)
-    ax.plot(speeds, np.where(same, np.nan, down), "--", color=color, label=f"bearing {params.name} (high-speed branch)")
+    high = np.where(same, np.nan, down)
+    if np.any(np.isfinite(high)):
+        ax.plot(speeds, high, "--", color=color, label=f"bearing {params.name} (branch from 3000 rad/s down)")
     gap = ~np.isfinite(up) & ~np.isfinite(down)
     if np.any(gap):
-        ax.fill_between(speeds, -0.1, 1.1, where=gap, color=color, alpha=0.08, step="mid",
+        ax.fill_between(speeds, -1.0, 1.2, where=gap, color=color, alpha=0.08, step="mid",
                         label=f"{params.name}: no quasi-static solution")
 
 
@@ -62,7 +64,8 @@ def fig_accel(path, names, force_n=2000.0, title=""):
         _plot_accel(ax, preset(name), force_n, color)
     ax.set_xlabel("race speed Omega, rad/s")
     ax.set_ylabel("Omega_dot / Omega_dot_max")
-    ax.set_ylim(-0.1, 1.1)
+    ax.set_ylim(-0.4, 1.1)
+    ax.axhline(0.0, color="k", lw=0.6)
     ax.set_title(title or f"Normalised acceleration, W = {force_n:g} N")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -106,8 +109,10 @@ def fig_balls(path, force_n=2000.0, speeds=(100.0, 3000.0)):
         ax.bar(pos, sol.element_force_n, color="tab:gray")
         ax.set_ylabel("ball-ball force H, N")
         ax = axes[1, col]
-        ax.plot(pos, sol.inner_slip_ratio, "o-", ms=3, label="inner race slip / rolling")
-        ax.plot(pos, sol.outer_slip_ratio, "s-", ms=3, label="outer race slip / rolling")
+        inner = np.where(sol.inner_load_n > 0, sol.inner_slip_ratio, np.nan)   # no contact, no slip
+        outer = np.where(sol.outer_load_n > 0, sol.outer_slip_ratio, np.nan)
+        ax.plot(pos, inner, "o-", ms=3, label="inner race slip / rolling (loaded balls)")
+        ax.plot(pos, outer, "s-", ms=3, label="outer race slip / rolling")
         ax.plot(pos, sol.ball_spin_rolling_ratio, "^-", ms=3, label="spin / rolling spin")
         ax.set_xlabel("ball position (0 = under the rotor contact)")
         ax.grid(alpha=0.3)

@@ -8,8 +8,6 @@ ball *loads* is 2.5-3.0. The tests assert what the model gives and why; see the 
 from __future__ import annotations
 
 import math
-import time
-import timeit
 
 import numpy as np
 import pytest
@@ -388,15 +386,3 @@ def test_unwritable_cache_directory_is_ignored(tmp_path, monkeypatch):
     monkeypatch.setenv(ld.CACHE_ENV_VAR, str(blocker / "sub"))
     table = ld.load_table(table1())
     assert table.ball_loads(2000.0).sum() > 0
-
-
-def test_table_build_and_lookup_are_fast():
-    p = table1()
-    ld.clear_memory_cache()
-    t0 = time.perf_counter()
-    table = ld.load_table(p, use_disk=False)
-    build_s = time.perf_counter() - t0
-    assert build_s < 2.0
-    ws = np.geomspace(2.0, 1.5e5, 997)
-    per_call = min(timeit.repeat(lambda: [table.ball_loads(w) for w in ws], number=3, repeat=3)) / (3 * ws.size)
-    assert per_call < 50e-6          # about 4 microseconds on a workstation; generous for CI

@@ -119,6 +119,21 @@ def _advance_linear(start, a, b, dt):
     return end, (end - start - a * dt) / b
 
 
+def _list_tables(accel_map: AccelerationMap) -> dict:
+    """The map's tables as Python lists with a leading speed 0 (values held below the first grid speed), built once
+    per map: list indexing is what keeps a transient step at a few microseconds."""
+    cached = getattr(accel_map, "_transient_tables", None)
+    if cached is None:
+        def extend(table):
+            return [[row[0]] + row for row in np.asarray(table, float).tolist()]
+        cached = {"grid": [0.0] + accel_map.speeds.tolist(), "forces": accel_map.forces.tolist(),
+                  "nu": extend(accel_map.nu_filled), "eta": extend(accel_map.eta_filled),
+                  "sep": extend(accel_map.sep_filled),
+                  "valid": [[bool(row[0])] + [bool(v) for v in row] for row in accel_map.valid]}
+        accel_map._transient_tables = cached
+    return cached
+
+
 class BearingTransient:
     """Steps the race speed, heat and state of one bearing through time (see module docstring).
 
@@ -135,16 +150,10 @@ class BearingTransient:
         self.accel_per_newton = self.drive_per_newton / self.inertia       # Omega_dot_max / W
         self.idle_a = -p.idle_drag_torque_n_m / self.inertia
         self.idle_b = -p.idle_viscous_drag_n_m_s / self.inertia
-        # speed grid with a leading 0 (nu, eta held at the first grid speed below it)
-        self._grid = [0.0] + accel_map.speeds.tolist()
-        self._forces = accel_map.forces.tolist()
-
-        def extend(table):
-            return [[row[0]] + row for row in np.asarray(table, float).tolist()]
-        self._nu = extend(accel_map.nu_filled)
-        self._eta = extend(accel_map.eta_filled)
-        self._sep = extend(accel_map.sep_filled)
-        self._valid = [[bool(row[0])] + [bool(v) for v in row] for row in accel_map.valid]
+        self.cage_ratio = p.rolling_cage_ratio
+        tables = _list_tables(accel_map)
+        self._grid, self._forces = tables["grid"], tables["forces"]
+        self._nu, self._eta, self._sep, self._valid = tables["nu"], tables["eta"], tables["sep"], tables["valid"]
         self.state = TransientState(race_speed_rad_s=float(initial_speed_rad_s))
 
     def reset(self, speed_rad_s: float = 0.0) -> None:
@@ -300,7 +309,7 @@ class BearingTransient:
         s.contact_force_n = force
         s.locked = locked
         s.net_torque_n_m = self.inertia * accel
-        s.cage_speed_rad_s = omega * self.params.rolling_cage_ratio
+        s.cage_speed_rad_s = omega * self.cage_ratio
         if force > 0.0:
             i = self._speed_index(omega)
             s.separator_force_n = self._value(self._sep, k, fw, omega)
@@ -369,24 +378,19 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
     """
     sim = BearingTransient(accel_map, initial_speed_rad_s)
     dt = duration_s / samples
-    t = np.zeros(samples + 1)
-    w = np.zeros(samples + 1)
-    q = np.zeros(samples + 1)
-    qc = np.zeros(samples + 1)
-    acc = np.zeros(samples + 1)
-    w[0] = initial_speed_rad_s
     first = accel_map.lookup(max(initial_speed_rad_s, 1.0), force_n)
-    q[0] = first.heat_rate_w
-    qc[0] = sim.drive_per_newton * force_n * sync_speed_rad_s
-    acc[0] = first.acceleration_rad_s2
+    rows = [(0.0, initial_speed_rad_s, first.heat_rate_w, sim.drive_per_newton * force_n * sync_speed_rad_s,
+             first.acceleration_rad_s2)]
+    append = rows.append
+    advance = sim.advance
     time_to_sync = None
-    for k in range(1, samples + 1):
-        st = sim.advance(dt, force_n, sync_speed_rad_s)
-        t[k], w[k], q[k], qc[k], acc[k] = st.time_s, st.race_speed_rad_s, st.heat_rate_w, st.contact_heat_rate_w, \
-            st.race_acceleration_rad_s2
-        if st.locked and time_to_sync is None:
-            prediction = predict(accel_map, force_n, w[k - 1], sync_speed_rad_s)
-            time_to_sync = t[k - 1] + (prediction.time_to_sync_s or 0.0)
+    for _ in range(samples):
+        st = advance(dt, force_n, sync_speed_rad_s)
+        append((st.time_s, st.race_speed_rad_s, st.heat_rate_w, st.contact_heat_rate_w, st.race_acceleration_rad_s2))
+        if time_to_sync is None and st.locked:
+            prediction = predict(accel_map, force_n, rows[-2][1], sync_speed_rad_s)
+            time_to_sync = rows[-2][0] + (prediction.time_to_sync_s or 0.0)
+    t, w, q, qc, acc = (np.array(column) for column in zip(*rows))
     final = sim.state
     stall = None
     if not final.locked:
