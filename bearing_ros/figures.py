@@ -24,6 +24,13 @@ from bearing_ros.model.traction import race_traction  # noqa: E402
 CURVE_SPEEDS_RAD_S = np.linspace(50.0, 3000.0, 60)
 
 
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def acceleration_curve(params, force_n, speeds=CURVE_SPEEDS_RAD_S):
     """Normalised acceleration along both continuation branches: (speeds, nu_up, nu_down); NaN = no solution."""
     solver = QuasiStaticSolver(params)
@@ -69,10 +76,7 @@ def fig_accel(path, names, force_n=2000.0, title=""):
     ax.set_title(title or f"Normalised acceleration, W = {force_n:g} N")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def fig_traction(path, speed_rad_s=1000.0):
@@ -88,10 +92,7 @@ def fig_traction(path, speed_rad_s=1000.0):
     ax.set_title(f"Ball-race traction at Omega = {speed_rad_s:g} rad/s (rolling speed {rolling:.0f} m/s)")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def fig_balls(path, force_n=2000.0, speeds=(100.0, 3000.0)):
@@ -117,10 +118,7 @@ def fig_balls(path, force_n=2000.0, speeds=(100.0, 3000.0)):
         ax.set_xlabel("ball position (0 = under the rotor contact)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def fig_spinup(path, force_n=4000.0, sync_rad_s=3000.0, duration_s=0.5):
@@ -145,10 +143,7 @@ def fig_spinup(path, force_n=4000.0, sync_rad_s=3000.0, duration_s=0.5):
     ax2.set_ylabel("heat rate, kW")
     ax2.legend(fontsize=7)
     ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def fig_loads(path, force_n=2000.0):
@@ -167,10 +162,7 @@ def fig_loads(path, force_n=2000.0):
     ax.set_title(f"Load distribution, bearing A, W = {force_n:g} N")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def write_all(out_dir) -> list[Path]:

@@ -147,3 +147,20 @@ def test_cli_json_outputs(model_maps):
     loads = run("loads", "--bearing", "A", "--force", "2000")
     assert len(loads["theta"]) == len(loads["ball_load"]) == 40
     assert loads["max_contact_pressure"] > loads["rigid_max_contact_pressure"] > 0
+
+
+def test_simulate_follows_sampled_inputs(model_maps):
+    from bearing_ros.model.transient import simulate
+    amap = model_maps["C"]
+    p = amap.params
+    t = np.linspace(0.0, 1.0, 1001)
+    force = np.where((t >= 0.1) & (t < 0.6), 4000.0, 0.0)
+    rotor = np.full_like(t, 3000.0 * p.bore_radius_m / p.rotor_radius_m)     # Omega_sync = 3000 rad/s
+    result = simulate(amap, t, force, rotor)
+    assert result.sync_speed_rad_s[0] == pytest.approx(3000.0)
+    assert np.all(result.race_speed_rad_s[t <= 0.1] == 0.0)
+    assert result.locked[(t > 0.3) & (t < 0.6)].all()                # C syncs within ~60 ms of contact
+    assert np.all(np.diff(result.race_speed_rad_s[t > 0.61]) < 0)      # coasting after lift-off
+    assert np.all(np.diff(result.heat_energy_j) >= 0)
+    with pytest.raises(ValueError):
+        simulate(amap, t[::-1], force, rotor)

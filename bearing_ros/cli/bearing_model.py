@@ -23,26 +23,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _positive(name):
+def _number(name, strictly_positive=True):
+    """argparse type: a finite number > 0 (or >= 0), with a one-line message naming the option."""
+    bound = "> 0" if strictly_positive else ">= 0"
+
     def parse(text):
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
-        return value
-    return parse
-
-
-def _non_negative(name):
-    def parse(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(value) or value < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text!r}")
+        if not math.isfinite(value) or value < 0 or (strictly_positive and value == 0):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number {bound}, got {text!r}")
         return value
     return parse
 
@@ -57,18 +48,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("accel", help="race acceleration at given speeds and force")
     bearing_arg(p)
-    p.add_argument("--force", type=_positive("--force"), required=True, help="rotor contact force W, N")
-    p.add_argument("--speed", type=_positive("--speed"), action="append", required=True,
+    p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
+    p.add_argument("--speed", type=_number("--speed"), action="append", required=True,
                    help="race speed Omega, rad/s (repeat for several)")
     p = sub.add_parser("spinup", help="spin-up under constant force towards a sync speed")
     bearing_arg(p)
-    p.add_argument("--force", type=_positive("--force"), required=True, help="rotor contact force W, N")
-    p.add_argument("--sync-speed", type=_positive("--sync-speed"), required=True, help="Omega_sync, rad/s")
-    p.add_argument("--duration", type=_positive("--duration"), default=0.5, help="simulated time, s")
-    p.add_argument("--initial-speed", type=_non_negative("--initial-speed"), default=0.0, help="rad/s")
+    p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
+    p.add_argument("--sync-speed", type=_number("--sync-speed"), required=True, help="Omega_sync, rad/s")
+    p.add_argument("--duration", type=_number("--duration"), default=0.5, help="simulated time, s")
+    p.add_argument("--initial-speed", type=_number("--initial-speed", strictly_positive=False), default=0.0, help="rad/s")
     p = sub.add_parser("loads", help="ball load distribution, flexible against rigid race")
     bearing_arg(p)
-    p.add_argument("--force", type=_positive("--force"), required=True, help="rotor contact force W, N")
+    p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
     p = sub.add_parser("figures", help="write the paper's figures as PNG files")
     p.add_argument("--out", required=True, help="output directory")
     return parser

@@ -399,3 +399,50 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
                         time_to_sync_s=time_to_sync, stall_speed_rad_s=stall, peak_heat_rate_w=float(np.max(q)),
                         energy_dissipated_j=final.heat_energy_j, time_s=t, race_speed_rad_s=w, heat_rate_w=q,
                         contact_heat_rate_w=qc, acceleration_rad_s2=acc)
+
+
+@dataclass
+class TransientResult:
+    """The transient along sampled inputs; arrays at the input times, SI units."""
+
+    time_s: np.ndarray
+    race_speed_rad_s: np.ndarray
+    race_acceleration_rad_s2: np.ndarray
+    sync_speed_rad_s: np.ndarray
+    heat_rate_w: np.ndarray
+    contact_heat_rate_w: np.ndarray
+    heat_energy_j: np.ndarray
+    contact_heat_energy_j: np.ndarray
+    locked: np.ndarray
+    stalled: np.ndarray
+    stall_speed_rad_s: float | None
+
+
+def simulate(accel_map: AccelerationMap, time_s, contact_force_n, rotor_speed_rad_s, rotor_radius_m: float | None = None,
+             initial_speed_rad_s: float = 0.0) -> TransientResult:
+    """Race response to sampled inputs W(t) (N) and rotor speed(t) (rad/s), each held until the next sample.
+
+    Omega_sync(t) = rotor speed x rotor radius / (R - d) (default rotor radius R - d - c). Returns the state after
+    each sample interval (the first row is the initial state); ``stall_speed_rad_s`` is the speed of the last stall
+    detected (None if the race never stalled).
+    """
+    t = np.asarray(time_s, float)
+    force = np.asarray(contact_force_n, float)
+    rotor = np.asarray(rotor_speed_rad_s, float)
+    if not (t.shape == force.shape == rotor.shape and t.ndim == 1 and t.size >= 2):
+        raise ValueError("time_s, contact_force_n and rotor_speed_rad_s must be 1-D arrays of one length >= 2")
+    if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
+        raise ValueError("time_s must be finite and strictly increasing")
+    params = accel_map.params
+    sync = params.sync_speed(1.0, rotor_radius_m) * rotor
+    sim = BearingTransient(accel_map, initial_speed_rad_s)
+    rows = [(initial_speed_rad_s, 0.0, sync[0], 0.0, 0.0, 0.0, 0.0, False, False)]
+    stall = None
+    for k in range(1, t.size):
+        st = sim.advance(t[k] - t[k - 1], force[k - 1], sync[k - 1])
+        rows.append((st.race_speed_rad_s, st.race_acceleration_rad_s2, st.sync_speed_rad_s, st.heat_rate_w,
+                     st.contact_heat_rate_w, st.heat_energy_j, st.contact_heat_energy_j, st.locked, st.stalled))
+        if st.stalled:
+            stall = st.race_speed_rad_s
+    columns = [np.array(c) for c in zip(*rows)]
+    return TransientResult(t, *columns[:7], columns[7].astype(bool), columns[8].astype(bool), stall)
