@@ -176,4 +176,11 @@ def write_all(out_dir) -> list[Path]:
         fig_accel(out / "fig6_accel_cd.png", ("C", "D"), title="Bearings C and D (separator), W = 2000 N"),
         fig_spinup(out / "fig8_9_spinup.png"),
         fig_loads(out / "load_distribution.png"),
+        _fig_gap(out / "fig_gap_a_direct.png"),
     ]
+
+
+def _fig_gap(path):
+    """Bearing A in its gap, integrated directly (bearing_ros.figures_direct; about 15 s)."""
+    from bearing_ros.figures_direct import fig_gap
+    return fig_gap(path)

@@ -20,6 +20,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE))
 
 from bearing_ros.model.accel_map import build_map  # noqa: E402
 from bearing_ros.model.parameters import preset  # noqa: E402
@@ -139,7 +140,12 @@ def run_model() -> dict:
     }
 
 
-SECTIONS = {"model": run_model}
+def run_reference_section() -> dict:
+    from reference_bench import run_reference
+    return run_reference()["reference"]
+
+
+SECTIONS = {"model": run_model, "reference": run_reference_section}
 
 
 def main(argv=None) -> int:

@@ -4,6 +4,8 @@
     bearing-model spinup  --bearing A --force 4000 --sync-speed 3000 --duration 0.5 [--json]
     bearing-model loads   --bearing A --force 2000 [--json]
     bearing-model figures --out DIR
+    bearing-model compare --bearing B --force 2000 --speed 500 [--json]
+    bearing-model compare --spinup --bearing B --force 4000 --sync-speed 3000 --duration 0.2 [--json]
 
 ``--bearing`` takes A, B, C, D or the path of a ROS 2 params file. SI units throughout (N, rad/s, rad/s^2, W, J,
 Pa). Bad arguments exit with status 2 and one line saying what was wrong.
@@ -60,6 +62,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("loads", help="ball load distribution, flexible against rigid race")
     bearing_arg(p)
     p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
+    p = sub.add_parser("compare", help="quasi-static model against direct integration of every ball (timed)")
+    bearing_arg(p)
+    p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
+    p.add_argument("--speed", type=_number("--speed"), help="race speed Omega of the operating point, rad/s")
+    p.add_argument("--spinup", action="store_true", help="compare spin-ups from rest instead of one operating point")
+    p.add_argument("--sync-speed", type=_number("--sync-speed"), help="Omega_sync for --spinup, rad/s")
+    p.add_argument("--duration", type=_number("--duration"), default=0.2, help="simulated time for --spinup, s")
+    p.add_argument("--passes", type=int, default=None, help="whole ball passes averaged at the operating point")
     p = sub.add_parser("figures", help="write the paper's figures as PNG files")
     p.add_argument("--out", required=True, help="output directory")
     return parser
@@ -138,6 +148,53 @@ def cmd_loads(params, args):
     return "\n".join(lines)
 
 
+def cmd_compare(params, args, parser):
+    from bearing_ros.model import direct
+    if args.spinup:
+        if args.sync_speed is None:
+            parser.error("compare --spinup needs --sync-speed")
+        if args.speed is not None:
+            parser.error("compare --spinup takes --sync-speed and --duration, not --speed")
+        doc = direct.compare_spinup(params, args.force, args.sync_speed, args.duration)
+        if args.json:
+            return doc
+        tts = {k: ("not reached" if doc[k] is None else f"{doc[k] * 1e3:.1f} ms")
+               for k in ("quasi_static_time_to_sync", "direct_time_to_sync")}
+        return (f"bearing {params.name}, W = {args.force:g} N, spin-up from rest to Omega_sync = "
+                f"{args.sync_speed:g} rad/s, {args.duration:g} s\n"
+                f"  final speed: quasi-static {doc['quasi_static_final_speed']:.1f} rad/s, "
+                f"direct {doc['direct_final_speed']:.1f} rad/s\n"
+                f"  time to sync: quasi-static {tts['quasi_static_time_to_sync']}, "
+                f"direct {tts['direct_time_to_sync']}\n"
+                f"  max |Omega_qs - Omega_direct| / max Omega_direct: {doc['max_relative_difference']:.2%} "
+                f"(at {doc['max_relative_difference_at'] * 1e3:.1f} ms)\n"
+                f"  wall time: quasi-static {doc['quasi_static_seconds'] * 1e3:.1f} ms, "
+                f"direct {doc['direct_seconds']:.1f} s "
+                f"({doc['direct_passes']} ball passes); speedup {doc['speedup']:.0f}x")
+    if args.speed is None:
+        parser.error("compare needs --speed (or --spinup with --sync-speed)")
+    if args.sync_speed is not None:
+        parser.error("--sync-speed is for compare --spinup")
+    if args.passes is not None and not 1 <= args.passes <= 100:
+        parser.error(f"--passes must be a whole number in [1, 100], got {args.passes}")
+    doc = direct.compare_point(params, args.speed, args.force,
+                               window_passes=args.passes if args.passes is not None else direct.WINDOW_PASSES)
+    if args.json:
+        return doc
+    qs = doc["quasi_static_acceleration"]
+    lo, hi = doc["window_speeds"]
+    lines = [f"bearing {params.name}, W = {args.force:g} N, Omega = {args.speed:g} rad/s",
+             "  quasi-static acceleration: " + ("no quasi-static solution" if qs is None else f"{qs:.5g} rad/s^2"),
+             f"  direct acceleration: {doc['direct_acceleration']:.5g} rad/s^2 (mean over {doc['window_passes']} ball "
+             f"passes, {lo:.0f}-{hi:.0f} rad/s; start from {doc['direct_start']})",
+             f"  per-pass spread: {doc['pass_spread_normalized']:.3f} Omega_dot_max"]
+    if doc["relative_difference"] is not None:
+        lines.append(f"  relative difference: {doc['relative_difference']:+.2%}")
+    lines.append(f"  wall time: quasi-static {doc['quasi_static_seconds'] * 1e3:.1f} ms, "
+                 f"direct {doc['direct_seconds']:.2f} s; speedup {doc['speedup']:.0f}x")
+    return "\n".join(lines)
+
+
 def cmd_figures(args):
     from bearing_ros.figures import write_all
     paths = write_all(args.out)
@@ -150,6 +207,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "figures":
             output = cmd_figures(args)
+        elif args.command == "compare":
+            output = cmd_compare(resolve_bearing(args.bearing), args, parser)
         else:
             params = resolve_bearing(args.bearing)
             output = {"accel": cmd_accel, "spinup": cmd_spinup, "loads": cmd_loads}[args.command](params, args)

@@ -1,0 +1,69 @@
+"""The quasi-static model against its direct-integration reference on one spin-up, both timed in the same run.
+
+``run_reference()`` returns ``{'reference': {...}}`` for bench/results.json: ``direct_speedup`` (direct wall time over
+quasi-static wall time; the quasi-static side is the acceleration map, loaded from its disk cache, plus
+:func:`bearing_ros.model.transient.spinup`), ``max_relative_difference`` (max_t |Omega_qs - Omega_direct| /
+max_t Omega_direct), the two wall times, and the details of :func:`bearing_ros.model.direct.compare_spinup`.
+Targets: quasi-static >= 1000 x faster, Omega(t) within 5 %. The direct spin-up of bearing B at 4000 N to
+3000 rad/s over 0.2 s integrates about 1200 ball passes and takes about 2 minutes on one core.
+
+    python bench/reference_bench.py [--bearing B] [--force 4000] [--sync-speed 3000] [--duration 0.2]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+if str(HERE.parent) not in sys.path:
+    sys.path.insert(0, str(HERE.parent))
+
+from bearing_ros.model.direct import compare_spinup  # noqa: E402
+from bearing_ros.model.parameters import preset  # noqa: E402
+
+
+def run_reference(bearing: str = "B", force_n: float = 4000.0, sync_speed_rad_s: float = 3000.0,
+                  duration_s: float = 0.2) -> dict:
+    """One spin-up from rest with both models, timed in this run; ``{'reference': {...}}``."""
+    doc = compare_spinup(preset(bearing), force_n, sync_speed_rad_s, duration_s)
+    keep = ("max_relative_difference_at", "max_per_sample_relative_difference", "quasi_static_time_to_sync",
+            "direct_time_to_sync", "quasi_static_final_speed", "direct_final_speed",
+            "quasi_static_energy_dissipated", "direct_energy_dissipated", "quasi_static_map_seconds",
+            "quasi_static_spinup_seconds", "direct_passes", "direct_rhs_calls", "energy_residual")
+    result = {
+        "direct_speedup": doc["speedup"],
+        "max_relative_difference": doc["max_relative_difference"],
+        "quasi_static_seconds": doc["quasi_static_seconds"],
+        "direct_seconds": doc["direct_seconds"],
+        "spinup": {"bearing": bearing, "force_n": force_n, "sync_speed_rad_s": sync_speed_rad_s,
+                   "duration_s": duration_s},
+        "definition": doc["max_relative_difference_definition"],
+        "targets": {"direct_speedup": ">= 1000", "max_relative_difference": "<= 0.05"},
+    }
+    result.update({key: doc[key] for key in keep})
+    return {"reference": result}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bearing", default="B")
+    parser.add_argument("--force", type=float, default=4000.0)
+    parser.add_argument("--sync-speed", type=float, default=3000.0)
+    parser.add_argument("--duration", type=float, default=0.2)
+    parser.add_argument("--json", help="also write the result to this file")
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    result = run_reference(args.bearing, args.force, args.sync_speed, args.duration)
+    result["reference"]["measured_at"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    print(json.dumps(result, indent=2))
+    print(f"(bench wall time {time.perf_counter() - start:.0f} s)", file=sys.stderr)
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

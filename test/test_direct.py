@@ -1,0 +1,175 @@
+"""The direct-integration reference (issue 5) against the quasi-static model.
+
+Each direct run takes a few seconds; results are shared between tests through ``_measured``.
+"""
+import functools
+import json
+import math
+
+import numpy as np
+import pytest
+
+from bearing_ros.cli.bearing_model import main
+from bearing_ros.model.direct import (DirectModel, DirectOptions, ball_ball_stiffness, direct_acceleration,
+                                      pocket_stiffness, quasi_static_window_acceleration)
+from bearing_ros.model.load_distribution import _reduced_modulus_pa
+from bearing_ros.model.parameters import preset
+from bearing_ros.model.quasi_static import QuasiStaticSolver
+
+
+@functools.lru_cache(maxsize=None)
+def _measured(name, speed, force):
+    """(direct measurement, quasi-static mean acceleration over the same speed window)."""
+    params = preset(name)
+    direct = direct_acceleration(params, speed, force)
+    return direct, quasi_static_window_acceleration(params, direct.window_speeds_rad_s, force)
+
+
+def _perturbed_state(model, solution, seed=0):
+    rng = np.random.default_rng(seed)
+    y = model.state_from_quasi_static(solution)
+    n = model.n
+    y[0:3 * n:3] += rng.normal(0.0, 2e-6, n)             # ball positions (contacts open, close, shift)
+    y[1:3 * n:3] *= 1.0 + rng.normal(0.0, 1e-3, n)       # orbit speeds (contact damping active)
+    return y
+
+
+def test_ball_ball_stiffness_is_hertz_for_equal_spheres():
+    p = preset("A")
+    r = p.ball_radius_m
+    closed_form = 4.0 / 3.0 * _reduced_modulus_pa(p) * math.sqrt(r / 2.0)   # sphere on sphere, R_eff = r/2
+    assert ball_ball_stiffness(p) == pytest.approx(closed_form, rel=1e-9)
+    assert 1e9 < pocket_stiffness(preset("C")) < ball_ball_stiffness(p)         # polymer pocket is softer
+
+
+@pytest.mark.parametrize("name, speed, force", [("A", 300.0, 2000.0), ("D", 500.0, 4000.0)])
+def test_analytic_jacobian_matches_central_differences(name, speed, force):
+    p = preset(name)
+    model = DirectModel(p, force, sync_speed_rad_s=speed + 0.3)       # the sync band's slope is active too
+    y = _perturbed_state(model, QuasiStaticSolver(p).solve(speed, force))
+    J = model.jacobian(0.0, y).toarray()
+    scale = model.scales(y)
+    Jc = np.zeros_like(J)
+    for k in range(model.n_dyn):
+        h = 1e-6 * scale[k]
+        yp, ym = y.copy(), y.copy()
+        yp[k] += h
+        ym[k] -= h
+        Jc[:, k] = (model.rhs(0.0, yp) - model.rhs(0.0, ym)) / (2 * h)
+    Jc[model.i_quad:] = 0.0
+    # compare in scaled columns, relative to the largest entry of each row; the reference angle's column
+    # (Theta) crosses a kink of the piecewise-linear g(theta) at ball 0 and is checked loosely
+    rows = np.abs(Jc * scale).max(axis=1, keepdims=True) + 1e-300
+    error = np.abs((J - Jc) * scale) / rows
+    error[:, model.i_theta] /= 100.0
+    assert error.max() < 1e-4
+
+
+def test_energy_balance_of_a_run():
+    p = preset("B")
+    model = DirectModel(p, 2000.0)
+    y0 = model.state_from_quasi_static(QuasiStaticSolver(p).solve(500.0, 2000.0))
+    run = model.run(y0, 4 * model.pass_time(500.0), samples=4)
+    work = run.states[model.i_quad, -1]
+    assert run.success and work > 0
+    assert abs(run.energy_residual_j()) < 1e-5 * work
+    assert len(run.pass_times_s) >= 4
+
+
+# C and D at the issue's points, A and B where the quasi-static low-speed branch exists. Bearing A disagrees
+# (see test_bearing_a_entry_balls_separate): a strict xfail, so that a change of either model shows up.
+AGREEMENT = [("C", 1000.0, 2000.0), ("C", 500.0, 4000.0), ("D", 1000.0, 2000.0), ("D", 500.0, 4000.0),
+             ("B", 300.0, 2000.0), ("B", 500.0, 2000.0),
+             pytest.param("A", 300.0, 2000.0, marks=pytest.mark.xfail(
+                 strict=True, reason="direct A accelerates ~20% faster: the balls entering the load zone separate, "
+                                     "which the quasi-static model's single cage speed excludes"))]
+
+
+@pytest.mark.parametrize("name, speed, force", AGREEMENT)
+def test_direct_and_quasi_static_agree_on_acceleration(name, speed, force):
+    direct, qs_window = _measured(name, speed, force)
+    qs_point = QuasiStaticSolver(preset(name)).solve(speed, force)
+    assert qs_point.converged and qs_window is not None
+    lo, hi = direct.window_speeds_rad_s
+    assert lo <= speed <= hi                                    # the window of whole passes straddles the point
+    assert direct.acceleration_rad_s2 == pytest.approx(qs_window, rel=0.05)
+    assert direct.acceleration_rad_s2 == pytest.approx(qs_point.race_acceleration_rad_s2, rel=0.05)
+    assert direct.pass_spread < 0.05                            # a steady pattern: passes alike
+    assert abs(direct.run.energy_residual_j()) < 1e-4 * direct.run.states[direct.run.model.i_quad, -1]
+
+
+def test_bearing_a_entry_balls_separate():
+    """Why A disagrees: in the direct model the balls on the entry half of the load zone roll apart (no contact
+    force), and the chain of unloaded balls is pushed only by the balls leaving the zone; the quasi-static ring
+    (one cage speed, one open contact) presses them together, and the co-rotating balls rub at about Omega R."""
+    p = preset("A")
+    direct, qs_window = _measured("A", 300.0, 2000.0)
+    model = direct.run.model
+    entry = np.zeros(3)
+    for y in direct.run.pass_states[:, -7:].T:
+        theta = np.mod(model.ball_angles(y), 2 * math.pi)
+        slot = np.mod(np.rint(theta / model.alpha).astype(int), model.n)
+        H = np.zeros(model.n)
+        H[slot] = model.evaluate(y)["contact"]["H"]
+        entry += H[[-3, -2, -1]] / 7
+    mid = 0.5 * sum(direct.window_speeds_rad_s)
+    qs = QuasiStaticSolver(p).solve(mid, 2000.0)
+    pressed = qs.element_force_n[[-3, -2, -1]]
+    assert np.all(pressed[1:] > 5.0)                             # N: pressed together in the quasi-static ring,
+    assert np.all(entry < 2.0) and entry.sum() < 0.1 * pressed.sum()   # apart in the direct model
+    assert direct.power_w["heat_element"] < 0.7 * qs.heat_element_w
+    assert direct.acceleration_rad_s2 > 1.05 * qs_window
+
+
+def test_bearing_a_in_its_gap_has_no_steady_state():
+    """A at 2000 N between its branches: the quasi-static solver finds nothing; the direct model keeps running,
+    but its ball spins and the race acceleration swing from pass to pass, with no steady pattern."""
+    p = preset("A")
+    assert not QuasiStaticSolver(p).solve(1200.0, 2000.0).converged
+    direct = direct_acceleration(p, 1200.0, 2000.0, settle_passes=24)
+    steady, _ = _measured("B", 500.0, 2000.0)
+    assert direct.start.startswith("rolling")
+    assert direct.pass_spread > 0.15 > 10 * steady.pass_spread    # per-pass accelerations swing by > 0.15 max
+    patterns = direct.run.spin_patterns()
+    change = np.sqrt(np.nanmean(np.diff(patterns[-8:], axis=0) ** 2, axis=1))
+    steady_patterns = steady.run.spin_patterns()
+    steady_change = np.sqrt(np.nanmean(np.diff(steady_patterns[-8:], axis=0) ** 2, axis=1))
+    assert np.mean(change) > 0.05 > 2 * np.mean(steady_change)    # the spin pattern does not repeat
+    assert abs(direct.acceleration_rad_s2) < 0.3 * p.max_acceleration(2000.0)   # and the race hardly gains speed
+
+
+def test_cli_compare_json(capsys):
+    assert main(["compare", "--bearing", "D", "--force", "4000", "--speed", "500", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    for key in ("quasi_static_acceleration", "direct_acceleration", "relative_difference", "quasi_static_seconds",
+                "direct_seconds", "speedup"):
+        assert key in doc
+    assert abs(doc["relative_difference"]) < 0.05
+    assert doc["speedup"] == pytest.approx(doc["direct_seconds"] / doc["quasi_static_seconds"])
+
+
+def test_cli_compare_spinup_json(capsys):
+    # a short spin-up to a low sync speed: the race gets there and is held by the regularised rotor friction
+    assert main(["compare", "--spinup", "--bearing", "D", "--force", "4000", "--sync-speed", "300",
+                 "--duration", "0.012", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["max_relative_difference"] < 0.05
+    assert doc["direct_time_to_sync"] == pytest.approx(doc["quasi_static_time_to_sync"], rel=0.05)
+    assert doc["direct_final_speed"] == pytest.approx(300.0, abs=2 * DirectOptions().sync_band_rad_s)
+    assert doc["speedup"] > 1
+
+
+@pytest.mark.parametrize("argv", [
+    ["compare", "--bearing", "B", "--force", "2000"],
+    ["compare", "--spinup", "--bearing", "B", "--force", "2000"],
+    ["compare", "--bearing", "B", "--force", "-1", "--speed", "500"],
+    ["compare", "--bearing", "B", "--force", "2000", "--speed", "500", "--passes", "0"],
+    ["compare", "--bearing", "Q", "--force", "2000", "--speed", "500"],
+])
+def test_cli_compare_bad_arguments_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        code = main(argv)
+        raise SystemExit(code)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err and "\n" not in err
