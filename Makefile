@@ -28,10 +28,10 @@ $(STAMP): requirements.txt
 test: $(STAMP)
 	$(PY) -m pytest -q test
 
-# Placeholder until the node exists.
+# The main job: a touchdown of bearing A through bearing_node over ROS 2 topics (own domain, localhost only):
+# live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.
 run: $(STAMP)
-	$(PY) -m bearing_ros.cli.bearing_model spinup --bearing A --force 4000 --sync-speed 3000 --duration 0.5
-	$(PY) -m bearing_ros.cli.bearing_model figures --out docs/figures
+	$(PY) -m bearing_ros.cli.scenario --bearing A --force 4000 --sync-speed 3000 --out runs/touchdown.png
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py

@@ -255,11 +255,13 @@ class Bench:
                   'overruns': int(d1['overruns']) - int(d0['overruns']),
                   'late_ticks': int(d1['late_ticks']) - int(d0['late_ticks']),
                   'catchups': int(d1['catchups']) - int(d0['catchups']),
+                  'max_callback_ms': float(d1['max_callback_ms']),
                   'cpu_fraction': round((cpu1 - cpu0) / (wall1 - wall0), 3), 'duration_s': round(wall1 - wall0, 1),
                   'inputs_sent_hz': round(sent / (wall1 - wall0), 1)}
-        print(f"  step_rate {step_rate:>6} Hz: measured {result['step_rate_measured_hz']:.0f} Hz, overruns "
-              f"{result['overruns']}, late ticks {result['late_ticks']}, catch-ups {result['catchups']}, "
-              f"node CPU {result['cpu_fraction']:.2f} core over {result['duration_s']} s")
+        print(f"  step_rate {step_rate:>6} Hz: measured {result['step_rate_measured_hz']:.0f} Hz, "
+              f"overruns {result['overruns']}, late ticks {result['late_ticks']}, catch-ups {result['catchups']}, "
+              f"longest callback {result['max_callback_ms']:.1f} ms, node CPU {result['cpu_fraction']:.2f} core "
+              f"over {result['duration_s']} s")
         return result
 
     def close(self):
@@ -269,7 +271,8 @@ class Bench:
 
 
 def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_samples: int = 2000,
-        rates=(500, 1000, 2000, 5000, 10000), rate_duration_s: float = 2.0, bearing: str = 'A') -> dict:
+        rates=(500, 1000, 2000, 5000, 10000), rate_duration_s: float = 2.0, bearing: str = 'A',
+        record: bool = False) -> dict:
     """Run the benchmark; returns ``{'node': {...}}``."""
     domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', 60 + os.getpid() % 40))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
@@ -284,7 +287,8 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
 
     node_proc = subprocess.Popen([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--ros-args',
                                   '-r', '__ns:=/bench_node', '-p', f'bearing:={bearing}', '-p', 'input_timeout:=3600.0',
-                                  '--log-level', 'warn'], env=env, stdin=subprocess.DEVNULL)
+                                  '-p', f'record:={str(record).lower()}', '--log-level', 'warn'],
+                                 env=env, stdin=subprocess.DEVNULL)
     echo_proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--echo-node'], env=env,
                                  stdin=subprocess.DEVNULL)
     bench = None
@@ -308,7 +312,7 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
             runs.append(r)
             if r['overruns'] > 0:
                 break
-        clean = [r for r in runs if r['overruns'] == 0]
+        clean = [r for r in runs if r['overruns'] == 0 and r['catchups'] == 0]
         target = runs[0]
         result = {
             'latency_p50_ms': round(p50, 4), 'latency_p99_ms': round(p99, 4),
@@ -321,7 +325,7 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
             'late_ticks': target['late_ticks'],
             'step_runs': runs, 'input_rates': rate_details,
             'config': {'duration_s': duration_s, 'publish_rate_hz': 1000.0, 'input_rate_hz': 1000.0,
-                       'bearing': bearing, 'latency_samples': latency_samples},
+                       'bearing': bearing, 'latency_samples': latency_samples, 'record': record},
         }
         return {'node': result}
     finally:
@@ -345,13 +349,17 @@ def main(argv=None) -> int:
     parser.add_argument('--rates', default='500,1000,2000,5000,10000', help='input-rate ladder, Hz')
     parser.add_argument('--rate-duration', type=float, default=2.0, help='seconds per input rate')
     parser.add_argument('--bearing', default='A')
+    parser.add_argument('--record', action='store_true',
+                        help="leave the node's MCAP recording on (parameter record; off by default here: the "
+                             'targets are for the monitor itself)')
     parser.add_argument('--json', help='also write the result dict to this file')
     parser.add_argument('--echo-node', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.echo_node:
         return echo_main()
     result = run(args.duration, [int(x) for x in args.step_rates.split(',') if x],
-                 args.latency_samples, [int(x) for x in args.rates.split(',') if x], args.rate_duration, args.bearing)
+                 args.latency_samples, [int(x) for x in args.rates.split(',') if x], args.rate_duration, args.bearing,
+                 args.record)
     flat = {f'node.{k}': v for k, v in result['node'].items() if not isinstance(v, (list, dict))}
     width = max(map(len, flat))
     for k, v in flat.items():

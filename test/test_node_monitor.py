@@ -286,3 +286,26 @@ def test_node_parameters_cover_every_bearing_field():
     for name, (default, spec) in NODE_PARAMETERS.items():
         if default is not None:
             assert spec.check(name, default) == default
+
+
+# --- map loader ------------------------------------------------------------------------------------------------
+def test_map_loader_loads_in_the_background_newest_request_wins(bearing_maps):
+    from ros_helpers import wait_for
+
+    from bearing_ros.model.parameters import preset
+    from bearing_ros.nodes.map_loader import MapLoader, is_cached, load_map
+    bearing_maps['A'], bearing_maps['C']
+    assert is_cached(preset('A')) and load_map(preset('C')).params.name == 'C'
+    loader = MapLoader()
+    try:
+        assert loader.take() is None
+        loader.request(preset('A'))
+        loader.request(preset('C'))
+        params, amap, error = wait_for(loader.take, 30.0, what='a map from the loader')
+        assert error is None and amap is not None
+        if params.name == 'A':          # the thread took A before C was requested: C follows
+            params, amap, error = wait_for(loader.take, 30.0, what='the newer map')
+        assert params.name == 'C' and amap.params.has_separator
+        wait_for(lambda: not loader.busy, 5.0, what='the loader to go idle')
+    finally:
+        loader.close()

@@ -92,7 +92,8 @@ def stop(proc, sig) -> tuple[int, str]:
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'SIGINT'])
 def test_params_file_and_clean_shutdown(run_node, diagnostics_listener, tmp_path, sig):
     seen, executor = diagnostics_listener
-    proc = run_node('--params-file', str(params_file_c(tmp_path)), bearing='C')
+    # publish_rate 1000 Hz: the signal is likely to land while a tick is publishing
+    proc = run_node('--params-file', str(params_file_c(tmp_path)), '-p', 'publish_rate:=1000.0', bearing='C')
     status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_ros: /bearing_node'), None), 30.0,
                       executor, what='diagnostics of the node started with bearing_c.yaml')
     assert proc.poll() is None
@@ -101,7 +102,7 @@ def test_params_file_and_clean_shutdown(run_node, diagnostics_listener, tmp_path
     assert values['bearing'] == 'C'
     code, err = stop(proc, sig)
     assert code == 0, f'exit code {code} on {sig!r}:\n{err}'
-    assert 'Traceback' not in err, err
+    assert 'Traceback' not in err and 'Exception' not in err and 'FATAL' not in err, err
 
 
 def test_no_params_file_runs_bearing_a(run_node, diagnostics_listener):

@@ -185,9 +185,9 @@ def settled(probe, since_t, window_s=0.1, tolerance=1.0):
     return len(recent) >= 5 and max(recent) - min(recent) < tolerance
 
 
-def first_diag(probe, predicate):
-    for _, d in probe.outputs['diagnostics']:
-        if predicate(d):
+def first_diag(probe, predicate, since_t=-math.inf):
+    for t, d in probe.outputs['diagnostics']:
+        if t > since_t and predicate(d):
             return d
     return None
 
@@ -283,7 +283,7 @@ def test_bad_input_is_rejected_held_and_reported(start_node, probe, kind):
     for attr, value in changes.items():
         setattr(probe, attr, value)
     probe.bad_left = 5
-    fault = probe.wait(lambda: first_diag(probe, lambda d: code in d[3].get('input_fault', '')), 5.0,
+    fault = probe.wait(lambda: first_diag(probe, lambda d: code in d[3].get('input_fault', ''), t_bad), 5.0,
                        f'diagnostics to report {code}')
     level, message, hardware_id, values = fault
     assert level == 1, f'expected WARN, got {level}: {message}'

@@ -5,7 +5,7 @@ a file), or from the source tree with ``python -m bearing_ros.nodes.bearing_node
 namespace (``--ros-args -r __ns:=/rotor1``) so several bearings can run side by side:
 
 - subscribes ``rotor/contact_force`` (geometry_msgs/WrenchStamped, W = hypot(force.x, force.y), N) and
-  ``rotor/speed`` (std_msgs/Float64, rad/s), best-effort QoS depth 10 (takes reliable and best-effort publishers);
+  ``rotor/speed`` (std_msgs/Float64, rad/s), best-effort QoS depth 100 (takes reliable and best-effort publishers);
 - publishes ``bearing/race_speed``, ``bearing/heat_rate``, ``bearing/contact_heat_rate`` (std_msgs/Float64),
   ``bearing/whirl_risk`` (std_msgs/Bool), ``bearing/state`` (sensor_msgs/JointState: joints inner_race and cage,
   position (rad, wrapped to [0, 2 pi)), velocity (rad/s), effort (N m: net torque on the race; 0 for the cage,
@@ -18,10 +18,13 @@ it) and, with ``publish_on_input``, publishes at once. With ``use_sim_time`` the
 the steady timer keeps polling and the model advances by the simulated time that has passed; a clock that jumps
 back restarts the model clock (the state is kept).
 
-An *overrun* is a tick (or input callback) whose work took longer than one tick period 1/``publish_rate``, so the
-next tick was already due; a *late tick* is one that started more than two periods after the previous tick; a
-*catch-up* is a call that found more sub-steps due than 0.1 s (or two ticks) worth and integrated the excess in one
-exact step. All three are counted in the diagnostics.
+An *overrun* is a tick (or input callback) whose own work, measured as CPU time of the executor thread, took
+longer than one tick period 1/``publish_rate`` and longer than the model time it integrated: the node cannot keep
+real time at its rates on this CPU. Time taken from the node by other processes is not the node's overrun; it
+shows as *late ticks* (a tick that started more than two periods after the previous one) and in
+``max_callback_ms`` (the longest callback in wall time). A *catch-up* is a
+call that found more sub-steps due than 0.1 s (or two ticks) worth and integrated the excess in one exact step
+(the process was stopped, or a sim clock leapt). All are counted in the diagnostics.
 
 Whirl-risk rule, bad-input policy and diagnostics levels: see :mod:`bearing_ros.nodes.monitor`.
 """
@@ -29,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import time
 from typing import Any
@@ -50,18 +54,36 @@ from std_msgs.msg import Bool, Float64
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
 from bearing_ros.model.transient import BearingTransient, predict
-from bearing_ros.nodes.map_loader import MapLoader, load_map
-from bearing_ros.nodes.monitor import (ERROR, LEVEL_NAMES, NODE_PARAMETERS, OK, InputGate, ModelRunner,
+from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
+from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
+from bearing_ros.nodes.monitor import (LEVEL_NAMES, NODE_PARAMETERS, OK, InputGate, ModelRunner,
                                        NodeSettings, Predictor, WhirlMonitor, WhirlStatus, bearing_overrides,
                                        diagnostic_level, fault_text, finite, fmt)
 
 NODE_NAME = 'bearing_node'
-INPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.BEST_EFFORT,
+#: Best effort takes reliable and best-effort publishers. Depth 100 rides out 0.1 s of the executor being
+#: held up (another process on the CPU) at 1 kHz input without dropping samples.
+INPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100, reliability=QoSReliabilityPolicy.BEST_EFFORT,
                        durability=QoSDurabilityPolicy.VOLATILE)
 OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                         durability=QoSDurabilityPolicy.VOLATILE)
 BEARING_CHOICES = ('',) + tuple(PRESET_VALUES)
 BEARING_SPECS = BearingParameters.field_specs()
+
+
+def _quiet_on_shutdown(callback):
+    """A callback that ends silently when Ctrl-C/SIGTERM shut the context down while it ran: rclpy's RCLError
+    "publisher's context is invalid", or the KeyboardInterrupt that Ctrl-C raises inside the callback (which the
+    EventsExecutor would log as FATAL instead of passing it on to ``main``)."""
+    def wrapper(self, *args):
+        try:
+            return callback(self, *args)
+        except BaseException:  # noqa: BLE001
+            if self.context.ok():
+                raise
+    wrapper.__name__ = callback.__name__
+    wrapper.__doc__ = callback.__doc__
+    return wrapper
 
 
 class StartupError(Exception):
@@ -111,7 +133,9 @@ class BearingNode(Node):
 
         self._map_params = self._params
         try:
-            amap = load_map(self._params, log=self.get_logger().info)
+            amap = load_map(self._params, log=self.get_logger().info, should_stop=lambda: not self.context.ok())
+        except LoadCancelled:
+            raise
         except Exception as exc:  # noqa: BLE001
             raise StartupError(f'cannot load the acceleration map of bearing {self._params.name}: {exc}') from exc
         self._loader = MapLoader(log=self.get_logger().info)
@@ -124,6 +148,8 @@ class BearingNode(Node):
         self._gate = InputGate(self._settings, 0.0)
 
         self._overruns = 0
+        self._max_work_s = 0.0
+        self._max_cpu_s = 0.0
         self._late_ticks = 0
         self._last_tick_steady_ns: int | None = None
         self._published_since_tick = False
@@ -137,17 +163,22 @@ class BearingNode(Node):
         self._diag_model_ns: int | None = None
         self._step_rate_measured = 0.0
 
-        self._pub_state = self.create_publisher(JointState, 'bearing/state', OUTPUT_QOS)
-        self._pub_speed = self.create_publisher(Float64, 'bearing/race_speed', OUTPUT_QOS)
-        self._pub_heat = self.create_publisher(Float64, 'bearing/heat_rate', OUTPUT_QOS)
-        self._pub_contact_heat = self.create_publisher(Float64, 'bearing/contact_heat_rate', OUTPUT_QOS)
-        self._pub_whirl = self.create_publisher(Bool, 'bearing/whirl_risk', OUTPUT_QOS)
-        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS)
+        # recording (parameters `record`, `log_dir`): every output is recorded after it is published, every input
+        # after its callback ran (bearing_ros.nodes.recorder)
+        self._recorder = rec = NodeRecorder(self)
+        self._pub_state = rec.publisher(self.create_publisher(JointState, 'bearing/state', OUTPUT_QOS))
+        self._pub_speed = rec.publisher(self.create_publisher(Float64, 'bearing/race_speed', OUTPUT_QOS))
+        self._pub_heat = rec.publisher(self.create_publisher(Float64, 'bearing/heat_rate', OUTPUT_QOS))
+        self._pub_contact_heat = rec.publisher(self.create_publisher(Float64, 'bearing/contact_heat_rate', OUTPUT_QOS))
+        self._pub_whirl = rec.publisher(self.create_publisher(Bool, 'bearing/whirl_risk', OUTPUT_QOS))
+        self._pub_diag = rec.publisher(self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS))
         self._joint_state = JointState(name=['inner_race', 'cage'])
+        self._out = (Float64(), Float64(), Float64(), Bool())
         self._diag_name = f'bearing_ros: {self.get_fully_qualified_name()}'
 
-        self.create_subscription(WrenchStamped, 'rotor/contact_force', self._on_force, INPUT_QOS)
-        self.create_subscription(Float64, 'rotor/speed', self._on_speed, INPUT_QOS)
+        self.create_subscription(WrenchStamped, 'rotor/contact_force',
+                                 rec.tap(WrenchStamped, 'rotor/contact_force', self._on_force), INPUT_QOS)
+        self.create_subscription(Float64, 'rotor/speed', rec.tap(Float64, 'rotor/speed', self._on_speed), INPUT_QOS)
         self._timer = None
         self._start_timer()
         self.get_logger().info(
@@ -347,6 +378,7 @@ class BearingNode(Node):
         self._whirl_status = self._whirl.update(now_s, self._gate.force_n, state.race_speed_rad_s,
                                                 self._sync_speed(), state.locked, self._predictor)
         problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
+        problems += self._recorder.problems()
         level, message = diagnostic_level(self._whirl_status, self._faults, problems)
         changed = level != self._level
         self._level, self._message = level, message
@@ -354,8 +386,9 @@ class BearingNode(Node):
             self._publish_diagnostics()
 
     # --- callbacks ---------------------------------------------------------------------------------------------
+    @_quiet_on_shutdown
     def _on_tick(self) -> None:
-        t0 = time.perf_counter()
+        t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         steady_ns = time.monotonic_ns()
         self._ros_time_active = self.get_clock().ros_time_is_active
         if self._last_tick_steady_ns is not None and steady_ns - self._last_tick_steady_ns > 2e9 * self._period_s:
@@ -371,10 +404,22 @@ class BearingNode(Node):
         self._published_since_tick = False
         if steady_ns - self._last_diag_steady_ns >= self._settings.diagnostic_period * 1e9:
             self._publish_diagnostics()
-        if time.perf_counter() - t0 > self._period_s:
-            self._overruns += 1
+        self._account(t0)
 
-    def _on_input(self, t0: float, now: int | None, accepted: bool) -> None:
+    def _account(self, t0: tuple[float, float, int]) -> None:
+        """Overrun: the callback's own work (CPU time of this thread) exceeded one tick period and the model time
+        it covered (catching up after the process was held up is not an overrun unless it is slower than real time).
+        """
+        cpu = time.thread_time() - t0[0]
+        wall = time.perf_counter() - t0[1]
+        if cpu > self._period_s and cpu > ((self._runner.time_ns or 0) - t0[2]) * 1e-9:
+            self._overruns += 1
+        if cpu > self._max_cpu_s:
+            self._max_cpu_s = cpu
+        if wall > self._max_work_s:
+            self._max_work_s = wall
+
+    def _on_input(self, t0: tuple[float, float, int], now: int | None, accepted: bool) -> None:
         if now is None:
             return
         if accepted:
@@ -386,11 +431,11 @@ class BearingNode(Node):
                 self._last_input_publish_ns = steady_ns
                 self._publish()
                 self._published_since_tick = True
-        if time.perf_counter() - t0 > self._period_s:
-            self._overruns += 1
+        self._account(t0)
 
+    @_quiet_on_shutdown
     def _on_force(self, msg: WrenchStamped) -> None:
-        t0 = time.perf_counter()
+        t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         now = self._model_now_ns()
         if now is not None:
             self._step(now)   # the previous inputs up to this sample's arrival
@@ -399,8 +444,9 @@ class BearingNode(Node):
         accepted = self._gate.offer_force(f.x, f.y, _stamp_ns(msg.header.stamp), now_s)
         self._on_input(t0, now, accepted)
 
+    @_quiet_on_shutdown
     def _on_speed(self, msg: Float64) -> None:
-        t0 = time.perf_counter()
+        t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         now = self._model_now_ns()
         if now is not None:
             self._step(now)
@@ -417,10 +463,15 @@ class BearingNode(Node):
         js.velocity = [finite(st.race_speed_rad_s), finite(st.cage_speed_rad_s)]
         js.effort = [finite(st.net_torque_n_m), 0.0]
         self._pub_state.publish(js)
-        self._pub_speed.publish(Float64(data=finite(st.race_speed_rad_s)))
-        self._pub_heat.publish(Float64(data=finite(st.heat_rate_w)))
-        self._pub_contact_heat.publish(Float64(data=finite(st.contact_heat_rate_w)))
-        self._pub_whirl.publish(Bool(data=bool(self._whirl_status.risk) if self._whirl_status else False))
+        out = self._out
+        out[0].data = finite(st.race_speed_rad_s)
+        out[1].data = finite(st.heat_rate_w)
+        out[2].data = finite(st.contact_heat_rate_w)
+        out[3].data = bool(self._whirl_status.risk) if self._whirl_status else False
+        self._pub_speed.publish(out[0])
+        self._pub_heat.publish(out[1])
+        self._pub_contact_heat.publish(out[2])
+        self._pub_whirl.publish(out[3])
 
     def diagnostic_values(self) -> dict[str, str]:
         """The key/value pairs of the bearing's DiagnosticStatus (strings, never 'nan')."""
@@ -460,6 +511,8 @@ class BearingNode(Node):
             'inputs_rejected': fmt(self._gate.rejected),
             'overruns': fmt(self._overruns),
             'late_ticks': fmt(self._late_ticks),
+            'max_callback_ms': fmt(self._max_work_s * 1e3),
+            'max_callback_cpu_ms': fmt(self._max_cpu_s * 1e3),
             'catchups': fmt(runner.catchups),
             'steps': fmt(runner.steps),
             'step_rate': fmt(float(self._settings.step_rate)),
@@ -468,6 +521,7 @@ class BearingNode(Node):
             'model_time': fmt(finite((runner.time_ns or 0) * 1e-9)),
             'map_status': self._map_status,
             'bearing': self._map_params.name,
+            **self._recorder.diagnostic_values(),
         }
 
     def _publish_diagnostics(self) -> None:
@@ -494,6 +548,9 @@ class BearingNode(Node):
         return self._level
 
     def destroy_node(self) -> None:
+        recorder = getattr(self, '_recorder', None)
+        if recorder is not None:
+            recorder.close()       # finalises the recording (Ctrl-C, SIGTERM and normal shutdown all end here)
         loader = getattr(self, '_loader', None)
         if loader is not None:
             loader.close()
@@ -507,11 +564,16 @@ def parameter_table() -> str:
     a = preset('A')
     rows.append("| `bearing` | '' | | '', A, B, C, D | preset A-D; sets every bearing parameter (explicit ones win) |")
     rows.append('| `name` | A | | non-empty | bearing name, hardware_id of the diagnostics |')
+    def allowed(spec):
+        return 'true, false' if spec.unit == 'bool' else spec.allowed()
+
     for field, spec in BEARING_SPECS.items():
-        rows.append(f'| `{field}` | {getattr(a, field)!r} | {spec.unit} | {spec.allowed()} | {spec.description} |')
+        rows.append(f'| `{field}` | {getattr(a, field)!r} | {spec.unit} | {allowed(spec)} | {spec.description} |')
     for field, (default, spec) in NODE_PARAMETERS.items():
         default = f'{a.rotor_radius_m:g} (R - d - c)' if field == 'rotor_radius' else repr(default)
-        rows.append(f'| `{field}` | {default} | {spec.unit} | {spec.allowed()} | {spec.description} |')
+        rows.append(f'| `{field}` | {default} | {spec.unit} | {allowed(spec)} | {spec.description} |')
+    for field, (default, unit, description) in RECORDER_PARAMETERS.items():
+        rows.append(f'| `{field}` | {default!r} | {unit} | | {description} |')
     rows.append('| `use_sim_time` | False | bool | | advance the model by ROS time from /clock |')
     return '\n'.join(rows)
 
@@ -544,19 +606,36 @@ def make_executor(kind: str = 'events'):
     return SingleThreadedExecutor()
 
 
+def spin(node: Node, executor) -> None:
+    """rclpy.spin(node, executor), with a bounded wait per spin_once: the EventsExecutor of rclpy 7.1 never runs
+    timers from ``spin()`` or ``spin_once()`` without a timeout, but does with one."""
+    executor.add_node(node)
+    try:
+        while executor.context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        try:
+            executor.remove_node(node)
+        except Exception:  # noqa: BLE001 - already shut down
+            pass
+
+
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     cli = _parse_cli(remove_ros_args(argv)[1:])
     if cli.list_parameters:
         print(parameter_table())
         return 0
+    # Ctrl-C: rclpy's signal handler shuts the context down, which ends spin() cleanly. Python's own SIGINT handler
+    # (set before rclpy.init, which chains to it) must then not raise KeyboardInterrupt in the middle of a callback.
+    signal.signal(signal.SIGINT, lambda signum, frame: None)
     rclpy.init(args=argv)
     node = None
     code = 0
     try:
         node = BearingNode()
-        rclpy.spin(node, make_executor(cli.executor))
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin(node, make_executor(cli.executor))
+    except (KeyboardInterrupt, ExternalShutdownException, LoadCancelled):
         pass
     except StartupError as exc:
         print(f'bearing_node: error: {exc}', file=sys.stderr)

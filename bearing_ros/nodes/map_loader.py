@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import threading
 from typing import Callable
 
@@ -31,14 +32,38 @@ def is_cached(params: BearingParameters) -> bool:
 
 def _build_in_child(params: BearingParameters) -> None:
     try:
-        os.nice(10)  # the node it serves runs in real time
+        os.setpgid(0, 0)   # its own process group: a cancel stops the build's worker processes too
+    except OSError:
+        pass
+    try:
+        os.nice(10)        # the node it serves runs in real time
     except OSError:
         pass
     build_map(params)
 
 
-def load_map(params: BearingParameters, log: Callable[[str], None] | None = None) -> AccelerationMap:
-    """The map of ``params``: from the cache, or built in a spawned child process first (blocking)."""
+def _stop_group(child) -> None:
+    try:
+        os.killpg(child.pid, signal.SIGTERM)
+    except (ProcessLookupError, PermissionError):
+        child.terminate()
+    child.join(timeout=5.0)
+    if child.is_alive():
+        try:
+            os.killpg(child.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            child.kill()
+        child.join()
+
+
+class LoadCancelled(Exception):
+    """``should_stop`` returned True while a cold build was running (the child was terminated)."""
+
+
+def load_map(params: BearingParameters, log: Callable[[str], None] | None = None,
+             should_stop: Callable[[], bool] | None = None) -> AccelerationMap:
+    """The map of ``params``: from the cache, or built in a spawned child process first (blocking; polled every
+    0.2 s with ``should_stop``, which cancels the build)."""
     if not is_cached(params):
         if log:
             log(f'building the acceleration map of bearing {params.name} (cold build, 10-60 s; cached afterwards '
@@ -46,7 +71,11 @@ def load_map(params: BearingParameters, log: Callable[[str], None] | None = None
         ctx = multiprocessing.get_context('spawn')
         child = ctx.Process(target=_build_in_child, args=(params,), name='bearing_map_build')
         child.start()
-        child.join()
+        while child.is_alive():
+            child.join(timeout=0.2)
+            if should_stop is not None and child.is_alive() and should_stop():
+                _stop_group(child)
+                raise LoadCancelled(f'map build for bearing {params.name} cancelled')
         if child.exitcode != 0:
             raise RuntimeError(f'acceleration map build for bearing {params.name} failed (exit code {child.exitcode})')
     return build_map(params)
@@ -83,10 +112,11 @@ class MapLoader:
             return result
 
     def close(self) -> None:
+        """Stop the thread (cancelling a cold build in progress)."""
         with self._lock:
             self._stop = True
             self._wake.notify()
-        self._thread.join(timeout=1.0)
+        self._thread.join(timeout=10.0)
 
     def _run(self) -> None:
         while True:
@@ -98,7 +128,7 @@ class MapLoader:
                 params, self._pending = self._pending, None
                 self._busy = True
             try:
-                amap, error = load_map(params, self._log), None
+                amap, error = load_map(params, self._log, should_stop=lambda: self._stop), None
             except Exception as exc:  # noqa: BLE001 - reported through diagnostics, the node keeps its old map
                 amap, error = None, f'{exc.__class__.__name__}: {exc}'
             with self._lock:

@@ -67,8 +67,8 @@ NODE_PARAMETERS: dict[str, tuple[Any, FieldSpec]] = {
         description='rotor journal radius; Omega_sync = rotor speed * rotor_radius / (R - d). Default R - d - c '
         'of the starting bearing; must be less than the bore radius R - d')),
     'step_rate': (5000.0, FieldSpec(
-        'Hz', 100.0, 100000.0, description='internal model rate: the model advances in sub-steps of 1/step_rate, '
-        'inputs take effect at the next sub-step boundary')),
+        'Hz', 100.0, 100000.0, description='internal model rate: the model advances in sub-steps of 1/step_rate '
+        '(exact integration over each), and inputs take effect on that grid, within 1/step_rate of arrival')),
     'publish_rate': (100.0, FieldSpec(
         'Hz', 1.0, 2000.0, description='rate of the steady-clock tick that advances the model to "now" and '
         'publishes the outputs (when no input has already published them since the last tick)')),

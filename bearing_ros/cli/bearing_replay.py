@@ -1,0 +1,278 @@
+"""``bearing_replay``: play a recorded touchdown back into a running bearing_node, or re-simulate it offline.
+
+Live (needs ROS 2): republish the recorded input topics (``rotor/contact_force``, ``rotor/speed``, as recorded,
+CDR bytes unchanged) with their recorded timing, so a running node re-processes the touchdown as it happened::
+
+    bearing_replay RUN.mcap [--rate 0.5] [--loop] [--start 1.0] [--end 3.5] [--clock] [--remap FROM:=TO]
+
+``--clock`` also publishes /clock with the recorded time (run the node with ``-p use_sim_time:=true``): set to
+each message's recorded time just before the message goes out and held there until the next one (republished at
+``--clock-rate``; messages less than ``--clock-step`` apart share a time), so a node on the replayed clock takes
+every input at its recorded time even when it takes it late; ``--rate 0.25`` leaves a slow or loaded machine
+the time to.
+
+Offline (no DDS, no rclpy): re-simulate the recorded inputs as fast as the model allows, with the recorded bearing
+or another one, and write ``DIR/<name>.mcap`` (inputs and re-simulated outputs), ``DIR/summary.json`` and
+``DIR/<name>.png`` (recorded vs re-simulated race speed, heat rate, whirl risk)::
+
+    bearing_replay --offline RUN.mcap [--bearing D | --bearing config/bearing_d.yaml] --out DIR
+
+RUN.mcap may also be a rosbag2 bag directory (metadata.yaml with .mcap files). A truncated recording (the recorder
+was killed) is replayed up to its last complete message. Exit status 2, with one line on stderr, for a file that
+is empty, is not MCAP, or has none of the input topics.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import time
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+#: with --clock, how long before a message /clock is set to its time (wall s)
+CLOCK_LEAD_S = 0.002
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='bearing_replay', description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=__doc__.split('\n\n', 1)[1])
+    p.add_argument('recording', help='a .mcap file or a rosbag2 bag directory')
+    p.add_argument('--offline', action='store_true', help='re-simulate without DDS (writes into --out)')
+    p.add_argument('--out', help='output directory of --offline (default: replay_<name>/ beside the recording)')
+    p.add_argument('--bearing', help='--offline: bearing A-D or a params file (default: the recorded bearing)')
+    p.add_argument('--progress', choices=('auto', 'always', 'never'), default='auto',
+                   help='--offline progress bar on stderr (auto: on a terminal, for recordings of a minute or more)')
+    p.add_argument('--no-plot', action='store_true', help='--offline: skip the PNG')
+    p.add_argument('--rate', type=float, default=1.0, help='live: playback speed factor (default 1)')
+    p.add_argument('--loop', action='store_true', help='live: play again and again until Ctrl-C')
+    p.add_argument('--start', type=float, default=None, help='live: start this many s into the recording')
+    p.add_argument('--end', type=float, default=None, help='live: stop this many s into the recording')
+    p.add_argument('--clock', action='store_true', help='live: publish /clock with the recorded time')
+    p.add_argument('--clock-rate', type=float, default=100.0,
+                   help='live: how often /clock is republished between messages, Hz (default 100)')
+    p.add_argument('--clock-step', type=float, default=0.001,
+                   help='live: with --clock, messages less than this many s after the time on the clock are sent '
+                        'without moving it (default 0.001: a rotor speed sample that was received just after a '
+                        'force sample shares its time)')
+    p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
+                   help='live: publish topic FROM as TO (repeatable), e.g. /touchdown/rotor/speed:=/rotor1/rotor/speed')
+    p.add_argument('--wait', type=float, default=5.0,
+                   help='live: wait up to this many s for a subscriber on every input topic before playing')
+    return p
+
+
+def _fail(message: str) -> int:
+    print(f'bearing_replay: {message}', file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def offline(args) -> int:
+    from bearing_ros.model.parameters import ParameterError
+    from bearing_ros.recording.mcap_reader import RecordingError
+    from bearing_ros.recording.offline import replay_offline
+
+    src = Path(args.recording)
+    out = Path(args.out) if args.out else src.parent / f'replay_{src.stem if src.is_file() else src.name}'
+    try:
+        result = replay_offline(src, out, bearing=args.bearing, progress=args.progress, plot_png=not args.no_plot)
+    except (RecordingError, ParameterError) as exc:
+        return _fail(str(exc))
+    risk = result['whirl_risk_seconds']
+    sync = 'reached sync' if result['reached_sync'] else (
+        f"stalled at {result['stall_speed']:.0f} rad/s" if result['stall_speed'] else 'did not reach sync')
+    print(f"bearing {result['bearing']}: {result['messages_replayed']} inputs, {result['duration']:.2f} s "
+          f"re-simulated in {result['simulation_wall_time_s']:.2f} s; race {result['final_race_speed']:.0f} rad/s "
+          f"at the end, {sync}, whirl risk {risk:.2f} s, peak heat {result['peak_heat_rate']:.0f} W, "
+          f"heat {result['heat_energy']:.0f} J")
+    print(f"wrote {result['output_mcap']}, {out / 'summary.json'}" + (f", {result['plot']}" if 'plot' in result
+                                                                       else ''))
+    return 0
+
+
+# --- live ----------------------------------------------------------------------------------------------------------
+def _qos_from_recording(profiles_yaml: str):
+    from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+    from bearing_ros.recording.qos import parse_qos_yaml
+
+    try:
+        profiles = parse_qos_yaml(profiles_yaml)
+    except Exception:  # noqa: BLE001
+        profiles = []
+    reliable = bool(profiles) and all(p.get('reliability') == 'reliable' for p in profiles)
+    latched = bool(profiles) and all(p.get('durability') == 'transient_local' for p in profiles)
+    # what rosbag2 play offers: the recorded reliability/durability, default history
+    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=QoSReliabilityPolicy.RELIABLE if reliable else QoSReliabilityPolicy.BEST_EFFORT,
+                      durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if latched else QoSDurabilityPolicy.VOLATILE)
+
+
+def _load_live(args):
+    """(list of (log_ns, topic index, payload), [(topic, type, qos yaml)], t_first_ns) of the inputs."""
+    from bearing_ros.recording import topics as T
+    from bearing_ros.recording.mcap_reader import RecordingError, open_recording
+    from bearing_ros.recording.offline import recorded_inputs
+
+    rec = open_recording(args.recording, topic_suffixes=list(T.INPUTS))
+    recorded_inputs(rec)                               # the same checks as offline (exit 2 without inputs)
+    if rec.truncated:
+        print(f'bearing_replay: {args.recording} is truncated (recorder killed?): recovered {rec.message_count} '
+              f'complete input messages of {rec.total_messages} complete messages', file=sys.stderr)
+    remaps = {}
+    for item in args.remap:
+        if ':=' not in item:
+            raise RecordingError(f'--remap {item!r}: expected FROM:=TO')
+        a, b = item.split(':=', 1)
+        remaps[a] = b
+    events = []
+    channels = []
+    for rel, type_name in T.INPUTS.items():
+        name = rec.find_topic(rel, type_name)
+        if name is None:
+            continue
+        m = rec.messages(name)
+        k = len(channels)
+        channels.append((remaps.get(name, name), type_name, rec.topics[name].offered_qos_profiles))
+        events.extend(zip(m.log_ns.tolist(), [k] * len(m), m.payloads()))
+    events.sort(key=lambda e: (e[0], e[1]))
+    first = events[0][0]
+    lo = first + int(args.start * 1e9) if args.start is not None else None
+    hi = first + int(args.end * 1e9) if args.end is not None else None
+    events = [e for e in events if (lo is None or e[0] >= lo) and (hi is None or e[0] <= hi)]
+    if not events:
+        raise RecordingError(f'{args.recording}: no input messages between --start and --end')
+    return events, channels
+
+
+def _shift_stamp(payload: bytes, shift_ns: int) -> bytes:
+    """A WrenchStamped payload with its header stamp moved by shift_ns (for --loop: stamps keep increasing)."""
+    import struct
+    e = '<' if payload[1] == 1 else '>'
+    sec, nsec = struct.unpack_from(e + 'iI', payload, 4)
+    total = sec * 1_000_000_000 + nsec + shift_ns
+    s, n = divmod(total, 1_000_000_000)
+    return payload[:4] + struct.pack(e + 'iI', s, n) + payload[12:]
+
+
+def live(args) -> int:
+    from bearing_ros.recording.mcap_reader import RecordingError
+
+    if not args.rate > 0 or not math.isfinite(args.rate):
+        return _fail(f'--rate {args.rate}: must be > 0')
+    try:
+        events, channels = _load_live(args)
+    except RecordingError as exc:
+        return _fail(str(exc))
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from geometry_msgs.msg import WrenchStamped
+    from std_msgs.msg import Float64
+    from bearing_ros.recording import topics as T
+
+    classes = {T.WRENCH_STAMPED: WrenchStamped, T.FLOAT64: Float64}
+    rclpy.init(args=[sys.argv[0]])
+    node = rclpy.create_node('bearing_replay')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    pubs = [node.create_publisher(classes[t], name, _qos_from_recording(q)) for name, t, q in channels]
+    clock_pub = node.create_publisher(Clock, '/clock', 10) if args.clock else None
+    stop = {'now': False}
+
+    def on_signal(signum, frame):
+        stop['now'] = True
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    deadline = time.monotonic() + max(args.wait, 0.0)
+    waited = pubs + ([clock_pub] if clock_pub is not None else [])
+    while not stop['now'] and time.monotonic() < deadline and not all(p.get_subscription_count() for p in waited):
+        executor.spin_once(timeout_sec=0.02)
+    missing = [p.topic_name for p in waited if not p.get_subscription_count()]
+    if missing:
+        print(f'bearing_replay: no subscriber yet on {", ".join(missing)}; playing anyway', file=sys.stderr)
+    is_stamped = [t == T.WRENCH_STAMPED for _, t, _ in channels]
+    first, last = events[0][0], events[-1][0]
+    span = last - first
+    clock_period = 1.0 / args.clock_rate if args.clock and args.clock_rate > 0 else None
+    clock_step_ns = max(int(args.clock_step * 1e9), 0)
+    sent = loops = 0
+    wall_start = time.monotonic()
+
+    def publish_clock(t_ns: int) -> None:
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = int(sec), int(nsec)
+        clock_pub.publish(msg)
+
+    try:
+        while not stop['now']:
+            shift = loops * (span + 1_000_000)      # a looped play keeps the recorded clock and stamps moving on
+            t_wall0 = time.monotonic() + (CLOCK_LEAD_S if clock_pub is not None else 0.0)
+            next_clock = t_wall0
+            previous_due = t_wall0 - 1.0
+            clock_now = first + shift - clock_step_ns
+            for log_ns, k, payload in events:
+                due = t_wall0 + (log_ns - first) / 1e9 / args.rate
+                # with --clock, /clock reaches the message's time a little before the message (CLOCK_LEAD_S, at
+                # most half the gap to the previous message), so a node on use_sim_time has its clock at the
+                # recorded time when the message comes in, and not yet at the next one's
+                announce = due - min(CLOCK_LEAD_S, max(due - previous_due, 0.0) / 2) if clock_pub else due
+                # messages within --clock-step of the time on the clock share it (no new time for them)
+                announced = clock_pub is None or log_ns + shift - clock_now < clock_step_ns
+                if not announced:
+                    previous_due = due
+                while not stop['now']:
+                    now = time.monotonic()
+                    if not announced and now >= announce:
+                        clock_now = log_ns + shift
+                        publish_clock(clock_now)
+                        announced = True
+                        next_clock = now + clock_period if clock_period else now
+                    elif clock_period is not None and now >= next_clock:
+                        # between messages the clock holds the last message's time: a node that takes a message
+                        # late still takes it at its recorded time
+                        publish_clock(clock_now)
+                        next_clock = now + clock_period
+                    if now >= due and announced:
+                        break
+                    wait = (due if announced else announce) - now
+                    if clock_period is not None:
+                        wait = min(wait, next_clock - now)
+                    if wait > 0:
+                        time.sleep(wait)      # no busy wait: the node under test shares the CPU
+                if stop['now']:
+                    break
+                if shift and is_stamped[k]:
+                    payload = _shift_stamp(payload, shift)
+                pubs[k].publish(payload)
+                sent += 1
+            loops += 1
+            if not args.loop:
+                break
+    except ExternalShutdownException:
+        pass
+    finally:
+        elapsed = time.monotonic() - wall_start
+        print(f'bearing_replay: published {sent} messages ({loops} pass{"es" if loops != 1 else ""}, '
+              f'{elapsed:.2f} s) from {args.recording}', file=sys.stderr)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if '--ros-args' in argv:                          # `ros2 run` passes ROS arguments: not ours
+        argv = argv[:argv.index('--ros-args')]
+    args = _parser().parse_args(argv)
+    if args.offline:
+        return offline(args)
+    return live(args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,373 @@
+"""``make run``: a touchdown scenario driven through bearing_node over real ROS 2 topics.
+
+Starts ``bearing_node`` as a process (in its own namespace, default ``/touchdown``, on a private domain with
+localhost-only discovery unless ROS_DOMAIN_ID is set), publishes a built-in touchdown on its input topics at
+``--rate`` Hz, prints a live one-line status (time, W, race speed, sync speed, heat rate, whirl risk, level), then
+a summary, writes a PNG (and a CSV) of the run and exits by itself:
+
+    0 .. free           rotor spinning at the speed for Omega_sync, not touching (W = 0)
+    free .. +impact     the drop: an impact spike (half sine, peak --impact N, --impact-duration s)
+    .. + contact        sustained contact at --force N
+    then --after s      lift-off (W = 0): the race coasts down
+
+    python -m bearing_ros.cli.scenario [--bearing A|B|C|D | --params-file config/bearing_c.yaml]
+        [--force 4000] [--sync-speed 3000] [--out runs/touchdown.png]
+
+Exit status 0 when the run completed (whatever the bearing did), 1 when the node failed or an output was not finite.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog='bearing_scenario', description=__doc__.split('\n\n')[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=__doc__.split('\n\n', 1)[1])
+    p.add_argument('--bearing', default='A', help='preset A-D (default A); ignored with --params-file')
+    p.add_argument('--params-file', help='a bearing_node params file, e.g. config/bearing_c.yaml')
+    p.add_argument('--force', type=float, default=4000.0, help='sustained contact force W, N (default 4000)')
+    p.add_argument('--sync-speed', type=float, default=3000.0,
+                   help='Omega_sync, rad/s (default 3000): the rotor spins at sync * (R - d) / rotor_radius')
+    p.add_argument('--free', type=float, default=0.2, help='time before the impact, s (default 0.2)')
+    p.add_argument('--impact', type=float, default=12000.0, help='impact peak force, N (default 12000)')
+    p.add_argument('--impact-duration', type=float, default=0.005, help='impact duration, s (default 0.005)')
+    p.add_argument('--contact', type=float, default=0.6, help='sustained contact after the impact, s (default 0.6)')
+    p.add_argument('--after', type=float, default=0.5, help='time after lift-off, s (default 0.5)')
+    p.add_argument('--rate', type=float, default=1000.0, help='input publish rate, Hz (default 1000)')
+    p.add_argument('--namespace', default='/touchdown', help='namespace of the node (default /touchdown)')
+    p.add_argument('--out', default='runs/touchdown.png', help='PNG of the run (default runs/touchdown.png)')
+    p.add_argument('--csv', default=None, help='CSV of the run (default: the PNG path with .csv)')
+    p.add_argument('--no-plot', action='store_true', help='skip the PNG')
+    p.add_argument('--node-arg', action='append', default=[], metavar='ARG',
+                   help='extra --ros-args argument for the node, e.g. --node-arg=-p --node-arg=step_rate:=10000.0')
+    return p.parse_args(argv)
+
+
+class Scenario:
+    """W(t) of the touchdown, N."""
+
+    def __init__(self, a: argparse.Namespace):
+        self.free, self.impact, self.impact_s = a.free, a.impact, a.impact_duration
+        self.contact_start = a.free
+        self.lift_off = a.free + a.impact_duration + a.contact
+        self.end = self.lift_off + a.after
+        self.force = a.force
+
+    def force_at(self, t: float) -> float:
+        if t < self.free or t >= self.lift_off:
+            return 0.0
+        if t < self.free + self.impact_s:
+            x = (t - self.free) / self.impact_s
+            return max(self.force, self.impact * math.sin(math.pi * x))
+        return self.force
+
+    def phase(self, t: float) -> str:
+        if t < self.free:
+            return 'free'
+        if t < self.free + self.impact_s:
+            return 'impact'
+        if t < self.lift_off:
+            return 'contact'
+        return 'lift-off'
+
+
+def _ros_env() -> dict[str, str]:
+    """os.environ for the demo: a private domain (unless ROS_DOMAIN_ID is set), localhost-only discovery."""
+    env = dict(os.environ)
+    if 'ROS_DOMAIN_ID' not in env:
+        env['ROS_DOMAIN_ID'] = str(1 + (os.getpid() * 37) % 101)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    repo = str(Path(__file__).resolve().parents[2])
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (repo, env.get('PYTHONPATH', '')) if p)
+    return env
+
+
+def run(a: argparse.Namespace) -> int:
+    env = _ros_env()
+    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.parameters import load_params_file, preset
+
+    params = load_params_file(a.params_file) if a.params_file else preset(a.bearing)
+    t_build = time.monotonic()
+    print(f'bearing {params.name}: loading the acceleration map (the first run builds it, 10-60 s) ...', flush=True)
+    build_map(params)
+    print(f'  map ready in {time.monotonic() - t_build:.1f} s', flush=True)
+    rotor_speed = a.sync_speed * params.bore_radius_m / params.rotor_radius_m
+    scenario = Scenario(a)
+
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    log_path = out.with_name(out.stem + '_node.log')
+    ns = '/' + a.namespace.strip('/')
+    cmd = [sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--ros-args', '-r', f'__ns:={ns}']
+    cmd += ['--params-file', a.params_file] if a.params_file else ['-p', f'bearing:={a.bearing}']
+    cmd += a.node_arg
+    print(f'starting bearing_node in {ns} on ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]} (log {log_path})', flush=True)
+    log = open(log_path, 'w')
+    node_proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    try:
+        return _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out)
+    finally:
+        if node_proc.poll() is None:
+            node_proc.kill()
+            node_proc.wait(timeout=10)
+        log.close()
+
+
+def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> int:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Bool, Float64
+
+    rclpy.init()
+    node = rclpy.create_node('touchdown_driver')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    rec: dict[str, list] = {k: [] for k in ('race_speed', 'heat_rate', 'contact_heat_rate', 'whirl_risk')}
+    diag: dict = {'values': {}, 'level': None, 'levels': []}
+    clock = {'t0': None}
+
+    def now():
+        return time.monotonic() - clock['t0'] if clock['t0'] is not None else -1.0
+
+    def recorder(key):
+        return lambda m: rec[key].append((now(), m.data))
+
+    for key, msg_type in (('race_speed', Float64), ('heat_rate', Float64), ('contact_heat_rate', Float64),
+                          ('whirl_risk', Bool)):
+        node.create_subscription(msg_type, f'{ns}/bearing/{key}', recorder(key), 100)
+    status_name = f'bearing_ros: {ns}/bearing_node'
+
+    def on_diag(msg):
+        for s in msg.status:
+            if s.name == status_name:
+                diag['values'] = {kv.key: kv.value for kv in s.values}
+                diag['level'] = s.level[0] if isinstance(s.level, bytes) else int(s.level)
+                diag['message'] = s.message
+                diag['levels'].append((now(), diag['level'], s.message))
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 100)
+    pub_force = node.create_publisher(WrenchStamped, f'{ns}/rotor/contact_force', 10)
+    pub_speed = node.create_publisher(Float64, f'{ns}/rotor/speed', 10)
+    force_msg = WrenchStamped()
+    speed_msg = Float64(data=rotor_speed)
+
+    def publish(w):
+        force_msg.header.stamp = node.get_clock().now().to_msg()
+        force_msg.wrench.force.x = w
+        pub_force.publish(force_msg)
+        pub_speed.publish(speed_msg)
+
+    def spin_until(pred, timeout, what):
+        deadline = time.monotonic() + timeout
+        last_feed = 0.0
+        while not pred():
+            if node_proc.poll() is not None:
+                raise RuntimeError(f'bearing_node exited with {node_proc.returncode} (see {log_path})')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'timed out after {timeout:g} s waiting for {what} (see {log_path})')
+            if time.monotonic() - last_feed > 0.01:
+                publish(0.0)
+                last_feed = time.monotonic()
+            executor.spin_once(timeout_sec=0.005)
+
+    code = 0
+    sent: list[tuple[float, float]] = []
+    try:
+        spin_until(lambda: pub_force.get_subscription_count() and pub_speed.get_subscription_count()
+                   and diag['level'] is not None, 120.0, 'bearing_node to come up')
+        spin_until(lambda: diag['values'].get('input_fault') == 'none'
+                   and int(diag['values'].get('inputs_received', 0)) > 0, 10.0, 'the inputs to reach the node')
+        tty = sys.stdout.isatty()
+        print(f'touchdown of bearing {params.name}: W = {a.force:g} N after a {a.impact:g} N impact at '
+              f't = {scenario.free:g} s, lift-off at {scenario.lift_off:g} s; Omega_sync = {a.sync_speed:g} rad/s '
+              f'(rotor {rotor_speed:.1f} rad/s)', flush=True)
+        period = 1.0 / a.rate
+        clock['t0'] = time.monotonic()
+        next_pub = 0.0
+        next_print = 0.0
+        while True:
+            t = now()
+            if t >= scenario.end:
+                break
+            if t >= next_pub:
+                w = scenario.force_at(t)
+                publish(w)
+                sent.append((t, w))
+                next_pub += period
+                if next_pub < t - 0.05:
+                    next_pub = t
+            if t >= next_print:
+                next_print += 0.05 if tty else 0.1
+                line = _status_line(t, scenario, sent, rec, diag)
+                print(('\r' + line + '  ') if tty else line, end='' if tty else '\n', flush=True)
+            executor.spin_once(timeout_sec=max(min(next_pub - now(), 0.002), 0.0))
+        # one more diagnostics message after the end, then stop the node (Ctrl-C, as a user would)
+        n_diag = len(diag['levels'])
+        t_wait = time.monotonic()
+        while len(diag['levels']) == n_diag and time.monotonic() - t_wait < 2.5:
+            if time.monotonic() - t_wait > 0.0:
+                publish(0.0)
+            executor.spin_once(timeout_sec=0.01)
+        if tty:
+            print()
+        node_proc.send_signal(signal.SIGINT)
+        try:
+            node_code = node_proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            node_proc.kill()
+            node_code = node_proc.wait()
+        summary, finite_ok = _summary(params, scenario, sent, rec, diag, a, node_code)
+        print(summary, flush=True)
+        csv_path = Path(a.csv) if a.csv else out.with_suffix('.csv')
+        _write_csv(csv_path, sent, rec)
+        print(f'  data: {csv_path}')
+        if not a.no_plot:
+            _plot(out, params, scenario, sent, rec, diag, a)
+            print(f'  figure: {out}')
+        if node_code != 0 or not finite_ok:
+            code = 1
+    except RuntimeError as exc:
+        print(f'\nbearing_scenario: error: {exc}', file=sys.stderr)
+        code = 1
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def _last(series, default=math.nan):
+    return series[-1][1] if series else default
+
+
+def _status_line(t, scenario, sent, rec, diag) -> str:
+    v = diag['values']
+    risk = _last(rec['whirl_risk'], False)
+    level = LEVELS.get(diag['level'], '?')
+    return (f't={t:6.3f} s  {scenario.phase(t):<8}  W={_last(sent, 0.0):7.0f} N  race={_last(rec["race_speed"]):7.1f} '
+            f'rad/s  sync={float(v.get("sync_speed", "nan")):6.1f} rad/s  heat={_last(rec["heat_rate"]) / 1e3:6.2f} kW'
+            f'  risk={"YES" if risk else "no ":<3}  [{level}]')
+
+
+def _summary(params, scenario, sent, rec, diag, a, node_code) -> tuple[str, bool]:
+    speeds = rec['race_speed']
+    sync = a.sync_speed
+    finite_ok = all(math.isfinite(x) for k in ('race_speed', 'heat_rate', 'contact_heat_rate') for _, x in rec[k])
+    during = [(t, w) for t, w in speeds if scenario.contact_start <= t <= scenario.lift_off]
+    reached = next((t for t, w in during if w >= 0.98 * sync), None)
+    at_lift = max((x for x in speeds if x[0] <= scenario.lift_off), default=(math.nan, math.nan), key=lambda x: x[0])
+    final = _last([x for x in speeds if x[0] <= scenario.end])
+    risk_times = [t for t, r in rec['whirl_risk'] if r]
+    onset = next((t for t, r in rec['whirl_risk'] if r and t >= scenario.contact_start), None)
+    cleared = next((t for t, r in rec['whirl_risk'] if not r and onset is not None and t > onset), None)
+    peak_heat = max((x for _, x in rec['heat_rate']), default=math.nan)
+    peak_contact = max((x for _, x in rec['contact_heat_rate']), default=math.nan)
+    v = diag['values']
+    worst = max((lv for t, lv, _m in diag['levels'] if t >= 0), default=0)
+    messages = sorted({m for t, lv, m in diag['levels'] if t >= 0 and lv == worst})
+    lines = ['', f'summary: touchdown of bearing {params.name} ({params.ball_count} balls, '
+                 f'{"separator" if params.has_separator else "full complement"}, {params.traction_model})',
+             f'  contact          {a.force:g} N from t = {scenario.contact_start:g} s to {scenario.lift_off:g} s '
+             f'(impact {a.impact:g} N), Omega_sync {sync:g} rad/s']
+    if reached is not None:
+        lines.append(f'  race             reached sync (within 2 %) {reached - scenario.contact_start:.3f} s after '
+                     f'contact')
+    else:
+        lines.append(f'  race             did not reach sync: {at_lift[1]:.0f} rad/s at lift-off '
+                     f'({at_lift[1] / sync:.0%} of sync)')
+    lines.append(f'  after lift-off   coasting, {final:.0f} rad/s at t = {scenario.end:g} s')
+    if onset is not None:
+        lines.append(f'  whirl risk       raised {onset - scenario.contact_start:.3f} s after contact'
+                     + (f', cleared at t = {cleared:.3f} s' if cleared else ', still raised at the end'))
+    else:
+        lines.append('  whirl risk       never raised')
+    lines.append(f'  heat             peak {peak_heat / 1e3:.2f} kW inside the bearing, {peak_contact / 1e3:.2f} kW at '
+                 f'the rotor-race contact; energy {float(v.get("heat_energy", "nan")) / 1e3:.2f} kJ inside, '
+                 f'{float(v.get("contact_heat_energy", "nan")) / 1e3:.2f} kJ at the contact')
+    lines.append(f'  diagnostics      worst level {LEVELS.get(worst, worst)}: {"; ".join(messages) or "-"}')
+    lines.append(f'  node             overruns {v.get("overruns")}, late ticks {v.get("late_ticks")}, '
+                 f'inputs {v.get("inputs_received")} ({v.get("inputs_rejected")} rejected), exit code {node_code}'
+                 + ('' if finite_ok else ', NON-FINITE OUTPUT'))
+    return '\n'.join(lines), finite_ok
+
+
+def _write_csv(path: Path, sent, rec) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(['topic', 'time_s', 'value'])
+        for t, x in sent:
+            w.writerow(['rotor/contact_force', f'{t:.6f}', f'{x:.6g}'])
+        for key, series in rec.items():
+            for t, x in series:
+                w.writerow([f'bearing/{key}', f'{t:.6f}', f'{float(x):.6g}'])
+
+
+def _plot(path: Path, params, scenario, sent, rec, diag, a) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
+    ax_w, ax_s, ax_q = axes
+    ts = [t for t, _ in sent]
+    ax_w.plot(ts, [w / 1e3 for _, w in sent], color='k', lw=1.2)
+    ax_w.set_ylabel('contact force W, kN')
+    ax_w.set_title(f'Touchdown of bearing {params.name} through bearing_node '
+                   f'(W = {a.force:g} N, $\\Omega_{{sync}}$ = {a.sync_speed:g} rad/s)')
+    sp = rec['race_speed']
+    ax_s.plot([t for t, _ in sp], [x for _, x in sp], color='tab:blue', lw=1.5, label='race speed')
+    ax_s.axhline(a.sync_speed, color='tab:green', ls='--', lw=1, label=r'$\Omega_{sync}$')
+    # whirl risk as shaded spans
+    spans, start = [], None
+    for t, r in rec['whirl_risk']:
+        if r and start is None:
+            start = t
+        elif not r and start is not None:
+            spans.append((start, t))
+            start = None
+    if start is not None:
+        spans.append((start, scenario.end))
+    for i, (t0, t1) in enumerate(spans):
+        for ax in axes:
+            ax.axvspan(t0, t1, color='tab:red', alpha=0.12, lw=0, label='whirl risk' if (ax is ax_s and i == 0)
+                       else None)
+    ax_s.set_ylabel('speed, rad/s')
+    ax_s.legend(loc='lower right')
+    for key, color, label in (('heat_rate', 'tab:orange', 'inside the bearing'),
+                              ('contact_heat_rate', 'tab:purple', 'rotor-race contact')):
+        series = rec[key]
+        ax_q.plot([t for t, _ in series], [x / 1e3 for _, x in series], color=color, lw=1.3, label=label)
+    ax_q.set_ylabel('heat rate, kW')
+    ax_q.set_xlabel('time, s')
+    ax_q.legend(loc='upper right')
+    for ax in axes:
+        ax.axvline(scenario.contact_start, color='grey', lw=0.8, ls=':')
+        ax.axvline(scenario.lift_off, color='grey', lw=0.8, ls=':')
+        ax.grid(alpha=0.3)
+    ax_q.set_xlim(0.0, scenario.end)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    return run(parse_args(argv))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

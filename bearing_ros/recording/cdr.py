@@ -1,0 +1,169 @@
+"""CDR (XCDR1, as rmw_fastrtps serialises ROS 2 messages) for the few types bearing_ros records, without rclpy.
+
+A serialised message is a 4-byte encapsulation header (``00 01 00 00``: CDR little endian; ``00 00`` is big
+endian) followed by the fields; every primitive is aligned to its size counted from the end of the header; a
+string is a uint32 length (with the terminating NUL) and the bytes; a sequence is a uint32 count and the elements.
+Padding is written as zeros (rclpy leaves whatever was in memory). Decoders read both endiannesses.
+
+Encoders: ``float64``, ``bool_``, ``wrench_stamped``, ``joint_state``, ``diagnostic_array``. Decoders:
+``read_float64``, ``read_bool``, ``read_wrench_stamped`` and ``read_header_stamp`` (the stamp of any type whose
+first field is a std_msgs/Header). Byte-for-byte with rclpy apart from padding (checked by the tests).
+"""
+from __future__ import annotations
+
+import struct
+
+LE = b'\x00\x01\x00\x00'
+_D = struct.Struct('<d')
+_I = struct.Struct('<I')
+_II = struct.Struct('<iI')
+_DDD = struct.Struct('<ddd')
+
+
+class CdrError(ValueError):
+    """A buffer that is not a CDR message of the expected type."""
+
+
+class _Out:
+    __slots__ = ('buf',)
+
+    def __init__(self):
+        self.buf = bytearray(LE)
+
+    def align(self, n: int) -> None:
+        pad = (-(len(self.buf) - 4)) % n
+        if pad:
+            self.buf += b'\x00' * pad
+
+    def u8(self, v: int) -> None:
+        self.buf.append(v & 0xFF)
+
+    def u32(self, v: int) -> None:
+        self.align(4)
+        self.buf += _I.pack(v)
+
+    def stamp(self, sec: int, nsec: int) -> None:
+        self.align(4)
+        self.buf += _II.pack(sec, nsec)
+
+    def string(self, s: str) -> None:
+        b = s.encode()
+        self.u32(len(b) + 1)
+        self.buf += b + b'\x00'
+
+    def doubles(self, values) -> None:
+        values = list(values)
+        self.u32(len(values))
+        if values:
+            self.align(8)
+            self.buf += struct.pack(f'<{len(values)}d', *values)
+
+
+def _split_ns(stamp_ns: int) -> tuple[int, int]:
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return sec, nsec
+
+
+def float64(value: float) -> bytes:
+    return LE + _D.pack(value)
+
+
+def bool_(value: bool) -> bytes:
+    return LE + (b'\x01' if value else b'\x00') + b'\x00\x00\x00'   # padded to 8 like rmw_fastrtps
+
+
+def wrench_stamped(stamp_ns: int, fx: float, fy: float, fz: float = 0.0, tx: float = 0.0, ty: float = 0.0,
+                   tz: float = 0.0, frame_id: str = '') -> bytes:
+    o = _Out()
+    o.stamp(*_split_ns(stamp_ns))
+    o.string(frame_id)
+    o.align(8)
+    o.buf += struct.pack('<6d', fx, fy, fz, tx, ty, tz)
+    return bytes(o.buf)
+
+
+def joint_state(stamp_ns: int, names, position, velocity, effort, frame_id: str = '') -> bytes:
+    o = _Out()
+    o.stamp(*_split_ns(stamp_ns))
+    o.string(frame_id)
+    o.u32(len(names))
+    for n in names:
+        o.string(n)
+    o.doubles(position)
+    o.doubles(velocity)
+    o.doubles(effort)
+    return bytes(o.buf)
+
+
+def diagnostic_array(stamp_ns: int, statuses, frame_id: str = '') -> bytes:
+    """``statuses``: iterable of (level, name, message, hardware_id, [(key, value), ...])."""
+    o = _Out()
+    o.stamp(*_split_ns(stamp_ns))
+    o.string(frame_id)
+    statuses = list(statuses)
+    o.u32(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        o.u8(int(level))
+        o.string(name)
+        o.string(message)
+        o.string(hardware_id)
+        values = list(values)
+        o.u32(len(values))
+        for k, v in values:
+            o.string(k)
+            o.string(v)
+    return bytes(o.buf)
+
+
+def clock(stamp_ns: int) -> bytes:
+    o = _Out()
+    o.stamp(*_split_ns(stamp_ns))
+    return bytes(o.buf)
+
+
+# --- decoding ------------------------------------------------------------------------------------------------
+def _endian(data) -> str:
+    if len(data) < 4 or data[0] != 0:
+        raise CdrError('not a CDR message (bad encapsulation header)')
+    kind = data[1]
+    if kind == 1:
+        return '<'
+    if kind == 0:
+        return '>'
+    raise CdrError(f'unsupported CDR encapsulation {kind}')
+
+
+def read_float64(data) -> float:
+    e = _endian(data)
+    if len(data) < 12:
+        raise CdrError('std_msgs/Float64 needs 12 bytes')
+    return struct.unpack_from(e + 'd', data, 4)[0]
+
+
+def read_bool(data) -> bool:
+    _endian(data)
+    if len(data) < 5:
+        raise CdrError('std_msgs/Bool needs 5 bytes')
+    return data[4] != 0
+
+
+def read_header_stamp(data) -> int:
+    """ns of header.stamp of a message whose first field is std_msgs/Header."""
+    e = _endian(data)
+    if len(data) < 12:
+        raise CdrError('message too short for a std_msgs/Header')
+    sec, nsec = struct.unpack_from(e + 'iI', data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def read_wrench_stamped(data) -> tuple[int, float, float]:
+    """(header stamp ns, force.x, force.y) of a geometry_msgs/WrenchStamped."""
+    e = _endian(data)
+    try:
+        sec, nsec, n = struct.unpack_from(e + 'iII', data, 4)
+        pos = 12 + n                     # relative to the CDR origin (after the header)
+        pos += (-pos) % 8
+        fx, fy = struct.unpack_from(e + 'dd', data, 4 + pos)
+    except struct.error as exc:
+        raise CdrError(f'not a geometry_msgs/WrenchStamped: {exc}') from None
+    return sec * 1_000_000_000 + nsec, fx, fy

@@ -1,0 +1,517 @@
+"""A ROS-free MCAP writer that writes what rosbag2's MCAP storage plugin (Jazzy) writes, for a live recorder.
+
+File layout (MCAP v0, https://mcap.dev/spec): header (profile ``ros2``); optional metadata records given at open
+(bearing_ros puts its own ``bearing_ros`` record there: bearing, node settings, start time); chunks compressed with
+zstd, each followed by its message index records; at close a ``rosbag2`` metadata record (``serialized_metadata``:
+the rosbag2 BagMetadata YAML, and ``ROS_DISTRO``), the data-end record and a summary section (schemas, channels,
+statistics, chunk indexes, metadata indexes, summary offsets) and the footer.
+
+Per topic: one schema per type (name ``pkg/msg/Type``, encoding ``ros2msg``, the full definition text with its
+dependencies, see :mod:`.msgdefs`), one channel (message encoding ``cdr``, metadata ``offered_qos_profiles``
+(rosbag2's YAML, see :mod:`.qos`) and ``topic_type_hash``). A channel record is written just before its first
+message (so the QoS seen at that moment can still be set), or at close for a topic without messages.
+Messages: ``log_time`` = receive time, ``publish_time`` = the header stamp where the message has one (given by the
+caller), else the receive time; ``sequence`` counts the channel's messages from 1.
+
+Durability: ``write`` only appends to an in-memory chunk. A background thread closes the chunk every
+``flush_period_s`` (and when it reaches ``chunk_size``), compresses it (zstd releases the GIL), writes it with
+its message indexes and flushes the file, so a process killed with SIGKILL loses at most the last
+``flush_period_s``; :func:`.mcap_reader.read_recording` recovers the rest. ``close`` finalises the file.
+
+Failures never raise out of ``write``/``flush``/``close``: the first OSError (disk full, file or directory gone)
+is kept in ``error`` (a one-line string), the writer stops writing and counts what it drops in ``dropped``;
+``on_error`` is called once with the message (from the thread that hit it).
+"""
+from __future__ import annotations
+
+import array
+import atexit
+import os
+import struct
+import threading
+import time
+import weakref
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from . import msgdefs, qos as qos_mod
+
+MAGIC = b'\x89MCAP0\r\n'
+PROFILE = 'ros2'
+ROS_DISTRO = 'jazzy'
+LIBRARY = 'bearing_ros recording 0.1 (rosbag2_storage_mcap layout)'
+
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = 1, 2, 3, 4, 5, 6, 7
+OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 8, 11, 12, 13, 14, 15
+
+_REC = struct.Struct('<BQ')
+_MSG = struct.Struct('<BQHIQQ')          # opcode, length, channel id, sequence, log time, publish time
+_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
+MESSAGE_OVERHEAD = _MSG.size             # 31 bytes of record around the CDR payload
+
+
+def _string(s: str) -> bytes:
+    b = s.encode()
+    return _U32.pack(len(b)) + b
+
+
+def _map(d: Mapping[str, str]) -> bytes:
+    body = b''.join(_string(k) + _string(v) for k, v in d.items())
+    return _U32.pack(len(body)) + body
+
+
+def record(opcode: int, body: bytes) -> bytes:
+    return _REC.pack(opcode, len(body)) + body
+
+
+def schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
+    return record(OP_SCHEMA, _U16.pack(schema_id) + _string(name) + _string(encoding) + _U32.pack(len(data)) + data)
+
+
+def channel_record(channel_id: int, schema_id: int, topic: str, encoding: str, metadata: Mapping[str, str]) -> bytes:
+    return record(OP_CHANNEL, _U16.pack(channel_id) + _U16.pack(schema_id) + _string(topic) + _string(encoding)
+                  + _map(metadata))
+
+
+def metadata_record(name: str, metadata: Mapping[str, str]) -> bytes:
+    return record(OP_METADATA, _string(name) + _map(metadata))
+
+
+@dataclass
+class Topic:
+    """A topic of the recording (one MCAP channel)."""
+
+    name: str
+    type_name: str
+    channel_id: int
+    schema_id: int
+    offered_qos_profiles: list = field(default_factory=list)    # profile dicts (see qos.profile); settable
+    type_hash: str = ''                                        # until the channel record is written
+    message_count: int = 0
+    emitted: bool = False
+
+    def channel_metadata(self) -> dict[str, str]:
+        return {'offered_qos_profiles': qos_mod.qos_yaml(self.offered_qos_profiles),
+                'topic_type_hash': self.type_hash}
+
+
+@dataclass
+class _ChunkIndex:
+    start: int
+    end: int
+    offset: int
+    length: int
+    index_offsets: dict
+    index_length: int
+    compression: str
+    compressed_size: int
+    uncompressed_size: int
+
+    def record(self) -> bytes:
+        offsets = b''.join(struct.pack('<HQ', k, v) for k, v in sorted(self.index_offsets.items()))
+        return record(OP_CHUNK_INDEX, struct.pack('<QQQQ', self.start, self.end, self.offset, self.length)
+                      + _U32.pack(len(offsets)) + offsets + _U64.pack(self.index_length)
+                      + _string(self.compression) + struct.pack('<QQ', self.compressed_size, self.uncompressed_size))
+
+
+def _close_all(ref) -> None:
+    w = ref()
+    if w is not None:
+        w.close()
+
+
+class McapWriter:
+    """Thread-safe recorder file. ``write`` from any thread; one background flusher; ``close`` finalises."""
+
+    def __init__(self, path: str | os.PathLike, *, chunk_size: int = 1 << 20, compression: str = 'zstd',
+                 compression_level: int = 3, flush_period_s: float = 0.5, ros_distro: str = ROS_DISTRO,
+                 exclusive: bool = True, metadata: Mapping[str, Mapping[str, str]] | None = None,
+                 on_error: Callable[[str], None] | None = None, background: bool = True, fsync_on_close=True):
+        if compression not in ('zstd', ''):
+            raise ValueError("compression must be 'zstd' or ''")
+        self.path = Path(path)
+        self.chunk_size = int(chunk_size)
+        self.compression = compression
+        self.flush_period_s = float(flush_period_s)
+        self.ros_distro = ros_distro
+        self.error: str | None = None
+        self.dropped = 0
+        self.message_count = 0
+        self.chunks_written = 0
+        self.last_flush_monotonic = time.monotonic()
+        self._on_error = on_error
+        self._fsync_on_close = fsync_on_close
+        self._lock = threading.Lock()          # chunk state, topics
+        self._file_lock = threading.Lock()     # file writes
+        self._closed = False
+        self._topics: dict[str, Topic] = {}
+        self._schemas: dict[str, tuple[int, bytes]] = {}    # type -> (id, schema record)
+        self._channel_records: dict[int, bytes] = {}
+        self._chunk_indexes: list[_ChunkIndex] = []
+        self._metadata_indexes: list[tuple[int, int, str]] = []
+        self._channel_counts: dict[int, int] = {}
+        self._start_time: int | None = None
+        self._end_time: int | None = None
+        self._new_chunk()
+        self._compressor = None
+        if compression == 'zstd':
+            import zstandard
+            self._compressor = zstandard.ZstdCompressor(level=compression_level)
+        self._crc = 0
+        self._pos = 0
+        self._file = None
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, 'xb' if exclusive else 'wb')
+            self._raw_write(MAGIC + record(OP_HEADER, _string(PROFILE) + _string(LIBRARY)))
+            for name, values in (metadata or {}).items():
+                self._write_metadata(name, values)
+            self._file.flush()
+        except OSError as exc:
+            self._fail(exc)
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._thread = None
+        if background and self.error is None:
+            self._thread = threading.Thread(target=self._run, name=f'mcap-flush:{self.path.name}', daemon=True)
+            self._thread.start()
+        atexit.register(_close_all, weakref.ref(self))
+
+    # --- topics ------------------------------------------------------------------------------------------------
+    def add_topic(self, name: str, type_name: str, offered_qos_profiles: list | None = None,
+                  type_hash: str | None = None) -> Topic:
+        """Register a topic (idempotent per name). The schema comes from the installed .msg files."""
+        type_name = msgdefs.full_type_name(type_name)
+        with self._lock:
+            topic = self._topics.get(name)
+            if topic is not None:
+                return topic
+            if type_name not in self._schemas:
+                d = msgdefs.definition(type_name)
+                sid = len(self._schemas) + 1
+                self._schemas[type_name] = (sid, schema_record(sid, type_name, d.encoding, d.text.encode()))
+            sid = self._schemas[type_name][0]
+            topic = Topic(name, type_name, len(self._topics) + 1, sid, list(offered_qos_profiles or []),
+                          msgdefs.type_hash(type_name) if type_hash is None else type_hash)
+            self._topics[name] = topic
+            return topic
+
+    @property
+    def topics(self) -> dict[str, Topic]:
+        return dict(self._topics)
+
+    def _emit_channel(self, topic: Topic) -> None:       # under self._lock
+        schema_rec = self._schemas[topic.type_name][1]
+        if topic.schema_id not in self._emitted_schemas:
+            self._emitted_schemas.add(topic.schema_id)
+            self._buf += schema_rec
+        rec = channel_record(topic.channel_id, topic.schema_id, topic.name, 'cdr', topic.channel_metadata())
+        self._channel_records[topic.channel_id] = rec
+        self._buf += rec
+        topic.emitted = True
+
+    # --- messages ----------------------------------------------------------------------------------------------
+    def write(self, topic: Topic, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> bool:
+        """Append one CDR message; False (and counted in ``dropped``) after a failure or close."""
+        with self._lock:
+            if self.error is not None or self._closed:
+                self.dropped += 1
+                return False
+            if not topic.emitted:
+                self._emit_channel(topic)
+            buf = self._buf
+            offset = len(buf)
+            topic.message_count += 1
+            buf += _MSG.pack(OP_MESSAGE, 22 + len(data), topic.channel_id, topic.message_count, log_time_ns,
+                             log_time_ns if publish_time_ns is None else publish_time_ns)
+            buf += data
+            index = self._index.get(topic.channel_id)
+            if index is None:
+                index = self._index[topic.channel_id] = array.array('Q')
+            index.append(log_time_ns)
+            index.append(offset)
+            if log_time_ns < self._cstart:
+                self._cstart = log_time_ns
+            if log_time_ns > self._cend:
+                self._cend = log_time_ns
+            self._cmessages += 1
+            self.message_count += 1
+            if len(buf) >= self.chunk_size:
+                if self._thread is None:
+                    self._flush_locked_chunk_now()
+                else:
+                    self._wake.set()
+            return True
+
+    def write_batch(self, topic: Topic, log_times_ns, publish_times_ns, payloads) -> bool:
+        """Append many messages of one topic at once (offline re-simulation). ``payloads``: a 2-D uint8 array of
+        equal-size CDR payloads (built with numpy, no per-message Python), or a sequence of bytes."""
+        log = np.asarray(log_times_ns, dtype=np.int64)
+        pub = log if publish_times_ns is None else np.asarray(publish_times_ns, dtype=np.int64)
+        n = len(log)
+        if n == 0:
+            return True
+        if not isinstance(payloads, np.ndarray):
+            ok = True
+            for t, p, d in zip(log.tolist(), pub.tolist(), payloads):
+                ok = self.write(topic, d, t, p) and ok
+            return ok
+        size = payloads.shape[1]
+        dt = np.dtype([('op', 'u1'), ('len', '<u8'), ('ch', '<u2'), ('seq', '<u4'), ('log', '<u8'), ('pub', '<u8'),
+                       ('data', 'u1', (size,))])
+        recs = np.empty(n, dtype=dt)
+        recs['op'] = OP_MESSAGE
+        recs['len'] = 22 + size
+        recs['ch'] = topic.channel_id
+        recs['log'] = log
+        recs['pub'] = pub
+        recs['data'] = payloads
+        with self._lock:
+            if self.error is not None or self._closed:
+                self.dropped += n
+                return False
+            if not topic.emitted:
+                self._emit_channel(topic)
+            recs['seq'] = np.arange(topic.message_count + 1, topic.message_count + 1 + n, dtype=np.uint32)
+            topic.message_count += n
+            base = len(self._buf)
+            self._buf += recs.tobytes()
+            pairs = np.empty((n, 2), dtype='<u8')
+            pairs[:, 0] = log
+            pairs[:, 1] = base + np.arange(n, dtype=np.uint64) * dt.itemsize
+            index = self._index.get(topic.channel_id)
+            if index is None:
+                index = self._index[topic.channel_id] = array.array('Q')
+            index.frombytes(pairs.tobytes())
+            self._cstart = min(self._cstart, int(log.min()))
+            self._cend = max(self._cend, int(log.max()))
+            self._cmessages += n
+            self.message_count += n
+            if len(self._buf) >= self.chunk_size and self._thread is None:
+                self._flush_locked_chunk_now()
+            elif len(self._buf) >= self.chunk_size:
+                self._wake.set()
+        return True
+
+    def _flush_locked_chunk_now(self) -> None:          # under self._lock, no background thread
+        chunk = self._take_chunk()
+        if chunk is not None:
+            with self._file_lock:
+                self._write_chunk(chunk)
+
+    # --- chunks ------------------------------------------------------------------------------------------------
+    def _new_chunk(self) -> None:
+        self._buf = bytearray()
+        self._index: dict[int, array.array] = {}
+        self._cstart = 2 ** 64 - 1
+        self._cend = 0
+        self._cmessages = 0
+        if not hasattr(self, '_emitted_schemas'):
+            self._emitted_schemas: set[int] = set()
+
+    def _take_chunk(self):                              # under self._lock
+        if not self._buf:
+            return None
+        chunk = (self._buf, self._index, self._cstart if self._cmessages else 0, self._cend)
+        self._new_chunk()
+        return chunk
+
+    def _write_chunk(self, chunk) -> None:              # under self._file_lock
+        if self.error is not None or self._file is None:
+            return
+        buf, index, start, end = chunk
+        try:
+            records = bytes(buf)
+            crc = zlib.crc32(records)
+            data = self._compressor.compress(records) if self._compressor is not None else records
+            body = struct.pack('<QQQI', start, end, len(records), crc) + _string(self.compression) \
+                + _U64.pack(len(data))
+            chunk_offset = self._pos
+            head = _REC.pack(OP_CHUNK, len(body) + len(data)) + body
+            self._raw_write(head)
+            self._raw_write(data)
+            chunk_length = self._pos - chunk_offset
+            index_offsets = {}
+            parts = []
+            pos = self._pos
+            for cid in sorted(index):
+                pairs = np.frombuffer(index[cid], dtype='<u8').reshape(-1, 2)
+                if len(pairs) > 1 and np.any(np.diff(pairs[:, 0].astype(np.int64)) < 0):
+                    pairs = pairs[np.argsort(pairs[:, 0], kind='stable')]
+                entries = pairs.tobytes()
+                rec = record(OP_MESSAGE_INDEX, _U16.pack(cid) + _U32.pack(len(entries)) + entries)
+                index_offsets[cid] = pos
+                pos += len(rec)
+                parts.append(rec)
+                self._channel_counts[cid] = self._channel_counts.get(cid, 0) + len(pairs)
+            blob = b''.join(parts)
+            self._raw_write(blob)
+            self._file.flush()
+            self._check_file()
+        except OSError as exc:
+            self._fail(exc)
+            return
+        if start or end:
+            self._start_time = start if self._start_time is None else min(self._start_time, start)
+            self._end_time = end if self._end_time is None else max(self._end_time, end)
+        self._chunk_indexes.append(_ChunkIndex(start, end, chunk_offset, chunk_length, index_offsets, len(blob),
+                                               self.compression, len(data), len(records)))
+        self.chunks_written += 1
+        self.last_flush_monotonic = time.monotonic()
+
+    def _check_file(self) -> None:
+        """A recording whose file was deleted (its directory removed) is a failure, not a silent loss."""
+        if os.fstat(self._file.fileno()).st_nlink == 0:
+            raise FileNotFoundError(2, 'the recording file was deleted (log directory removed?)', str(self.path))
+
+    def _raw_write(self, data: bytes) -> None:
+        self._file.write(data)
+        self._crc = zlib.crc32(data, self._crc)
+        self._pos += len(data)
+
+    def _write_metadata(self, name: str, values: Mapping[str, str]) -> None:   # under file lock (or in init)
+        rec = metadata_record(name, {str(k): str(v) for k, v in values.items()})
+        self._metadata_indexes.append((self._pos, len(rec), name))
+        self._raw_write(rec)
+
+    def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
+        """Write a metadata record now (after the pending chunk, so the file stays in order)."""
+        with self._lock:
+            chunk = self._take_chunk()
+        with self._file_lock:
+            if chunk is not None:
+                self._write_chunk(chunk)
+            if self.error is None and self._file is not None:
+                try:
+                    self._write_metadata(name, values)
+                    self._file.flush()
+                except OSError as exc:
+                    self._fail(exc)
+
+    def flush(self) -> None:
+        """Close the chunk in progress and write it to the OS (done every flush_period_s by the thread)."""
+        with self._lock:
+            chunk = self._take_chunk()
+        with self._file_lock:
+            if chunk is not None:
+                self._write_chunk(chunk)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self._wake.wait(self.flush_period_s)
+            self._wake.clear()
+            if self._stop.is_set():
+                break
+            self.flush()
+
+    def _fail(self, exc: BaseException) -> None:
+        if self.error is not None:
+            return
+        reason = getattr(exc, 'strerror', None) or str(exc)
+        self.error = f'cannot write {self.path}: {reason}'
+        try:
+            if self._file is not None:
+                self._file.close()
+        except OSError:
+            pass
+        self._file = None
+        if self._on_error is not None:
+            try:
+                self._on_error(self.error)
+            except Exception:  # noqa: BLE001 - a reporting callback must not break the writer
+                pass
+
+    # --- close -------------------------------------------------------------------------------------------------
+    def rosbag2_metadata(self) -> dict[str, str]:
+        """The 'rosbag2' metadata record that rosbag2 writes at close (BagMetadata YAML, version 9)."""
+        start = self._start_time or 0
+        end = self._end_time or start
+        count = sum(self._channel_counts.values())
+        topics = [{'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
+                   'offered_qos_profiles': t.offered_qos_profiles, 'type_description_hash': t.type_hash,
+                   'message_count': self._channel_counts.get(t.channel_id, 0)} for t in self._topics.values()]
+        name = self.path.name
+        text = qos_mod.bag_metadata_yaml(
+            storage_identifier='mcap', duration_ns=end - start, starting_time_ns=start, message_count=count,
+            topics=topics, relative_file_paths=[name],
+            files=[{'path': name, 'starting_time_ns': start, 'duration_ns': end - start, 'message_count': count}],
+            ros_distro=self.ros_distro)
+        return {'serialized_metadata': text, 'ROS_DISTRO': self.ros_distro}
+
+    def close(self) -> str | None:
+        """Finish the last chunk, write the rosbag2 metadata, the summary and the footer. Returns ``error``."""
+        with self._lock:
+            if self._closed:
+                return self.error
+            self._closed = True
+            for topic in self._topics.values():      # channels without messages still belong to the recording
+                if not topic.emitted:
+                    self._emit_channel(topic)
+            chunk = self._take_chunk()
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=10.0)
+        with self._file_lock:
+            if chunk is not None:
+                self._write_chunk(chunk)
+            if self.error is None and self._file is not None:
+                try:
+                    self._write_metadata('rosbag2', self.rosbag2_metadata())
+                    self._finish()
+                except OSError as exc:
+                    self._fail(exc)
+            if self._file is not None:
+                try:
+                    self._file.close()
+                except OSError as exc:
+                    self._fail(exc)
+                self._file = None
+        return self.error
+
+    def _finish(self) -> None:
+        self._raw_write(record(OP_DATA_END, _U32.pack(self._crc)))
+        summary_start = self._pos
+        groups = []
+        parts = []
+        pos = summary_start
+
+        def group(opcode: int, records: list[bytes]) -> None:
+            nonlocal pos
+            if not records:
+                return
+            blob = b''.join(records)
+            groups.append((opcode, pos, len(blob)))
+            parts.append(blob)
+            pos += len(blob)
+
+        group(OP_SCHEMA, [rec for _, rec in sorted(self._schemas.values())])
+        group(OP_CHANNEL, [self._channel_records[k] for k in sorted(self._channel_records)])
+        counts = b''.join(struct.pack('<HQ', k, v) for k, v in sorted(self._channel_counts.items()))
+        stats = struct.pack('<QHIIIIQQ', sum(self._channel_counts.values()), len(self._schemas),
+                            len(self._channel_records), 0, len(self._metadata_indexes), len(self._chunk_indexes),
+                            self._start_time or 0, self._end_time or 0) + _U32.pack(len(counts)) + counts
+        group(OP_STATISTICS, [record(OP_STATISTICS, stats)])
+        group(OP_CHUNK_INDEX, [c.record() for c in self._chunk_indexes])
+        group(OP_METADATA_INDEX, [record(OP_METADATA_INDEX, struct.pack('<QQ', off, length) + _string(name))
+                                  for off, length, name in self._metadata_indexes])
+        summary_offset_start = pos
+        parts.append(b''.join(record(OP_SUMMARY_OFFSET, struct.pack('<BQQ', op, start, length))
+                              for op, start, length in groups))
+        summary = b''.join(parts)
+        footer_head = struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, summary_offset_start)
+        crc = zlib.crc32(footer_head, zlib.crc32(summary))
+        self._raw_write(summary + footer_head + _U32.pack(crc) + MAGIC)
+        self._file.flush()
+        if self._fsync_on_close:
+            os.fsync(self._file.fileno())
+
+    def __enter__(self) -> 'McapWriter':
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

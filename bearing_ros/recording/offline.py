@@ -1,0 +1,353 @@
+"""``bearing_replay --offline``: re-simulate a recording without DDS and write what the model says (ROS-free).
+
+``replay_offline(path, out_dir, bearing=None)`` reads the recorded inputs (``rotor/contact_force``,
+``rotor/speed`` under any namespace) of a ``.mcap`` file or a rosbag2 bag directory, takes the bearing and the node
+settings from the recording's ``bearing_ros`` metadata (bearing A and the node defaults for a recording made by
+something else), or the bearing from ``bearing`` (A-D or a params file), re-simulates them
+(:mod:`.resim`) and writes into ``out_dir``:
+
+- ``<name>.mcap``: the recorded inputs and the re-simulated outputs on the node's topics, written by the same
+  writer as the live recorder (so it replays, and opens in Foxglove, like a live recording);
+- ``summary.json``: messages_replayed, duration, final_race_speed, reached_sync, stall_speed, whirl_risk_seconds,
+  peak_heat_rate, heat_energy, and more (bearing, truncation, time to sync, the recorded values for comparison);
+- ``<name>.png``: recorded and re-simulated race speed, heat rate and whirl risk over time.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import cdr, topics as T
+from .mcap_reader import Recording, RecordingError, open_recording
+from .mcap_writer import McapWriter
+from .resim import Inputs, Outputs, Resimulator, Summary
+
+_JS_TEMPLATE = cdr.joint_state(0, T.JOINT_NAMES, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+# byte offsets in that payload: stamp sec/nsec, then position, velocity, effort (2 doubles each)
+_JS_STAMP, _JS_POS, _JS_VEL, _JS_EFF = 4, 60, 84, 108
+
+
+def recorded_inputs(rec: Recording) -> tuple[Inputs, str]:
+    """The inputs of a recording and the namespace they were under; RecordingError if it has none."""
+    force_topic = rec.find_topic(T.CONTACT_FORCE, T.WRENCH_STAMPED)
+    speed_topic = rec.find_topic(T.ROTOR_SPEED, T.FLOAT64)
+    if force_topic is None and speed_topic is None:
+        if rec.truncated and rec.total_messages == 0:
+            raise RecordingError(f'{rec.path} is truncated before its first complete chunk (no message recovered)')
+        found = ', '.join(sorted(rec.topics)) or 'no topics'
+        raise RecordingError(f'{rec.path} has none of the input topics {T.CONTACT_FORCE} '
+                             f'({T.WRENCH_STAMPED}) or {T.ROTOR_SPEED} ({T.FLOAT64}); it has {found}')
+    if force_topic is not None:
+        m = rec.messages(force_topic)
+        stamp, fx, fy = m.wrench_force()
+        force = (m.log_ns, stamp, fx, fy)
+    else:
+        force = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
+    if speed_topic is not None:
+        m = rec.messages(speed_topic)
+        speed = (m.log_ns, m.float64())
+    else:
+        speed = (np.zeros(0, np.int64), np.zeros(0))
+    inputs = Inputs(force[0], force[1], force[2], force[3], speed[0], speed[1])
+    if inputs.count == 0:
+        what = 'is truncated before its first complete chunk' if rec.truncated else 'has no input messages'
+        raise RecordingError(f'{rec.path} {what} (topics {", ".join(t for t in (force_topic, speed_topic) if t)})')
+    ns = T.namespace_of(force_topic or speed_topic, T.CONTACT_FORCE if force_topic else T.ROTOR_SPEED)
+    return inputs, ns
+
+
+def recorded_setup(rec: Recording, bearing: str | None = None):
+    """(BearingParameters, NodeSettings, recorded bearing name) for the re-simulation."""
+    from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, preset, resolve_bearing
+    from bearing_ros.nodes.monitor import NodeSettings
+
+    meta = rec.metadata.get('bearing_ros', {})
+    recorded = None
+    if 'bearing' in meta:
+        try:
+            values = json.loads(meta['bearing'])
+            name = str(values.get('name', 'A'))
+            base = preset(name) if name.upper() in PRESET_VALUES else preset('A')
+            recorded = BearingParameters.from_mapping(values, base=base)
+        except Exception:  # noqa: BLE001 - a recording from another version: fall back to the defaults
+            recorded = None
+    params = resolve_bearing(bearing) if bearing else (recorded or preset('A'))
+    settings = NodeSettings()
+    if 'settings' in meta:
+        try:
+            values = json.loads(meta['settings'])
+            known = {f.name for f in dataclasses.fields(NodeSettings)}
+            settings = settings.replace(**{k: v for k, v in values.items() if k in known})
+        except Exception:  # noqa: BLE001
+            settings = NodeSettings()
+    else:
+        settings = settings.replace(rotor_radius=params.rotor_radius_m)
+    if settings.rotor_radius >= params.bore_radius_m:
+        settings = settings.replace(rotor_radius=params.rotor_radius_m)
+    return params, settings, (recorded.name if recorded is not None else None)
+
+
+def recorded_outputs(rec: Recording) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Recorded race speed, heat rate and whirl risk (time ns, values) where the recording has them."""
+    out = {}
+    for key, topic, type_name in (('race_speed', T.RACE_SPEED, T.FLOAT64), ('heat_rate', T.HEAT_RATE, T.FLOAT64),
+                                  ('whirl_risk', T.WHIRL_RISK, T.BOOL)):
+        name = rec.find_topic(topic, type_name)
+        if name is None:
+            continue
+        m = rec.messages(name)
+        if len(m):
+            out[key] = (m.log_ns, m.bool_().astype(float) if type_name == T.BOOL else m.float64())
+    return out
+
+
+def write_outputs(path: Path, rec: Recording, ns: str, outputs: Outputs, params, settings,
+                  source_meta: dict[str, str]) -> int:
+    """The re-simulation as an MCAP recording: the recorded inputs (as recorded) and the model's outputs."""
+    meta = {'format': 'bearing_ros recording 1', 'source': 'bearing_replay --offline', 'node': '(offline)',
+            'namespace': ns, 'bearing': json.dumps(params.to_mapping(), sort_keys=True),
+            'settings': json.dumps(dataclasses.asdict(settings), sort_keys=True), **source_meta}
+    w = McapWriter(path, exclusive=False, background=False, chunk_size=4 << 20, compression_level=1,
+                   metadata={'bearing_ros': meta})
+    if w.error:
+        raise RecordingError(w.error)
+    for rel, type_name in T.INPUTS.items():
+        name = rec.find_topic(rel, type_name)
+        if name is None:
+            continue
+        info = rec.topics[name]
+        from .qos import parse_qos_yaml
+        try:
+            profiles = parse_qos_yaml(info.offered_qos_profiles)
+        except Exception:  # noqa: BLE001
+            profiles = []
+        topic = w.add_topic(name, type_name, profiles, info.type_hash or None)
+        m = rec.messages(name)
+        block = m.payload_block()
+        w.write_batch(topic, m.log_ns, m.publish_ns, block if block is not None else m.payloads())
+    from .qos import profile
+    offered = [profile(reliability='reliable')]
+    t = outputs.t
+    n = len(t)
+    handles = {rel: w.add_topic(T.resolve(ns, rel), type_name, offered) for rel, type_name in T.OUTPUTS.items()}
+    diag_topic = w.add_topic(T.DIAGNOSTICS, T.DIAGNOSTIC_ARRAY, offered)
+    if n:
+        js = np.tile(np.frombuffer(_JS_TEMPLATE, np.uint8), (n, 1))
+        sec, nsec = np.divmod(t, 1_000_000_000)
+        js[:, _JS_STAMP:_JS_STAMP + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
+        js[:, _JS_STAMP + 4:_JS_STAMP + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
+        for off, a, b in ((_JS_POS, outputs.race_angle, outputs.cage_angle),
+                          (_JS_VEL, outputs.race_speed, outputs.cage_speed),
+                          (_JS_EFF, outputs.net_torque, np.zeros(n))):
+            js[:, off:off + 16] = np.column_stack([a, b]).astype('<f8').view(np.uint8).reshape(n, 16)
+        w.write_batch(handles[T.STATE], t, t, js)
+        for rel, values in ((T.RACE_SPEED, outputs.race_speed), (T.HEAT_RATE, outputs.heat_rate),
+                            (T.CONTACT_HEAT_RATE, outputs.contact_heat_rate)):
+            block = np.empty((n, 12), np.uint8)
+            block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
+            block[:, 4:] = np.nan_to_num(values).astype('<f8').view(np.uint8).reshape(n, 8)
+            w.write_batch(handles[rel], t, None, block)
+        block = np.zeros((n, 8), np.uint8)
+        block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
+        block[:, 4] = outputs.whirl_risk.astype(np.uint8)
+        w.write_batch(handles[T.WHIRL_RISK], t, None, block)
+    name = f'bearing_ros: {T.resolve(ns, "bearing_node")} (offline)'
+    for td, level, message, values in outputs.diagnostics:
+        w.write(diag_topic, cdr.diagnostic_array(td, [(level, name, message, params.name, list(values.items()))]),
+                td, td)
+    error = w.close()
+    if error:
+        raise RecordingError(error)
+    return w.message_count
+
+
+def plot(path: Path, outputs: Outputs, recorded: dict, t0_ns: int, title: str, labels: tuple[str, str]) -> None:
+    """PNG: race speed (with the sync speed), heat rate and whirl risk, recorded beside re-simulated."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    def thin(t, v, n=4000):
+        step = max(len(t) // n, 1)
+        return (t[::step] - t0_ns) * 1e-9, v[::step]
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    rec_label, sim_label = labels
+    for ax, key, values, ylabel in ((axes[0], 'race_speed', outputs.race_speed, 'race speed [rad/s]'),
+                                    (axes[1], 'heat_rate', outputs.heat_rate, 'heat rate [W]'),
+                                    (axes[2], 'whirl_risk', outputs.whirl_risk.astype(float), 'whirl risk')):
+        if key in recorded:
+            tr, vr = thin(*recorded[key])
+            ax.plot(tr, vr, color='0.55', lw=2.2, label=rec_label, drawstyle='steps-post' if key == 'whirl_risk'
+                    else 'default')
+        ts, vs = thin(outputs.t, values)
+        ax.plot(ts, vs, color='tab:red', lw=1.0, label=sim_label, drawstyle='steps-post' if key == 'whirl_risk'
+                else 'default')
+        if key == 'race_speed':
+            ts, vsync = thin(outputs.t, outputs.sync_speed)
+            ax.plot(ts, vsync, color='tab:blue', lw=0.8, ls='--', label='sync speed')
+        if key == 'whirl_risk':
+            ax.set_yticks([0, 1])
+            ax.set_yticklabels(['no', 'yes'])
+            ax.set_ylim(-0.15, 1.15)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc='best', fontsize=8)
+    axes[-1].set_xlabel('time since the first input [s]')
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+class ProgressBar:
+    """A one-line stderr bar: ``[######----]  60%  6.0/10.0 s of recording``."""
+
+    def __init__(self, total_s: float, stream=None, width: int = 30):
+        self.total_s = total_s
+        self.stream = stream or sys.stderr
+        self.width = width
+        self._last = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        pct = int(100 * done / total) if total else 100
+        if pct == self._last:
+            return
+        self._last = pct
+        fill = int(self.width * pct / 100)
+        self.stream.write(f'\r[{"#" * fill}{"-" * (self.width - fill)}] {pct:3d}%  '
+                          f'{self.total_s * pct / 100:.1f}/{self.total_s:.1f} s of recording')
+        if done >= total:
+            self.stream.write('\n')
+        self.stream.flush()
+
+
+def _answer_difference(inputs: Inputs, tr, vr, outputs: Outputs) -> float | None:
+    """Largest |recorded - re-simulated| race speed over the answers to the contact-force inputs: for each input
+    the first output at or after it, in each run (the live node answers after its processing delay, so comparing
+    at equal times would measure that delay times the race acceleration)."""
+    t_in = inputs.force_t if len(inputs.force_t) else inputs.speed_t
+    if not len(t_in) or not len(tr) or not len(outputs.t):
+        return None
+
+    def answers(t_out, v_out):
+        k = np.searchsorted(t_in, t_out, side='right') - 1
+        first = np.r_[True, k[1:] != k[:-1]] & (k >= 0)
+        return dict(zip(k[first].tolist(), np.asarray(v_out)[first].tolist()))
+
+    a, b = answers(np.asarray(tr), vr), answers(outputs.t, outputs.race_speed)
+    common = [k for k in a if k in b]
+    return max(abs(a[k] - b[k]) for k in common) if common else None
+
+
+def _finite(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = None, progress: str = 'auto',
+                   plot_png: bool = True, log=None, amap=None) -> dict[str, Any]:
+    """Re-simulate ``path`` into ``out_dir`` (module docstring). Returns the summary dict (also summary.json).
+    Raises RecordingError for a recording that cannot be replayed. ``log(line)`` gets the notices."""
+    from bearing_ros.model.accel_map import build_map
+
+    log = log or (lambda line: print(line, file=sys.stderr))
+    wall0 = time.perf_counter()
+    path = Path(path)
+    suffixes = list(T.INPUTS) + [T.RACE_SPEED, T.HEAT_RATE, T.WHIRL_RISK]
+    rec = open_recording(path, topic_suffixes=suffixes)
+    inputs, ns = recorded_inputs(rec)
+    if rec.truncated:
+        span = inputs.span_ns()
+        log(f'bearing_replay: {path} is truncated (recorder killed?): recovered {rec.total_messages} complete '
+            f'messages, {inputs.count} of them inputs ({(span[1] - span[0]) * 1e-9:.2f} s)')
+    params, settings, recorded_bearing = recorded_setup(rec, bearing)
+    t_read = time.perf_counter() - wall0
+    t_map = time.perf_counter()
+    amap = amap if amap is not None else build_map(params)
+    sim = Resimulator(amap, settings)
+    t_map = time.perf_counter() - t_map
+    span = inputs.span_ns()
+    starts = [span[0]]
+    rng = rec.time_range_ns()
+    if rng is not None and rec.metadata.get('bearing_ros', {}).get('node', '(offline)') != '(offline)':
+        starts.append(rng[0])     # a live recording: the node was already running at its first message
+    t0 = min(starts)
+    bar = None
+    duration = (span[1] - t0) * 1e-9
+    if progress == 'always' or (progress == 'auto' and sys.stderr.isatty() and duration >= 60.0):
+        bar = ProgressBar(duration)
+    outputs, summary = sim.run(inputs, start_ns=t0, progress=bar)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = path.stem if path.is_file() else path.name
+    mcap_path = out_dir / f'{name}.mcap'
+    if mcap_path.resolve() == path.resolve():
+        mcap_path = out_dir / f'{name}_resim.mcap'
+    t1 = time.perf_counter()
+    written = write_outputs(mcap_path, rec, ns, outputs, params, settings,
+                            {'replayed_from': str(path), 'recorded_bearing': recorded_bearing or 'unknown'})
+    t_write = time.perf_counter() - t1
+    recorded = recorded_outputs(rec)
+    result: dict[str, Any] = {
+        'messages_replayed': summary.messages_replayed,
+        'duration': summary.duration,
+        'final_race_speed': summary.final_race_speed,
+        'reached_sync': summary.reached_sync,
+        'stall_speed': _finite(summary.stall_speed),
+        'whirl_risk_seconds': summary.whirl_risk_seconds,
+        'peak_heat_rate': summary.peak_heat_rate,
+        'heat_energy': summary.heat_energy,
+        'bearing': params.name,
+        'recorded_bearing': recorded_bearing,
+        'final_sync_speed': summary.final_sync_speed,
+        'time_to_sync': _finite(summary.time_to_sync),
+        'stall_predicted': summary.stall_predicted,
+        'contact_seconds': summary.contact_seconds,
+        'peak_contact_heat_rate': summary.peak_contact_heat_rate,
+        'contact_heat_energy': summary.contact_heat_energy,
+        'inputs_rejected': summary.inputs_rejected,
+        'source': str(path),
+        'truncated': rec.truncated,
+        'recovered_messages': rec.total_messages if rec.truncated else None,
+        'recovered_inputs': inputs.count if rec.truncated else None,
+        'output_mcap': str(mcap_path),
+        'output_messages': written,
+        'output_samples': int(len(outputs.t)),
+        'simulation_wall_time_s': summary.wall_time_s,
+        'read_wall_time_s': t_read,
+        'map_wall_time_s': t_map,
+        'write_wall_time_s': t_write,
+    }
+    if 'race_speed' in recorded:
+        tr, vr = recorded['race_speed']
+        result['recorded_final_race_speed'] = float(vr[-1])
+        result['max_race_speed_difference'] = _answer_difference(inputs, tr, vr, outputs)
+    if 'heat_rate' in recorded:
+        result['recorded_peak_heat_rate'] = float(np.max(recorded['heat_rate'][1]))
+    if 'whirl_risk' in recorded:
+        tr, vr = recorded['whirl_risk']
+        dt = np.diff(tr, append=tr[-1]) * 1e-9
+        result['recorded_whirl_risk_seconds'] = float(np.sum(dt * (vr > 0.5)))
+    if plot_png:
+        t2 = time.perf_counter()
+        png = out_dir / f'{name}.png'
+        rec_label = f'recorded (bearing {recorded_bearing})' if recorded_bearing else 'recorded'
+        plot(png, outputs, recorded, t0, f'{path.name}: recorded vs re-simulated (bearing {params.name})',
+             (rec_label, f're-simulated (bearing {params.name})'))
+        result['plot'] = str(png)
+        result['plot_wall_time_s'] = time.perf_counter() - t2
+    result['wall_time_s'] = time.perf_counter() - wall0
+    result['realtime_factor'] = summary.duration / (t_read + summary.wall_time_s + t_write) \
+        if (t_read + summary.wall_time_s + t_write) > 0 else None
+    (out_dir / 'summary.json').write_text(json.dumps(result, indent=2, sort_keys=True) + '\n')
+    return result

@@ -1,0 +1,465 @@
+"""Offline re-simulation of recorded inputs (no DDS, no rclpy): what the node would have published, as fast as the
+model allows.
+
+The recorded inputs are fed in log-time order (their receive times are the times at which the live node took
+them) through the node's own ROS-free pieces (:mod:`bearing_ros.nodes.monitor`): the ``InputGate`` (validation,
+hold-last-good, faults), the ``WhirlMonitor`` with the ``Predictor`` cache (on a list-based copy of
+``transient.predict`` that is checked against it), ``diagnostic_level``. The model is ``BearingTransient``
+stepped the way the node's ``ModelRunner`` steps it: an input takes effect at the last boundary of the node's
+1/step_rate sub-step grid before its arrival, and an accepted input is followed by one sub-step with it before
+the node answers (the "ahead" step); since the transient is integrated exactly for any step with the inputs
+held, the whole sub-steps between two events are one model call. This matters: near a stall the race speed is
+neutrally stable and a timing difference of a fraction of a sub-step shows as several rad/s later on, so a
+re-simulation stepped exactly from input to input differs from the node by about 1 % where one on the node's
+grid agrees to a few tenths of a percent (the grid's phase, the instant the node started, is not recorded).
+``grid=False`` steps exactly from input to input instead (what a direct call of the model does).
+Outputs are published as the node publishes them: after an input (``publish_on_input``, at most
+``max_output_rate`` a second), at the ``publish_rate`` ticks when no input did, and /diagnostics every
+``diagnostic_period`` and on a level change.
+"""
+from __future__ import annotations
+
+import math
+import time
+from bisect import bisect_left, bisect_right
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bearing_ros.model.transient import BearingTransient, Prediction, _time_to, predict
+from bearing_ros.nodes.monitor import (InputGate, NodeSettings, Predictor, WhirlMonitor, diagnostic_level, fault_text,
+                                       fmt, LEVEL_NAMES)
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass
+class Inputs:
+    """Recorded inputs: contact force samples (receive time ns, header stamp ns, fx, fy) and rotor speed samples
+    (receive time ns, rad/s)."""
+
+    force_t: np.ndarray
+    force_stamp: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    speed_t: np.ndarray
+    speed: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return len(self.force_t) + len(self.speed_t)
+
+    def span_ns(self) -> tuple[int, int] | None:
+        ts = [a for a in (self.force_t, self.speed_t) if len(a)]
+        if not ts:
+            return None
+        return int(min(a[0] for a in ts)), int(max(a[-1] for a in ts))
+
+    def window(self, start_ns: int | None, end_ns: int | None) -> 'Inputs':
+        def sel(t):
+            m = np.ones(len(t), bool)
+            if start_ns is not None:
+                m &= t >= start_ns
+            if end_ns is not None:
+                m &= t <= end_ns
+            return m
+        a, b = sel(self.force_t), sel(self.speed_t)
+        return Inputs(self.force_t[a], self.force_stamp[a], self.fx[a], self.fy[a], self.speed_t[b], self.speed[b])
+
+
+@dataclass
+class Outputs:
+    """What the node would have published: per output sample (time ns) the JointState/Float64/Bool values; the
+    diagnostics as (time ns, level, message, {key: value})."""
+
+    t: np.ndarray
+    race_speed: np.ndarray
+    cage_speed: np.ndarray
+    race_angle: np.ndarray
+    cage_angle: np.ndarray
+    net_torque: np.ndarray
+    heat_rate: np.ndarray
+    contact_heat_rate: np.ndarray
+    whirl_risk: np.ndarray
+    sync_speed: np.ndarray
+    diagnostics: list = field(default_factory=list)
+
+
+@dataclass
+class Summary:
+    messages_replayed: int = 0
+    inputs_rejected: int = 0
+    duration: float = 0.0
+    final_race_speed: float = 0.0
+    final_sync_speed: float = 0.0
+    reached_sync: bool = False
+    time_to_sync: float | None = None
+    stall_predicted: bool = False
+    stall_speed: float | None = None
+    whirl_risk_seconds: float = 0.0
+    contact_seconds: float = 0.0
+    peak_heat_rate: float = 0.0
+    peak_contact_heat_rate: float = 0.0
+    heat_energy: float = 0.0
+    contact_heat_energy: float = 0.0
+    wall_time_s: float = 0.0
+    realtime_factor: float = 0.0
+
+
+class FastPredict:
+    """``transient.predict`` for one map on Python lists (the same arithmetic, about 5 times faster: the map row is
+    interpolated lazily, only where the integration looks). Checked against ``transient.predict`` when built; if
+    any answer differs (the model changed), :func:`make_predict` returns the model's own function instead."""
+
+    def __init__(self, amap):
+        self.speeds = amap.speeds.tolist()
+        self.forces = amap.forces.tolist()
+        self.nu = amap.nu_filled.tolist()
+        self.params = amap.params
+
+    def _weights(self, force):
+        forces = self.forces
+        if force <= forces[0]:
+            return 0, 0.0
+        if force >= forces[-1]:
+            return len(forces) - 2, 1.0
+        k = bisect_right(forces, force) - 1
+        return k, (force - forces[k]) / (forces[k + 1] - forces[k])
+
+    def __call__(self, force_n, speed_rad_s, sync_speed_rad_s):
+        if force_n <= 0.0 or speed_rad_s >= sync_speed_rad_s:
+            return Prediction(None, 0.0 if speed_rad_s >= sync_speed_rad_s and force_n > 0 else None)
+        k, fw = self._weights(force_n)
+        lo_row, hi_row = self.nu[k], self.nu[k + 1]
+        speeds = self.speeds
+        n = len(speeds)
+
+        def nu(i):
+            a = lo_row[i]
+            return a + fw * (hi_row[i] - a)
+
+        # accel_map.stall_speed
+        start = max(speed_rad_s, speeds[0])
+        i0 = bisect_left(speeds, start)
+        sync = sync_speed_rad_s
+        for i in range(max(i0, 1), n):
+            if speeds[i - 1] >= sync:
+                break
+            b = nu(i)
+            if b <= 0.0:
+                a = nu(i - 1)
+                s = speeds[i - 1] + (speeds[i] - speeds[i - 1]) * (a / (a - b) if a != b else 0.0)
+                if s < start:
+                    return Prediction(start, None)
+                if s < sync:
+                    return Prediction(float(s), None)
+                break
+        # the time-to-sync integration of transient.predict, grid [0, speeds..., max(sync, top) + 1]
+        scale = self.params.max_acceleration(force_n)
+        top = max(sync, speeds[-1]) + 1.0
+
+        def grid(j):
+            return 0.0 if j == 0 else (speeds[j - 1] if j <= n else top)
+
+        def value(j):
+            return nu(0) if j == 0 else (nu(j - 1) if j <= n else nu(n - 1))
+
+        total = 0.0
+        omega = speed_rad_s
+        if omega < 0.0:
+            i = 0
+        else:
+            i = max(bisect_right(speeds, omega), 0)     # searchsorted(grid, omega, 'right') - 1
+        while omega < sync and i < n + 1:
+            g0, g1 = grid(i), grid(i + 1)
+            v0, v1 = value(i), value(i + 1)
+            upper = min(g1, sync)
+            slope = (v1 - v0) / (g1 - g0)
+            a = scale * (v0 - slope * g0)
+            b = scale * slope
+            dt = _time_to(omega, upper, a, b)
+            if not math.isfinite(dt):
+                return Prediction(omega, None)
+            total += dt
+            omega = upper
+            i += 1
+        return Prediction(None, total)
+
+
+def make_predict(amap, samples: int = 120):
+    """The fastest predict function for ``amap`` that gives the model's answers (see FastPredict); checked once
+    per map."""
+    cached = getattr(amap, '_resim_predict', None)
+    if cached is not None:
+        return cached
+    chosen = _checked_predict(amap, samples)
+    try:
+        amap._resim_predict = chosen
+    except AttributeError:
+        pass
+    return chosen
+
+
+def _checked_predict(amap, samples: int):
+    fast = FastPredict(amap)
+    rng = np.random.default_rng(1)
+    forces = amap.forces
+    speeds = amap.speeds
+    for _ in range(samples):
+        f = float(rng.uniform(0.0, forces[-1] * 1.1))
+        w = float(rng.uniform(-10.0, speeds[-1] * 1.1))
+        y = float(rng.uniform(0.0, speeds[-1] * 1.2))
+        a, b = fast(f, w, y), predict(amap, f, w, y)
+        for x, z in ((a.stall_speed_rad_s, b.stall_speed_rad_s), (a.time_to_sync_s, b.time_to_sync_s)):
+            if (x is None) != (z is None) or (x is not None and not (x == z or abs(x - z) <= 1e-12 * abs(z))):
+                return lambda force, speed, sync: predict(amap, force, speed, sync)
+    return fast
+
+
+class _Context:
+    """Mutable state of one run shared by the rarely called helpers."""
+
+    def __init__(self, t0: int):
+        self.status = None
+        self.faults: list[str] = []
+        self.level = 0
+        self.level_key = None
+        self.message = ''
+        self.last_eval = t0
+        self.last_diag = t0
+        self.first_contact = None
+        self.risk_ns = 0
+        self.contact_ns = 0
+
+
+class Resimulator:
+    """Re-simulates recorded inputs for one bearing map and node settings (module docstring)."""
+
+    def __init__(self, amap, settings: NodeSettings, rotor_radius_m: float | None = None, grid: bool = True):
+        self.grid = grid
+        self.amap = amap
+        self.params = amap.params
+        self.settings = settings
+        self.rotor_radius = settings.rotor_radius if rotor_radius_m is None else rotor_radius_m
+        self.sync_per_rotor = self.rotor_radius / self.params.bore_radius_m
+        self.predict = make_predict(amap)
+
+    def run(self, inputs: Inputs, start_ns: int | None = None, progress=None) -> tuple[Outputs, Summary]:
+        """Feed ``inputs``; the model clock starts at ``start_ns`` (default: the first input), the race at rest.
+        ``progress(done, total)`` is called about a hundred times."""
+        wall0 = time.perf_counter()
+        s = self.settings
+        sim = BearingTransient(self.amap)
+        state = sim.state
+        gate = InputGate(s, 0.0)
+        whirl = WhirlMonitor(s)
+        predictor = Predictor(self.predict)
+        k_sync = self.sync_per_rotor
+        cage_ratio = sim.params.rolling_cage_ratio
+        advance_sim = sim.advance
+        whirl_update = whirl.update
+        offer_force, offer_speed = gate.offer_force, gate.offer_speed
+
+        nf, nsp = len(inputs.force_t), len(inputs.speed_t)
+        times = np.concatenate([inputs.force_t, inputs.speed_t]).astype(np.int64)
+        kinds = np.concatenate([np.zeros(nf, np.int8), np.ones(nsp, np.int8)])
+        order = np.lexsort((kinds, times))
+        times_l = times[order].tolist()
+        src = order.tolist()                       # < nf: a force sample, else a speed sample (index + nf)
+        fx_l, fy_l = inputs.fx.tolist(), inputs.fy.tolist()
+        stamp_l = inputs.force_stamp.tolist()
+        speed_l = inputs.speed.tolist()
+        n_events = len(times_l)
+        summary = Summary(messages_replayed=n_events)
+        self.final_state = state
+        if n_events == 0:
+            return self._outputs([], []), summary
+
+        t0 = int(start_ns) if start_ns is not None else times_l[0]
+        gate.reset_time(t0 * 1e-9)
+        substep_ns = max(int(round(1e9 / s.step_rate)), 1)
+        tick_ns = max(int(round(1e9 / s.publish_rate)), 1)
+        min_gap_ns = 1e9 / s.max_output_rate
+        diag_ns = int(s.diagnostic_period * 1e9)
+        publish_on_input = s.publish_on_input
+
+        rows: list[tuple] = []        # (t, race, cage, race_angle, cage_angle, torque, heat, contact_heat, risk, sync)
+        diags: list[tuple] = []
+        append = rows.append
+        ctx = _Context(t0)
+        t_model = t0
+        race_angle = cage_angle = 0.0
+        force_n = 0.0
+        sync = 0.0
+        last_pub = -10 ** 18
+        published_since_tick = False
+        next_tick = t0
+        peak_heat = peak_contact = 0.0
+        report_every = max(n_events // 100, 1)
+        next_report = report_every
+
+        def evaluate(t, faults_due):
+            """The node's _evaluate: faults, whirl rule, diagnostics level (published when it changes)."""
+            now_s = t * 1e-9
+            if faults_due:
+                ctx.faults = gate.faults(now_s)
+            prev = ctx.status
+            st = whirl_update(now_s, force_n, state.race_speed_rad_s, sync, state.locked, predictor)
+            ctx.status = st
+            if prev is not None:
+                dt = t - ctx.last_eval
+                if prev.risk:
+                    ctx.risk_ns += dt
+                if prev.in_contact:
+                    ctx.contact_ns += dt
+            ctx.last_eval = t
+            if st.in_contact:
+                if ctx.first_contact is None:
+                    ctx.first_contact = t
+                if st.synchronized and not summary.reached_sync:
+                    summary.reached_sync = True
+                    summary.time_to_sync = (t - ctx.first_contact) * 1e-9
+                if st.sustained and st.stall_predicted:
+                    summary.stall_predicted = True
+                    summary.stall_speed = st.stall_speed_rad_s
+            key = (st.risk, st.sustained and st.stall_predicted, st.in_contact, st.synchronized, len(ctx.faults)
+                   and tuple(ctx.faults))
+            if key != ctx.level_key:
+                ctx.level_key = key
+                level, ctx.message = diagnostic_level(st, ctx.faults)
+                if level != ctx.level:
+                    ctx.level = level
+                    diagnostics(t)
+
+        def diagnostics(t):
+            ctx.last_diag = t
+            diags.append((t, ctx.level, ctx.message or LEVEL_NAMES[ctx.level],
+                          self._diag_values(state, ctx.status, gate, ctx.faults, sync, t - t0)))
+
+        def row(t):
+            st = ctx.status
+            append((t, state.race_speed_rad_s, state.cage_speed_rad_s, race_angle, cage_angle, state.net_torque_n_m,
+                    state.heat_rate_w, state.contact_heat_rate_w, st is not None and st.risk, sync))
+
+        ctx.last_diag = t0 - diag_ns      # the node publishes diagnostics at its first tick
+        h = substep_ns if self.grid else 1
+        ahead = self.grid
+        i = 0
+        while i < n_events:
+            t = times_l[i]
+            while next_tick <= t:                      # the node's publish_rate ticks before this input
+                tt = next_tick
+                n = (tt - t_model) // h
+                if n > 0:                              # whole sub-steps up to the tick, inputs held
+                    dt = n * h * 1e-9
+                    w0 = state.race_speed_rad_s
+                    advance_sim(dt, force_n, sync)
+                    turn = 0.5 * (w0 + state.race_speed_rad_s) * dt
+                    if turn == turn:
+                        race_angle = (race_angle + turn) % TWO_PI
+                        cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
+                    t_model += n * h
+                evaluate(tt, True)
+                if not (published_since_tick and publish_on_input):
+                    row(tt)
+                    last_pub = tt
+                published_since_tick = False
+                if tt - ctx.last_diag >= diag_ns:
+                    diagnostics(tt)
+                next_tick += tick_ns
+            n = (t - t_model) // h
+            if n > 0:                                  # the previous inputs up to this one's arrival
+                dt = n * h * 1e-9
+                w0 = state.race_speed_rad_s
+                advance_sim(dt, force_n, sync)
+                turn = 0.5 * (w0 + state.race_speed_rad_s) * dt
+                if turn == turn:
+                    race_angle = (race_angle + turn) % TWO_PI
+                    cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
+                t_model += n * h
+            j = src[i]
+            i += 1
+            rejected = gate.rejected
+            now_s = t * 1e-9
+            if j < nf:
+                accepted = offer_force(fx_l[j], fy_l[j], stamp_l[j], now_s)
+            else:
+                accepted = offer_speed(speed_l[j - nf], now_s)
+            force_n = gate.force_n
+            sync = gate.rotor_speed_rad_s * k_sync
+            if accepted and ahead and t_model <= t:    # one sub-step with the new input (the node's answer has it)
+                dt = h * 1e-9
+                w0 = state.race_speed_rad_s
+                advance_sim(dt, force_n, sync)
+                turn = 0.5 * (w0 + state.race_speed_rad_s) * dt
+                if turn == turn:
+                    race_angle = (race_angle + turn) % TWO_PI
+                    cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
+                t_model += h
+            publish = publish_on_input and t - last_pub >= min_gap_ns
+            bad = gate.rejected != rejected
+            # the node evaluates the whirl rule after every input; a second input within the same sub-step that
+            # neither publishes nor was rejected gets the evaluation of the first (a sub-step later, same result)
+            if publish or bad or ctx.faults or t - ctx.last_eval >= substep_ns:
+                evaluate(t, bad or ctx.faults)
+            if state.heat_rate_w > peak_heat:
+                peak_heat = state.heat_rate_w
+            if state.contact_heat_rate_w > peak_contact:
+                peak_contact = state.contact_heat_rate_w
+            if publish:
+                row(t)
+                last_pub = t
+                published_since_tick = True
+            if progress is not None and i >= next_report:
+                progress(i, n_events)
+                next_report += report_every
+        end = times_l[-1]
+        evaluate(end, True)
+        if not rows or rows[-1][0] != end:
+            row(end)
+        diagnostics(end)
+        if progress is not None:
+            progress(n_events, n_events)
+
+        summary.inputs_rejected = gate.rejected
+        summary.duration = (end - t0) * 1e-9
+        summary.final_race_speed = state.race_speed_rad_s
+        summary.final_sync_speed = sync
+        summary.whirl_risk_seconds = ctx.risk_ns * 1e-9
+        summary.contact_seconds = ctx.contact_ns * 1e-9
+        summary.peak_heat_rate = max(peak_heat, 0.0)
+        summary.peak_contact_heat_rate = max(peak_contact, 0.0)
+        summary.heat_energy = state.heat_energy_j
+        summary.contact_heat_energy = state.contact_heat_energy_j
+        summary.wall_time_s = time.perf_counter() - wall0
+        summary.realtime_factor = summary.duration / summary.wall_time_s if summary.wall_time_s > 0 else 0.0
+        return self._outputs(rows, diags), summary
+
+    @staticmethod
+    def _outputs(rows, diags) -> Outputs:
+        if rows:
+            cols = list(zip(*rows))
+        else:
+            cols = [[] for _ in range(10)]
+        return Outputs(np.array(cols[0], np.int64), np.array(cols[1], float), np.array(cols[2], float),
+                       np.array(cols[3], float), np.array(cols[4], float), np.array(cols[5], float),
+                       np.array(cols[6], float), np.array(cols[7], float), np.array(cols[8], bool),
+                       np.array(cols[9], float), diags)
+
+    def _diag_values(self, st, w, gate, faults, sync, model_ns) -> dict[str, str]:
+        slip = (sync - st.race_speed_rad_s) / sync if sync > 0 else 0.0
+        return {
+            'race_speed': fmt(st.race_speed_rad_s), 'race_acceleration': fmt(st.race_acceleration_rad_s2),
+            'sync_speed': fmt(sync), 'rotor_speed': fmt(gate.rotor_speed_rad_s), 'slip_ratio': fmt(slip),
+            'contact_force': fmt(gate.force_n), 'heat_rate': fmt(st.heat_rate_w),
+            'contact_heat_rate': fmt(st.contact_heat_rate_w), 'heat_energy': fmt(st.heat_energy_j),
+            'contact_heat_energy': fmt(st.contact_heat_energy_j),
+            'stall_predicted': fmt(bool(w and w.stall_predicted)), 'stall_speed': fmt(w.stall_speed_rad_s if w else None),
+            'time_to_sync': fmt(w.time_to_sync_s if w else None), 'whirl_risk': fmt(bool(w and w.risk)),
+            'contact': fmt(bool(w and w.in_contact)), 'contact_time': fmt(w.contact_time_s if w else 0.0),
+            'sustained_contact': fmt(bool(w and w.sustained)), 'synchronized': fmt(bool(w and w.synchronized)),
+            'locked': fmt(bool(st.locked)), 'solution_exists': fmt(bool(st.solution_exists)),
+            'separator_force': fmt(st.separator_force_n), 'input_fault': fault_text(faults),
+            'inputs_received': fmt(gate.received), 'inputs_rejected': fmt(gate.rejected),
+            'model_time': fmt(model_ns * 1e-9), 'bearing': self.params.name, 'source': 'offline re-simulation',
+        }

@@ -1,0 +1,42 @@
+"""The topics of bearing_node (relative to its namespace), as the recorder and the replay see them."""
+from __future__ import annotations
+
+CONTACT_FORCE = 'rotor/contact_force'
+ROTOR_SPEED = 'rotor/speed'
+STATE = 'bearing/state'
+RACE_SPEED = 'bearing/race_speed'
+HEAT_RATE = 'bearing/heat_rate'
+CONTACT_HEAT_RATE = 'bearing/contact_heat_rate'
+WHIRL_RISK = 'bearing/whirl_risk'
+DIAGNOSTICS = '/diagnostics'
+
+WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+FLOAT64 = 'std_msgs/msg/Float64'
+BOOL = 'std_msgs/msg/Bool'
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+CLOCK = 'rosgraph_msgs/msg/Clock'
+
+INPUTS = {CONTACT_FORCE: WRENCH_STAMPED, ROTOR_SPEED: FLOAT64}
+OUTPUTS = {STATE: JOINT_STATE, RACE_SPEED: FLOAT64, HEAT_RATE: FLOAT64, CONTACT_HEAT_RATE: FLOAT64,
+           WHIRL_RISK: BOOL}
+ALL = {**INPUTS, **OUTPUTS, DIAGNOSTICS: DIAGNOSTIC_ARRAY}
+JOINT_NAMES = ('inner_race', 'cage')
+
+
+def resolve(namespace: str, topic: str) -> str:
+    """'/ns/rotor/speed' for a relative topic, the topic itself when absolute."""
+    if topic.startswith('/'):
+        return topic
+    ns = namespace.rstrip('/')
+    return f'{ns}/{topic}' if ns else f'/{topic}'
+
+
+def namespace_of(resolved: str, relative: str) -> str:
+    """The namespace under which ``relative`` resolved to ``resolved`` ('/' for the root)."""
+    suffix = '/' + relative.strip('/')
+    if resolved == suffix:
+        return '/'
+    if resolved.endswith(suffix):
+        return resolved[:-len(suffix)] or '/'
+    return '/'

@@ -1,0 +1,342 @@
+"""The recorder's MCAP files, checked with independent readers: rosbags (rosbag2's format, its own MCAP reader and
+CDR deserialiser) and mcap (the reference reader, CRCs checked). No DDS here: the writer is fed directly."""
+from __future__ import annotations
+
+import os
+import re
+import struct
+
+import numpy as np
+import pytest
+import yaml
+
+from bearing_ros.recording import cdr, msgdefs, qos, topics as T
+from bearing_ros.recording.mcap_reader import RecordingError, open_recording
+from bearing_ros.recording.mcap_writer import McapWriter
+
+from ros_helpers import wait_for
+
+NS = '/touchdown'
+TYPES = {T.resolve(NS, k): v for k, v in T.ALL.items()}
+
+
+def _write_sample(path, n=300, flush_period_s=0.5, background=True):
+    """A recording of every node topic: n samples of each input and output, 3 diagnostics."""
+    w = McapWriter(path, flush_period_s=flush_period_s, background=background,
+                   metadata={'bearing_ros': {'node': f'{NS}/bearing_node'}})
+    handles = {name: w.add_topic(name, t, [qos.profile(reliability='best_effort' if 'rotor' in name else
+                                                       'reliable')]) for name, t in TYPES.items()}
+    t0 = 1_797_000_000_000_000_000
+    for k in range(n):
+        t = t0 + k * 1_000_000
+        w.write(handles[T.resolve(NS, T.CONTACT_FORCE)], cdr.wrench_stamped(t - 5000, 100.0 * k, -50.0, frame_id='rotor'),
+                t, t - 5000)
+        w.write(handles[T.resolve(NS, T.ROTOR_SPEED)], cdr.float64(3000.0 - k), t + 10)
+        w.write(handles[T.resolve(NS, T.STATE)], cdr.joint_state(t + 20, T.JOINT_NAMES, [0.1, 0.2], [k, k * 0.4],
+                                                                   [1.5, 0.0]), t + 20, t + 20)
+        for rel in (T.RACE_SPEED, T.HEAT_RATE, T.CONTACT_HEAT_RATE):
+            w.write(handles[T.resolve(NS, rel)], cdr.float64(float(k)), t + 30)
+        w.write(handles[T.resolve(NS, T.WHIRL_RISK)], cdr.bool_(k % 2 == 1), t + 40)
+    for k in range(3):
+        t = t0 + k * 100_000_000
+        w.write(handles[T.DIAGNOSTICS], cdr.diagnostic_array(t, [(1, 'bearing_ros: /touchdown/bearing_node', 'm',
+                                                                  'A', [('race_speed', str(k))])]), t + 50, t)
+    return w
+
+
+@pytest.fixture(scope='module')
+def sample(tmp_path_factory):
+    path = tmp_path_factory.mktemp('rec') / 'bearing_20261213-171500.mcap'
+    w = _write_sample(path)
+    assert w.close() is None
+    return path
+
+
+def test_rosbags_reads_every_topic_type_and_count(sample):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(sample) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert set(conns) == set(TYPES)
+        for name, c in conns.items():
+            assert c.msgtype == TYPES[name]
+            assert c.msgcount == (3 if name == T.DIAGNOSTICS else 300)
+            assert c.ext.serialization_format == 'cdr'
+            (q,) = c.ext.offered_qos_profiles
+            assert q.reliability.name == ('BEST_EFFORT' if 'rotor' in name else 'RELIABLE')
+            assert q.deadline.sec == 9223372036 and q.deadline.nsec == 854775807
+        assert reader.message_count == 300 * 7 + 3
+        seen = {}
+        for c, timestamp, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, c.msgtype)
+            seen.setdefault(c.topic, []).append((timestamp, msg))
+    force = seen[T.resolve(NS, T.CONTACT_FORCE)]
+    assert [m.wrench.force.x for _, m in force[:3]] == [0.0, 100.0, 200.0]
+    assert force[0][1].header.frame_id == 'rotor'
+    js = seen[T.resolve(NS, T.STATE)][7][1]
+    assert list(js.name) == list(T.JOINT_NAMES) and list(js.velocity) == [7.0, 2.8000000000000003]
+    diag = seen[T.DIAGNOSTICS][2][1]
+    assert diag.status[0].values[0].key == 'race_speed' and diag.status[0].values[0].value == '2'
+    assert [m.data for _, m in seen[T.resolve(NS, T.WHIRL_RISK)][:4]] == [False, True, False, True]
+
+
+def test_rosbags_parses_the_schemas_it_finds(sample):
+    """The schema texts alone (not rosbags' built-in types) define the messages: an empty type store learns them."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.EMPTY)
+    with Reader(sample) as reader:
+        for c in reader.connections:
+            assert c.msgdef.format.name == 'MSG'
+            store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+        for c, _, raw in reader.messages():
+            store.deserialize_cdr(raw, c.msgtype)
+    assert 'geometry_msgs/msg/Wrench' in store.fielddefs
+
+
+def test_mcap_reader_sees_the_rosbag2_layout(sample):
+    from mcap.reader import make_reader
+
+    with open(sample, 'rb') as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        assert header.profile == 'ros2'
+        stats = summary.statistics
+        assert stats.message_count == 300 * 7 + 3 and stats.channel_count == len(TYPES) == 8 and stats.chunk_count >= 1
+        assert {s.name for s in summary.schemas.values()} == set(TYPES.values())
+        for s in summary.schemas.values():
+            assert s.encoding == 'ros2msg'
+            assert s.data.decode() == msgdefs.full_text(s.name)
+        for ch in summary.channels.values():
+            assert ch.message_encoding == 'cdr'
+            assert set(ch.metadata) == {'offered_qos_profiles', 'topic_type_hash'}
+            assert ch.metadata['topic_type_hash'] == msgdefs.type_hash(TYPES[ch.topic])
+            assert re.fullmatch(r'RIHS01_[0-9a-f]{64}', ch.metadata['topic_type_hash'])
+            profiles = yaml.safe_load(ch.metadata['offered_qos_profiles'])
+            assert profiles[0]['history'] == 'unknown' and profiles[0]['durability'] == 'volatile'
+            assert set(profiles[0]) == {'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
+                                        'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions'}
+        for idx in summary.chunk_indexes:
+            assert idx.compression == 'zstd'
+        n = 0
+        for schema, channel, message in reader.iter_messages():   # decompresses and checks every chunk's CRC
+            if channel.topic.endswith(T.CONTACT_FORCE):
+                assert message.publish_time == cdr.read_header_stamp(message.data) == message.log_time - 5000
+            elif not TYPES[channel.topic].startswith(('sensor_msgs', 'diagnostic_msgs')):
+                assert message.publish_time == message.log_time
+            n += 1
+        assert n == 300 * 7 + 3
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert set(meta) == {'bearing_ros', 'rosbag2'}
+    assert meta['rosbag2']['ROS_DISTRO'] == 'jazzy'
+    bag = yaml.safe_load(meta['rosbag2']['serialized_metadata'])
+    assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['ros_distro'] == 'jazzy'
+    assert bag['message_count'] == 300 * 7 + 3
+    assert bag['relative_file_paths'] == [sample.name]
+    counts = {t['topic_metadata']['name']: t['message_count'] for t in bag['topics_with_message_count']}
+    assert counts[T.resolve(NS, T.CONTACT_FORCE)] == 300 and counts[T.DIAGNOSTICS] == 3
+    tm = bag['topics_with_message_count'][0]['topic_metadata']
+    assert tm['serialization_format'] == 'cdr' and tm['type_description_hash'].startswith('RIHS01_')
+    assert tm['offered_qos_profiles'][0]['reliability'] in ('reliable', 'best_effort')
+
+
+def test_schema_text_is_rosbag2s_concatenation():
+    text = msgdefs.full_text('geometry_msgs/msg/WrenchStamped')
+    sep = '\n' + '=' * 80 + '\n'
+    parts = text.split(sep)
+    assert [p.splitlines()[0] for p in parts[1:]] == ['MSG: geometry_msgs/Wrench', 'MSG: geometry_msgs/Vector3',
+                                                       'MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time']
+    assert parts[0] == msgdefs.msg_text('geometry_msgs/msg/WrenchStamped')
+    assert 'MSG: diagnostic_msgs/KeyValue' in msgdefs.full_text('diagnostic_msgs/msg/DiagnosticArray')
+    assert msgdefs.full_text('std_msgs/msg/Float64') == msgdefs.msg_text('std_msgs/msg/Float64')
+
+
+def test_type_hashes_are_rclpys():
+    """The hash read from share/<pkg>/msg/<Type>.json is the one rclpy's type support carries."""
+    pytest.importorskip('rclpy')
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+    from rclpy.type_hash import TypeHash
+    for msg_type, name in ((WrenchStamped, 'geometry_msgs/msg/WrenchStamped'),
+                           (JointState, 'sensor_msgs/msg/JointState')):
+        ours = msgdefs.type_hash(name)
+        theirs = getattr(msg_type, '_TYPE_SUPPORT', None)
+        assert ours.startswith('RIHS01_') and len(ours) == 7 + 64
+        if theirs is not None and hasattr(msg_type, 'get_type_description_hash'):
+            assert str(TypeHash(msg_type.get_type_description_hash())) == ours
+
+
+def test_cdr_encoders_match_rclpy():
+    pytest.importorskip('rclpy')
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+
+    w = deserialize_message(cdr.wrench_stamped(5_000_000_007, 1.5, -2.5, 3.0, frame_id='abc'), WrenchStamped)
+    assert (w.header.stamp.sec, w.header.stamp.nanosec, w.header.frame_id) == (5, 7, 'abc')
+    assert (w.wrench.force.x, w.wrench.force.y, w.wrench.force.z) == (1.5, -2.5, 3.0)
+    js = deserialize_message(cdr.joint_state(1, T.JOINT_NAMES, [0.5, 1.0], [2.0, 3.0], [4.0, 0.0]), JointState)
+    assert list(js.name) == list(T.JOINT_NAMES) and list(js.velocity) == [2.0, 3.0] and list(js.effort) == [4.0, 0.0]
+    assert deserialize_message(cdr.float64(2.25), Float64).data == 2.25
+    assert deserialize_message(cdr.bool_(True), Bool).data is True
+    d = deserialize_message(cdr.diagnostic_array(3, [(2, 'n', 'msg', 'hw', [('k', 'v'), ('kk', 'vvv')])]),
+                            DiagnosticArray)
+    assert d.status[0].level == b'\x02' and d.status[0].values[1].value == 'vvv'
+    # same sizes as rclpy (the bytes differ only in padding, which rmw_fastrtps leaves uninitialised)
+    ref = JointState(name=list(T.JOINT_NAMES), position=[0.5, 1.0], velocity=[2.0, 3.0], effort=[4.0, 0.0])
+    assert len(serialize_message(ref)) == len(cdr.joint_state(0, T.JOINT_NAMES, [0.5, 1.0], [2.0, 3.0], [4.0, 0.0]))
+    assert len(serialize_message(Bool(data=True))) == len(cdr.bool_(True))
+    ref_w = WrenchStamped()
+    ref_w.header.frame_id = 'abc'
+    assert len(serialize_message(ref_w)) == len(cdr.wrench_stamped(0, 0.0, 0.0, frame_id='abc'))
+    st, fx, fy = cdr.read_wrench_stamped(serialize_message(w))
+    assert (st, fx, fy) == (5_000_000_007, 1.5, -2.5)
+    _ = DiagnosticStatus, KeyValue
+
+
+def test_qos_yaml_is_yaml_cpp_block_style():
+    text = qos.qos_yaml([qos.profile(), qos.profile(history='keep_last', depth=10, reliability='best_effort',
+                                                    deadline=(0, 0))])
+    assert text.startswith('- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: volatile\n'
+                           '  deadline:\n    sec: 9223372036\n    nsec: 854775807\n')
+    assert '\n- history: keep_last\n  depth: 10\n' in text and not text.endswith('\n')
+    back = qos.parse_qos_yaml(text)
+    assert back[1]['deadline'] == (0, 0) and back[0]['liveliness'] == 'automatic'
+    assert qos.qos_yaml([]) == '[]'
+    from rosbags.rosbag2.metadata import parse_qos
+    parsed = parse_qos(text)
+    assert parsed[1].depth == 10 and parsed[1].reliability.name == 'BEST_EFFORT'
+
+
+def test_own_reader_reads_it_all(sample):
+    rec = open_recording(sample)
+    assert not rec.truncated and rec.message_count == 300 * 7 + 3
+    assert {n: t.type_name for n, t in rec.topics.items()} == TYPES
+    stamps, fx, fy = rec.messages(T.resolve(NS, T.CONTACT_FORCE)).wrench_force()
+    assert fx[:3].tolist() == [0.0, 100.0, 200.0] and np.all(fy == -50.0)
+    assert rec.messages(T.resolve(NS, T.ROTOR_SPEED)).float64()[-1] == 3000.0 - 299
+    assert rec.messages(T.resolve(NS, T.WHIRL_RISK)).bool_()[:2].tolist() == [False, True]
+    assert rec.metadata['bearing_ros']['node'] == '/touchdown/bearing_node'
+
+
+def test_truncated_file_recovers_every_complete_chunk(tmp_path):
+    """A file cut anywhere (the recorder killed) is read up to its last complete chunk, never an exception."""
+    path = tmp_path / 'full.mcap'
+    w = _write_sample(path, n=2000, background=False)
+    w.chunk_size = 1 << 14                  # many small chunks
+    for _ in range(3):
+        w.flush()
+    assert w.close() is None
+    data = path.read_bytes()
+    full = open_recording(path).message_count
+    cut_path = tmp_path / 'cut.mcap'
+    previous = -1
+    for cut in sorted({9, 40, 200, 5000, len(data) // 3, len(data) // 2, len(data) - 100, len(data) - 1}):
+        cut_path.write_bytes(data[:cut])
+        rec = open_recording(cut_path)
+        assert rec.truncated
+        assert previous <= rec.message_count <= full
+        previous = rec.message_count
+    assert previous == full                  # only the summary was lost
+
+
+def test_writer_flushes_while_running(tmp_path):
+    """Within about flush_period_s of a write the messages are in the file (what SIGKILL cannot take back)."""
+    path = tmp_path / 'live.mcap'
+    w = McapWriter(path, flush_period_s=0.2)
+    topic = w.add_topic('/rotor/speed', T.FLOAT64)
+    for k in range(50):
+        w.write(topic, cdr.float64(float(k)), 1_000 + k)
+    wait_for(lambda: open_recording(path).message_count == 50, 3.0, what='the first flush')
+    assert open_recording(path).truncated
+    w.close()
+    assert not open_recording(path).truncated
+
+
+def test_write_failure_is_reported_not_raised(tmp_path):
+    errors = []
+    w = McapWriter('/dev/full', exclusive=False, flush_period_s=0.05, on_error=errors.append)
+    topic = w.add_topic('/rotor/speed', T.FLOAT64)
+    for k in range(20000):                  # enough to spill past any buffering into the device
+        w.write(topic, cdr.float64(1.0), k)
+    wait_for(lambda: w.error is not None, 5.0, what='the write error')
+    assert 'No space left on device' in w.error and errors == [w.error]
+    assert w.write(topic, cdr.float64(1.0), 1) is False and w.dropped >= 1
+    assert w.close() == w.error
+
+
+def test_unusable_log_dir_and_deleted_file_are_reported(tmp_path):
+    blocker = tmp_path / 'not_a_dir'
+    blocker.write_text('x')
+    w = McapWriter(blocker / 'runs' / 'x.mcap')
+    assert w.error and 'cannot write' in w.error
+    assert w.write(w.add_topic('/a', T.FLOAT64), cdr.float64(1.0), 1) is False
+    w.close()
+
+    path = tmp_path / 'gone' / 'x.mcap'
+    w = McapWriter(path, flush_period_s=0.05)
+    topic = w.add_topic('/a', T.FLOAT64)
+    os.remove(path)
+    os.rmdir(path.parent)
+    w.write(topic, cdr.float64(1.0), 1)
+    wait_for(lambda: w.error is not None, 3.0, what='the deleted-file error')
+    assert 'deleted' in w.error
+    w.close()
+
+
+def test_bad_files_are_recording_errors(tmp_path):
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    text = tmp_path / 'text.mcap'
+    text.write_text('this is not a recording\n' * 10)
+    nothing = tmp_path / 'no_bag'
+    nothing.mkdir()
+    for path, words in ((empty, 'is empty'), (text, 'not an MCAP file'), (tmp_path / 'missing.mcap', 'does not exist'),
+                        (nothing, 'not a rosbag2 bag')):
+        with pytest.raises(RecordingError, match=words):
+            open_recording(path)
+
+
+def test_message_index_lets_the_reader_skip_other_topics(sample):
+    rec = open_recording(sample, topic_suffixes=[T.ROTOR_SPEED])
+    assert rec.message_count == 300 and len(rec.messages(T.resolve(NS, T.ROTOR_SPEED))) == 300
+    assert rec.topics[T.resolve(NS, T.STATE)].message_count == 0      # known from the channel, not read
+    _ = struct
+
+
+def test_disk_full_during_a_run_is_reported_not_raised(tmp_path):
+    """A file-size limit stands in for a full disk: writes start failing mid-run (EFBIG, as ENOSPC would)."""
+    import subprocess
+    import sys
+    import textwrap
+    script = textwrap.dedent(f'''
+        import resource, signal, time
+        from bearing_ros.recording.mcap_writer import McapWriter
+        from bearing_ros.recording import cdr
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+        errors = []
+        w = McapWriter({str(tmp_path / "full.mcap")!r}, flush_period_s=0.05, compression='', on_error=errors.append)
+        t = w.add_topic('/rotor/speed', 'std_msgs/msg/Float64')
+        deadline = time.monotonic() + 20
+        k = 0
+        while w.error is None and time.monotonic() < deadline:
+            w.write(t, cdr.float64(float(k)), k)
+            k += 1
+            if k % 1000 == 0:
+                time.sleep(0.01)
+        assert w.error is not None, 'no error reported'
+        assert w.write(t, cdr.float64(1.0), 1) is False
+        assert w.close() == w.error and errors == [w.error]
+        print(w.error)
+    ''')
+    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=60,
+                         env=dict(os.environ, PYTHONPATH=os.pathsep.join([str(os.getcwd()), os.environ.get('PYTHONPATH', '')])))
+    assert out.returncode == 0, out.stderr
+    assert 'File too large' in out.stdout

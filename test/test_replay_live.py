@@ -1,0 +1,173 @@
+"""Live replay over DDS: a recorded touchdown played back by ``bearing_replay`` (a separate process) into a fresh
+bearing_node reproduces the recorded outputs; the offline re-simulation of the same recording agrees with both.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ros_helpers import wait_for
+from test_recording_topics import Driver, _inputs_connected, recorded_node  # noqa: F401 (fixture)
+
+pytestmark = pytest.mark.ros
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _series(path, topic='/bearing/race_speed'):
+    """(t s since the first input, values) of a recorded output, and the time of the first input (ns)."""
+    from bearing_ros.recording.mcap_reader import open_recording
+    rec = open_recording(path)
+    t_in = min(int(rec.messages(n).log_ns[0]) for n in ('/rotor/contact_force', '/rotor/speed'))
+    m = rec.messages(topic)
+    values = m.bool_().astype(float) if topic.endswith('whirl_risk') else m.float64()
+    return (m.log_ns - t_in) * 1e-9, values
+
+
+def _per_input(path):
+    """Race speed published in response to each contact-force input: {input index: race speed}. The first output
+    at or after an input answers it (whatever the node's processing delay, or a clock that stood still)."""
+    from bearing_ros.recording.mcap_reader import open_recording
+    rec = open_recording(path)
+    t_in = rec.messages('/rotor/contact_force').log_ns
+    m = rec.messages('/bearing/race_speed')
+    idx = np.searchsorted(t_in, m.log_ns, side='right') - 1
+    out = {}
+    for k, v in zip(idx.tolist(), m.float64().tolist()):
+        if k >= 0 and k not in out:
+            out[k] = v
+    return out
+
+
+def _max_difference_per_input(a, b):
+    common = sorted(set(a) & set(b))
+    assert len(common) > 0.9 * max(len(a), len(b))
+    return max(abs(a[k] - b[k]) for k in common)
+
+
+def _max_difference(a, b):
+    """Largest |a - b| over a's samples (b interpolated), inside the time span both cover."""
+    ta, va = a
+    tb, vb = b
+    inside = (ta >= max(ta[0], tb[0])) & (ta <= min(ta[-1], tb[-1]))
+    return float(np.max(np.abs(np.interp(ta[inside], tb, vb) - va[inside])))
+
+
+def _replay(*args, timeout=120):
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (str(REPO), env.get('PYTHONPATH', '')) if p)
+    return subprocess.Popen([sys.executable, '-m', 'bearing_ros.cli.bearing_replay', *map(str, args)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+
+
+def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_context, recorded_node, tmp_path):
+    """The replay publishes /clock with the recorded time and the node runs on it (use_sim_time), at a quarter of
+    the recorded speed: the node then takes every input at its recorded time (on a loaded two-core machine a
+    wall-clock replay is late by a few ms here and there, which at the impact, 40 000 rad/s^2, is several
+    percent), and must give the recorded outputs."""
+    from bearing_ros.recording.mcap_reader import open_recording
+    from bearing_ros.recording.offline import replay_offline
+
+    # 1. a recorded run: the touchdown through the node
+    node = recorded_node('A', log_dir=str(tmp_path / 'live'), input_timeout=30.0)
+    driver = Driver(ros_context, rate=200.0)
+    try:
+        wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
+        driver.run()
+        wait_for(lambda: node._gate.received >= 2 * driver.sent, 10.0, executor=driver.executor, what='inputs')
+    finally:
+        recorded_node.stop(node)
+        driver.close()
+    first = node._recorder.path
+    recorded_inputs = sum(len(open_recording(first).messages(n)) for n in ('/rotor/contact_force', '/rotor/speed'))
+
+    # 2. played back live into a fresh node on the replayed clock (which records too, on that clock)
+    node2 = recorded_node('A', log_dir=str(tmp_path / 'replayed'), input_timeout=30.0, use_sim_time=True)
+    proc = _replay(first, '--clock', '--rate', '0.25', '--wait', '30')
+    try:
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+        assert f'published {recorded_inputs} messages' in err
+        wait_for(lambda: node2._gate.received >= recorded_inputs, 10.0, what='the replayed inputs at the node')
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        recorded_node.stop(node2)
+    second = node2._recorder.path
+
+    live, replayed = _series(first), _series(second)
+    peak = float(np.max(live[1]))
+    assert peak > 1000.0                                     # a real spin-up (bearing A stalls below sync)
+    # output by output: the answer to each input (the live node answers ~1 ms after the input, the replayed one
+    # on the replayed clock at the input's recorded time, so a comparison on time alone would compare the
+    # node's processing delay on the steep spin-up)
+    assert _max_difference_per_input(_per_input(first), _per_input(second)) <= 0.01 * peak
+    assert abs(live[1][-1] - replayed[1][-1]) <= 0.01 * peak
+    forces = [open_recording(p).messages('/rotor/contact_force') for p in (first, second)]
+    for a, b in zip(forces[0].wrench_force(), forces[1].wrench_force()):
+        assert np.array_equal(a, b)                                   # the recorded inputs, stamps included
+    # taken at its recorded time, apart from a few the node was too busy to take before the clock moved on
+    assert np.mean(forces[0].log_ns == forces[1].log_ns) > 0.5
+
+    # 3. the offline re-simulation of the same recording: no DDS, the recorded receive times as the clock
+    result = replay_offline(first, tmp_path / 'offline', plot_png=False)
+    offline_path = tmp_path / 'offline' / f'{first.stem}.mcap'
+    assert _max_difference_per_input(_per_input(first), _per_input(offline_path)) <= 0.01 * peak
+    assert _max_difference_per_input(_per_input(second), _per_input(offline_path)) <= 0.01 * peak
+    assert result['final_race_speed'] == pytest.approx(live[1][-1], rel=0.01)
+    risk_live = _series(first, '/bearing/whirl_risk')
+    risk_offline = _series(tmp_path / 'offline' / f'{first.stem}.mcap', '/bearing/whirl_risk')
+    assert (risk_live[1].max() > 0) == (risk_offline[1].max() > 0)
+
+
+def test_live_replay_timing_window_rate_loop_and_remap(ros_context, tmp_path, model_maps):
+    """--start/--end pick the window, --rate scales the recorded timing, --remap renames, --loop repeats."""
+    import signal
+    import time
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+    from geometry_msgs.msg import WrenchStamped
+    from bearing_ros.recording.mcap_reader import open_recording
+    from bearing_ros.recording.scenario import Touchdown
+    from bearing_ros.recording.synthetic import make_recording
+
+    path = make_recording(tmp_path / 'short.mcap', 'A', Touchdown(duration=1.0, drop_at=0.2, contact_s=0.5),
+                          rate_hz=200.0, inputs_only=True)
+    rec = open_recording(path)
+    speed_t = rec.messages('/touchdown/rotor/speed').log_ns
+    t_first = min(int(speed_t[0]), int(rec.messages('/touchdown/rotor/contact_force').log_ns[0]))
+    in_window = int(np.sum((speed_t >= t_first + 0.2e9) & (speed_t <= t_first + 0.8e9)))
+    node = rclpy.create_node('listener', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    got, stamps = [], []
+    node.create_subscription(Float64, '/rig/rotor/speed', lambda m: got.append(time.monotonic()), 100)
+    node.create_subscription(WrenchStamped, '/touchdown/rotor/contact_force',
+                             lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), 100)
+    try:
+        proc = _replay(path, '--start', '0.2', '--end', '0.8', '--rate', '2', '--wait', '30',
+                       '--remap', '/touchdown/rotor/speed:=/rig/rotor/speed')
+        wait_for(lambda: proc.poll() is not None, 60.0, executor=executor, what='the replay to finish')
+        err = proc.stderr.read()
+        assert proc.returncode == 0, err
+        wait_for(lambda: len(got) >= in_window, 5.0, executor=executor, what='the replayed window')
+        assert len(got) == in_window
+        assert got[-1] - got[0] >= 0.9 * 0.6 / 2 * (in_window - 1) / in_window      # half the recorded time
+        got.clear()
+        stamps.clear()
+        proc = _replay(path, '--loop', '--rate', '4', '--wait', '30')
+        wait_for(lambda: len(stamps) > len(speed_t) + 20, 60.0, executor=executor, what='a second pass')
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 0 and 'passes' in err, err
+        assert all(b > a for a, b in zip(stamps, stamps[1:]))     # looped stamps keep increasing
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()

@@ -1,0 +1,259 @@
+"""``bearing_replay --offline`` without DDS: outputs, summary, figure; agreement with a direct call of the model;
+rosbag2 bag directories written by someone else (rosbags); bad files exit with status 2 and one line."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bearing_ros.recording import cdr, qos, topics as T
+from bearing_ros.recording.mcap_reader import open_recording
+from bearing_ros.recording.mcap_writer import McapWriter
+from bearing_ros.recording.scenario import Touchdown
+from bearing_ros.recording.synthetic import make_recording
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = Touchdown(duration=1.5, drop_at=0.2, contact_s=0.8)
+
+
+def replay_cli(*args, timeout=120):
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (str(REPO), env.get('PYTHONPATH', '')) if p)
+    return subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_replay', *map(str, args)], env=env,
+                          capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory, model_maps):
+    path = tmp_path_factory.mktemp('rec') / 'touchdown_a.mcap'
+    make_recording(path, 'A', SHORT, rate_hz=1000.0)
+    return path
+
+
+def test_offline_replay_writes_mcap_summary_and_figure(recording, tmp_path):
+    out = tmp_path / 'out'
+    proc = replay_cli('--offline', recording, '--bearing', 'D', '--out', out, '--progress', 'always')
+    assert proc.returncode == 0, proc.stderr
+    assert '100%' in proc.stderr                                   # the progress bar
+    summary = json.loads((out / 'summary.json').read_text())
+    for key in ('messages_replayed', 'duration', 'final_race_speed', 'reached_sync', 'stall_speed',
+                'whirl_risk_seconds', 'peak_heat_rate', 'heat_energy'):
+        assert key in summary
+    assert summary['messages_replayed'] == 3000 and abs(summary['duration'] - 1.5) < 0.01
+    assert summary['bearing'] == 'D' and summary['recorded_bearing'] == 'A'
+    assert summary['reached_sync'] is True and summary['whirl_risk_seconds'] == 0.0     # D spins up
+    assert summary['recorded_whirl_risk_seconds'] > 0.3                                  # A did not
+    png = out / 'touchdown_a.png'
+    assert png.is_file() and png.stat().st_size > 20_000 and png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    rec = open_recording(out / 'touchdown_a.mcap')
+    assert not rec.truncated
+    assert set(rec.topics) == {T.resolve('/touchdown', k) for k in list(T.INPUTS) + list(T.OUTPUTS)} | {T.DIAGNOSTICS}
+    speed = rec.messages('/touchdown/bearing/race_speed').float64()
+    assert len(speed) == summary['output_samples'] and speed[-1] == pytest.approx(summary['final_race_speed'])
+    assert len(rec.messages('/touchdown/rotor/contact_force')) == 1500          # the inputs, copied as recorded
+    meta = rec.metadata['bearing_ros']
+    assert json.loads(meta['bearing'])['name'] == 'D' and meta['source'] == 'bearing_replay --offline'
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(out / 'touchdown_a.mcap') as reader:            # the offline output is a rosbag2 MCAP too
+        for c, _, raw in reader.messages():
+            store.deserialize_cdr(raw, c.msgtype)
+        js = [c for c in reader.connections if c.msgtype == T.JOINT_STATE][0]
+        last = None
+        for c, _, raw in reader.messages(connections=[js]):
+            last = store.deserialize_cdr(raw, c.msgtype)
+    assert last.velocity[0] == pytest.approx(summary['final_race_speed'])
+    assert 0.0 <= last.position[0] < 2 * math.pi
+
+
+def _recorded_inputs(path):
+    rec = open_recording(path)
+    force = rec.messages('/touchdown/rotor/contact_force')
+    _, fx, fy = force.wrench_force()
+    speed = rec.messages('/touchdown/rotor/speed')
+    events = sorted([(int(t), 0, math.hypot(x, y)) for t, x, y in zip(force.log_ns, fx, fy)]
+                    + [(int(t), 1, float(v)) for t, v in zip(speed.log_ns, speed.float64())])
+    return events, force.log_ns
+
+
+def test_offline_replay_agrees_with_a_direct_call_of_the_model(recording, tmp_path, model_maps):
+    """The re-simulation is the model stepped as the node steps it (monitor.ModelRunner: inputs on the sub-step
+    grid, one sub-step ahead after each), and, with grid=False, the model stepped exactly from input to input."""
+    from bearing_ros.model.transient import BearingTransient
+    from bearing_ros.nodes.monitor import ModelRunner, NodeSettings
+    from bearing_ros.recording.offline import recorded_inputs, replay_offline
+    from bearing_ros.recording.resim import Resimulator
+
+    amap = model_maps['A']
+    k_sync = amap.params.rotor_radius_m / amap.params.bore_radius_m
+    events, force_t = _recorded_inputs(recording)
+    result = replay_offline(recording, tmp_path / 'o', plot_png=False)
+    out = open_recording(tmp_path / 'o' / 'touchdown_a.mcap').messages('/touchdown/bearing/race_speed')
+    published = dict(zip(out.log_ns.tolist(), out.float64().tolist()))
+
+    def direct(grid: bool):
+        sim = BearingTransient(amap)
+        runner = ModelRunner(sim, 5000.0)
+        runner.anchor(events[0][0])
+        w = sync = 0.0
+        at_force = {}
+        t_prev = events[0][0]
+        for t, kind, value in events:
+            if grid:
+                runner.advance_to(t, w, sync, 10 ** 9)
+            elif t > t_prev:
+                sim.advance((t - t_prev) * 1e-9, w, sync)
+                t_prev = t
+            if kind == 0:
+                w = value
+            else:
+                sync = value * k_sync
+            if grid and runner.time_ns <= t:
+                runner.advance_to(runner.time_ns + runner.step_ns, w, sync, 1)
+            if kind == 0:
+                at_force[t] = sim.state.race_speed_rad_s
+        return at_force, sim.state
+
+    node_way, final = direct(grid=True)
+    common = [t for t in node_way if t in published]
+    assert len(common) > 0.9 * len(force_t)
+    # the sub-steps between two events are one model call here, n calls in ModelRunner: equal but for rounding,
+    # which the race's neutral stability near its stall carries along (1e-5 of the speed after a second)
+    np.testing.assert_allclose([published[t] for t in common], [node_way[t] for t in common], rtol=1e-4)
+    assert result['final_race_speed'] == pytest.approx(final.race_speed_rad_s, rel=1e-4)
+    assert result['heat_energy'] == pytest.approx(final.heat_energy_j, rel=1e-4)
+
+    exact_way, final = direct(grid=False)
+    inputs, _ = recorded_inputs(open_recording(recording))
+    outputs, summary = Resimulator(amap, NodeSettings(), grid=False).run(inputs)
+    ours = dict(zip(outputs.t.tolist(), outputs.race_speed.tolist()))
+    common = [t for t in exact_way if t in ours]
+    assert len(common) > 0.9 * len(force_t)
+    np.testing.assert_allclose([ours[t] for t in common], [exact_way[t] for t in common], rtol=1e-9, atol=1e-6)
+    assert summary.final_race_speed == pytest.approx(final.race_speed_rad_s, rel=1e-9)
+
+
+def test_offline_replay_agrees_with_the_recording_it_was_made_from(recording, tmp_path):
+    """Replaying the synthetic recording with its own bearing gives back the recorded outputs."""
+    from bearing_ros.recording.offline import replay_offline
+    result = replay_offline(recording, tmp_path / 'same', plot_png=False)
+    assert result['bearing'] == 'A'
+    assert result['max_race_speed_difference'] < 1e-6 * max(result['recorded_final_race_speed'], 1.0)
+    assert result['whirl_risk_seconds'] == pytest.approx(result['recorded_whirl_risk_seconds'], abs=0.002)
+
+
+def _rosbags_bag(path: Path, storage: str = 'mcap', topics=('rotor/contact_force', 'rotor/speed')):
+    """A rosbag2 bag written by rosbags (version 9 metadata.yaml), with the scenario's inputs."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    Wrench = store.types['geometry_msgs/msg/WrenchStamped']
+    Header = store.types['std_msgs/msg/Header']
+    Time = store.types['builtin_interfaces/msg/Time']
+    Vector3 = store.types['geometry_msgs/msg/Vector3']
+    Wr = store.types['geometry_msgs/msg/Wrench']
+    Float64 = store.types['std_msgs/msg/Float64']
+    String = store.types['std_msgs/msg/String']
+    t = np.arange(0.0, SHORT.duration, 0.002)
+    fx, fy = SHORT.force_xy(t)
+    t0 = 1_700_000_000_000_000_000
+    plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        conns = {}
+        if 'rotor/contact_force' in topics:
+            conns['f'] = w.add_connection('/rig/rotor/contact_force', Wrench.__msgtype__, typestore=store)
+        if 'rotor/speed' in topics:
+            conns['s'] = w.add_connection('/rig/rotor/speed', Float64.__msgtype__, typestore=store)
+        if 'chatter' in topics:
+            conns['c'] = w.add_connection('/chatter', String.__msgtype__, typestore=store)
+        for k, tk in enumerate(t):
+            ns = t0 + int(tk * 1e9)
+            if 'f' in conns:
+                msg = Wrench(header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id='rig'),
+                             wrench=Wr(force=Vector3(x=float(fx[k]), y=float(fy[k]), z=0.0),
+                                       torque=Vector3(x=0.0, y=0.0, z=0.0)))
+                w.write(conns['f'], ns, store.serialize_cdr(msg, Wrench.__msgtype__))
+            if 's' in conns:
+                w.write(conns['s'], ns + 1000, store.serialize_cdr(Float64(data=3065.0), Float64.__msgtype__))
+            if 'c' in conns:
+                w.write(conns['c'], ns, store.serialize_cdr(String(data='hello'), String.__msgtype__))
+    return path
+
+
+def test_a_rosbag2_bag_directory_from_another_writer(tmp_path, model_maps):
+    bag = _rosbags_bag(tmp_path / 'bag')
+    assert (bag / 'metadata.yaml').is_file()
+    proc = replay_cli('--offline', bag, '--out', tmp_path / 'out', '--no-plot')
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / 'out' / 'summary.json').read_text())
+    assert summary['messages_replayed'] == 2 * 750 and summary['bearing'] == 'A'      # no bearing_ros metadata
+    rec = open_recording(tmp_path / 'out' / 'bag.mcap')
+    assert '/rig/bearing/race_speed' in rec.topics                  # outputs under the recorded namespace
+
+
+def test_bad_recordings_exit_2_with_one_line(tmp_path, recording):
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    text = tmp_path / 'notes.mcap'
+    text.write_text('not a recording\n')
+    wrong = tmp_path / 'wrong.mcap'
+    w = McapWriter(wrong)
+    topic = w.add_topic('/chatter', 'std_msgs/msg/String', [qos.profile()])
+    w.write(topic, cdr.LE + b'\x06\x00\x00\x00hello\x00', 1)
+    w.close()
+    sqlite_bag = _rosbags_bag(tmp_path / 'sqlite_bag', storage='sqlite3')
+    cut = tmp_path / 'header_only.mcap'
+    cut.write_bytes(recording.read_bytes()[:300])
+    cases = [(empty, 'is empty'), (text, 'is not an MCAP file'), (wrong, 'has none of the input topics'),
+             (sqlite_bag, "storage 'sqlite3'"), (tmp_path / 'nothing_here.mcap', 'does not exist'),
+             (cut, 'truncated before its first complete chunk')]
+    for path, words in cases:
+        for mode in (['--offline', path, '--out', tmp_path / 'x'], [path]):
+            proc = replay_cli(*mode)
+            assert proc.returncode == 2, (path, proc.stdout, proc.stderr)
+            lines = proc.stderr.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith('bearing_replay: ') and words in lines[0], proc.stderr
+
+
+def _like_a_live_recorder(src: Path, dst: Path) -> None:
+    """``src`` rewritten the way the live recorder writes: a chunk per 0.5 s of recording."""
+    rec = open_recording(src)
+    w = McapWriter(dst, background=False, metadata={'bearing_ros': rec.metadata['bearing_ros']})
+    events = []
+    for name, info in rec.topics.items():
+        topic = w.add_topic(name, info.type_name)
+        m = rec.messages(name)
+        events += [(t, p, topic, d) for t, p, d in zip(m.log_ns.tolist(), m.publish_ns.tolist(), m.payloads())]
+    events.sort(key=lambda e: e[0])
+    next_flush = events[0][0] + 500_000_000
+    for t, p, topic, d in events:
+        if t >= next_flush:
+            w.flush()
+            next_flush += 500_000_000
+        w.write(topic, d, t, p)
+    w.close()
+
+
+def test_a_truncated_recording_is_replayed_up_to_its_last_complete_message(tmp_path, recording):
+    live = tmp_path / 'live.mcap'
+    _like_a_live_recorder(recording, live)
+    data = live.read_bytes()
+    cut = tmp_path / 'killed.mcap'
+    cut.write_bytes(data[:int(len(data) * 0.6)])
+    full = open_recording(recording)
+    part = open_recording(cut)
+    assert part.truncated and 0 < part.message_count < full.message_count
+    proc = replay_cli('--offline', cut, '--out', tmp_path / 'out', '--no-plot')
+    assert proc.returncode == 0, proc.stderr
+    assert f'recovered {part.total_messages} complete messages' in proc.stderr
+    summary = json.loads((tmp_path / 'out' / 'summary.json').read_text())
+    assert summary['truncated'] is True and summary['recovered_messages'] == part.total_messages
+    assert summary['messages_replayed'] == summary['recovered_inputs'] < 3000
