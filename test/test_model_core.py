@@ -164,3 +164,22 @@ def test_simulate_follows_sampled_inputs(model_maps):
     assert np.all(np.diff(result.heat_energy_j) >= 0)
     with pytest.raises(ValueError):
         simulate(amap, t[::-1], force, rotor)
+
+
+@pytest.mark.parametrize("name,force", [("A", 4000.0), ("B", 4000.0), ("C", 2000.0), ("A", 1500.0)])
+def test_spinup_equals_stepping_the_transient(model_maps, name, force):
+    """The vectorised closed-form spin-up and the step-by-step transient are the same solution."""
+    from bearing_ros.model.transient import spinup
+    amap = model_maps[name]
+    result = spinup(amap, force, 3000.0, 0.5, samples=500)
+    sim = BearingTransient(amap)
+    speeds, heat_j = [0.0], 0.0
+    for _ in range(500):
+        state = sim.advance(0.001, force, 3000.0)
+        speeds.append(state.race_speed_rad_s)
+    assert result.race_speed_rad_s == pytest.approx(np.array(speeds), rel=1e-9, abs=1e-6)
+    assert result.energy_dissipated_j == pytest.approx(state.heat_energy_j, rel=2e-3)
+    assert result.reached_sync == state.locked
+    if not result.reached_sync:      # settling towards the stall speed predicted from the map row
+        assert result.stall_speed_rad_s == pytest.approx(amap.stall_speed(force, 1.0, 3000.0), rel=1e-6)
+        assert 0.99 * result.stall_speed_rad_s < state.race_speed_rad_s <= result.stall_speed_rad_s

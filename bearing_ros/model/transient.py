@@ -161,7 +161,10 @@ class BearingTransient:
 
     # --- map access on lists ---------------------------------------------------------------------------------
     def _force_index(self, force):
-        forces = self._forces
+        return self._force_index_of(self._forces, force)
+
+    @staticmethod
+    def _force_index_of(forces, force):
         if force <= forces[0]:
             return 0, 0.0
         if force >= forces[-1]:
@@ -211,6 +214,7 @@ class BearingTransient:
         contact_j = 0.0
         accel = 0.0
         locked = s.locked and force > 0.0
+        cell = None
         grid = self._grid
         top = grid[-1]
         if force > 0.0:
@@ -287,6 +291,7 @@ class BearingTransient:
                 omega = target
             accel = a + b * omega
             eta_lo, eta_hi = self._blend(self._eta, k, fw, i)
+            cell = (lo, hi, i, nu_lo, nu_hi, eta_lo, eta_hi)
             span = hi - lo
             e0 = eta_lo + (eta_hi - eta_lo) * min((start - lo) / span, 1.0)
             e1 = eta_lo + (eta_hi - eta_lo) * min(max((omega - lo) / span, 0.0), 1.0)
@@ -311,18 +316,28 @@ class BearingTransient:
         s.net_torque_n_m = self.inertia * accel
         s.cage_speed_rad_s = omega * self.cage_ratio
         if force > 0.0:
-            i = self._speed_index(omega)
-            s.separator_force_n = self._value(self._sep, k, fw, omega)
-            s.solution_exists = self._valid[k][i] and self._valid[k][i + 1] and self._valid[k + 1][i] and \
-                self._valid[k + 1][i + 1]
+            if cell is None or not (cell[0] <= omega <= cell[1]):
+                i = self._speed_index(omega)
+                nu_lo, nu_hi = self._blend(self._nu, k, fw, i)
+                eta_lo, eta_hi = self._blend(self._eta, k, fw, i)
+                cell = (grid[i], grid[i + 1], i, nu_lo, nu_hi, eta_lo, eta_hi)
+            lo, hi, i, nu_lo, nu_hi, eta_lo, eta_hi = cell
+            f = (omega - lo) / (hi - lo)
+            if f > 1.0:
+                f = 1.0
+            sep_lo, sep_hi = self._blend(self._sep, k, fw, i)
+            s.separator_force_n = sep_lo + f * (sep_hi - sep_lo)
+            valid = self._valid
+            s.solution_exists = valid[k][i] and valid[k][i + 1] and valid[k + 1][i] and valid[k + 1][i + 1]
             if locked:
-                s.heat_rate_w = self._locked_values(k, fw, sync)[1]
+                s.heat_rate_w = 0.0          # locked at constant speed: the lossless all-rolling state
                 s.contact_heat_rate_w = 0.0
                 s.stalled = False
             else:
-                s.heat_rate_w = max(self._value(self._eta, k, fw, omega), 0.0) * drive * omega
+                eta = eta_lo + f * (eta_hi - eta_lo)
+                s.heat_rate_w = (eta if eta > 0.0 else 0.0) * drive * omega
                 s.contact_heat_rate_w = drive * abs(sync - omega)
-                s.stalled = omega < sync and self._value(self._nu, k, fw, omega) <= STALL_NU
+                s.stalled = omega < sync and nu_lo + f * (nu_hi - nu_lo) <= STALL_NU
         else:
             s.separator_force_n = 0.0
             s.solution_exists = True
@@ -373,32 +388,90 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
            samples: int = 1000, initial_speed_rad_s: float = 0.0) -> SpinupResult:
     """Spin the race up from ``initial_speed`` under constant ``force_n`` (N) towards ``sync_speed`` (rad/s).
 
-    ``energy_dissipated_j`` is the heat generated inside the bearing over ``duration_s``; the stall speed is
-    reported when the race settles below sync (nu <= STALL_NU) or is predicted to.
+    With constant inputs the piecewise-exact solution is found once: the times at which the race crosses the map's
+    speed cells (dOmega/dt = a + b Omega in each), up to sync (then locked) or to the cell where dOmega/dt reaches
+    zero (the stall). The ``samples + 1`` outputs are then evaluated in closed form, vectorised; the result equals
+    stepping :class:`BearingTransient` (tested). ``energy_dissipated_j`` is the heat generated inside the bearing over
+    ``duration_s`` (trapezoidal over a fine grid of the exact solution); the stall speed is reported when the race
+    settles below sync.
     """
-    sim = BearingTransient(accel_map, initial_speed_rad_s)
-    dt = duration_s / samples
-    first = accel_map.lookup(max(initial_speed_rad_s, 1.0), force_n)
-    rows = [(0.0, initial_speed_rad_s, first.heat_rate_w, sim.drive_per_newton * force_n * sync_speed_rad_s,
-             first.acceleration_rad_s2)]
-    append = rows.append
-    advance = sim.advance
+    if not (force_n > 0 and sync_speed_rad_s > 0 and duration_s > 0 and samples >= 1):
+        raise ValueError("spinup needs force_n > 0, sync_speed_rad_s > 0, duration_s > 0, samples >= 1")
+    params = accel_map.params
+    tables = _list_tables(accel_map)
+    k, fw = BearingTransient._force_index_of(tables["forces"], force_n)
+    grid = np.asarray(tables["grid"])
+    nu = np.asarray(tables["nu"][k]) + fw * (np.asarray(tables["nu"][k + 1]) - np.asarray(tables["nu"][k]))
+    eta = np.asarray(tables["eta"][k]) + fw * (np.asarray(tables["eta"][k + 1]) - np.asarray(tables["eta"][k]))
+    scale = params.max_acceleration(force_n)
+    drive = params.rotor_race_friction * params.bore_radius_m * force_n
+    sync = float(sync_speed_rad_s)
+    # --- segments of the exact solution: (start time, start speed, a, b) ---------------------------------------
+    t_start, w_start, seg_a, seg_b, seg_locked = [], [], [], [], []
+    t, omega = 0.0, float(initial_speed_rad_s)
     time_to_sync = None
-    for _ in range(samples):
-        st = advance(dt, force_n, sync_speed_rad_s)
-        append((st.time_s, st.race_speed_rad_s, st.heat_rate_w, st.contact_heat_rate_w, st.race_acceleration_rad_s2))
-        if time_to_sync is None and st.locked:
-            prediction = predict(accel_map, force_n, rows[-2][1], sync_speed_rad_s)
-            time_to_sync = rows[-2][0] + (prediction.time_to_sync_s or 0.0)
-    t, w, q, qc, acc = (np.array(column) for column in zip(*rows))
-    final = sim.state
     stall = None
-    if not final.locked:
-        stall = accel_map.stall_speed(force_n, max(initial_speed_rad_s, 1.0), sync_speed_rad_s)
-    return SpinupResult(reached_sync=final.locked, final_speed_rad_s=final.race_speed_rad_s,
-                        time_to_sync_s=time_to_sync, stall_speed_rad_s=stall, peak_heat_rate_w=float(np.max(q)),
-                        energy_dissipated_j=final.heat_energy_j, time_s=t, race_speed_rad_s=w, heat_rate_w=q,
-                        contact_heat_rate_w=qc, acceleration_rad_s2=acc)
+    for _ in range(4 * len(grid) + 4):
+        if omega >= sync:
+            t_start.append(t), w_start.append(sync), seg_a.append(0.0), seg_b.append(0.0), seg_locked.append(True)
+            time_to_sync = t
+            break
+        i = int(min(max(np.searchsorted(grid, omega, side="right") - 1, 0), len(grid) - 2))
+        lo, hi = grid[i], grid[i + 1]
+        slope = (nu[i + 1] - nu[i]) / (hi - lo)
+        a, b = scale * (nu[i] - slope * lo), scale * slope
+        if omega >= grid[-1]:
+            a, b = scale * nu[-1], 0.0
+        rate = a + b * omega
+        t_start.append(t), w_start.append(omega), seg_a.append(a), seg_b.append(b), seg_locked.append(False)
+        if rate <= 0.0:
+            stall = omega if b == 0.0 or rate == 0.0 else None
+            if stall is None:      # decelerating: the zero of a + b Omega below, or the cell below
+                target = lo if lo < omega else (grid[i - 1] if i > 0 else 0.0)
+                zero = -a / b if b != 0.0 else -math.inf
+                if zero >= target:
+                    stall = zero
+                    break
+                dt = _time_to(omega, target, a, b)
+                if not math.isfinite(dt):
+                    stall = omega
+                    break
+                t, omega = t + dt, target
+                continue
+            break
+        target = sync if omega >= grid[-1] else min(hi if hi > omega else grid[min(i + 2, len(grid) - 1)], sync)
+        dt = _time_to(omega, target, a, b)
+        if not math.isfinite(dt):       # the zero of a + b Omega lies in this cell: the stall
+            stall = -a / b
+            break
+        t, omega = t + dt, target
+    t_start = np.asarray(t_start)
+    # --- evaluate at the output times and on a fine grid for the energy ------------------------------------------
+    def state_at(times):
+        seg = np.clip(np.searchsorted(t_start, times, side="right") - 1, 0, len(t_start) - 1)
+        tau = times - t_start[seg]
+        w0, a, b = np.asarray(w_start)[seg], np.asarray(seg_a)[seg], np.asarray(seg_b)[seg]
+        locked = np.asarray(seg_locked)[seg]
+        rate0 = a + b * w0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            growth = np.where(np.abs(b * tau) < 1e-8, tau, np.expm1(b * tau) / np.where(b == 0.0, 1.0, b))
+        w = w0 + rate0 * growth
+        acc = a + b * w
+        heat = np.where(locked, 0.0, np.maximum(np.interp(w, grid, eta), 0.0) * drive * w)
+        contact = np.where(locked, 0.0, drive * np.abs(sync - w))
+        return w, acc, heat, contact
+    times = np.linspace(0.0, duration_s, samples + 1)
+    w, acc, heat, contact = state_at(times)
+    fine = np.linspace(0.0, duration_s, max(4 * samples, 4000) + 1)
+    energy = float(np.trapezoid(state_at(fine)[2], fine))
+    reached = bool(time_to_sync is not None and time_to_sync <= duration_s)
+    if reached:
+        stall = None
+    return SpinupResult(reached_sync=reached, final_speed_rad_s=float(w[-1]),
+                        time_to_sync_s=time_to_sync if reached else None,
+                        stall_speed_rad_s=None if stall is None else float(stall),
+                        peak_heat_rate_w=float(np.max(heat)), energy_dissipated_j=energy, time_s=times,
+                        race_speed_rad_s=w, heat_rate_w=heat, contact_heat_rate_w=contact, acceleration_rad_s2=acc)
 
 
 @dataclass
