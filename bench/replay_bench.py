@@ -22,7 +22,6 @@ import argparse
 import json
 import os
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -83,7 +82,8 @@ class Pinger:
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.msg = WrenchStamped()
-        self.pubs = {ns: self.node.create_publisher(WrenchStamped, f'{ns}/rotor/contact_force', 10) for ns in namespaces}
+        self.pubs = {ns: self.node.create_publisher(WrenchStamped, f'{ns}/rotor/contact_force', 10)
+                     for ns in namespaces}
         self.speed = {ns: self.node.create_publisher(Float64, f'{ns}/rotor/speed', 10) for ns in namespaces}
         self.got = {ns: 0 for ns in namespaces}
         self.t_recv = None
@@ -225,7 +225,6 @@ def main(argv=None) -> int:
         print(f'{k:<{width}}  {v:.4g}' if isinstance(v, float) else f'{k:<{width}}  {v}')
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + '\n')
-    _ = statistics
     return 0
 
 

@@ -145,7 +145,18 @@ def run_reference_section() -> dict:
     return run_reference()["reference"]
 
 
-SECTIONS = {"model": run_model, "reference": run_reference_section}
+def run_node_section() -> dict:
+    from node_bench import run as run_node
+    return run_node()["node"]
+
+
+def run_replay_section() -> dict:
+    from replay_bench import run as run_replay
+    return run_replay()["replay"]
+
+
+SECTIONS = {"model": run_model, "node": run_node_section, "replay": run_replay_section,
+            "reference": run_reference_section}
 
 
 def main(argv=None) -> int:

@@ -40,6 +40,16 @@ def ros_context(ros_domain):
             rclpy.shutdown(context=context)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _recordings_in_a_temporary_directory(tmp_path_factory):
+    """Nodes started by the tests record into a session temp dir, not the checkout's runs/ (tests that check
+    recording set log_dir themselves)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("BEARING_ROS_LOG_DIR", str(tmp_path_factory.mktemp("runs")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(scope="session")
 def model_maps():
     """Acceleration maps of bearings A-D (built once, cached on disk under BEARING_ROS_CACHE_DIR)."""

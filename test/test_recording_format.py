@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import re
-import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,8 +29,8 @@ def _write_sample(path, n=300, flush_period_s=0.5, background=True):
     t0 = 1_797_000_000_000_000_000
     for k in range(n):
         t = t0 + k * 1_000_000
-        w.write(handles[T.resolve(NS, T.CONTACT_FORCE)], cdr.wrench_stamped(t - 5000, 100.0 * k, -50.0, frame_id='rotor'),
-                t, t - 5000)
+        force = cdr.wrench_stamped(t - 5000, 100.0 * k, -50.0, frame_id='rotor')
+        w.write(handles[T.resolve(NS, T.CONTACT_FORCE)], force, t, t - 5000)
         w.write(handles[T.resolve(NS, T.ROTOR_SPEED)], cdr.float64(3000.0 - k), t + 10)
         w.write(handles[T.resolve(NS, T.STATE)], cdr.joint_state(t + 20, T.JOINT_NAMES, [0.1, 0.2], [k, k * 0.4],
                                                                    [1.5, 0.0]), t + 20, t + 20)
@@ -155,24 +155,28 @@ def test_schema_text_is_rosbag2s_concatenation():
     assert msgdefs.full_text('std_msgs/msg/Float64') == msgdefs.msg_text('std_msgs/msg/Float64')
 
 
-def test_type_hashes_are_rclpys():
-    """The hash read from share/<pkg>/msg/<Type>.json is the one rclpy's type support carries."""
-    pytest.importorskip('rclpy')
+@pytest.mark.ros
+def test_type_hashes_are_the_graphs(ros_context):
+    """The hash read from share/<pkg>/msg/<Type>.json is the one rmw reports for a publisher of the type."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
-    from rclpy.type_hash import TypeHash
-    for msg_type, name in ((WrenchStamped, 'geometry_msgs/msg/WrenchStamped'),
-                           (JointState, 'sensor_msgs/msg/JointState')):
-        ours = msgdefs.type_hash(name)
-        theirs = getattr(msg_type, '_TYPE_SUPPORT', None)
-        assert ours.startswith('RIHS01_') and len(ours) == 7 + 64
-        if theirs is not None and hasattr(msg_type, 'get_type_description_hash'):
-            assert str(TypeHash(msg_type.get_type_description_hash())) == ours
+    from std_msgs.msg import Bool, Float64
+
+    node = rclpy.create_node('hashes', context=ros_context)
+    try:
+        for k, (msg_type, name) in enumerate(((WrenchStamped, T.WRENCH_STAMPED), (Float64, T.FLOAT64), (Bool, T.BOOL),
+                                              (JointState, T.JOINT_STATE), (DiagnosticArray, T.DIAGNOSTIC_ARRAY))):
+            node.create_publisher(msg_type, f'/hash_{k}', 10)
+            (info,) = node.get_publishers_info_by_topic(f'/hash_{k}')
+            assert msgdefs.type_hash(name) == str(info.topic_type_hash) and info.topic_type == name
+    finally:
+        node.destroy_node()
 
 
 def test_cdr_encoders_match_rclpy():
-    pytest.importorskip('rclpy')
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
@@ -197,7 +201,6 @@ def test_cdr_encoders_match_rclpy():
     assert len(serialize_message(ref_w)) == len(cdr.wrench_stamped(0, 0.0, 0.0, frame_id='abc'))
     st, fx, fy = cdr.read_wrench_stamped(serialize_message(w))
     assert (st, fx, fy) == (5_000_000_007, 1.5, -2.5)
-    _ = DiagnosticStatus, KeyValue
 
 
 def test_qos_yaml_is_yaml_cpp_block_style():
@@ -255,8 +258,11 @@ def test_writer_flushes_while_running(tmp_path):
         w.write(topic, cdr.float64(float(k)), 1_000 + k)
     wait_for(lambda: open_recording(path).message_count == 50, 3.0, what='the first flush')
     assert open_recording(path).truncated
+    w.queue_metadata('bearing_ros_parameters', {'changes': '{"bearing": "C"}'})    # written by the flusher
+    wait_for(lambda: 'bearing_ros_parameters' in open_recording(path).metadata, 3.0, what='the queued metadata')
     w.close()
-    assert not open_recording(path).truncated
+    rec = open_recording(path)
+    assert not rec.truncated and rec.metadata['bearing_ros_parameters']['changes'] == '{"bearing": "C"}'
 
 
 def test_write_failure_is_reported_not_raised(tmp_path):
@@ -307,7 +313,6 @@ def test_message_index_lets_the_reader_skip_other_topics(sample):
     rec = open_recording(sample, topic_suffixes=[T.ROTOR_SPEED])
     assert rec.message_count == 300 and len(rec.messages(T.resolve(NS, T.ROTOR_SPEED))) == 300
     assert rec.topics[T.resolve(NS, T.STATE)].message_count == 0      # known from the channel, not read
-    _ = struct
 
 
 def test_disk_full_during_a_run_is_reported_not_raised(tmp_path):
@@ -336,7 +341,8 @@ def test_disk_full_during_a_run_is_reported_not_raised(tmp_path):
         assert w.close() == w.error and errors == [w.error]
         print(w.error)
     ''')
-    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=60,
-                         env=dict(os.environ, PYTHONPATH=os.pathsep.join([str(os.getcwd()), os.environ.get('PYTHONPATH', '')])))
+    repo = str(Path(__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([repo, os.environ.get('PYTHONPATH', '')]))
+    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 0, out.stderr
     assert 'File too large' in out.stdout

@@ -287,5 +287,11 @@ def test_record_can_be_switched_at_run_time(ros_context, recorded_node, tmp_path
     assert node.set_parameters([Parameter('log_dir', value=str(tmp_path / 'b')),
                                 Parameter('record', value=True)])[0].successful
     assert rec.path is not None and rec.path.parent == tmp_path / 'b' and rec.recording
+    assert node.set_parameters([Parameter('publish_rate', value=200.0)])[0].successful
     recorded_node.stop(node)
-    assert not open_recording(rec.path).truncated
+    second = open_recording(rec.path)
+    assert not second.truncated
+    import json
+    change = second.metadata['bearing_ros_parameters']                  # run-time changes are noted
+    assert json.loads(change['changes']) == {'publish_rate': 200.0}
+    assert json.loads(change['settings'])['publish_rate'] == 200.0

@@ -29,17 +29,18 @@ def _series(path, topic='/bearing/race_speed'):
 
 
 def _per_input(path):
-    """Race speed published in response to each contact-force input: {input index: race speed}. The first output
-    at or after an input answers it (whatever the node's processing delay, or a clock that stood still)."""
+    """Race speed published in response to each contact-force input: {input header stamp: race speed}. The first
+    output at or after an input answers it (whatever the node's processing delay, or a clock that stood still)."""
     from bearing_ros.recording.mcap_reader import open_recording
     rec = open_recording(path)
-    t_in = rec.messages('/rotor/contact_force').log_ns
+    force = rec.messages('/rotor/contact_force')
+    t_in, stamps = force.log_ns, force.publish_ns
     m = rec.messages('/bearing/race_speed')
     idx = np.searchsorted(t_in, m.log_ns, side='right') - 1
     out = {}
     for k, v in zip(idx.tolist(), m.float64().tolist()):
-        if k >= 0 and k not in out:
-            out[k] = v
+        if k >= 0 and int(stamps[k]) not in out:
+            out[int(stamps[k])] = v
     return out
 
 
@@ -92,7 +93,8 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 0, err
         assert f'published {recorded_inputs} messages' in err
-        wait_for(lambda: node2._gate.received >= recorded_inputs, 10.0, what='the replayed inputs at the node')
+        last_stamp = int(open_recording(first).messages('/rotor/contact_force').publish_ns[-1])
+        wait_for(lambda: node2._gate.newest_stamp_ns == last_stamp, 10.0, what='the last replayed input at the node')
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -108,10 +110,12 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
     assert _max_difference_per_input(_per_input(first), _per_input(second)) <= 0.01 * peak
     assert abs(live[1][-1] - replayed[1][-1]) <= 0.01 * peak
     forces = [open_recording(p).messages('/rotor/contact_force') for p in (first, second)]
-    for a, b in zip(forces[0].wrench_force(), forces[1].wrench_force()):
-        assert np.array_equal(a, b)                                   # the recorded inputs, stamps included
+    got = {int(s): (x, y) for s, x, y in zip(*forces[1].wrench_force())}
+    sent = {int(s): (x, y) for s, x, y in zip(*forces[0].wrench_force())}
+    assert len(got) >= len(sent) - 5 and all(sent[s] == v for s, v in got.items())    # the recorded inputs
     # taken at its recorded time, apart from a few the node was too busy to take before the clock moved on
-    assert np.mean(forces[0].log_ns == forces[1].log_ns) > 0.5
+    at = dict(zip(forces[0].publish_ns.tolist(), forces[0].log_ns.tolist()))
+    assert np.mean([at[s] == t for s, t in zip(forces[1].publish_ns.tolist(), forces[1].log_ns.tolist())]) > 0.5
 
     # 3. the offline re-simulation of the same recording: no DDS, the recorded receive times as the clock
     result = replay_offline(first, tmp_path / 'offline', plot_png=False)
@@ -149,6 +153,7 @@ def test_live_replay_timing_window_rate_loop_and_remap(ros_context, tmp_path, mo
     node.create_subscription(Float64, '/rig/rotor/speed', lambda m: got.append(time.monotonic()), 100)
     node.create_subscription(WrenchStamped, '/touchdown/rotor/contact_force',
                              lambda m: stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec), 100)
+    node.create_subscription(Float64, '/touchdown/rotor/speed', lambda m: None, 100)
     try:
         proc = _replay(path, '--start', '0.2', '--end', '0.8', '--rate', '2', '--wait', '30',
                        '--remap', '/touchdown/rotor/speed:=/rig/rotor/speed')

@@ -33,6 +33,8 @@ from pathlib import Path
 EXIT_BAD_INPUT = 2
 #: with --clock, how long before a message /clock is set to its time (wall s)
 CLOCK_LEAD_S = 0.002
+#: after the subscribers are found, before the first message (s)
+SETTLE_S = 0.3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -194,6 +196,12 @@ def live(args) -> int:
     missing = [p.topic_name for p in waited if not p.get_subscription_count()]
     if missing:
         print(f'bearing_replay: no subscriber yet on {", ".join(missing)}; playing anyway', file=sys.stderr)
+    elif args.wait > 0:
+        # the publisher sees a subscriber before that subscriber has matched the publisher; a best-effort
+        # subscriber (bearing_node's) would lose the first messages
+        settle = time.monotonic() + SETTLE_S
+        while not stop['now'] and time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.02)
     is_stamped = [t == T.WRENCH_STAMPED for _, t, _ in channels]
     first, last = events[0][0], events[-1][0]
     span = last - first

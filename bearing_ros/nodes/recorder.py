@@ -135,6 +135,7 @@ class NodeRecorder:
         self.path: Path | None = None
         self.files: list[Path] = []
         self._clock = node.get_clock()
+        self._pending_change = None
         self._sim_time = False
         for name, (default, unit, description) in PARAMETERS.items():
             if name == 'log_dir':
@@ -218,6 +219,8 @@ class NodeRecorder:
         return path
 
     def stop(self) -> None:
+        if self._pending_change is not None and self._writer is not None:
+            self._note_change()
         writer, self._writer = self._writer, None
         for entry in self._entries:
             entry.handle = None
@@ -264,6 +267,8 @@ class NodeRecorder:
                 s = msg.header.stamp
                 stamp = s.sec * 1_000_000_000 + s.nanosec
             self._writer.write(topic, serialize_message(msg), t_ns, stamp)
+            if self._pending_change is not None:
+                self._note_change()
         except Exception as exc:  # noqa: BLE001 - never into the node's callback
             self._set_error(f'recording {entry.name} failed: {exc}')
             self.stop()
@@ -343,10 +348,13 @@ class NodeRecorder:
                 self._error = None
         others = [p for p in parameters if p.name not in PARAMETERS and p.name != 'use_sim_time']
         if others and self._writer is not None:
-            try:
-                self._writer.add_metadata('bearing_ros_parameters', {
-                    'time_ns': str(self._now()),
-                    'changes': json.dumps({p.name: p.value for p in others}, default=str, sort_keys=True),
-                    **{k: v for k, v in self._metadata().items() if k in ('bearing', 'settings')}})
-            except Exception:  # noqa: BLE001
-                pass
+            # noted with the next recorded message: rclpy runs this callback before the node's own (which applies
+            # the change), and the note carries the bearing and settings as they are after it
+            self._pending_change = (self._now(), json.dumps({p.name: p.value for p in others}, default=str,
+                                                            sort_keys=True))
+
+    def _note_change(self) -> None:
+        (t_ns, changes), self._pending_change = self._pending_change, None
+        meta = self._metadata()
+        self._writer.queue_metadata('bearing_ros_parameters', {
+            'time_ns': str(t_ns), 'changes': changes, **{k: meta[k] for k in ('bearing', 'settings') if k in meta}})

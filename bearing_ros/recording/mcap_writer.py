@@ -156,6 +156,8 @@ class McapWriter:
         self._channel_counts: dict[int, int] = {}
         self._start_time: int | None = None
         self._end_time: int | None = None
+        self._emitted_schemas: set[int] = set()
+        self._queued_metadata: list[tuple[str, dict]] = []
         self._new_chunk()
         self._compressor = None
         if compression == 'zstd':
@@ -310,8 +312,6 @@ class McapWriter:
         self._cstart = 2 ** 64 - 1
         self._cend = 0
         self._cmessages = 0
-        if not hasattr(self, '_emitted_schemas'):
-            self._emitted_schemas: set[int] = set()
 
     def _take_chunk(self):                              # under self._lock
         if not self._buf:
@@ -392,13 +392,26 @@ class McapWriter:
                 except OSError as exc:
                     self._fail(exc)
 
+    def queue_metadata(self, name: str, values: Mapping[str, str]) -> None:
+        """A metadata record written with the next flush (by the flusher thread: no file access here)."""
+        with self._lock:
+            self._queued_metadata.append((name, {str(k): str(v) for k, v in values.items()}))
+
     def flush(self) -> None:
         """Close the chunk in progress and write it to the OS (done every flush_period_s by the thread)."""
         with self._lock:
             chunk = self._take_chunk()
+            queued, self._queued_metadata = self._queued_metadata, []
         with self._file_lock:
             if chunk is not None:
                 self._write_chunk(chunk)
+            if queued and self.error is None and self._file is not None:
+                try:
+                    for name, values in queued:
+                        self._write_metadata(name, values)
+                    self._file.flush()
+                except OSError as exc:
+                    self._fail(exc)
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -452,6 +465,7 @@ class McapWriter:
                 if not topic.emitted:
                     self._emit_channel(topic)
             chunk = self._take_chunk()
+            queued, self._queued_metadata = self._queued_metadata, []
         self._stop.set()
         self._wake.set()
         if self._thread is not None and self._thread is not threading.current_thread():
@@ -461,6 +475,8 @@ class McapWriter:
                 self._write_chunk(chunk)
             if self.error is None and self._file is not None:
                 try:
+                    for name, values in queued:
+                        self._write_metadata(name, values)
                     self._write_metadata('rosbag2', self.rosbag2_metadata())
                     self._finish()
                 except OSError as exc:

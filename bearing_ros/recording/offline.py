@@ -27,7 +27,7 @@ import numpy as np
 from . import cdr, topics as T
 from .mcap_reader import Recording, RecordingError, open_recording
 from .mcap_writer import McapWriter
-from .resim import Inputs, Outputs, Resimulator, Summary
+from .resim import Inputs, Outputs, Resimulator
 
 _JS_TEMPLATE = cdr.joint_state(0, T.JOINT_NAMES, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
 # byte offsets in that payload: stamp sec/nsec, then position, velocity, effort (2 doubles each)
@@ -229,22 +229,24 @@ class ProgressBar:
         self.stream.flush()
 
 
-def _answer_difference(inputs: Inputs, tr, vr, outputs: Outputs) -> float | None:
-    """Largest |recorded - re-simulated| race speed over the answers to the contact-force inputs: for each input
-    the first output at or after it, in each run (the live node answers after its processing delay, so comparing
-    at equal times would measure that delay times the race acceleration)."""
-    t_in = inputs.force_t if len(inputs.force_t) else inputs.speed_t
-    if not len(t_in) or not len(tr) or not len(outputs.t):
+#: a live output shows the model at some moment of the last ANSWER_WINDOW_NS before it was recorded (the node's
+#: processing, its rate limit on outputs, its sub-step grid)
+ANSWER_WINDOW_NS = 2_000_000
+
+
+def _difference_within(tr, vr, outputs: Outputs, window_ns: int = ANSWER_WINDOW_NS) -> float | None:
+    """Largest distance of a recorded race speed from the re-simulated race speed over the window before it."""
+    if not len(tr) or not len(outputs.t):
         return None
-
-    def answers(t_out, v_out):
-        k = np.searchsorted(t_in, t_out, side='right') - 1
-        first = np.r_[True, k[1:] != k[:-1]] & (k >= 0)
-        return dict(zip(k[first].tolist(), np.asarray(v_out)[first].tolist()))
-
-    a, b = answers(np.asarray(tr), vr), answers(outputs.t, outputs.race_speed)
-    common = [k for k in a if k in b]
-    return max(abs(a[k] - b[k]) for k in common) if common else None
+    tr = np.asarray(tr, np.int64)
+    ts, vs = outputs.t, outputs.race_speed
+    inside = (tr >= ts[0] + window_ns) & (tr <= ts[-1])
+    if not np.any(inside):
+        return None
+    tr, vr = tr[inside], np.asarray(vr)[inside]
+    a, b = np.interp(tr - window_ns, ts, vs), np.interp(tr, ts, vs)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    return float(np.max(np.maximum(0.0, np.maximum(vr - hi, lo - vr))))
 
 
 def _finite(x):
@@ -331,7 +333,7 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     if 'race_speed' in recorded:
         tr, vr = recorded['race_speed']
         result['recorded_final_race_speed'] = float(vr[-1])
-        result['max_race_speed_difference'] = _answer_difference(inputs, tr, vr, outputs)
+        result['max_race_speed_difference'] = _difference_within(tr, vr, outputs)
     if 'heat_rate' in recorded:
         result['recorded_peak_heat_rate'] = float(np.max(recorded['heat_rate'][1]))
     if 'whirl_risk' in recorded:

@@ -1,6 +1,6 @@
 """Recordings made without DDS: the touchdown scenario's inputs, the node's outputs from the re-simulation, all
-written by the recorder's writer with the node's topics (ROS-free). For tests and the benchmark, and the fallback
-for the shipped example when it cannot be recorded through a running node::
+written by the recorder's writer with the node's topics (ROS-free). For the tests and the benchmark (the shipped
+example, examples/touchdown_a.mcap, is a real recording of ``make run``; see examples/README.md)::
 
     python -m bearing_ros.recording.synthetic OUT.mcap [--bearing A] [--rate 1000] [--duration 4] [--inputs-only]
 """
