@@ -10,7 +10,7 @@ from bearing_ros.model import accel_map as accel_map_module
 from bearing_ros.model.accel_map import build_map
 from bearing_ros.model.parameters import preset
 from bearing_ros.model.quasi_static import QuasiStaticSolver
-from bearing_ros.model.traction import DryTraction, EhlTraction, race_traction
+from bearing_ros.model.traction import DryTraction, EhlTraction
 from bearing_ros.model.transient import BearingTransient, predict
 
 
@@ -173,7 +173,7 @@ def test_spinup_equals_stepping_the_transient(model_maps, name, force):
     amap = model_maps[name]
     result = spinup(amap, force, 3000.0, 0.5, samples=500)
     sim = BearingTransient(amap)
-    speeds, heat_j = [0.0], 0.0
+    speeds = [0.0]
     for _ in range(500):
         state = sim.advance(0.001, force, 3000.0)
         speeds.append(state.race_speed_rad_s)

@@ -272,7 +272,6 @@ def _summary(params, scenario, sent, rec, diag, a, node_code) -> tuple[str, bool
     reached = next((t for t, w in during if w >= 0.98 * sync), None)
     at_lift = max((x for x in speeds if x[0] <= scenario.lift_off), default=(math.nan, math.nan), key=lambda x: x[0])
     final = _last([x for x in speeds if x[0] <= scenario.end])
-    risk_times = [t for t, r in rec['whirl_risk'] if r]
     onset = next((t for t, r in rec['whirl_risk'] if r and t >= scenario.contact_start), None)
     cleared = next((t for t, r in rec['whirl_risk'] if not r and onset is not None and t > onset), None)
     peak_heat = max((x for _, x in rec['heat_rate']), default=math.nan)

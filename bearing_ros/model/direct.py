@@ -207,7 +207,7 @@ class DirectModel:
         return full * x, -full / band
 
     def _contacts_full(self, psi, o, w):
-        n, Rp, r = self.n, self.Rp, self.r
+        Rp, r = self.Rp, self.r
         ahead = self._ahead
         psi_n = psi[ahead]
         o_n = o[ahead]

@@ -24,7 +24,7 @@ sync, from the map row before it happens.
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,32 +67,92 @@ class TransientState:
 def predict(accel_map: AccelerationMap, force_n: float, speed_rad_s: float, sync_speed_rad_s: float) -> Prediction:
     """Integrate dt = dOmega / Omega_dot along the map row at ``force_n`` from ``speed`` to ``sync`` (both rad/s).
 
-    Returns the stall speed (where Omega_dot falls to 0 first) or the time to sync, s.
+    Returns the stall speed (the first speed where Omega_dot falls to 0, as :meth:`AccelerationMap.stall_speed`) or
+    the time to sync, s.
     """
-    if force_n <= 0.0 or speed_rad_s >= sync_speed_rad_s:
-        return Prediction(None, 0.0 if speed_rad_s >= sync_speed_rad_s and force_n > 0 else None)
-    stall = accel_map.stall_speed(force_n, speed_rad_s, sync_speed_rad_s)
-    if stall is not None:
-        return Prediction(stall, None)
-    speeds, nu, _ = accel_map.row(force_n)
-    scale = accel_map.params.max_acceleration(force_n)
-    grid = np.concatenate([[0.0], speeds, [max(sync_speed_rad_s, speeds[-1]) + 1.0]])
-    values = np.concatenate([[nu[0]], nu, [nu[-1]]])
-    total = 0.0
-    omega = speed_rad_s
-    i = max(int(np.searchsorted(grid, omega, side="right")) - 1, 0)
-    while omega < sync_speed_rad_s and i < len(grid) - 1:
-        upper = min(grid[i + 1], sync_speed_rad_s)
-        slope = (values[i + 1] - values[i]) / (grid[i + 1] - grid[i])
-        a = scale * (values[i] - slope * grid[i])
-        b = scale * slope
-        dt = _time_to(omega, upper, a, b)
-        if not math.isfinite(dt):
-            return Prediction(omega, None)
-        total += dt
-        omega = upper
-        i += 1
-    return Prediction(None, total)
+    predictor = getattr(accel_map, "_row_predictor", None)
+    if predictor is None:
+        predictor = accel_map._row_predictor = _RowPredictor(accel_map)
+    return predictor(force_n, speed_rad_s, sync_speed_rad_s)
+
+
+class _RowPredictor:
+    """:func:`predict` for one map, on Python lists: the map row is interpolated lazily, only where the integration
+    looks (built once per map)."""
+
+    def __init__(self, amap):
+        self.speeds = amap.speeds.tolist()
+        self.forces = amap.forces.tolist()
+        self.nu = amap.nu_filled.tolist()
+        self.params = amap.params
+
+    def _weights(self, force):
+        forces = self.forces
+        if force <= forces[0]:
+            return 0, 0.0
+        if force >= forces[-1]:
+            return len(forces) - 2, 1.0
+        k = bisect_right(forces, force) - 1
+        return k, (force - forces[k]) / (forces[k + 1] - forces[k])
+
+    def __call__(self, force_n, speed_rad_s, sync_speed_rad_s):
+        if force_n <= 0.0 or speed_rad_s >= sync_speed_rad_s:
+            return Prediction(None, 0.0 if speed_rad_s >= sync_speed_rad_s and force_n > 0 else None)
+        k, fw = self._weights(force_n)
+        lo_row, hi_row = self.nu[k], self.nu[k + 1]
+        speeds = self.speeds
+        n = len(speeds)
+
+        def nu(i):
+            a = lo_row[i]
+            return a + fw * (hi_row[i] - a)
+
+        # accel_map.stall_speed
+        start = max(speed_rad_s, speeds[0])
+        i0 = bisect_left(speeds, start)
+        sync = sync_speed_rad_s
+        for i in range(max(i0, 1), n):
+            if speeds[i - 1] >= sync:
+                break
+            b = nu(i)
+            if b <= 0.0:
+                a = nu(i - 1)
+                s = speeds[i - 1] + (speeds[i] - speeds[i - 1]) * (a / (a - b) if a != b else 0.0)
+                if s < start:
+                    return Prediction(start, None)
+                if s < sync:
+                    return Prediction(float(s), None)
+                break
+        # the time-to-sync integration of transient.predict, grid [0, speeds..., max(sync, top) + 1]
+        scale = self.params.max_acceleration(force_n)
+        top = max(sync, speeds[-1]) + 1.0
+
+        def grid(j):
+            return 0.0 if j == 0 else (speeds[j - 1] if j <= n else top)
+
+        def value(j):
+            return nu(0) if j == 0 else (nu(j - 1) if j <= n else nu(n - 1))
+
+        total = 0.0
+        omega = speed_rad_s
+        if omega < 0.0:
+            i = 0
+        else:
+            i = max(bisect_right(speeds, omega), 0)     # searchsorted(grid, omega, 'right') - 1
+        while omega < sync and i < n + 1:
+            g0, g1 = grid(i), grid(i + 1)
+            v0, v1 = value(i), value(i + 1)
+            upper = min(g1, sync)
+            slope = (v1 - v0) / (g1 - g0)
+            a = scale * (v0 - slope * g0)
+            b = scale * slope
+            dt = _time_to(omega, upper, a, b)
+            if not math.isfinite(dt):
+                return Prediction(omega, None)
+            total += dt
+            omega = upper
+            i += 1
+        return Prediction(None, total)
 
 
 def _time_to(start, target, a, b):

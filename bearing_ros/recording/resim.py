@@ -19,14 +19,14 @@ Outputs are published as the node publishes them: after an input (``publish_on_i
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
-from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from bearing_ros.model.transient import BearingTransient, Prediction, _time_to, predict
+from bearing_ros.model.transient import BearingTransient, predict
 from bearing_ros.nodes.monitor import (InputGate, NodeSettings, Predictor, WhirlMonitor, diagnostic_level, fault_text,
                                        fmt, LEVEL_NAMES)
 
@@ -106,116 +106,6 @@ class Summary:
     realtime_factor: float = 0.0
 
 
-class FastPredict:
-    """``transient.predict`` for one map on Python lists (the same arithmetic, about 5 times faster: the map row is
-    interpolated lazily, only where the integration looks). Checked against ``transient.predict`` when built; if
-    any answer differs (the model changed), :func:`make_predict` returns the model's own function instead."""
-
-    def __init__(self, amap):
-        self.speeds = amap.speeds.tolist()
-        self.forces = amap.forces.tolist()
-        self.nu = amap.nu_filled.tolist()
-        self.params = amap.params
-
-    def _weights(self, force):
-        forces = self.forces
-        if force <= forces[0]:
-            return 0, 0.0
-        if force >= forces[-1]:
-            return len(forces) - 2, 1.0
-        k = bisect_right(forces, force) - 1
-        return k, (force - forces[k]) / (forces[k + 1] - forces[k])
-
-    def __call__(self, force_n, speed_rad_s, sync_speed_rad_s):
-        if force_n <= 0.0 or speed_rad_s >= sync_speed_rad_s:
-            return Prediction(None, 0.0 if speed_rad_s >= sync_speed_rad_s and force_n > 0 else None)
-        k, fw = self._weights(force_n)
-        lo_row, hi_row = self.nu[k], self.nu[k + 1]
-        speeds = self.speeds
-        n = len(speeds)
-
-        def nu(i):
-            a = lo_row[i]
-            return a + fw * (hi_row[i] - a)
-
-        # accel_map.stall_speed
-        start = max(speed_rad_s, speeds[0])
-        i0 = bisect_left(speeds, start)
-        sync = sync_speed_rad_s
-        for i in range(max(i0, 1), n):
-            if speeds[i - 1] >= sync:
-                break
-            b = nu(i)
-            if b <= 0.0:
-                a = nu(i - 1)
-                s = speeds[i - 1] + (speeds[i] - speeds[i - 1]) * (a / (a - b) if a != b else 0.0)
-                if s < start:
-                    return Prediction(start, None)
-                if s < sync:
-                    return Prediction(float(s), None)
-                break
-        # the time-to-sync integration of transient.predict, grid [0, speeds..., max(sync, top) + 1]
-        scale = self.params.max_acceleration(force_n)
-        top = max(sync, speeds[-1]) + 1.0
-
-        def grid(j):
-            return 0.0 if j == 0 else (speeds[j - 1] if j <= n else top)
-
-        def value(j):
-            return nu(0) if j == 0 else (nu(j - 1) if j <= n else nu(n - 1))
-
-        total = 0.0
-        omega = speed_rad_s
-        if omega < 0.0:
-            i = 0
-        else:
-            i = max(bisect_right(speeds, omega), 0)     # searchsorted(grid, omega, 'right') - 1
-        while omega < sync and i < n + 1:
-            g0, g1 = grid(i), grid(i + 1)
-            v0, v1 = value(i), value(i + 1)
-            upper = min(g1, sync)
-            slope = (v1 - v0) / (g1 - g0)
-            a = scale * (v0 - slope * g0)
-            b = scale * slope
-            dt = _time_to(omega, upper, a, b)
-            if not math.isfinite(dt):
-                return Prediction(omega, None)
-            total += dt
-            omega = upper
-            i += 1
-        return Prediction(None, total)
-
-
-def make_predict(amap, samples: int = 120):
-    """The fastest predict function for ``amap`` that gives the model's answers (see FastPredict); checked once
-    per map."""
-    cached = getattr(amap, '_resim_predict', None)
-    if cached is not None:
-        return cached
-    chosen = _checked_predict(amap, samples)
-    try:
-        amap._resim_predict = chosen
-    except AttributeError:
-        pass
-    return chosen
-
-
-def _checked_predict(amap, samples: int):
-    fast = FastPredict(amap)
-    rng = np.random.default_rng(1)
-    forces = amap.forces
-    speeds = amap.speeds
-    for _ in range(samples):
-        f = float(rng.uniform(0.0, forces[-1] * 1.1))
-        w = float(rng.uniform(-10.0, speeds[-1] * 1.1))
-        y = float(rng.uniform(0.0, speeds[-1] * 1.2))
-        a, b = fast(f, w, y), predict(amap, f, w, y)
-        for x, z in ((a.stall_speed_rad_s, b.stall_speed_rad_s), (a.time_to_sync_s, b.time_to_sync_s)):
-            if (x is None) != (z is None) or (x is not None and not (x == z or abs(x - z) <= 1e-12 * abs(z))):
-                return lambda force, speed, sync: predict(amap, force, speed, sync)
-    return fast
-
-
 class _Context:
     """Mutable state of one run shared by the rarely called helpers."""
 
@@ -242,7 +132,7 @@ class Resimulator:
         self.settings = settings
         self.rotor_radius = settings.rotor_radius if rotor_radius_m is None else rotor_radius_m
         self.sync_per_rotor = self.rotor_radius / self.params.bore_radius_m
-        self.predict = make_predict(amap)
+        self.predict = functools.partial(predict, amap)
 
     def run(self, inputs: Inputs, start_ns: int | None = None, progress=None) -> tuple[Outputs, Summary]:
         """Feed ``inputs``; the model clock starts at ``start_ns`` (default: the first input), the race at rest.
