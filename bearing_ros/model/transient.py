@@ -471,23 +471,24 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
     t, omega = 0.0, float(initial_speed_rad_s)
     time_to_sync = None
     stall = None
+    grid_l, nu_l = grid.tolist(), nu.tolist()
     for _ in range(4 * len(grid) + 4):
         if omega >= sync:
             t_start.append(t), w_start.append(sync), seg_a.append(0.0), seg_b.append(0.0), seg_locked.append(True)
             time_to_sync = t
             break
-        i = int(min(max(np.searchsorted(grid, omega, side="right") - 1, 0), len(grid) - 2))
-        lo, hi = grid[i], grid[i + 1]
-        slope = (nu[i + 1] - nu[i]) / (hi - lo)
-        a, b = scale * (nu[i] - slope * lo), scale * slope
-        if omega >= grid[-1]:
-            a, b = scale * nu[-1], 0.0
+        i = min(max(bisect_right(grid_l, omega) - 1, 0), len(grid_l) - 2)
+        lo, hi = grid_l[i], grid_l[i + 1]
+        slope = (nu_l[i + 1] - nu_l[i]) / (hi - lo)
+        a, b = scale * (nu_l[i] - slope * lo), scale * slope
+        if omega >= grid_l[-1]:
+            a, b = scale * nu_l[-1], 0.0
         rate = a + b * omega
         t_start.append(t), w_start.append(omega), seg_a.append(a), seg_b.append(b), seg_locked.append(False)
         if rate <= 0.0:
             stall = omega if b == 0.0 or rate == 0.0 else None
             if stall is None:      # decelerating: the zero of a + b Omega below, or the cell below
-                target = lo if lo < omega else (grid[i - 1] if i > 0 else 0.0)
+                target = lo if lo < omega else (grid_l[i - 1] if i > 0 else 0.0)
                 zero = -a / b if b != 0.0 else -math.inf
                 if zero >= target:
                     stall = zero
@@ -499,7 +500,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
                 t, omega = t + dt, target
                 continue
             break
-        target = sync if omega >= grid[-1] else min(hi if hi > omega else grid[min(i + 2, len(grid) - 1)], sync)
+        target = sync if omega >= grid_l[-1] else min(hi if hi > omega else grid_l[min(i + 2, len(grid_l) - 1)], sync)
         dt = _time_to(omega, target, a, b)
         if not math.isfinite(dt):       # the zero of a + b Omega lies in this cell: the stall
             stall = -a / b
@@ -522,8 +523,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
         return w, acc, heat, contact
     times = np.linspace(0.0, duration_s, samples + 1)
     w, acc, heat, contact = state_at(times)
-    fine = np.linspace(0.0, duration_s, max(4 * samples, 4000) + 1)
-    energy = float(np.trapezoid(state_at(fine)[2], fine))
+    energy = _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid_l, eta.tolist(), drive, duration_s)
     reached = bool(time_to_sync is not None and time_to_sync <= duration_s)
     if reached:
         stall = None
@@ -532,6 +532,40 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
                         stall_speed_rad_s=None if stall is None else float(stall),
                         peak_heat_rate_w=float(np.max(heat)), energy_dissipated_j=energy, time_s=times,
                         race_speed_rad_s=w, heat_rate_w=heat, contact_heat_rate_w=contact, acceleration_rad_s2=acc)
+
+
+def _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid, eta, drive, duration_s) -> float:
+    """Exact integral of the heat rate drive * eta(Omega) * Omega over [0, duration] along the segments of the solution.
+
+    In each segment Omega(tau) = c + d exp(b tau) (or Omega0 + rate0 tau when b = 0) stays in one map cell, where eta
+    is linear in Omega (eta = e0 + e1 Omega), so the integrand is e0 Omega + e1 Omega^2: closed form.
+    """
+    total = 0.0
+    ends = list(t_start[1:]) + [math.inf]
+    for start, end, w0, a, b, locked in zip(t_start, ends, w_start, seg_a, seg_b, seg_locked):
+        if start >= duration_s:
+            break
+        span = min(end, duration_s) - start
+        if locked or span <= 0.0:
+            continue
+        rate0 = a + b * w0
+        w1 = w0 + rate0 * (span if abs(b * span) < 1e-8 else math.expm1(b * span) / b)
+        mid = 0.5 * (w0 + w1)
+        i = min(max(bisect_right(grid, mid) - 1, 0), len(grid) - 2)
+        e1 = (eta[i + 1] - eta[i]) / (grid[i + 1] - grid[i])
+        e0 = eta[i] - e1 * grid[i]
+        if abs(b * span) < 1e-8:
+            int_w = w0 * span + 0.5 * rate0 * span ** 2
+            int_w2 = w0 ** 2 * span + w0 * rate0 * span ** 2 + rate0 ** 2 * span ** 3 / 3.0
+        else:
+            d = rate0 / b
+            c = w0 - d
+            g1 = math.expm1(b * span) / b
+            g2 = math.expm1(2.0 * b * span) / (2.0 * b)
+            int_w = c * span + d * g1
+            int_w2 = c * c * span + 2.0 * c * d * g1 + d * d * g2
+        total += drive * max(e0 * int_w + e1 * int_w2, 0.0)
+    return total
 
 
 @dataclass

@@ -31,6 +31,7 @@ Whirl-risk rule, bad-input policy and diagnostics levels: see :mod:`bearing_ros.
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import signal
 import sys
@@ -634,6 +635,10 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = BearingNode()
+        # Everything built at start (maps, tables, rclpy entities) is long-lived: move it out of the collector's
+        # reach so that a full collection cannot stall a 1 ms tick (a GC pause was the one overrun in 60 s).
+        gc.collect()
+        gc.freeze()
         spin(node, make_executor(cli.executor))
     except (KeyboardInterrupt, ExternalShutdownException, LoadCancelled):
         pass
