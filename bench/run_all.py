@@ -130,8 +130,8 @@ def run_model() -> dict:
         "maps_cached_s": cached,
         "map_grid": grid,
         "transient_realtime_factor": factor_spinup,
-        "transient_realtime_factor_note": "spin-up A at 4 kN for 0.5 s, outputs every 5 ms (the integration is exact "
-                                          "for any step; steps only sample inputs and outputs)",
+        "transient_realtime_factor_note": "transient.spinup: A at 4 kN for 0.5 s, 100 outputs, closed-form "
+                                          "per map cell (equal to stepping the transient, tested)",
         "transient_realtime_factor_1khz_steps": factor,
         "load_table_build_s": table_build,
         "load_table_lookup_us": table_lookup,

@@ -636,7 +636,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         node = BearingNode()
         # Everything built at start (maps, tables, rclpy entities) is long-lived: move it out of the collector's
-        # reach so that a full collection cannot stall a 1 ms tick (a GC pause was the one overrun in 60 s).
+        # reach so that a full collection has less to scan during a 1 ms tick.
         gc.collect()
         gc.freeze()
         spin(node, make_executor(cli.executor))
