@@ -64,6 +64,16 @@ class TransientState:
     cage_speed_rad_s: float = 0.0
 
 
+def _force_weights(forces, force):
+    """(row k, weight of row k + 1) for linear interpolation between the map's force rows; clamped at the ends."""
+    if force <= forces[0]:
+        return 0, 0.0
+    if force >= forces[-1]:
+        return len(forces) - 2, 1.0
+    k = bisect_right(forces, force) - 1
+    return k, (force - forces[k]) / (forces[k + 1] - forces[k])
+
+
 def predict(accel_map: AccelerationMap, force_n: float, speed_rad_s: float, sync_speed_rad_s: float) -> Prediction:
     """Integrate dt = dOmega / Omega_dot along the map row at ``force_n`` from ``speed`` to ``sync`` (both rad/s).
 
@@ -87,13 +97,7 @@ class _RowPredictor:
         self.params = amap.params
 
     def _weights(self, force):
-        forces = self.forces
-        if force <= forces[0]:
-            return 0, 0.0
-        if force >= forces[-1]:
-            return len(forces) - 2, 1.0
-        k = bisect_right(forces, force) - 1
-        return k, (force - forces[k]) / (forces[k + 1] - forces[k])
+        return _force_weights(self.forces, force)
 
     def __call__(self, force_n, speed_rad_s, sync_speed_rad_s):
         if force_n <= 0.0 or speed_rad_s >= sync_speed_rad_s:
@@ -221,16 +225,7 @@ class BearingTransient:
 
     # --- map access on lists ---------------------------------------------------------------------------------
     def _force_index(self, force):
-        return self._force_index_of(self._forces, force)
-
-    @staticmethod
-    def _force_index_of(forces, force):
-        if force <= forces[0]:
-            return 0, 0.0
-        if force >= forces[-1]:
-            return len(forces) - 2, 1.0
-        k = bisect_right(forces, force) - 1
-        return k, (force - forces[k]) / (forces[k + 1] - forces[k])
+        return _force_weights(self._forces, force)
 
     def _speed_index(self, omega):
         grid = self._grid
@@ -459,7 +454,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
         raise ValueError("spinup needs force_n > 0, sync_speed_rad_s > 0, duration_s > 0, samples >= 1")
     params = accel_map.params
     tables = _list_tables(accel_map)
-    k, fw = BearingTransient._force_index_of(tables["forces"], force_n)
+    k, fw = _force_weights(tables["forces"], force_n)
     grid = np.asarray(tables["grid"])
     nu = np.asarray(tables["nu"][k]) + fw * (np.asarray(tables["nu"][k + 1]) - np.asarray(tables["nu"][k]))
     eta = np.asarray(tables["eta"][k]) + fw * (np.asarray(tables["eta"][k + 1]) - np.asarray(tables["eta"][k]))
