@@ -82,7 +82,25 @@ def percentile(values, q):
     return s[k]
 
 
-class Bench:
+class Spinner:
+    """Spins ``self.executor`` until a condition holds (with a deadline) or for a while; shared by the benches."""
+
+    executor = None
+
+    def spin_until(self, predicate, timeout_s, what):
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'timed out after {timeout_s} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def spin_for(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=max(min(end - time.monotonic(), 0.01), 0.0))
+
+
+class Bench(Spinner):
     def __init__(self, context_domain: int):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
@@ -123,18 +141,6 @@ class Bench:
             if status.name == 'bearing_ros: /bench_node/bearing_node':
                 self.diag = {kv.key: kv.value for kv in status.values}
                 self.diag_count += 1
-
-    def spin_until(self, predicate, timeout_s, what):
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'timed out after {timeout_s} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def spin_for(self, seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=max(min(end - time.monotonic(), 0.01), 0.0))
 
     def publish_force(self, pub, force):
         m = self.msg

@@ -34,7 +34,7 @@ for p in (str(REPO), str(HERE)):
     if p not in sys.path:
         sys.path.insert(0, p)
 
-from node_bench import cpu_seconds, percentile  # noqa: E402
+from node_bench import Spinner, cpu_seconds, percentile  # noqa: E402
 
 
 def bench_offline(tmp: Path, repeats: int = 3) -> dict:
@@ -68,7 +68,7 @@ def bench_offline(tmp: Path, repeats: int = 3) -> dict:
     }
 
 
-class Pinger:
+class Pinger(Spinner):
     def __init__(self, domain: int, namespaces: list[str]):
         import rclpy
         from geometry_msgs.msg import WrenchStamped
@@ -96,18 +96,6 @@ class Pinger:
             self.got[ns] += 1
             self.t_recv = time.perf_counter()
         return on_state
-
-    def spin_until(self, predicate, timeout_s, what):
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'timed out after {timeout_s} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def spin_for(self, seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=max(min(end - time.monotonic(), 0.01), 0.0))
 
     def ping(self, ns, force):
         before = self.got[ns]
