@@ -74,6 +74,17 @@ def cpu_seconds(pid: int) -> float:
         return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def steal_seconds() -> float:
+    """CPU time the hypervisor took from this machine's virtual CPUs so far, s (the 'steal' column of /proc/stat;
+    0 where there is none). Steal comes in bursts; while a vCPU is stolen the thread on it is charged CPU time, so a
+    burst inside a callback shows as an overrun of that callback."""
+    try:
+        fields = Path('/proc/stat').read_text().split('\n', 1)[0].split()
+        return int(fields[8]) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def percentile(values, q):
     if not values:
         return math.nan
@@ -122,6 +133,7 @@ class Bench(Spinner):
         self.got_echo = 0
         self.diag: dict[str, str] = {}
         self.diag_count = 0
+        self.diag_log: list[tuple[float, int, float]] = []   # (monotonic s, overruns, steal s) per diagnostics
         self.node.create_subscription(JointState, '/bench_node/bearing/state', self._on_node, 10)
         self.node.create_subscription(WrenchStamped, '/bench_echo/echo/contact_force', self._on_echo, 10)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
@@ -141,6 +153,7 @@ class Bench(Spinner):
             if status.name == 'bearing_ros: /bench_node/bearing_node':
                 self.diag = {kv.key: kv.value for kv in status.values}
                 self.diag_count += 1
+                self.diag_log.append((time.monotonic(), int(self.diag.get('overruns', 0)), steal_seconds()))
 
     def publish_force(self, pub, force):
         m = self.msg
@@ -236,7 +249,8 @@ class Bench(Spinner):
         self.set_node_parameters(step_rate=float(step_rate), publish_rate=1000.0)
         self.spin_for(0.5)
         d0 = self.fresh_diag()
-        cpu0, wall0 = cpu_seconds(node_pid), time.monotonic()
+        log_start = len(self.diag_log) - 1
+        cpu0, wall0, steal0 = cpu_seconds(node_pid), time.monotonic(), steal_seconds()
         period = 0.001
         t0 = time.perf_counter()
         next_t = t0
@@ -253,8 +267,13 @@ class Bench(Spinner):
                 next_t += period
             else:
                 self.executor.spin_once(timeout_sec=min(max(next_t - now, 0.0), 0.0005))
-        cpu1, wall1 = cpu_seconds(node_pid), time.monotonic()
+        cpu1, wall1, steal1 = cpu_seconds(node_pid), time.monotonic(), steal_seconds()
         d1 = self.fresh_diag()
+        # overruns per interval between diagnostics (about 1 s), split by whether the host stole CPU in it
+        log = self.diag_log[log_start:]
+        pairs = [(b[1] - a[1], b[2] - a[2]) for a, b in zip(log, log[1:])]
+        overruns_without_steal = sum(o for o, st in pairs if st <= 0.0)
+        seconds_without_steal = sum(1 for o, st in pairs if st <= 0.0)
         steps = int(d1['steps']) - int(d0['steps'])
         model_s = float(d1['model_time']) - float(d0['model_time'])
         result = {'step_rate_set_hz': step_rate, 'step_rate_measured_hz': round(steps / model_s, 1) if model_s else 0.0,
@@ -263,11 +282,16 @@ class Bench(Spinner):
                   'catchups': int(d1['catchups']) - int(d0['catchups']),
                   'max_callback_ms': float(d1['max_callback_ms']),
                   'cpu_fraction': round((cpu1 - cpu0) / (wall1 - wall0), 3), 'duration_s': round(wall1 - wall0, 1),
-                  'inputs_sent_hz': round(sent / (wall1 - wall0), 1)}
+                  'inputs_sent_hz': round(sent / (wall1 - wall0), 1),
+                  'steal_fraction': round((steal1 - steal0) / ((wall1 - wall0) * (os.cpu_count() or 1)), 4),
+                  'overruns_without_steal': overruns_without_steal,
+                  'intervals_without_steal': seconds_without_steal, 'intervals': len(pairs)}
         print(f"  step_rate {step_rate:>6} Hz: measured {result['step_rate_measured_hz']:.0f} Hz, "
               f"overruns {result['overruns']}, late ticks {result['late_ticks']}, catch-ups {result['catchups']}, "
               f"longest callback {result['max_callback_ms']:.1f} ms, node CPU {result['cpu_fraction']:.2f} core "
-              f"over {result['duration_s']} s")
+              f"over {result['duration_s']} s; host steal {100 * result['steal_fraction']:.2f} % of the CPUs, "
+              f"overruns in the {seconds_without_steal} of {len(pairs)} diagnostics intervals without steal: "
+              f"{overruns_without_steal}")
         return result
 
     def close(self):
@@ -329,6 +353,8 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
             'overruns': target['overruns'],
             'cpu_fraction': target['cpu_fraction'],
             'late_ticks': target['late_ticks'],
+            'steal_fraction': target['steal_fraction'],
+            'overruns_without_steal': target['overruns_without_steal'],
             'step_runs': runs, 'input_rates': rate_details,
             'config': {'duration_s': duration_s, 'publish_rate_hz': 1000.0, 'input_rate_hz': 1000.0,
                        'bearing': bearing, 'latency_samples': latency_samples, 'record': record},

@@ -84,6 +84,8 @@ class Probe:
         self.feed_speed = True
         self.bad_force: tuple | None = None        # (fx, fy, stamp_offset_s) published instead of the good value
         self.bad_speed: float | None = None
+        self.bad_force_bytes: bytes | None = None   # serialised bytes published instead (a malformed message)
+        self.bad_speed_bytes: bytes | None = None
         self.bad_left = 0
         self.sim_time: float | None = None          # published on /clock when set
         self.sim_step = 0.0
@@ -119,10 +121,11 @@ class Probe:
             stamp = self.node.get_clock().now().nanoseconds + int(offset * 1e9)
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
             msg.wrench.force.x, msg.wrench.force.y = fx, fy
-            self.pub_force.publish(msg)
+            self.pub_force.publish(self.bad_force_bytes if bad and self.bad_force_bytes is not None else msg)
         if self.feed_speed:
             value = self.bad_speed if bad and self.bad_speed is not None else self.speed
-            self.pub_speed.publish(self._Float64(data=value))
+            self.pub_speed.publish(self.bad_speed_bytes if bad and self.bad_speed_bytes is not None
+                                   else self._Float64(data=value))
         if bad:
             self.bad_left -= 1
 
@@ -267,6 +270,9 @@ BAD_INPUTS = {
     'speed_negative': (dict(bad_speed=-100.0), 'rotor_speed:negative'),
     'speed_absurd': (dict(bad_speed=1e7), 'rotor_speed:absurd'),
     'speed_stops': (dict(feed_speed=False), 'rotor_speed:timeout'),
+    # bytes that are not the topic's type (a publisher with another definition): the node decodes its inputs itself
+    'force_malformed': (dict(bad_force_bytes=b'\x00\x01\x00\x00\x07\x00'), 'contact_force:malformed'),
+    'speed_malformed': (dict(bad_speed_bytes=b'\x00\x01\x00\x00\x01'), 'rotor_speed:malformed'),
 }
 
 

@@ -162,7 +162,11 @@ def test_live_replay_timing_window_rate_loop_and_remap(ros_context, tmp_path, mo
         assert proc.returncode == 0, err
         wait_for(lambda: len(got) >= in_window, 5.0, executor=executor, what='the replayed window')
         assert len(got) == in_window
-        assert got[-1] - got[0] >= 0.9 * 0.6 / 2 * (in_window - 1) / in_window      # half the recorded time
+        # paced at half the recorded time: the arrival period (a least-squares slope, so that one callback held up
+        # by the listener's own executor does not decide it) is the recorded period over the rate, within 10 %
+        recorded_period_s = 0.6 / in_window
+        arrival_period_s = np.polyfit(np.arange(len(got)), np.asarray(got), 1)[0]
+        assert arrival_period_s == pytest.approx(recorded_period_s / 2, rel=0.1)
         got.clear()
         stamps.clear()
         proc = _replay(path, '--loop', '--rate', '4', '--wait', '30')

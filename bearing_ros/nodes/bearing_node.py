@@ -11,17 +11,20 @@ namespace (``--ros-args -r __ns:=/rotor1``) so several bearings can run side by 
   position (rad, wrapped to [0, 2 pi)), velocity (rad/s), effort (N m: net torque on the race; 0 for the cage,
   whose torque is not modelled)), and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
 
-Timing: a timer on the steady clock at ``publish_rate`` advances the model to "now" in sub-steps of 1/``step_rate``
-(exact integration of the transient over each sub-step, inputs held) and publishes. Each accepted input sample
-also advances the model to its arrival (plus one sub-step, so the state published in response already reflects
-it) and, with ``publish_on_input``, publishes at once. With ``use_sim_time`` the model clock is ROS time (/clock):
+Timing: a timer on the steady clock at ``publish_rate`` (the output clock) advances the model to "now" in sub-steps
+of 1/``step_rate`` (exact integration of the transient over each sub-step, inputs held) and publishes. Each accepted
+input sample also advances the model to its arrival (plus one sub-step, so the state published in response already
+reflects it) and, with ``publish_on_input``, publishes at once (at most ``max_output_rate`` times a second) and
+restarts the output clock, so the outputs come at least every 1/``publish_rate`` and the timer only fires when no
+input has made the node publish for a period. A second steady timer every ``diagnostic_period`` publishes
+/diagnostics (which also go out at once on every change of level) and hands over a map rebuilt in the background. With ``use_sim_time`` the model clock is ROS time (/clock):
 the steady timer keeps polling and the model advances by the simulated time that has passed; a clock that jumps
 back restarts the model clock (the state is kept).
 
 An *overrun* is a tick (or input callback) whose own work, measured as CPU time of the executor thread, took
 longer than one tick period 1/``publish_rate`` and longer than the model time it integrated: the node cannot keep
 real time at its rates on this CPU. Time taken from the node by other processes is not the node's overrun; it
-shows as *late ticks* (a tick that started more than two periods after the previous one) and in
+shows as *late ticks* (a tick that came more than two periods after the previous output) and in
 ``max_callback_ms`` (the longest callback in wall time). A *catch-up* is a
 call that found more sub-steps due than 0.1 s (or two ticks) worth and integrated the excess in one exact step
 (the process was stopped, or a sim clock leapt). All are counted in the diagnostics.
@@ -60,6 +63,7 @@ from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRe
 from bearing_ros.nodes.monitor import (LEVEL_NAMES, NODE_PARAMETERS, OK, InputGate, ModelRunner,
                                        NodeSettings, Predictor, WhirlMonitor, WhirlStatus, bearing_overrides,
                                        diagnostic_level, fault_text, finite, fmt)
+from bearing_ros.recording import cdr
 
 NODE_NAME = 'bearing_node'
 #: Best effort takes reliable and best-effort publishers. Depth 100 rides out 0.1 s of the executor being
@@ -114,10 +118,6 @@ def _descriptor(name: str, spec, read_only: bool = False) -> ParameterDescriptor
     return d
 
 
-def _stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 class BearingNode(Node):
     """The bearing monitor node (module docstring). Construct after rclpy.init; raises StartupError."""
 
@@ -152,14 +152,12 @@ class BearingNode(Node):
         self._max_work_s = 0.0
         self._max_cpu_s = 0.0
         self._late_ticks = 0
-        self._last_tick_steady_ns: int | None = None
-        self._published_since_tick = False
-        self._last_input_publish_ns = 0
+        self._last_output_steady_ns: int | None = None   # the last publish of the outputs (tick or input)
+        self._next_input_publish_ns = 0                  # the rate limit of publish_on_input (see _on_input)
         self._level = OK
         self._message = ''
         self._faults: list[str] = []
         self._whirl_status: WhirlStatus | None = None
-        self._last_diag_steady_ns = 0
         self._diag_steps = 0
         self._diag_model_ns: int | None = None
         self._step_rate_measured = 0.0
@@ -177,11 +175,16 @@ class BearingNode(Node):
         self._out = (Float64(), Float64(), Float64(), Bool())
         self._diag_name = f'bearing_ros: {self.get_fully_qualified_name()}'
 
+        # raw: the inputs arrive as CDR bytes and are decoded here (bearing_ros.recording.cdr: a few struct reads
+        # instead of building WrenchStamped/Header/Time/Vector3 objects), and recorded as the bytes that arrived
         self.create_subscription(WrenchStamped, 'rotor/contact_force',
-                                 rec.tap(WrenchStamped, 'rotor/contact_force', self._on_force), INPUT_QOS)
-        self.create_subscription(Float64, 'rotor/speed', rec.tap(Float64, 'rotor/speed', self._on_speed), INPUT_QOS)
+                                 rec.tap(WrenchStamped, 'rotor/contact_force', self._on_force), INPUT_QOS, raw=True)
+        self.create_subscription(Float64, 'rotor/speed', rec.tap(Float64, 'rotor/speed', self._on_speed), INPUT_QOS,
+                                 raw=True)
         self._timer = None
+        self._housekeeping_timer = None
         self._start_timer()
+        self._start_housekeeping_timer()
         self.get_logger().info(
             f'bearing {self._params.name} ({self._params.ball_count} balls, '
             f'{"separator" if self._params.has_separator else "full complement"}, {self._params.traction_model}), '
@@ -313,13 +316,24 @@ class BearingNode(Node):
             self._runner.set_step_rate(settings.step_rate)
         if settings.publish_rate != old_settings.publish_rate:
             self._start_timer()
+        if settings.diagnostic_period != old_settings.diagnostic_period:
+            self._start_housekeeping_timer()
         self._predictor.invalidate()
 
     def _start_timer(self) -> None:
+        """The output clock: a steady timer at publish_rate, reset by every publish on input (so it fires only when
+        no input has made the node publish for a whole period)."""
         if self._timer is not None:
             self.destroy_timer(self._timer)
         self._period_s = 1.0 / self._settings.publish_rate
         self._timer = self.create_timer(self._period_s, self._on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _start_housekeeping_timer(self) -> None:
+        """Periodic diagnostics (every diagnostic_period) and the hand-over of a map rebuilt in the background."""
+        if self._housekeeping_timer is not None:
+            self.destroy_timer(self._housekeeping_timer)
+        self._housekeeping_timer = self.create_timer(self._settings.diagnostic_period, self._on_housekeeping,
+                                                     clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _poll_map(self) -> None:
         result = self._loader.take()
@@ -389,23 +403,27 @@ class BearingNode(Node):
     # --- callbacks ---------------------------------------------------------------------------------------------
     @_quiet_on_shutdown
     def _on_tick(self) -> None:
+        """No publish for one period: advance the model to now, evaluate and publish."""
         t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         steady_ns = time.monotonic_ns()
         self._ros_time_active = self.get_clock().ros_time_is_active
-        if self._last_tick_steady_ns is not None and steady_ns - self._last_tick_steady_ns > 2e9 * self._period_s:
+        if (self._last_output_steady_ns is not None
+                and steady_ns - self._last_output_steady_ns > 2e9 * self._period_s):
             self._late_ticks += 1
-        self._last_tick_steady_ns = steady_ns
-        self._poll_map()
+        self._last_output_steady_ns = steady_ns
         now = self._model_now_ns()
         if now is not None:
             self._step(now)
             self._evaluate(now)
-            if not (self._published_since_tick and self._settings.publish_on_input):
-                self._publish()
-        self._published_since_tick = False
-        if steady_ns - self._last_diag_steady_ns >= self._settings.diagnostic_period * 1e9:
-            self._publish_diagnostics()
+            self._publish()
         self._account(t0)
+
+    @_quiet_on_shutdown
+    def _on_housekeeping(self) -> None:
+        """Every diagnostic_period: the periodic /diagnostics (a change of level also publishes them at once, from
+        ``_evaluate``) and a map rebuilt in the background."""
+        self._poll_map()
+        self._publish_diagnostics()
 
     def _account(self, t0: tuple[float, float, int]) -> None:
         """Overrun: the callback's own work (CPU time of this thread) exceeded one tick period and the model time
@@ -421,38 +439,56 @@ class BearingNode(Node):
             self._max_work_s = wall
 
     def _on_input(self, t0: tuple[float, float, int], now: int | None, accepted: bool) -> None:
+        """After a sample was offered: with publish_on_input (and at most max_output_rate times a second) evaluate
+        and publish at once, and restart the output clock; otherwise the next tick does it."""
         if now is None:
             return
         if accepted:
             self._step(now, ahead=True)
-        self._evaluate(now)
-        if self._settings.publish_on_input:
+        s = self._settings
+        if s.publish_on_input:
+            # max_output_rate on average: publish slots every 1/max_output_rate on a grid that follows the inputs;
+            # a sample may take its slot up to half an interval early (input jitter), never two slots at once
             steady_ns = time.monotonic_ns()
-            if steady_ns - self._last_input_publish_ns >= 1e9 / self._settings.max_output_rate:
-                self._last_input_publish_ns = steady_ns
+            interval_ns = 1e9 / s.max_output_rate
+            if steady_ns >= self._next_input_publish_ns - 0.5 * interval_ns:
+                self._next_input_publish_ns = max(self._next_input_publish_ns, steady_ns - interval_ns) + interval_ns
+                self._last_output_steady_ns = steady_ns
+                self._evaluate(now)
                 self._publish()
-                self._published_since_tick = True
+                self._timer.reset()
         self._account(t0)
 
     @_quiet_on_shutdown
-    def _on_force(self, msg: WrenchStamped) -> None:
+    def _on_force(self, data: bytes) -> None:
+        """A serialised geometry_msgs/WrenchStamped on rotor/contact_force."""
         t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         now = self._model_now_ns()
         if now is not None:
             self._step(now)   # the previous inputs up to this sample's arrival
         now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
-        f = msg.wrench.force
-        accepted = self._gate.offer_force(f.x, f.y, _stamp_ns(msg.header.stamp), now_s)
+        try:
+            stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
+        except cdr.CdrError:
+            accepted = self._gate.reject('contact_force:malformed', now_s)
+        else:
+            accepted = self._gate.offer_force(fx, fy, stamp_ns, now_s)
         self._on_input(t0, now, accepted)
 
     @_quiet_on_shutdown
-    def _on_speed(self, msg: Float64) -> None:
+    def _on_speed(self, data: bytes) -> None:
+        """A serialised std_msgs/Float64 on rotor/speed."""
         t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         now = self._model_now_ns()
         if now is not None:
             self._step(now)
         now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
-        accepted = self._gate.offer_speed(msg.data, now_s)
+        try:
+            speed = cdr.read_float64(data)
+        except cdr.CdrError:
+            accepted = self._gate.reject('rotor_speed:malformed', now_s)
+        else:
+            accepted = self._gate.offer_speed(speed, now_s)
         self._on_input(t0, now, accepted)
 
     # --- outputs -----------------------------------------------------------------------------------------------
@@ -526,7 +562,6 @@ class BearingNode(Node):
         }
 
     def _publish_diagnostics(self) -> None:
-        self._last_diag_steady_ns = time.monotonic_ns()
         status = DiagnosticStatus(level=bytes([self._level]), name=self._diag_name,
                                   message=self._message or LEVEL_NAMES[self._level],
                                   hardware_id=self._params.name)
@@ -611,9 +646,12 @@ def spin(node: Node, executor) -> None:
     """rclpy.spin(node, executor), with a bounded wait per spin_once: the EventsExecutor of rclpy 7.1 never runs
     timers from ``spin()`` or ``spin_once()`` without a timeout, but does with one."""
     executor.add_node(node)
+    stopped = []
+    executor.context.on_shutdown(lambda: stopped.append(True))   # cheaper than Context.ok() per callback
     try:
-        while executor.context.ok():
-            executor.spin_once(timeout_sec=0.1)
+        if executor.context.ok():
+            while not stopped:
+                executor.spin_once(timeout_sec=0.1)
     finally:
         try:
             executor.remove_node(node)

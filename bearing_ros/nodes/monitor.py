@@ -38,6 +38,8 @@ held** (the model keeps running on it), and ``input_fault`` names the fault for 
   "unstamped" and is not ordered). If only out-of-order samples arrive for longer than ``input_timeout`` (a
   publisher restarted with an earlier clock), the new sequence is accepted;
 - ``rotor_speed:nonfinite``, ``rotor_speed:negative``, ``rotor_speed:absurd`` (above ``max_rotor_speed``);
+- ``contact_force:malformed`` / ``rotor_speed:malformed`` - serialised bytes that do not decode as the topic's type
+  (the node subscribes raw and decodes the CDR itself);
 - ``contact_force:timeout`` / ``rotor_speed:timeout`` - no good sample for ``input_timeout`` s (counted from start
   before the first one): the last good value (0 before the first) is held and the fault stays until samples resume.
 
@@ -71,12 +73,14 @@ NODE_PARAMETERS: dict[str, tuple[Any, FieldSpec]] = {
         '(exact integration over each), and inputs take effect on that grid, within 1/step_rate of arrival')),
     'publish_rate': (100.0, FieldSpec(
         'Hz', 1.0, 2000.0, description='rate of the steady-clock tick that advances the model to "now" and '
-        'publishes the outputs (when no input has already published them since the last tick)')),
+        'publishes the outputs; every publish on input restarts it, so it fires when no input has made the node '
+        'publish for one period')),
     'publish_on_input': (True, FieldSpec(
         'bool', description='also publish the outputs as soon as an input sample arrives (low latency), at most '
         'max_output_rate times a second')),
     'max_output_rate': (1000.0, FieldSpec(
-        'Hz', 1.0, 20000.0, description='upper bound on input-triggered output publishing')),
+        'Hz', 1.0, 20000.0, description='upper bound on input-triggered output publishing (on average: one '
+        'publish slot per 1/max_output_rate, which a sample may take up to half an interval early)')),
     'diagnostic_period': (1.0, FieldSpec(
         's', 0.01, 1.0, description='period of /diagnostics (also published at once on every change of level)')),
     'input_timeout': (0.5, FieldSpec(
@@ -165,6 +169,11 @@ class InputGate:
         self._faults[code] = now_s
         self.rejected += 1
         return False
+
+    def reject(self, code: str, now_s: float) -> bool:
+        """A sample that could not be read at all (``code`` e.g. 'contact_force:malformed'). Returns False."""
+        self.received += 1
+        return self._fault(code, now_s)
 
     def offer_force(self, fx: float, fy: float, stamp_ns: int, now_s: float) -> bool:
         """One contact_force sample (force components, N; header stamp, ns; 0 = unstamped). True if accepted."""

@@ -11,8 +11,9 @@ Integration into a node (``bearing_node`` does exactly this)::
 
 A wrapped publisher publishes first and records after, and a tapped callback runs first and is recorded after (with
 the time taken before it ran as the receive time), so recording adds nothing to the latency from an input to the
-outputs it causes. Recording a message costs one ``rclpy.serialization.serialize_message`` (CDR, the same bytes the
-middleware sends) and an append to the in-memory chunk; the writer's thread compresses and writes once per
+outputs it causes. An input from a ``raw=True`` subscription is recorded as the CDR bytes that arrived; a
+recorded output is serialised once (``rclpy.serialization.serialize_message``) and those bytes are both published
+and recorded. Either way the cost is an append to the in-memory chunk; the writer's thread compresses and writes once per
 ``flush_period_s``. ``log_time`` is the receive (or publish) time on the system clock, or on the ROS clock under
 ``use_sim_time`` once /clock runs; ``publish_time`` is ``header.stamp`` for types with a header.
 
@@ -42,7 +43,7 @@ from typing import Any, Callable
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.serialization import serialize_message
 
-from bearing_ros.recording import qos as qos_mod
+from bearing_ros.recording import cdr, qos as qos_mod
 from bearing_ros.recording.mcap_writer import McapWriter
 
 PARAMETERS = {
@@ -114,8 +115,12 @@ class RecordingPublisher:
         self._entry = entry
 
     def publish(self, msg) -> None:
-        self._pub.publish(msg)
-        self._record(self._entry, msg, None)
+        if self._entry.handle is None:          # not recording: rclpy converts and serialises in C
+            self._pub.publish(msg)
+            return
+        data = serialize_message(msg)           # serialised once: the bytes sent are the bytes recorded
+        self._pub.publish(data)
+        self._record(self._entry, data, None, msg)
 
     def __getattr__(self, name):
         return getattr(self._pub, name)
@@ -164,11 +169,17 @@ class NodeRecorder:
         return RecordingPublisher(pub, self, self._add_entry(pub.topic_name, pub.msg_type, pub.qos_profile))
 
     def tap(self, msg_type, topic: str, callback: Callable, qos=None) -> Callable:
-        """A subscription callback that runs ``callback(msg)`` and then records ``msg`` with its receive time."""
+        """A subscription callback that runs ``callback(msg)`` and then records ``msg`` with its receive time.
+
+        ``msg`` may be the message or, from a ``raw=True`` subscription, its serialised bytes (recorded as they are).
+        """
         entry = self._add_entry(self._node.resolve_topic_name(topic), msg_type, qos)
         record = self._record
 
         def tapped(msg):
+            if entry.handle is None:
+                callback(msg)
+                return
             t = self._now()
             try:
                 callback(msg)
@@ -253,7 +264,8 @@ class NodeRecorder:
             profiles = [qos_dict(entry.qos)]
         return profiles
 
-    def _record(self, entry: _Entry, msg, t_ns: int | None) -> None:
+    def _record(self, entry: _Entry, msg, t_ns: int | None, original=None) -> None:
+        """Record ``msg`` (a message, or its CDR bytes; ``original`` = the message the bytes came from, if any)."""
         topic = entry.handle
         if topic is None:
             return
@@ -262,11 +274,21 @@ class NodeRecorder:
                 t_ns = self._now()
             if not topic.emitted and not topic.offered_qos_profiles:
                 topic.offered_qos_profiles = self._offered_qos(entry)
+            if isinstance(msg, bytes):
+                data, typed = msg, original
+            else:
+                data, typed = serialize_message(msg), msg
             stamp = None
             if entry.has_header:
-                s = msg.header.stamp
-                stamp = s.sec * 1_000_000_000 + s.nanosec
-            self._writer.write(topic, serialize_message(msg), t_ns, stamp)
+                if typed is not None:
+                    s = typed.header.stamp
+                    stamp = s.sec * 1_000_000_000 + s.nanosec
+                else:
+                    try:
+                        stamp = cdr.read_header_stamp(data)
+                    except cdr.CdrError:
+                        stamp = None        # recorded as received; the reader falls back to the log time
+            self._writer.write(topic, data, t_ns, stamp)
             if self._pending_change is not None:
                 self._note_change()
         except Exception as exc:  # noqa: BLE001 - never into the node's callback

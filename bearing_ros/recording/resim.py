@@ -13,9 +13,9 @@ neutrally stable and a timing difference of a fraction of a sub-step shows as se
 re-simulation stepped exactly from input to input differs from the node by about 1 % where one on the node's
 grid agrees to a few tenths of a percent (the grid's phase, the instant the node started, is not recorded).
 ``grid=False`` steps exactly from input to input instead (what a direct call of the model does).
-Outputs are published as the node publishes them: after an input (``publish_on_input``, at most
-``max_output_rate`` a second), at the ``publish_rate`` ticks when no input did, and /diagnostics every
-``diagnostic_period`` and on a level change.
+Outputs are published as the node publishes them: after an input (``publish_on_input``, in the publish slots of
+``max_output_rate``), which restarts the ``publish_rate`` timer, at that timer's ticks when no input published for
+a period, and /diagnostics every ``diagnostic_period`` (their own timer) and on a level change.
 """
 from __future__ import annotations
 
@@ -169,9 +169,11 @@ class Resimulator:
         gate.reset_time(t0 * 1e-9)
         substep_ns = max(int(round(1e9 / s.step_rate)), 1)
         tick_ns = max(int(round(1e9 / s.publish_rate)), 1)
-        min_gap_ns = 1e9 / s.max_output_rate
+        slot_ns = 1e9 / s.max_output_rate
+        next_slot = -10 ** 18
         diag_ns = int(s.diagnostic_period * 1e9)
         publish_on_input = s.publish_on_input
+        input_timeout_s = s.input_timeout
 
         rows: list[tuple] = []        # (t, race, cage, race_angle, cage_angle, torque, heat, contact_heat, risk, sync)
         diags: list[tuple] = []
@@ -181,9 +183,8 @@ class Resimulator:
         race_angle = cage_angle = 0.0
         force_n = 0.0
         sync = 0.0
-        last_pub = -10 ** 18
-        published_since_tick = False
         next_tick = t0
+        next_diag = t0                    # the node's diagnostics timer (first at start, like its first tick)
         peak_heat = peak_contact = 0.0
         report_every = max(n_events // 100, 1)
         next_report = report_every
@@ -231,13 +232,15 @@ class Resimulator:
             append((t, state.race_speed_rad_s, state.cage_speed_rad_s, race_angle, cage_angle, state.net_torque_n_m,
                     state.heat_rate_w, state.contact_heat_rate_w, st is not None and st.risk, sync))
 
-        ctx.last_diag = t0 - diag_ns      # the node publishes diagnostics at its first tick
         h = substep_ns if self.grid else 1
         ahead = self.grid
         i = 0
         while i < n_events:
             t = times_l[i]
-            while next_tick <= t:                      # the node's publish_rate ticks before this input
+            while next_diag <= t:                      # the diagnostics timer (state as of its time)
+                diagnostics(next_diag)
+                next_diag += diag_ns
+            while next_tick <= t:                      # output ticks before this input (no input published)
                 tt = next_tick
                 n = (tt - t_model) // h
                 if n > 0:                              # whole sub-steps up to the tick, inputs held
@@ -250,12 +253,7 @@ class Resimulator:
                         cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
                     t_model += n * h
                 evaluate(tt, True)
-                if not (published_since_tick and publish_on_input):
-                    row(tt)
-                    last_pub = tt
-                published_since_tick = False
-                if tt - ctx.last_diag >= diag_ns:
-                    diagnostics(tt)
+                row(tt)
                 next_tick += tick_ns
             n = (t - t_model) // h
             if n > 0:                                  # the previous inputs up to this one's arrival
@@ -286,20 +284,19 @@ class Resimulator:
                     race_angle = (race_angle + turn) % TWO_PI
                     cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
                 t_model += h
-            publish = publish_on_input and t - last_pub >= min_gap_ns
-            bad = gate.rejected != rejected
-            # the node evaluates the whirl rule after every input; a second input within the same sub-step that
-            # neither publishes nor was rejected gets the evaluation of the first (a sub-step later, same result)
-            if publish or bad or ctx.faults or t - ctx.last_eval >= substep_ns:
-                evaluate(t, bad or ctx.faults)
+            publish = publish_on_input and t >= next_slot - 0.5 * slot_ns
+            # the node evaluates the whirl rule when it publishes (input or tick)
+            if publish:
+                next_slot = max(next_slot, t - slot_ns) + slot_ns
+                evaluate(t, gate.rejected != rejected or ctx.faults
+                         or now_s - min(gate.last_force_s, gate.last_speed_s) > input_timeout_s)
             if state.heat_rate_w > peak_heat:
                 peak_heat = state.heat_rate_w
             if state.contact_heat_rate_w > peak_contact:
                 peak_contact = state.contact_heat_rate_w
             if publish:
                 row(t)
-                last_pub = t
-                published_since_tick = True
+                next_tick = t + tick_ns                # the node restarts its output timer
             if progress is not None and i >= next_report:
                 progress(i, n_events)
                 next_report += report_every
