@@ -57,6 +57,13 @@ GROSS_SLIP_RATIO = 0.01
 #: Smallest race speed the solver accepts, rad/s (eq. 7 divides by Omega).
 MINIMUM_SPEED_RAD_S = 1.0
 
+#: Full-complement ring closures (:attr:`QuasiStaticSolver.ring_closure`).
+RING_CLOSURES = ("clearance", "rigid")
+
+#: Clearance homotopy for cold starts of the clearance closure: fractions of the ring's clearance solved in turn
+#: from the rigid-ring solution.
+CLEARANCE_STEPS = (0.02, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+
 
 @dataclass
 class QuasiStaticSolution:
@@ -96,6 +103,9 @@ class QuasiStaticSolution:
     iterations: int = 0
     open_contact: int = -1
     state_vector: np.ndarray | None = None
+    ring_closure: str = ""
+    contact_gap_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    orbit_speed_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def heat_rate_w(self) -> float:
@@ -147,7 +157,16 @@ class QuasiStaticSolver:
     tolerance = 1e-10       # on the scaled residual (forces over mu W, torques over r mu W)
     max_iterations = 60
 
-    def __init__(self, params: BearingParameters, load_table=None):
+    #: Full complement: ``"clearance"`` (opt-in for now: the ring's real circumferential clearance, per-ball orbit speeds, Hertz
+    #: ball-ball contacts; see :meth:`_gap_fields`) or ``"rigid"`` (one cage speed, one open contact: the ring
+    #: closure min H = 0 of the paper's description).
+    ring_closure = "rigid"
+
+    def __init__(self, params: BearingParameters, load_table=None, ring_closure: str | None = None):
+        if ring_closure is not None:
+            if ring_closure not in RING_CLOSURES:
+                raise ValueError(f"ring_closure {ring_closure!r}: allowed one of {RING_CLOSURES}")
+            self.ring_closure = ring_closure
         self.params = p = params
         if load_table is None:
             from .load_distribution import load_table as _load_table
@@ -177,6 +196,18 @@ class QuasiStaticSolver:
         self.force_groups = _cyclic_coloring(n, 1)
         self.behind = np.roll(np.arange(n), 1)   # index of ball j - 1 (cyclic)
         self.ahead = np.roll(np.arange(n), -1)   # index of ball j + 1 (cyclic)
+        self.clearance = (not self.sep) and self.ring_closure == "clearance"
+        if self.clearance:
+            from .direct import ball_ball_stiffness
+            self.beta0 = 2 * math.asin(self.r / self.Rp)          # centre angle of two touching balls
+            self.ring_gap = 2 * math.pi - n * self.beta0          # total circumferential clearance, rad
+            if not self.ring_gap > 0:
+                raise ValueError(f"{n} balls of radius {self.r} m do not fit on the pitch circle")
+            self.k_bb = ball_ball_stiffness(p)
+            self.gap_scale = 1e-6 / self.Rp                       # scaled gap unknowns: 1 um at the pitch circle
+            self.gap_groups = _cyclic_coloring(n, 2)              # ball j's rows touch unknowns of balls j-1..j+1
+            self.ring_gap_fraction = 1.0                          # < 1 only inside the cold-start homotopy
+            self._rigid_solver = None
 
     # ---------------------------------------------------------------------------------------------------
     def inner_loads(self, force_n: float) -> np.ndarray:
@@ -306,15 +337,21 @@ class QuasiStaticSolver:
         return race, closure
 
     def residual(self, x, speed, force, P_I, sc, open_contact):
+        if self.clearance:
+            return self._gap_residual(x, speed, P_I, sc)
         k = self._kernel(x, speed, P_I, sc)
         return self._residual_from(k, self._traction_of(k), speed, sc, open_contact)
 
     def _evaluate(self, x, speed, P_I, sc, open_contact):
         """(scaled residual, kernel tuple): the tuple lets :meth:`_jacobian_at` build J without re-evaluating."""
+        if self.clearance:
+            return self._gap_residual(x, speed, P_I, sc), (x, P_I)
         k = self._kernel(x, speed, P_I, sc)
         return self._residual_from(k, self._traction_of(k), speed, sc, open_contact), k
 
     def _jacobian_at(self, k, speed, sc, open_contact):
+        if self.clearance:
+            return self._gap_jacobian(k[0], speed, k[1], sc)
         mu, d_slip, d_rolling = self.traction.derivatives(k[12], k[13])
         return self._jacobian_from(k, mu, d_slip, d_rolling, speed, sc, open_contact)
 
@@ -322,7 +359,8 @@ class QuasiStaticSolver:
         """Analytic Jacobian d residual / d x of the scaled residual (``base`` is accepted and ignored).
 
         At the kinks of the laws (Coulomb caps, the rolling-speed floor, ``max(P_O, 0)``, ``|H|``) it is the
-        derivative of the active branch; at ``H_j = 0`` exactly (separator) the right derivative.
+        derivative of the active branch; at ``H_j = 0`` exactly (separator) the right derivative. (Clearance
+        closure: the colored finite-difference Jacobian of :meth:`_gap_jacobian`.)
         """
         return self._jacobian_at(self._kernel(x, speed, P_I, sc), speed, sc, open_contact)
 
@@ -529,7 +567,7 @@ class QuasiStaticSolver:
     def _solve_linear(self, J, rhs):
         """Solve J dx = rhs exploiting the cyclic-banded-bordered structure (banded LU + 4x4 Schur complement);
         falls back to dense LU when the banded block is singular or the solution does not satisfy J dx = rhs."""
-        if self.n < self.banded_min_balls:
+        if self.n < self.banded_min_balls or self.clearance:
             return np.linalg.solve(J, rhs)
         kl, ku, interior, border, band_src, band_mask, bt_src, c_src, d_src = self._bordered_tables()
         flat = J.reshape(-1)
@@ -626,7 +664,7 @@ class QuasiStaticSolver:
         for it in range(1, self.max_iterations + 1):
             if norm < self.tolerance:
                 return x, norm, it - 1
-            if self.analytic_jacobian:
+            if self.analytic_jacobian or self.clearance:
                 J = self._jacobian_at(state, speed, sc, open_contact)
             else:
                 J = self.jacobian_fd(x, speed, force, P_I, sc, open_contact, base=res)
@@ -654,6 +692,225 @@ class QuasiStaticSolver:
             x, res, state = xt, rt, st
             norm = float(np.abs(res).max())
         return x, norm, it
+
+    # --- full complement with the ring's clearance ("clearance" closure) ----------------------------------------
+    # State x: [w_j / w_roll (N), gamma_j / gap_scale (N), Omega_dot / a_max (or drive / (mu W) when locked),
+    # w_p / (kappa Omega)]. gamma_j = beta_j - beta0 is the gap (> 0) or, negative, the compression of contact j
+    # (between ball j and ball j + 1) as the angle between their centres beyond beta0 = 2 asin(r / Rp); the gaps add
+    # up to the ring's clearance 2 pi - N beta0 (0.41 mm at the pitch circle for A and B). Steady pattern relative
+    # to the load: one ball pass later, ball j is where ball j + 1 is now, so its orbit speed over the pass is
+    # o_j = w_p beta_j / alpha (w_p, the pattern speed, is the mean orbit speed), and the pair (j, j + 1) reaches the
+    # state of contact j + 1: its Hertz force over the pass is taken at that end, H_j = K_bb delta(gamma_(j+1))^1.5
+    # (a contact that opens during the pass pushes no more). Orbit accelerations follow the pattern like the spins
+    # (eq. 7): o_j_dot = Omega_dot o_j / Omega + w_p (o_j - o_(j-1)) / alpha. Balls the tractions pin near the
+    # rolling orbit speed then run ahead of the braked chain and open gaps; in the rigid closure they are pressed
+    # into it and rub at the ball-ball contacts.
+    def _gap_fields(self, x, speed, P_I, sc):
+        n, r, Rp, R = self.n, self.r, self.Rp, self.R
+        w = x[:n] * sc["w_roll"]
+        gam = x[n:2 * n] * self.gap_scale
+        if sc["locked"]:
+            acc = 0.0
+            drive = float(x[2 * n]) * sc["f"]
+        else:
+            acc = float(x[2 * n]) * sc["a_max"]
+            drive = sc["f"]
+        wp = float(x[2 * n + 1]) * sc["wc"]
+        beta = self.beta0 + gam
+        ch, sh = np.cos(0.5 * beta), np.sin(0.5 * beta)
+        delta = 2 * r - 2 * Rp * sh
+        H = self.k_bb * np.maximum(delta, 0.0) ** 1.5
+        H = H[self.ahead]
+        o = wp * beta / self.alpha
+        o_next = o[self.ahead]
+        v = r * (w + w[self.ahead]) + Rp * sh * (o + o_next)
+        F = H * self.friction.coefficient(v)
+        b = self.behind
+        Hb, Fb, chb, shb = H[b], F[b], ch[b], sh[b]
+        radial = shb * Hb + chb * Fb + sh * H - ch * F
+        tang = chb * Hb - shb * Fb - ch * H - sh * F
+        P_O = np.maximum(P_I + self.mb * Rp * o * o + radial, 0.0)
+        slip = np.empty((2, n))
+        slip[0] = speed * R - Rp * o - r * w
+        slip[1] = r * w - Rp * o
+        rolling = np.empty((2, n))
+        rolling[0] = 0.5 * ((speed - o) * R + r * (w + o))
+        rolling[1] = 0.5 * ((R + 2 * r) * o + r * (w + o))
+        mu = self.traction.coefficient(slip, rolling)
+        T_I, T_O = P_I * mu[0], P_O * mu[1]
+        w_dot = acc * w / speed + wp * (w - w[b]) / self.alpha
+        o_dot = acc * o / speed + wp * (o - o[b]) / self.alpha
+        return dict(w=w, gam=gam, acc=acc, drive=drive, wp=wp, ch=ch, H=H, o=o, o_next=o_next, v_el=v, F=F,
+                    tang=tang, P_O=P_O, dv_I=slip[0], dv_O=slip[1], u_I=rolling[0], u_O=rolling[1], T_I=T_I, T_O=T_O,
+                    w_dot=w_dot, o_dot=o_dot)
+
+    def _gap_residual(self, x, speed, P_I, sc, with_traction=False):
+        n = self.n
+        q = self._gap_fields(x, speed, P_I, sc)
+        inv_f = 1.0 / sc["f"]
+        r = self.r
+        F = q["F"]
+        res = np.empty(2 * n + 2)
+        res[:n] = (self.Ib / r * q["w_dot"] - (q["T_I"] - q["T_O"]) + (F[self.behind] + F)) * inv_f
+        res[n:2 * n] = (self.mb * self.Rp * q["o_dot"] - (q["T_I"] + q["T_O"] + q["tang"])) * inv_f
+        res[2 * n] = (self.II * q["acc"] - self.Rb * q["drive"] + self.R * float(np.sum(q["T_I"]))) / (self.R * sc["f"])
+        res[2 * n + 1] = (float(np.sum(q["gam"])) - self.ring_gap_fraction * self.ring_gap) / self.gap_scale / n
+        return (res, q["T_I"]) if with_traction else res
+
+    def _gap_jacobian(self, x, speed, P_I, sc, base=None):
+        """Colored forward-difference Jacobian of :meth:`_gap_residual` (ball j's rows depend on the unknowns of
+        balls j-1..j+1 and on the two globals)."""
+        n = self.n
+        m = 2 * n + 2
+        r0, T0 = self._gap_residual(x, speed, P_I, sc, with_traction=True)
+        J = np.zeros((m, m))
+        h = 1e-7
+        race_scale = 1.0 / (h * sc["f"])        # race row: R sum T_I / (R f); T_I of ball k depends on ball k only
+        for block in (0, 1):
+            for group in self.gap_groups:
+                xp = x.copy()
+                xp[block * n + group] += h
+                rp, Tp = self._gap_residual(xp, speed, P_I, sc, with_traction=True)
+                d = (rp - r0) / h
+                for shift in (-1, 0, 1):
+                    rows = (group + shift) % n
+                    J[rows, block * n + group] = d[rows]
+                    J[n + rows, block * n + group] = d[n + rows]
+                J[2 * n, block * n + group] = (Tp[group] - T0[group]) * race_scale
+        J[2 * n + 1, n:2 * n] = 1.0 / n
+        for col in (2 * n, 2 * n + 1):
+            xp = x.copy()
+            xp[col] += h
+            J[:, col] = (self._gap_residual(xp, speed, P_I, sc) - r0) / h
+        return J
+
+    def _gap_from_rigid(self, solution: QuasiStaticSolution, sc, fraction: float) -> np.ndarray:
+        """Clearance-closure start from a rigid-ring solution: its spins, Hertz compressions from its forces and the
+        given fraction of the clearance (the rest stays closed) at its open contact."""
+        n = self.n
+        x = np.empty(2 * n + 2)
+        x[:n] = solution.ball_spin_rad_s / sc["w_roll"]
+        H = np.maximum(solution.element_force_n, 0.0)
+        delta = (H / self.k_bb) ** (2.0 / 3.0)
+        gam = 2 * np.arcsin((2 * self.r - delta) / (2 * self.Rp)) - self.beta0
+        gam = gam[self.behind]                  # H_j is taken at the end of the pass: compression of contact j + 1
+        k = (solution.open_contact if solution.open_contact >= 0 else int(np.argmin(H)))
+        k = (k + 1) % n
+        gam[k] += fraction * self.ring_gap - float(np.sum(gam))
+        x[n:2 * n] = gam / self.gap_scale
+        x[2 * n] = (solution.rotor_friction_n / sc["f"]) if sc["locked"] else (
+            solution.race_acceleration_rad_s2 / sc["a_max"])
+        x[2 * n + 1] = solution.cage_speed_rad_s / sc["wc"]
+        return x
+
+    def _solve_clearance(self, speed, force, guess, P_I, sc, locked, fresh_starts, inner_loads_n):
+        total = 0
+        best = math.inf
+        start = None
+        if isinstance(guess, QuasiStaticSolution) and guess.converged and guess.state_vector is not None \
+                and guess.ring_closure == "clearance":
+            start = self._rescale(guess, sc)
+        elif isinstance(guess, np.ndarray):
+            start = guess.copy()
+        if start is not None:
+            x, norm, its = self._newton(start, speed, force, P_I, sc, -1)
+            total += its
+            if norm < self.tolerance:
+                return self._package_gap(x, speed, force, P_I, sc, norm, total)
+            best = norm
+            if not fresh_starts:
+                return self._failed(speed, force, total, best)
+        # cold start: the rigid ring's solution, then the clearance opened in steps
+        if self._rigid_solver is None:
+            self._rigid_solver = QuasiStaticSolver(self.params, load_table=self.load_table, ring_closure="rigid")
+            self._rigid_solver.homotopy_factors = self.homotopy_factors
+            self._rigid_solver.analytic_jacobian = self.analytic_jacobian
+        rigid = self._rigid_solver.solve(speed, force, inner_loads_n=inner_loads_n, locked=locked)
+        total += rigid.iterations
+        if not rigid.converged:
+            return self._failed(speed, force, total, min(best, rigid.residual_norm))
+        x, norm, its = self._open_clearance(self, self._gap_from_rigid(rigid, sc, CLEARANCE_STEPS[0]), speed, force,
+                                            P_I, sc)
+        total += its
+        if norm < self.tolerance:
+            return self._package_gap(x, speed, force, P_I, sc, norm, total)
+        if self.homotopy_factors:
+            # stiff dry creep: open the clearance with the regularisation widened, then narrow it back
+            smooth = self._smoothed(self.clearance_smoothing)
+            x, norm, its = self._open_clearance(smooth, self._gap_from_rigid(rigid, sc, CLEARANCE_STEPS[0]), speed,
+                                                force, P_I, sc)
+            total += its
+            if norm < smooth.tolerance:
+                found = self._homotopy(x, speed, force, inner_loads_n, locked, start=self.clearance_smoothing)
+                if found is not None:
+                    found.iterations += total
+                    return found
+        return self._failed(speed, force, total, min(best, norm))
+
+    #: Regularisation factor (see :meth:`_smoothed`) under which a cold start that fails opens the clearance.
+    clearance_smoothing = 10.0
+
+    @staticmethod
+    def _open_clearance(solver, x, speed, force, P_I, sc):
+        """Newton along CLEARANCE_STEPS (fractions of the ring's clearance) with ``solver``; (x, norm, iterations)."""
+        total = 0
+        norm = math.inf
+        try:
+            for fraction in CLEARANCE_STEPS:
+                solver.ring_gap_fraction = fraction
+                x, norm, its = solver._newton(x, speed, force, P_I, sc, -1)
+                total += its
+                if norm >= solver.tolerance:
+                    break
+        finally:
+            solver.ring_gap_fraction = 1.0
+        return x, norm, total
+
+    def _failed(self, speed, force, iterations, best):
+        return QuasiStaticSolution(
+            race_speed_rad_s=speed, contact_force_n=force, converged=False, iterations=iterations,
+            residual_norm=best, ring_closure=self.ring_closure if not self.sep else "",
+            reason="no quasi-static solution: Newton from every start ended with scaled residual "
+                   f"{best:.2e} > {self.tolerance:.0e} or with a negative ball-ball force")
+
+    def _package_gap(self, x, speed, force, P_I, sc, norm, iterations) -> QuasiStaticSolution:
+        q = self._gap_fields(x, speed, P_I, sc)
+        p = self.params
+        w, o = q["w"], q["o"]
+        heat_inner = float(np.sum(q["T_I"] * q["dv_I"]))
+        heat_outer = float(np.sum(q["T_O"] * q["dv_O"]))
+        heat_el = float(np.sum(q["F"] * q["v_el"]))
+        input_power = q["drive"] * self.Rb * speed
+        kinetic = (self.II * speed * q["acc"] + (self.Ib * float(w @ w) + self.mb * self.Rp ** 2 * float(o @ o))
+                   * q["acc"] / speed)
+        # the pattern's backward differences take 1/2 I w_p/alpha sum (jump)^2 out of the spins and orbits (spin-ups,
+        # stops and the balls' catching up with the chain, too abrupt for the ball spacing), and the contact forces,
+        # taken at the end of each pass, do sum_j H_j cos(beta_j/2) Rp (o_j - o_(j+1)) on the ring: both booked as heat
+        jw = w - w[self.behind]
+        jo = o - o[self.behind]
+        transition = 0.5 * q["wp"] / self.alpha * (self.Ib * float(jw @ jw) + self.mb * self.Rp ** 2 * float(jo @ jo))
+        transition += self.Rp * float(np.sum(q["H"] * q["ch"] * (o - q["o_next"])))
+        rolling = np.maximum(np.abs(q["u_I"]), p.minimum_rolling_speed_m_s)
+        rolling_o = np.maximum(np.abs(q["u_O"]), p.minimum_rolling_speed_m_s)
+        loaded = P_I > 0
+        sliding = ((np.abs(q["dv_I"]) > GROSS_SLIP_RATIO * rolling) & loaded) | (
+            (np.abs(q["dv_O"]) > GROSS_SLIP_RATIO * rolling_o) & (q["P_O"] > 0))
+        gaps = q["gam"]
+        solution = QuasiStaticSolution(
+            race_speed_rad_s=speed, contact_force_n=force, converged=True, reason="converged",
+            race_acceleration_rad_s2=q["acc"], normalized_acceleration=q["acc"] / p.max_acceleration(force),
+            cage_speed_rad_s=q["wp"], theta_rad=self.theta.copy(), ball_spin_rad_s=w,
+            element_force_n=q["H"], inner_load_n=P_I.copy(), outer_load_n=q["P_O"], inner_traction_n=q["T_I"],
+            outer_traction_n=q["T_O"], element_friction_n=q["F"], inner_slip_m_s=q["dv_I"],
+            outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=q["dv_I"] / rolling,
+            outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
+            heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=transition,
+            input_power_w=input_power, kinetic_power_w=kinetic, separator_force_n=0.0, rotor_friction_n=q["drive"],
+            locked=sc["locked"], residual_norm=norm, iterations=iterations,
+            open_contact=int(np.argmax(gaps[self.ahead])), state_vector=x.copy(), ring_closure="clearance",
+            contact_gap_rad=gaps.copy(), orbit_speed_rad_s=o.copy())
+        solution._rolling_spin = sc["w_roll"]
+        return solution
 
     # ---------------------------------------------------------------------------------------------------
     def initial_guesses(self, speed, force, P_I, sc):
@@ -691,8 +948,11 @@ class QuasiStaticSolver:
             raise ValueError(f"contact force {force!r} N: allowed > 0 N")
         P_I = self.inner_loads(force) if inner_loads_n is None else np.asarray(inner_loads_n, float)
         sc = self._scales(speed, force, locked)
+        if self.clearance:
+            return self._solve_clearance(speed, force, guess, P_I, sc, locked, fresh_starts, inner_loads_n)
         starts = []
-        if isinstance(guess, QuasiStaticSolution) and guess.converged and guess.state_vector is not None:
+        if isinstance(guess, QuasiStaticSolution) and guess.converged and guess.state_vector is not None \
+                and guess.ring_closure != "clearance":
             starts.append((self._rescale(guess, sc), guess.open_contact))
         elif isinstance(guess, np.ndarray):
             starts.append((guess.copy(), -1))
@@ -733,7 +993,7 @@ class QuasiStaticSolver:
             changes["creep_coefficient"] = p.creep_coefficient / factor
         else:
             changes["ehl_slip_speed_m_s"] = min(p.ehl_slip_speed_m_s * factor, 100.0)
-        solver = QuasiStaticSolver(p.replace(**changes), load_table=self.load_table)
+        solver = QuasiStaticSolver(p.replace(**changes), load_table=self.load_table, ring_closure=self.ring_closure)
         solver.homotopy_factors = False
         return solver
 
@@ -779,7 +1039,8 @@ class QuasiStaticSolver:
         n = self.n
         x = np.empty(2 * n + 2)
         x[:n] = solution.ball_spin_rad_s / sc["w_roll"]
-        x[n:2 * n] = solution.element_force_n / sc["f"]
+        x[n:2 * n] = (solution.contact_gap_rad / self.gap_scale) if self.clearance else (
+            solution.element_force_n / sc["f"])
         x[2 * n] = (solution.rotor_friction_n / sc["f"]) if sc["locked"] else (
             solution.race_acceleration_rad_s2 / sc["a_max"])
         x[2 * n + 1] = solution.cage_speed_rad_s / sc["wc"]
@@ -854,6 +1115,6 @@ class QuasiStaticSolver:
             outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
             heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=heat_transition, input_power_w=input_power, kinetic_power_w=kinetic,
             separator_force_n=separator_force, rotor_friction_n=q["drive"], locked=sc["locked"], residual_norm=norm, iterations=iterations,
-            open_contact=open_contact, state_vector=x.copy())
+            open_contact=open_contact, state_vector=x.copy(), ring_closure="" if self.sep else "rigid")
         solution._rolling_spin = sc["w_roll"]
         return solution
