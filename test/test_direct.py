@@ -173,3 +173,33 @@ def test_cli_compare_bad_arguments_exit_2(argv, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err and "\n" not in err
+
+
+# The quasi-static "clearance" ring closure (opt-in; QuasiStaticSolver.ring_closure): the ring's real clearance,
+# per-ball orbit speeds of the steady pattern and Hertz ball-ball forces. The balls the tractions pin near the
+# rolling orbit speed run ahead of the braked chain across the clearance, as in the direct model; with it A and B
+# agree where the rigid ring (one cage speed, one open contact) does not. B at 1500 rad/s is still 7 % off.
+@functools.lru_cache(maxsize=None)
+def _measured_clearance(name, speed, force):
+    saved = QuasiStaticSolver.ring_closure
+    QuasiStaticSolver.ring_closure = "clearance"
+    try:
+        params = preset(name)
+        direct = direct_acceleration(params, speed, force)
+        window = quasi_static_window_acceleration(params, direct.window_speeds_rad_s, force)
+        point = QuasiStaticSolver(params).solve(speed, force)
+    finally:
+        QuasiStaticSolver.ring_closure = saved
+    return direct, window, point
+
+
+@pytest.mark.parametrize("name, speed, force", [("B", 300.0, 2000.0), ("B", 1000.0, 2000.0), ("A", 300.0, 2000.0),
+                                                pytest.param("B", 1500.0, 2000.0, marks=pytest.mark.xfail(
+                                                    strict=True, reason="clearance closure still 7-9 % below direct"))])
+def test_clearance_closure_agrees_with_direct(name, speed, force):
+    direct, qs_window, qs_point = _measured_clearance(name, speed, force)
+    assert qs_point.converged and qs_point.ring_closure == "clearance" and qs_window is not None
+    assert abs(qs_point.energy_residual_w) <= 1e-6 * qs_point.input_power_w
+    assert np.count_nonzero(qs_point.contact_gap_rad > 0) >= 2          # several open contacts, not one
+    assert direct.acceleration_rad_s2 == pytest.approx(qs_window, rel=0.05)
+    assert direct.acceleration_rad_s2 == pytest.approx(qs_point.race_acceleration_rad_s2, rel=0.05)
