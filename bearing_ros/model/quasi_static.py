@@ -157,9 +157,9 @@ class QuasiStaticSolver:
     tolerance = 1e-10       # on the scaled residual (forces over mu W, torques over r mu W)
     max_iterations = 60
 
-    #: Full complement: ``"clearance"`` (opt-in for now: the ring's real circumferential clearance, per-ball orbit speeds, Hertz
-    #: ball-ball contacts; see :meth:`_gap_fields`) or ``"rigid"`` (one cage speed, one open contact: the ring
-    #: closure min H = 0 of the paper's description).
+    #: Full complement: ``"clearance"`` (opt-in for now: the ring's real circumferential clearance, per-ball orbit
+    #: speeds, Hertz ball-ball contacts; see :meth:`_gap_fields`) or ``"rigid"`` (one cage speed, one open contact:
+    #: the ring closure min H = 0 of the paper's description).
     ring_closure = "rigid"
 
     def __init__(self, params: BearingParameters, load_table=None, ring_closure: str | None = None):
