@@ -27,9 +27,11 @@ class RigidCosineLoads:
         return self.shape * force_n
 
 
-def make_solver(name, analytic=True):
+def make_solver(name, analytic=True, ring_closure="rigid"):
+    """The rigid ring closure for A and B unless told (the tests below spell its equations; the clearance closure
+    has its own tests at the end)."""
     params = preset(name)
-    solver = QuasiStaticSolver(params, load_table=RigidCosineLoads(params.ball_count))
+    solver = QuasiStaticSolver(params, load_table=RigidCosineLoads(params.ball_count), ring_closure=ring_closure)
     solver.analytic_jacobian = analytic
     return solver
 
@@ -204,3 +206,79 @@ def test_law_derivatives_match_finite_differences():
     assert np.array_equal(f, coulomb.coefficient(v))
     np.testing.assert_allclose(slope, (coulomb.coefficient(v + h) - coulomb.coefficient(v - h)) / (2 * h),
                                rtol=1e-6, atol=1e-8)
+
+
+# --- clearance ring closure (full complement: real ring clearance, per-ball orbit speeds, Hertz ball-ball forces) ---
+CLEARANCE_POINTS = [("A", 300.0, 2000.0), ("A", 3000.0, 2000.0), ("A", 500.0, 4000.0), ("B", 300.0, 2000.0),
+                    ("B", 1500.0, 2000.0), ("B", 3000.0, 2000.0), ("B", 500.0, 4000.0)]
+
+
+def clearance_states(solver, speed, force, locked, seed):
+    P_I = solver.inner_loads(force)
+    sc = solver._scales(speed, force, locked)
+    sol = solver.solve(speed, force, locked=locked)
+    assert sol.converged and sol.ring_closure == "clearance"
+    rng = np.random.default_rng(seed)
+    base = sol.state_vector
+    return [base] + [base + 0.01 * rng.standard_normal(base.size) for _ in range(2)], P_I, sc
+
+
+def central_gap_jacobian(solver, x, speed, P_I, sc, h=1e-6):
+    J = np.empty((x.size, x.size))
+    for i in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        J[:, i] = (solver._gap_residual(xp, speed, P_I, sc) - solver._gap_residual(xm, speed, P_I, sc)) / (2 * h)
+    return J
+
+
+@pytest.mark.parametrize("locked", [False, True], ids=["normal", "locked"])
+@pytest.mark.parametrize("name,speed,force", CLEARANCE_POINTS)
+def test_clearance_analytic_jacobian_matches_finite_differences(name, speed, force, locked):
+    solver = make_solver(name, ring_closure="clearance")
+    xs, P_I, sc = clearance_states(solver, speed, force, locked, seed=int(speed + force) + locked)
+    args = (speed, force, P_I, sc, -1)
+    for x in xs:
+        J = solver.jacobian(x, *args)
+        assert J.shape == (2 * solver.n + 2,) * 2
+        assert rel_frobenius(J, solver.jacobian_fd(x, *args)) < 1e-5
+        assert rel_frobenius(J, central_gap_jacobian(solver, x, speed, P_I, sc)) < 1e-6
+        # only the band (balls j-1..j+1), the race row and the two global columns are filled
+        n = solver.n
+        band = np.zeros_like(J, dtype=bool)
+        for d in (-1, 0, 1):
+            for rb in (0, 1):
+                for cb in (0, 1):
+                    j = np.arange(n)
+                    band[rb * n + j, cb * n + (j + d) % n] = True
+        band[2 * n:, :] = True
+        band[:, 2 * n:] = True
+        assert not np.any(J[~band])
+
+
+@pytest.mark.parametrize("name", "AB")
+def test_clearance_solve_with_analytic_jacobian_equals_finite_difference_solve(name):
+    analytic = make_solver(name, True, ring_closure="clearance")
+    fd = make_solver(name, False, ring_closure="clearance")
+    a = analytic.solve(300.0, 2000.0)
+    b = fd.solve(300.0, 2000.0)
+    assert a.converged and b.converged
+    assert a.race_acceleration_rad_s2 == pytest.approx(b.race_acceleration_rad_s2, rel=1e-8)
+    for k in range(1, 6):
+        speed = 300.0 * (1 + 0.01 * k)
+        a = analytic.solve(speed, 2000.0, guess=a, fresh_starts=False)
+        b = fd.solve(speed, 2000.0, guess=b, fresh_starts=False)
+        assert a.converged and b.converged and a.residual_norm < analytic.tolerance
+        assert a.race_acceleration_rad_s2 == pytest.approx(b.race_acceleration_rad_s2, rel=1e-8)
+        np.testing.assert_allclose(a.state_vector, b.state_vector, rtol=0, atol=1e-6)
+
+
+def test_clearance_structured_linear_solve_matches_dense():
+    solver = make_solver("A", ring_closure="clearance")
+    xs, P_I, sc = clearance_states(solver, 500.0, 2000.0, False, seed=3)
+    for x in xs:
+        J = solver.jacobian(x, 500.0, 2000.0, P_I, sc, -1)
+        rhs = -solver._gap_residual(x, 500.0, P_I, sc) + 1e-3
+        dense = np.linalg.solve(J, rhs)
+        np.testing.assert_allclose(solver._solve_linear(J, rhs), dense, rtol=0, atol=1e-9 * np.abs(dense).max())

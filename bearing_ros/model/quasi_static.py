@@ -345,13 +345,16 @@ class QuasiStaticSolver:
     def _evaluate(self, x, speed, P_I, sc, open_contact):
         """(scaled residual, kernel tuple): the tuple lets :meth:`_jacobian_at` build J without re-evaluating."""
         if self.clearance:
-            return self._gap_residual(x, speed, P_I, sc), (x, P_I)
+            res, q = self._gap_residual(x, speed, P_I, sc, with_fields=True)
+            return res, (x, P_I, q)
         k = self._kernel(x, speed, P_I, sc)
         return self._residual_from(k, self._traction_of(k), speed, sc, open_contact), k
 
     def _jacobian_at(self, k, speed, sc, open_contact):
         if self.clearance:
-            return self._gap_jacobian(k[0], speed, k[1], sc)
+            if self.analytic_jacobian:
+                return self._gap_jacobian_from(k[2], speed, sc)
+            return self._gap_jacobian_fd(k[0], speed, k[1], sc)
         mu, d_slip, d_rolling = self.traction.derivatives(k[12], k[13])
         return self._jacobian_from(k, mu, d_slip, d_rolling, speed, sc, open_contact)
 
@@ -360,8 +363,10 @@ class QuasiStaticSolver:
 
         At the kinks of the laws (Coulomb caps, the rolling-speed floor, ``max(P_O, 0)``, ``|H|``) it is the
         derivative of the active branch; at ``H_j = 0`` exactly (separator) the right derivative. (Clearance
-        closure: the colored finite-difference Jacobian of :meth:`_gap_jacobian`.)
+        closure: :meth:`_gap_jacobian_from`, same conventions.)
         """
+        if self.clearance:
+            return self._gap_jacobian_from(self._gap_fields(x, speed, P_I, sc), speed, sc)
         return self._jacobian_at(self._kernel(x, speed, P_I, sc), speed, sc, open_contact)
 
     # --- analytic Jacobian ---------------------------------------------------------------------------------
@@ -528,13 +533,19 @@ class QuasiStaticSolver:
         return J
 
     def _bordered_tables(self):
-        """Index maps of J for :meth:`_solve_linear`: balls 0..N-2 (interleaved w_j, H_j; rows spin_j, orbit_j)
-        form a banded block (lower 3, upper 2 diagonals); ball N-1 and the two global unknowns are the border."""
+        """Index maps of J for :meth:`_solve_linear`: balls 0..N-2 (interleaved w_j, H_j or gamma_j; rows spin_j,
+        orbit_j) form a banded block (lower 3, upper 2 diagonals; clearance closure: 3 and 3); ball N-1 and the two
+        global unknowns are the border."""
         tables = getattr(self, "_bordered_cache", None)
         if tables is None:
             n = self.n
             m = 2 * n + 2
-            kl, ku = 3, 2
+            if self.clearance:
+                kl, ku = 3, 3
+                index = self._gap_tables()
+            else:
+                kl, ku = 3, 2
+                index = self._jacobian_tables()[3]
             interior = np.array([j + t * n for j in range(n - 1) for t in (0, 1)])
             border = np.array([n - 1, 2 * n - 1, 2 * n, 2 * n + 1])
             size = interior.size
@@ -545,7 +556,6 @@ class QuasiStaticSolver:
                     band_src[jj, kl + ku + i - jj] = interior[i] * m + interior[jj]
                     band_mask[jj, kl + ku + i - jj] = 1.0
             # the band must hold every interior entry of the layout (checked once)
-            _, _, _, index, _ = self._jacobian_tables()
             rows, cols = np.divmod(index, m)
             pos = np.full(m, -1)
             pos[interior] = np.arange(size)
@@ -567,7 +577,7 @@ class QuasiStaticSolver:
     def _solve_linear(self, J, rhs):
         """Solve J dx = rhs exploiting the cyclic-banded-bordered structure (banded LU + 4x4 Schur complement);
         falls back to dense LU when the banded block is singular or the solution does not satisfy J dx = rhs."""
-        if self.n < self.banded_min_balls or self.clearance:
+        if self.n < self.banded_min_balls:
             return np.linalg.solve(J, rhs)
         kl, ku, interior, border, band_src, band_mask, bt_src, c_src, d_src = self._bordered_tables()
         flat = J.reshape(-1)
@@ -611,6 +621,8 @@ class QuasiStaticSolver:
 
         The reference for :meth:`jacobian` (forward differences, step 1e-7 on the scaled state; its band rows
         come from the dict-based :meth:`_local_residuals`, an independent spelling of the residual)."""
+        if self.clearance:
+            return self._gap_jacobian_fd(x, speed, P_I, sc)
         n = self.n
         m = 2 * n + 2
         J = np.zeros((m, m))
@@ -663,9 +675,10 @@ class QuasiStaticSolver:
         it = 0
         for it in range(1, self.max_iterations + 1):
             if norm < self.tolerance:
+                self._last_evaluation = (x, state)
                 return x, norm, it - 1
             if self.analytic_jacobian or self.clearance:
-                J = self._jacobian_at(state, speed, sc, open_contact)
+                J = self._jacobian_at(state, speed, sc, open_contact)   # (clearance: FD when not analytic)
             else:
                 J = self.jacobian_fd(x, speed, force, P_I, sc, open_contact, base=res)
             try:
@@ -740,11 +753,12 @@ class QuasiStaticSolver:
         T_I, T_O = P_I * mu[0], P_O * mu[1]
         w_dot = acc * w / speed + wp * (w - w[b]) / self.alpha
         o_dot = acc * o / speed + wp * (o - o[b]) / self.alpha
-        return dict(w=w, gam=gam, acc=acc, drive=drive, wp=wp, ch=ch, H=H, o=o, o_next=o_next, v_el=v, F=F,
-                    tang=tang, P_O=P_O, dv_I=slip[0], dv_O=slip[1], u_I=rolling[0], u_O=rolling[1], T_I=T_I, T_O=T_O,
-                    w_dot=w_dot, o_dot=o_dot)
+        return dict(w=w, gam=gam, acc=acc, drive=drive, wp=wp, ch=ch, sh=sh, beta=beta, delta=delta, H=H, o=o,
+                    o_next=o_next, v_el=v, F=F, tang=tang, P_O=P_O, P_O_raw=P_I + self.mb * Rp * o * o + radial,
+                    slip=slip, rolling=rolling, dv_I=slip[0], dv_O=slip[1], u_I=rolling[0], u_O=rolling[1], T_I=T_I,
+                    T_O=T_O, P_I=P_I, w_dot=w_dot, o_dot=o_dot)
 
-    def _gap_residual(self, x, speed, P_I, sc, with_traction=False):
+    def _gap_residual(self, x, speed, P_I, sc, with_traction=False, with_fields=False):
         n = self.n
         q = self._gap_fields(x, speed, P_I, sc)
         inv_f = 1.0 / sc["f"]
@@ -755,9 +769,11 @@ class QuasiStaticSolver:
         res[n:2 * n] = (self.mb * self.Rp * q["o_dot"] - (q["T_I"] + q["T_O"] + q["tang"])) * inv_f
         res[2 * n] = (self.II * q["acc"] - self.Rb * q["drive"] + self.R * float(np.sum(q["T_I"]))) / (self.R * sc["f"])
         res[2 * n + 1] = (float(np.sum(q["gam"])) - self.ring_gap_fraction * self.ring_gap) / self.gap_scale / n
+        if with_fields:
+            return res, q
         return (res, q["T_I"]) if with_traction else res
 
-    def _gap_jacobian(self, x, speed, P_I, sc, base=None):
+    def _gap_jacobian_fd(self, x, speed, P_I, sc, base=None):
         """Colored forward-difference Jacobian of :meth:`_gap_residual` (ball j's rows depend on the unknowns of
         balls j-1..j+1 and on the two globals)."""
         n = self.n
@@ -782,6 +798,132 @@ class QuasiStaticSolver:
             xp = x.copy()
             xp[col] += h
             J[:, col] = (self._gap_residual(xp, speed, P_I, sc) - r0) / h
+        return J
+
+    def _gap_tables(self):
+        """Flat indices of J for :meth:`_gap_jacobian_from`: for ball j, the spin (row j) and orbit (row N + j) rows
+        against the columns w_(j-1), w_j, w_(j+1), gamma_(j-1), gamma_j, gamma_(j+1), x[2N], x[2N+1]; then the race
+        row against w_j and gamma_j."""
+        tables = getattr(self, "_gap_table_cache", None)
+        if tables is None:
+            n = self.n
+            m = 2 * n + 2
+            j = np.arange(n)
+            cols = [(j - 1) % n, j, (j + 1) % n, n + (j - 1) % n, n + j, n + (j + 1) % n,
+                    np.full(n, 2 * n), np.full(n, 2 * n + 1)]
+            index = [row * m + c for row in (j, n + j) for c in cols]
+            index += [2 * n * m + j, 2 * n * m + n + j]
+            index = np.concatenate(index)
+            if len(np.unique(index)) != index.size:
+                raise ValueError("ball count too small for the banded Jacobian layout")
+            tables = self._gap_table_cache = index
+        return tables
+
+    def _gap_jacobian_from(self, q, speed, sc):
+        """Analytic Jacobian of :meth:`_gap_residual` from one :meth:`_gap_fields` evaluation.
+
+        Ball j's rows depend on its own unknowns, on those of the contacts j - 1 (balls j - 1, j) and j (balls j,
+        j + 1) and on the two globals. At the kinks of the laws the derivative of the branch active at the point
+        (as in :meth:`_jacobian_from`); ``max(delta, 0)^1.5`` and its slope are continuous at delta = 0.
+
+        A contact's quantities are differentiated in its five unknowns (w_c, w_(c+1), gamma_c, gamma_(c+1), w_p);
+        ball j collects those of its rear contact j - 1 and front contact j into its seven columns (w_(j-1), w_j,
+        w_(j+1), gamma_(j-1), gamma_j, gamma_(j+1), w_p).
+        """
+        n = self.n
+        m = 2 * n + 2
+        r, Rp, R, alpha = self.r, self.Rp, self.R, self.alpha
+        b = self.behind
+        w, o, wp, acc = q["w"], q["o"], q["wp"], q["acc"]
+        ch, sh, beta, H, F = q["ch"], q["sh"], q["beta"], q["H"], q["F"]
+        locked = sc["locked"]
+        og = wp / alpha                                                               # d o_j / d gamma_j
+        op = beta / alpha                                                             # d o_j / d w_p
+        # contact j (balls j, j + 1): H_j = K delta(gamma_(j+1))^1.5, v_j, F_j = H_j f(v_j)
+        hp = (-1.5 * self.k_bb * Rp) * np.sqrt(np.maximum(q["delta"], 0.0)) * ch     # d Hraw_j / d gamma_j
+        Hg1 = hp[self.ahead]                                                          # d H_j / d gamma_(j+1)
+        fc, fcp = self.friction.derivatives(q["v_el"])
+        Rsh = Rp * sh
+        dF = np.empty((5, n))
+        dF[0] = r
+        dF[1] = r
+        np.multiply(0.5 * Rp * ch, o + q["o_next"], out=dF[2])
+        dF[2] += Rsh * og
+        dF[3] = Rsh * og
+        np.multiply(Rsh, op + op[self.ahead], out=dF[4])
+        dF *= H * fcp
+        dF[3] += fc * Hg1
+        # ball j: radial (P_O) and tangential force of its contacts, rear (index b) and front parts
+        half_h, half_f = 0.5 * H, 0.5 * F
+        rad_f = -ch * dF
+        rad_f[2] += half_h * ch + half_f * sh
+        rad_f[3] += sh * Hg1
+        tan_f = -sh * dF
+        tan_f[2] += half_h * sh - half_f * ch
+        tan_f[3] -= ch * Hg1
+        rear = np.empty((3, 5, n))             # radial, tangential, friction sum of ball j from contact j - 1
+        dF_b = dF[:, b]
+        np.multiply(ch[b], dF_b, out=rear[0])
+        rear[0, 2] += (half_h * ch - half_f * sh)[b]
+        rear[0, 3] += (sh * Hg1)[b]
+        np.multiply(-sh[b], dF_b, out=rear[1])
+        rear[1, 2] -= (half_h * sh + half_f * ch)[b]
+        rear[1, 3] += (ch * Hg1)[b]
+        rear[2] = dF_b
+        # race tractions: own ball's w_j and o_j, and T_O through P_O (active branch of max(P_O, 0))
+        mu, d_slip, d_rolling = self.traction.derivatives(q["slip"], q["rolling"])
+        load = np.stack((q["P_I"], q["P_O"]))
+        Tw = load * (self._slip_sign_r() * d_slip + (0.5 * r) * d_rolling)
+        To = load * (self._rolling_wc() * d_rolling - Rp * d_slip)
+        amu = mu[1] * (q["P_O_raw"] > 0.0)
+        # (spin, orbit) x 7 columns; spin = Ib/r w_dot - T_I + T_O + F_(j-1) + F_j, orbit = m Rp o_dot - T_I - T_O -
+        # tang, with T_O = local + amu d radial
+        D = np.zeros((2, 7, n))
+        back = (0, 1, 3, 4, 6)
+        front = (1, 2, 4, 5, 6)
+        D[0, back] = rear[2] + amu * rear[0]
+        D[0, front] += dF + amu * rad_f
+        D[1, back] = -(rear[1] + amu * rear[0])
+        D[1, front] -= tan_f + amu * rad_f
+        ib_r, mr = self.Ib / r, self.mb * Rp
+        a_s = acc / speed
+        wpa = wp / alpha
+        to_local = To[1] + amu * (2 * self.mb * Rp) * o                               # d T_O / d o_j
+        # spin
+        D[0, 0] -= ib_r * wpa
+        D[0, 1] += (ib_r * (a_s + wpa)) - Tw[0] + Tw[1]
+        D[0, 4] += (to_local - To[0]) * og
+        D[0, 6] += ib_r * (w - w[b]) / alpha + (to_local - To[0]) * op
+        # orbit
+        D[1, 1] -= Tw[0] + Tw[1]
+        D[1, 3] -= mr * wpa * og
+        D[1, 4] += mr * (a_s + wpa) * og - (To[0] + to_local) * og
+        D[1, 6] += mr * (a_s * op + (o - o[b]) / alpha + wpa * (op - op[b])) - (To[0] + to_local) * op
+        inv_f = 1.0 / sc["f"]
+        sw, sg, spc = sc["w_roll"] * inv_f, self.gap_scale * inv_f, sc["wc"] * inv_f
+        D[:, :3] *= sw
+        D[:, 3:6] *= sg
+        D[:, 6] *= spc
+        V = np.empty((18, n))
+        V[0:6] = D[0, :6]
+        V[7] = D[0, 6]
+        V[8:14] = D[1, :6]
+        V[15] = D[1, 6]
+        if locked:
+            V[6] = 0.0
+            V[14] = 0.0
+        else:
+            sa = sc["a_max"] * inv_f / speed
+            np.multiply(w, ib_r * sa, out=V[6])
+            np.multiply(o, mr * sa, out=V[14])
+        np.multiply(Tw[0], sw, out=V[16])
+        np.multiply(To[0], og * sg, out=V[17])
+        J = np.zeros(m * m)
+        J[self._gap_tables()] = V.ravel()
+        J = J.reshape(m, m)
+        J[2 * n, 2 * n] = -self.Rb / R if locked else self.II / (R * sc["f"]) * sc["a_max"]
+        J[2 * n, 2 * n + 1] = float(np.dot(To[0], op)) * spc
+        J[2 * n + 1, n:2 * n] = 1.0 / n
         return J
 
     def _gap_from_rigid(self, solution: QuasiStaticSolution, sc, fraction: float) -> np.ndarray:
@@ -874,7 +1016,12 @@ class QuasiStaticSolver:
                    f"{best:.2e} > {self.tolerance:.0e} or with a negative ball-ball force")
 
     def _package_gap(self, x, speed, force, P_I, sc, norm, iterations) -> QuasiStaticSolution:
-        q = self._gap_fields(x, speed, P_I, sc)
+        last = getattr(self, "_last_evaluation", None)
+        if last is not None and last[0] is x and last[1][1] is P_I:
+            q = last[1][2]      # the fields of Newton's last (converged) evaluation
+        else:
+            q = self._gap_fields(x, speed, P_I, sc)
+        self._last_evaluation = None
         p = self.params
         w, o = q["w"], q["o"]
         heat_inner = float(np.sum(q["T_I"] * q["dv_I"]))

@@ -15,6 +15,7 @@ a new class with the same methods.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -81,7 +82,7 @@ class DryTraction:
     weakening_fraction: float = 1.0
     weakening_speed_m_s: float = 10.0
 
-    @property
+    @cached_property
     def _cap(self) -> VelocityWeakening:
         return VelocityWeakening(self.coulomb, self.weakening_fraction, self.weakening_speed_m_s)
 
@@ -160,7 +161,7 @@ class CoulombSliding:
     weakening_fraction: float = 1.0
     weakening_speed_m_s: float = 10.0
 
-    @property
+    @cached_property
     def _cap(self) -> VelocityWeakening:
         return VelocityWeakening(self.coulomb, self.weakening_fraction, self.weakening_speed_m_s)
 
