@@ -729,32 +729,40 @@ class QuasiStaticSolver:
             acc = float(x[2 * n]) * sc["a_max"]
             drive = sc["f"]
         wp = float(x[2 * n + 1]) * sc["wc"]
-        beta = self.beta0 + gam
-        ch, sh = np.cos(0.5 * beta), np.sin(0.5 * beta)
-        delta = 2 * r - 2 * Rp * sh
-        H = self.k_bb * np.maximum(delta, 0.0) ** 1.5
+        beta = gam + self.beta0
+        half = 0.5 * beta
+        ch, sh = np.cos(half), np.sin(half)
+        delta = sh * (-2 * Rp)
+        delta += 2 * r
+        H = np.maximum(delta, 0.0)
+        H *= np.sqrt(H)
+        H *= self.k_bb
         H = H[self.ahead]
-        o = wp * beta / self.alpha
+        o = beta * (wp / self.alpha)
         o_next = o[self.ahead]
         v = r * (w + w[self.ahead]) + Rp * sh * (o + o_next)
         F = H * self.friction.coefficient(v)
         b = self.behind
-        Hb, Fb, chb, shb = H[b], F[b], ch[b], sh[b]
-        radial = shb * Hb + chb * Fb + sh * H - ch * F
-        tang = chb * Hb - shb * Fb - ch * H - sh * F
-        P_O = np.maximum(P_I + self.mb * Rp * o * o + radial, 0.0)
+        sH, cF, cH, sF = sh * H, ch * F, ch * H, sh * F
+        radial = (sH + cF)[b] + (sH - cF)
+        tang = (cH - sF)[b] - (cH + sF)
+        P_O_raw = P_I + (self.mb * Rp) * (o * o) + radial
+        P_O = np.maximum(P_O_raw, 0.0)
         slip = np.empty((2, n))
-        slip[0] = speed * R - Rp * o - r * w
-        slip[1] = r * w - Rp * o
+        rw, Rpo = r * w, Rp * o
+        np.subtract(speed * R - Rpo, rw, out=slip[0])
+        np.subtract(rw, Rpo, out=slip[1])
         rolling = np.empty((2, n))
-        rolling[0] = 0.5 * ((speed - o) * R + r * (w + o))
-        rolling[1] = 0.5 * ((R + 2 * r) * o + r * (w + o))
+        rwo = rw + r * o
+        np.add((speed - o) * R, rwo, out=rolling[0])
+        np.add((R + 2 * r) * o, rwo, out=rolling[1])
+        rolling *= 0.5
         mu = self.traction.coefficient(slip, rolling)
         T_I, T_O = P_I * mu[0], P_O * mu[1]
         w_dot = acc * w / speed + wp * (w - w[b]) / self.alpha
         o_dot = acc * o / speed + wp * (o - o[b]) / self.alpha
         return dict(w=w, gam=gam, acc=acc, drive=drive, wp=wp, ch=ch, sh=sh, beta=beta, delta=delta, H=H, o=o,
-                    o_next=o_next, v_el=v, F=F, tang=tang, P_O=P_O, P_O_raw=P_I + self.mb * Rp * o * o + radial,
+                    o_next=o_next, v_el=v, F=F, tang=tang, P_O=P_O, P_O_raw=P_O_raw,
                     slip=slip, rolling=rolling, dv_I=slip[0], dv_O=slip[1], u_I=rolling[0], u_O=rolling[1], T_I=T_I,
                     T_O=T_O, P_I=P_I, w_dot=w_dot, o_dot=o_dot)
 
