@@ -77,7 +77,8 @@ def cpu_seconds(pid: int) -> float:
 def steal_seconds() -> float:
     """CPU time the hypervisor took from this machine's virtual CPUs so far, s (the 'steal' column of /proc/stat;
     0 where there is none). Steal comes in bursts; while a vCPU is stolen the thread on it is charged CPU time, so a
-    burst inside a callback shows as an overrun of that callback."""
+    burst inside a callback shows as an overrun of that callback. /proc/stat counts in 1/USER_HZ (10 ms) of the
+    cumulative steal, so an interval 'without steal' can still hold a few ms of it."""
     try:
         fields = Path('/proc/stat').read_text().split('\n', 1)[0].split()
         return int(fields[8]) / os.sysconf('SC_CLK_TCK')

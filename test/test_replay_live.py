@@ -120,7 +120,9 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
     # 3. the offline re-simulation of the same recording: no DDS, the recorded receive times as the clock
     result = replay_offline(first, tmp_path / 'offline', plot_png=False)
     offline_path = tmp_path / 'offline' / f'{first.stem}.mcap'
-    assert _max_difference_per_input(_per_input(first), _per_input(offline_path)) <= 0.01 * peak
+    # the re-simulation steps like the node (ModelRunner on the node's grid, inputs at their recorded times, which
+    # are the times the node took them at): the same numbers, not just close ones
+    assert _max_difference_per_input(_per_input(first), _per_input(offline_path)) <= 1e-9 * peak
     assert _max_difference_per_input(_per_input(second), _per_input(offline_path)) <= 0.01 * peak
     assert result['final_race_speed'] == pytest.approx(live[1][-1], rel=0.01)
     risk_live = _series(first, '/bearing/whirl_risk')

@@ -146,6 +146,7 @@ class BearingNode(Node):
         self._whirl = WhirlMonitor(self._settings)
         self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = None
+        self._steady_to_system_ns = 0
         self._gate = InputGate(self._settings, 0.0)
 
         self._overruns = 0
@@ -177,10 +178,11 @@ class BearingNode(Node):
 
         # raw: the inputs arrive as CDR bytes and are decoded here (bearing_ros.recording.cdr: a few struct reads
         # instead of building WrenchStamped/Header/Time/Vector3 objects), and recorded as the bytes that arrived
-        self.create_subscription(WrenchStamped, 'rotor/contact_force',
-                                 rec.tap(WrenchStamped, 'rotor/contact_force', self._on_force), INPUT_QOS, raw=True)
-        self.create_subscription(Float64, 'rotor/speed', rec.tap(Float64, 'rotor/speed', self._on_speed), INPUT_QOS,
-                                 raw=True)
+        # recorded by the callbacks themselves, with the time the model took them at as the log time (see _log_ns)
+        self._record_force = rec.input(WrenchStamped, 'rotor/contact_force')
+        self._record_speed = rec.input(Float64, 'rotor/speed')
+        self.create_subscription(WrenchStamped, 'rotor/contact_force', self._on_force, INPUT_QOS, raw=True)
+        self.create_subscription(Float64, 'rotor/speed', self._on_speed, INPUT_QOS, raw=True)
         self._timer = None
         self._housekeeping_timer = None
         self._start_timer()
@@ -365,11 +367,27 @@ class BearingNode(Node):
                 self.get_logger().warning(f'model clock restarted ({self._time_source} -> {source})'
                                           if source != self._time_source else 'model clock jumped backwards')
             self._time_source = source
-            runner.anchor(now)
+            runner.anchor(self._grid_origin(now, source))
             self._gate.reset_time(now * 1e-9)
             self._whirl.reset()
             self._diag_model_ns = None
         return now
+
+    def _grid_origin(self, now_ns: int, source: str) -> int:
+        """The last sub-step boundary at or before ``now_ns``, on a grid of whole multiples of the sub-step in ROS
+        time (steady time: in system time, through the offset between the two clocks now). Recordings log system or
+        ROS time, so a replay on /clock and the offline re-simulation step on the same grid as the live node."""
+        step = self._runner.step_ns
+        offset = self._steady_to_system_ns = time.time_ns() - time.monotonic_ns() if source == 'steady' else 0
+        return now_ns - (now_ns + offset) % step
+
+    def _log_ns(self, now_ns: int | None) -> int | None:
+        """The log time of an input taken at model time ``now_ns``: that time itself under use_sim_time, else the
+        steady time in system time (the offset of the last anchor), so that a recording's input times are exactly
+        the node's, on the grid the replay and the re-simulation rebuild. None: the recorder's own clock."""
+        if now_ns is None:
+            return None
+        return now_ns + self._steady_to_system_ns if self._time_source == 'steady' else now_ns
 
     def _sync_speed(self) -> float:
         return self._gate.rotor_speed_rad_s * self._settings.rotor_radius / self._map_params.bore_radius_m
@@ -464,32 +482,38 @@ class BearingNode(Node):
         """A serialised geometry_msgs/WrenchStamped on rotor/contact_force."""
         t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         now = self._model_now_ns()
-        if now is not None:
-            self._step(now)   # the previous inputs up to this sample's arrival
-        now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
         try:
-            stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
-        except cdr.CdrError:
-            accepted = self._gate.reject('contact_force:malformed', now_s)
-        else:
-            accepted = self._gate.offer_force(fx, fy, stamp_ns, now_s)
-        self._on_input(t0, now, accepted)
+            if now is not None:
+                self._step(now)   # the previous inputs up to this sample's arrival
+            now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
+            try:
+                stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
+            except cdr.CdrError:
+                accepted = self._gate.reject('contact_force:malformed', now_s)
+            else:
+                accepted = self._gate.offer_force(fx, fy, stamp_ns, now_s)
+            self._on_input(t0, now, accepted)
+        finally:
+            self._record_force(data, self._log_ns(now))
 
     @_quiet_on_shutdown
     def _on_speed(self, data: bytes) -> None:
         """A serialised std_msgs/Float64 on rotor/speed."""
         t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         now = self._model_now_ns()
-        if now is not None:
-            self._step(now)
-        now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
         try:
-            speed = cdr.read_float64(data)
-        except cdr.CdrError:
-            accepted = self._gate.reject('rotor_speed:malformed', now_s)
-        else:
-            accepted = self._gate.offer_speed(speed, now_s)
-        self._on_input(t0, now, accepted)
+            if now is not None:
+                self._step(now)
+            now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
+            try:
+                speed = cdr.read_float64(data)
+            except cdr.CdrError:
+                accepted = self._gate.reject('rotor_speed:malformed', now_s)
+            else:
+                accepted = self._gate.offer_speed(speed, now_s)
+            self._on_input(t0, now, accepted)
+        finally:
+            self._record_speed(data, self._log_ns(now))
 
     # --- outputs -----------------------------------------------------------------------------------------------
     def _publish(self) -> None:

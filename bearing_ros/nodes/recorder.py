@@ -1,11 +1,14 @@
 """The rclpy side of recording: taps a node's subscriptions and publishers and feeds the ROS-free MCAP writer.
 
-Integration into a node (``bearing_node`` does exactly this)::
+Integration into a node::
 
     self._recorder = rec = NodeRecorder(self)      # declares `record` (default true) and `log_dir` ('runs/')
     self._pub_speed = rec.publisher(self.create_publisher(Float64, 'bearing/race_speed', OUTPUT_QOS))
     self.create_subscription(Float64, 'rotor/speed', rec.tap(Float64, 'rotor/speed', self._on_speed), INPUT_QOS)
     ...
+
+``bearing_node`` records its inputs itself instead (``rec.input(...)`` gives ``record(data, log_time_ns)``), so that
+an input's log time is exactly the time its model took it at.
     values.update(rec.diagnostic_values()); problems += rec.problems()    # diagnostics
     rec.close()                                                            # in destroy_node
 
@@ -186,6 +189,17 @@ class NodeRecorder:
             finally:
                 record(entry, msg, t)
         return tapped
+
+    def input(self, msg_type, topic: str, qos=None) -> Callable[[Any, int | None], None]:
+        """For a node that records its inputs itself: ``record(msg_or_bytes, log_time_ns)`` (None: now), called
+        after the sample was processed, with the time the node took it at."""
+        entry = self._add_entry(self._node.resolve_topic_name(topic), msg_type, qos)
+        record = self._record
+
+        def record_input(msg, t_ns: int | None) -> None:
+            if entry.handle is not None:
+                record(entry, msg, t_ns)
+        return record_input
 
     # --- files -------------------------------------------------------------------------------------------------
     def _metadata(self) -> dict[str, str]:

@@ -8,10 +8,10 @@ hold-last-good, faults), the ``WhirlMonitor`` with the ``Predictor`` cache (on a
 stepped the way the node's ``ModelRunner`` steps it: an input takes effect at the last boundary of the node's
 1/step_rate sub-step grid before its arrival, and an accepted input is followed by one sub-step with it before
 the node answers (the "ahead" step); since the transient is integrated exactly for any step with the inputs
-held, the whole sub-steps between two events are one model call. This matters: near a stall the race speed is
-neutrally stable and a timing difference of a fraction of a sub-step shows as several rad/s later on, so a
-re-simulation stepped exactly from input to input differs from the node by about 1 % where one on the node's
-grid agrees to a few tenths of a percent (the grid's phase, the instant the node started, is not recorded).
+held, the whole sub-steps between two events are one model call. The grid is the node's: whole multiples of the
+sub-step in the recorded time (system time, or ROS time under use_sim_time). This matters: near a stall the race
+speed is neutrally stable and a timing difference of a fraction of a sub-step shows as several rad/s later on, so a
+re-simulation stepped exactly from input to input differs from the node by about 1 %.
 ``grid=False`` steps exactly from input to input instead (what a direct call of the model does).
 Outputs are published as the node publishes them: after an input (``publish_on_input``, in the publish slots of
 ``max_output_rate``), which restarts the ``publish_rate`` timer, at that timer's ticks when no input published for
@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bearing_ros.model.transient import BearingTransient, predict
-from bearing_ros.nodes.monitor import (InputGate, NodeSettings, Predictor, WhirlMonitor, diagnostic_level, fault_text,
-                                       fmt, LEVEL_NAMES)
+from bearing_ros.nodes.monitor import (InputGate, ModelRunner, NodeSettings, Predictor, WhirlMonitor, diagnostic_level,
+                                       fault_text, fmt, LEVEL_NAMES)
 
 TWO_PI = 2.0 * math.pi
 
@@ -106,6 +106,30 @@ class Summary:
     realtime_factor: float = 0.0
 
 
+class _ExactRunner:
+    """``ModelRunner``'s interface without a grid: one exact model call from event to event (``grid=False``)."""
+
+    def __init__(self, sim, t0_ns: int):
+        self.sim = sim
+        self.time_ns = t0_ns
+        self.step_ns = 1
+        self.race_angle = self.cage_angle = 0.0
+        self._cage_ratio = sim.params.rolling_cage_ratio
+
+    def advance_to(self, t_ns: int, force_n: float, sync_rad_s: float, max_steps: int = 0) -> int:
+        if t_ns <= self.time_ns:
+            return 0
+        dt = (t_ns - self.time_ns) * 1e-9
+        w0 = self.sim.state.race_speed_rad_s
+        state = self.sim.advance(dt, force_n, sync_rad_s)
+        turn = 0.5 * (w0 + state.race_speed_rad_s) * dt
+        if turn == turn:
+            self.race_angle = (self.race_angle + turn) % TWO_PI
+            self.cage_angle = (self.cage_angle + turn * self._cage_ratio) % TWO_PI
+        self.time_ns = t_ns
+        return 1
+
+
 class _Context:
     """Mutable state of one run shared by the rarely called helpers."""
 
@@ -145,8 +169,6 @@ class Resimulator:
         whirl = WhirlMonitor(s)
         predictor = Predictor(self.predict)
         k_sync = self.sync_per_rotor
-        cage_ratio = sim.params.rolling_cage_ratio
-        advance_sim = sim.advance
         whirl_update = whirl.update
         offer_force, offer_speed = gate.offer_force, gate.offer_speed
 
@@ -167,7 +189,6 @@ class Resimulator:
 
         t0 = int(start_ns) if start_ns is not None else times_l[0]
         gate.reset_time(t0 * 1e-9)
-        substep_ns = max(int(round(1e9 / s.step_rate)), 1)
         tick_ns = max(int(round(1e9 / s.publish_rate)), 1)
         slot_ns = 1e9 / s.max_output_rate
         next_slot = -10 ** 18
@@ -179,8 +200,16 @@ class Resimulator:
         diags: list[tuple] = []
         append = rows.append
         ctx = _Context(t0)
-        t_model = t0
-        race_angle = cage_angle = 0.0
+        if self.grid:
+            # the node's own stepping (ModelRunner: one model call per sub-step, so the floating-point path is the
+            # node's; near a stall a merged call drifts by a few rad/s) on its grid: whole multiples of the sub-step
+            # in the recorded (system or ROS) time
+            runner = ModelRunner(sim, s.step_rate)
+            runner.anchor(t0 - t0 % runner.step_ns)
+        else:
+            runner = _ExactRunner(sim, t0)
+        step_to = runner.advance_to
+        max_steps = max(int(s.step_rate * max(0.1, 2.0 / s.publish_rate)), 1)     # the node's catch-up bound
         force_n = 0.0
         sync = 0.0
         next_tick = t0
@@ -229,10 +258,10 @@ class Resimulator:
 
         def row(t):
             st = ctx.status
-            append((t, state.race_speed_rad_s, state.cage_speed_rad_s, race_angle, cage_angle, state.net_torque_n_m,
+            append((t, state.race_speed_rad_s, state.cage_speed_rad_s, runner.race_angle, runner.cage_angle,
+                    state.net_torque_n_m,
                     state.heat_rate_w, state.contact_heat_rate_w, st is not None and st.risk, sync))
 
-        h = substep_ns if self.grid else 1
         ahead = self.grid
         i = 0
         while i < n_events:
@@ -242,29 +271,11 @@ class Resimulator:
                 next_diag += diag_ns
             while next_tick <= t:                      # output ticks before this input (no input published)
                 tt = next_tick
-                n = (tt - t_model) // h
-                if n > 0:                              # whole sub-steps up to the tick, inputs held
-                    dt = n * h * 1e-9
-                    w0 = state.race_speed_rad_s
-                    advance_sim(dt, force_n, sync)
-                    turn = 0.5 * (w0 + state.race_speed_rad_s) * dt
-                    if turn == turn:
-                        race_angle = (race_angle + turn) % TWO_PI
-                        cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
-                    t_model += n * h
+                step_to(tt, force_n, sync, max_steps)  # whole sub-steps up to the tick, inputs held
                 evaluate(tt, True)
                 row(tt)
                 next_tick += tick_ns
-            n = (t - t_model) // h
-            if n > 0:                                  # the previous inputs up to this one's arrival
-                dt = n * h * 1e-9
-                w0 = state.race_speed_rad_s
-                advance_sim(dt, force_n, sync)
-                turn = 0.5 * (w0 + state.race_speed_rad_s) * dt
-                if turn == turn:
-                    race_angle = (race_angle + turn) % TWO_PI
-                    cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
-                t_model += n * h
+            step_to(t, force_n, sync, max_steps)       # the previous inputs up to this one's arrival
             j = src[i]
             i += 1
             rejected = gate.rejected
@@ -275,15 +286,8 @@ class Resimulator:
                 accepted = offer_speed(speed_l[j - nf], now_s)
             force_n = gate.force_n
             sync = gate.rotor_speed_rad_s * k_sync
-            if accepted and ahead and t_model <= t:    # one sub-step with the new input (the node's answer has it)
-                dt = h * 1e-9
-                w0 = state.race_speed_rad_s
-                advance_sim(dt, force_n, sync)
-                turn = 0.5 * (w0 + state.race_speed_rad_s) * dt
-                if turn == turn:
-                    race_angle = (race_angle + turn) % TWO_PI
-                    cage_angle = (cage_angle + turn * cage_ratio) % TWO_PI
-                t_model += h
+            if accepted and ahead and runner.time_ns <= t:   # one sub-step with the new input (in the node's answer)
+                step_to(runner.time_ns + runner.step_ns, force_n, sync, 1)
             publish = publish_on_input and t >= next_slot - 0.5 * slot_ns
             # the node evaluates the whirl rule when it publishes (input or tick)
             if publish:
