@@ -223,6 +223,14 @@ class QuasiStaticSolver:
     #: False: Newton uses the colored finite-difference Jacobian (:meth:`jacobian_fd`) instead of the analytic one.
     analytic_jacobian = True
 
+    def _race_unknowns(self, x, sc) -> tuple[float, float]:
+        """(race acceleration Omega_dot, rad/s^2; rotor friction drive mu W, N) from the unknown x[2N]: Omega_dot
+        while the race slides on the rotor, the drive when it is locked to the rotor (Omega_dot = 0)."""
+        v = float(x[2 * self.n])
+        if sc["locked"]:
+            return 0.0, v * sc["f"]
+        return v * sc["a_max"], sc["f"]
+
     def _kernel(self, x, speed, P_I, sc):
         """One evaluation of the contact quantities for scaled state ``x`` (the physics of eqs. 1-9).
 
@@ -234,12 +242,7 @@ class QuasiStaticSolver:
         r, Rp = self.r, self.Rp
         w = x[:n] * sc["w_roll"]
         H = x[n:2 * n] * sc["f"]
-        if sc["locked"]:
-            acc = 0.0
-            drive = float(x[2 * n]) * sc["f"]
-        else:
-            acc = float(x[2 * n]) * sc["a_max"]
-            drive = sc["f"]
+        acc, drive = self._race_unknowns(x, sc)
         wc = float(x[2 * n + 1]) * sc["wc"]
         rw = r * w
         r_wwc = r * (w + wc)
@@ -722,12 +725,7 @@ class QuasiStaticSolver:
         n, r, Rp, R = self.n, self.r, self.Rp, self.R
         w = x[:n] * sc["w_roll"]
         gam = x[n:2 * n] * self.gap_scale
-        if sc["locked"]:
-            acc = 0.0
-            drive = float(x[2 * n]) * sc["f"]
-        else:
-            acc = float(x[2 * n]) * sc["a_max"]
-            drive = sc["f"]
+        acc, drive = self._race_unknowns(x, sc)
         wp = float(x[2 * n + 1]) * sc["wc"]
         beta = gam + self.beta0
         half = 0.5 * beta

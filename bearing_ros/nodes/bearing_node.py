@@ -17,9 +17,11 @@ input sample also advances the model to its arrival (plus one sub-step, so the s
 reflects it) and, with ``publish_on_input``, publishes at once (at most ``max_output_rate`` times a second) and
 restarts the output clock, so the outputs come at least every 1/``publish_rate`` and the timer only fires when no
 input has made the node publish for a period. A second steady timer every ``diagnostic_period`` publishes
-/diagnostics (which also go out at once on every change of level) and hands over a map rebuilt in the background. With ``use_sim_time`` the model clock is ROS time (/clock):
-the steady timer keeps polling and the model advances by the simulated time that has passed; a clock that jumps
-back restarts the model clock (the state is kept).
+/diagnostics (which also go out at once on every change of level) and hands over a map rebuilt in the background.
+With ``use_sim_time`` the model clock is ROS time (/clock): the steady timer keeps polling and the model advances by
+the simulated time that has passed; a clock that jumps back restarts the model clock (the state is kept). The
+sub-step grid is whole multiples of the sub-step in ROS time, or in system time on the steady clock, and inputs
+are recorded with the time the model took them at, so a replay and the offline re-simulation step like this node.
 
 An *overrun* is a tick (or input callback) whose own work, measured as CPU time of the executor thread, took
 longer than one tick period 1/``publish_rate`` and longer than the model time it integrated: the node cannot keep
@@ -177,8 +179,8 @@ class BearingNode(Node):
         self._diag_name = f'bearing_ros: {self.get_fully_qualified_name()}'
 
         # raw: the inputs arrive as CDR bytes and are decoded here (bearing_ros.recording.cdr: a few struct reads
-        # instead of building WrenchStamped/Header/Time/Vector3 objects), and recorded as the bytes that arrived
-        # recorded by the callbacks themselves, with the time the model took them at as the log time (see _log_ns)
+        # instead of building WrenchStamped/Header/Time/Vector3 objects). The callbacks record those bytes
+        # themselves, with the time the model took them at as the log time (see _log_ns).
         self._record_force = rec.input(WrenchStamped, 'rotor/contact_force')
         self._record_speed = rec.input(Float64, 'rotor/speed')
         self.create_subscription(WrenchStamped, 'rotor/contact_force', self._on_force, INPUT_QOS, raw=True)

@@ -7,11 +7,12 @@ hold-last-good, faults), the ``WhirlMonitor`` with the ``Predictor`` cache (on a
 ``transient.predict`` that is checked against it), ``diagnostic_level``. The model is ``BearingTransient``
 stepped the way the node's ``ModelRunner`` steps it: an input takes effect at the last boundary of the node's
 1/step_rate sub-step grid before its arrival, and an accepted input is followed by one sub-step with it before
-the node answers (the "ahead" step); since the transient is integrated exactly for any step with the inputs
-held, the whole sub-steps between two events are one model call. The grid is the node's: whole multiples of the
-sub-step in the recorded time (system time, or ROS time under use_sim_time). This matters: near a stall the race
-speed is neutrally stable and a timing difference of a fraction of a sub-step shows as several rad/s later on, so a
-re-simulation stepped exactly from input to input differs from the node by about 1 %.
+the node answers (the "ahead" step). It is stepped by the node's own ``ModelRunner`` (one model call per
+sub-step) on the node's grid: whole multiples of the sub-step in the recorded time (system time, or ROS time under
+use_sim_time), and the node records each input with the time it took it at, so the re-simulation repeats the
+node's arithmetic and gives its numbers. This matters: near a stall the race speed is neutrally stable, and a
+timing difference of a fraction of a sub-step, or merging the sub-steps between two inputs into one exact call
+(the same integral, other rounding), shows as several rad/s later on: about 1 % of the peak at the stall.
 ``grid=False`` steps exactly from input to input instead (what a direct call of the model does).
 Outputs are published as the node publishes them: after an input (``publish_on_input``, in the publish slots of
 ``max_output_rate``), which restarts the ``publish_rate`` timer, at that timer's ticks when no input published for
@@ -140,7 +141,6 @@ class _Context:
         self.level_key = None
         self.message = ''
         self.last_eval = t0
-        self.last_diag = t0
         self.first_contact = None
         self.risk_ns = 0
         self.contact_ns = 0
@@ -252,7 +252,6 @@ class Resimulator:
                     diagnostics(t)
 
         def diagnostics(t):
-            ctx.last_diag = t
             diags.append((t, ctx.level, ctx.message or LEVEL_NAMES[ctx.level],
                           self._diag_values(state, ctx.status, gate, ctx.faults, sync, t - t0)))
 
