@@ -482,6 +482,24 @@ class BearingNode(Node):
     @_quiet_on_shutdown
     def _on_force(self, data: bytes) -> None:
         """A serialised geometry_msgs/WrenchStamped on rotor/contact_force."""
+        self._take_input(data, self._offer_force, 'contact_force:malformed', self._record_force)
+
+    @_quiet_on_shutdown
+    def _on_speed(self, data: bytes) -> None:
+        """A serialised std_msgs/Float64 on rotor/speed."""
+        self._take_input(data, self._offer_speed, 'rotor_speed:malformed', self._record_speed)
+
+    def _offer_force(self, data: bytes, now_s: float) -> bool:
+        stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
+        return self._gate.offer_force(fx, fy, stamp_ns, now_s)
+
+    def _offer_speed(self, data: bytes, now_s: float) -> bool:
+        return self._gate.offer_speed(cdr.read_float64(data), now_s)
+
+    def _take_input(self, data: bytes, offer, malformed_code: str, record) -> None:
+        """One input sample: the model up to its arrival with the previous inputs, ``offer(data, now_s)`` (decode and
+        validate; bytes that do not decode are rejected as ``malformed_code``), the answer (``_on_input``), and the
+        sample recorded with the time the model took it at."""
         t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
         now = self._model_now_ns()
         try:
@@ -489,33 +507,12 @@ class BearingNode(Node):
                 self._step(now)   # the previous inputs up to this sample's arrival
             now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
             try:
-                stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
+                accepted = offer(data, now_s)
             except cdr.CdrError:
-                accepted = self._gate.reject('contact_force:malformed', now_s)
-            else:
-                accepted = self._gate.offer_force(fx, fy, stamp_ns, now_s)
+                accepted = self._gate.reject(malformed_code, now_s)
             self._on_input(t0, now, accepted)
         finally:
-            self._record_force(data, self._log_ns(now))
-
-    @_quiet_on_shutdown
-    def _on_speed(self, data: bytes) -> None:
-        """A serialised std_msgs/Float64 on rotor/speed."""
-        t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
-        now = self._model_now_ns()
-        try:
-            if now is not None:
-                self._step(now)
-            now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
-            try:
-                speed = cdr.read_float64(data)
-            except cdr.CdrError:
-                accepted = self._gate.reject('rotor_speed:malformed', now_s)
-            else:
-                accepted = self._gate.offer_speed(speed, now_s)
-            self._on_input(t0, now, accepted)
-        finally:
-            self._record_speed(data, self._log_ns(now))
+            record(data, self._log_ns(now))
 
     # --- outputs -----------------------------------------------------------------------------------------------
     def _publish(self) -> None:
