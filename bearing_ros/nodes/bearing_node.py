@@ -148,7 +148,7 @@ class BearingNode(Node):
         self._whirl = WhirlMonitor(self._settings)
         self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = None
-        self._steady_to_system_ns = 0
+        self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # updated at each anchor (_grid_origin)
         self._gate = InputGate(self._settings, 0.0)
 
         self._overruns = 0
@@ -167,7 +167,7 @@ class BearingNode(Node):
 
         # recording (parameters `record`, `log_dir`): every output is recorded after it is published, every input
         # after its callback ran (bearing_ros.nodes.recorder)
-        self._recorder = rec = NodeRecorder(self)
+        self._recorder = rec = NodeRecorder(self, clock_ns=self._recording_clock_ns)
         self._pub_state = rec.publisher(self.create_publisher(JointState, 'bearing/state', OUTPUT_QOS))
         self._pub_speed = rec.publisher(self.create_publisher(Float64, 'bearing/race_speed', OUTPUT_QOS))
         self._pub_heat = rec.publisher(self.create_publisher(Float64, 'bearing/heat_rate', OUTPUT_QOS))
@@ -386,10 +386,21 @@ class BearingNode(Node):
     def _log_ns(self, now_ns: int | None) -> int | None:
         """The log time of an input taken at model time ``now_ns``: that time itself under use_sim_time, else the
         steady time in system time (the offset of the last anchor), so that a recording's input times are exactly
-        the node's, on the grid the replay and the re-simulation rebuild. None: the recorder's own clock."""
+        the node's, on the grid the replay and the re-simulation rebuild. None: the recording clock
+        (``_recording_clock_ns``)."""
         if now_ns is None:
             return None
         return now_ns + self._steady_to_system_ns if self._time_source == 'steady' else now_ns
+
+    def _recording_clock_ns(self) -> int:
+        """The log time of the outputs and diagnostics: ROS time under use_sim_time (once /clock runs), else the
+        steady clock in system time with the same offset as the inputs' log times (``_log_ns``), so that a long run
+        keeps its inputs and outputs in order whatever the system clock does meanwhile."""
+        if self._ros_time_active:
+            ns = self.get_clock().now().nanoseconds
+            if ns > 0:
+                return ns
+        return time.monotonic_ns() + self._steady_to_system_ns
 
     def _sync_speed(self) -> float:
         return self._gate.rotor_speed_rad_s * self._settings.rotor_radius / self._map_params.bore_radius_m

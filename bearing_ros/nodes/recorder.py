@@ -133,9 +133,13 @@ class NodeRecorder:
     """Records a node's inputs and outputs (module docstring). Create it after the node's own state, before its
     publishers and subscriptions; it declares the parameters ``record`` and ``log_dir``."""
 
-    def __init__(self, node, info: Callable[[], dict] | None = None, flush_period_s: float = 0.5):
+    def __init__(self, node, info: Callable[[], dict] | None = None, flush_period_s: float = 0.5,
+                 clock_ns: Callable[[], int] | None = None):
+        """``clock_ns``: the log time of what is recorded without one (outputs, tapped inputs), ns; default the
+        system clock, or the ROS clock under use_sim_time once it runs."""
         self._node = node
         self._info = info
+        self._clock_ns = clock_ns
         self._flush_period_s = flush_period_s
         self._entries: list[_Entry] = []
         self._writer: McapWriter | None = None
@@ -262,6 +266,8 @@ class NodeRecorder:
 
     # --- recording ---------------------------------------------------------------------------------------------
     def _now(self) -> int:
+        if self._clock_ns is not None:
+            return self._clock_ns()
         if self._sim_time:
             ns = self._clock.now().nanoseconds
             if ns > 0:
