@@ -88,7 +88,12 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
 
     # 2. played back live into a fresh node on the replayed clock (which records too, on that clock)
     node2 = recorded_node('A', log_dir=str(tmp_path / 'replayed'), input_timeout=30.0, use_sim_time=True)
-    proc = _replay(first, '--clock', '--rate', '0.25', '--wait', '30')
+    # --clock-step 3 ms: each speed sample (0.2-1.5 ms after its force sample in this 200 Hz recording) shares the
+    # force sample's time on /clock, so the clock next moves at the next force sample, 20 ms of wall time later at
+    # this rate, not 1-6 ms later (a loaded machine that took a force sample that late took it at the speed
+    # sample's time: 1.45 ms late at the impact, 36 rad/s). The speed samples are taken up to 1.5 ms early instead,
+    # which only moves the sync speed by about 0.1 rad/s.
+    proc = _replay(first, '--clock', '--rate', '0.25', '--clock-step', '0.003', '--wait', '30')
     try:
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 0, err
