@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -149,8 +150,12 @@ class _Context:
 class Resimulator:
     """Re-simulates recorded inputs for one bearing map and node settings (module docstring)."""
 
-    def __init__(self, amap, settings: NodeSettings, rotor_radius_m: float | None = None, grid: bool = True):
+    def __init__(self, amap, settings: NodeSettings, rotor_radius_m: float | None = None, grid: bool = True,
+                 kernel: bool | None = None):
         self.grid = grid
+        # issue 4, experimental: the compiled event loop (resim_kernel.py, needs numba; grid=True only). Default off,
+        # or on with BEARING_ROS_RESIM_KERNEL=1.
+        self.kernel = os.environ.get('BEARING_ROS_RESIM_KERNEL') == '1' if kernel is None else kernel
         self.amap = amap
         self.params = amap.params
         self.settings = settings
@@ -160,7 +165,10 @@ class Resimulator:
 
     def run(self, inputs: Inputs, start_ns: int | None = None, progress=None) -> tuple[Outputs, Summary]:
         """Feed ``inputs``; the model clock starts at ``start_ns`` (default: the first input), the race at rest.
-        ``progress(done, total)`` is called about a hundred times."""
+        ``progress(done, total)`` is called about a hundred times (once, at the end, with the kernel)."""
+        if self.kernel and self.grid and inputs.count:
+            from . import resim_kernel
+            return resim_kernel.run(self, inputs, start_ns, progress)
         wall0 = time.perf_counter()
         s = self.settings
         sim = BearingTransient(self.amap)
