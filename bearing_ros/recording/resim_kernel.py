@@ -29,7 +29,7 @@ from numba import njit
 from bearing_ros.model import transient_kernel as tk
 from bearing_ros.model.transient import BearingTransient
 from bearing_ros.model.transient_kernel import _bisect_right, _force_weights, _pmax, _pmin, _time_to
-from bearing_ros.nodes.monitor import LEVEL_NAMES, WhirlStatus, diagnostic_level
+from bearing_ros.nodes.monitor import LEVEL_NAMES, Predictor, WhirlStatus, diagnostic_level
 
 FAULT_CODES = ('contact_force:absurd', 'contact_force:nonfinite', 'contact_force:stamp_order',
                'contact_force:timeout', 'rotor_speed:absurd', 'rotor_speed:negative', 'rotor_speed:nonfinite',
@@ -530,7 +530,8 @@ def run(resim, inputs, start_ns=None, progress=None):
     cfg[[C_MAX_FORCE, C_MAX_ROTOR, C_TIMEOUT, C_HOLD, C_WCF, C_WMCT, C_WTTS, C_WCLEAR, C_SYNC_TOL]] = [
         s.max_contact_force, s.max_rotor_speed, s.input_timeout, s.fault_hold_time, s.whirl_contact_force,
         s.whirl_min_contact_time, s.whirl_time_to_sync_threshold, s.whirl_clear_time, s.sync_tolerance]
-    cfg[[C_P_PERIOD, C_P_FTOL, C_P_STOL]] = [0.005, 0.01, 0.002]             # Predictor's defaults
+    pred = Predictor(None)                                                     # its default cache tolerances
+    cfg[[C_P_PERIOD, C_P_FTOL, C_P_STOL]] = [pred.period_s, pred.force_tolerance, pred.sync_tolerance]
     cfg[[C_MU, C_BORE, C_IEFF]] = [p.rotor_race_friction, p.bore_radius_m, p.effective_inertia_kg_m2]
     cfg[C_SLOT_NS] = 1e9 / s.max_output_rate
     cfg[C_K_SYNC] = resim.sync_per_rotor
