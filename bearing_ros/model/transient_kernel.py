@@ -22,9 +22,17 @@ numba is optional: importing this module without numba raises ImportError (calle
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
-from numba import njit
+
+from .load_distribution import default_cache_dir
+
+# numba's on-disk cache of the compiled functions: beside the model caches (an installed package tree may be
+# read-only), unless NUMBA_CACHE_DIR is set. Must be set before numba is imported.
+os.environ.setdefault('NUMBA_CACHE_DIR', str(default_cache_dir() / 'numba'))
+
+from numba import njit  # noqa: E402
 
 from .transient import STALL_NU, BearingTransient, TransientState, _list_tables
 

@@ -114,8 +114,9 @@ def write_outputs(path: Path, rec: Recording, ns: str, outputs: Outputs, params,
     meta = {'format': 'bearing_ros recording 1', 'source': 'bearing_replay --offline', 'node': '(offline)',
             'namespace': ns, 'bearing': json.dumps(params.to_mapping(), sort_keys=True),
             'settings': json.dumps(dataclasses.asdict(settings), sort_keys=True), **source_meta}
+    # an offline result can be made again: no fsync (it is the node's recordings that must survive a crash)
     w = McapWriter(path, exclusive=False, background=False, chunk_size=4 << 20, compression_level=1,
-                   metadata={'bearing_ros': meta})
+                   metadata={'bearing_ros': meta}, fsync_on_close=False)
     if w.error:
         raise RecordingError(w.error)
     for rel, type_name in T.INPUTS.items():

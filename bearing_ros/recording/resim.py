@@ -21,6 +21,7 @@ a period, and /diagnostics every ``diagnostic_period`` (their own timer) and on 
 from __future__ import annotations
 
 import functools
+import importlib.util
 import math
 import os
 import time
@@ -153,9 +154,12 @@ class Resimulator:
     def __init__(self, amap, settings: NodeSettings, rotor_radius_m: float | None = None, grid: bool = True,
                  kernel: bool | None = None):
         self.grid = grid
-        # issue 4, experimental: the compiled event loop (resim_kernel.py, needs numba; grid=True only). Default off,
-        # or on with BEARING_ROS_RESIM_KERNEL=1.
-        self.kernel = os.environ.get('BEARING_ROS_RESIM_KERNEL') == '1' if kernel is None else kernel
+        # the compiled event loop (resim_kernel.py: numba, grid=True only; bit-identical to the loop below, about 20x
+        # faster). Default: on where numba is installed; BEARING_ROS_RESIM_KERNEL=0 or 1 overrides.
+        if kernel is None:
+            env = os.environ.get('BEARING_ROS_RESIM_KERNEL')
+            kernel = env != '0' if env is not None else importlib.util.find_spec('numba') is not None
+        self.kernel = kernel
         self.amap = amap
         self.params = amap.params
         self.settings = settings
