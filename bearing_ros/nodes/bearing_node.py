@@ -370,6 +370,7 @@ class BearingNode(Node):
                                           if source != self._time_source else 'model clock jumped backwards')
             self._time_source = source
             runner.anchor(self._grid_origin(now, source))
+            self._next_input_publish_ns = 0
             self._gate.reset_time(now * 1e-9)
             self._whirl.reset()
             self._diag_model_ns = None
@@ -479,12 +480,13 @@ class BearingNode(Node):
         s = self._settings
         if s.publish_on_input:
             # max_output_rate on average: publish slots every 1/max_output_rate on a grid that follows the inputs;
-            # a sample may take its slot up to half an interval early (input jitter), never two slots at once
-            steady_ns = time.monotonic_ns()
+            # a sample may take its slot up to half an interval early (input jitter), never two slots at once. On
+            # the model clock (the input's time), so that a replay and the re-simulation publish after the same
+            # inputs as the live node did
             interval_ns = 1e9 / s.max_output_rate
-            if steady_ns >= self._next_input_publish_ns - 0.5 * interval_ns:
-                self._next_input_publish_ns = max(self._next_input_publish_ns, steady_ns - interval_ns) + interval_ns
-                self._last_output_steady_ns = steady_ns
+            if now >= self._next_input_publish_ns - 0.5 * interval_ns:
+                self._next_input_publish_ns = max(self._next_input_publish_ns, now - interval_ns) + interval_ns
+                self._last_output_steady_ns = time.monotonic_ns()
                 self._evaluate(now)
                 self._publish()
                 self._timer.reset()
