@@ -38,6 +38,8 @@ setup(
         'matplotlib',
         'mcap',
     ],
+    # optional: the compiled event loop of the offline re-simulation (same numbers, ~20x faster)
+    extras_require={'fast': ['numba']},
     zip_safe=True,
     maintainer='bearing_ros maintainers',
     maintainer_email='bearing_ros@example.com',
