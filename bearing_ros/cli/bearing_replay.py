@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
-#: with --clock, how long before a message /clock is set to its time (wall s)
+#: with --clock, how long before a message /clock is set to its time (wall s; --clock-lead)
 CLOCK_LEAD_S = 0.002
 #: after the subscribers are found, before the first message (s)
 SETTLE_S = 0.3
@@ -59,6 +59,10 @@ def _parser() -> argparse.ArgumentParser:
                    help='live: with --clock, messages less than this many s after the time on the clock are sent '
                         'without moving it (default 0.001: a rotor speed sample that was received just after a '
                         'force sample shares its time)')
+    p.add_argument('--clock-lead', type=float, default=CLOCK_LEAD_S,
+                   help='live: with --clock, how long (wall s) before a message /clock is set to its time, at most '
+                        'half the gap to the previous message (default 0.002; more leaves a loaded node more time '
+                        'to see the new time before the message)')
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
                    help='live: publish topic FROM as TO (repeatable), e.g. /touchdown/rotor/speed:=/rotor1/rotor/speed')
     p.add_argument('--wait', type=float, default=5.0,
@@ -163,6 +167,8 @@ def live(args) -> int:
 
     if not args.rate > 0 or not math.isfinite(args.rate):
         return _fail(f'--rate {args.rate}: must be > 0')
+    if not 0 <= args.clock_lead <= 1 or not 0 <= args.clock_step <= 10:
+        return _fail(f'--clock-lead {args.clock_lead} / --clock-step {args.clock_step}: allowed [0, 1] s / [0, 10] s')
     try:
         events, channels = _load_live(args)
     except RecordingError as exc:
@@ -219,16 +225,16 @@ def live(args) -> int:
     try:
         while not stop['now']:
             shift = loops * (span + 1_000_000)      # a looped play keeps the recorded clock and stamps moving on
-            t_wall0 = time.monotonic() + (CLOCK_LEAD_S if clock_pub is not None else 0.0)
+            t_wall0 = time.monotonic() + (args.clock_lead if clock_pub is not None else 0.0)
             next_clock = t_wall0
             previous_due = t_wall0 - 1.0
             clock_now = first + shift - clock_step_ns
             for log_ns, k, payload in events:
                 due = t_wall0 + (log_ns - first) / 1e9 / args.rate
-                # with --clock, /clock reaches the message's time a little before the message (CLOCK_LEAD_S, at
+                # with --clock, /clock reaches the message's time a little before the message (--clock-lead, at
                 # most half the gap to the previous message), so a node on use_sim_time has its clock at the
                 # recorded time when the message comes in, and not yet at the next one's
-                announce = due - min(CLOCK_LEAD_S, max(due - previous_due, 0.0) / 2) if clock_pub else due
+                announce = due - min(args.clock_lead, max(due - previous_due, 0.0) / 2) if clock_pub else due
                 # messages within --clock-step of the time on the clock share it (no new time for them)
                 announced = clock_pub is None or log_ns + shift - clock_now < clock_step_ns
                 if not announced:
