@@ -22,17 +22,6 @@ HERE = Path(__file__).resolve().parent
 def _node_main() -> int:
     sys.path[:0] = [str(REPO), str(HERE)]
     from bearing_ros.nodes import bearing_node
-    from test_recording_topics import attach_recorder, node_records_by_itself
-
-    if not node_records_by_itself():
-        base = bearing_node.BearingNode
-
-        class RecordingBearingNode(base):
-            def __init__(self, *args, **kwargs):
-                super().__init__(*args, **kwargs)
-                attach_recorder(self)
-
-        bearing_node.BearingNode = RecordingBearingNode
     return bearing_node.main(sys.argv)
 
 

@@ -11,7 +11,6 @@ import math
 import re
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,32 +19,7 @@ from ros_helpers import wait_for
 
 pytestmark = pytest.mark.ros
 
-OUTPUT_PUBS = ('_pub_state', '_pub_speed', '_pub_heat', '_pub_contact_heat', '_pub_whirl', '_pub_diag')
-INPUT_SUFFIXES = ('rotor/contact_force', 'rotor/speed')
 R_BORE, ROTOR_RADIUS = 0.035, 0.03425
-
-
-def attach_recorder(node):
-    """Wire a NodeRecorder into a BearingNode that does not record by itself (the node's integration, from outside)."""
-    from bearing_ros.nodes.recorder import NodeRecorder
-    rec = node._recorder = NodeRecorder(node)
-    for attr in OUTPUT_PUBS:
-        setattr(node, attr, rec.publisher(getattr(node, attr)))
-    for sub in list(node.subscriptions):
-        if sub.topic_name.endswith(INPUT_SUFFIXES):
-            sub.callback = rec.tap(sub.msg_type, sub.topic_name, sub.callback)
-    destroy = node.destroy_node
-
-    def destroy_node():
-        rec.close()
-        destroy()
-    node.destroy_node = destroy_node
-    return rec
-
-
-def node_records_by_itself() -> bool:
-    from bearing_ros.nodes import bearing_node
-    return 'NodeRecorder' in Path(bearing_node.__file__).read_text()
 
 
 def make_recorded_node(context, bearing='A', **parameters):
@@ -55,8 +29,6 @@ def make_recorded_node(context, bearing='A', **parameters):
     node = BearingNode(context=context, parameter_overrides=overrides)
     if parameters.get('use_sim_time'):
         node.set_parameters([Parameter('use_sim_time', value=True)])     # rclpy reads it at init; make sure
-    if getattr(node, '_recorder', None) is None:
-        attach_recorder(node)
     return node
 
 
@@ -264,11 +236,11 @@ def test_record_false_and_an_unusable_log_dir(ros_context, recorded_node, tmp_pa
         driver.scenario = type(driver.scenario)(duration=0.3, drop_at=0.05, contact_s=0.2)
         driver.run()
         wait_for(lambda: len(driver.race_speed) > 10, 10.0, executor=driver.executor, what='outputs')
-        if node_records_by_itself():      # the node turns the recorder's problem into a WARN
-            wait_for(lambda: any('recording failed' in s.message and s.level == b'\x01' for s in seen), 10.0,
-                     executor=driver.executor, what='the WARN in /diagnostics')
-            values = {kv.key: kv.value for kv in seen[-1].values}
-            assert values['recording'] == 'failed'
+        # the node turns the recorder's problem into a WARN
+        wait_for(lambda: any('recording failed' in s.message and s.level == b'\x01' for s in seen), 10.0,
+                 executor=driver.executor, what='the WARN in /diagnostics')
+        values = {kv.key: kv.value for kv in seen[-1].values}
+        assert values['recording'] == 'failed'
     finally:
         recorded_node.stop(node)
         driver.close()

@@ -89,15 +89,8 @@ def _pmax(a, b):
 
 @njit(cache=True)
 def _bisect_right(arr, x):
-    lo = 0
-    hi = arr.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if x < arr[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    return lo
+    """bisect.bisect_right(arr, x) on a sorted array."""
+    return np.searchsorted(arr, x, side='right')
 
 
 @njit(cache=True)

@@ -1,24 +1,22 @@
-"""The rclpy side of recording: taps a node's subscriptions and publishers and feeds the ROS-free MCAP writer.
+"""The rclpy side of recording: takes a node's inputs and outputs to the ROS-free MCAP writer.
 
 Integration into a node::
 
     self._recorder = rec = NodeRecorder(self)      # declares `record` (default true) and `log_dir` ('runs/')
     self._pub_speed = rec.publisher(self.create_publisher(Float64, 'bearing/race_speed', OUTPUT_QOS))
-    self.create_subscription(Float64, 'rotor/speed', rec.tap(Float64, 'rotor/speed', self._on_speed), INPUT_QOS)
+    self._record_speed = rec.input(Float64, 'rotor/speed')   # record(data, log_time_ns), from the callback
     ...
-
-``bearing_node`` records its inputs itself instead (``rec.input(...)`` gives ``record(data, log_time_ns)``), so that
-an input's log time is exactly the time its model took it at.
     values.update(rec.diagnostic_values()); problems += rec.problems()    # diagnostics
     rec.close()                                                            # in destroy_node
 
-A wrapped publisher publishes first and records after, and a tapped callback runs first and is recorded after (with
-the time taken before it ran as the receive time), so recording adds nothing to the latency from an input to the
-outputs it causes. An input from a ``raw=True`` subscription is recorded as the CDR bytes that arrived; a
+A wrapped publisher publishes first and records after, and the node records each input at the end of its callback
+(with the time its model took the input at as the log time), so recording adds nothing to the latency from an input
+to the outputs it causes. An input from a ``raw=True`` subscription is recorded as the CDR bytes that arrived; a
 recorded output is serialised once (``rclpy.serialization.serialize_message``) and those bytes are both published
-and recorded. Either way the cost is an append to the in-memory chunk; the writer's thread compresses and writes once per
-``flush_period_s``. ``log_time`` is the receive (or publish) time on the system clock, or on the ROS clock under
-``use_sim_time`` once /clock runs; ``publish_time`` is ``header.stamp`` for types with a header.
+and recorded. Either way the cost is an append to the in-memory chunk; the writer's thread compresses and writes
+once per ``flush_period_s``. ``log_time`` is the node's recording clock (``clock_ns``: by default the system clock,
+or the ROS clock under ``use_sim_time`` once /clock runs); ``publish_time`` is ``header.stamp`` for types with a
+header.
 
 The channel QoS (``offered_qos_profiles``) is what rosbag2 records: the publishers' QoS as the ROS graph reports
 it, read when the topic's first message is recorded (the publisher is known then); the node's own QoS when the
@@ -174,25 +172,6 @@ class NodeRecorder:
     def publisher(self, pub) -> RecordingPublisher:
         """Wrap a publisher of the node: its messages are recorded on its (resolved) topic."""
         return RecordingPublisher(pub, self, self._add_entry(pub.topic_name, pub.msg_type, pub.qos_profile))
-
-    def tap(self, msg_type, topic: str, callback: Callable, qos=None) -> Callable:
-        """A subscription callback that runs ``callback(msg)`` and then records ``msg`` with its receive time.
-
-        ``msg`` may be the message or, from a ``raw=True`` subscription, its serialised bytes (recorded as they are).
-        """
-        entry = self._add_entry(self._node.resolve_topic_name(topic), msg_type, qos)
-        record = self._record
-
-        def tapped(msg):
-            if entry.handle is None:
-                callback(msg)
-                return
-            t = self._now()
-            try:
-                callback(msg)
-            finally:
-                record(entry, msg, t)
-        return tapped
 
     def input(self, msg_type, topic: str, qos=None) -> Callable[[Any, int | None], None]:
         """For a node that records its inputs itself: ``record(msg_or_bytes, log_time_ns)`` (None: now), called

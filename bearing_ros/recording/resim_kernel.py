@@ -76,15 +76,8 @@ N_ROW = 9
 
 @njit(cache=True)
 def _bisect_left(arr, x):
-    lo = 0
-    hi = arr.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if arr[mid] < x:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
+    """bisect.bisect_left(arr, x) on a sorted array."""
+    return np.searchsorted(arr, x, side='left')
 
 
 @njit(cache=True)
