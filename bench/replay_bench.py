@@ -4,8 +4,10 @@
 1. offline re-simulation: a 10 s touchdown recorded at 1 kHz input (contact force and rotor speed, 1000 samples a
    second each, with the node's outputs and /diagnostics, as the node records it; made without DDS by
    ``bearing_ros.recording.synthetic``), re-simulated by ``bearing_replay --offline`` (``replay_offline``):
-   recorded seconds per wall second of reading + re-simulating + writing the output MCAP and summary.json
-   (``offline_realtime_factor``; target >= 200), of the re-simulation alone, and the PNG's time on its own;
+   recorded seconds per wall second from opening the recording to the closed output MCAP (reading, then the
+   re-simulation in a thread while the recorded inputs are written out, then the outputs; ``offline_pipeline_s``,
+   ``offline_realtime_factor``; target >= 200), of the re-simulation alone, and the PNG's time on its own (the
+   map comes from the cache, built before the timing);
 2. the recorder's cost on the node's latency: two bearing_node processes in the same run, one recording
    (``record:=true``) and one not (``record:=false``), pinged alternately in blocks (one WrenchStamped on
    ``rotor/contact_force``, to the first ``bearing/state`` it causes, as bench/node_bench.py does) so both see the
@@ -53,9 +55,9 @@ def bench_offline(tmp: Path, repeats: int = 3) -> dict:
         wall = time.perf_counter() - t - result.get('plot_wall_time_s', 0.0)
         runs.append((wall, result))
     wall, result = sorted(runs, key=lambda r: r[0])[len(runs) // 2]        # the median run
-    pipeline = result['read_wall_time_s'] + result['simulation_wall_time_s'] + result['write_wall_time_s']
     return {
-        'offline_realtime_factor': result['duration'] / pipeline,
+        'offline_realtime_factor': result['realtime_factor'],
+        'offline_pipeline_s': result['pipeline_wall_time_s'],
         'offline_simulation_realtime_factor': result['duration'] / result['simulation_wall_time_s'],
         'offline_recorded_s': result['duration'],
         'offline_inputs': result['messages_replayed'],

@@ -346,3 +346,61 @@ def test_disk_full_during_a_run_is_reported_not_raised(tmp_path):
     out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 0, out.stderr
     assert 'File too large' in out.stdout
+
+
+def _batch_file(path, compress_workers, chunk_size=1 << 16):
+    """Two topics written in batches (as bearing_replay --offline does), a chunk every 64 KiB."""
+    w = McapWriter(path, exclusive=False, background=False, chunk_size=chunk_size, compress_workers=compress_workers,
+                   metadata={'bearing_ros': {'node': '(offline)'}})
+    speed = w.add_topic(T.resolve(NS, T.RACE_SPEED), T.FLOAT64, [qos.profile()])
+    risk = w.add_topic(T.resolve(NS, T.WHIRL_RISK), T.BOOL, [qos.profile()])
+    t = 1_797_000_000_000_000_000 + np.arange(20_000, dtype=np.int64) * 1_000_000
+    block = np.empty((len(t), 12), np.uint8)
+    block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
+    block[:, 4:] = np.arange(len(t), dtype='<f8').view(np.uint8).reshape(-1, 8)
+    w.write_batch(speed, t, None, block)
+    w.add_metadata('between', {'k': 'v'})
+    w.write_batch(risk, t, None, np.tile(np.frombuffer(cdr.bool_(True), np.uint8), (len(t), 1)))
+    w.write(speed, cdr.float64(-1.0), int(t[-1]) + 1)
+    assert w.close() is None
+    return w, t
+
+
+def test_batches_are_cut_into_chunks_and_compressed_in_workers_to_the_same_file(tmp_path):
+    """write_batch fills chunks up to chunk_size; compress_workers changes where zstd runs, not one byte."""
+    from mcap.reader import make_reader
+
+    (tmp_path / 'serial').mkdir()
+    (tmp_path / 'workers').mkdir()
+    w0, t = _batch_file(tmp_path / 'serial' / 'f.mcap', 0)             # the same name: it is in the metadata
+    w2, _ = _batch_file(tmp_path / 'workers' / 'f.mcap', 2)
+    data = (tmp_path / 'serial' / 'f.mcap').read_bytes()
+    assert data == (tmp_path / 'workers' / 'f.mcap').read_bytes()
+    assert w0.chunks_written == w2.chunks_written >= 10
+    with open(tmp_path / 'workers' / 'f.mcap', 'rb') as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert len(summary.chunk_indexes) == w2.chunks_written
+        assert all(c.uncompressed_size <= (1 << 16) + 64 for c in summary.chunk_indexes)
+        got = {}
+        for _schema, channel, message in reader.iter_messages(log_time_order=False):
+            got.setdefault(channel.topic, []).append(message.log_time)
+    assert got[T.resolve(NS, T.WHIRL_RISK)] == t.tolist()
+    assert got[T.resolve(NS, T.RACE_SPEED)] == t.tolist() + [int(t[-1]) + 1]
+    with pytest.raises(ValueError, match='compress_workers'):
+        McapWriter(tmp_path / 'x.mcap', compress_workers=2)          # only without the background flusher
+
+
+def test_reader_decompressing_ahead_reads_what_a_serial_reader_reads(tmp_path, monkeypatch):
+    from bearing_ros.recording import mcap_reader
+
+    _batch_file(tmp_path / 'f.mcap', 0, chunk_size=1 << 14)
+    ahead = open_recording(tmp_path / 'f.mcap')
+    monkeypatch.setattr(mcap_reader, 'DECOMPRESS_WORKERS', 0)
+    serial = open_recording(tmp_path / 'f.mcap')
+    assert ahead.metadata == serial.metadata and set(ahead.topics) == set(serial.topics)
+    for name in serial.topics:
+        a, b = ahead.messages(name), serial.messages(name)
+        assert np.array_equal(a.log_ns, b.log_ns) and a.payloads() == b.payloads()
+    speed = ahead.messages(T.resolve(NS, T.RACE_SPEED)).float64()
+    assert np.array_equal(speed, np.r_[np.arange(20_000.0), -1.0])

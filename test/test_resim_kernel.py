@@ -53,11 +53,11 @@ def _bad(inputs: Inputs, seed: int = 4) -> Inputs:
     return Inputs(ft[keep_f], stamp[keep_f], fx[keep_f], fy[keep_f], st[keep_s], speed[keep_s])
 
 
-def _compare(amap, settings, inputs, start_ns=None):
+def _compare(amap, settings, inputs, start_ns=None, progress=None):
     py = Resimulator(amap, settings, kernel=False)
     kr = Resimulator(amap, settings, kernel=True)
     out_p, sum_p = py.run(inputs, start_ns)
-    out_k, sum_k = kr.run(inputs, start_ns)
+    out_k, sum_k = kr.run(inputs, start_ns, progress=progress)
     for name in OUT_FIELDS:
         a, b = getattr(out_p, name), getattr(out_k, name)
         assert a.dtype == b.dtype and a.shape == b.shape, name
@@ -84,10 +84,18 @@ def test_kernel_equals_python(tmp_path, model_maps, bearing, scenario):
 
 
 @pytest.mark.parametrize('bearing', ['A', 'C'])
-def test_kernel_equals_python_bad_inputs(tmp_path, model_maps, bearing):
+def test_kernel_equals_python_bad_inputs(tmp_path, model_maps, bearing, monkeypatch):
+    """Also cut into slices of 997 events (the progress bar's): the loop's state carries over exactly."""
+    from bearing_ros.recording import resim_kernel
+    monkeypatch.setattr(resim_kernel, 'PROGRESS_SLICE_EVENTS', 997)
     inputs = _bad(_inputs(tmp_path, bearing, EXAMPLE))
     settings = NodeSettings().replace(rotor_radius=preset(bearing).rotor_radius_m)
-    out, summary = _compare(model_maps[bearing], settings, inputs)
+    reports = []
+    out, summary = _compare(model_maps[bearing], settings, inputs, progress=lambda done, total: reports.append(
+        (done, total)))
+    n = inputs.count
+    assert len(reports) == -(-n // 997) and reports[-1] == (n, n)
+    assert all(b[0] - a[0] == 997 for a, b in zip(reports, reports[1:-1]))
     assert summary.inputs_rejected > 100
     messages = ' '.join(d[2] + d[3]['input_fault'] for d in out.diagnostics)
     for code in ('contact_force:nonfinite', 'contact_force:absurd', 'contact_force:stamp_order',
@@ -95,11 +103,15 @@ def test_kernel_equals_python_bad_inputs(tmp_path, model_maps, bearing):
         assert code in messages, code
 
 
-def test_kernel_equals_python_other_settings(tmp_path, model_maps):
-    """Start before the first input, slow ticks (catch-up steps), fast diagnostics, no publish on input."""
+def test_kernel_equals_python_other_settings(tmp_path, model_maps, monkeypatch):
+    """Start before the first input, slow ticks (catch-up steps), fast diagnostics, no publish on input; in
+    slices of 1 % of the events (PROGRESS_SLICE_EVENTS 1), 100 boundaries."""
+    from bearing_ros.recording import resim_kernel
+    monkeypatch.setattr(resim_kernel, 'PROGRESS_SLICE_EVENTS', 1)
     inputs = _bad(_inputs(tmp_path, 'A', EXAMPLE), seed=7)
     base = NodeSettings().replace(rotor_radius=preset('A').rotor_radius_m)
     for changes in ({'publish_rate': 3.0, 'diagnostic_period': 0.05, 'step_rate': 2000.0},
                     {'publish_on_input': False, 'fault_hold_time': 0.0},
                     {'max_output_rate': 300.0, 'input_timeout': 0.05, 'whirl_time_to_sync_threshold': 0.01}):
-        _compare(model_maps['A'], base.replace(**changes), inputs, start_ns=int(inputs.force_t[0]) - 123_456_789)
+        _compare(model_maps['A'], base.replace(**changes), inputs, start_ns=int(inputs.force_t[0]) - 123_456_789,
+                 progress=lambda done, total: None)

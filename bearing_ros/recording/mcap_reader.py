@@ -11,16 +11,32 @@ from __future__ import annotations
 
 import os
 import struct
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from .mcap_writer import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_CHUNK_INDEX, OP_DATA_END, OP_FOOTER, OP_HEADER,
                           OP_MESSAGE, OP_MESSAGE_INDEX, OP_METADATA, OP_SCHEMA, OP_STATISTICS)
 
 _REC = struct.Struct('<BQ')
+#: threads that decompress the chunks of a complete file ahead of the indexing (0: none)
+DECOMPRESS_WORKERS = max(1, min(2, os.cpu_count() or 1))
+#: the 31 bytes of a message record before its payload (opcode, length, channel id, sequence, log, publish time)
+_MESSAGE_HEAD = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'),
+                          ('log', '<u8'), ('publish', '<u8')])
+
+
+def _rows(u8: np.ndarray, starts: np.ndarray, size: int) -> np.ndarray:
+    """(N, size) uint8 copy of ``u8[s:s + size]`` for every start s (callers check the bounds): a fancy index
+    over a sliding-window view, which copies whole rows (3-10x faster than an (N, size) index array)."""
+    if size == 0:
+        return np.zeros((len(starts), 0), np.uint8)
+    return sliding_window_view(u8, size)[starts]
 
 
 class RecordingError(Exception):
@@ -77,7 +93,7 @@ class Messages:
 
     @staticmethod
     def _field(u8, at, size: int, dtype: str) -> np.ndarray:
-        return u8[at[:, None] + np.arange(size)].view(dtype).ravel()
+        return _rows(u8, at, size).view(dtype).ravel()
 
     def _check(self, min_size: int) -> None:
         from .cdr import CdrError
@@ -97,7 +113,7 @@ class Messages:
         if len(sizes) != 1:
             return None if sizes else np.zeros((0, 0), np.uint8)
         size = sizes.pop()
-        blocks = [np.frombuffer(buf, np.uint8)[a[:, None] + np.arange(size)] for buf, a, _, _, _ in self._segments]
+        blocks = [_rows(np.frombuffer(buf, np.uint8), a, size) for buf, a, _, _, _ in self._segments]
         return np.concatenate(blocks)[self._order]
 
     def payloads(self) -> list[bytes]:
@@ -269,7 +285,7 @@ class _FileReader:
         if len(starts) and np.all(ends - starts == ends[0] - starts[0]):
             # equal sizes (the usual case): copy the payloads out, so the decompressed chunk can be freed
             size = int(ends[0] - starts[0])
-            block = np.frombuffer(buf, np.uint8)[starts[:, None] + np.arange(size)]
+            block = _rows(np.frombuffer(buf, np.uint8), starts, size)
             buf = block.tobytes()
             starts = np.arange(len(block), dtype=np.int64) * size
             ends = starts + size
@@ -324,30 +340,36 @@ class _FileReader:
             if not self._want(cid) or len(offs) == 0:
                 continue
             offs = offs.astype(np.int64)
-            if offs.max() + 31 > len(data):
+            if offs.min() < 0 or offs.max() + _MESSAGE_HEAD.itemsize > len(data):
                 return False
-            head = u8[offs[:, None] + np.arange(31)]
-            if np.any(head[:, 0] != OP_MESSAGE) or np.any(head[:, 9:11].copy().view('<u2').ravel() != cid):
+            head = _rows(u8, offs, _MESSAGE_HEAD.itemsize).view(_MESSAGE_HEAD).ravel()
+            if np.any(head['op'] != OP_MESSAGE) or np.any(head['channel'] != cid):
                 return False
-            length = head[:, 1:9].copy().view('<u8').ravel().astype(np.int64)
+            length = head['length'].astype(np.int64)
             if np.any(offs + 9 + length > len(data)) or np.any(length < 22):
                 return False
-            log = head[:, 15:23].copy().view('<u8').ravel().astype(np.int64)
-            pub = head[:, 23:31].copy().view('<u8').ravel().astype(np.int64)
+            log = head['log'].astype(np.int64)
+            pub = head['publish'].astype(np.int64)
             self._add(cid, data, offs + 31, offs + 9 + length, log, pub)
         return True
 
-    def _chunk(self, buf, body: int, n: int, index_offsets: dict[int, np.ndarray] | None) -> None:
+    def _chunk_data(self, buf, body: int, n: int) -> bytes:
+        """The decompressed records of the chunk record whose body starts at ``body``."""
         _start, _end, usize, _crc = struct.unpack_from('<QQQI', buf, body)
         comp, pos = _string(buf, body + 28)
         (clen,) = struct.unpack_from('<Q', buf, pos)
         pos += 8
         if pos + clen > body + n:
             raise RecordingError(f'{self.path}: corrupt chunk record')
-        data = _decompress(comp, memoryview(buf)[pos:pos + clen], usize)
+        return _decompress(comp, memoryview(buf)[pos:pos + clen], usize)
+
+    def _chunk_records(self, data: bytes, index_offsets: dict[int, np.ndarray] | None) -> None:
         if index_offsets is not None and self._indexed(data, index_offsets):
             return
         self._scan_records(data, 0, len(data), in_chunk=True)
+
+    def _chunk(self, buf, body: int, n: int, index_offsets: dict[int, np.ndarray] | None) -> None:
+        self._chunk_records(self._chunk_data(buf, body, n), index_offsets)
 
     # --- whole file ----------------------------------------------------------------------------------------------
     def read(self, f: _File, buf) -> None:
@@ -402,33 +424,55 @@ class _FileReader:
     def _read_indexed(self, buf, summary) -> None:
         summary_start, chunks = summary
         # metadata records and unchunked messages live between the chunks: walk the data section record by
-        # record but jump over chunk bodies (cheap: one header read per chunk)
+        # record but jump over chunk bodies (cheap: one header read per chunk). The chunks are decompressed by
+        # DECOMPRESS_WORKERS threads (zstd releases the GIL) while this one indexes them, in file order.
         pos = 8
         chunk_at = {off: (length, idx) for off, length, idx in chunks}
-        while pos + 9 <= summary_start:
-            op, n = _REC.unpack_from(buf, pos)
-            body = pos + 9
-            if body + n > len(buf):
-                break
-            if op == OP_CHUNK:
-                length, idx = chunk_at.get(pos, (None, None))
-                offsets = None
-                if idx is not None:
-                    offsets = {}
-                    for cid, ioff in idx.items():
-                        iop, il = _REC.unpack_from(buf, ioff)
-                        if iop != OP_MESSAGE_INDEX:
-                            offsets = None
-                            break
-                        (m,) = struct.unpack_from('<I', buf, ioff + 9 + 2)
-                        pairs = np.frombuffer(buf, dtype='<u8', count=m // 8, offset=ioff + 15).reshape(-1, 2)
-                        offsets[cid] = pairs[:, 1]
-                self._chunk(buf, body, n, offsets)
-            elif op == OP_MESSAGE or op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA):
-                self._scan_records(buf, pos, body + n, in_chunk=False)
-            elif op == OP_DATA_END:
-                break
-            pos = body + n
+        pool = ThreadPoolExecutor(DECOMPRESS_WORKERS, thread_name_prefix='mcap-read') \
+            if DECOMPRESS_WORKERS and len(chunks) > 1 else None
+        ahead: deque = deque()            # (future of the records, index offsets) of the chunks met so far
+        try:
+            while pos + 9 <= summary_start:
+                op, n = _REC.unpack_from(buf, pos)
+                body = pos + 9
+                if body + n > len(buf):
+                    break
+                if op == OP_CHUNK:
+                    length, idx = chunk_at.get(pos, (None, None))
+                    offsets = None
+                    if idx is not None:
+                        offsets = {}
+                        for cid, ioff in idx.items():
+                            iop, il = _REC.unpack_from(buf, ioff)
+                            if iop != OP_MESSAGE_INDEX:
+                                offsets = None
+                                break
+                            (m,) = struct.unpack_from('<I', buf, ioff + 9 + 2)
+                            pairs = np.frombuffer(buf, dtype='<u8', count=m // 8, offset=ioff + 15).reshape(-1, 2)
+                            offsets[cid] = pairs[:, 1]
+                    if pool is None:
+                        self._chunk(buf, body, n, offsets)
+                    else:
+                        ahead.append((pool.submit(self._chunk_data, buf, body, n), offsets))
+                        while len(ahead) > 2 * DECOMPRESS_WORKERS:
+                            future, offs = ahead.popleft()
+                            self._chunk_records(future.result(), offs)
+                elif op == OP_MESSAGE or op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA):
+                    while ahead:                       # keep the file's order of records
+                        future, offs = ahead.popleft()
+                        self._chunk_records(future.result(), offs)
+                    self._scan_records(buf, pos, body + n, in_chunk=False)
+                elif op == OP_DATA_END:
+                    break
+                pos = body + n
+            while ahead:
+                future, offs = ahead.popleft()
+                self._chunk_records(future.result(), offs)
+        finally:
+            if pool is not None:
+                for future, _ in ahead:
+                    future.cancel()
+                pool.shutdown(wait=True)
 
     def _read_linear(self, buf) -> None:
         pos = 8
@@ -455,7 +499,7 @@ def _bag_files(path: Path) -> list[Path]:
     if meta.is_file():
         import yaml
         try:
-            doc = yaml.safe_load(meta.read_text()) or {}
+            doc = yaml.load(meta.read_text(), Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader)) or {}
             info = doc['rosbag2_bagfile_information']
         except Exception as exc:  # noqa: BLE001
             raise RecordingError(f'{meta} is not rosbag2 metadata ({exc.__class__.__name__})') from None

@@ -21,6 +21,11 @@ its message indexes and flushes the file, so a process killed with SIGKILL loses
 Failures never raise out of ``write``/``flush``/``close``: the first OSError (disk full, file or directory gone)
 is kept in ``error`` (a one-line string), the writer stops writing and counts what it drops in ``dropped``;
 ``on_error`` is called once with the message (from the thread that hit it).
+
+Without the background thread (``background=False``: offline re-simulation, synthetic recordings) a chunk is
+written when it reaches ``chunk_size``; with ``compress_workers=N`` its checksum and compression run in N worker
+threads (zlib and zstd release the GIL) while the caller fills the next chunk, and the chunks still reach the file
+in order.
 """
 from __future__ import annotations
 
@@ -32,6 +37,8 @@ import threading
 import time
 import weakref
 import zlib
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -130,9 +137,12 @@ class McapWriter:
     def __init__(self, path: str | os.PathLike, *, chunk_size: int = 1 << 20, compression: str = 'zstd',
                  compression_level: int = 3, flush_period_s: float = 0.5, ros_distro: str = ROS_DISTRO,
                  exclusive: bool = True, metadata: Mapping[str, Mapping[str, str]] | None = None,
-                 on_error: Callable[[str], None] | None = None, background: bool = True, fsync_on_close=True):
+                 on_error: Callable[[str], None] | None = None, background: bool = True, fsync_on_close=True,
+                 compress_workers: int = 0):
         if compression not in ('zstd', ''):
             raise ValueError("compression must be 'zstd' or ''")
+        if compress_workers < 0 or (compress_workers and background):
+            raise ValueError(f'compress_workers = {compress_workers}: must be >= 0, and 0 with background=True')
         self.path = Path(path)
         self.chunk_size = int(chunk_size)
         self.compression = compression
@@ -160,9 +170,14 @@ class McapWriter:
         self._queued_metadata: list[tuple[str, dict]] = []
         self._new_chunk()
         self._compressor = None
+        self._compression_level = compression_level
         if compression == 'zstd':
             import zstandard
             self._compressor = zstandard.ZstdCompressor(level=compression_level)
+        self._pool = ThreadPoolExecutor(compress_workers, thread_name_prefix='mcap-compress') \
+            if compress_workers else None
+        self._pending: deque = deque()                 # (chunk, future of _encode) in file order
+        self._local = threading.local()                # a zstd compressor per worker thread
         self._crc = 0
         self._pos = 0
         self._file = None
@@ -280,30 +295,42 @@ class McapWriter:
                 self._emit_channel(topic)
             recs['seq'] = np.arange(topic.message_count + 1, topic.message_count + 1 + n, dtype=np.uint32)
             topic.message_count += n
-            base = len(self._buf)
-            self._buf += recs.tobytes()
-            pairs = np.empty((n, 2), dtype='<u8')
-            pairs[:, 0] = log
-            pairs[:, 1] = base + np.arange(n, dtype=np.uint64) * dt.itemsize
             index = self._index.get(topic.channel_id)
             if index is None:
                 index = self._index[topic.channel_id] = array.array('Q')
-            index.frombytes(pairs.tobytes())
-            self._cstart = min(self._cstart, int(log.min()))
-            self._cend = max(self._cend, int(log.max()))
-            self._cmessages += n
-            self.message_count += n
-            if len(self._buf) >= self.chunk_size and self._thread is None:
-                self._flush_locked_chunk_now()
-            elif len(self._buf) >= self.chunk_size:
-                self._wake.set()
+            start = 0
+            while start < n:                         # pieces that fill the chunk up to chunk_size
+                room = max(self.chunk_size - len(self._buf), 0) // dt.itemsize
+                stop = n if room >= n - start else start + max(room, 1)
+                piece = recs[start:stop]
+                base = len(self._buf)
+                self._buf += memoryview(piece.view(np.uint8))     # one copy (bytearray += ndarray would add)
+                pairs = np.empty((stop - start, 2), dtype='<u8')
+                pairs[:, 0] = log[start:stop]
+                pairs[:, 1] = base + np.arange(stop - start, dtype=np.uint64) * dt.itemsize
+                index.frombytes(pairs.tobytes())
+                self._cstart = min(self._cstart, int(log[start:stop].min()))
+                self._cend = max(self._cend, int(log[start:stop].max()))
+                self._cmessages += stop - start
+                self.message_count += stop - start
+                start = stop
+                if len(self._buf) >= self.chunk_size:
+                    if self._thread is None:
+                        self._flush_locked_chunk_now()
+                        index = self._index.setdefault(topic.channel_id, array.array('Q'))
+                    else:
+                        self._wake.set()
         return True
 
     def _flush_locked_chunk_now(self) -> None:          # under self._lock, no background thread
         chunk = self._take_chunk()
         if chunk is not None:
             with self._file_lock:
-                self._write_chunk(chunk)
+                if self._pool is not None:
+                    self._pending.append((chunk, self._pool.submit(self._encode, chunk[0])))
+                    self._drain(wait=False)
+                else:
+                    self._write_chunk(chunk)
 
     # --- chunks ------------------------------------------------------------------------------------------------
     def _new_chunk(self) -> None:
@@ -320,15 +347,38 @@ class McapWriter:
         self._new_chunk()
         return chunk
 
+    def _encode(self, records) -> tuple[int, Any]:
+        """(CRC-32 of the uncompressed records, the chunk's data): in a worker thread, or the caller's."""
+        crc = zlib.crc32(records)
+        if self._compressor is None:
+            return crc, records
+        if self._pool is None:
+            return crc, self._compressor.compress(records)
+        compressor = getattr(self._local, 'zstd', None)   # a ZstdCompressor is not to be shared between threads
+        if compressor is None:
+            import zstandard
+            compressor = self._local.zstd = zstandard.ZstdCompressor(level=self._compression_level)
+        return crc, compressor.compress(records)
+
+    def _drain(self, wait: bool) -> None:               # under self._file_lock
+        """Write the chunks the workers have finished, in order (all of them if ``wait``)."""
+        while self._pending and (wait or self._pending[0][1].done()):
+            chunk, future = self._pending.popleft()
+            self._emit_chunk(chunk, *future.result())
+
     def _write_chunk(self, chunk) -> None:              # under self._file_lock
+        if self._pool is not None:
+            self._pending.append((chunk, self._pool.submit(self._encode, chunk[0])))
+            self._drain(wait=True)
+            return
+        self._emit_chunk(chunk, *self._encode(chunk[0]))
+
+    def _emit_chunk(self, chunk, crc: int, data) -> None:   # under self._file_lock
         if self.error is not None or self._file is None:
             return
         buf, index, start, end = chunk
         try:
-            records = bytes(buf)
-            crc = zlib.crc32(records)
-            data = self._compressor.compress(records) if self._compressor is not None else records
-            body = struct.pack('<QQQI', start, end, len(records), crc) + _string(self.compression) \
+            body = struct.pack('<QQQI', start, end, len(buf), crc) + _string(self.compression) \
                 + _U64.pack(len(data))
             chunk_offset = self._pos
             head = _REC.pack(OP_CHUNK, len(body) + len(data)) + body
@@ -359,7 +409,7 @@ class McapWriter:
             self._start_time = start if self._start_time is None else min(self._start_time, start)
             self._end_time = end if self._end_time is None else max(self._end_time, end)
         self._chunk_indexes.append(_ChunkIndex(start, end, chunk_offset, chunk_length, index_offsets, len(blob),
-                                               self.compression, len(data), len(records)))
+                                               self.compression, len(data), len(buf)))
         self.chunks_written += 1
         self.last_flush_monotonic = time.monotonic()
 
@@ -383,6 +433,7 @@ class McapWriter:
         with self._lock:
             chunk = self._take_chunk()
         with self._file_lock:
+            self._drain(wait=True)
             if chunk is not None:
                 self._write_chunk(chunk)
             if self.error is None and self._file is not None:
@@ -403,6 +454,7 @@ class McapWriter:
             chunk = self._take_chunk()
             queued, self._queued_metadata = self._queued_metadata, []
         with self._file_lock:
+            self._drain(wait=True)
             if chunk is not None:
                 self._write_chunk(chunk)
             if queued and self.error is None and self._file is not None:
@@ -471,8 +523,11 @@ class McapWriter:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=10.0)
         with self._file_lock:
+            self._drain(wait=True)
             if chunk is not None:
                 self._write_chunk(chunk)
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
             if self.error is None and self._file is not None:
                 try:
                     for name, values in queued:

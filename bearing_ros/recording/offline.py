@@ -15,8 +15,10 @@ something else), or the bearing from ``bearing`` (A-D or a params file), re-simu
 from __future__ import annotations
 
 import dataclasses
+from concurrent.futures import ThreadPoolExecutor
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -108,23 +110,27 @@ def recorded_outputs(rec: Recording) -> dict[str, tuple[np.ndarray, np.ndarray]]
     return out
 
 
-def write_outputs(path: Path, rec: Recording, ns: str, outputs: Outputs, params, settings,
-                  source_meta: dict[str, str]) -> int:
-    """The re-simulation as an MCAP recording: the recorded inputs (as recorded) and the model's outputs."""
+def _output_writer(path: Path, ns: str, params, settings, source_meta: dict[str, str],
+                   compress_workers: int = 0) -> McapWriter:
     meta = {'format': 'bearing_ros recording 1', 'source': 'bearing_replay --offline', 'node': '(offline)',
             'namespace': ns, 'bearing': json.dumps(params.to_mapping(), sort_keys=True),
             'settings': json.dumps(dataclasses.asdict(settings), sort_keys=True), **source_meta}
     # an offline result can be made again: no fsync (it is the node's recordings that must survive a crash)
-    w = McapWriter(path, exclusive=False, background=False, chunk_size=4 << 20, compression_level=1,
-                   metadata={'bearing_ros': meta}, fsync_on_close=False)
+    w = McapWriter(path, exclusive=False, background=False, chunk_size=1 << 20, compression_level=1,
+                   metadata={'bearing_ros': meta}, fsync_on_close=False, compress_workers=compress_workers)
     if w.error:
         raise RecordingError(w.error)
+    return w
+
+
+def _write_recorded_inputs(w: McapWriter, rec: Recording) -> None:
+    """The recorded input topics, as recorded (their QoS, type hash, times and CDR bytes)."""
+    from .qos import parse_qos_yaml
     for rel, type_name in T.INPUTS.items():
         name = rec.find_topic(rel, type_name)
         if name is None:
             continue
         info = rec.topics[name]
-        from .qos import parse_qos_yaml
         try:
             profiles = parse_qos_yaml(info.offered_qos_profiles)
         except Exception:  # noqa: BLE001
@@ -133,6 +139,11 @@ def write_outputs(path: Path, rec: Recording, ns: str, outputs: Outputs, params,
         m = rec.messages(name)
         block = m.payload_block()
         w.write_batch(topic, m.log_ns, m.publish_ns, block if block is not None else m.payloads())
+
+
+def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> None:
+    """The re-simulated outputs on the node's topics (CDR built with numpy, one batch per topic) and
+    /diagnostics."""
     from .qos import profile
     offered = [profile(reliability='reliable')]
     t = outputs.t
@@ -163,10 +174,30 @@ def write_outputs(path: Path, rec: Recording, ns: str, outputs: Outputs, params,
     for td, level, message, values in outputs.diagnostics:
         w.write(diag_topic, cdr.diagnostic_array(td, [(level, name, message, params.name, list(values.items()))]),
                 td, td)
+
+
+def _close(w: McapWriter) -> int:
     error = w.close()
     if error:
         raise RecordingError(error)
     return w.message_count
+
+
+def write_outputs(path: Path, rec: Recording, ns: str, outputs: Outputs, params, settings,
+                  source_meta: dict[str, str]) -> int:
+    """The re-simulation as an MCAP recording: the recorded inputs (as recorded) and the model's outputs.
+    Returns the number of messages written."""
+    w = _output_writer(path, ns, params, settings, source_meta)
+    try:
+        _write_recorded_inputs(w, rec)
+        _write_model_outputs(w, ns, outputs, params)
+    finally:
+        count = _close(w)
+    return count
+
+
+#: threads that compress the output chunks (zstd releases the GIL)
+COMPRESS_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
 def plot(path: Path, outputs: Outputs, recorded: dict, t0_ns: int, title: str, labels: tuple[str, str]) -> None:
@@ -289,17 +320,34 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     duration = (span[1] - t0) * 1e-9
     if progress == 'always' or (progress == 'auto' and sys.stderr.isatty() and duration >= 60.0):
         bar = ProgressBar(duration)
-    outputs, summary = sim.run(inputs, start_ns=t0, progress=bar)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     name = path.stem if path.is_file() else path.name
     mcap_path = out_dir / f'{name}.mcap'
     if mcap_path.resolve() == path.resolve():
         mcap_path = out_dir / f'{name}_resim.mcap'
+    # the simulation runs in a thread (the compiled loop drops the GIL) while this one writes the recorded
+    # inputs into the output file; its chunks are compressed by COMPRESS_WORKERS more threads
     t1 = time.perf_counter()
-    written = write_outputs(mcap_path, rec, ns, outputs, params, settings,
-                            {'replayed_from': str(path), 'recorded_bearing': recorded_bearing or 'unknown'})
-    t_write = time.perf_counter() - t1
+    w = _output_writer(mcap_path, ns, params, settings,
+                       {'replayed_from': str(path), 'recorded_bearing': recorded_bearing or 'unknown'},
+                       compress_workers=COMPRESS_WORKERS)
+    try:
+        with ThreadPoolExecutor(1, thread_name_prefix='resim') as pool:
+            simulation = pool.submit(sim.run, inputs, start_ns=t0, progress=bar)
+            _write_recorded_inputs(w, rec)
+            t_inputs = time.perf_counter() - t1
+            outputs, summary = simulation.result()
+        t2 = time.perf_counter()
+        _write_model_outputs(w, ns, outputs, params)
+    except BaseException:
+        w.close()
+        mcap_path.unlink(missing_ok=True)
+        raise
+    written = _close(w)
+    t_end = time.perf_counter()
+    t_write = t_inputs + (t_end - t2)
+    t_pipeline = t_read + (t_end - t1)
     recorded = recorded_outputs(rec)
     result: dict[str, Any] = {
         'messages_replayed': summary.messages_replayed,
@@ -330,6 +378,7 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
         'read_wall_time_s': t_read,
         'map_wall_time_s': t_map,
         'write_wall_time_s': t_write,
+        'pipeline_wall_time_s': t_pipeline,
     }
     if 'race_speed' in recorded:
         tr, vr = recorded['race_speed']
@@ -350,7 +399,6 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
         result['plot'] = str(png)
         result['plot_wall_time_s'] = time.perf_counter() - t2
     result['wall_time_s'] = time.perf_counter() - wall0
-    result['realtime_factor'] = summary.duration / (t_read + summary.wall_time_s + t_write) \
-        if (t_read + summary.wall_time_s + t_write) > 0 else None
+    result['realtime_factor'] = summary.duration / t_pipeline if t_pipeline > 0 else None
     (out_dir / 'summary.json').write_text(json.dumps(result, indent=2, sort_keys=True) + '\n')
     return result

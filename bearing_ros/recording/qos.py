@@ -93,7 +93,7 @@ def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
 def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
     """Profiles back from ``offered_qos_profiles`` (durations as (sec, nsec)); for replay and tests."""
     import yaml
-    items = yaml.safe_load(text) if text else []
+    items = yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader)) if text else []   # libyaml: 8x
     out = []
     for item in items or []:
         p = dict(item)

@@ -169,7 +169,8 @@ class Resimulator:
 
     def run(self, inputs: Inputs, start_ns: int | None = None, progress=None) -> tuple[Outputs, Summary]:
         """Feed ``inputs``; the model clock starts at ``start_ns`` (default: the first input), the race at rest.
-        ``progress(done, total)`` is called about a hundred times (once, at the end, with the kernel)."""
+        ``progress(done, total)`` is called about a hundred times (the kernel runs in slices of about 1 % of
+        the events, or of ``resim_kernel.PROGRESS_SLICE_EVENTS`` if more)."""
         if self.kernel and self.grid and inputs.count:
             from . import resim_kernel
             return resim_kernel.run(self, inputs, start_ns, progress)

@@ -379,10 +379,22 @@ def _evaluate(t, faults_due, force_n, sync, state, g, fp, ft, wm, st, pc, msg, e
             _diag(t, state, g, st, msg, ev, sync, diag_t, diag)
 
 
-@njit(cache=True)
+# loop state carried from one slice of events to the next: int64 ...
+K_I, K_RUNNER_T, K_NEXT_TICK, K_NEXT_DIAG, K_STARTED = range(5)
+N_K = 5
+# ... and float64
+KF_NEXT_SLOT, KF_FORCE, KF_SYNC, KF_PEAK_HEAT, KF_PEAK_CONTACT = range(5)
+N_KF = 5
+
+
+@njit(cache=True, nogil=True)
 def run_events(times, src, fx, fy, w, stamps, speeds_in, tables, params, state, angles, speeds, forces, nu, cfg, icfg,
-               row_t, rows, diag_t, diag, ev, fsum, g):
-    """The event loop of ``Resimulator.run`` (grid=True). Returns the runner's time (ns)."""
+               row_t, rows, diag_t, diag, ev, fsum, g, k, kf, gi, fp, ft, wm, st, pc, msg, stop):
+    """The event loop of ``Resimulator.run`` (grid=True) over events ``k[K_I]`` up to ``stop`` (exclusive): a
+    run may be cut into slices (for a progress bar), the loop's variables are carried in ``k``/``kf`` and the
+    scratch arrays ``gi, fp, ft, wm, st, pc, msg``, so slices give the same numbers as one call. The end of the
+    run (the last evaluate, row and diagnostics) is done by the slice that reaches the last event. Runs without
+    the GIL (the offline replay writes the recorded inputs out meanwhile). Returns the runner's time (ns)."""
     n_events = times.shape[0]
     nf = icfg[I_NF]
     t0 = icfg[I_T0]
@@ -396,27 +408,31 @@ def run_events(times, src, fx, fy, w, stamps, speeds_in, tables, params, state, 
     k_sync = cfg[C_K_SYNC]
     input_timeout_s = cfg[C_TIMEOUT]
 
-    gi = np.zeros(1, np.int64)
-    fp = np.zeros(8, np.uint8)
-    ft = np.zeros(8, np.float64)
-    wm = np.zeros(5, np.float64)
-    st = np.zeros(N_ST, np.float64)
-    pc = np.zeros(8, np.float64)
-    msg = np.zeros(N_MSG, np.float64)
-    g[G_LAST_F] = t0 * 1e-9                       # gate.reset_time(t0 * 1e-9)
-    g[G_LAST_S] = t0 * 1e-9
-    ev[E_LAST_EVAL] = t0
-
-    runner_t = icfg[I_ANCHOR]
-    next_slot = -1e18
-    force_n = 0.0
-    sync = 0.0
-    next_tick = t0
-    next_diag = t0
-    peak_heat = 0.0
-    peak_contact = 0.0
-    i = 0
-    while i < n_events:
+    if k[K_STARTED] == 0:
+        g[G_LAST_F] = t0 * 1e-9                   # gate.reset_time(t0 * 1e-9)
+        g[G_LAST_S] = t0 * 1e-9
+        ev[E_LAST_EVAL] = t0
+        k[K_RUNNER_T] = icfg[I_ANCHOR]
+        kf[KF_NEXT_SLOT] = -1e18
+        kf[KF_FORCE] = 0.0
+        kf[KF_SYNC] = 0.0
+        k[K_NEXT_TICK] = t0
+        k[K_NEXT_DIAG] = t0
+        kf[KF_PEAK_HEAT] = 0.0
+        kf[KF_PEAK_CONTACT] = 0.0
+        k[K_I] = 0
+        k[K_STARTED] = 1
+    runner_t = k[K_RUNNER_T]
+    next_slot = kf[KF_NEXT_SLOT]
+    force_n = kf[KF_FORCE]
+    sync = kf[KF_SYNC]
+    next_tick = k[K_NEXT_TICK]
+    next_diag = k[K_NEXT_DIAG]
+    peak_heat = kf[KF_PEAK_HEAT]
+    peak_contact = kf[KF_PEAK_CONTACT]
+    i = k[K_I]
+    stop = min(stop, n_events)
+    while i < stop:
         t = times[i]
         while next_diag <= t:
             _diag(next_diag, state, g, st, msg, ev, sync, diag_t, diag)
@@ -464,6 +480,17 @@ def run_events(times, src, fx, fy, w, stamps, speeds_in, tables, params, state, 
         if publish:
             _row(t, state, angles, st, sync, ev, row_t, rows)
             next_tick = t + tick_ns
+    k[K_I] = i
+    k[K_RUNNER_T] = runner_t
+    k[K_NEXT_TICK] = next_tick
+    k[K_NEXT_DIAG] = next_diag
+    kf[KF_NEXT_SLOT] = next_slot
+    kf[KF_FORCE] = force_n
+    kf[KF_SYNC] = sync
+    kf[KF_PEAK_HEAT] = peak_heat
+    kf[KF_PEAK_CONTACT] = peak_contact
+    if i < n_events:
+        return runner_t
     end = times[n_events - 1]
     _evaluate(end, True, force_n, sync, state, g, fp, ft, wm, st, pc, msg, ev, fsum, speeds, forces, nu, cfg,
               diag_t, diag)
@@ -477,6 +504,10 @@ def run_events(times, src, fx, fy, w, stamps, speeds_in, tables, params, state, 
 
 
 # --- the Python side --------------------------------------------------------------------------------------------
+#: the smallest slice of events between two progress reports (~2-5 ms of the kernel)
+PROGRESS_SLICE_EVENTS = 10_000
+
+
 def _map_arrays(resim):
     cached = getattr(resim, '_kernel_arrays', None)
     if cached is None:
@@ -542,10 +573,17 @@ def run(resim, inputs, start_ns=None, progress=None):
     ev = np.zeros(N_EV, np.int64)
     fsum = np.zeros(4, np.float64)
     g = np.zeros(8, np.float64)
-    run_events(times, src, fx, fy, w, stamps, speed_in, tables, params_arr, state, angles, speeds, forces, nu, cfg,
-               icfg, row_t, rows, diag_t, diag, ev, fsum, g)
-    if progress is not None:
-        progress(n_events, n_events)
+    k = np.zeros(N_K, np.int64)
+    kf = np.zeros(N_KF, np.float64)
+    scratch = (np.zeros(1, np.int64), np.zeros(8, np.uint8), np.zeros(8, np.float64), np.zeros(5, np.float64),
+               np.zeros(N_ST, np.float64), np.zeros(8, np.float64), np.zeros(N_MSG, np.float64))
+    # one call without a progress bar; else slices of about 1 % of the events (>= PROGRESS_SLICE_EVENTS each)
+    piece = n_events if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n_events // 100))
+    while k[K_I] < n_events or k[K_STARTED] == 0:
+        run_events(times, src, fx, fy, w, stamps, speed_in, tables, params_arr, state, angles, speeds, forces, nu,
+                   cfg, icfg, row_t, rows, diag_t, diag, ev, fsum, g, k, kf, *scratch, int(k[K_I]) + piece)
+        if progress is not None:
+            progress(int(k[K_I]), n_events)
 
     nr, nd = int(ev[E_NROWS]), int(ev[E_NDIAG])
     r = rows[:nr]
