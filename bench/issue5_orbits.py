@@ -64,8 +64,8 @@ def solve_scaled(base, table, closure, speed, force, k, steps=24):
 
 
 def measure(name, speed, force, k=30.0, start_closure="clearance", settle_orbits=1.5, orbits=3,
-            start_offset=None):
-    base = preset(name)
+            start_offset=None, overrides=None):
+    base = preset(name).replace(**(overrides or {}))
     params = base.replace(inner_race_inertia_kg_m2=k * base.inner_race_inertia_kg_m2)
     table = load_table(base)
     solvers = {c: QuasiStaticSolver(params, load_table=table, ring_closure=c) for c in ("rigid", "clearance")}
@@ -103,7 +103,7 @@ def measure(name, speed, force, k=30.0, start_closure="clearance", settle_orbits
     y = run.pass_states[:, edges[-1]]
     orbit_speed = y[1:3 * n:3] / (model.kappa * y[model.i_omega])
     doc = dict(
-        bearing=name, speed=speed, force=force, k=k, start=f"{start_closure} QS at {omega0:.1f} rad/s",
+        bearing=name, overrides=dict(overrides or {}), speed=speed, force=force, k=k, start=f"{start_closure} QS at {omega0:.1f} rad/s",
         passes=int(len(t)), wall_seconds=round(wall, 1), success=run.success, window_speeds=window,
         direct_acceleration=float(mean), direct_per_orbit=[float(v) for v in per_orbit],
         direct_settling_orbits=[float(v) for v in settle],
@@ -131,9 +131,12 @@ def main(argv=None):
     ap.add_argument("--start", default="clearance", choices=("rigid", "clearance"))
     ap.add_argument("--settle", type=float, default=1.5)
     ap.add_argument("--orbits", type=int, default=3)
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a bearing parameter changed in both models (e.g. ball_race_friction=0.3)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    doc = measure(a.bearing, a.speed, a.force, a.k, a.start, a.settle, a.orbits)
+    overrides = {f: float(v) for f, v in (item.split("=", 1) for item in a.set)}
+    doc = measure(a.bearing, a.speed, a.force, a.k, a.start, a.settle, a.orbits, overrides=overrides)
     if a.json:
         print(json.dumps(doc))
     else:

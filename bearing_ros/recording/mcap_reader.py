@@ -431,6 +431,12 @@ class _FileReader:
         pool = ThreadPoolExecutor(DECOMPRESS_WORKERS, thread_name_prefix='mcap-read') \
             if DECOMPRESS_WORKERS and len(chunks) > 1 else None
         ahead: deque = deque()            # (future of the records, index offsets) of the chunks met so far
+
+        def index_ahead(keep: int) -> None:
+            while len(ahead) > keep:
+                future, offs = ahead.popleft()
+                self._chunk_records(future.result(), offs)
+
         try:
             while pos + 9 <= summary_start:
                 op, n = _REC.unpack_from(buf, pos)
@@ -454,20 +460,14 @@ class _FileReader:
                         self._chunk(buf, body, n, offsets)
                     else:
                         ahead.append((pool.submit(self._chunk_data, buf, body, n), offsets))
-                        while len(ahead) > 2 * DECOMPRESS_WORKERS:
-                            future, offs = ahead.popleft()
-                            self._chunk_records(future.result(), offs)
+                        index_ahead(2 * DECOMPRESS_WORKERS)
                 elif op == OP_MESSAGE or op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA):
-                    while ahead:                       # keep the file's order of records
-                        future, offs = ahead.popleft()
-                        self._chunk_records(future.result(), offs)
+                    index_ahead(0)                     # keep the file's order of records
                     self._scan_records(buf, pos, body + n, in_chunk=False)
                 elif op == OP_DATA_END:
                     break
                 pos = body + n
-            while ahead:
-                future, offs = ahead.popleft()
-                self._chunk_records(future.result(), offs)
+            index_ahead(0)
         finally:
             if pool is not None:
                 for future, _ in ahead:

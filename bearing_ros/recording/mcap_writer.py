@@ -174,8 +174,8 @@ class McapWriter:
         if compression == 'zstd':
             import zstandard
             self._compressor = zstandard.ZstdCompressor(level=compression_level)
-        self._pool = ThreadPoolExecutor(compress_workers, thread_name_prefix='mcap-compress') \
-            if compress_workers else None
+        self._workers = int(compress_workers)
+        self._pool = ThreadPoolExecutor(self._workers, thread_name_prefix='mcap-compress') if self._workers else None
         self._pending: deque = deque()                 # (chunk, future of _encode) in file order
         self._local = threading.local()                # a zstd compressor per worker thread
         self._crc = 0
@@ -326,11 +326,7 @@ class McapWriter:
         chunk = self._take_chunk()
         if chunk is not None:
             with self._file_lock:
-                if self._pool is not None:
-                    self._pending.append((chunk, self._pool.submit(self._encode, chunk[0])))
-                    self._drain(wait=False)
-                else:
-                    self._write_chunk(chunk)
+                self._write_chunk(chunk, wait=False)
 
     # --- chunks ------------------------------------------------------------------------------------------------
     def _new_chunk(self) -> None:
@@ -361,17 +357,20 @@ class McapWriter:
         return crc, compressor.compress(records)
 
     def _drain(self, wait: bool) -> None:               # under self._file_lock
-        """Write the chunks the workers have finished, in order (all of them if ``wait``)."""
-        while self._pending and (wait or self._pending[0][1].done()):
+        """Write the chunks the workers have finished, in order (all of them if ``wait``; the oldest while more
+        than two per worker are in flight, which bounds the memory held)."""
+        while self._pending and (wait or self._pending[0][1].done()
+                                 or len(self._pending) > 2 * self._workers):
             chunk, future = self._pending.popleft()
             self._emit_chunk(chunk, *future.result())
 
-    def _write_chunk(self, chunk) -> None:              # under self._file_lock
-        if self._pool is not None:
-            self._pending.append((chunk, self._pool.submit(self._encode, chunk[0])))
-            self._drain(wait=True)
+    def _write_chunk(self, chunk, wait: bool = True) -> None:      # under self._file_lock
+        """Write a taken chunk (with workers: hand it to them; ``wait`` for it and all before it)."""
+        if self._pool is None:
+            self._emit_chunk(chunk, *self._encode(chunk[0]))
             return
-        self._emit_chunk(chunk, *self._encode(chunk[0]))
+        self._pending.append((chunk, self._pool.submit(self._encode, chunk[0])))
+        self._drain(wait)
 
     def _emit_chunk(self, chunk, crc: int, data) -> None:   # under self._file_lock
         if self.error is not None or self._file is None:

@@ -15,12 +15,12 @@ something else), or the bearing from ``bearing`` (A-D or a params file), re-simu
 from __future__ import annotations
 
 import dataclasses
-from concurrent.futures import ThreadPoolExecutor
 import json
 import math
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
