@@ -299,9 +299,11 @@ class McapWriter:
             if index is None:
                 index = self._index[topic.channel_id] = array.array('Q')
             start = 0
-            while start < n:                         # pieces that fill the chunk up to chunk_size
+            while start < n:
+                # without the flusher: pieces that fill the chunk up to chunk_size, which is then written here;
+                # with it: all at once (the flusher takes the chunk when it wakes)
                 room = max(self.chunk_size - len(self._buf), 0) // dt.itemsize
-                stop = n if room >= n - start else start + max(room, 1)
+                stop = n if (room >= n - start or self._thread is not None) else start + max(room, 1)
                 piece = recs[start:stop]
                 base = len(self._buf)
                 self._buf += memoryview(piece.view(np.uint8))     # one copy (bytearray += ndarray would add)
