@@ -84,6 +84,25 @@ def test_map_is_cached_and_interpolates_solutions(tmp_path, monkeypatch):
     assert min(cold.nu.min(), middle) == cold.nu.min() and middle <= cold.nu.max()
 
 
+def test_map_cache_and_workers_follow_the_ring_closure(tmp_path, monkeypatch):
+    """The closure is part of the cache key and reaches the worker processes (which import the class default)."""
+    monkeypatch.setenv("BEARING_ROS_CACHE_DIR", str(tmp_path))
+    params = preset("B")
+    speeds, forces = np.array([500.0, 1000.0]), np.array([2000.0, 2500.0])
+    rigid = build_map(params, speeds, forces, workers=2, ring_closure="rigid")
+    clearance = build_map(params, speeds, forces, workers=2, ring_closure="clearance")
+    assert len(list(tmp_path.glob("map-*.npz"))) == 2
+    for closure, amap in (("rigid", rigid), ("clearance", clearance)):
+        point = QuasiStaticSolver(params, ring_closure=closure).solve(1000.0, 2000.0)
+        assert amap.lookup(1000.0, 2000.0).normalized_acceleration == pytest.approx(
+            point.normalized_acceleration, abs=1e-9)
+    assert abs(clearance.nu[0, 1] - rigid.nu[0, 1]) > 0.01        # the two closures differ there (B, 1000 rad/s)
+    monkeypatch.setattr(QuasiStaticSolver, "ring_closure", "clearance")      # the class default at call time
+    assert np.array_equal(build_map(params, speeds, forces).nu, clearance.nu, equal_nan=True)
+    with pytest.raises(ValueError, match="ring_closure"):
+        build_map(params, speeds, forces, ring_closure="flexible")
+
+
 def test_map_marks_cells_without_solution(model_maps):
     amap = model_maps["A"]
     assert not amap.valid.all(), "bearing A has a speed range with no quasi-static solution"

@@ -29,7 +29,7 @@ import numpy as np
 
 from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
-from .quasi_static import QuasiStaticSolution, QuasiStaticSolver
+from .quasi_static import RING_CLOSURES, QuasiStaticSolution, QuasiStaticSolver
 
 MAP_VERSION = "2"
 
@@ -213,8 +213,8 @@ def _continuation(solver: QuasiStaticSolver, speeds, force, indices, max_jump=0.
 
 
 def _build_row(args):
-    params, speeds, force = args
-    solver = QuasiStaticSolver(params)
+    params, speeds, force, ring_closure = args
+    solver = QuasiStaticSolver(params, ring_closure=ring_closure)
     n = len(speeds)
     up = _continuation(solver, speeds, force, range(n))
     chosen = dict(up)
@@ -244,23 +244,29 @@ def model_source_digest() -> str:
     return digest.hexdigest()
 
 
-def _cache_path(params: BearingParameters, speeds, forces, directory: Path) -> Path:
+def _cache_path(params: BearingParameters, speeds, forces, directory: Path, ring_closure: str) -> Path:
     key = hashlib.sha256(json.dumps([params.digest(), list(map(float, speeds)), list(map(float, forces)),
-                                     MAP_VERSION, model_source_digest()]).encode()).hexdigest()[:24]
+                                     MAP_VERSION, model_source_digest(), ring_closure]).encode()).hexdigest()[:24]
     return directory / f"map-{key}.npz"
 
 
 def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEFAULT_FORCES_N,
-              use_cache: bool = True, workers: int | None = None, directory: Path | None = None) -> AccelerationMap:
-    """The acceleration map of ``params`` over ``speeds`` (rad/s) x ``forces`` (N), from cache when present."""
+              use_cache: bool = True, workers: int | None = None, directory: Path | None = None,
+              ring_closure: str | None = None) -> AccelerationMap:
+    """The acceleration map of ``params`` over ``speeds`` (rad/s) x ``forces`` (N), from cache when present.
+    ``ring_closure``: the full-complement closure of :class:`QuasiStaticSolver` (default: its class default at
+    the time of the call), part of the cache key and handed to the worker processes."""
     speeds = np.asarray(speeds, float)
     forces = np.asarray(forces, float)
-    path = _cache_path(params, speeds, forces, directory or cache_dir())
+    ring_closure = ring_closure or QuasiStaticSolver.ring_closure
+    if ring_closure not in RING_CLOSURES:
+        raise ValueError(f"ring_closure = {ring_closure!r}: allowed {', '.join(RING_CLOSURES)}")
+    path = _cache_path(params, speeds, forces, directory or cache_dir(), ring_closure)
     if use_cache and path.is_file():
         with np.load(path) as data:
             return AccelerationMap(params, speeds, forces, {k: data[k] for k in data.files})
     workers = workers if workers is not None else min(len(forces), os.cpu_count() or 1)
-    jobs = [(params, speeds, float(f)) for f in forces]
+    jobs = [(params, speeds, float(f), ring_closure) for f in forces]
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             rows = list(pool.map(_build_row, jobs))
