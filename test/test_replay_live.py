@@ -92,9 +92,11 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
     # force sample's time on /clock, so the clock next moves at the next force sample, 20 ms of wall time later at
     # this rate, not 1-6 ms later (a loaded machine that took a force sample that late took it at the speed
     # sample's time: 1.45 ms late at the impact, 36 rad/s). The speed samples are taken up to 1.5 ms early instead,
-    # which only moves the sync speed by about 0.1 rad/s. --clock-lead 8 ms: the new time goes out 8 ms before its
-    # force sample, not 2 (a force sample that overtook its /clock was taken 2.9 ms early at the impact, 63 rad/s),
-    # which leaves 12 ms to take it before the clock moves on.
+    # which only moves the sync speed by about 0.1 rad/s; a force sample always gets its own time (one the live
+    # node took 1.2-2.6 ms after a speed sample, when both were waiting, used to share the speed sample's time and
+    # was taken that much early: 30-94 rad/s at the impact). --clock-lead 8 ms: the new time goes out 8 ms before
+    # its force sample, not 2 (a force sample that overtook its /clock was taken 2.9 ms early at the impact, 63
+    # rad/s).
     proc = _replay(first, '--clock', '--rate', '0.25', '--clock-step', '0.003', '--clock-lead', '0.008',
                    '--wait', '30')
     try:

@@ -7,7 +7,8 @@ CDR bytes unchanged) with their recorded timing, so a running node re-processes 
 
 ``--clock`` also publishes /clock with the recorded time (run the node with ``-p use_sim_time:=true``): set to
 each message's recorded time just before the message goes out and held there until the next one (republished at
-``--clock-rate``; messages less than ``--clock-step`` apart share a time), so a node on the replayed clock takes
+``--clock-rate``; a rotor speed sample less than ``--clock-step`` after the time on the clock shares it, a contact
+force always gets its own), so a node on the replayed clock takes
 every input at its recorded time even when it takes it late; ``--rate 0.25`` leaves a slow or loaded machine
 the time to.
 
@@ -35,6 +36,8 @@ EXIT_BAD_INPUT = 2
 CLOCK_LEAD_S = 0.002
 #: after the subscribers are found, before the first message (s)
 SETTLE_S = 0.3
+#: after the last message, before the replay's node goes away (s)
+LINGER_S = 0.3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -56,13 +59,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--clock-rate', type=float, default=100.0,
                    help='live: how often /clock is republished between messages, Hz (default 100)')
     p.add_argument('--clock-step', type=float, default=0.001,
-                   help='live: with --clock, messages less than this many s after the time on the clock are sent '
-                        'without moving it (default 0.001: a rotor speed sample that was received just after a '
-                        'force sample shares its time)')
+                   help='live: with --clock, rotor speed samples less than this many s after the time on the '
+                        'clock are sent without moving it (default 0.001: a speed sample received just after a '
+                        'force sample shares its time); a contact force always goes out at its own recorded time')
     p.add_argument('--clock-lead', type=float, default=CLOCK_LEAD_S,
                    help='live: with --clock, how long (wall s) before a message /clock is set to its time, at most '
                         'half the gap to the previous message (default 0.002; more leaves a loaded node more time '
-                        'to see the new time before the message)')
+                        'to see the new time before the message). Kept when the replay runs late: the message then '
+                        'goes out that long after its clock')
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
                    help='live: publish topic FROM as TO (repeatable), e.g. /touchdown/rotor/speed:=/rotor1/rotor/speed')
     p.add_argument('--wait', type=float, default=5.0,
@@ -235,8 +239,10 @@ def live(args) -> int:
                 # most half the gap to the previous message), so a node on use_sim_time has its clock at the
                 # recorded time when the message comes in, and not yet at the next one's
                 announce = due - min(args.clock_lead, max(due - previous_due, 0.0) / 2) if clock_pub else due
-                # messages within --clock-step of the time on the clock share it (no new time for them)
-                announced = clock_pub is None or log_ns + shift - clock_now < clock_step_ns
+                # speed samples within --clock-step of the time on the clock share it (no new time for them); a
+                # contact force, which drives the model (40 000 rad/s^2 at an impact: 40 rad/s per ms), never does:
+                # one received just after a speed sample would otherwise be taken at the speed sample's time
+                announced = clock_pub is None or (not is_stamped[k] and log_ns + shift - clock_now < clock_step_ns)
                 if not announced:
                     previous_due = due
                 while not stop['now']:
@@ -246,6 +252,9 @@ def live(args) -> int:
                         publish_clock(clock_now)
                         announced = True
                         next_clock = now + clock_period if clock_period else now
+                        # woken late (a busy or stolen CPU): the message still goes out its lead after its clock,
+                        # not at once, so it cannot overtake its clock to the node
+                        due = max(due, now + (due - announce))
                     elif clock_period is not None and now >= next_clock:
                         # between messages the clock holds the last message's time: a node that takes a message
                         # late still takes it at its recorded time
@@ -267,6 +276,11 @@ def live(args) -> int:
             loops += 1
             if not args.loop:
                 break
+        # the last messages are best effort to the node: keep the participant until they are delivered (a
+        # loaded subscriber read the last one after the replay had gone, and never got it)
+        linger = time.monotonic() + LINGER_S
+        while not stop['now'] and time.monotonic() < linger:
+            executor.spin_once(timeout_sec=0.02)
     except ExternalShutdownException:
         pass
     finally:

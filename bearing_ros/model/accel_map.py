@@ -250,6 +250,20 @@ def _cache_path(params: BearingParameters, speeds, forces, directory: Path, ring
     return directory / f"map-{key}.npz"
 
 
+def _resolved_closure(ring_closure: str | None) -> str:
+    ring_closure = ring_closure or QuasiStaticSolver.ring_closure
+    if ring_closure not in RING_CLOSURES:
+        raise ValueError(f"ring_closure = {ring_closure!r}: allowed {', '.join(RING_CLOSURES)}")
+    return ring_closure
+
+
+def is_cached(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEFAULT_FORCES_N,
+              directory: Path | None = None, ring_closure: str | None = None) -> bool:
+    """True when :func:`build_map` with the same arguments would load the map from the disk cache."""
+    return _cache_path(params, np.asarray(speeds, float), np.asarray(forces, float), directory or cache_dir(),
+                       _resolved_closure(ring_closure)).is_file()
+
+
 def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEFAULT_FORCES_N,
               use_cache: bool = True, workers: int | None = None, directory: Path | None = None,
               ring_closure: str | None = None) -> AccelerationMap:
@@ -258,9 +272,7 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
     the time of the call), part of the cache key and handed to the worker processes."""
     speeds = np.asarray(speeds, float)
     forces = np.asarray(forces, float)
-    ring_closure = ring_closure or QuasiStaticSolver.ring_closure
-    if ring_closure not in RING_CLOSURES:
-        raise ValueError(f"ring_closure = {ring_closure!r}: allowed {', '.join(RING_CLOSURES)}")
+    ring_closure = _resolved_closure(ring_closure)
     path = _cache_path(params, speeds, forces, directory or cache_dir(), ring_closure)
     if use_cache and path.is_file():
         with np.load(path) as data:

@@ -13,21 +13,14 @@ import signal
 import threading
 from typing import Callable
 
-from bearing_ros.model import accel_map as _accel_map
+from bearing_ros.model import accel_map
 from bearing_ros.model.accel_map import AccelerationMap, build_map
 from bearing_ros.model.parameters import BearingParameters
 
 
 def is_cached(params: BearingParameters) -> bool:
-    """True when the default-grid map of ``params`` is in the disk cache (False when that cannot be told)."""
-    path_of = getattr(_accel_map, '_cache_path', None)
-    if path_of is None:
-        return False
-    try:
-        return path_of(params, _accel_map.np.asarray(_accel_map.DEFAULT_SPEEDS_RAD_S, float),
-                       _accel_map.np.asarray(_accel_map.DEFAULT_FORCES_N, float), _accel_map.cache_dir()).is_file()
-    except Exception:  # noqa: BLE001 - a changed private helper: just build in the child
-        return False
+    """True when the default-grid map of ``params`` is in the disk cache."""
+    return accel_map.is_cached(params)
 
 
 def _build_in_child(params: BearingParameters) -> None:
@@ -67,7 +60,7 @@ def load_map(params: BearingParameters, log: Callable[[str], None] | None = None
     if not is_cached(params):
         if log:
             log(f'building the acceleration map of bearing {params.name} (cold build, 10-60 s; cached afterwards '
-                f'in {_accel_map.cache_dir()})')
+                f'in {accel_map.cache_dir()})')
         ctx = multiprocessing.get_context('spawn')
         child = ctx.Process(target=_build_in_child, args=(params,), name='bearing_map_build')
         child.start()
