@@ -13,14 +13,8 @@ import signal
 import threading
 from typing import Callable
 
-from bearing_ros.model import accel_map
-from bearing_ros.model.accel_map import AccelerationMap, build_map
+from bearing_ros.model.accel_map import AccelerationMap, build_map, cache_dir, is_cached
 from bearing_ros.model.parameters import BearingParameters
-
-
-def is_cached(params: BearingParameters) -> bool:
-    """True when the default-grid map of ``params`` is in the disk cache."""
-    return accel_map.is_cached(params)
 
 
 def _build_in_child(params: BearingParameters) -> None:
@@ -60,7 +54,7 @@ def load_map(params: BearingParameters, log: Callable[[str], None] | None = None
     if not is_cached(params):
         if log:
             log(f'building the acceleration map of bearing {params.name} (cold build, 10-60 s; cached afterwards '
-                f'in {accel_map.cache_dir()})')
+                f'in {cache_dir()})')
         ctx = multiprocessing.get_context('spawn')
         child = ctx.Process(target=_build_in_child, args=(params,), name='bearing_map_build')
         child.start()

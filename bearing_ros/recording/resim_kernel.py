@@ -392,9 +392,10 @@ def run_events(times, src, fx, fy, w, stamps, speeds_in, tables, params, state, 
                row_t, rows, diag_t, diag, ev, fsum, g, k, kf, gi, fp, ft, wm, st, pc, msg, stop):
     """The event loop of ``Resimulator.run`` (grid=True) over events ``k[K_I]`` up to ``stop`` (exclusive): a
     run may be cut into slices (for a progress bar), the loop's variables are carried in ``k``/``kf`` and the
-    scratch arrays ``gi, fp, ft, wm, st, pc, msg``, so slices give the same numbers as one call. The end of the
-    run (the last evaluate, row and diagnostics) is done by the slice that reaches the last event. Runs without
-    the GIL (the offline replay writes the recorded inputs out meanwhile). Returns the runner's time (ns)."""
+    scratch arrays ``gi, fp, ft, wm, st, pc, msg`` (all zeros before the first slice), so slices give the same
+    numbers as one call. The end of the run (the last evaluate, row and diagnostics) is done by the slice that
+    reaches the last event. Runs without the GIL (the offline replay writes the recorded inputs out meanwhile).
+    Returns the runner's time (ns)."""
     n_events = times.shape[0]
     nf = icfg[I_NF]
     t0 = icfg[I_T0]
@@ -408,19 +409,14 @@ def run_events(times, src, fx, fy, w, stamps, speeds_in, tables, params, state, 
     k_sync = cfg[C_K_SYNC]
     input_timeout_s = cfg[C_TIMEOUT]
 
-    if k[K_STARTED] == 0:
+    if k[K_STARTED] == 0:                         # the first slice (k, kf come zeroed)
         g[G_LAST_F] = t0 * 1e-9                   # gate.reset_time(t0 * 1e-9)
         g[G_LAST_S] = t0 * 1e-9
         ev[E_LAST_EVAL] = t0
         k[K_RUNNER_T] = icfg[I_ANCHOR]
         kf[KF_NEXT_SLOT] = -1e18
-        kf[KF_FORCE] = 0.0
-        kf[KF_SYNC] = 0.0
         k[K_NEXT_TICK] = t0
         k[K_NEXT_DIAG] = t0
-        kf[KF_PEAK_HEAT] = 0.0
-        kf[KF_PEAK_CONTACT] = 0.0
-        k[K_I] = 0
         k[K_STARTED] = 1
     runner_t = k[K_RUNNER_T]
     next_slot = kf[KF_NEXT_SLOT]
