@@ -145,7 +145,7 @@ def test_help_and_parameter_table():
                           env=node_env(), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     from bearing_ros.model.parameters import BearingParameters
-    from bearing_ros.nodes.monitor import NODE_PARAMETERS
+    from bearing_ros.monitor import NODE_PARAMETERS
     for name in (*BearingParameters.field_specs(), *NODE_PARAMETERS, 'bearing', 'use_sim_time'):
         assert f'`{name}`' in proc.stdout
     proc = subprocess.run([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--help'], env=node_env(),

@@ -15,6 +15,7 @@ import pytest
 from bearing_ros.recording import cdr, qos, topics as T
 from bearing_ros.recording.mcap_reader import open_recording
 from bearing_ros.recording.mcap_writer import McapWriter
+from bearing_ros.recording.offline import replay_offline
 from bearing_ros.recording.scenario import Touchdown
 from bearing_ros.recording.synthetic import make_recording
 
@@ -84,60 +85,47 @@ def _recorded_inputs(path):
 
 
 def test_offline_replay_agrees_with_a_direct_call_of_the_model(recording, tmp_path, model_maps):
-    """The re-simulation is the model stepped as the node steps it (monitor.ModelRunner: inputs on the sub-step
-    grid, one sub-step ahead after each), and, with grid=False, the model stepped exactly from input to input."""
+    """The re-simulation is the model stepped as the node steps it: inputs on the 1/step_rate sub-step grid (whole
+    multiples of the sub-step in the recorded time), one sub-step ahead after each accepted input. Here the model is
+    stepped that way by hand, through BearingTransient alone."""
     from bearing_ros.model.transient import BearingTransient
-    from bearing_ros.nodes.monitor import ModelRunner, NodeSettings
-    from bearing_ros.recording.offline import recorded_inputs, replay_offline
-    from bearing_ros.recording.resim import Resimulator
 
     amap = model_maps['A']
-    k_sync = amap.params.rotor_radius_m / amap.params.bore_radius_m
+    params = amap.params
     events, force_t = _recorded_inputs(recording)
     result = replay_offline(recording, tmp_path / 'o', plot_png=False)
     out = open_recording(tmp_path / 'o' / 'touchdown_a.mcap').messages('/touchdown/bearing/race_speed')
     published = dict(zip(out.log_ns.tolist(), out.float64().tolist()))
 
-    def direct(grid: bool):
-        sim = BearingTransient(amap)
-        runner = ModelRunner(sim, 5000.0)
-        runner.anchor(events[0][0])
-        w = sync = 0.0
-        at_force = {}
-        t_prev = events[0][0]
-        for t, kind, value in events:
-            if grid:
-                runner.advance_to(t, w, sync, 10 ** 9)
-            elif t > t_prev:
-                sim.advance((t - t_prev) * 1e-9, w, sync)
-                t_prev = t
-            if kind == 0:
-                w = value
-            else:
-                sync = value * k_sync
-            if grid and runner.time_ns <= t:
-                runner.advance_to(runner.time_ns + runner.step_ns, w, sync, 1)
-            if kind == 0:
-                at_force[t] = sim.state.race_speed_rad_s
-        return at_force, sim.state
+    step_ns = 200_000
+    sim = BearingTransient(amap)
+    clock = events[0][0] - events[0][0] % step_ns
+    w = rotor = 0.0
+    at_force = {}
 
-    node_way, final = direct(grid=True)
-    common = [t for t in node_way if t in published]
-    assert len(common) > 0.9 * len(force_t)
-    # the sub-steps between two events are one model call here, n calls in ModelRunner: equal but for rounding,
-    # which the race's neutral stability near its stall carries along (1e-5 of the speed after a second)
-    np.testing.assert_allclose([published[t] for t in common], [node_way[t] for t in common], rtol=1e-4)
-    assert result['final_race_speed'] == pytest.approx(final.race_speed_rad_s, rel=1e-4)
-    assert result['heat_energy'] == pytest.approx(final.heat_energy_j, rel=1e-4)
+    def step_to(t):
+        nonlocal clock
+        while clock + step_ns <= t:
+            sim.advance(step_ns * 1e-9, w, rotor * params.rotor_radius_m / params.bore_radius_m)
+            clock += step_ns
 
-    exact_way, final = direct(grid=False)
-    inputs, _ = recorded_inputs(open_recording(recording))
-    outputs, summary = Resimulator(amap, NodeSettings(), grid=False).run(inputs)
-    ours = dict(zip(outputs.t.tolist(), outputs.race_speed.tolist()))
-    common = [t for t in exact_way if t in ours]
+    for t, kind, value in events:
+        step_to(t)
+        if kind == 0:
+            w = value
+        else:
+            rotor = value
+        if clock <= t:
+            step_to(clock + step_ns)
+        if kind == 0:
+            at_force[t] = sim.state.race_speed_rad_s
+    common = [t for t in at_force if t in published]
     assert len(common) > 0.9 * len(force_t)
-    np.testing.assert_allclose([ours[t] for t in common], [exact_way[t] for t in common], rtol=1e-9, atol=1e-6)
-    assert summary.final_race_speed == pytest.approx(final.race_speed_rad_s, rel=1e-9)
+    # the same sub-steps; W here is math.hypot, in the monitor sqrt(fx^2 + fy^2) (equal to 1 ulp), which the
+    # race's neutral stability near its stall carries along
+    np.testing.assert_allclose([published[t] for t in common], [at_force[t] for t in common], rtol=1e-4)
+    assert result['final_race_speed'] == pytest.approx(sim.state.race_speed_rad_s, rel=1e-4)
+    assert result['heat_energy'] == pytest.approx(sim.state.heat_energy_j, rel=1e-4)
 
 
 def test_offline_replay_agrees_with_the_recording_it_was_made_from(recording, tmp_path):

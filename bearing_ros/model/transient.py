@@ -24,12 +24,13 @@ sync, from the map row before it happens.
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
+from bisect import bisect_right as _bisect_list
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .accel_map import AccelerationMap
+from .jit import RecordType, array, bisect_left, bisect_right, fmax, fmin, jit
 
 #: nu below which a race under contact and below sync counts as stalled.
 STALL_NU = 0.02
@@ -43,18 +44,30 @@ class Prediction:
     time_to_sync_s: float | None          # s, None when it stalls first
 
 
+#: The race state stepped by :func:`advance` (SI units; the fields of :class:`TransientState`).
+TRANSIENT_STATE = RecordType('TransientRecord', [
+    ('time_s', np.float64), ('race_speed_rad_s', np.float64), ('race_acceleration_rad_s2', np.float64),
+    ('sync_speed_rad_s', np.float64), ('contact_force_n', np.float64),
+    ('heat_rate_w', np.float64),            # generated inside the bearing
+    ('contact_heat_rate_w', np.float64),    # generated at the rotor-race contact
+    ('heat_energy_j', np.float64),          # inside the bearing, since start
+    ('contact_heat_energy_j', np.float64), ('separator_force_n', np.float64), ('locked', np.bool_),
+    ('solution_exists', np.bool_), ('stalled', np.bool_), ('net_torque_n_m', np.float64),
+    ('cage_speed_rad_s', np.float64)])
+
+
 @dataclass
 class TransientState:
-    """State of the bearing after a step; SI units."""
+    """State of the bearing after a step; SI units (a Python copy of a :data:`TRANSIENT_STATE` record)."""
 
     time_s: float = 0.0
     race_speed_rad_s: float = 0.0
     race_acceleration_rad_s2: float = 0.0
     sync_speed_rad_s: float = 0.0
     contact_force_n: float = 0.0
-    heat_rate_w: float = 0.0              # generated inside the bearing
-    contact_heat_rate_w: float = 0.0      # generated at the rotor-race contact
-    heat_energy_j: float = 0.0            # inside the bearing, since start
+    heat_rate_w: float = 0.0
+    contact_heat_rate_w: float = 0.0
+    heat_energy_j: float = 0.0
     contact_heat_energy_j: float = 0.0
     separator_force_n: float = 0.0
     locked: bool = False
@@ -64,102 +77,114 @@ class TransientState:
     cage_speed_rad_s: float = 0.0
 
 
-def _force_weights(forces, force):
+def new_state(initial_speed_rad_s: float = 0.0):
+    """A holder of one :data:`TRANSIENT_STATE` record: the race at ``initial_speed_rad_s``, no contact."""
+    holder = TRANSIENT_STATE.new()
+    TRANSIENT_STATE.set(holder, 'race_speed_rad_s', float(initial_speed_rad_s))
+    TRANSIENT_STATE.set(holder, 'solution_exists', True)
+    return holder
+
+
+@jit
+def reset_state(s, speed_rad_s):
+    """Put record ``s`` back to the race at ``speed_rad_s`` with no contact and no energy."""
+    s.time_s = 0.0
+    s.race_speed_rad_s = speed_rad_s
+    s.race_acceleration_rad_s2 = 0.0
+    s.sync_speed_rad_s = 0.0
+    s.contact_force_n = 0.0
+    s.heat_rate_w = 0.0
+    s.contact_heat_rate_w = 0.0
+    s.heat_energy_j = 0.0
+    s.contact_heat_energy_j = 0.0
+    s.separator_force_n = 0.0
+    s.locked = False
+    s.solution_exists = True
+    s.stalled = False
+    s.net_torque_n_m = 0.0
+    s.cage_speed_rad_s = 0.0
+
+
+def model_tables(accel_map: AccelerationMap) -> tuple:
+    """The map as the hot functions read it, built once per map: ``(grid, forces, nu, eta, sep, valid, speeds,
+    nu_row)``. ``grid`` is the map's speeds with a leading 0 and ``nu``/``eta``/``sep``/``valid`` have a leading
+    column (values held below the first grid speed); ``speeds`` and ``nu_row`` are the map's own speeds and
+    ``nu_filled`` (for :func:`predict_row`). The 2-D tables are flat, row-major (force row k, speed column i at
+    ``k * len(grid) + i``). Arrays when compiled, lists otherwise (:func:`jit.array`)."""
+    cached = getattr(accel_map, "transient_tables", None)
+    if cached is None:
+        def extend(table):
+            table = np.asarray(table)
+            return np.hstack([table[:, :1], table]).ravel()
+        cached = (array(np.concatenate([[0.0], accel_map.speeds])), array(accel_map.forces),
+                  array(extend(accel_map.nu_filled)), array(extend(accel_map.eta_filled)),
+                  array(extend(accel_map.sep_filled)), array(extend(accel_map.valid), np.bool_),
+                  array(accel_map.speeds), array(np.asarray(accel_map.nu_filled).ravel()))
+        accel_map.transient_tables = cached
+    return cached
+
+
+def model_constants(params) -> tuple:
+    """The bearing constants of :func:`advance` and :func:`predict_row`, floats: (I_eff kg m^2, mu (R - d) m,
+    mu (R - d) / I_eff per kg m, -T_0 / I_eff rad/s^2, -c / I_eff 1/s, cage speed / race speed, mu, R - d m)."""
+    inertia = params.effective_inertia_kg_m2
+    drive_per_newton = params.rotor_race_friction * params.bore_radius_m
+    return (float(inertia), float(drive_per_newton), float(drive_per_newton / inertia),
+            float(-params.idle_drag_torque_n_m / inertia), float(-params.idle_viscous_drag_n_m_s / inertia),
+            float(params.rolling_cage_ratio), float(params.rotor_race_friction), float(params.bore_radius_m))
+
+
+@jit
+def force_weights(forces, force):
     """(row k, weight of row k + 1) for linear interpolation between the map's force rows; clamped at the ends."""
+    n = len(forces)
     if force <= forces[0]:
         return 0, 0.0
-    if force >= forces[-1]:
-        return len(forces) - 2, 1.0
+    if force >= forces[n - 1]:
+        return n - 2, 1.0
     k = bisect_right(forces, force) - 1
     return k, (force - forces[k]) / (forces[k + 1] - forces[k])
 
 
-def predict(accel_map: AccelerationMap, force_n: float, speed_rad_s: float, sync_speed_rad_s: float) -> Prediction:
-    """Integrate dt = dOmega / Omega_dot along the map row at ``force_n`` from ``speed`` to ``sync`` (both rad/s).
-
-    Returns the stall speed (the first speed where Omega_dot falls to 0, as :meth:`AccelerationMap.stall_speed`) or
-    the time to sync, s.
-    """
-    predictor = getattr(accel_map, "_row_predictor", None)
-    if predictor is None:
-        predictor = accel_map._row_predictor = _RowPredictor(accel_map)
-    return predictor(force_n, speed_rad_s, sync_speed_rad_s)
+@jit
+def _speed_index(grid, omega):
+    i = bisect_right(grid, omega) - 1
+    if i < 0:
+        return 0
+    if i > len(grid) - 2:
+        return len(grid) - 2
+    return i
 
 
-class _RowPredictor:
-    """:func:`predict` for one map, on Python lists: the map row is interpolated lazily, only where the integration
-    looks (built once per map)."""
-
-    def __init__(self, amap):
-        self.speeds = amap.speeds.tolist()
-        self.forces = amap.forces.tolist()
-        self.nu = amap.nu_filled.tolist()
-        self.params = amap.params
-
-    def _weights(self, force):
-        return _force_weights(self.forces, force)
-
-    def __call__(self, force_n, speed_rad_s, sync_speed_rad_s):
-        if force_n <= 0.0 or speed_rad_s >= sync_speed_rad_s:
-            return Prediction(None, 0.0 if speed_rad_s >= sync_speed_rad_s and force_n > 0 else None)
-        k, fw = self._weights(force_n)
-        lo_row, hi_row = self.nu[k], self.nu[k + 1]
-        speeds = self.speeds
-        n = len(speeds)
-
-        def nu(i):
-            a = lo_row[i]
-            return a + fw * (hi_row[i] - a)
-
-        # accel_map.stall_speed
-        start = max(speed_rad_s, speeds[0])
-        i0 = bisect_left(speeds, start)
-        sync = sync_speed_rad_s
-        for i in range(max(i0, 1), n):
-            if speeds[i - 1] >= sync:
-                break
-            b = nu(i)
-            if b <= 0.0:
-                a = nu(i - 1)
-                s = speeds[i - 1] + (speeds[i] - speeds[i - 1]) * (a / (a - b) if a != b else 0.0)
-                if s < start:
-                    return Prediction(start, None)
-                if s < sync:
-                    return Prediction(float(s), None)
-                break
-        # the time-to-sync integration of transient.predict, grid [0, speeds..., max(sync, top) + 1]
-        scale = self.params.max_acceleration(force_n)
-        top = max(sync, speeds[-1]) + 1.0
-
-        def grid(j):
-            return 0.0 if j == 0 else (speeds[j - 1] if j <= n else top)
-
-        def value(j):
-            return nu(0) if j == 0 else (nu(j - 1) if j <= n else nu(n - 1))
-
-        total = 0.0
-        omega = speed_rad_s
-        if omega < 0.0:
-            i = 0
-        else:
-            i = max(bisect_right(speeds, omega), 0)     # searchsorted(grid, omega, 'right') - 1
-        while omega < sync and i < n + 1:
-            g0, g1 = grid(i), grid(i + 1)
-            v0, v1 = value(i), value(i + 1)
-            upper = min(g1, sync)
-            slope = (v1 - v0) / (g1 - g0)
-            a = scale * (v0 - slope * g0)
-            b = scale * slope
-            dt = _time_to(omega, upper, a, b)
-            if not math.isfinite(dt):
-                return Prediction(omega, None)
-            total += dt
-            omega = upper
-            i += 1
-        return Prediction(None, total)
+@jit
+def _blend(table, ng, k, fw, i):
+    """The values of columns i and i + 1 interpolated between force rows k and k + 1 (weight fw)."""
+    a = k * ng + i
+    b = a + ng
+    lo = table[a] + fw * (table[b] - table[a])
+    hi = table[a + 1] + fw * (table[b + 1] - table[a + 1])
+    return lo, hi
 
 
-def _time_to(start, target, a, b):
+@jit
+def _value(grid, table, k, fw, omega):
+    i = _speed_index(grid, omega)
+    lo, hi = _blend(table, len(grid), k, fw, i)
+    f = (omega - grid[i]) / (grid[i + 1] - grid[i])
+    if f > 1.0:
+        f = 1.0
+    return lo + f * (hi - lo)
+
+
+@jit
+def _locked_values(k, fw, omega):
+    """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed: the quasi-static
+    equations then have the lossless all-rolling solution (the model has no rolling resistance)."""
+    return 0.0, 0.0
+
+
+@jit
+def time_to(start, target, a, b):
     """Time for dOmega/dt = a + b Omega to go from start to target (inf if it never gets there)."""
     rate0 = a + b * start
     rate1 = a + b * target
@@ -172,8 +197,9 @@ def _time_to(start, target, a, b):
     return math.log(rate1 / rate0) / b
 
 
-def _advance_linear(start, a, b, dt):
-    """Omega(dt) and the integral of Omega over dt for dOmega/dt = a + b Omega."""
+@jit
+def advance_linear(start, a, b, dt):
+    """Omega(dt) and the integral of Omega over dt for dOmega/dt = a + b Omega (exact)."""
     rate0 = a + b * start
     if abs(b * dt) < 1e-8:
         end = start + rate0 * dt
@@ -183,243 +209,275 @@ def _advance_linear(start, a, b, dt):
     return end, (end - start - a * dt) / b
 
 
-def _list_tables(accel_map: AccelerationMap) -> dict:
-    """The map's tables as Python lists with a leading speed 0 (values held below the first grid speed), built once
-    per map: list indexing is what keeps a transient step at a few microseconds."""
-    cached = getattr(accel_map, "_transient_tables", None)
-    if cached is None:
-        def extend(table):
-            return [[row[0]] + row for row in np.asarray(table, float).tolist()]
-        cached = {"grid": [0.0] + accel_map.speeds.tolist(), "forces": accel_map.forces.tolist(),
-                  "nu": extend(accel_map.nu_filled), "eta": extend(accel_map.eta_filled),
-                  "sep": extend(accel_map.sep_filled),
-                  "valid": [[bool(row[0])] + [bool(v) for v in row] for row in accel_map.valid]}
-        accel_map._transient_tables = cached
-    return cached
+@jit
+def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
+    """Advance the race record ``s`` by ``dt_s`` (s) with the rotor force (N) and sync speed (rad/s) held constant.
+
+    Exact within each speed cell of the map (dOmega/dt = a + b Omega, module docstring), cell by cell; the heat
+    inside the bearing is the trapezoid of eta mu W (R - d) Omega over each cell's piece, the contact heat the
+    exact integral of mu W (R - d) (Omega_sync - Omega).
+    """
+    grid, forces, nu_t, eta_t, sep_t, valid, _speeds, _nu_row = tables
+    inertia, drive_per_newton, accel_per_newton, idle_a, idle_b, cage_ratio, _mu, _bore = constants
+    ng = len(grid)
+    force = force_n if force_n > 0.0 else 0.0
+    sync = sync_speed_rad_s if sync_speed_rad_s > 0.0 else 0.0
+    omega = s.race_speed_rad_s
+    remaining = dt_s
+    heat_j = 0.0
+    contact_j = 0.0
+    accel = 0.0
+    locked = s.locked and force > 0.0
+    have_cell = False
+    c_lo = c_hi = c_nu_lo = c_nu_hi = c_eta_lo = c_eta_hi = 0.0
+    c_i = 0
+    top = grid[ng - 1]
+    k = 0
+    fw = 0.0
+    scale = 0.0
+    drive = 0.0
+    if force > 0.0:
+        k, fw = force_weights(forces, force)
+        scale = accel_per_newton * force
+        drive = drive_per_newton * force
+    if locked:
+        # keep turning with the rotor while the friction can supply what the bearing needs
+        needed = (sync - omega) / remaining if remaining > 0 else 0.0
+        ratio, heat_locked = _locked_values(k, fw, sync)
+        available = scale * fmax(_value(grid, nu_t, k, fw, omega), 0.0)
+        if ratio <= 1.0 and -scale <= needed and needed <= available:
+            accel = needed
+            heat_j = heat_locked * remaining
+            omega = sync
+            remaining = 0.0
+        else:
+            locked = False
+    guard = 0
+    while remaining > 0.0 and guard < 1000:
+        guard += 1
+        if force <= 0.0:                                  # coast-down under idle drag
+            if omega <= 0.0:
+                omega = 0.0
+                break
+            a = idle_a
+            b = idle_b
+            t_stop = time_to(omega, 0.0, a, b)
+            step = remaining if remaining < t_stop else t_stop
+            omega, _ = advance_linear(omega, a, b, step)
+            accel = a + b * omega
+            if step >= t_stop:
+                omega = 0.0
+            remaining -= step
+            continue
+        if omega >= sync:                                 # braked by the rotor until it locks
+            a = -scale
+            t_lock = (sync - omega) / a
+            step = remaining if remaining < t_lock else t_lock
+            end = omega + a * step
+            contact_j += drive * 0.5 * ((omega - sync) + (end - sync)) * step
+            omega = end
+            accel = a
+            remaining -= step
+            if step >= t_lock:
+                omega = sync
+                locked = True
+                heat_j += _locked_values(k, fw, sync)[1] * remaining
+                accel = 0.0
+                remaining = 0.0
+            continue
+        i = _speed_index(grid, omega)
+        lo = grid[i]
+        hi = grid[i + 1]
+        nu_lo, nu_hi = _blend(nu_t, ng, k, fw, i)
+        if omega >= top:
+            a = scale * nu_hi
+            b = 0.0
+        else:
+            slope = (nu_hi - nu_lo) / (hi - lo)
+            a = scale * (nu_lo - slope * lo)
+            b = scale * slope
+        rate = a + b * omega
+        if rate > 0.0:
+            target = sync if omega >= top else (hi if hi < sync else sync)
+            if target <= omega:                           # on a cell boundary: the next cell
+                target = grid[i + 2] if i + 2 < ng and grid[i + 2] < sync else sync
+        elif rate < 0.0:
+            target = lo if lo < omega else (grid[i - 1] if i > 0 else 0.0)
+        else:
+            target = omega
+        t_cross = time_to(omega, target, a, b) if rate != 0.0 else math.inf
+        step = remaining if remaining < t_cross else t_cross
+        start = omega
+        omega, integral = advance_linear(omega, a, b, step)
+        if step >= t_cross:
+            omega = target
+        accel = a + b * omega
+        eta_lo, eta_hi = _blend(eta_t, ng, k, fw, i)
+        have_cell = True
+        c_lo, c_hi, c_i, c_nu_lo, c_nu_hi, c_eta_lo, c_eta_hi = lo, hi, i, nu_lo, nu_hi, eta_lo, eta_hi
+        span = hi - lo
+        e0 = eta_lo + (eta_hi - eta_lo) * fmin((start - lo) / span, 1.0)
+        e1 = eta_lo + (eta_hi - eta_lo) * fmin(fmax((omega - lo) / span, 0.0), 1.0)
+        heat_j += drive * 0.5 * (e0 * start + e1 * omega) * step
+        contact_j += drive * (sync * step - integral)
+        remaining -= step
+        if omega <= 0.0 and rate <= 0.0:
+            omega = 0.0
+            break
+        if step >= t_cross and target == sync and rate > 0.0:
+            locked = True
+            heat_j += _locked_values(k, fw, sync)[1] * remaining
+            accel = 0.0
+            remaining = 0.0
+    # --- outputs
+    s.time_s += dt_s
+    s.race_speed_rad_s = omega
+    s.race_acceleration_rad_s2 = accel
+    s.sync_speed_rad_s = sync
+    s.contact_force_n = force
+    s.locked = locked
+    s.net_torque_n_m = inertia * accel
+    s.cage_speed_rad_s = omega * cage_ratio
+    if force > 0.0:
+        if not have_cell or not (c_lo <= omega and omega <= c_hi):
+            i = _speed_index(grid, omega)
+            nu_lo, nu_hi = _blend(nu_t, ng, k, fw, i)
+            eta_lo, eta_hi = _blend(eta_t, ng, k, fw, i)
+            c_lo, c_hi, c_i, c_nu_lo, c_nu_hi, c_eta_lo, c_eta_hi = (grid[i], grid[i + 1], i, nu_lo, nu_hi, eta_lo,
+                                                                     eta_hi)
+        i = c_i
+        f = (omega - c_lo) / (c_hi - c_lo)
+        if f > 1.0:
+            f = 1.0
+        sep_lo, sep_hi = _blend(sep_t, ng, k, fw, i)
+        s.separator_force_n = sep_lo + f * (sep_hi - sep_lo)
+        j = k * ng + i
+        s.solution_exists = bool(valid[j] and valid[j + 1] and valid[j + ng] and valid[j + ng + 1])
+        if locked:
+            s.heat_rate_w = 0.0          # locked at constant speed: the lossless all-rolling state
+            s.contact_heat_rate_w = 0.0
+            s.stalled = False
+        else:
+            eta = c_eta_lo + f * (c_eta_hi - c_eta_lo)
+            s.heat_rate_w = (eta if eta > 0.0 else 0.0) * drive * omega
+            s.contact_heat_rate_w = drive * abs(sync - omega)
+            s.stalled = omega < sync and c_nu_lo + f * (c_nu_hi - c_nu_lo) <= STALL_NU
+    else:
+        s.separator_force_n = 0.0
+        s.solution_exists = True
+        s.heat_rate_w = -inertia * accel * omega if omega > 0 else 0.0   # idle drag dissipates
+        s.contact_heat_rate_w = 0.0
+        s.stalled = False
+        heat_j = s.heat_rate_w * dt_s
+    s.heat_energy_j += heat_j
+    s.contact_heat_energy_j += contact_j
+
+
+@jit
+def advance_holder(holder, tables, constants, dt_s, force_n, sync_speed_rad_s):
+    """:func:`advance` on the record of a holder (the entry point from Python)."""
+    advance(holder[0], tables, constants, dt_s, force_n, sync_speed_rad_s)
+
+
+@jit
+def _row_nu(nu_row, n, k, fw, i):
+    a = nu_row[k * n + i]
+    return a + fw * (nu_row[(k + 1) * n + i] - a)
+
+
+@jit
+def predict_row(tables, constants, force_n, speed_rad_s, sync_speed_rad_s):
+    """Where the race is heading under constant W (N) from ``speed_rad_s`` towards ``sync_speed_rad_s``:
+    ``(stall found, stall speed rad/s, time found, time to sync s)``.
+
+    The stall is the first speed where Omega_dot falls to 0 along the map row at W (as
+    :meth:`AccelerationMap.stall_speed`); otherwise dt = dOmega / Omega_dot is integrated exactly along the row,
+    piecewise linear in Omega on the grid [0, speeds..., max(sync, top) + 1].
+    """
+    speeds = tables[6]
+    nu_row = tables[7]
+    forces = tables[1]
+    mu = constants[6]
+    bore = constants[7]
+    inertia = constants[0]
+    if force_n <= 0.0 or speed_rad_s >= sync_speed_rad_s:
+        if speed_rad_s >= sync_speed_rad_s and force_n > 0:
+            return False, 0.0, True, 0.0
+        return False, 0.0, False, 0.0
+    k, fw = force_weights(forces, force_n)
+    n = len(speeds)
+    start = fmax(speed_rad_s, speeds[0])
+    i0 = bisect_left(speeds, start)
+    sync = sync_speed_rad_s
+    for i in range(max(i0, 1), n):
+        if speeds[i - 1] >= sync:
+            break
+        b = _row_nu(nu_row, n, k, fw, i)
+        if b <= 0.0:
+            a = _row_nu(nu_row, n, k, fw, i - 1)
+            s = speeds[i - 1] + (speeds[i] - speeds[i - 1]) * (a / (a - b) if a != b else 0.0)
+            if s < start:
+                return True, start, False, 0.0
+            if s < sync:
+                return True, s, False, 0.0
+            break
+    scale = mu * force_n * bore / inertia           # BearingParameters.max_acceleration
+    top = fmax(sync, speeds[n - 1]) + 1.0
+    total = 0.0
+    omega = speed_rad_s
+    if omega < 0.0:
+        i = 0
+    else:
+        i = bisect_right(speeds, omega)
+    while omega < sync and i < n + 1:
+        g0 = 0.0 if i == 0 else (speeds[i - 1] if i <= n else top)
+        g1 = speeds[i] if i + 1 <= n else top
+        v0 = _row_nu(nu_row, n, k, fw, 0 if i == 0 else (i - 1 if i <= n else n - 1))
+        v1 = _row_nu(nu_row, n, k, fw, i if i + 1 <= n else n - 1)
+        upper = fmin(g1, sync)
+        slope = (v1 - v0) / (g1 - g0)
+        a = scale * (v0 - slope * g0)
+        b = scale * slope
+        dt = time_to(omega, upper, a, b)
+        if not math.isfinite(dt):
+            return True, omega, False, 0.0
+        total += dt
+        omega = upper
+        i += 1
+    return False, 0.0, True, total
+
+
+def predict(accel_map: AccelerationMap, force_n: float, speed_rad_s: float, sync_speed_rad_s: float) -> Prediction:
+    """:func:`predict_row` on a map: the stall speed (rad/s) or the time to sync (s), None where not reached."""
+    stall_has, stall, tts_has, tts = predict_row(model_tables(accel_map), model_constants(accel_map.params),
+                                                 float(force_n), float(speed_rad_s), float(sync_speed_rad_s))
+    return Prediction(float(stall) if stall_has else None, float(tts) if tts_has else None)
 
 
 class BearingTransient:
-    """Steps the race speed, heat and state of one bearing through time (see module docstring).
-
-    :meth:`advance` updates :attr:`state` in place and returns it (copy it with ``dataclasses.replace`` to keep a
-    history); the hot path works on Python lists so that one step costs a few microseconds.
-    """
+    """Steps the race speed, heat and state of one bearing through time (module docstring): a Python handle on a
+    :data:`TRANSIENT_STATE` record stepped by :func:`advance`."""
 
     def __init__(self, accel_map: AccelerationMap, initial_speed_rad_s: float = 0.0):
         self.map = accel_map
-        p = accel_map.params
-        self.params = p
-        self.inertia = p.effective_inertia_kg_m2
-        self.drive_per_newton = p.rotor_race_friction * p.bore_radius_m   # N m per N of contact force
-        self.accel_per_newton = self.drive_per_newton / self.inertia       # Omega_dot_max / W
-        self.idle_a = -p.idle_drag_torque_n_m / self.inertia
-        self.idle_b = -p.idle_viscous_drag_n_m_s / self.inertia
-        self.cage_ratio = p.rolling_cage_ratio
-        tables = _list_tables(accel_map)
-        self._grid, self._forces = tables["grid"], tables["forces"]
-        self._nu, self._eta, self._sep, self._valid = tables["nu"], tables["eta"], tables["sep"], tables["valid"]
-        self.state = TransientState(race_speed_rad_s=float(initial_speed_rad_s))
+        self.params = accel_map.params
+        self.tables = model_tables(accel_map)
+        self.constants = model_constants(accel_map.params)
+        self.record = new_state(initial_speed_rad_s)
+
+    @property
+    def state(self) -> TransientState:
+        """A copy of the present state."""
+        return TransientState(**TRANSIENT_STATE.as_dict(self.record))
 
     def reset(self, speed_rad_s: float = 0.0) -> None:
-        self.state = TransientState(race_speed_rad_s=float(speed_rad_s))
+        self.record = new_state(speed_rad_s)
 
-    # --- map access on lists ---------------------------------------------------------------------------------
-    def _force_index(self, force):
-        return _force_weights(self._forces, force)
-
-    def _speed_index(self, omega):
-        grid = self._grid
-        i = bisect_right(grid, omega) - 1
-        if i < 0:
-            return 0
-        if i > len(grid) - 2:
-            return len(grid) - 2
-        return i
-
-    @staticmethod
-    def _blend(table, k, fw, i):
-        lo = table[k][i] + fw * (table[k + 1][i] - table[k][i])
-        hi = table[k][i + 1] + fw * (table[k + 1][i + 1] - table[k][i + 1])
-        return lo, hi
-
-    def _value(self, table, k, fw, omega):
-        i = self._speed_index(omega)
-        lo, hi = self._blend(table, k, fw, i)
-        grid = self._grid
-        f = (omega - grid[i]) / (grid[i + 1] - grid[i])
-        if f > 1.0:
-            f = 1.0
-        return lo + f * (hi - lo)
-
-    @staticmethod
-    def _locked_values(k, fw, omega):
-        """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed: the quasi-static
-        equations then have the lossless all-rolling solution (the model has no rolling resistance)."""
-        return 0.0, 0.0
-
-    # --- stepping --------------------------------------------------------------------------------------------
     def advance(self, dt_s: float, force_n: float, sync_speed_rad_s: float) -> TransientState:
-        """Advance by ``dt_s`` (s) with the rotor force (N) and sync speed (rad/s) held constant."""
-        s = self.state
-        force = force_n if force_n > 0.0 else 0.0
-        sync = sync_speed_rad_s if sync_speed_rad_s > 0.0 else 0.0
-        omega = s.race_speed_rad_s
-        remaining = dt_s
-        heat_j = 0.0
-        contact_j = 0.0
-        accel = 0.0
-        locked = s.locked and force > 0.0
-        cell = None
-        grid = self._grid
-        top = grid[-1]
-        if force > 0.0:
-            k, fw = self._force_index(force)
-            scale = self.accel_per_newton * force
-            drive = self.drive_per_newton * force
-        if locked:
-            # keep turning with the rotor while the friction can supply what the bearing needs
-            needed = (sync - omega) / remaining if remaining > 0 else 0.0
-            ratio, heat_locked = self._locked_values(k, fw, sync)
-            available = scale * max(self._value(self._nu, k, fw, omega), 0.0)
-            if ratio <= 1.0 and -scale <= needed <= available:
-                accel = needed
-                heat_j = heat_locked * remaining
-                omega = sync
-                remaining = 0.0
-            else:
-                locked = False
-        guard = 0
-        while remaining > 0.0 and guard < 1000:
-            guard += 1
-            if force <= 0.0:                                  # coast-down under idle drag
-                if omega <= 0.0:
-                    omega = 0.0
-                    break
-                a, b = self.idle_a, self.idle_b
-                t_stop = _time_to(omega, 0.0, a, b)
-                step = remaining if remaining < t_stop else t_stop
-                omega, _ = _advance_linear(omega, a, b, step)
-                accel = a + b * omega
-                if step >= t_stop:
-                    omega = 0.0
-                remaining -= step
-                continue
-            if omega >= sync:                                 # braked by the rotor until it locks
-                a = -scale
-                t_lock = (sync - omega) / a
-                step = remaining if remaining < t_lock else t_lock
-                end = omega + a * step
-                contact_j += drive * 0.5 * ((omega - sync) + (end - sync)) * step
-                omega = end
-                accel = a
-                remaining -= step
-                if step >= t_lock:
-                    omega = sync
-                    locked = True
-                    heat_j += self._locked_values(k, fw, sync)[1] * remaining
-                    accel = 0.0
-                    remaining = 0.0
-                continue
-            i = self._speed_index(omega)
-            lo, hi = grid[i], grid[i + 1]
-            nu_lo, nu_hi = self._blend(self._nu, k, fw, i)
-            if omega >= top:
-                a, b = scale * nu_hi, 0.0
-            else:
-                slope = (nu_hi - nu_lo) / (hi - lo)
-                a = scale * (nu_lo - slope * lo)
-                b = scale * slope
-            rate = a + b * omega
-            if rate > 0.0:
-                target = sync if omega >= top else (hi if hi < sync else sync)
-                if target <= omega:                           # on a cell boundary: the next cell
-                    target = grid[i + 2] if i + 2 < len(grid) and grid[i + 2] < sync else sync
-            elif rate < 0.0:
-                target = lo if lo < omega else (grid[i - 1] if i > 0 else 0.0)
-            else:
-                target = omega
-            t_cross = _time_to(omega, target, a, b) if rate != 0.0 else math.inf
-            step = remaining if remaining < t_cross else t_cross
-            start = omega
-            omega, integral = _advance_linear(omega, a, b, step)
-            if step >= t_cross:
-                omega = target
-            accel = a + b * omega
-            eta_lo, eta_hi = self._blend(self._eta, k, fw, i)
-            cell = (lo, hi, i, nu_lo, nu_hi, eta_lo, eta_hi)
-            span = hi - lo
-            e0 = eta_lo + (eta_hi - eta_lo) * min((start - lo) / span, 1.0)
-            e1 = eta_lo + (eta_hi - eta_lo) * min(max((omega - lo) / span, 0.0), 1.0)
-            heat_j += drive * 0.5 * (e0 * start + e1 * omega) * step
-            contact_j += drive * (sync * step - integral)
-            remaining -= step
-            if omega <= 0.0 and rate <= 0.0:
-                omega = 0.0
-                break
-            if step >= t_cross and target == sync and rate > 0.0:
-                locked = True
-                heat_j += self._locked_values(k, fw, sync)[1] * remaining
-                accel = 0.0
-                remaining = 0.0
-        # --- outputs
-        s.time_s += dt_s
-        s.race_speed_rad_s = omega
-        s.race_acceleration_rad_s2 = accel
-        s.sync_speed_rad_s = sync
-        s.contact_force_n = force
-        s.locked = locked
-        s.net_torque_n_m = self.inertia * accel
-        s.cage_speed_rad_s = omega * self.cage_ratio
-        if force > 0.0:
-            if cell is None or not (cell[0] <= omega <= cell[1]):
-                i = self._speed_index(omega)
-                nu_lo, nu_hi = self._blend(self._nu, k, fw, i)
-                eta_lo, eta_hi = self._blend(self._eta, k, fw, i)
-                cell = (grid[i], grid[i + 1], i, nu_lo, nu_hi, eta_lo, eta_hi)
-            lo, hi, i, nu_lo, nu_hi, eta_lo, eta_hi = cell
-            f = (omega - lo) / (hi - lo)
-            if f > 1.0:
-                f = 1.0
-            sep_lo, sep_hi = self._blend(self._sep, k, fw, i)
-            s.separator_force_n = sep_lo + f * (sep_hi - sep_lo)
-            valid = self._valid
-            s.solution_exists = valid[k][i] and valid[k][i + 1] and valid[k + 1][i] and valid[k + 1][i + 1]
-            if locked:
-                s.heat_rate_w = 0.0          # locked at constant speed: the lossless all-rolling state
-                s.contact_heat_rate_w = 0.0
-                s.stalled = False
-            else:
-                eta = eta_lo + f * (eta_hi - eta_lo)
-                s.heat_rate_w = (eta if eta > 0.0 else 0.0) * drive * omega
-                s.contact_heat_rate_w = drive * abs(sync - omega)
-                s.stalled = omega < sync and nu_lo + f * (nu_hi - nu_lo) <= STALL_NU
-        else:
-            s.separator_force_n = 0.0
-            s.solution_exists = True
-            s.heat_rate_w = -self.inertia * accel * omega if omega > 0 else 0.0   # idle drag dissipates
-            s.contact_heat_rate_w = 0.0
-            s.stalled = False
-            heat_j = s.heat_rate_w * dt_s
-        s.heat_energy_j += heat_j
-        s.contact_heat_energy_j += contact_j
-        return s
-
-
-def _bisect(grid, value):
-    lo, hi = 0, len(grid)
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if grid[mid] <= value:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo - 1
-
-
-def _interp(grid, values, x):
-    i = max(min(_bisect(grid, x), len(grid) - 2), 0)
-    f = (x - grid[i]) / (grid[i + 1] - grid[i])
-    return values[i] + f * (values[i + 1] - values[i])
+        """Advance by ``dt_s`` (s) with the rotor force (N) and sync speed (rad/s) held constant; the new state."""
+        advance_holder(self.record, self.tables, self.constants, float(dt_s), float(force_n),
+                       float(sync_speed_rad_s))
+        return self.state
 
 
 @dataclass
@@ -453,11 +511,14 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
     if not (force_n > 0 and sync_speed_rad_s > 0 and duration_s > 0 and samples >= 1):
         raise ValueError("spinup needs force_n > 0, sync_speed_rad_s > 0, duration_s > 0, samples >= 1")
     params = accel_map.params
-    tables = _list_tables(accel_map)
-    k, fw = _force_weights(tables["forces"], force_n)
-    grid = np.asarray(tables["grid"])
-    nu = np.asarray(tables["nu"][k]) + fw * (np.asarray(tables["nu"][k + 1]) - np.asarray(tables["nu"][k]))
-    eta = np.asarray(tables["eta"][k]) + fw * (np.asarray(tables["eta"][k + 1]) - np.asarray(tables["eta"][k]))
+    grid_t, forces_t, nu_t, eta_t = model_tables(accel_map)[:4]
+    k, fw = force_weights(forces_t, float(force_n))
+    grid = np.asarray(grid_t)
+    ng = len(grid)
+    nu_t = np.asarray(nu_t).reshape(-1, ng)
+    eta_t = np.asarray(eta_t).reshape(-1, ng)
+    nu = nu_t[k] + fw * (nu_t[k + 1] - nu_t[k])
+    eta = eta_t[k] + fw * (eta_t[k + 1] - eta_t[k])
     scale = params.max_acceleration(force_n)
     drive = params.rotor_race_friction * params.bore_radius_m * force_n
     sync = float(sync_speed_rad_s)
@@ -472,7 +533,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
             t_start.append(t), w_start.append(sync), seg_a.append(0.0), seg_b.append(0.0), seg_locked.append(True)
             time_to_sync = t
             break
-        i = min(max(bisect_right(grid_l, omega) - 1, 0), len(grid_l) - 2)
+        i = min(max(_bisect_list(grid_l, omega) - 1, 0), len(grid_l) - 2)
         lo, hi = grid_l[i], grid_l[i + 1]
         slope = (nu_l[i + 1] - nu_l[i]) / (hi - lo)
         a, b = scale * (nu_l[i] - slope * lo), scale * slope
@@ -488,7 +549,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
                 if zero >= target:
                     stall = zero
                     break
-                dt = _time_to(omega, target, a, b)
+                dt = time_to(omega, target, a, b)
                 if not math.isfinite(dt):
                     stall = omega
                     break
@@ -496,7 +557,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
                 continue
             break
         target = sync if omega >= grid_l[-1] else min(hi if hi > omega else grid_l[min(i + 2, len(grid_l) - 1)], sync)
-        dt = _time_to(omega, target, a, b)
+        dt = time_to(omega, target, a, b)
         if not math.isfinite(dt):       # the zero of a + b Omega lies in this cell: the stall
             stall = -a / b
             break
@@ -546,7 +607,7 @@ def _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid, eta, 
         rate0 = a + b * w0
         w1 = w0 + rate0 * (span if abs(b * span) < 1e-8 else math.expm1(b * span) / b)
         mid = 0.5 * (w0 + w1)
-        i = min(max(bisect_right(grid, mid) - 1, 0), len(grid) - 2)
+        i = min(max(_bisect_list(grid, mid) - 1, 0), len(grid) - 2)
         e1 = (eta[i + 1] - eta[i]) / (grid[i + 1] - grid[i])
         e0 = eta[i] - e1 * grid[i]
         if abs(b * span) < 1e-8:

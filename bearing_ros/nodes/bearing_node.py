@@ -31,7 +31,9 @@ shows as *late ticks* (a tick that came more than two periods after the previous
 call that found more sub-steps due than 0.1 s (or two ticks) worth and integrated the excess in one exact step
 (the process was stopped, or a sim clock leapt). All are counted in the diagnostics.
 
-Whirl-risk rule, bad-input policy and diagnostics levels: see :mod:`bearing_ros.nodes.monitor`.
+Every decision (input gate, whirl rule, prediction, publish slots, timer restarts, model stepping, diagnostics
+values) is taken by the ROS-free :class:`bearing_ros.monitor.Monitor`; this node decodes, calls it and publishes
+what it returns.
 """
 from __future__ import annotations
 
@@ -59,12 +61,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.model.transient import BearingTransient, predict
+from bearing_ros.monitor import DIAGNOSTICS, NODE_PARAMETERS, OK, PUBLISH, Monitor, NodeSettings, bearing_overrides, fmt
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
-from bearing_ros.nodes.monitor import (LEVEL_NAMES, NODE_PARAMETERS, OK, InputGate, ModelRunner,
-                                       NodeSettings, Predictor, WhirlMonitor, WhirlStatus, bearing_overrides,
-                                       diagnostic_level, fault_text, finite, fmt)
 from bearing_ros.recording import cdr
 
 NODE_NAME = 'bearing_node'
@@ -143,24 +142,17 @@ class BearingNode(Node):
             raise StartupError(f'cannot load the acceleration map of bearing {self._params.name}: {exc}') from exc
         self._loader = MapLoader(log=self.get_logger().info)
         self._map_status = 'ok'
-        self._runner = ModelRunner(BearingTransient(amap), self._settings.step_rate)
-        self._predictor = Predictor(lambda f, s, y: predict(self._runner.sim.map, f, s, y))
-        self._whirl = WhirlMonitor(self._settings)
+        self._monitor = Monitor(amap, self._settings)
         self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = None
         self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # updated at each anchor (_grid_origin)
-        self._gate = InputGate(self._settings, 0.0)
 
         self._overruns = 0
         self._max_work_s = 0.0
         self._max_cpu_s = 0.0
         self._late_ticks = 0
+        self._model_resets = 0
         self._last_output_steady_ns: int | None = None   # the last publish of the outputs (tick or input)
-        self._next_input_publish_ns = 0                  # the rate limit of publish_on_input (see _on_input)
-        self._level = OK
-        self._message = ''
-        self._faults: list[str] = []
-        self._whirl_status: WhirlStatus | None = None
         self._diag_steps = 0
         self._diag_model_ns: int | None = None
         self._step_rate_measured = 0.0
@@ -176,6 +168,7 @@ class BearingNode(Node):
         self._pub_diag = rec.publisher(self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS))
         self._joint_state = JointState(name=['inner_race', 'cage'])
         self._out = (Float64(), Float64(), Float64(), Bool())
+        self._monitor_clock_running = False
         self._diag_name = f'bearing_ros: {self.get_fully_qualified_name()}'
 
         # raw: the inputs arrive as CDR bytes and are decoded here (bearing_ros.recording.cdr: a few struct reads
@@ -307,8 +300,7 @@ class BearingNode(Node):
         self._candidate = None
         old_settings = self._settings
         self._params, self._settings = params, settings
-        for holder in (self._gate, self._whirl):
-            holder.settings = settings
+        self._monitor.configure(settings)
         if params.digest() != self._map_params.digest():
             self._map_status = 'rebuilding'
             self.get_logger().info(f'bearing parameters changed: loading the map of bearing {params.name} '
@@ -316,13 +308,10 @@ class BearingNode(Node):
             self._loader.request(params)
         elif params.name != self._map_params.name:
             self._map_params = params
-        if settings.step_rate != old_settings.step_rate:
-            self._runner.set_step_rate(settings.step_rate)
         if settings.publish_rate != old_settings.publish_rate:
             self._start_timer()
         if settings.diagnostic_period != old_settings.diagnostic_period:
             self._start_housekeeping_timer()
-        self._predictor.invalidate()
 
     def _start_timer(self) -> None:
         """The output clock: a steady timer at publish_rate, reset by every publish on input (so it fires only when
@@ -348,31 +337,28 @@ class BearingNode(Node):
             self._map_status = f'rebuild failed: {error}'
             self.get_logger().error(f'map of bearing {params.name} failed, keeping the old map: {error}')
             return
-        self._runner.replace_sim(BearingTransient(amap))
+        self._monitor.use_map(amap)
         self._map_params = params
         self._map_status = 'ok'
-        self._predictor.invalidate()
         self.get_logger().info(f'now running the map of bearing {params.name}')
 
-    # --- time and stepping -------------------------------------------------------------------------------------
+    # --- time ------------------------------------------------------------------------------------------------
     def _model_now_ns(self) -> int | None:
-        """Model clock: steady time, or ROS time under use_sim_time (None before the first /clock)."""
+        """Model clock: steady time, or ROS time under use_sim_time (None before the first /clock). A new clock
+        source or a clock that jumped back restarts the monitor's clock."""
         if self._ros_time_active:
             source, now = 'ros', self.get_clock().now().nanoseconds
             if now == 0:
                 return None
         else:
             source, now = 'steady', time.monotonic_ns()   # CLOCK_MONOTONIC, rclpy's STEADY_TIME
-        runner = self._runner
-        if source != self._time_source or (runner.time_ns is not None and now < runner.time_ns - runner.step_ns):
+        monitor = self._monitor
+        if source != self._time_source or now < monitor.get('clock_ns') - monitor.step_ns:
             if self._time_source is not None:
                 self.get_logger().warning(f'model clock restarted ({self._time_source} -> {source})'
                                           if source != self._time_source else 'model clock jumped backwards')
             self._time_source = source
-            runner.anchor(self._grid_origin(now, source))
-            self._next_input_publish_ns = 0
-            self._gate.reset_time(now * 1e-9)
-            self._whirl.reset()
+            monitor.restart_clock(now, self._grid_origin(now, source))
             self._diag_model_ns = None
         return now
 
@@ -380,7 +366,7 @@ class BearingNode(Node):
         """The last sub-step boundary at or before ``now_ns``, on a grid of whole multiples of the sub-step in ROS
         time (steady time: in system time, through the offset between the two clocks now). Recordings log system or
         ROS time, so a replay on /clock and the offline re-simulation step on the same grid as the live node."""
-        step = self._runner.step_ns
+        step = self._monitor.step_ns
         offset = self._steady_to_system_ns = time.time_ns() - time.monotonic_ns() if source == 'steady' else 0
         return now_ns - (now_ns + offset) % step
 
@@ -403,40 +389,11 @@ class BearingNode(Node):
                 return ns
         return time.monotonic_ns() + self._steady_to_system_ns
 
-    def _sync_speed(self) -> float:
-        return self._gate.rotor_speed_rad_s * self._settings.rotor_radius / self._map_params.bore_radius_m
-
-    def _step(self, now_ns: int, ahead: bool = False) -> None:
-        runner = self._runner
-        s = self._settings
-        max_steps = max(int(s.step_rate * max(0.1, 2.0 * self._period_s)), 1)
-        runner.advance_to(now_ns, self._gate.force_n, self._sync_speed(), max_steps)
-        if ahead and runner.time_ns is not None and runner.time_ns <= now_ns:
-            runner.advance_to(runner.time_ns + runner.step_ns, self._gate.force_n, self._sync_speed(), 1)
-        state = runner.state
-        if not (math.isfinite(state.race_speed_rad_s) and math.isfinite(state.heat_energy_j)):
-            self.get_logger().error('model state became non-finite; restarting the race from rest')
-            runner.sim.reset(0.0)
-
-    def _evaluate(self, now_ns: int) -> None:
-        now_s = now_ns * 1e-9
-        self._faults = self._gate.faults(now_s)
-        state = self._runner.state
-        self._whirl_status = self._whirl.update(now_s, self._gate.force_n, state.race_speed_rad_s,
-                                                self._sync_speed(), state.locked, self._predictor)
-        problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
-        problems += self._recorder.problems()
-        level, message = diagnostic_level(self._whirl_status, self._faults, problems)
-        changed = level != self._level
-        self._level, self._message = level, message
-        if changed:
-            self._publish_diagnostics()
-
     # --- callbacks ---------------------------------------------------------------------------------------------
     @_quiet_on_shutdown
     def _on_tick(self) -> None:
-        """No publish for one period: advance the model to now, evaluate and publish."""
-        t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
+        """No publish for one period: the monitor's tick (advance to now, evaluate) and publish."""
+        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
         steady_ns = time.monotonic_ns()
         self._ros_time_active = self.get_clock().ros_time_is_active
         if (self._last_output_steady_ns is not None
@@ -445,15 +402,13 @@ class BearingNode(Node):
         self._last_output_steady_ns = steady_ns
         now = self._model_now_ns()
         if now is not None:
-            self._step(now)
-            self._evaluate(now)
-            self._publish()
+            self._act(self._monitor.on_tick(now))
         self._account(t0)
 
     @_quiet_on_shutdown
     def _on_housekeeping(self) -> None:
-        """Every diagnostic_period: the periodic /diagnostics (a change of level also publishes them at once, from
-        ``_evaluate``) and a map rebuilt in the background."""
+        """Every diagnostic_period: the periodic /diagnostics (a change of level also publishes them at once) and a
+        map rebuilt in the background."""
         self._poll_map()
         self._publish_diagnostics()
 
@@ -463,145 +418,119 @@ class BearingNode(Node):
         """
         cpu = time.thread_time() - t0[0]
         wall = time.perf_counter() - t0[1]
-        if cpu > self._period_s and cpu > ((self._runner.time_ns or 0) - t0[2]) * 1e-9:
+        if cpu > self._period_s and cpu > (self._monitor.get('clock_ns') - t0[2]) * 1e-9:
             self._overruns += 1
         if cpu > self._max_cpu_s:
             self._max_cpu_s = cpu
         if wall > self._max_work_s:
             self._max_work_s = wall
 
-    def _on_input(self, t0: tuple[float, float, int], now: int | None, accepted: bool) -> None:
-        """After a sample was offered: with publish_on_input (and at most max_output_rate times a second) evaluate
-        and publish at once, and restart the output clock; otherwise the next tick does it."""
-        if now is None:
-            return
-        if accepted:
-            self._step(now, ahead=True)
-        s = self._settings
-        if s.publish_on_input:
-            # max_output_rate on average: publish slots every 1/max_output_rate on a grid that follows the inputs;
-            # a sample may take its slot up to half an interval early (input jitter), never two slots at once. On
-            # the model clock (the input's time), so that a replay and the re-simulation publish after the same
-            # inputs as the live node did
-            interval_ns = 1e9 / s.max_output_rate
-            if now >= self._next_input_publish_ns - 0.5 * interval_ns:
-                self._next_input_publish_ns = max(self._next_input_publish_ns, now - interval_ns) + interval_ns
-                self._last_output_steady_ns = time.monotonic_ns()
-                self._evaluate(now)
-                self._publish()
-                self._timer.reset()
-        self._account(t0)
-
     @_quiet_on_shutdown
     def _on_force(self, data: bytes) -> None:
         """A serialised geometry_msgs/WrenchStamped on rotor/contact_force."""
-        self._take_input(data, self._offer_force, 'contact_force:malformed', self._record_force)
+        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        now = self._model_now_ns()
+        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
+        try:
+            try:
+                stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
+            except cdr.CdrError:
+                actions = self._monitor.on_malformed(t_ns, True, running)
+            else:
+                actions = self._monitor.on_force(t_ns, fx, fy, stamp_ns, running)
+            self._act(actions, input_triggered=True)
+            self._account(t0)
+        finally:
+            self._record_force(data, self._log_ns(now))
 
     @_quiet_on_shutdown
     def _on_speed(self, data: bytes) -> None:
         """A serialised std_msgs/Float64 on rotor/speed."""
-        self._take_input(data, self._offer_speed, 'rotor_speed:malformed', self._record_speed)
-
-    def _offer_force(self, data: bytes, now_s: float) -> bool:
-        stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
-        return self._gate.offer_force(fx, fy, stamp_ns, now_s)
-
-    def _offer_speed(self, data: bytes, now_s: float) -> bool:
-        return self._gate.offer_speed(cdr.read_float64(data), now_s)
-
-    def _take_input(self, data: bytes, offer, malformed_code: str, record) -> None:
-        """One input sample: the model up to its arrival with the previous inputs, ``offer(data, now_s)`` (decode and
-        validate; bytes that do not decode are rejected as ``malformed_code``), the answer (``_on_input``), and the
-        sample recorded with the time the model took it at."""
-        t0 = (time.thread_time(), time.perf_counter(), self._runner.time_ns or 0)
+        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
         now = self._model_now_ns()
+        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
         try:
-            if now is not None:
-                self._step(now)   # the previous inputs up to this sample's arrival
-            now_s = (now if now is not None else (self._runner.time_ns or 0)) * 1e-9
             try:
-                accepted = offer(data, now_s)
+                speed = cdr.read_float64(data)
             except cdr.CdrError:
-                accepted = self._gate.reject(malformed_code, now_s)
-            self._on_input(t0, now, accepted)
+                actions = self._monitor.on_malformed(t_ns, False, running)
+            else:
+                actions = self._monitor.on_speed(t_ns, speed, running)
+            self._act(actions, input_triggered=True)
+            self._account(t0)
         finally:
-            record(data, self._log_ns(now))
+            self._record_speed(data, self._log_ns(now))
+
+    def _act(self, actions: int, input_triggered: bool = False) -> None:
+        """Carry out what the monitor returned: publish the outputs (an input-triggered publish restarts the
+        output timer), publish /diagnostics on a change of level."""
+        if actions & PUBLISH:
+            if input_triggered:
+                self._last_output_steady_ns = time.monotonic_ns()
+                self._timer.reset()
+            self._publish()
+        if actions & DIAGNOSTICS:
+            self._publish_diagnostics()
+        resets = self._monitor.get('model_resets')
+        if resets != self._model_resets:
+            self._model_resets = resets
+            self.get_logger().error('model state became non-finite; restarting the race from rest')
 
     # --- outputs -----------------------------------------------------------------------------------------------
     def _publish(self) -> None:
-        st = self._runner.state
+        (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk,
+         _) = self._monitor.output()
         js = self._joint_state
         js.header.stamp = self.get_clock().now().to_msg()
-        js.position = [finite(self._runner.race_angle), finite(self._runner.cage_angle)]
-        js.velocity = [finite(st.race_speed_rad_s), finite(st.cage_speed_rad_s)]
-        js.effort = [finite(st.net_torque_n_m), 0.0]
+        js.position = [race_angle, cage_angle]
+        js.velocity = [race_speed, cage_speed]
+        js.effort = [torque, 0.0]
         self._pub_state.publish(js)
         out = self._out
-        out[0].data = finite(st.race_speed_rad_s)
-        out[1].data = finite(st.heat_rate_w)
-        out[2].data = finite(st.contact_heat_rate_w)
-        out[3].data = bool(self._whirl_status.risk) if self._whirl_status else False
+        out[0].data = race_speed
+        out[1].data = heat
+        out[2].data = contact_heat
+        out[3].data = bool(risk)
         self._pub_speed.publish(out[0])
         self._pub_heat.publish(out[1])
         self._pub_contact_heat.publish(out[2])
         self._pub_whirl.publish(out[3])
 
-    def diagnostic_values(self) -> dict[str, str]:
-        """The key/value pairs of the bearing's DiagnosticStatus (strings, never 'nan')."""
-        st = self._runner.state
-        w = self._whirl_status
-        sync = self._sync_speed()
-        slip = (sync - st.race_speed_rad_s) / sync if sync > 0 else 0.0
-        runner = self._runner
-        if self._diag_model_ns is not None and runner.time_ns is not None and runner.time_ns > self._diag_model_ns:
-            self._step_rate_measured = (runner.steps - self._diag_steps) / ((runner.time_ns - self._diag_model_ns)
-                                                                           * 1e-9)
-        self._diag_steps, self._diag_model_ns = runner.steps, runner.time_ns
-        return {
-            'race_speed': fmt(finite(st.race_speed_rad_s)),
-            'race_acceleration': fmt(finite(st.race_acceleration_rad_s2)),
-            'sync_speed': fmt(finite(sync)),
-            'rotor_speed': fmt(finite(self._gate.rotor_speed_rad_s)),
-            'slip_ratio': fmt(finite(slip)),
-            'contact_force': fmt(finite(self._gate.force_n)),
-            'heat_rate': fmt(finite(st.heat_rate_w)),
-            'contact_heat_rate': fmt(finite(st.contact_heat_rate_w)),
-            'heat_energy': fmt(finite(st.heat_energy_j)),
-            'contact_heat_energy': fmt(finite(st.contact_heat_energy_j)),
-            'stall_predicted': fmt(bool(w and w.stall_predicted)),
-            'stall_speed': fmt(w.stall_speed_rad_s if w else None),
-            'time_to_sync': fmt(w.time_to_sync_s if w else None),
-            'whirl_risk': fmt(bool(w and w.risk)),
-            'contact': fmt(bool(w and w.in_contact)),
-            'contact_time': fmt(w.contact_time_s if w else 0.0),
-            'sustained_contact': fmt(bool(w and w.sustained)),
-            'synchronized': fmt(bool(w and w.synchronized)),
-            'locked': fmt(bool(st.locked)),
-            'solution_exists': fmt(bool(st.solution_exists)),
-            'separator_force': fmt(finite(st.separator_force_n)),
-            'input_fault': fault_text(self._faults),
-            'inputs_received': fmt(self._gate.received),
-            'inputs_rejected': fmt(self._gate.rejected),
+    def _problems(self) -> list[str]:
+        problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
+        return problems + self._recorder.problems()
+
+    def diagnostic_values(self, values: dict[str, str] | None = None) -> dict[str, str]:
+        """The key/value pairs of the bearing's DiagnosticStatus: the monitor's, and this node's timing and
+        recording (strings, never 'nan')."""
+        if values is None:
+            values = self._monitor.diagnostics(self._problems())[2]
+        monitor = self._monitor
+        steps, model_ns = monitor.get('steps'), monitor.get('clock_ns')
+        if self._diag_model_ns is not None and model_ns > self._diag_model_ns:
+            self._step_rate_measured = (steps - self._diag_steps) / ((model_ns - self._diag_model_ns) * 1e-9)
+        self._diag_steps, self._diag_model_ns = steps, model_ns
+        values.update({
             'overruns': fmt(self._overruns),
             'late_ticks': fmt(self._late_ticks),
             'max_callback_ms': fmt(self._max_work_s * 1e3),
             'max_callback_cpu_ms': fmt(self._max_cpu_s * 1e3),
-            'catchups': fmt(runner.catchups),
-            'steps': fmt(runner.steps),
             'step_rate': fmt(float(self._settings.step_rate)),
-            'step_rate_measured': fmt(finite(self._step_rate_measured)),
+            'step_rate_measured': fmt(float(self._step_rate_measured)),
             'publish_rate': fmt(float(self._settings.publish_rate)),
-            'model_time': fmt(finite((runner.time_ns or 0) * 1e-9)),
             'map_status': self._map_status,
             'bearing': self._map_params.name,
             **self._recorder.diagnostic_values(),
-        }
+        })
+        return values
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(level=bytes([self._level]), name=self._diag_name,
-                                  message=self._message or LEVEL_NAMES[self._level],
+        problems = self._problems()
+        self._monitor.set_external_warning(bool(problems))
+        level, message, values = self._monitor.diagnostics(problems)
+        status = DiagnosticStatus(level=bytes([level]), name=self._diag_name, message=message,
                                   hardware_id=self._params.name)
-        status.values = [KeyValue(key=k, value=v) for k, v in self.diagnostic_values().items()]
+        status.values = [KeyValue(key=k, value=v) for k, v in self.diagnostic_values(values).items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._pub_diag.publish(array)
@@ -617,7 +546,7 @@ class BearingNode(Node):
 
     @property
     def level(self) -> int:
-        return self._level
+        return self._monitor.level
 
     def destroy_node(self) -> None:
         recorder = getattr(self, '_recorder', None)

@@ -68,7 +68,7 @@ def recorded_inputs(rec: Recording) -> tuple[Inputs, str]:
 def recorded_setup(rec: Recording, bearing: str | None = None):
     """(BearingParameters, NodeSettings, recorded bearing name) for the re-simulation."""
     from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, preset, resolve_bearing
-    from bearing_ros.nodes.monitor import NodeSettings
+    from bearing_ros.monitor import NodeSettings
 
     meta = rec.metadata.get('bearing_ros', {})
     recorded = None

@@ -50,7 +50,7 @@ def make_recording(out: Path, bearing: str = 'A', scenario: Touchdown = EXAMPLE,
     """A recording like the node's of ``scenario`` for ``bearing``: inputs, outputs, /diagnostics."""
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import resolve_bearing
-    from bearing_ros.nodes.monitor import NodeSettings
+    from bearing_ros.monitor import NodeSettings
     from .mcap_reader import open_recording
     from .offline import recorded_inputs, write_outputs
     from .resim import Resimulator

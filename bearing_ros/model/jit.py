@@ -1,0 +1,176 @@
+"""The one switch between compiled and interpreted hot functions, and the records they work on.
+
+The hot functions of the model and the monitor loop are written once, in the subset of Python that numba compiles.
+:func:`jit` compiles them with ``numba.njit(cache=True, nogil=True)`` where numba is installed, and leaves them as
+plain Python where it is not (or where ``BEARING_ROS_JIT=0``, or numba's own ``NUMBA_DISABLE_JIT=1``, is set).
+Both paths run the same source with the same IEEE-754 operations in the same order, so they give the same numbers.
+
+State lives in named fields. A :class:`RecordType` is a numpy structured dtype; its *holder* is what the hot
+functions take: a one-element structured array when compiled (numba passes records by reference), a one-element
+list of a plain ``__slots__`` object with the same fields when interpreted (attribute access stays cheap). Inside a
+hot function ``rec = holder[0]`` then reads and writes ``rec.field`` either way.
+"""
+from __future__ import annotations
+
+import copy
+import os
+from typing import Any, Callable
+
+import numpy as np
+
+from .load_distribution import default_cache_dir
+
+
+def _load_numba():
+    if os.environ.get('BEARING_ROS_JIT', '1') == '0':
+        return None
+    # numba's on-disk cache of the compiled functions: beside the model caches (an installed package tree may be
+    # read-only), unless NUMBA_CACHE_DIR is set. Must be set before numba is imported.
+    os.environ.setdefault('NUMBA_CACHE_DIR', str(default_cache_dir() / 'numba'))
+    try:
+        import numba
+    except ImportError:
+        return None
+    return None if numba.config.DISABLE_JIT else numba
+
+
+_numba = _load_numba()
+
+#: True when the hot functions are compiled by numba.
+COMPILED: bool = _numba is not None
+
+
+def jit(function: Callable) -> Callable:
+    """``numba.njit(cache=True, nogil=True)(function)`` when compiling, else ``function`` itself."""
+    if _numba is None:
+        return function
+    return _numba.njit(cache=True, nogil=True)(function)
+
+
+class RecordType:
+    """A named-field record: a numpy structured dtype and the equivalent plain-Python class.
+
+    ``fields`` is a list of ``(name, numpy type)`` or ``(name, numpy type, length)`` for a fixed-length array field.
+    """
+
+    def __init__(self, name: str, fields: list[tuple]):
+        self.name = name
+        self.dtype = np.dtype([(f[0], f[1]) if len(f) == 2 else (f[0], f[1], (f[2],)) for f in fields])
+        self.names: tuple[str, ...] = tuple(f[0] for f in fields)
+        defaults: dict[str, Any] = {}
+        for f in fields:
+            kind = np.dtype(f[1]).kind
+            zero = False if kind == 'b' else (0 if kind in 'iu' else 0.0)
+            defaults[f[0]] = zero if len(f) == 2 else [zero] * f[2]
+        self._defaults = defaults
+
+        def __init__(obj):
+            for key, value in defaults.items():
+                setattr(obj, key, list(value) if isinstance(value, list) else value)
+
+        def __copy__(obj):
+            new = object.__new__(obj.__class__)
+            for key in obj.__slots__:
+                value = getattr(obj, key)
+                setattr(new, key, list(value) if isinstance(value, list) else value)
+            return new
+
+        self.python_class = type(name, (), {'__slots__': self.names, '__init__': __init__, '__copy__': __copy__})
+
+    def new(self):
+        """A holder of one record with every field zero (False, 0, 0.0)."""
+        if COMPILED:
+            return np.zeros(1, self.dtype)
+        return [self.python_class()]
+
+    def new_list(self, length: int):
+        """A holder of ``length`` records, for snapshots: ``holder[i] = record`` stores a copy."""
+        if COMPILED:
+            return np.zeros(max(length, 1), self.dtype)
+        return RecordList(self.python_class() for _ in range(max(length, 1)))
+
+    def as_dict(self, holder, index: int = 0) -> dict[str, Any]:
+        """The fields of record ``index`` of ``holder`` as Python values (lists for array fields)."""
+        rec = holder[index]
+        if COMPILED:
+            return {name: (value.tolist() if isinstance(value, np.ndarray) else value)
+                    for name, value in zip(self.names, rec.item())}
+        return {name: (list(getattr(rec, name)) if isinstance(getattr(rec, name), list) else getattr(rec, name))
+                for name in self.names}
+
+    def values(self, holder, index: int = 0) -> tuple:
+        """The fields of record ``index`` as a tuple of Python values, in field order (scalar fields only)."""
+        rec = holder[index]
+        if COMPILED:
+            return rec.item()
+        return tuple(getattr(rec, name) for name in self.names)
+
+    def get(self, holder, name: str, index: int = 0):
+        """One field of record ``index`` as a Python value."""
+        rec = holder[index]
+        return rec[name].item() if COMPILED else getattr(rec, name)
+
+    def set(self, holder, name: str, value, index: int = 0) -> None:
+        rec = holder[index]
+        if COMPILED:
+            rec[name] = value
+        else:
+            setattr(rec, name, value)
+
+
+class RecordList(list):
+    """The interpreted snapshot list: assigning a record stores a copy, as numpy's record arrays do."""
+
+    def __setitem__(self, index, value):
+        super().__setitem__(index, copy.copy(value))
+
+
+def array(values, dtype=np.float64):
+    """A table for the hot functions: a contiguous numpy array when compiling, nested Python lists otherwise
+    (list indexing is what keeps the interpreted path fast)."""
+    a = np.ascontiguousarray(values, dtype=dtype)
+    if COMPILED:
+        return a
+    if dtype == np.bool_ or np.dtype(dtype).kind == 'b':
+        return [[bool(v) for v in row] for row in a.tolist()] if a.ndim == 2 else [bool(v) for v in a.tolist()]
+    return a.tolist()
+
+
+@jit
+def bisect_right(seq, x):
+    """Index of the first element of the sorted ``seq`` greater than ``x`` (``bisect.bisect_right``)."""
+    lo = 0
+    hi = len(seq)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < seq[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@jit
+def bisect_left(seq, x):
+    """Index of the first element of the sorted ``seq`` not less than ``x`` (``bisect.bisect_left``)."""
+    lo = 0
+    hi = len(seq)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if seq[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@jit
+def fmin(a, b):
+    """Python's ``min(a, b)``: ``a`` unless ``b < a``."""
+    return b if b < a else a
+
+
+@jit
+def fmax(a, b):
+    """Python's ``max(a, b)``: ``a`` unless ``b > a``."""
+    return b if b > a else a

@@ -1,0 +1,108 @@
+"""The bearing's diagnostics status, built once for the node and the offline replay: message and key/values.
+
+The level itself is decided in the loop (:func:`bearing_ros.monitor.loop.diagnostic_level`); here the status of the
+last evaluation (a :data:`~bearing_ros.monitor.loop.MONITOR_STATE` record as a dict) and the race state (a
+:data:`~bearing_ros.model.transient.TRANSIENT_STATE` record as a dict) become the strings of a
+``diagnostic_msgs/DiagnosticStatus``. Values are never 'nan': non-finite numbers are shown as 0 or 'none'.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable
+
+from .loop import ERROR, FAULT_CODES, OK, WARN
+
+LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
+
+
+def finite(value: Any, fallback: float = 0.0) -> float:
+    """``value`` as a float if finite, else ``fallback`` (outputs are never non-finite)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return fallback
+    return v if math.isfinite(v) else fallback
+
+
+def fmt(value: Any) -> str:
+    """A diagnostics value string: finite numbers with 6 significant digits, None as 'none', bools lower case."""
+    if value is None:
+        return 'none'
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return f'{value:.6g}' if math.isfinite(value) else 'none'
+    return str(value)
+
+
+def fault_codes(mask: int) -> list[str]:
+    """The fault codes of a fault mask, sorted."""
+    return [code for bit, code in enumerate(FAULT_CODES) if int(mask) >> bit & 1]
+
+
+def fault_text(faults: list[str]) -> str:
+    """The ``input_fault`` string: 'none' or the comma-separated codes."""
+    return ', '.join(faults) if faults else 'none'
+
+
+def diagnostic_message(state: dict[str, Any], problems: Iterable[str] = ()) -> str:
+    """The status message for the level :func:`~bearing_ros.monitor.loop.diagnostic_level` decided: what made it
+    ERROR or WARN, else the contact state."""
+    parts = []
+    stall_error = state['sustained'] and state['stall_predicted']
+    if stall_error:
+        parts.append(f"stall predicted at {state['stall_speed_rad_s']:.0f} rad/s below sync under sustained contact")
+    if state['whirl_risk'] and not stall_error:
+        parts.append('backward-whirl risk: slow spin-up under sustained contact')
+    faults = fault_codes(state['faults'])
+    if faults:
+        parts.append('bad input: ' + fault_text(faults))
+    parts.extend(problems)
+    if not parts:
+        if state['in_contact']:
+            parts.append('contact, race synchronised' if state['synchronized'] else 'contact, race spinning up')
+        else:
+            parts.append('no contact')
+    return '; '.join(parts)
+
+
+def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius_m: float,
+                      bore_radius_m: float, bearing_name: str) -> dict[str, str]:
+    """The key/value pairs of the bearing's DiagnosticStatus (strings) from a race record and a monitor record."""
+    sync = state['rotor_speed_rad_s'] * rotor_radius_m / bore_radius_m
+    race = model['race_speed_rad_s']
+    slip = (sync - race) / sync if sync > 0 else 0.0
+    evaluated = state['evaluated']
+    return {
+        'race_speed': fmt(finite(race)),
+        'race_acceleration': fmt(finite(model['race_acceleration_rad_s2'])),
+        'sync_speed': fmt(finite(sync)),
+        'rotor_speed': fmt(finite(state['rotor_speed_rad_s'])),
+        'slip_ratio': fmt(finite(slip)),
+        'contact_force': fmt(finite(state['contact_force_n'])),
+        'heat_rate': fmt(finite(model['heat_rate_w'])),
+        'contact_heat_rate': fmt(finite(model['contact_heat_rate_w'])),
+        'heat_energy': fmt(finite(model['heat_energy_j'])),
+        'contact_heat_energy': fmt(finite(model['contact_heat_energy_j'])),
+        'stall_predicted': fmt(bool(state['stall_predicted'])),
+        'stall_speed': fmt(finite(state['stall_speed_rad_s']) if evaluated and state['stall_known'] else None),
+        'time_to_sync': fmt(finite(state['time_to_sync_s']) if evaluated and state['sync_time_known'] else None),
+        'whirl_risk': fmt(bool(state['whirl_risk'])),
+        'contact': fmt(bool(state['in_contact'])),
+        'contact_time': fmt(finite(state['contact_time_s'])),
+        'sustained_contact': fmt(bool(state['sustained'])),
+        'synchronized': fmt(bool(state['synchronized'])),
+        'locked': fmt(bool(model['locked'])),
+        'solution_exists': fmt(bool(model['solution_exists'])),
+        'separator_force': fmt(finite(model['separator_force_n'])),
+        'input_fault': fault_text(fault_codes(state['faults'])),
+        'inputs_received': fmt(int(state['inputs_received'])),
+        'inputs_rejected': fmt(int(state['inputs_rejected'])),
+        'catchups': fmt(int(state['catchups'])),
+        'steps': fmt(int(state['steps'])),
+        'model_resets': fmt(int(state['model_resets'])),
+        'model_time': fmt(finite(state['clock_ns'] * 1e-9)),
+        'bearing': bearing_name,
+    }

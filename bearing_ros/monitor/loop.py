@@ -1,0 +1,574 @@
+"""The monitor loop: every decision the node takes, written once, events in and actions out (no ROS).
+
+The live node and the offline re-simulation both drive this loop; neither keeps an event policy of its own:
+
+- ``on_input(t, sample)``: the model advances to the sample's arrival with the previous inputs held, the input gate
+  validates the sample (bad samples are rejected and the last good value is held), an accepted sample is followed
+  by one sub-step with it, and in the publish slots of ``max_output_rate`` the whirl rule is evaluated and the
+  outputs are returned for publishing (which restarts the ``publish_rate`` output timer);
+- ``on_tick(t)``: the output timer fired (no input published for one period): advance, evaluate, publish;
+- the diagnostics timer (every ``diagnostic_period``) and a change of level publish /diagnostics.
+
+The hot functions are written in the subset of Python that numba compiles (:mod:`bearing_ros.model.jit`) and work
+on named-field records: :data:`MONITOR_STATE` (model runner, input gate, whirl rule, prediction cache, publish
+slots, diagnostics level, run totals), :data:`MONITOR_CONFIG` (the settings in the units the loop uses) and
+:data:`OUTPUT_ROW` (what is published). :func:`replay_events` is the offline loop over recorded events: it calls
+the same :func:`on_input` and :func:`on_tick` as the node, so the two agree by construction.
+
+Stepping: the model advances on a fixed grid of sub-steps of 1/step_rate in integer nanoseconds (whole multiples of
+the sub-step in the recorded time); inputs take effect on that grid. The integration over each sub-step is exact
+(:func:`bearing_ros.model.transient.advance`); when more than ``max_steps`` sub-steps are due (the process was held
+up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a catch-up. The race and
+cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
+
+Backward-whirl risk rule (MODEL_NOTES "Backward whirl"): raised when all hold: (1) sustained contact: a contact
+session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same session) and
+began at least ``whirl_min_contact_time`` ago; (2) the race is not synchronised: Omega < (1 - ``sync_tolerance``)
+Omega_sync and not locked; (3) the map row at the present W predicts a stall below Omega_sync or a remaining time to
+sync above ``whirl_time_to_sync_threshold``. Once raised it stays latched while the session lasts and the race is not
+synchronised. Levels: ERROR while a stall is predicted under sustained contact; WARN on whirl risk, on any input
+fault or on an external problem the adapter reports (a failed map rebuild, a recording failure); else OK.
+
+Input gate: force components non-finite -> ``contact_force:nonfinite``; W = sqrt(fx^2 + fy^2) above
+``max_contact_force`` -> ``contact_force:absurd``; a header stamp older than the newest accepted one ->
+``contact_force:stamp_order`` (a zero stamp is unstamped; only out-of-order samples for longer than
+``input_timeout`` mean a restarted publisher, whose sequence is then accepted); rotor speed non-finite, negative or
+above ``max_rotor_speed``; bytes that do not decode (``*:malformed``); no good sample for ``input_timeout``
+(``*:timeout``). A fault is reported for ``fault_hold_time`` after its last occurrence.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
+from bearing_ros.model.transient import (TRANSIENT_STATE, advance, model_constants, model_tables, new_state,
+                                         predict_row, reset_state)
+
+from .settings import NodeSettings
+
+# --- event kinds (what on_input is given) --------------------------------------------------------------------------
+FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED = 0, 1, 2, 3
+
+# --- actions (bits of what on_input / on_tick return) ------------------------------------------------------------
+PUBLISH = 1          # publish the output row
+DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
+
+# --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
+FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
+               'contact_force:stamp_order', 'contact_force:timeout', 'rotor_speed:absurd', 'rotor_speed:malformed',
+               'rotor_speed:negative', 'rotor_speed:nonfinite', 'rotor_speed:timeout')
+(FORCE_ABSURD, FORCE_MALFORMED_FAULT, FORCE_NONFINITE, FORCE_STAMP_ORDER, FORCE_TIMEOUT, SPEED_ABSURD,
+ SPEED_MALFORMED_FAULT, SPEED_NEGATIVE, SPEED_NONFINITE, SPEED_TIMEOUT) = range(len(FAULT_CODES))
+N_FAULTS = len(FAULT_CODES)
+
+# --- diagnostics levels (diagnostic_msgs/DiagnosticStatus) -----------------------------------------------------------
+OK, WARN, ERROR = 0, 1, 2
+
+#: "never": the publish slot before the first input, a fault that has not occurred
+NEVER_NS = -(1 << 62)
+TWO_PI = 2.0 * math.pi
+
+MONITOR_CONFIG = RecordType('MonitorConfig', [
+    ('step_ns', np.int64), ('tick_ns', np.int64), ('slot_ns', np.int64), ('diagnostics_ns', np.int64),
+    ('max_steps', np.int64),
+    ('publish_on_input', np.bool_), ('rotor_radius_m', np.float64), ('input_timeout_s', np.float64),
+    ('fault_hold_time_s', np.float64), ('max_contact_force_n', np.float64), ('max_rotor_speed_rad_s', np.float64),
+    ('whirl_contact_force_n', np.float64), ('whirl_min_contact_time_s', np.float64),
+    ('whirl_time_to_sync_threshold_s', np.float64), ('whirl_clear_time_s', np.float64),
+    ('sync_tolerance', np.float64), ('predictor_period_s', np.float64), ('predictor_force_tolerance', np.float64),
+    ('predictor_sync_tolerance', np.float64)])
+
+MONITOR_STATE = RecordType('MonitorState', [
+    # model runner: the sub-step grid in ns of the model clock
+    ('clock_ns', np.int64), ('anchored', np.bool_), ('steps', np.int64), ('catchups', np.int64),
+    ('model_resets', np.int64), ('race_angle_rad', np.float64), ('cage_angle_rad', np.float64),
+    # input gate: the last good values (held), the newest stamp, faults (model time of the last occurrence, s)
+    ('contact_force_n', np.float64), ('rotor_speed_rad_s', np.float64), ('last_force_s', np.float64),
+    ('last_speed_s', np.float64), ('newest_stamp_ns', np.int64), ('out_of_order', np.bool_),
+    ('out_of_order_since_s', np.float64), ('inputs_received', np.int64), ('inputs_rejected', np.int64),
+    ('fault_time_s', np.float64, N_FAULTS),
+    # whirl rule: the contact session and the latched risk
+    ('contact_open', np.bool_), ('contact_since_s', np.float64), ('last_touch_s', np.float64),
+    ('whirl_risk', np.bool_),
+    # the status of the last evaluation
+    ('evaluated', np.bool_), ('touching', np.bool_), ('in_contact', np.bool_), ('sustained', np.bool_),
+    ('contact_time_s', np.float64), ('synchronized', np.bool_), ('stall_predicted', np.bool_),
+    ('stall_known', np.bool_), ('stall_speed_rad_s', np.float64), ('sync_time_known', np.bool_),
+    ('time_to_sync_s', np.float64), ('faults', np.int64), ('level', np.int64), ('external_warning', np.bool_),
+    # prediction cache (the map-row integration costs about 0.1 ms)
+    ('cache_valid', np.bool_), ('cache_time_s', np.float64), ('cache_force_n', np.float64),
+    ('cache_sync_rad_s', np.float64), ('cache_stall_known', np.bool_), ('cache_stall_speed_rad_s', np.float64),
+    ('cache_sync_time_known', np.bool_), ('cache_time_to_sync_s', np.float64),
+    # timers: the next publish slot on input, the next output tick and diagnostics (offline replay)
+    ('next_slot_ns', np.int64), ('next_tick_ns', np.int64), ('next_diagnostics_ns', np.int64),
+    # run totals
+    ('last_evaluation_ns', np.int64), ('first_contact_known', np.bool_), ('first_contact_ns', np.int64),
+    ('reached_sync', np.bool_), ('time_to_sync_ns', np.int64), ('stall_seen', np.bool_),
+    ('stall_seen_speed_rad_s', np.float64), ('whirl_risk_ns', np.int64), ('contact_ns', np.int64),
+    ('peak_heat_rate_w', np.float64), ('peak_contact_heat_rate_w', np.float64)])
+
+OUTPUT_ROW = RecordType('OutputRow', [
+    ('time_ns', np.int64), ('race_speed_rad_s', np.float64), ('cage_speed_rad_s', np.float64),
+    ('race_angle_rad', np.float64), ('cage_angle_rad', np.float64), ('net_torque_n_m', np.float64),
+    ('heat_rate_w', np.float64), ('contact_heat_rate_w', np.float64), ('whirl_risk', np.bool_),
+    ('sync_speed_rad_s', np.float64)])
+
+
+def config_from_settings(settings: NodeSettings):
+    """A :data:`MONITOR_CONFIG` holder for ``settings`` (sub-step, tick and publish-slot lengths in whole ns; the
+    catch-up bound: more than 0.1 s or two ticks of sub-steps are integrated in one exact step)."""
+    holder = MONITOR_CONFIG.new()
+    s = settings
+    values = {
+        'step_ns': max(int(round(1e9 / s.step_rate)), 1), 'tick_ns': max(int(round(1e9 / s.publish_rate)), 1),
+        'slot_ns': max(int(round(1e9 / s.max_output_rate)), 1), 'diagnostics_ns': int(s.diagnostic_period * 1e9),
+        'max_steps': max(int(s.step_rate * max(0.1, 2.0 / s.publish_rate)), 1),
+        'publish_on_input': bool(s.publish_on_input), 'rotor_radius_m': float(s.rotor_radius),
+        'input_timeout_s': float(s.input_timeout), 'fault_hold_time_s': float(s.fault_hold_time),
+        'max_contact_force_n': float(s.max_contact_force), 'max_rotor_speed_rad_s': float(s.max_rotor_speed),
+        'whirl_contact_force_n': float(s.whirl_contact_force),
+        'whirl_min_contact_time_s': float(s.whirl_min_contact_time),
+        'whirl_time_to_sync_threshold_s': float(s.whirl_time_to_sync_threshold),
+        'whirl_clear_time_s': float(s.whirl_clear_time), 'sync_tolerance': float(s.sync_tolerance),
+        # the prediction is recomputed after 5 ms, or when W moves by 1 % or the sync speed by 0.2 %
+        'predictor_period_s': 0.005, 'predictor_force_tolerance': 0.01, 'predictor_sync_tolerance': 0.002}
+    for name, value in values.items():
+        MONITOR_CONFIG.set(holder, name, value)
+    return holder
+
+
+def new_monitor_state():
+    """A :data:`MONITOR_STATE` holder before the first event: no fault has occurred, no publish slot is taken."""
+    holder = MONITOR_STATE.new()
+    m = holder[0]
+    if COMPILED:
+        m['fault_time_s'][:] = -math.inf
+        m['next_slot_ns'] = NEVER_NS
+    else:
+        m.fault_time_s = [-math.inf] * N_FAULTS
+        m.next_slot_ns = NEVER_NS
+    return holder
+
+
+# --- input gate ------------------------------------------------------------------------------------------------
+@jit
+def _fault(m, code, now_s):
+    m.fault_time_s[code] = now_s
+    m.inputs_rejected += 1
+    return False
+
+
+@jit
+def gate_reject(m, code, now_s):
+    """A sample that could not be read at all (fault ``code``). Returns False."""
+    m.inputs_received += 1
+    return _fault(m, code, now_s)
+
+
+@jit
+def gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s):
+    """One contact_force sample (force components N, header stamp ns, 0 = unstamped). True if accepted."""
+    m.inputs_received += 1
+    if not (math.isfinite(fx) and math.isfinite(fy)):
+        return _fault(m, FORCE_NONFINITE, now_s)
+    w = math.sqrt(fx * fx + fy * fy)
+    if not math.isfinite(w) or w > cfg.max_contact_force_n:
+        return _fault(m, FORCE_ABSURD, now_s)
+    if stamp_ns > 0:
+        if stamp_ns < m.newest_stamp_ns:
+            if not m.out_of_order:
+                m.out_of_order = True
+                m.out_of_order_since_s = now_s
+            if now_s - m.out_of_order_since_s <= cfg.input_timeout_s:
+                return _fault(m, FORCE_STAMP_ORDER, now_s)
+            # only out-of-order samples for longer than input_timeout: a restarted publisher; accept its sequence
+            m.fault_time_s[FORCE_STAMP_ORDER] = now_s
+        m.newest_stamp_ns = stamp_ns
+    m.out_of_order = False
+    m.contact_force_n = w
+    m.last_force_s = now_s
+    return True
+
+
+@jit
+def gate_offer_speed(m, cfg, speed, now_s):
+    """One rotor_speed sample, rad/s. True if accepted."""
+    m.inputs_received += 1
+    if not math.isfinite(speed):
+        return _fault(m, SPEED_NONFINITE, now_s)
+    if speed < 0.0:
+        return _fault(m, SPEED_NEGATIVE, now_s)
+    if speed > cfg.max_rotor_speed_rad_s:
+        return _fault(m, SPEED_ABSURD, now_s)
+    m.rotor_speed_rad_s = speed
+    m.last_speed_s = now_s
+    return True
+
+
+@jit
+def gate_faults(m, cfg, now_s):
+    """The active faults as a mask: timeouts while they last, bad samples within ``fault_hold_time``."""
+    mask = 0
+    if now_s - m.last_force_s > cfg.input_timeout_s:
+        mask |= 1 << FORCE_TIMEOUT
+    if now_s - m.last_speed_s > cfg.input_timeout_s:
+        mask |= 1 << SPEED_TIMEOUT
+    for code in range(N_FAULTS):
+        when = m.fault_time_s[code]
+        if when > -math.inf:
+            if now_s - when <= cfg.fault_hold_time_s:
+                mask |= 1 << code
+            else:
+                m.fault_time_s[code] = -math.inf
+    return mask
+
+
+# --- prediction and whirl rule ---------------------------------------------------------------------------------
+@jit
+def _predict_cached(m, tables, constants, cfg, now_s, force_n, speed_rad_s, sync_rad_s):
+    """Refresh the prediction cache unless it is younger than the period and W and the sync speed are within their
+    tolerances of the cached ones."""
+    if m.cache_valid:
+        age = now_s - m.cache_time_s
+        f0 = m.cache_force_n
+        s0 = m.cache_sync_rad_s
+        if (0.0 <= age and age < cfg.predictor_period_s
+                and abs(force_n - f0) <= cfg.predictor_force_tolerance * fmax(f0, 1.0)
+                and abs(sync_rad_s - s0) <= cfg.predictor_sync_tolerance * fmax(s0, 1.0)):
+            return
+    stall_known, stall, tts_known, tts = predict_row(tables, constants, force_n, speed_rad_s, sync_rad_s)
+    m.cache_stall_known = stall_known and math.isfinite(stall)
+    m.cache_stall_speed_rad_s = stall
+    m.cache_sync_time_known = tts_known and math.isfinite(tts)
+    m.cache_time_to_sync_s = tts
+    m.cache_valid = True
+    m.cache_time_s = now_s
+    m.cache_force_n = force_n
+    m.cache_sync_rad_s = sync_rad_s
+
+
+@jit
+def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, sync_rad_s, locked):
+    """Advance the whirl rule (module docstring) to ``now_s`` and store its status; the map prediction is asked
+    only when the rotor touches a race that is not synchronised."""
+    touching = force_n > cfg.whirl_contact_force_n
+    if touching:
+        m.last_touch_s = now_s
+        if not m.contact_open:
+            m.contact_open = True
+            m.contact_since_s = now_s
+    elif m.contact_open and now_s - m.last_touch_s >= cfg.whirl_clear_time_s:
+        m.contact_open = False
+    in_contact = m.contact_open
+    contact_time = fmax(now_s - m.contact_since_s, 0.0) if in_contact else 0.0
+    sustained = in_contact and contact_time >= cfg.whirl_min_contact_time_s
+    synchronized = locked or race_speed_rad_s >= (1.0 - cfg.sync_tolerance) * sync_rad_s
+    stall_known = False
+    stall = 0.0
+    tts_known = False
+    tts = 0.0
+    if touching and synchronized:
+        tts_known = True
+    elif touching:
+        _predict_cached(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, sync_rad_s)
+        stall_known = m.cache_stall_known
+        stall = m.cache_stall_speed_rad_s
+        tts_known = m.cache_sync_time_known
+        tts = m.cache_time_to_sync_s
+    stall_predicted = touching and not synchronized and stall_known
+    slow = touching and not synchronized and tts_known and tts > cfg.whirl_time_to_sync_threshold_s
+    if not in_contact or synchronized:
+        m.whirl_risk = False
+    elif sustained and (stall_predicted or slow):
+        m.whirl_risk = True
+    m.evaluated = True
+    m.touching = touching
+    m.in_contact = in_contact
+    m.sustained = sustained
+    m.contact_time_s = contact_time
+    m.synchronized = synchronized
+    m.stall_predicted = stall_predicted
+    m.stall_known = stall_known
+    m.stall_speed_rad_s = stall
+    m.sync_time_known = tts_known
+    m.time_to_sync_s = tts
+
+
+@jit
+def diagnostic_level(m):
+    """ERROR while a stall is predicted under sustained contact; WARN on whirl risk, an input fault or an external
+    problem; else OK (from the status of the last evaluation)."""
+    level = OK
+    if m.sustained and m.stall_predicted:
+        level = ERROR
+    if (m.whirl_risk or m.faults != 0 or m.external_warning) and level < WARN:
+        level = WARN
+    return level
+
+
+@jit
+def sync_speed(m, cfg, constants):
+    """Omega_sync = rotor speed * rotor radius / (R - d), rad/s, from the held rotor speed."""
+    return m.rotor_speed_rad_s * cfg.rotor_radius_m / constants[7]
+
+
+@jit
+def evaluate(ms, m, tables, constants, cfg, t_ns):
+    """Faults, the whirl rule, the run totals and the level at model time ``t_ns``. True when the level changed."""
+    now_s = t_ns * 1e-9
+    m.faults = gate_faults(m, cfg, now_s)
+    was_evaluated = m.evaluated
+    was_at_risk = m.whirl_risk
+    was_in_contact = m.in_contact
+    _whirl_update(m, tables, constants, cfg, now_s, m.contact_force_n, ms.race_speed_rad_s,
+                  sync_speed(m, cfg, constants), ms.locked)
+    if was_evaluated:
+        dt = t_ns - m.last_evaluation_ns
+        if was_at_risk:
+            m.whirl_risk_ns += dt
+        if was_in_contact:
+            m.contact_ns += dt
+    m.last_evaluation_ns = t_ns
+    if m.in_contact:
+        if not m.first_contact_known:
+            m.first_contact_known = True
+            m.first_contact_ns = t_ns
+        if m.synchronized and not m.reached_sync:
+            m.reached_sync = True
+            m.time_to_sync_ns = t_ns - m.first_contact_ns
+        if m.sustained and m.stall_predicted:
+            m.stall_seen = True
+            m.stall_seen_speed_rad_s = m.stall_speed_rad_s
+    level = diagnostic_level(m)
+    changed = level != m.level
+    m.level = level
+    return changed
+
+
+# --- model runner ----------------------------------------------------------------------------------------------
+@jit
+def _turn(m, race_angle, cage_ratio):
+    if math.isfinite(race_angle):
+        m.race_angle_rad = (m.race_angle_rad + race_angle) % TWO_PI
+        m.cage_angle_rad = (m.cage_angle_rad + race_angle * cage_ratio) % TWO_PI
+
+
+@jit
+def advance_to(ms, m, tables, constants, cfg, t_ns, max_steps):
+    """Whole sub-steps up to ``t_ns`` with the held inputs (the leftover fraction of a sub-step waits for the next
+    call); more than ``max_steps`` due: the excess in one exact step first (a catch-up). Sub-steps taken."""
+    if not m.anchored:
+        m.clock_ns = t_ns
+        m.anchored = True
+        return 0
+    step_ns = cfg.step_ns
+    n = (t_ns - m.clock_ns) // step_ns
+    if n <= 0:
+        return 0
+    force_n = m.contact_force_n
+    sync_rad_s = sync_speed(m, cfg, constants)
+    cage_ratio = constants[5]
+    step_s = step_ns * 1e-9
+    taken = 0
+    if n > max_steps:
+        extra = n - max_steps
+        omega0 = ms.race_speed_rad_s
+        advance(ms, tables, constants, extra * step_s, force_n, sync_rad_s)
+        _turn(m, 0.5 * (omega0 + ms.race_speed_rad_s) * extra * step_s, cage_ratio)
+        m.catchups += 1
+        m.clock_ns += extra * step_ns
+        taken += 1
+        n = max_steps
+    omega = ms.race_speed_rad_s
+    angle = 0.0
+    for _ in range(n):
+        advance(ms, tables, constants, step_s, force_n, sync_rad_s)
+        angle += 0.5 * (omega + ms.race_speed_rad_s) * step_s
+        omega = ms.race_speed_rad_s
+    _turn(m, angle, cage_ratio)
+    m.clock_ns += n * step_ns
+    taken += n
+    m.steps += taken
+    if not (math.isfinite(ms.race_speed_rad_s) and math.isfinite(ms.heat_energy_j)):
+        reset_state(ms, 0.0)             # never publish a non-finite state: the race restarts from rest
+        m.model_resets += 1
+    return taken
+
+
+# --- events ----------------------------------------------------------------------------------------------------
+@jit
+def _finite(value):
+    return value if math.isfinite(value) else 0.0
+
+
+@jit
+def write_output(ms, m, cfg, constants, t_ns, out):
+    """The output row at ``t_ns`` (non-finite values as 0)."""
+    out.time_ns = t_ns
+    out.race_speed_rad_s = _finite(ms.race_speed_rad_s)
+    out.cage_speed_rad_s = _finite(ms.cage_speed_rad_s)
+    out.race_angle_rad = _finite(m.race_angle_rad)
+    out.cage_angle_rad = _finite(m.cage_angle_rad)
+    out.net_torque_n_m = _finite(ms.net_torque_n_m)
+    out.heat_rate_w = _finite(ms.heat_rate_w)
+    out.contact_heat_rate_w = _finite(ms.contact_heat_rate_w)
+    out.whirl_risk = m.whirl_risk
+    out.sync_speed_rad_s = _finite(sync_speed(m, cfg, constants))
+
+
+@jit
+def on_input(ms, m, tables, constants, cfg, t_ns, clock_running, kind, fx, fy, stamp_ns, speed, out):
+    """One input sample at model time ``t_ns`` (``kind`` FORCE with ``fx``, ``fy``, ``stamp_ns``; SPEED with
+    ``speed``; or a malformed one). Returns the actions (PUBLISH, DIAGNOSTICS); the row to publish is in ``out``.
+    Without a running clock (sim time before the first /clock) the sample is only validated."""
+    if clock_running:
+        advance_to(ms, m, tables, constants, cfg, t_ns, cfg.max_steps)   # the previous inputs up to this arrival
+        now_s = t_ns * 1e-9
+    else:
+        now_s = m.clock_ns * 1e-9
+    if kind == FORCE:
+        accepted = gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s)
+    elif kind == SPEED:
+        accepted = gate_offer_speed(m, cfg, speed, now_s)
+    elif kind == FORCE_MALFORMED:
+        accepted = gate_reject(m, FORCE_MALFORMED_FAULT, now_s)
+    else:
+        accepted = gate_reject(m, SPEED_MALFORMED_FAULT, now_s)
+    if not clock_running:
+        return 0
+    if accepted and m.clock_ns <= t_ns:
+        # one sub-step with the new input, so the state published in answer already reflects it
+        advance_to(ms, m, tables, constants, cfg, m.clock_ns + cfg.step_ns, 1)
+    actions = 0
+    # publish slots every 1/max_output_rate on a grid that follows the inputs: a sample may take its slot up to half
+    # an interval early (input jitter), never two slots at once
+    if cfg.publish_on_input and t_ns >= m.next_slot_ns - cfg.slot_ns // 2:
+        slot = m.next_slot_ns if m.next_slot_ns > t_ns - cfg.slot_ns else t_ns - cfg.slot_ns
+        m.next_slot_ns = slot + cfg.slot_ns
+        actions = PUBLISH
+        if evaluate(ms, m, tables, constants, cfg, t_ns):
+            actions |= DIAGNOSTICS
+        write_output(ms, m, cfg, constants, t_ns, out)
+        m.next_tick_ns = t_ns + cfg.tick_ns           # the output timer restarts
+    if ms.heat_rate_w > m.peak_heat_rate_w:
+        m.peak_heat_rate_w = ms.heat_rate_w
+    if ms.contact_heat_rate_w > m.peak_contact_heat_rate_w:
+        m.peak_contact_heat_rate_w = ms.contact_heat_rate_w
+    return actions
+
+
+@jit
+def on_tick(ms, m, tables, constants, cfg, t_ns, out):
+    """The output timer at model time ``t_ns``: advance, evaluate, publish. Returns the actions."""
+    advance_to(ms, m, tables, constants, cfg, t_ns, cfg.max_steps)
+    actions = PUBLISH
+    if evaluate(ms, m, tables, constants, cfg, t_ns):
+        actions |= DIAGNOSTICS
+    write_output(ms, m, cfg, constants, t_ns, out)
+    m.next_tick_ns = t_ns + cfg.tick_ns
+    return actions
+
+
+@jit
+def restart_clock(m, now_ns, origin_ns):
+    """The model clock starts (or jumped back, or changed source) at ``now_ns``: the sub-step grid restarts at
+    ``origin_ns`` (a sub-step boundary at or before it), timeouts and stamp order restart, the whirl session and
+    the publish slots are cleared; the offline timers start at ``now_ns``."""
+    m.clock_ns = origin_ns
+    m.anchored = True
+    m.next_slot_ns = NEVER_NS
+    now_s = now_ns * 1e-9
+    m.last_force_s = now_s
+    m.last_speed_s = now_s
+    m.newest_stamp_ns = 0
+    m.out_of_order = False
+    for code in range(N_FAULTS):
+        if m.fault_time_s[code] > -math.inf:
+            m.fault_time_s[code] = now_s
+    m.contact_open = False
+    m.whirl_risk = False
+    m.next_tick_ns = now_ns
+    m.next_diagnostics_ns = now_ns
+
+
+# --- entry points from Python (holders in, actions out) ----------------------------------------------------------
+@jit
+def input_entry(model, state, tables, constants, config, t_ns, clock_running, kind, fx, fy, stamp_ns, speed, out):
+    return on_input(model[0], state[0], tables, constants, config[0], t_ns, clock_running, kind, fx, fy, stamp_ns,
+                    speed, out[0])
+
+
+@jit
+def tick_entry(model, state, tables, constants, config, t_ns, out):
+    return on_tick(model[0], state[0], tables, constants, config[0], t_ns, out[0])
+
+
+@jit
+def restart_entry(state, now_ns, origin_ns):
+    restart_clock(state[0], now_ns, origin_ns)
+
+
+@jit
+def replay_events(model, state, tables, constants, config, times, kinds, fx, fy, stamps, speeds, stop, out, rows,
+                  diag_times, diag_models, diag_states, counters):
+    """The offline loop over recorded events ``counters[0]`` up to ``stop`` (exclusive), with the node's timers: the
+    diagnostics timer and the output ticks due before each event, then the event (:func:`on_input`). Published rows
+    go to ``rows``, /diagnostics snapshots (time, model record, monitor record) to ``diag_*``; ``counters`` =
+    [next event, rows, snapshots, finished]. The slice that reaches the last event also evaluates the end."""
+    ms = model[0]
+    m = state[0]
+    cfg = config[0]
+    row = out[0]
+    n_events = len(times)
+    i = counters[0]
+    n_rows = counters[1]
+    n_diag = counters[2]
+    while i < stop and i < n_events:
+        t = times[i]
+        while m.next_diagnostics_ns <= t:                          # the diagnostics timer
+            diag_times[n_diag] = m.next_diagnostics_ns
+            diag_models[n_diag] = ms
+            diag_states[n_diag] = m
+            n_diag += 1
+            m.next_diagnostics_ns += cfg.diagnostics_ns
+        while m.next_tick_ns <= t:                                 # output ticks before this event
+            actions = on_tick(ms, m, tables, constants, cfg, m.next_tick_ns, row)
+            rows[n_rows] = row
+            n_rows += 1
+            if actions & DIAGNOSTICS:
+                diag_times[n_diag] = row.time_ns
+                diag_models[n_diag] = ms
+                diag_states[n_diag] = m
+                n_diag += 1
+        actions = on_input(ms, m, tables, constants, cfg, t, True, kinds[i], fx[i], fy[i], stamps[i], speeds[i],
+                           row)
+        if actions & DIAGNOSTICS:
+            diag_times[n_diag] = t
+            diag_models[n_diag] = ms
+            diag_states[n_diag] = m
+            n_diag += 1
+        if actions & PUBLISH:
+            rows[n_rows] = row
+            n_rows += 1
+        i += 1
+    if i >= n_events and counters[3] == 0 and n_events > 0:
+        end = times[n_events - 1]
+        if evaluate(ms, m, tables, constants, cfg, end):
+            diag_times[n_diag] = end
+            diag_models[n_diag] = ms
+            diag_states[n_diag] = m
+            n_diag += 1
+        if n_rows == 0 or rows[n_rows - 1].time_ns != end:
+            write_output(ms, m, cfg, constants, end, row)
+            rows[n_rows] = row
+            n_rows += 1
+        diag_times[n_diag] = end
+        diag_models[n_diag] = ms
+        diag_states[n_diag] = m
+        n_diag += 1
+        counters[3] = 1
+    counters[0] = i
+    counters[1] = n_rows
+    counters[2] = n_diag

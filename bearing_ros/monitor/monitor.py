@@ -1,0 +1,191 @@
+"""One bearing's monitor: the loop of :mod:`bearing_ros.monitor.loop` with its records, called by the node event by
+event and by the offline replay over a whole recording (no ROS)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from bearing_ros.model.jit import COMPILED, array
+from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
+
+from . import loop
+from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
+from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, SPEED, SPEED_MALFORMED,
+                   config_from_settings, new_monitor_state)
+from .settings import NodeSettings
+
+#: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
+PROGRESS_SLICE_EVENTS = 10_000
+
+
+@dataclass
+class Events:
+    """Input events in the order the monitor takes them: time (ns of the model clock), kind (``loop.FORCE`` /
+    ``loop.SPEED``), and per event the force components (N), header stamp (ns) and rotor speed (rad/s)."""
+
+    time_ns: np.ndarray
+    kind: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    stamp_ns: np.ndarray
+    speed: np.ndarray
+
+    @classmethod
+    def merge(cls, force_t, force_stamp, fx, fy, speed_t, speed) -> 'Events':
+        """Force and speed samples merged by time; at equal times the force first."""
+        nf, ns = len(force_t), len(speed_t)
+        times = np.concatenate([np.asarray(force_t, np.int64), np.asarray(speed_t, np.int64)])
+        kinds = np.concatenate([np.full(nf, FORCE, np.int64), np.full(ns, SPEED, np.int64)])
+        order = np.lexsort((kinds, times))
+
+        def column(force_values, speed_values, dtype):
+            return np.concatenate([np.asarray(force_values, dtype), np.asarray(speed_values, dtype)])[order]
+        return cls(times[order], kinds[order], column(fx, np.zeros(ns), np.float64),
+                   column(fy, np.zeros(ns), np.float64), column(force_stamp, np.zeros(ns), np.int64),
+                   column(np.zeros(nf), speed, np.float64))
+
+    def __len__(self) -> int:
+        return len(self.time_ns)
+
+
+@dataclass
+class Replay:
+    """What the node would have published over a recording: the output rows (column arrays named as
+    :data:`~bearing_ros.monitor.loop.OUTPUT_ROW`) and /diagnostics as (time ns, level, message, {key: value})."""
+
+    rows: dict[str, np.ndarray]
+    diagnostics: list[tuple[int, int, str, dict[str, str]]]
+    model: dict[str, Any]            # the final race record
+    state: dict[str, Any]            # the final monitor record
+
+
+class Monitor:
+    """The monitor of one bearing on one acceleration map and node settings (module docstring)."""
+
+    def __init__(self, accel_map, settings: NodeSettings):
+        self.model = new_state()
+        self.state = new_monitor_state()
+        self.out = OUTPUT_ROW.new()
+        self.configure(settings)
+        self.use_map(accel_map)
+
+    # --- configuration -------------------------------------------------------------------------------------
+    def configure(self, settings: NodeSettings) -> None:
+        """New node settings (validated); the state carries over."""
+        self.settings = settings
+        self.config = config_from_settings(settings)
+        self.step_ns = MONITOR_CONFIG.get(self.config, 'step_ns')
+        self.invalidate_prediction()
+
+    def use_map(self, accel_map) -> None:
+        """Run on another map (a rebuilt bearing); the race state carries over."""
+        self.accel_map = accel_map
+        self.params = accel_map.params
+        self.tables = model_tables(accel_map)
+        self.constants = model_constants(accel_map.params)
+        self.invalidate_prediction()
+
+    def invalidate_prediction(self) -> None:
+        MONITOR_STATE.set(self.state, 'cache_valid', False)
+
+    def set_external_warning(self, warning: bool) -> None:
+        """An adapter's problem (a failed map rebuild, a failing recording) that keeps the level at WARN or above."""
+        MONITOR_STATE.set(self.state, 'external_warning', bool(warning))
+
+    # --- events --------------------------------------------------------------------------------------------
+    def restart_clock(self, now_ns: int, origin_ns: int) -> None:
+        loop.restart_entry(self.state, int(now_ns), int(origin_ns))
+
+    def on_force(self, t_ns: int, fx: float, fy: float, stamp_ns: int, clock_running: bool = True) -> int:
+        return loop.input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns,
+                                clock_running, FORCE, fx, fy, stamp_ns, 0.0, self.out)
+
+    def on_speed(self, t_ns: int, speed: float, clock_running: bool = True) -> int:
+        return loop.input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns,
+                                clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
+
+    def on_malformed(self, t_ns: int, force: bool, clock_running: bool = True) -> int:
+        """A sample whose bytes do not decode (``force``: on contact_force, else on rotor/speed)."""
+        kind = FORCE_MALFORMED if force else SPEED_MALFORMED
+        return loop.input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns,
+                                clock_running, kind, 0.0, 0.0, 0, 0.0, self.out)
+
+    def on_tick(self, t_ns: int) -> int:
+        return loop.tick_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, self.out)
+
+    # --- what to publish -------------------------------------------------------------------------------------
+    def output(self) -> tuple:
+        """The last output row as a tuple in :data:`OUTPUT_ROW` field order."""
+        return OUTPUT_ROW.values(self.out)
+
+    def get(self, name: str):
+        """One field of the monitor record."""
+        return MONITOR_STATE.get(self.state, name)
+
+    def model_value(self, name: str):
+        """One field of the race record."""
+        return TRANSIENT_STATE.get(self.model, name)
+
+    @property
+    def level(self) -> int:
+        return int(self.get('level'))
+
+    def diagnostics(self, problems: Iterable[str] = ()) -> tuple[int, str, dict[str, str]]:
+        """(level, message, values) of the bearing's DiagnosticStatus now."""
+        return self.status(TRANSIENT_STATE.as_dict(self.model), MONITOR_STATE.as_dict(self.state), problems)
+
+    def status(self, model: dict[str, Any], state: dict[str, Any], problems: Iterable[str] = ()):
+        level = int(state['level'])
+        message = diagnostic_message(state, problems) or LEVEL_NAMES[level]
+        values = diagnostic_values(model, state, self.settings.rotor_radius, self.params.bore_radius_m,
+                                   self.params.name)
+        return level, message, values
+
+    # --- offline ---------------------------------------------------------------------------------------------
+    def replay(self, events: Events, start_ns: int | None = None,
+               progress: Callable[[int, int], None] | None = None) -> Replay:
+        """Feed recorded ``events`` through the loop with the node's timers (:func:`loop.replay_events`); the model
+        clock starts at ``start_ns`` (default: the first event) on the sub-step grid, the race at rest.
+        ``progress(done, total)`` is called about a hundred times when given."""
+        n = len(events)
+        if n == 0:
+            raise ValueError('a replay needs at least one event')
+        t0 = int(start_ns) if start_ns is not None else int(events.time_ns[0])
+        self.restart_clock(t0, t0 - t0 % self.step_ns)
+        end = int(events.time_ns[-1])
+        tick_ns = MONITOR_CONFIG.get(self.config, 'tick_ns')
+        diag_ns = max(MONITOR_CONFIG.get(self.config, 'diagnostics_ns'), 1)
+        rows_cap = n + max(end - t0, 0) // tick_ns + 3
+        diag_cap = max(end - t0, 0) // diag_ns + rows_cap + 3
+        rows = OUTPUT_ROW.new_list(rows_cap)
+        diag_times = array(np.zeros(diag_cap, np.int64), np.int64)
+        diag_models = TRANSIENT_STATE.new_list(diag_cap)
+        diag_states = MONITOR_STATE.new_list(diag_cap)
+        counters = array(np.zeros(4, np.int64), np.int64)
+        columns = [array(events.time_ns, np.int64), array(events.kind, np.int64), array(events.fx),
+                   array(events.fy), array(events.stamp_ns, np.int64), array(events.speed)]
+        piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
+        while counters[3] == 0:
+            loop.replay_events(self.model, self.state, self.tables, self.constants, self.config, *columns,
+                               int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states,
+                               counters)
+            if progress is not None:
+                progress(int(counters[0]), n)
+        n_rows, n_diag = int(counters[1]), int(counters[2])
+        diagnostics = []
+        for k in range(n_diag):
+            level, message, values = self.status(TRANSIENT_STATE.as_dict(diag_models, k),
+                                                 MONITOR_STATE.as_dict(diag_states, k))
+            diagnostics.append((int(diag_times[k]), level, message, values))
+        return Replay(_columns(rows, n_rows), diagnostics, TRANSIENT_STATE.as_dict(self.model),
+                      MONITOR_STATE.as_dict(self.state))
+
+
+def _columns(rows, count: int) -> dict[str, np.ndarray]:
+    """The first ``count`` output rows as column arrays."""
+    if COMPILED:
+        return {name: rows[name][:count].copy() for name in OUTPUT_ROW.names}
+    return {name: np.array([getattr(rows[i], name) for i in range(count)],
+                           dtype=OUTPUT_ROW.dtype[name]) for name in OUTPUT_ROW.names}

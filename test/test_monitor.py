@@ -1,0 +1,368 @@
+"""Unit tests of the ROS-free monitor (bearing_ros/monitor/): settings, input gate, whirl rule, prediction cache,
+model stepping, diagnostics. No rclpy, no DDS: the loop's functions are called on their records directly."""
+import math
+
+import pytest
+
+from bearing_ros.model.parameters import ParameterError
+from bearing_ros.model.transient import TRANSIENT_STATE
+from bearing_ros.monitor import ERROR, OK, WARN, Monitor, NodeSettings, bearing_overrides, fault_text, finite, fmt
+from bearing_ros.monitor import loop
+from bearing_ros.monitor.diagnostics import diagnostic_message, fault_codes
+from bearing_ros.monitor.loop import MONITOR_CONFIG, MONITOR_STATE
+
+
+def test_monitor_and_map_loader_do_not_import_rclpy():
+    import pathlib
+    import bearing_ros.monitor as monitor
+    import bearing_ros.nodes.map_loader as map_loader
+    files = list(pathlib.Path(monitor.__file__).parent.glob('*.py')) + [pathlib.Path(map_loader.__file__)]
+    for path in files:
+        src = path.read_text()
+        assert 'import rclpy' not in src and 'from rclpy' not in src, path
+
+
+# --- settings --------------------------------------------------------------------------------------------------
+def test_settings_validate_with_one_line_message():
+    s = NodeSettings()
+    assert s.replace(step_rate=10000).step_rate == 10000.0
+    with pytest.raises(ParameterError, match=r"parameter 'step_rate' = -1 is invalid: allowed \[100, 100000\] Hz"):
+        s.replace(step_rate=-1)
+    with pytest.raises(ParameterError, match='rotor_radius'):
+        s.replace(bore_radius_m=0.035, rotor_radius=0.036)
+    with pytest.raises(ParameterError, match='node parameter'):
+        s.replace(no_such=1)
+
+
+def test_int_overrides_become_floats_for_double_fields():
+    out = bearing_overrides({'idle_drag_torque_n_m': 0, 'ball_count': 30, 'publish_rate': 200, 'name': 'C',
+                             'has_separator': True})
+    assert out == {'idle_drag_torque_n_m': 0.0, 'ball_count': 30, 'publish_rate': 200.0, 'name': 'C',
+                   'has_separator': True}
+    assert isinstance(out['idle_drag_torque_n_m'], float) and isinstance(out['ball_count'], int)
+
+
+# --- input gate ------------------------------------------------------------------------------------------------
+class Gate:
+    """The input gate's functions on a monitor record, with the accessors the tests read."""
+
+    def __init__(self, settings):
+        self.state = loop.new_monitor_state()
+        self.config = loop.config_from_settings(settings)
+
+    def offer_force(self, fx, fy, stamp_ns, now_s):
+        return loop.gate_offer_force(self.state[0], self.config[0], fx, fy, stamp_ns, now_s)
+
+    def offer_speed(self, speed, now_s):
+        return loop.gate_offer_speed(self.state[0], self.config[0], speed, now_s)
+
+    def faults(self, now_s):
+        return fault_codes(loop.gate_faults(self.state[0], self.config[0], now_s))
+
+    def __getattr__(self, name):
+        aliases = {'force_n': 'contact_force_n', 'received': 'inputs_received', 'rejected': 'inputs_rejected'}
+        return MONITOR_STATE.get(self.state, aliases.get(name, name))
+
+
+def gate(**changes):
+    return Gate(NodeSettings().replace(**changes))
+
+
+def test_gate_accepts_and_holds_last_good_value():
+    g = gate()
+    assert g.offer_force(3000.0, -4000.0, 0, 0.1)      # negative components: a direction, W = 5000
+    assert g.force_n == 5000.0
+    for bad in (math.nan, math.inf, -math.inf):
+        assert not g.offer_force(bad, 0.0, 0, 0.2)
+        assert g.force_n == 5000.0
+    assert g.faults(0.2) == ['contact_force:nonfinite']
+    assert not g.offer_force(1e9, 0.0, 0, 0.3)
+    assert not g.offer_force(1e308, 1e308, 0, 0.3)       # hypot overflows to inf
+    assert g.force_n == 5000.0 and 'contact_force:absurd' in g.faults(0.3)
+    assert g.rejected == 5 and g.received == 6
+
+
+def test_gate_speed_faults():
+    g = gate()
+    assert g.offer_speed(3000.0, 0.1)
+    for value, code in ((math.nan, 'nonfinite'), (-1.0, 'negative'), (1e7, 'absurd'), (math.inf, 'nonfinite')):
+        assert not g.offer_speed(value, 0.2)
+        assert f'rotor_speed:{code}' in g.faults(0.2)
+        assert g.rotor_speed_rad_s == 3000.0
+
+
+def test_gate_fault_hold_and_timeout():
+    g = gate(fault_hold_time=0.5, input_timeout=0.2)
+    g.offer_force(100.0, 0.0, 0, 0.0)
+    g.offer_speed(10.0, 0.0)
+    g.offer_force(math.nan, 0.0, 0, 0.1)
+    assert g.faults(0.15) == ['contact_force:nonfinite']
+    g.offer_force(100.0, 0.0, 0, 0.15)
+    g.offer_speed(10.0, 0.15)
+    assert g.faults(0.3) == ['contact_force:nonfinite']          # held 0.5 s after the bad sample
+    g.offer_force(100.0, 0.0, 0, 0.59)
+    g.offer_speed(10.0, 0.59)
+    assert g.faults(0.61) == []
+    assert g.faults(0.9) == ['contact_force:timeout', 'rotor_speed:timeout']
+    assert g.force_n == 100.0                                   # held through the timeout
+    g.offer_force(200.0, 0.0, 0, 0.95)
+    assert g.faults(0.95) == ['rotor_speed:timeout']
+
+
+def test_gate_timeout_before_first_sample():
+    g = gate(input_timeout=0.5)
+    assert g.faults(0.4) == []
+    assert g.faults(0.6) == ['contact_force:timeout', 'rotor_speed:timeout']
+
+
+def test_gate_stamp_order():
+    g = gate(input_timeout=0.5, fault_hold_time=0.1)
+    assert g.offer_force(100.0, 0.0, 2_000_000_000, 0.0)
+    assert not g.offer_force(200.0, 0.0, 1_000_000_000, 0.01)     # older stamp: rejected
+    assert g.force_n == 100.0 and g.faults(0.01) == ['contact_force:stamp_order']
+    assert g.offer_force(300.0, 0.0, 2_000_000_000, 0.02)         # equal stamp is not out of order
+    assert g.offer_force(400.0, 0.0, 0, 0.03)                     # unstamped: not ordered
+    # a publisher restarted with an earlier clock: after input_timeout of only old stamps its sequence is taken
+    t = 0.04
+    while t < 0.6:
+        g.offer_force(500.0, 0.0, 1_000_000_000 + int(t * 1e9), t)
+        t += 0.05
+    assert g.force_n == 500.0
+
+
+# --- whirl rule and prediction cache ---------------------------------------------------------------------------
+class Rule:
+    """The monitor's evaluation (faults, whirl rule, level) at given inputs and race state, on a real map. With
+    ``fixed`` = (stall or None, time to sync or None) the prediction cache is seeded with that prediction and never
+    expires, so the rule sees exactly it."""
+
+    def __init__(self, amap, settings, fixed=None):
+        self.monitor = Monitor(amap, settings)
+        self.fixed = fixed
+        if fixed is not None:
+            MONITOR_CONFIG.set(self.monitor.config, 'predictor_period_s', 1e9)
+            MONITOR_CONFIG.set(self.monitor.config, 'predictor_force_tolerance', 1e9)
+            MONITOR_CONFIG.set(self.monitor.config, 'predictor_sync_tolerance', 1e9)
+
+    def update(self, t, force, speed, sync, locked=False):
+        mon = self.monitor
+        st = MONITOR_STATE
+        st.set(mon.state, 'contact_force_n', float(force))
+        st.set(mon.state, 'last_force_s', float(t))
+        st.set(mon.state, 'last_speed_s', float(t))
+        rotor = sync * mon.params.bore_radius_m / mon.settings.rotor_radius
+        st.set(mon.state, 'rotor_speed_rad_s', float(rotor))
+        TRANSIENT_STATE.set(mon.model, 'race_speed_rad_s', float(speed))
+        TRANSIENT_STATE.set(mon.model, 'locked', bool(locked))
+        if self.fixed is not None and not st.get(mon.state, 'cache_valid'):
+            stall, tts = self.fixed
+            for name, value in (('cache_valid', True), ('cache_time_s', float(t)), ('cache_force_n', float(force)),
+                                ('cache_sync_rad_s', float(sync)), ('cache_stall_known', stall is not None),
+                                ('cache_stall_speed_rad_s', float(stall or 0.0)),
+                                ('cache_sync_time_known', tts is not None),
+                                ('cache_time_to_sync_s', float(tts or 0.0))):
+                st.set(mon.state, name, value)
+        loop.evaluate(mon.model[0], mon.state[0], mon.tables, mon.constants, mon.config[0], int(round(t * 1e9)))
+        return Status(st.as_dict(mon.state))
+
+
+class Status(dict):
+    __getattr__ = dict.__getitem__
+
+    @property
+    def risk(self):
+        return self['whirl_risk']
+
+
+def run(rule, t0, t1, dt, force, speed, sync, locked=False):
+    t = t0
+    status = None
+    while t <= t1 + 1e-12:
+        status = rule.update(t, force, speed, sync, locked)
+        t += dt
+    return status
+
+
+def settings(**changes):
+    base = dict(whirl_contact_force=100.0, whirl_min_contact_time=0.05, whirl_time_to_sync_threshold=0.15,
+                whirl_clear_time=0.1, sync_tolerance=0.02, input_timeout=100.0)
+    base.update(changes)
+    return NodeSettings().replace(**base)
+
+
+def level_and_message(status, problems=()):
+    return status['level'], diagnostic_message(status, problems)
+
+
+def test_prediction_is_cached_and_recomputed(bearing_maps):
+    rule = Rule(bearing_maps['A'], settings())
+    times = []
+    for t, force in ((0.0, 4000.0), (0.001, 4010.0), (0.002, 4100.0), (0.010, 4100.0)):
+        rule.update(t, force, 500.0, 3000.0)
+        times.append(MONITOR_STATE.get(rule.monitor.state, 'cache_time_s'))
+    # 4010 N within 1 % of 4000 N and 1 ms later: cached; 4100 N: recomputed; 10 ms: the 5 ms period elapsed
+    assert times == [0.0, 0.0, 0.002, 0.010]
+    s = rule.update(0.011, 4100.0, 500.0, 3000.0)
+    assert s.stall_known and 1400.0 < s.stall_speed_rad_s < 1800.0     # bearing A stalls near 1574 rad/s
+
+
+def test_whirl_stall_predicted_after_min_contact_time(bearing_maps):
+    m = Rule(bearing_maps['A'], settings(), fixed=(1800.0, None))
+    s = run(m, 0.0, 0.04, 0.001, 4000.0, 500.0, 3000.0)
+    assert s.in_contact and not s.sustained and not s.risk and s.stall_predicted
+    s = run(m, 0.041, 0.051, 0.001, 4000.0, 600.0, 3000.0)
+    assert s.sustained and s.risk and s.stall_predicted and s.stall_speed_rad_s == 1800.0
+    level, message = level_and_message(s)
+    assert level == ERROR and 'stall predicted' in message
+
+
+def test_whirl_slow_spinup_is_risk_and_fast_is_not(bearing_maps):
+    slow = Rule(bearing_maps['A'], settings(), fixed=(None, 0.5))
+    s = run(slow, 0.0, 0.06, 0.001, 1000.0, 100.0, 3000.0)
+    assert s.risk and not s.stall_predicted
+    assert s.level == WARN
+    fast = Rule(bearing_maps['A'], settings(), fixed=(None, 0.05))
+    s = run(fast, 0.0, 0.06, 0.001, 4000.0, 100.0, 3000.0)
+    assert not s.risk
+    assert level_and_message(s) == (OK, 'contact, race spinning up')
+
+
+def test_whirl_latched_until_sync(bearing_maps):
+    m = Rule(bearing_maps['A'], settings(), fixed=(None, 0.5))
+    run(m, 0.0, 0.06, 0.001, 1000.0, 100.0, 3000.0)
+    # the remaining time falls below the threshold as the race spins up: still latched
+    MONITOR_STATE.set(m.monitor.state, 'cache_time_to_sync_s', 0.05)
+    s = run(m, 0.061, 0.2, 0.001, 1000.0, 2500.0, 3000.0)
+    assert s.risk
+    s = m.update(0.201, 1000.0, 2950.0, 3000.0)          # within sync_tolerance
+    assert s.synchronized and not s.risk
+    s = m.update(0.202, 1000.0, 3000.0, 3000.0, locked=True)
+    assert not s.risk and s.sync_time_known and s.time_to_sync_s == 0.0
+
+
+def test_whirl_clears_after_contact_ends_with_hysteresis(bearing_maps):
+    m = Rule(bearing_maps['A'], settings(), fixed=(350.0, None))
+    s = run(m, 0.0, 0.1, 0.001, 200.0 + 1.0, 340.0, 3000.0)
+    assert s.risk
+    # a short bounce (gap shorter than the clear time) keeps the session and the risk
+    s = run(m, 0.101, 0.15, 0.001, 0.0, 340.0, 3000.0)
+    assert s.risk and s.in_contact and not s.touching
+    s = run(m, 0.151, 0.16, 0.001, 201.0, 340.0, 3000.0)
+    assert s.risk and s.contact_time_s > 0.15
+    s = run(m, 0.161, 0.25, 0.001, 0.0, 339.0, 3000.0)
+    assert s.risk                                   # 0.09 s without contact < clear time
+    s = run(m, 0.251, 0.262, 0.001, 0.0, 339.0, 3000.0)
+    assert not s.risk and not s.in_contact and s.contact_time_s == 0.0
+    assert level_and_message(s) == (OK, 'no contact')
+
+
+def test_whirl_no_risk_without_rotor_spin_or_prediction_when_not_touching(bearing_maps):
+    m = Rule(bearing_maps['A'], settings())
+    s = run(m, 0.0, 0.1, 0.001, 4000.0, 0.0, 0.0)
+    assert s.synchronized and not s.risk and not MONITOR_STATE.get(m.monitor.state, 'cache_valid')
+    s = run(m, 0.2, 0.3, 0.001, 50.0, 0.0, 3000.0)    # below the contact threshold: no prediction asked
+    assert not s.touching and not s.risk and not MONITOR_STATE.get(m.monitor.state, 'cache_valid')
+
+
+def test_diagnostic_level_faults_and_problems(bearing_maps):
+    m = Rule(bearing_maps['A'], settings())
+    s = m.update(0.0, 0.0, 0.0, 3000.0)
+    assert level_and_message(s) == (OK, 'no contact')
+    loop.gate_offer_speed(m.monitor.state[0], m.monitor.config[0], math.nan, 0.0)
+    s = m.update(0.001, 0.0, 0.0, 3000.0)
+    assert level_and_message(s) == (WARN, 'bad input: rotor_speed:nonfinite')
+    m.monitor.set_external_warning(True)
+    s = m.update(1.5, 0.0, 0.0, 3000.0)            # the fault has expired; the problem keeps WARN
+    assert level_and_message(s, ['map rebuild failed: x']) == (WARN, 'map rebuild failed: x')
+    assert fault_text([]) == 'none' and fault_text(['a', 'b']) == 'a, b'
+
+
+# --- model stepping ---------------------------------------------------------------------------------------------
+def stepper(amap, step_rate=5000.0):
+    monitor = Monitor(amap, NodeSettings().replace(step_rate=step_rate, rotor_radius=amap.params.rotor_radius_m))
+    return monitor
+
+
+def advance(monitor, t_ns, force, rotor_speed, max_steps=1000):
+    MONITOR_STATE.set(monitor.state, 'contact_force_n', float(force))
+    MONITOR_STATE.set(monitor.state, 'rotor_speed_rad_s', float(rotor_speed))
+    return loop.advance_to(monitor.model[0], monitor.state[0], monitor.tables, monitor.constants,
+                           monitor.config[0], t_ns, max_steps)
+
+
+def test_runner_fixed_substeps_and_remainder(bearing_maps):
+    m = stepper(bearing_maps['C'])
+    assert m.step_ns == 200_000
+    advance(m, 1_000_000_000, 0.0, 0.0)              # first call anchors
+    assert advance(m, 1_001_000_000, 4000.0, 3000.0) == 5
+    assert advance(m, 1_001_150_000, 4000.0, 3000.0) == 0      # less than a sub-step: waits
+    assert advance(m, 1_001_250_000, 4000.0, 3000.0) == 1
+    assert m.get('clock_ns') == 1_001_200_000 and m.get('steps') == 6
+    # the same 6 sub-steps of the model, called directly
+    from bearing_ros.model.transient import BearingTransient
+    sim = BearingTransient(bearing_maps['C'])
+    sync = 3000.0 * bearing_maps['C'].params.rotor_radius_m / bearing_maps['C'].params.bore_radius_m
+    angle, omega = 0.0, 0.0
+    for _ in range(6):
+        state = sim.advance(2e-4, 4000.0, sync)
+        angle += 0.5 * (omega + state.race_speed_rad_s) * 2e-4
+        omega = state.race_speed_rad_s
+    assert m.model_value('race_speed_rad_s') == state.race_speed_rad_s > 0.0
+    assert m.get('race_angle_rad') == angle
+    assert m.get('cage_angle_rad') == pytest.approx(angle * bearing_maps['C'].params.rolling_cage_ratio)
+
+
+def test_runner_catch_up_is_one_exact_step(bearing_maps):
+    m = stepper(bearing_maps['C'], step_rate=1000.0)
+    advance(m, 0, 0.0, 0.0)
+    taken = advance(m, 10_000_000_000, 4000.0, 3000.0, max_steps=100)    # 10 s due, 100 sub-steps allowed
+    assert m.get('catchups') == 1 and taken == 101 and m.get('clock_ns') == 10_000_000_000
+    assert m.model_value('locked')                                       # C synchronises within 0.1 s
+
+
+def test_runner_with_the_real_model(bearing_maps):
+    m = stepper(bearing_maps['C'])
+    advance(m, 0, 0.0, 0.0)
+    advance(m, 200_000_000, 4000.0, 3065.7)         # 0.2 s: C reaches sync in about 0.06 s
+    assert m.get('steps') == 1000 and m.model_value('locked')
+    sync = 3065.7 * bearing_maps['C'].params.rotor_radius_m / bearing_maps['C'].params.bore_radius_m
+    assert abs(m.model_value('race_speed_rad_s') - sync) < 1.0
+
+
+def test_finite_and_fmt():
+    assert finite(float('nan'), 1.0) == 1.0 and finite(float('inf')) == 0.0 and finite('x') == 0.0
+    assert finite(2) == 2.0
+    assert fmt(None) == 'none' and fmt(True) == 'true' and fmt(3) == '3' and fmt(1.23456789) == '1.23457'
+    assert fmt(float('nan')) == 'none'
+
+
+def test_node_parameters_cover_every_bearing_field():
+    from bearing_ros.model.parameters import BearingParameters
+    from bearing_ros.monitor import NODE_PARAMETERS
+    assert not set(NODE_PARAMETERS) & set(BearingParameters.field_specs())
+    for name, (default, spec) in NODE_PARAMETERS.items():
+        if default is not None:
+            assert spec.check(name, default) == default
+
+
+# --- map loader ------------------------------------------------------------------------------------------------
+def test_map_loader_loads_in_the_background_newest_request_wins(bearing_maps):
+    from ros_helpers import wait_for
+
+    from bearing_ros.model.parameters import preset
+    from bearing_ros.nodes.map_loader import MapLoader, is_cached, load_map
+    bearing_maps['A'], bearing_maps['C']
+    assert is_cached(preset('A')) and load_map(preset('C')).params.name == 'C'
+    loader = MapLoader()
+    try:
+        assert loader.take() is None
+        loader.request(preset('A'))
+        loader.request(preset('C'))
+        params, amap, error = wait_for(loader.take, 30.0, what='a map from the loader')
+        assert error is None and amap is not None
+        if params.name == 'A':          # the thread took A before C was requested: C follows
+            params, amap, error = wait_for(loader.take, 30.0, what='the newer map')
+        assert params.name == 'C' and amap.params.has_separator
+        wait_for(lambda: not loader.busy, 5.0, what='the loader to go idle')
+    finally:
+        loader.close()
