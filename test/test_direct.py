@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from bearing_ros.cli.bearing_model import main
-from bearing_ros.model.direct import (DirectModel, DirectOptions, ball_ball_stiffness, direct_acceleration,
+from bearing_ros.model.contact import ball_ball_stiffness, reduced_modulus_pa
+from bearing_ros.model.direct import (DirectModel, DirectOptions, direct_acceleration,
                                       pocket_stiffness, quasi_static_window_acceleration)
-from bearing_ros.model.load_distribution import _reduced_modulus_pa
 from bearing_ros.model.parameters import preset
 from bearing_ros.model.quasi_static import QuasiStaticSolver
 
@@ -37,7 +37,7 @@ def _perturbed_state(model, solution, seed=0):
 def test_ball_ball_stiffness_is_hertz_for_equal_spheres():
     p = preset("A")
     r = p.ball_radius_m
-    closed_form = 4.0 / 3.0 * _reduced_modulus_pa(p) * math.sqrt(r / 2.0)   # sphere on sphere, R_eff = r/2
+    closed_form = 4.0 / 3.0 * reduced_modulus_pa(p) * math.sqrt(r / 2.0)   # sphere on sphere, R_eff = r/2
     assert ball_ball_stiffness(p) == pytest.approx(closed_form, rel=1e-9)
     assert 1e9 < pocket_stiffness(preset("C")) < ball_ball_stiffness(p)         # polymer pocket is softer
 

@@ -239,7 +239,7 @@ def model_source_digest() -> str:
     """SHA-256 of the model's source files: a map cached by other model code is never reused."""
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256()
-    for name in ("quasi_static.py", "traction.py", "load_distribution.py", "accel_map.py", "parameters.py"):
+    for name in ("quasi_static.py", "traction.py", "load_distribution.py", "contact.py", "accel_map.py", "parameters.py"):
         digest.update((here / name).read_bytes())
     return digest.hexdigest()
 

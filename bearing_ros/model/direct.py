@@ -40,7 +40,7 @@ Equations (tangential quantities positive in the direction of rotation; the quas
   less than mu W to keep turning.
 
 Contacts. Ball-ball: two steel balls of radius r, equal curvatures 2/r in both directions, Hertz
-(:func:`.load_distribution.elliptic_contact`): K_bb = 6.89e9 N/m^1.5 for Table 1. Ball-pocket (C, D): a
+(:func:`.contact.ball_ball_stiffness`): K_bb = 6.89e9 N/m^1.5 for Table 1. Ball-pocket (C, D): a
 cylindrical pocket of radius r + c_p/2 in a glass-fibre polyamide 66 separator (E = 8 GPa, nu = 0.35; a 5 g
 separator of this size is a polymer one), diametral clearance c_p = 0.15 mm: K_p = 2.3e9 N/m^1.5. Damping:
 Hunt-Crossley, lambda = 1 s/m at both, so that impacts (balls crossing the ring's gap, balls rattling in their
@@ -82,7 +82,8 @@ import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 from scipy.interpolate import PchipInterpolator
 
-from .load_distribution import _reduced_modulus_pa, elliptic_contact, load_table as _load_table
+from .contact import ball_ball_stiffness, elliptic_contact  # noqa: F401 (ball_ball_stiffness: re-exported)
+from . import load_distribution
 from .parameters import BearingParameters
 from .traction import element_friction, race_traction
 
@@ -101,12 +102,6 @@ class DirectOptions:
     rtol: float = 1e-5
     position_tolerance_m: float = 1e-8       # absolute tolerance on ball positions (x rtol / 1e-5)
     contact_stiffness_scale: float = 1.0     # multiplies the Hertz constants (sensitivity checks only)
-
-
-def ball_ball_stiffness(params: BearingParameters) -> float:
-    """Hertz constant K (N/m^1.5) of two balls of radius r in contact: equal curvatures 2/r in both directions."""
-    r = params.ball_radius_m
-    return elliptic_contact(2.0 / r, 2.0 / r, _reduced_modulus_pa(params))[-1]
 
 
 def pocket_stiffness(params: BearingParameters, options: DirectOptions = DirectOptions()) -> float:
@@ -150,7 +145,7 @@ class DirectModel:
         self._ahead = np.roll(np.arange(n), -1)     # index of ball j + 1
         self._behind = np.roll(np.arange(n), 1)     # index of ball j - 1
         # load function g(theta) at this force, periodic
-        table = load_table if load_table is not None else _load_table(p)
+        table = load_table if load_table is not None else load_distribution.load_table(p)
         self.g_nodes = table.g(self.force)
         self._setup_load(options.load_interpolation)
         # layout

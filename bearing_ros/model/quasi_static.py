@@ -47,6 +47,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg.lapack import dgbsv as _dgbsv, dgesv as _dgesv
 
+from .contact import ball_ball_stiffness
+from . import load_distribution
 from .parameters import BearingParameters
 from .traction import element_friction, race_traction
 
@@ -169,8 +171,7 @@ class QuasiStaticSolver:
             self.ring_closure = ring_closure
         self.params = p = params
         if load_table is None:
-            from .load_distribution import load_table as _load_table
-            load_table = _load_table(params)
+            load_table = load_distribution.load_table(params)
         self.load_table = load_table
         self.n = n = p.ball_count
         self.alpha = p.ball_spacing_rad
@@ -198,7 +199,6 @@ class QuasiStaticSolver:
         self.ahead = np.roll(np.arange(n), -1)   # index of ball j + 1 (cyclic)
         self.clearance = (not self.sep) and self.ring_closure == "clearance"
         if self.clearance:
-            from .direct import ball_ball_stiffness
             self.beta0 = 2 * math.asin(self.r / self.Rp)          # centre angle of two touching balls
             self.ring_gap = 2 * math.pi - n * self.beta0          # total circumferential clearance, rad
             if not self.ring_gap > 0:
