@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from bearing_ros.model.accel_map import _continuation
+from bearing_ros.model.continuation import speed_continuation
 from bearing_ros.model.parameters import preset
 from bearing_ros.model.quasi_static import QuasiStaticSolver
 from bearing_ros.model.transient import spinup
@@ -14,7 +14,7 @@ def branch(name, force, down=False):
     """nu along the continuation branch from 100 rad/s (or from 3000 rad/s with down=True); NaN = none."""
     solver = QuasiStaticSolver(preset(name))
     order = range(len(SPEEDS) - 1, -1, -1) if down else range(len(SPEEDS))
-    found = _continuation(solver, SPEEDS, force, order)
+    found = speed_continuation(solver, SPEEDS, force, order)
     nu = np.full(len(SPEEDS), np.nan)
     for i, sol in found.items():
         nu[i] = sol.normalized_acceleration

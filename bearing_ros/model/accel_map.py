@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .continuation import map_row
 from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
 from .quasi_static import RING_CLOSURES, QuasiStaticSolution, QuasiStaticSolver
@@ -164,66 +165,11 @@ def _cell(solution: QuasiStaticSolution, params: BearingParameters):
             float(solution.balls_sliding))
 
 
-def _continuation(solver: QuasiStaticSolver, speeds, force, indices, max_jump=0.1, min_fraction=1.0 / 64,
-                  locked=False):
-    """March over the grid cells ``indices`` (in that order) along one solution branch.
-
-    Between grid points the speed step adapts: a failed or jumping step (|d nu| > ``max_jump``, a switch to
-    another branch) is halved down to ``min_fraction`` of the grid spacing; the branch ends there (a fold, or
-    the edge of the region with no quasi-static solution). The first cell gets fresh starts.
-    Returns {index: solution} for the converged cells, contiguous from the first index.
-    """
-    out = {}
-    indices = list(indices)
-    if not indices:
-        return out
-    first = indices[0]
-    prev = solver.solve(speeds[first], force, locked=locked)
-    if not prev.converged:
-        return out
-    out[first] = prev
-    key = "rotor_friction_n" if locked else "normalized_acceleration"
-    scale = (solver.params.rotor_race_friction * force) if locked else 1.0
-    for i in indices[1:]:
-        target = float(speeds[i])
-        here = prev.race_speed_rad_s
-        spacing = abs(target - here)
-        step = target - here
-        while True:
-            trial = here + step
-            sol = solver.solve(trial, force, guess=prev, fresh_starts=False, locked=locked)
-            if sol.converged and abs(getattr(sol, key) - getattr(prev, key)) <= max_jump * scale:
-                prev, here = sol, trial
-                if here == target:
-                    break
-                step = min(abs(2 * step), abs(target - here)) * (1 if target > here else -1)
-            else:
-                step /= 2
-                if abs(step) < min_fraction * spacing:
-                    # continuation stalled (Newton at a kink): follow the branch through the regularisation
-                    # homotopy, accepted only if it stays on this branch
-                    sol = solver.solve_along(target, force, prev, locked=locked)
-                    if sol.converged and abs(getattr(sol, key) - getattr(prev, key)) <= max_jump * scale * max(
-                            1.0, 2 * abs(target - here) / spacing):
-                        prev, here = sol, target
-                        break
-                    return out
-        out[i] = prev
-    return out
-
-
 def _build_row(args):
     params, speeds, force, ring_closure = args
     solver = QuasiStaticSolver(params, ring_closure=ring_closure)
     n = len(speeds)
-    up = _continuation(solver, speeds, force, range(n))
-    chosen = dict(up)
-    branch = {i: 1 for i in up}
-    if len(up) < n:
-        down = _continuation(solver, speeds, force, range(n - 1, max(up) if up else -1, -1))
-        for i, sol in down.items():
-            chosen[i] = sol
-            branch[i] = 2
+    chosen, branch = map_row(solver, speeds, force)
     nu = np.full(n, np.nan)
     eta = np.full(n, np.nan)
     sep = np.full(n, np.nan)
@@ -239,7 +185,7 @@ def model_source_digest() -> str:
     """SHA-256 of the model's source files: a map cached by other model code is never reused."""
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256()
-    for name in ("quasi_static.py", "traction.py", "load_distribution.py", "contact.py", "accel_map.py", "parameters.py"):
+    for name in ("quasi_static.py", "traction.py", "load_distribution.py", "contact.py", "continuation.py", "accel_map.py", "parameters.py"):
         digest.update((here / name).read_bytes())
     return digest.hexdigest()
 

@@ -777,19 +777,9 @@ class DirectAcceleration:
 
 
 def quasi_static_solution(solver, speed_rad_s: float, force_n: float):
-    """The quasi-static solution at (Omega, W): a fresh solve, else continuation along the branch from 100 rad/s
-    upwards or from 4000 rad/s downwards (as the acceleration map is built); unconverged if neither gets there."""
-    from .accel_map import _continuation
-    sol = solver.solve(speed_rad_s, force_n)
-    if sol.converged:
-        return sol
-    for end in (100.0, 4000.0):
-        if (end < speed_rad_s) if end == 100.0 else (end > speed_rad_s):
-            speeds = np.linspace(end, speed_rad_s, 16)
-            found = _continuation(solver, speeds, force_n, range(len(speeds)))
-            if len(speeds) - 1 in found:
-                return found[len(speeds) - 1]
-    return sol
+    """The quasi-static solution at (Omega, W) (:func:`.continuation.branch_solution`)."""
+    from .continuation import branch_solution
+    return branch_solution(solver, speed_rad_s, force_n)
 
 
 def _back_march(model, speed, accel, passes):
