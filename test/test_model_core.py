@@ -9,7 +9,7 @@ import pytest
 from bearing_ros.model import accel_map as accel_map_module
 from bearing_ros.model.accel_map import build_map
 from bearing_ros.model.parameters import preset
-from bearing_ros.model.quasi_static import QuasiStaticSolver
+from bearing_ros.model.quasi_static import QuasiStaticSolver, SolverOptions
 from bearing_ros.model.traction import DryTraction, EhlTraction
 from bearing_ros.model.transient import BearingTransient, predict
 
@@ -85,7 +85,7 @@ def test_map_is_cached_and_interpolates_solutions(tmp_path, monkeypatch):
 
 
 def test_map_cache_and_workers_follow_the_ring_closure(tmp_path, monkeypatch):
-    """The closure is part of the cache key and reaches the worker processes (which import the class default)."""
+    """The closure is part of the cache key and reaches the worker processes (the frozen SolverOptions)."""
     monkeypatch.setenv("BEARING_ROS_CACHE_DIR", str(tmp_path))
     params = preset("B")
     speeds, forces = np.array([500.0, 1000.0]), np.array([2000.0, 2500.0])
@@ -97,8 +97,8 @@ def test_map_cache_and_workers_follow_the_ring_closure(tmp_path, monkeypatch):
         assert amap.lookup(1000.0, 2000.0).normalized_acceleration == pytest.approx(
             point.normalized_acceleration, abs=1e-9)
     assert abs(clearance.nu[0, 1] - rigid.nu[0, 1]) > 0.01        # the two closures differ there (B, 1000 rad/s)
-    monkeypatch.setattr(QuasiStaticSolver, "ring_closure", "clearance")      # the class default at call time
-    assert np.array_equal(build_map(params, speeds, forces).nu, clearance.nu, equal_nan=True)
+    assert np.array_equal(build_map(params, speeds, forces, options=SolverOptions(ring_closure="clearance")).nu,
+                          clearance.nu, equal_nan=True)
     with pytest.raises(ValueError, match="ring_closure"):
         build_map(params, speeds, forces, ring_closure="flexible")
 

@@ -11,12 +11,14 @@ Cells where no quasi-static solution exists are marked invalid (``valid`` False)
 ``nu = 0`` and ``eta = 1`` there (it cannot accelerate into a state with no solution; energy balance then puts all
 of the rotor's frictional power into heat). The map is built by
 continuation: marching up in speed from rest (the branch a spin-up follows) and, where that branch ends,
-down from the top speed. It is cached on disk keyed by :meth:`BearingParameters.digest`, the grid and
-:data:`MAP_VERSION`.
+down from the top speed (:func:`.continuation.map_row`). It is cached on disk keyed by
+:meth:`BearingParameters.digest`, the grid, :data:`MAP_VERSION`, the model's source (:func:`model_source_digest`)
+and the solver's :class:`.quasi_static.SolverOptions`.
 """
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import hashlib
 import json
 import math
@@ -30,7 +32,7 @@ import numpy as np
 from .continuation import map_row
 from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
-from .quasi_static import RING_CLOSURES, QuasiStaticSolution, QuasiStaticSolver
+from .quasi_static import QuasiStaticSolution, QuasiStaticSolver, SolverOptions
 
 MAP_VERSION = "2"
 
@@ -166,8 +168,8 @@ def _cell(solution: QuasiStaticSolution, params: BearingParameters):
 
 
 def _build_row(args):
-    params, speeds, force, ring_closure = args
-    solver = QuasiStaticSolver(params, ring_closure=ring_closure)
+    params, speeds, force, options = args
+    solver = QuasiStaticSolver(params, options=options)
     n = len(speeds)
     chosen, branch = map_row(solver, speeds, force)
     nu = np.full(n, np.nan)
@@ -185,46 +187,52 @@ def model_source_digest() -> str:
     """SHA-256 of the model's source files: a map cached by other model code is never reused."""
     here = Path(__file__).resolve().parent
     digest = hashlib.sha256()
-    for name in ("quasi_static.py", "traction.py", "load_distribution.py", "contact.py", "continuation.py", "accel_map.py", "parameters.py"):
+    for name in ("quasi_static.py", "closures.py", "solution.py", "continuation.py", "traction.py",
+                 "load_distribution.py", "contact.py", "accel_map.py", "parameters.py"):
         digest.update((here / name).read_bytes())
     return digest.hexdigest()
 
 
-def _cache_path(params: BearingParameters, speeds, forces, directory: Path, ring_closure: str) -> Path:
+def _cache_path(params: BearingParameters, speeds, forces, directory: Path, options: SolverOptions) -> Path:
     key = hashlib.sha256(json.dumps([params.digest(), list(map(float, speeds)), list(map(float, forces)),
-                                     MAP_VERSION, model_source_digest(), ring_closure]).encode()).hexdigest()[:24]
+                                     MAP_VERSION, model_source_digest(), options.cache_key()]).encode()).hexdigest()[:24]
     return directory / f"map-{key}.npz"
 
 
-def _resolved_closure(ring_closure: str | None) -> str:
-    ring_closure = ring_closure or QuasiStaticSolver.ring_closure
-    if ring_closure not in RING_CLOSURES:
-        raise ValueError(f"ring_closure = {ring_closure!r}: allowed {', '.join(RING_CLOSURES)}")
-    return ring_closure
+def resolved_options(options: SolverOptions | None = None, ring_closure: str | None = None) -> SolverOptions:
+    """``options`` (default :class:`SolverOptions`) with ``ring_closure``, when given, in place of its closure
+    (``ValueError`` naming ``ring_closure`` for an unknown one)."""
+    options = options if options is not None else SolverOptions()
+    if ring_closure is not None:
+        options = dataclasses.replace(options, ring_closure=ring_closure)
+    return options
 
 
 def is_cached(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEFAULT_FORCES_N,
-              directory: Path | None = None, ring_closure: str | None = None) -> bool:
+              directory: Path | None = None, ring_closure: str | None = None,
+              options: SolverOptions | None = None) -> bool:
     """True when :func:`build_map` with the same arguments would load the map from the disk cache."""
     return _cache_path(params, np.asarray(speeds, float), np.asarray(forces, float), directory or cache_dir(),
-                       _resolved_closure(ring_closure)).is_file()
+                       resolved_options(options, ring_closure)).is_file()
 
 
 def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEFAULT_FORCES_N,
               use_cache: bool = True, workers: int | None = None, directory: Path | None = None,
-              ring_closure: str | None = None) -> AccelerationMap:
+              ring_closure: str | None = None, options: SolverOptions | None = None) -> AccelerationMap:
     """The acceleration map of ``params`` over ``speeds`` (rad/s) x ``forces`` (N), from cache when present.
-    ``ring_closure``: the full-complement closure of :class:`QuasiStaticSolver` (default: its class default at
-    the time of the call), part of the cache key and handed to the worker processes."""
+
+    ``options``: the :class:`SolverOptions` of the quasi-static solves (default ``SolverOptions()``: the rigid
+    ring closure); ``ring_closure``, when given, replaces its ring closure. The options are part of the cache key
+    and are handed to the worker processes."""
     speeds = np.asarray(speeds, float)
     forces = np.asarray(forces, float)
-    ring_closure = _resolved_closure(ring_closure)
-    path = _cache_path(params, speeds, forces, directory or cache_dir(), ring_closure)
+    options = resolved_options(options, ring_closure)
+    path = _cache_path(params, speeds, forces, directory or cache_dir(), options)
     if use_cache and path.is_file():
         with np.load(path) as data:
             return AccelerationMap(params, speeds, forces, {k: data[k] for k in data.files})
     workers = workers if workers is not None else min(len(forces), os.cpu_count() or 1)
-    jobs = [(params, speeds, float(f), ring_closure) for f in forces]
+    jobs = [(params, speeds, float(f), options) for f in forces]
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             rows = list(pool.map(_build_row, jobs))

@@ -41,112 +41,49 @@ finite-difference reference (``analytic_jacobian = False`` makes Newton use it).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg.lapack import dgbsv as _dgbsv, dgesv as _dgesv
 
-from .contact import ball_ball_stiffness
 from . import load_distribution
+from .closures import CLEARANCE_STEPS, RING_CLOSURES, RingClosure, closure_class  # noqa: F401 (re-exported)
 from .parameters import BearingParameters
+from .solution import GROSS_SLIP_RATIO, NoSolution, QuasiStaticSolution, cyclic_coloring  # noqa: F401 (re-exported)
 from .traction import element_friction, race_traction
-
-#: A ball slides (rather than rolls) when a loaded race contact slips by more than this fraction of its rolling
-#: speed (creep within the linear range of a dry contact stays far below it).
-GROSS_SLIP_RATIO = 0.01
 
 #: Smallest race speed the solver accepts, rad/s (eq. 7 divides by Omega).
 MINIMUM_SPEED_RAD_S = 1.0
 
-#: Full-complement ring closures (:attr:`QuasiStaticSolver.ring_closure`).
-RING_CLOSURES = ("clearance", "rigid")
 
-#: Clearance homotopy for cold starts of the clearance closure: fractions of the ring's clearance solved in turn
-#: from the rigid-ring solution.
-CLEARANCE_STEPS = (0.02, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+@dataclass(frozen=True)
+class SolverOptions:
+    """Choices of the quasi-static solver that change its results; frozen, and part of the acceleration map's cache
+    key (:func:`.accel_map.build_map`).
 
+    ``ring_closure``: the full-complement closure, a key of :data:`.closures.RING_CLOSURES`: ``"rigid"`` (default;
+    one cage speed, one open contact: the ring closure min H = 0 of the paper's description) or ``"clearance"``
+    (opt-in for now: the ring's real circumferential clearance, per-ball orbit speeds, Hertz ball-ball contacts; see
+    :class:`.closures.ClearanceRing`). Bearings with a separator ignore it (:class:`.closures.SeparatorClosure`).
+    ``tolerance``: on the max-norm of the scaled residual (forces over mu W, torques over r mu W);
+    ``max_iterations``: Newton iterations per start; ``analytic_jacobian`` False: Newton uses the colored
+    finite-difference Jacobian (:meth:`QuasiStaticSolver.jacobian_fd`) instead of the analytic one.
+    """
 
-@dataclass
-class QuasiStaticSolution:
-    """The state of the bearing at one (Omega, W); arrays are per ball (ball 0 under the rotor contact)."""
+    ring_closure: str = "rigid"
+    tolerance: float = 1e-10
+    max_iterations: int = 60
+    analytic_jacobian: bool = True
 
-    race_speed_rad_s: float
-    contact_force_n: float
-    converged: bool
-    reason: str
-    race_acceleration_rad_s2: float = math.nan
-    normalized_acceleration: float = math.nan
-    cage_speed_rad_s: float = math.nan
-    theta_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    ball_spin_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    element_force_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    inner_load_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    outer_load_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    inner_traction_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    outer_traction_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    element_friction_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    inner_slip_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    outer_slip_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    element_sliding_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    inner_slip_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    outer_slip_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    ball_sliding: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    heat_inner_w: float = math.nan
-    heat_outer_w: float = math.nan
-    heat_element_w: float = math.nan
-    heat_transition_w: float = math.nan
-    input_power_w: float = math.nan
-    kinetic_power_w: float = math.nan
-    separator_force_n: float = math.nan
-    rotor_friction_n: float = math.nan
-    locked: bool = False
-    residual_norm: float = math.nan
-    iterations: int = 0
-    open_contact: int = -1
-    state_vector: np.ndarray | None = None
-    ring_closure: str = ""
-    contact_gap_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    orbit_speed_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    def __post_init__(self):
+        if self.ring_closure not in RING_CLOSURES:
+            raise ValueError(f"ring_closure = {self.ring_closure!r}: allowed {', '.join(RING_CLOSURES)}")
 
-    @property
-    def heat_rate_w(self) -> float:
-        """Heat generated inside the bearing, W: traction x slip summed over all contacts, plus the spin energy lost
-        in transitions between ball positions (``heat_transition_w``, see :meth:`QuasiStaticSolver._package`)."""
-        return self.heat_inner_w + self.heat_outer_w + self.heat_element_w + self.heat_transition_w
-
-    @property
-    def balls_sliding(self) -> int:
-        return int(np.count_nonzero(self.ball_sliding))
-
-    @property
-    def ball_spin_rolling_ratio(self) -> np.ndarray:
-        """w_bj over the rolling spin Omega R / (2 r)."""
-        return self.ball_spin_rad_s / self._rolling_spin
-
-    @property
-    def energy_residual_w(self) -> float:
-        """Power in - d/dt(kinetic energy) - dissipation, W (zero on an exact solution)."""
-        return self.input_power_w - self.kinetic_power_w - self.heat_rate_w
-
-    _rolling_spin: float = 1.0
-
-
-class NoSolution(RuntimeError):
-    """Raised by :meth:`QuasiStaticSolver.solve_or_raise` when no quasi-static solution exists."""
-
-
-def _cyclic_coloring(count: int, reach: int) -> list[np.ndarray]:
-    """Groups of ball indices whose members are more than ``reach`` apart around the ring."""
-    colors = np.full(count, -1)
-    for j in range(count):
-        used = {colors[(j + d) % count] for d in range(-reach, reach + 1) if d}
-        c = 0
-        while c in used:
-            c += 1
-        colors[j] = c
-    return [np.flatnonzero(colors == c) for c in range(colors.max() + 1)]
-
+    def cache_key(self) -> list:
+        """JSON-serialisable values of every field (for cache keys)."""
+        return [[f.name, getattr(self, f.name)] for f in dataclasses.fields(self)]
 
 class QuasiStaticSolver:
     """Newton solver for eqs. 1-9 with an active set for the full-complement ring closure.
@@ -156,19 +93,22 @@ class QuasiStaticSolver:
     returned as a result.
     """
 
-    tolerance = 1e-10       # on the scaled residual (forces over mu W, torques over r mu W)
-    max_iterations = 60
+    #: Default tolerance on the scaled residual (:attr:`SolverOptions.tolerance`; an instance reads its options).
+    tolerance = SolverOptions.tolerance
 
-    #: Full complement: ``"clearance"`` (opt-in for now: the ring's real circumferential clearance, per-ball orbit
-    #: speeds, Hertz ball-ball contacts; see :meth:`_gap_fields`) or ``"rigid"`` (one cage speed, one open contact:
-    #: the ring closure min H = 0 of the paper's description).
-    ring_closure = "rigid"
-
-    def __init__(self, params: BearingParameters, load_table=None, ring_closure: str | None = None):
+    def __init__(self, params: BearingParameters, load_table=None, ring_closure: str | None = None,
+                 options: SolverOptions | None = None):
+        """``options`` (default :class:`SolverOptions`); ``ring_closure``, when given, replaces its ring closure.
+        ``tolerance``, ``max_iterations`` and ``analytic_jacobian`` are copied from the options into instance
+        attributes (tests tune them on an instance)."""
+        options = options if options is not None else SolverOptions()
         if ring_closure is not None:
-            if ring_closure not in RING_CLOSURES:
-                raise ValueError(f"ring_closure {ring_closure!r}: allowed one of {RING_CLOSURES}")
-            self.ring_closure = ring_closure
+            options = dataclasses.replace(options, ring_closure=ring_closure)
+        self.options = options
+        self.ring_closure = options.ring_closure
+        self.tolerance = options.tolerance
+        self.max_iterations = options.max_iterations
+        self.analytic_jacobian = options.analytic_jacobian
         self.params = p = params
         if load_table is None:
             load_table = load_distribution.load_table(params)
@@ -193,21 +133,14 @@ class QuasiStaticSolver:
         self.traction = race_traction(p)
         self.friction = element_friction(p)
         reach_w = 1 if self.sep else 2   # rows touched by a ball's spin: j-1..j+1 (full) or j..j+1 (separator)
-        self.omega_groups = _cyclic_coloring(n, reach_w)
-        self.force_groups = _cyclic_coloring(n, 1)
+        self.omega_groups = cyclic_coloring(n, reach_w)
+        self.force_groups = cyclic_coloring(n, 1)
         self.behind = np.roll(np.arange(n), 1)   # index of ball j - 1 (cyclic)
         self.ahead = np.roll(np.arange(n), -1)   # index of ball j + 1 (cyclic)
-        self.clearance = (not self.sep) and self.ring_closure == "clearance"
-        if self.clearance:
-            self.beta0 = 2 * math.asin(self.r / self.Rp)          # centre angle of two touching balls
-            self.ring_gap = 2 * math.pi - n * self.beta0          # total circumferential clearance, rad
-            if not self.ring_gap > 0:
-                raise ValueError(f"{n} balls of radius {self.r} m do not fit on the pitch circle")
-            self.k_bb = ball_ball_stiffness(p)
-            self.gap_scale = 1e-6 / self.Rp                       # scaled gap unknowns: 1 um at the pitch circle
-            self.gap_groups = _cyclic_coloring(n, 2)              # ball j's rows touch unknowns of balls j-1..j+1
-            self.ring_gap_fraction = 1.0                          # < 1 only inside the cold-start homotopy
-            self._rigid_solver = None
+        self.last_evaluation = None     # (x, state) of Newton's last converged evaluation (see ``newton``)
+        #: The ring closure strategy (:mod:`.closures`).
+        self.closure: RingClosure = closure_class(self.sep, self.ring_closure)(self)
+        self.clearance = self.closure.name == "clearance"
 
     # ---------------------------------------------------------------------------------------------------
     def inner_loads(self, force_n: float) -> np.ndarray:
@@ -220,10 +153,7 @@ class QuasiStaticSolver:
                     a_max=max(p.max_acceleration(force), 1e-9), wc=self.kappa * speed, locked=locked)
 
     # --- residual and Jacobian ---------------------------------------------------------------------------
-    #: False: Newton uses the colored finite-difference Jacobian (:meth:`jacobian_fd`) instead of the analytic one.
-    analytic_jacobian = True
-
-    def _race_unknowns(self, x, sc) -> tuple[float, float]:
+    def race_unknowns(self, x, sc) -> tuple[float, float]:
         """(race acceleration Omega_dot, rad/s^2; rotor friction drive mu W, N) from the unknown x[2N]: Omega_dot
         while the race slides on the rotor, the drive when it is locked to the rotor (Omega_dot = 0)."""
         v = float(x[2 * self.n])
@@ -231,7 +161,7 @@ class QuasiStaticSolver:
             return 0.0, v * sc["f"]
         return v * sc["a_max"], sc["f"]
 
-    def _kernel(self, x, speed, P_I, sc):
+    def kernel(self, x, speed, P_I, sc):
         """One evaluation of the contact quantities for scaled state ``x`` (the physics of eqs. 1-9).
 
         Returns a tuple of arrays and floats used by :meth:`_physics`, :meth:`_residual_from` and
@@ -242,7 +172,7 @@ class QuasiStaticSolver:
         r, Rp = self.r, self.Rp
         w = x[:n] * sc["w_roll"]
         H = x[n:2 * n] * sc["f"]
-        acc, drive = self._race_unknowns(x, sc)
+        acc, drive = self.race_unknowns(x, sc)
         wc = float(x[2 * n + 1]) * sc["wc"]
         rw = r * w
         r_wwc = r * (w + wc)
@@ -273,21 +203,21 @@ class QuasiStaticSolver:
         w_back = w[self.behind]
         return (w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back)
 
-    def _traction_of(self, k):
+    def traction_of(self, k):
         """Race tractions (2, N) from the kernel tuple."""
         mu = self.traction.coefficient(k[12], k[13])
         return k[11] * mu
 
     def _physics(self, x, speed, force, P_I, sc):
         """All contact quantities for scaled state ``x``; returns a dict of per-ball arrays and globals."""
-        k = self._kernel(x, speed, P_I, sc)
+        k = self.kernel(x, speed, P_I, sc)
         w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back = k
-        T = self._traction_of(k)
+        T = self.traction_of(k)
         w_dot = acc * w / speed + wc * (w - w_back) / self.alpha
         return dict(w=w, H=H, acc=acc, drive=drive, wc=wc, wc_dot=acc * wc / speed, v_el=v_el, F=F, P_O=load[1],
                     dv_I=slip[0], u_I=rolling[0], dv_O=slip[1], u_O=rolling[1], T_I=T[0], T_O=T[1], w_dot=w_dot)
 
-    def _residual_from(self, k, T, speed, sc, open_contact):
+    def residual_from(self, k, T, speed, sc, open_contact):
         """Scaled residual [spin (N), orbit (N), race, closure] from the kernel tuple and the tractions."""
         n = self.n
         w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back = k
@@ -340,37 +270,21 @@ class QuasiStaticSolver:
         return race, closure
 
     def residual(self, x, speed, force, P_I, sc, open_contact):
-        if self.clearance:
-            return self._gap_residual(x, speed, P_I, sc)
-        k = self._kernel(x, speed, P_I, sc)
-        return self._residual_from(k, self._traction_of(k), speed, sc, open_contact)
+        """Scaled residual of eqs. 1-9 and the ring closure's equation at scaled state ``x``."""
+        return self.closure.residual(x, speed, P_I, sc, open_contact)
 
-    def _evaluate(self, x, speed, P_I, sc, open_contact):
-        """(scaled residual, kernel tuple): the tuple lets :meth:`_jacobian_at` build J without re-evaluating."""
-        if self.clearance:
-            res, q = self._gap_residual(x, speed, P_I, sc, with_fields=True)
-            return res, (x, P_I, q)
-        k = self._kernel(x, speed, P_I, sc)
-        return self._residual_from(k, self._traction_of(k), speed, sc, open_contact), k
-
-    def _jacobian_at(self, k, speed, sc, open_contact):
-        if self.clearance:
-            if self.analytic_jacobian:
-                return self._gap_jacobian_from(k[2], speed, sc)
-            return self._gap_jacobian_fd(k[0], speed, k[1], sc)
-        mu, d_slip, d_rolling = self.traction.derivatives(k[12], k[13])
-        return self._jacobian_from(k, mu, d_slip, d_rolling, speed, sc, open_contact)
+    def _gap_residual(self, x, speed, P_I, sc, with_traction=False, with_fields=False):
+        """The clearance closure's residual (:meth:`.closures.ClearanceRing.gap_residual`)."""
+        return self.closure.gap_residual(x, speed, P_I, sc, with_traction=with_traction, with_fields=with_fields)
 
     def jacobian(self, x, speed, force, P_I, sc, open_contact, base=None):
         """Analytic Jacobian d residual / d x of the scaled residual (``base`` is accepted and ignored).
 
         At the kinks of the laws (Coulomb caps, the rolling-speed floor, ``max(P_O, 0)``, ``|H|``) it is the
         derivative of the active branch; at ``H_j = 0`` exactly (separator) the right derivative. (Clearance
-        closure: :meth:`_gap_jacobian_from`, same conventions.)
+        closure: :meth:`.closures.ClearanceRing.jacobian_from`, same conventions.)
         """
-        if self.clearance:
-            return self._gap_jacobian_from(self._gap_fields(x, speed, P_I, sc), speed, sc)
-        return self._jacobian_at(self._kernel(x, speed, P_I, sc), speed, sc, open_contact)
+        return self.closure.jacobian(x, speed, P_I, sc, open_contact)
 
     # --- analytic Jacobian ---------------------------------------------------------------------------------
     # Ball j's spin and orbit rows depend on balls j-1, j, j+1 (cyclic) and on the two global unknowns; the race
@@ -385,7 +299,7 @@ class QuasiStaticSolver:
     # (feature, constant[, dynamic scalar]). The spin rows are the torque balance divided by r.
     _DYNAMIC = ("acc/speed", "wc/alpha", "1/speed", "wc", "wc/speed")   # "1/speed", "wc/speed": 0 when locked
 
-    def _jacobian_tables(self):
+    def jacobian_tables(self):
         tables = getattr(self, "_jac_tables", None)
         if tables is not None:
             return tables
@@ -465,7 +379,7 @@ class QuasiStaticSolver:
         cache = getattr(self, "_coef_cache", None)
         if cache is not None and cache[0] == key:
             return cache[1]
-        K, Q, coefficients, _, blocks = self._jacobian_tables()
+        K, Q, coefficients, _, blocks = self.jacobian_tables()
         f = sc["f"]
         row_scale = (1.0 / f, 1.0 / f, 1.0 / f, 1.0 / (self.Rp * f))
         col_scale = (sc["w_roll"], f, f if sc["locked"] else sc["a_max"], sc["wc"])
@@ -474,7 +388,7 @@ class QuasiStaticSolver:
         self._coef_cache = (key, scaled)
         return scaled
 
-    def _jacobian_from(self, k, mu, d_slip, d_rolling, speed, sc, open_contact):
+    def jacobian_from(self, k, mu, d_slip, d_rolling, speed, sc, open_contact):
         """Analytic Jacobian of the scaled residual from one kernel evaluation (see the module docstring).
 
         Generalized derivative at kinks: the branch active at the point (``max(P_O, 0)``: the slope where
@@ -483,7 +397,7 @@ class QuasiStaticSolver:
         n = self.n
         m = 2 * n + 2
         w, H, acc, drive, wc, v_el, f, F, F_back, H_back, P_O_raw, load, slip, rolling, w_back = k
-        K, Q, _, index, _ = self._jacobian_tables()
+        K, Q, _, index, _ = self.jacobian_tables()
         Rp = self.Rp
         locked = sc["locked"]
         feat = np.empty((Q, n))
@@ -493,11 +407,11 @@ class QuasiStaticSolver:
         # race tractions at fixed normal load: d T / d w_j (rows 3, 4) and d T / d w_c (rows 5, 6), inner/outer
         # d dv_I/dw = -r, d dv_O/dw = r, d u/dw = r/2;  d dv/dw_c = -Rp, d u_I/dw_c = (r - R)/2, d u_O/dw_c = (R + 3r)/2
         if isinstance(d_rolling, float) and d_rolling == 0.0:
-            np.multiply(load, self._slip_sign_r() * d_slip, out=feat[3:5])
+            np.multiply(load, self.slip_sign_r() * d_slip, out=feat[3:5])
             np.multiply(load, -Rp * d_slip, out=feat[5:7])
         else:
-            np.multiply(load, self._slip_sign_r() * d_slip + (0.5 * self.r) * d_rolling, out=feat[3:5])
-            np.multiply(load, self._rolling_wc() * d_rolling - Rp * d_slip, out=feat[5:7])
+            np.multiply(load, self.slip_sign_r() * d_slip + (0.5 * self.r) * d_rolling, out=feat[3:5])
+            np.multiply(load, self.rolling_wc() * d_rolling - Rp * d_slip, out=feat[5:7])
         _, f_slope = self.friction.derivatives(v_el)
         am = feat[11]
         np.multiply(mu[1], P_O_raw > 0.0, out=am)      # d T_O / d P_O on the active branch of max(P_O, 0)
@@ -543,12 +457,8 @@ class QuasiStaticSolver:
         if tables is None:
             n = self.n
             m = 2 * n + 2
-            if self.clearance:
-                kl, ku = 3, 3
-                index = self._gap_tables()
-            else:
-                kl, ku = 3, 2
-                index = self._jacobian_tables()[3]
+            kl, ku = self.closure.band
+            index = self.closure.band_index()
             interior = np.array([j + t * n for j in range(n - 1) for t in (0, 1)])
             border = np.array([n - 1, 2 * n - 1, 2 * n, 2 * n + 1])
             size = interior.size
@@ -605,14 +515,14 @@ class QuasiStaticSolver:
                     return dx
         return np.linalg.solve(J, rhs)
 
-    def _slip_sign_r(self):
+    def slip_sign_r(self):
         """(2, 1): d slip / d w_j for the inner (-r) and outer (+r) contacts."""
         c = getattr(self, "_slip_sign_cache", None)
         if c is None:
             c = self._slip_sign_cache = np.array([[-self.r], [self.r]])
         return c
 
-    def _rolling_wc(self):
+    def rolling_wc(self):
         """(2, 1): d rolling / d w_c for the inner and outer contacts."""
         c = getattr(self, "_rolling_wc_cache", None)
         if c is None:
@@ -620,12 +530,13 @@ class QuasiStaticSolver:
         return c
 
     def jacobian_fd(self, x, speed, force, P_I, sc, open_contact, base=None):
-        """Finite-difference Jacobian using the cyclic-banded structure (column groups evaluated together).
+        """Finite-difference Jacobian using the cyclic-banded structure (column groups evaluated together): the
+        reference for :meth:`jacobian` (forward differences, step 1e-7 on the scaled state)."""
+        return self.closure.jacobian_fd(x, speed, force, P_I, sc, open_contact, base)
 
-        The reference for :meth:`jacobian` (forward differences, step 1e-7 on the scaled state; its band rows
-        come from the dict-based :meth:`_local_residuals`, an independent spelling of the residual)."""
-        if self.clearance:
-            return self._gap_jacobian_fd(x, speed, P_I, sc)
+    def kernel_jacobian_fd(self, x, speed, force, P_I, sc, open_contact, base=None):
+        """:meth:`jacobian_fd` of the rigid-ring and separator closures; its band rows come from the dict-based
+        :meth:`_local_residuals`, an independent spelling of the residual."""
         n = self.n
         m = 2 * n + 2
         J = np.zeros((m, m))
@@ -671,19 +582,17 @@ class QuasiStaticSolver:
             J[:, col] = (self.residual(xp, speed, force, P_I, sc, open_contact) - r0) / h
         return J
 
-    def _newton(self, x, speed, force, P_I, sc, open_contact):
+    def newton(self, x, speed, force, P_I, sc, open_contact):
         """Damped Newton; returns (x, residual max-norm, iterations)."""
-        res, state = self._evaluate(x, speed, P_I, sc, open_contact)
+        evaluate = self.closure.evaluate
+        res, state = evaluate(x, speed, P_I, sc, open_contact)
         norm = float(np.abs(res).max())
         it = 0
         for it in range(1, self.max_iterations + 1):
             if norm < self.tolerance:
-                self._last_evaluation = (x, state)
+                self.last_evaluation = (x, state)
                 return x, norm, it - 1
-            if self.analytic_jacobian or self.clearance:
-                J = self._jacobian_at(state, speed, sc, open_contact)   # (clearance: FD when not analytic)
-            else:
-                J = self.jacobian_fd(x, speed, force, P_I, sc, open_contact, base=res)
+            J = self.closure.newton_jacobian(state, x, res, speed, force, P_I, sc, open_contact)
             try:
                 dx = self._solve_linear(J, -res)
             except np.linalg.LinAlgError:
@@ -695,7 +604,7 @@ class QuasiStaticSolver:
             accepted = False
             for _ in range(12):
                 xt = x + t * dx
-                rt, st = self._evaluate(xt, speed, P_I, sc, open_contact)
+                rt, st = evaluate(xt, speed, P_I, sc, open_contact)
                 mt = float(rt @ rt)
                 if math.isfinite(mt) and mt <= (1 - 1e-4 * t) * merit:
                     accepted = True
@@ -708,362 +617,6 @@ class QuasiStaticSolver:
             x, res, state = xt, rt, st
             norm = float(np.abs(res).max())
         return x, norm, it
-
-    # --- full complement with the ring's clearance ("clearance" closure) ----------------------------------------
-    # State x: [w_j / w_roll (N), gamma_j / gap_scale (N), Omega_dot / a_max (or drive / (mu W) when locked),
-    # w_p / (kappa Omega)]. gamma_j = beta_j - beta0 is the gap (> 0) or, negative, the compression of contact j
-    # (between ball j and ball j + 1) as the angle between their centres beyond beta0 = 2 asin(r / Rp); the gaps add
-    # up to the ring's clearance 2 pi - N beta0 (0.41 mm at the pitch circle for A and B). Steady pattern relative
-    # to the load: one ball pass later, ball j is where ball j + 1 is now, so its orbit speed over the pass is
-    # o_j = w_p beta_j / alpha (w_p, the pattern speed, is the mean orbit speed), and the pair (j, j + 1) reaches the
-    # state of contact j + 1: its Hertz force over the pass is taken at that end, H_j = K_bb delta(gamma_(j+1))^1.5
-    # (a contact that opens during the pass pushes no more). Orbit accelerations follow the pattern like the spins
-    # (eq. 7): o_j_dot = Omega_dot o_j / Omega + w_p (o_j - o_(j-1)) / alpha. Balls the tractions pin near the
-    # rolling orbit speed then run ahead of the braked chain and open gaps; in the rigid closure they are pressed
-    # into it and rub at the ball-ball contacts.
-    def _gap_fields(self, x, speed, P_I, sc):
-        n, r, Rp, R = self.n, self.r, self.Rp, self.R
-        w = x[:n] * sc["w_roll"]
-        gam = x[n:2 * n] * self.gap_scale
-        acc, drive = self._race_unknowns(x, sc)
-        wp = float(x[2 * n + 1]) * sc["wc"]
-        beta = gam + self.beta0
-        half = 0.5 * beta
-        ch, sh = np.cos(half), np.sin(half)
-        delta = sh * (-2 * Rp)
-        delta += 2 * r
-        H = np.maximum(delta, 0.0)
-        H *= np.sqrt(H)
-        H *= self.k_bb
-        H = H[self.ahead]
-        o = beta * (wp / self.alpha)
-        o_next = o[self.ahead]
-        v = r * (w + w[self.ahead]) + Rp * sh * (o + o_next)
-        F = H * self.friction.coefficient(v)
-        b = self.behind
-        sH, cF, cH, sF = sh * H, ch * F, ch * H, sh * F
-        radial = (sH + cF)[b] + (sH - cF)
-        tang = (cH - sF)[b] - (cH + sF)
-        P_O_raw = P_I + (self.mb * Rp) * (o * o) + radial
-        P_O = np.maximum(P_O_raw, 0.0)
-        slip = np.empty((2, n))
-        rw, Rpo = r * w, Rp * o
-        np.subtract(speed * R - Rpo, rw, out=slip[0])
-        np.subtract(rw, Rpo, out=slip[1])
-        rolling = np.empty((2, n))
-        rwo = rw + r * o
-        np.add((speed - o) * R, rwo, out=rolling[0])
-        np.add((R + 2 * r) * o, rwo, out=rolling[1])
-        rolling *= 0.5
-        mu = self.traction.coefficient(slip, rolling)
-        T_I, T_O = P_I * mu[0], P_O * mu[1]
-        w_dot = acc * w / speed + wp * (w - w[b]) / self.alpha
-        o_dot = acc * o / speed + wp * (o - o[b]) / self.alpha
-        return dict(w=w, gam=gam, acc=acc, drive=drive, wp=wp, ch=ch, sh=sh, beta=beta, delta=delta, H=H, o=o,
-                    o_next=o_next, v_el=v, F=F, tang=tang, P_O=P_O, P_O_raw=P_O_raw,
-                    slip=slip, rolling=rolling, dv_I=slip[0], dv_O=slip[1], u_I=rolling[0], u_O=rolling[1], T_I=T_I,
-                    T_O=T_O, P_I=P_I, w_dot=w_dot, o_dot=o_dot)
-
-    def _gap_residual(self, x, speed, P_I, sc, with_traction=False, with_fields=False):
-        n = self.n
-        q = self._gap_fields(x, speed, P_I, sc)
-        inv_f = 1.0 / sc["f"]
-        r = self.r
-        F = q["F"]
-        res = np.empty(2 * n + 2)
-        res[:n] = (self.Ib / r * q["w_dot"] - (q["T_I"] - q["T_O"]) + (F[self.behind] + F)) * inv_f
-        res[n:2 * n] = (self.mb * self.Rp * q["o_dot"] - (q["T_I"] + q["T_O"] + q["tang"])) * inv_f
-        res[2 * n] = (self.II * q["acc"] - self.Rb * q["drive"] + self.R * float(np.sum(q["T_I"]))) / (self.R * sc["f"])
-        res[2 * n + 1] = (float(np.sum(q["gam"])) - self.ring_gap_fraction * self.ring_gap) / self.gap_scale / n
-        if with_fields:
-            return res, q
-        return (res, q["T_I"]) if with_traction else res
-
-    def _gap_jacobian_fd(self, x, speed, P_I, sc, base=None):
-        """Colored forward-difference Jacobian of :meth:`_gap_residual` (ball j's rows depend on the unknowns of
-        balls j-1..j+1 and on the two globals)."""
-        n = self.n
-        m = 2 * n + 2
-        r0, T0 = self._gap_residual(x, speed, P_I, sc, with_traction=True)
-        J = np.zeros((m, m))
-        h = 1e-7
-        race_scale = 1.0 / (h * sc["f"])        # race row: R sum T_I / (R f); T_I of ball k depends on ball k only
-        for block in (0, 1):
-            for group in self.gap_groups:
-                xp = x.copy()
-                xp[block * n + group] += h
-                rp, Tp = self._gap_residual(xp, speed, P_I, sc, with_traction=True)
-                d = (rp - r0) / h
-                for shift in (-1, 0, 1):
-                    rows = (group + shift) % n
-                    J[rows, block * n + group] = d[rows]
-                    J[n + rows, block * n + group] = d[n + rows]
-                J[2 * n, block * n + group] = (Tp[group] - T0[group]) * race_scale
-        J[2 * n + 1, n:2 * n] = 1.0 / n
-        for col in (2 * n, 2 * n + 1):
-            xp = x.copy()
-            xp[col] += h
-            J[:, col] = (self._gap_residual(xp, speed, P_I, sc) - r0) / h
-        return J
-
-    def _gap_tables(self):
-        """Flat indices of J for :meth:`_gap_jacobian_from`: for ball j, the spin (row j) and orbit (row N + j) rows
-        against the columns w_(j-1), w_j, w_(j+1), gamma_(j-1), gamma_j, gamma_(j+1), x[2N], x[2N+1]; then the race
-        row against w_j and gamma_j."""
-        tables = getattr(self, "_gap_table_cache", None)
-        if tables is None:
-            n = self.n
-            m = 2 * n + 2
-            j = np.arange(n)
-            cols = [(j - 1) % n, j, (j + 1) % n, n + (j - 1) % n, n + j, n + (j + 1) % n,
-                    np.full(n, 2 * n), np.full(n, 2 * n + 1)]
-            index = [row * m + c for row in (j, n + j) for c in cols]
-            index += [2 * n * m + j, 2 * n * m + n + j]
-            index = np.concatenate(index)
-            if len(np.unique(index)) != index.size:
-                raise ValueError("ball count too small for the banded Jacobian layout")
-            tables = self._gap_table_cache = index
-        return tables
-
-    def _gap_jacobian_from(self, q, speed, sc):
-        """Analytic Jacobian of :meth:`_gap_residual` from one :meth:`_gap_fields` evaluation.
-
-        Ball j's rows depend on its own unknowns, on those of the contacts j - 1 (balls j - 1, j) and j (balls j,
-        j + 1) and on the two globals. At the kinks of the laws the derivative of the branch active at the point
-        (as in :meth:`_jacobian_from`); ``max(delta, 0)^1.5`` and its slope are continuous at delta = 0.
-
-        A contact's quantities are differentiated in its five unknowns (w_c, w_(c+1), gamma_c, gamma_(c+1), w_p);
-        ball j collects those of its rear contact j - 1 and front contact j into its seven columns (w_(j-1), w_j,
-        w_(j+1), gamma_(j-1), gamma_j, gamma_(j+1), w_p).
-        """
-        n = self.n
-        m = 2 * n + 2
-        r, Rp, R, alpha = self.r, self.Rp, self.R, self.alpha
-        b = self.behind
-        w, o, wp, acc = q["w"], q["o"], q["wp"], q["acc"]
-        ch, sh, beta, H, F = q["ch"], q["sh"], q["beta"], q["H"], q["F"]
-        locked = sc["locked"]
-        og = wp / alpha                                                               # d o_j / d gamma_j
-        op = beta / alpha                                                             # d o_j / d w_p
-        # contact j (balls j, j + 1): H_j = K delta(gamma_(j+1))^1.5, v_j, F_j = H_j f(v_j)
-        hp = (-1.5 * self.k_bb * Rp) * np.sqrt(np.maximum(q["delta"], 0.0)) * ch     # d Hraw_j / d gamma_j
-        Hg1 = hp[self.ahead]                                                          # d H_j / d gamma_(j+1)
-        fc, fcp = self.friction.derivatives(q["v_el"])
-        Rsh = Rp * sh
-        dF = np.empty((5, n))
-        dF[0] = r
-        dF[1] = r
-        np.multiply(0.5 * Rp * ch, o + q["o_next"], out=dF[2])
-        dF[2] += Rsh * og
-        dF[3] = Rsh * og
-        np.multiply(Rsh, op + op[self.ahead], out=dF[4])
-        dF *= H * fcp
-        dF[3] += fc * Hg1
-        # ball j: radial (P_O) and tangential force of its contacts, rear (index b) and front parts
-        half_h, half_f = 0.5 * H, 0.5 * F
-        rad_f = -ch * dF
-        rad_f[2] += half_h * ch + half_f * sh
-        rad_f[3] += sh * Hg1
-        tan_f = -sh * dF
-        tan_f[2] += half_h * sh - half_f * ch
-        tan_f[3] -= ch * Hg1
-        rear = np.empty((3, 5, n))             # radial, tangential, friction sum of ball j from contact j - 1
-        dF_b = dF[:, b]
-        np.multiply(ch[b], dF_b, out=rear[0])
-        rear[0, 2] += (half_h * ch - half_f * sh)[b]
-        rear[0, 3] += (sh * Hg1)[b]
-        np.multiply(-sh[b], dF_b, out=rear[1])
-        rear[1, 2] -= (half_h * sh + half_f * ch)[b]
-        rear[1, 3] += (ch * Hg1)[b]
-        rear[2] = dF_b
-        # race tractions: own ball's w_j and o_j, and T_O through P_O (active branch of max(P_O, 0))
-        mu, d_slip, d_rolling = self.traction.derivatives(q["slip"], q["rolling"])
-        load = np.stack((q["P_I"], q["P_O"]))
-        Tw = load * (self._slip_sign_r() * d_slip + (0.5 * r) * d_rolling)
-        To = load * (self._rolling_wc() * d_rolling - Rp * d_slip)
-        amu = mu[1] * (q["P_O_raw"] > 0.0)
-        # (spin, orbit) x 7 columns; spin = Ib/r w_dot - T_I + T_O + F_(j-1) + F_j, orbit = m Rp o_dot - T_I - T_O -
-        # tang, with T_O = local + amu d radial
-        D = np.zeros((2, 7, n))
-        back = (0, 1, 3, 4, 6)
-        front = (1, 2, 4, 5, 6)
-        D[0, back] = rear[2] + amu * rear[0]
-        D[0, front] += dF + amu * rad_f
-        D[1, back] = -(rear[1] + amu * rear[0])
-        D[1, front] -= tan_f + amu * rad_f
-        ib_r, mr = self.Ib / r, self.mb * Rp
-        a_s = acc / speed
-        wpa = wp / alpha
-        to_local = To[1] + amu * (2 * self.mb * Rp) * o                               # d T_O / d o_j
-        # spin
-        D[0, 0] -= ib_r * wpa
-        D[0, 1] += (ib_r * (a_s + wpa)) - Tw[0] + Tw[1]
-        D[0, 4] += (to_local - To[0]) * og
-        D[0, 6] += ib_r * (w - w[b]) / alpha + (to_local - To[0]) * op
-        # orbit
-        D[1, 1] -= Tw[0] + Tw[1]
-        D[1, 3] -= mr * wpa * og
-        D[1, 4] += mr * (a_s + wpa) * og - (To[0] + to_local) * og
-        D[1, 6] += mr * (a_s * op + (o - o[b]) / alpha + wpa * (op - op[b])) - (To[0] + to_local) * op
-        inv_f = 1.0 / sc["f"]
-        sw, sg, spc = sc["w_roll"] * inv_f, self.gap_scale * inv_f, sc["wc"] * inv_f
-        D[:, :3] *= sw
-        D[:, 3:6] *= sg
-        D[:, 6] *= spc
-        V = np.empty((18, n))
-        V[0:6] = D[0, :6]
-        V[7] = D[0, 6]
-        V[8:14] = D[1, :6]
-        V[15] = D[1, 6]
-        if locked:
-            V[6] = 0.0
-            V[14] = 0.0
-        else:
-            sa = sc["a_max"] * inv_f / speed
-            np.multiply(w, ib_r * sa, out=V[6])
-            np.multiply(o, mr * sa, out=V[14])
-        np.multiply(Tw[0], sw, out=V[16])
-        np.multiply(To[0], og * sg, out=V[17])
-        J = np.zeros(m * m)
-        J[self._gap_tables()] = V.ravel()
-        J = J.reshape(m, m)
-        J[2 * n, 2 * n] = -self.Rb / R if locked else self.II / (R * sc["f"]) * sc["a_max"]
-        J[2 * n, 2 * n + 1] = float(np.dot(To[0], op)) * spc
-        J[2 * n + 1, n:2 * n] = 1.0 / n
-        return J
-
-    def _gap_from_rigid(self, solution: QuasiStaticSolution, sc, fraction: float) -> np.ndarray:
-        """Clearance-closure start from a rigid-ring solution: its spins, Hertz compressions from its forces and the
-        given fraction of the clearance (the rest stays closed) at its open contact."""
-        n = self.n
-        x = np.empty(2 * n + 2)
-        x[:n] = solution.ball_spin_rad_s / sc["w_roll"]
-        H = np.maximum(solution.element_force_n, 0.0)
-        delta = (H / self.k_bb) ** (2.0 / 3.0)
-        gam = 2 * np.arcsin((2 * self.r - delta) / (2 * self.Rp)) - self.beta0
-        gam = gam[self.behind]                  # H_j is taken at the end of the pass: compression of contact j + 1
-        k = (solution.open_contact if solution.open_contact >= 0 else int(np.argmin(H)))
-        k = (k + 1) % n
-        gam[k] += fraction * self.ring_gap - float(np.sum(gam))
-        x[n:2 * n] = gam / self.gap_scale
-        x[2 * n] = (solution.rotor_friction_n / sc["f"]) if sc["locked"] else (
-            solution.race_acceleration_rad_s2 / sc["a_max"])
-        x[2 * n + 1] = solution.cage_speed_rad_s / sc["wc"]
-        return x
-
-    def _solve_clearance(self, speed, force, guess, P_I, sc, locked, fresh_starts, inner_loads_n):
-        total = 0
-        best = math.inf
-        start = None
-        if isinstance(guess, QuasiStaticSolution) and guess.converged and guess.state_vector is not None \
-                and guess.ring_closure == "clearance":
-            start = self._rescale(guess, sc)
-        elif isinstance(guess, np.ndarray):
-            start = guess.copy()
-        if start is not None:
-            x, norm, its = self._newton(start, speed, force, P_I, sc, -1)
-            total += its
-            if norm < self.tolerance:
-                return self._package_gap(x, speed, force, P_I, sc, norm, total)
-            best = norm
-            if not fresh_starts:
-                return self._failed(speed, force, total, best)
-        # cold start: the rigid ring's solution, then the clearance opened in steps
-        if self._rigid_solver is None:
-            self._rigid_solver = QuasiStaticSolver(self.params, load_table=self.load_table, ring_closure="rigid")
-            self._rigid_solver.homotopy_factors = self.homotopy_factors
-            self._rigid_solver.analytic_jacobian = self.analytic_jacobian
-        rigid = self._rigid_solver.solve(speed, force, inner_loads_n=inner_loads_n, locked=locked)
-        total += rigid.iterations
-        if not rigid.converged:
-            return self._failed(speed, force, total, min(best, rigid.residual_norm))
-        x, norm, its = self._open_clearance(self, self._gap_from_rigid(rigid, sc, CLEARANCE_STEPS[0]), speed, force,
-                                            P_I, sc)
-        total += its
-        if norm < self.tolerance:
-            return self._package_gap(x, speed, force, P_I, sc, norm, total)
-        if self.homotopy_factors:
-            # stiff dry creep: open the clearance with the regularisation widened, then narrow it back
-            smooth = self._smoothed(self.clearance_smoothing)
-            x, norm, its = self._open_clearance(smooth, self._gap_from_rigid(rigid, sc, CLEARANCE_STEPS[0]), speed,
-                                                force, P_I, sc)
-            total += its
-            if norm < smooth.tolerance:
-                found = self._homotopy(x, speed, force, inner_loads_n, locked, start=self.clearance_smoothing)
-                if found is not None:
-                    found.iterations += total
-                    return found
-        return self._failed(speed, force, total, min(best, norm))
-
-    #: Regularisation factor (see :meth:`_smoothed`) under which a cold start that fails opens the clearance.
-    clearance_smoothing = 10.0
-
-    @staticmethod
-    def _open_clearance(solver, x, speed, force, P_I, sc):
-        """Newton along CLEARANCE_STEPS (fractions of the ring's clearance) with ``solver``; (x, norm, iterations)."""
-        total = 0
-        norm = math.inf
-        try:
-            for fraction in CLEARANCE_STEPS:
-                solver.ring_gap_fraction = fraction
-                x, norm, its = solver._newton(x, speed, force, P_I, sc, -1)
-                total += its
-                if norm >= solver.tolerance:
-                    break
-        finally:
-            solver.ring_gap_fraction = 1.0
-        return x, norm, total
-
-    def _failed(self, speed, force, iterations, best):
-        return QuasiStaticSolution(
-            race_speed_rad_s=speed, contact_force_n=force, converged=False, iterations=iterations,
-            residual_norm=best, ring_closure=self.ring_closure if not self.sep else "",
-            reason="no quasi-static solution: Newton from every start ended with scaled residual "
-                   f"{best:.2e} > {self.tolerance:.0e} or with a negative ball-ball force")
-
-    def _package_gap(self, x, speed, force, P_I, sc, norm, iterations) -> QuasiStaticSolution:
-        last = getattr(self, "_last_evaluation", None)
-        if last is not None and last[0] is x and last[1][1] is P_I:
-            q = last[1][2]      # the fields of Newton's last (converged) evaluation
-        else:
-            q = self._gap_fields(x, speed, P_I, sc)
-        self._last_evaluation = None
-        p = self.params
-        w, o = q["w"], q["o"]
-        heat_inner = float(np.sum(q["T_I"] * q["dv_I"]))
-        heat_outer = float(np.sum(q["T_O"] * q["dv_O"]))
-        heat_el = float(np.sum(q["F"] * q["v_el"]))
-        input_power = q["drive"] * self.Rb * speed
-        kinetic = (self.II * speed * q["acc"] + (self.Ib * float(w @ w) + self.mb * self.Rp ** 2 * float(o @ o))
-                   * q["acc"] / speed)
-        # the pattern's backward differences take 1/2 I w_p/alpha sum (jump)^2 out of the spins and orbits (spin-ups,
-        # stops and the balls' catching up with the chain, too abrupt for the ball spacing), and the contact forces,
-        # taken at the end of each pass, do sum_j H_j cos(beta_j/2) Rp (o_j - o_(j+1)) on the ring: both booked as heat
-        jw = w - w[self.behind]
-        jo = o - o[self.behind]
-        transition = 0.5 * q["wp"] / self.alpha * (self.Ib * float(jw @ jw) + self.mb * self.Rp ** 2 * float(jo @ jo))
-        transition += self.Rp * float(np.sum(q["H"] * q["ch"] * (o - q["o_next"])))
-        rolling = np.maximum(np.abs(q["u_I"]), p.minimum_rolling_speed_m_s)
-        rolling_o = np.maximum(np.abs(q["u_O"]), p.minimum_rolling_speed_m_s)
-        loaded = P_I > 0
-        sliding = ((np.abs(q["dv_I"]) > GROSS_SLIP_RATIO * rolling) & loaded) | (
-            (np.abs(q["dv_O"]) > GROSS_SLIP_RATIO * rolling_o) & (q["P_O"] > 0))
-        gaps = q["gam"]
-        solution = QuasiStaticSolution(
-            race_speed_rad_s=speed, contact_force_n=force, converged=True, reason="converged",
-            race_acceleration_rad_s2=q["acc"], normalized_acceleration=q["acc"] / p.max_acceleration(force),
-            cage_speed_rad_s=q["wp"], theta_rad=self.theta.copy(), ball_spin_rad_s=w,
-            element_force_n=q["H"], inner_load_n=P_I.copy(), outer_load_n=q["P_O"], inner_traction_n=q["T_I"],
-            outer_traction_n=q["T_O"], element_friction_n=q["F"], inner_slip_m_s=q["dv_I"],
-            outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=q["dv_I"] / rolling,
-            outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
-            heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=transition,
-            input_power_w=input_power, kinetic_power_w=kinetic, separator_force_n=0.0, rotor_friction_n=q["drive"],
-            locked=sc["locked"], residual_norm=norm, iterations=iterations,
-            open_contact=int(np.argmax(gaps[self.ahead])), state_vector=x.copy(), ring_closure="clearance",
-            contact_gap_rad=gaps.copy(), orbit_speed_rad_s=o.copy())
-        solution._rolling_spin = sc["w_roll"]
-        return solution
 
     # ---------------------------------------------------------------------------------------------------
     def initial_guesses(self, speed, force, P_I, sc):
@@ -1101,36 +654,7 @@ class QuasiStaticSolver:
             raise ValueError(f"contact force {force!r} N: allowed > 0 N")
         P_I = self.inner_loads(force) if inner_loads_n is None else np.asarray(inner_loads_n, float)
         sc = self._scales(speed, force, locked)
-        if self.clearance:
-            return self._solve_clearance(speed, force, guess, P_I, sc, locked, fresh_starts, inner_loads_n)
-        starts = []
-        if isinstance(guess, QuasiStaticSolution) and guess.converged and guess.state_vector is not None \
-                and guess.ring_closure != "clearance":
-            starts.append((self._rescale(guess, sc), guess.open_contact))
-        elif isinstance(guess, np.ndarray):
-            starts.append((guess.copy(), -1))
-        if fresh_starts or not starts:
-            starts += [(g, -1) for g in self.initial_guesses(speed, force, P_I, sc)]
-        best = None
-        total_iterations = 0
-        for x0, open_contact in starts:
-            x, norm, its, open_contact = self._solve_from(x0, speed, force, P_I, sc, open_contact)
-            total_iterations += its
-            if norm < self.tolerance and self._valid(x, sc):
-                return self._package(x, speed, force, P_I, sc, open_contact, norm, total_iterations)
-            if best is None or norm < best:
-                best = norm
-        if fresh_starts and self.homotopy_factors and not isinstance(guess, QuasiStaticSolution):
-            for x0 in self.initial_guesses(speed, force, P_I, sc)[:2]:
-                found = self._homotopy(x0, speed, force, inner_loads_n, locked)
-                if found is not None:
-                    found.iterations += total_iterations
-                    return found
-        return QuasiStaticSolution(
-            race_speed_rad_s=speed, contact_force_n=force, converged=False, iterations=total_iterations,
-            residual_norm=best if best is not None else math.nan,
-            reason="no quasi-static solution: Newton from every start ended with scaled residual "
-                   f"{best:.2e} > {self.tolerance:.0e} or with a negative ball-ball force")
+        return self.closure.solve(speed, force, guess, P_I, sc, locked, fresh_starts, inner_loads_n)
 
     #: Regularisation homotopy for cold starts: the micro-slip band of ball-ball / pocket friction and the linear
     #: region of the ball-race traction are widened by a factor (up to ``homotopy_start``), solved there, and the
@@ -1139,29 +663,29 @@ class QuasiStaticSolver:
     homotopy_start = 1000.0
     homotopy_factors = True
 
-    def _smoothed(self, factor: float) -> "QuasiStaticSolver":
+    def smoothed(self, factor: float) -> "QuasiStaticSolver":
         p = self.params
         changes = {"sliding_reference_speed_m_s": min(p.sliding_reference_speed_m_s * factor, 100.0)}
         if p.traction_model == "dry":
             changes["creep_coefficient"] = p.creep_coefficient / factor
         else:
             changes["ehl_slip_speed_m_s"] = min(p.ehl_slip_speed_m_s * factor, 100.0)
-        solver = QuasiStaticSolver(p.replace(**changes), load_table=self.load_table, ring_closure=self.ring_closure)
+        solver = QuasiStaticSolver(p.replace(**changes), load_table=self.load_table, options=self.options)
         solver.homotopy_factors = False
         return solver
 
-    def _homotopy(self, x0, speed, force, inner_loads_n, locked, start: float | None = None):
+    def homotopy(self, x0, speed, force, inner_loads_n, locked, start: float | None = None):
         """Solve with the regularisation widened by ``start`` (default ``homotopy_start``) from ``x0`` (a state
         vector or a neighbouring solution), then narrow it back to the real parameters; None if that fails."""
         level = math.log10(start or self.homotopy_start)
-        current = self._smoothed(10 ** level).solve(speed, force, guess=x0, inner_loads_n=inner_loads_n,
+        current = self.smoothed(10 ** level).solve(speed, force, guess=x0, inner_loads_n=inner_loads_n,
                                                      locked=locked, fresh_starts=False)
         if not current.converged:
             return None
         step = 0.5
         while level > 0.0:
             trial_level = max(level - step, 0.0)
-            solver = self if trial_level == 0.0 else self._smoothed(10 ** trial_level)
+            solver = self if trial_level == 0.0 else self.smoothed(10 ** trial_level)
             trial = solver.solve(speed, force, guess=current, inner_loads_n=inner_loads_n, locked=locked,
                                  fresh_starts=False)
             if trial.converged:
@@ -1178,13 +702,13 @@ class QuasiStaticSolver:
         """Continue the branch of ``neighbour`` to (speed, force) through the regularisation homotopy (for
         continuation stalled at a kink of the friction laws). Returns an unconverged solution if that fails."""
         for start in (3.0, 10.0, 100.0):
-            found = self._homotopy(neighbour, float(speed_rad_s), float(force_n), None, locked, start=start)
+            found = self.homotopy(neighbour, float(speed_rad_s), float(force_n), None, locked, start=start)
             if found is not None:
                 return found
         return QuasiStaticSolution(float(speed_rad_s), float(force_n), False,
                                    "no quasi-static solution found along the branch")
 
-    def _rescale(self, solution: QuasiStaticSolution, sc) -> np.ndarray:
+    def rescale(self, solution: QuasiStaticSolution, sc) -> np.ndarray:
         """Start vector from a neighbouring solution: its scaled state (spins over the rolling spin, forces over
         mu W, ...) is nearly speed- and force-invariant, so it is reused as it is."""
         if solution.locked == sc["locked"]:
@@ -1192,47 +716,13 @@ class QuasiStaticSolver:
         n = self.n
         x = np.empty(2 * n + 2)
         x[:n] = solution.ball_spin_rad_s / sc["w_roll"]
-        x[n:2 * n] = (solution.contact_gap_rad / self.gap_scale) if self.clearance else (
-            solution.element_force_n / sc["f"])
+        x[n:2 * n] = self.closure.rescale_elements(solution, sc)
         x[2 * n] = (solution.rotor_friction_n / sc["f"]) if sc["locked"] else (
             solution.race_acceleration_rad_s2 / sc["a_max"])
         x[2 * n + 1] = solution.cage_speed_rad_s / sc["wc"]
         return x
 
-    def _solve_from(self, x, speed, force, P_I, sc, open_contact):
-        """Newton, then (full complement) move the open contact to the most negative H and repeat."""
-        n = self.n
-        total = 0
-        if self.sep:
-            x, norm, its = self._newton(x, speed, force, P_I, sc, 0)
-            return x, norm, its, -1
-        if open_contact < 0:
-            open_contact = int(np.argmin(x[n:2 * n])) if np.any(x[n:2 * n] != 0) else n // 2
-        tried = set()
-        for _ in range(n):
-            tried.add(open_contact)
-            H = x[n:2 * n].copy()
-            x = x.copy()
-            x[n:2 * n] = H - H[open_contact]       # shift the ring constant so the open contact starts at zero
-            x, norm, its = self._newton(x, speed, force, P_I, sc, open_contact)
-            total += its
-            if norm >= self.tolerance:
-                return x, norm, total, open_contact
-            H = x[n:2 * n]
-            worst = int(np.argmin(H))
-            if H[worst] >= -1e-9:
-                return x, norm, total, open_contact
-            if worst in tried:
-                return x, math.inf, total, open_contact
-            open_contact = worst
-        return x, math.inf, total, open_contact
-
-    def _valid(self, x, sc) -> bool:
-        if self.sep:
-            return True
-        return bool(np.min(x[self.n:2 * self.n]) >= -1e-9)
-
-    def _package(self, x, speed, force, P_I, sc, open_contact, norm, iterations) -> QuasiStaticSolution:
+    def package(self, x, speed, force, P_I, sc, open_contact, norm, iterations) -> QuasiStaticSolution:
         q = self._physics(x, speed, force, P_I, sc)
         p = self.params
         heat_inner = float(np.sum(q["T_I"] * q["dv_I"]))
@@ -1268,6 +758,6 @@ class QuasiStaticSolver:
             outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
             heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=heat_transition, input_power_w=input_power, kinetic_power_w=kinetic,
             separator_force_n=separator_force, rotor_friction_n=q["drive"], locked=sc["locked"], residual_norm=norm, iterations=iterations,
-            open_contact=open_contact, state_vector=x.copy(), ring_closure="" if self.sep else "rigid")
+            open_contact=open_contact, state_vector=x.copy(), ring_closure=self.closure.label)
         solution._rolling_spin = sc["w_roll"]
         return solution
