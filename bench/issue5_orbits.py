@@ -1,6 +1,6 @@
 """Issue 5: direct vs quasi-static race acceleration over several whole orbits, with an enlarged race inertia.
 
-The direct measurement of :func:`bearing_ros.model.direct.direct_acceleration` averages a few ball passes of a
+The direct measurement of :func:`bearing_ros.validation.direct_acceleration` averages a few ball passes of a
 spin-up shorter than one orbit (40 passes per orbit in A/B); the unloaded balls' spins drift from orbit to orbit,
 so for bearing A the result depends on the start. Both models take the race inertia I_I as a parameter, so here
 I_I is multiplied by ``k`` in both: the race then gains little speed per orbit (about ``dOmega/Omega`` per orbit =
@@ -26,19 +26,17 @@ import time
 
 import numpy as np
 
-from bearing_ros.model.direct import DirectModel, quasi_static_solution, quasi_static_window_acceleration
+from bearing_ros.model.continuation import branch_solution
+from bearing_ros.model.direct import DirectModel
 from bearing_ros.model.load_distribution import load_table
 from bearing_ros.model.parameters import preset
-from bearing_ros.model.quasi_static import GROSS_SLIP_RATIO, QuasiStaticSolver
+from bearing_ros.model.quasi_static import GROSS_SLIP_RATIO, QuasiStaticSolver, SolverOptions
+from bearing_ros.validation import quasi_static_window_acceleration
 
 
 def _window_qs(params, closure, speeds, force, guess):
-    saved = QuasiStaticSolver.ring_closure
-    QuasiStaticSolver.ring_closure = closure
-    try:
-        return quasi_static_window_acceleration(params, speeds, force, guess=guess)
-    finally:
-        QuasiStaticSolver.ring_closure = saved
+    return quasi_static_window_acceleration(params, speeds, force, guess=guess,
+                                            solver_options=SolverOptions(ring_closure=closure))
 
 
 def sliding_count(model, y):
@@ -54,7 +52,7 @@ def sliding_count(model, y):
 def solve_scaled(base, table, closure, speed, force, k, steps=24):
     """Quasi-static solution at race inertia k I_I: solved at k = 1, then continued in k (geometric steps), since
     fresh starts of the clearance closure fail at large k. Unconverged if the continuation breaks off."""
-    sol = quasi_static_solution(QuasiStaticSolver(base, load_table=table, ring_closure=closure), speed, force)
+    sol = branch_solution(QuasiStaticSolver(base, load_table=table, ring_closure=closure), speed, force)
     for kk in np.geomspace(1.0, k, steps)[1:] if k != 1.0 else ():
         if not sol.converged:
             break
@@ -81,7 +79,7 @@ def measure(name, speed, force, k=30.0, start_closure="clearance", settle_orbits
     s0 = solvers[start_closure]
     sol0 = s0.solve(omega0, force, guess=point[start_closure]) if point[start_closure].converged else None
     if sol0 is None or not sol0.converged:
-        sol0 = quasi_static_solution(s0, omega0, force)
+        sol0 = branch_solution(s0, omega0, force)
     y0 = model.state_from_quasi_static(sol0) if sol0.converged else model.rolling_state(omega0)
     total = int(round((settle_orbits + orbits) * n)) + 1
     clock = time.perf_counter()

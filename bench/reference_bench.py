@@ -3,7 +3,8 @@
 ``run_reference()`` returns ``{'reference': {...}}`` for bench/results.json: ``direct_speedup`` (direct wall time over
 quasi-static wall time; the quasi-static side is the acceleration map, loaded from its disk cache, plus
 :func:`bearing_ros.model.transient.spinup`), ``max_relative_difference`` (max_t |Omega_qs - Omega_direct| /
-max_t Omega_direct), the two wall times, and the details of :func:`bearing_ros.model.direct.compare_spinup`.
+max_t Omega_direct), the two wall times, and the details of :func:`bearing_ros.validation.compare_spinup` (timed by
+:func:`bearing_ros.cli.bearing_model.timed_compare_spinup`).
 Targets: quasi-static >= 1000 x faster, Omega(t) within 5 %. The direct spin-up of bearing B at 4000 N to
 3000 rad/s over 0.2 s integrates about 1200 ball passes and takes about 2 minutes on one core.
 
@@ -21,7 +22,7 @@ HERE = Path(__file__).resolve().parent
 if str(HERE.parent) not in sys.path:
     sys.path.insert(0, str(HERE.parent))
 
-from bearing_ros.model.direct import compare_spinup  # noqa: E402
+from bearing_ros.cli.bearing_model import timed_compare_spinup  # noqa: E402
 from bearing_ros.model.parameters import preset  # noqa: E402
 
 
@@ -32,7 +33,7 @@ def run_reference(bearing: str = "B", force_n: float = 4000.0, sync_speed_rad_s:
     t = time.perf_counter()
     build_map(preset(bearing))      # a map is built once per design: the timed spin-up loads it from the cache
     map_prepare_s = time.perf_counter() - t
-    doc = compare_spinup(preset(bearing), force_n, sync_speed_rad_s, duration_s)
+    doc = timed_compare_spinup(preset(bearing), force_n, sync_speed_rad_s, duration_s)
     keep = ("max_relative_difference_at", "max_per_sample_relative_difference", "quasi_static_time_to_sync",
             "direct_time_to_sync", "quasi_static_final_speed", "direct_final_speed",
             "quasi_static_energy_dissipated", "direct_energy_dissipated", "quasi_static_map_seconds",

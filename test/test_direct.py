@@ -11,10 +11,10 @@ import pytest
 
 from bearing_ros.cli.bearing_model import main
 from bearing_ros.model.contact import ball_ball_stiffness, reduced_modulus_pa
-from bearing_ros.model.direct import (DirectModel, DirectOptions, direct_acceleration,
-                                      pocket_stiffness, quasi_static_window_acceleration)
+from bearing_ros.model.direct import DirectModel, DirectOptions, pocket_stiffness
 from bearing_ros.model.parameters import preset
-from bearing_ros.model.quasi_static import QuasiStaticSolver
+from bearing_ros.model.quasi_static import QuasiStaticSolver, SolverOptions
+from bearing_ros.validation import direct_acceleration, quasi_static_window_acceleration
 
 
 @functools.lru_cache(maxsize=None)
@@ -175,21 +175,17 @@ def test_cli_compare_bad_arguments_exit_2(argv, capsys):
     assert err and "\n" not in err
 
 
-# The quasi-static "clearance" ring closure (opt-in; QuasiStaticSolver.ring_closure): the ring's real clearance,
+# The quasi-static "clearance" ring closure (opt-in; SolverOptions.ring_closure): the ring's real clearance,
 # per-ball orbit speeds of the steady pattern and Hertz ball-ball forces. The balls the tractions pin near the
 # rolling orbit speed run ahead of the braked chain across the clearance, as in the direct model; with it A and B
 # agree where the rigid ring (one cage speed, one open contact) does not. B at 1500 rad/s is still 7 % off.
 @functools.lru_cache(maxsize=None)
 def _measured_clearance(name, speed, force):
-    saved = QuasiStaticSolver.ring_closure
-    QuasiStaticSolver.ring_closure = "clearance"
-    try:
-        params = preset(name)
-        direct = direct_acceleration(params, speed, force)
-        window = quasi_static_window_acceleration(params, direct.window_speeds_rad_s, force)
-        point = QuasiStaticSolver(params).solve(speed, force)
-    finally:
-        QuasiStaticSolver.ring_closure = saved
+    options = SolverOptions(ring_closure="clearance")
+    params = preset(name)
+    direct = direct_acceleration(params, speed, force, solver_options=options)
+    window = quasi_static_window_acceleration(params, direct.window_speeds_rad_s, force, solver_options=options)
+    point = QuasiStaticSolver(params, options=options).solve(speed, force)
     return direct, window, point
 
 

@@ -16,6 +16,7 @@ import argparse
 import json
 import math
 import sys
+import time
 
 from bearing_ros.model.parameters import ParameterError, resolve_bearing
 
@@ -148,14 +149,69 @@ def cmd_loads(params, args):
     return "\n".join(lines)
 
 
+def _with_timings(doc: dict, timings: dict, before: str) -> dict:
+    """``doc`` with the entries of ``timings`` inserted before key ``before``."""
+    out = {}
+    for key, value in doc.items():
+        if key == before:
+            out.update(timings)
+        out[key] = value
+    return out
+
+
+def timed_compare_point(params, speed_rad_s: float, force_n: float, window_passes: int | None = None) -> dict:
+    """:func:`bearing_ros.validation.compare_point` as a JSON document, with the wall time of each model measured
+    here: ``quasi_static_seconds`` (the quasi-static solve), ``direct_seconds`` (the direct measurement) and
+    ``speedup`` (their ratio). The shared load table is built or loaded before the timings."""
+    from bearing_ros.model.load_distribution import load_table
+    from bearing_ros import validation
+    window_passes = window_passes if window_passes is not None else validation.WINDOW_PASSES
+    load_table(params)
+    t0 = time.perf_counter()
+    sol = validation.quasi_static_point(params, speed_rad_s, force_n)
+    qs_seconds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    direct = validation.direct_acceleration(params, speed_rad_s, force_n, window_passes=window_passes)
+    direct_seconds = time.perf_counter() - t0
+    comparison = validation.compare_point(params, speed_rad_s, force_n, window_passes=window_passes,
+                                          quasi_static=sol, direct=direct)
+    return _with_timings(comparison.as_dict(), {"quasi_static_seconds": qs_seconds, "direct_seconds": direct_seconds,
+                                                "speedup": direct_seconds / qs_seconds}, before="energy_residual")
+
+
+def timed_compare_spinup(params, force_n: float, sync_speed_rad_s: float, duration_s: float,
+                         samples: int = 1000) -> dict:
+    """:func:`bearing_ros.validation.compare_spinup` as a JSON document, with wall times measured here:
+    ``quasi_static_seconds`` (acceleration map from :func:`build_map`, ``quasi_static_map_seconds``, plus the
+    spin-up, ``quasi_static_spinup_seconds``), ``direct_seconds`` and ``speedup`` (their ratio)."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.direct import direct_spinup
+    from bearing_ros.model.load_distribution import load_table
+    from bearing_ros.model.transient import spinup
+    from bearing_ros import validation
+    load_table(params)
+    t0 = time.perf_counter()
+    amap = build_map(params)
+    t1 = time.perf_counter()
+    qs = spinup(amap, force_n, sync_speed_rad_s, duration_s, samples=samples)
+    t2 = time.perf_counter()
+    direct = direct_spinup(params, force_n, sync_speed_rad_s, duration_s, t_eval=qs.time_s)
+    direct_seconds = time.perf_counter() - t2
+    comparison = validation.compare_spinup(params, force_n, sync_speed_rad_s, duration_s, samples=samples,
+                                           quasi_static=qs, direct=direct)
+    timings = {"quasi_static_seconds": t2 - t0, "quasi_static_map_seconds": t1 - t0,
+               "quasi_static_spinup_seconds": t2 - t1, "direct_seconds": direct_seconds,
+               "speedup": direct_seconds / (t2 - t0)}
+    return _with_timings(comparison.as_dict(), timings, before="direct_passes")
+
+
 def cmd_compare(params, args, parser):
-    from bearing_ros.model import direct
     if args.spinup:
         if args.sync_speed is None:
             parser.error("compare --spinup needs --sync-speed")
         if args.speed is not None:
             parser.error("compare --spinup takes --sync-speed and --duration, not --speed")
-        doc = direct.compare_spinup(params, args.force, args.sync_speed, args.duration)
+        doc = timed_compare_spinup(params, args.force, args.sync_speed, args.duration)
         if args.json:
             return doc
         tts = {k: ("not reached" if doc[k] is None else f"{doc[k] * 1e3:.1f} ms")
@@ -177,8 +233,7 @@ def cmd_compare(params, args, parser):
         parser.error("--sync-speed is for compare --spinup")
     if args.passes is not None and not 1 <= args.passes <= 100:
         parser.error(f"--passes must be a whole number in [1, 100], got {args.passes}")
-    doc = direct.compare_point(params, args.speed, args.force,
-                               window_passes=args.passes if args.passes is not None else direct.WINDOW_PASSES)
+    doc = timed_compare_point(params, args.speed, args.force, window_passes=args.passes)
     if args.json:
         return doc
     qs = doc["quasi_static_acceleration"]

@@ -57,7 +57,7 @@ a periodic PCHIP (``load_interpolation="pchip"``, smooth; A at 300 rad/s: -5 % a
 Energy. work_in = Delta(kinetic energy) + Delta(elastic energy of the contacts) + heat (race contacts + element
 contacts + damping) holds to the integration error: :attr:`DirectRun.energy_residual_j`.
 
-What it shows (README "Direct-integration reference"; :func:`compare_point`, :func:`compare_spinup`): C and D
+What it shows (README "Direct-integration reference"; the comparisons are in :mod:`bearing_ros.validation`): C and D
 agree with the quasi-static model within about 1 %; B within 2-5 % up to 2000 rad/s at 2000 N (the direct model
 is faster: eq. 7's backward difference books the under-resolved spin transitions at the edges of the load zone as
 heat, ``heat_transition_w``, and the balls entering the load zone part from one another); A does not agree (+20 %
@@ -74,7 +74,6 @@ the derivative of the branch active at the point, as in the quasi-static solver.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -619,12 +618,11 @@ class DirectModel:
 
     def run(self, y0, duration_s, samples=200, t0=0.0, speed_scale=None) -> "DirectRun":
         """Integrate from ``y0`` for ``duration_s`` s; states sampled at ``samples + 1`` equally spaced times."""
-        start = time.perf_counter()
         calls = (self.rhs_calls, self.jac_calls)
         t_eval = np.linspace(t0, t0 + duration_s, samples + 1)
         sol = self.integrate(y0, (t0, t0 + duration_s), t_eval=t_eval, speed_scale=speed_scale)
         return DirectRun(model=self, time_s=sol.t, states=sol.y, pass_times_s=sol.t_events[0],
-                         pass_states=sol.y_events[0].T.reshape(self.size, -1), wall_seconds=time.perf_counter() - start,
+                         pass_states=sol.y_events[0].T.reshape(self.size, -1),
                          lu_decompositions=int(sol.nlu), rhs_calls=self.rhs_calls - calls[0],
                          jac_calls=self.jac_calls - calls[1],
                          success=bool(sol.success), message=str(sol.message))
@@ -634,7 +632,6 @@ class DirectModel:
         """Integrate from ``y0`` in chunks of about ``chunk_passes`` ball passes until ``until(run)`` is true
         (``run``: the :class:`DirectRun` so far) or ``max_passes`` passes are done. Samples: the chunk ends.
         ``speed_floor``: the race speed used to size a chunk when the race is slower (a start from rest)."""
-        start = time.perf_counter()
         calls = (self.rhs_calls, self.jac_calls)
         times, states, pass_t, pass_y = [t0], [y0[:, None]], [], []
         y, t = y0, t0
@@ -658,7 +655,7 @@ class DirectModel:
             run = DirectRun(model=self, time_s=np.array(times), states=np.hstack(states),
                             pass_times_s=np.concatenate(pass_t) if pass_t else np.zeros(0),
                             pass_states=np.hstack(pass_y) if pass_y else np.zeros((self.size, 0)),
-                            wall_seconds=time.perf_counter() - start, lu_decompositions=lus,
+                            lu_decompositions=lus,
                             rhs_calls=self.rhs_calls - calls[0], jac_calls=self.jac_calls - calls[1],
                             success=True, message="")
             if until(run) or len(run.pass_times_s) >= max_passes:
@@ -666,7 +663,7 @@ class DirectModel:
         return DirectRun(model=self, time_s=np.array(times), states=np.hstack(states),
                          pass_times_s=np.concatenate(pass_t) if pass_t else np.zeros(0),
                          pass_states=np.hstack(pass_y) if pass_y else np.zeros((self.size, 0)),
-                         wall_seconds=time.perf_counter() - start, lu_decompositions=lus,
+                         lu_decompositions=lus,
                          rhs_calls=self.rhs_calls - calls[0],
                          jac_calls=self.jac_calls - calls[1], success=success, message=message)
 
@@ -680,7 +677,6 @@ class DirectRun:
     states: np.ndarray = field(repr=False)            # (size, samples)
     pass_times_s: np.ndarray
     pass_states: np.ndarray = field(repr=False)       # (size, passes)
-    wall_seconds: float
     lu_decompositions: int
     rhs_calls: int
     jac_calls: int
@@ -740,234 +736,6 @@ class DirectRun:
         return np.array([int(np.count_nonzero(m.evaluate(y)["contact"]["H"] <= 0.0)) for y in self.pass_states.T])
 
 
-# ==========================================================================================================
-# Measurements and comparisons with the quasi-static model
-# ==========================================================================================================
-#: Whole ball passes averaged for the direct acceleration at an operating point.
-WINDOW_PASSES = 6
-#: Passes allowed to settle after a start from a quasi-static state (the start from rest needs none: see
-#: :func:`direct_acceleration`).
-SETTLE_PASSES = 30
-#: Operating points reached from rest within this many passes are measured on a spin-up from rest.
-MAX_PASSES_FROM_REST = 120
-
-
-@dataclass
-class DirectAcceleration:
-    """Mean race acceleration of the direct model over whole ball passes around an operating point (SI)."""
-
-    speed_rad_s: float
-    force_n: float
-    acceleration_rad_s2: float                  # mean dOmega/dt over the window
-    window_speeds_rad_s: tuple
-    window_times_s: tuple
-    pass_accelerations_rad_s2: np.ndarray       # per pass in the window
-    power_w: dict                               # mean over the window: input, heat at race / element contacts, damping
-    start: str                                  # "rest", "quasi-static at X rad/s" or "rolling at X rad/s"
-    passes: int                                 # passes integrated
-    wall_seconds: float
-    run: DirectRun = field(repr=False)
-
-    @property
-    def pass_spread(self) -> float:
-        """Standard deviation of the per-pass accelerations in the window over Omega_dot_max (0 for a steady
-        pattern; of order 1 when there is none)."""
-        p = self.run.model.params
-        return float(np.std(self.pass_accelerations_rad_s2)) / p.max_acceleration(self.force_n)
-
-
-def quasi_static_solution(solver, speed_rad_s: float, force_n: float):
-    """The quasi-static solution at (Omega, W) (:func:`.continuation.branch_solution`)."""
-    from .continuation import branch_solution
-    return branch_solution(solver, speed_rad_s, force_n)
-
-
-def _back_march(model, speed, accel, passes):
-    """Race speed ``passes`` ball passes before reaching ``speed`` at a constant acceleration ``accel``."""
-    omega = speed
-    for _ in range(passes):
-        omega -= accel * model.pass_time(omega)
-        if omega <= 0.0:
-            return 0.0
-    return omega
-
-
-def direct_acceleration(params: BearingParameters, speed_rad_s: float, force_n: float,
-                        window_passes: int = WINDOW_PASSES, settle_passes: int = SETTLE_PASSES,
-                        options: DirectOptions = DirectOptions(), max_passes_from_rest: int = MAX_PASSES_FROM_REST,
-                        max_passes: int = 400) -> DirectAcceleration:
-    """Mean dOmega/dt of the direct model over ``window_passes`` whole ball passes centred on ``speed_rad_s``.
-
-    The race is integrated freely (it cannot be held at the operating point: the balls' inertia is part of what
-    the quasi-static model predicts, and at low speed the race gains several per cent of its speed per pass).
-    Start: from rest when the quasi-static acceleration brings the race to the operating point within
-    ``max_passes_from_rest`` passes (a spin-up from rest has no start transient: its per-pass accelerations vary
-    smoothly from the first passes on), else from the quasi-static state ``settle_passes`` + ``window_passes``/2
-    passes earlier (estimated at the quasi-static acceleration), so that the transient from that state (about one
-    orbit for the full complement) has died away before the window; where the quasi-static model has no solution,
-    from all balls rolling at the operating speed, measuring the last ``window_passes`` of ``settle_passes`` +
-    ``window_passes``. The window is the run of whole passes (between pass events) whose mean speed is nearest
-    the operating speed; when a start from a quasi-static state misses it (the direct acceleration differs from the
-    quasi-static one that placed the start), the run is repeated from a start placed with the direct acceleration
-    measured. The quasi-static solution comes from :func:`quasi_static_solution` (a fresh solve, else
-    continuation along a branch).
-    """
-    from .quasi_static import QuasiStaticSolver
-    start_clock = time.perf_counter()
-    model = DirectModel(params, force_n, options=options)
-    solver = QuasiStaticSolver(params, load_table=None)
-    sol0 = quasi_static_solution(solver, speed_rad_s, force_n)
-    accel = sol0.race_acceleration_rad_s2 if sol0.converged else 0.0
-    estimate = accel
-    for attempt in range(2):
-        run, best, start, first_window = _measure_run(model, solver, sol0, speed_rad_s, force_n, estimate,
-                                                      window_passes, settle_passes, max_passes_from_rest, max_passes)
-        if not sol0.converged or start == "rest" or attempt == 1:
-            break
-        # the window missed the operating point (the direct acceleration differs from the quasi-static estimate
-        # used to pick the start speed): start again, estimated with the direct acceleration measured
-        om = run.pass_states[model.i_omega]
-        lo, hi = sorted((om[best], om[best + window_passes]))
-        if lo <= speed_rad_s <= hi:
-            break
-        t = run.pass_times_s
-        measured = (om[-1] - om[first_window]) / (t[-1] - t[first_window])
-        if not measured > 0:
-            break
-        estimate = measured
-    mean, speeds, times, per_pass, power = run.window(best, window_passes)
-    return DirectAcceleration(
-        speed_rad_s=float(speed_rad_s), force_n=float(force_n), acceleration_rad_s2=float(mean),
-        window_speeds_rad_s=(float(speeds[0]), float(speeds[1])), window_times_s=(float(times[0]), float(times[1])),
-        pass_accelerations_rad_s2=per_pass,
-        power_w=dict(input=float(power[0]), heat_race=float(power[1]), heat_element=float(power[2]),
-                     heat_damping=float(power[3])),
-        start=start, passes=len(run.pass_times_s), wall_seconds=time.perf_counter() - start_clock, run=run)
-
-
-def _measure_run(model, solver, sol0, speed_rad_s, force_n, accel, window_passes, settle_passes,
-                 max_passes_from_rest, max_passes):
-    """One direct run for :func:`direct_acceleration`: (run, first pass of the window, start, first usable pass)."""
-    half = window_passes // 2 + 1
-    floor = 1.0
-    if sol0.converged and accel > 0 and model.kappa * speed_rad_s ** 2 / (2 * model.alpha * accel) + half \
-            <= max_passes_from_rest:
-        y0 = model.rest_state()
-        start = "rest"
-        floor = math.sqrt(2 * model.alpha * accel * 4 / model.kappa)    # sizes the first chunk (4 passes)
-        first_window = 2
-    elif sol0.converged:
-        omega0 = _back_march(model, speed_rad_s, accel, settle_passes + half)
-        sol = solver.solve(max(omega0, 1.0), force_n, guess=sol0) if omega0 > 1.0 else None
-        if sol is not None and not sol.converged:
-            sol = solver.solve(omega0, force_n)
-        if sol is not None and sol.converged:
-            y0 = model.state_from_quasi_static(sol)
-            start = f"quasi-static at {omega0:.1f} rad/s"
-        else:
-            y0 = model.rolling_state(max(omega0, 1.0))
-            start = f"rolling at {omega0:.1f} rad/s"
-        first_window = settle_passes
-    else:
-        y0 = model.rolling_state(speed_rad_s)
-        start = f"rolling at {speed_rad_s:.1f} rad/s"
-        first_window = settle_passes
-    rising = accel >= 0
-    target = speed_rad_s
-
-    def done(run):
-        k = len(run.pass_times_s)
-        if k < first_window + window_passes + 1:
-            return False
-        if not sol0.converged:
-            return True
-        om = run.pass_states[model.i_omega]
-        beyond = om > target if rising else om < target
-        return int(np.count_nonzero(beyond[first_window:])) >= half
-
-    run = model.run_passes(y0, done, max_passes=max_passes, speed_scale=max(speed_rad_s, 100.0), speed_floor=floor)
-    k = len(run.pass_times_s)
-    if k < window_passes + 1:
-        raise RuntimeError(f"direct integration gave only {k} ball passes ({run.message})")
-    om = run.pass_states[model.i_omega]
-    first_window = min(first_window, k - window_passes - 1)
-    if sol0.converged:
-        candidates = range(first_window, k - window_passes)
-        best = min(candidates, key=lambda i: abs(0.5 * (om[i] + om[i + window_passes]) - target))
-    else:
-        best = k - window_passes - 1
-    return run, best, start, first_window
-
-
-def quasi_static_window_acceleration(params: BearingParameters, speeds_rad_s: tuple, force_n: float,
-                                     points: int = 5, guess=None) -> float | None:
-    """Mean quasi-static acceleration over a speed window, (Omega_b - Omega_a) / integral dOmega / Omega_dot (the
-    mean over the time the quasi-static race takes to cross the window); None if a point has no solution.
-    ``guess``: a quasi-static solution near the window to continue from."""
-    from .quasi_static import QuasiStaticSolver
-    solver = QuasiStaticSolver(params)
-    lo, hi = speeds_rad_s
-    nodes = np.linspace(lo, hi, points)
-    values = []
-    previous = guess if guess is not None and guess.converged else None
-    for speed in nodes:
-        sol = solver.solve(float(speed), force_n, guess=previous) if previous is not None else None
-        if sol is None or not sol.converged:
-            sol = solver.solve(float(speed), force_n)
-        if not sol.converged or sol.race_acceleration_rad_s2 == 0:
-            return None
-        values.append(1.0 / sol.race_acceleration_rad_s2)
-        previous = sol
-    if hi == lo:
-        return 1.0 / values[0]
-    inverse = np.trapezoid(values, nodes) / (hi - lo) if points < 3 else \
-        _simpson(np.array(values), nodes) / (hi - lo)
-    return float(1.0 / inverse)
-
-
-def _simpson(values, nodes):
-    from scipy.integrate import simpson
-    return float(simpson(values, x=nodes))
-
-
-def compare_point(params: BearingParameters, speed_rad_s: float, force_n: float,
-                  options: DirectOptions = DirectOptions(), window_passes: int = WINDOW_PASSES) -> dict:
-    """Both models at (Omega, W): the quasi-static solve and the direct measurement, each timed in this run."""
-    from .quasi_static import QuasiStaticSolver
-    from .load_distribution import load_table as _lt
-    _lt(params)                                      # the load table is shared; build/load it outside the timings
-    t0 = time.perf_counter()
-    sol = quasi_static_solution(QuasiStaticSolver(params), speed_rad_s, force_n)
-    qs_seconds = time.perf_counter() - t0
-    direct = direct_acceleration(params, speed_rad_s, force_n, window_passes=window_passes, options=options)
-    qs_acc = sol.race_acceleration_rad_s2 if sol.converged else None
-    qs_window = quasi_static_window_acceleration(params, direct.window_speeds_rad_s, force_n, guess=sol) \
-        if sol.converged else None
-    doc = {
-        "bearing": params.name, "speed": float(speed_rad_s), "force": float(force_n),
-        "quasi_static_converged": bool(sol.converged),
-        "quasi_static_acceleration": qs_acc,
-        "quasi_static_window_acceleration": qs_window,
-        "direct_acceleration": direct.acceleration_rad_s2,
-        "relative_difference": (direct.acceleration_rad_s2 / qs_acc - 1.0) if qs_acc else None,
-        "relative_difference_window": (direct.acceleration_rad_s2 / qs_window - 1.0) if qs_window else None,
-        "difference_normalized": ((direct.acceleration_rad_s2 - qs_acc) / params.max_acceleration(force_n)
-                                  if qs_acc is not None else None),
-        "window_speeds": list(direct.window_speeds_rad_s), "window_passes": window_passes,
-        "pass_accelerations": direct.pass_accelerations_rad_s2.tolist(),
-        "pass_spread_normalized": direct.pass_spread,
-        "direct_start": direct.start, "direct_passes": direct.passes,
-        "direct_power": direct.power_w,
-        "quasi_static_heat": ({"heat_race": sol.heat_inner_w + sol.heat_outer_w, "heat_element": sol.heat_element_w,
-                               "heat_transition": sol.heat_transition_w, "input": sol.input_power_w}
-                              if sol.converged else None),
-        "quasi_static_seconds": qs_seconds, "direct_seconds": direct.wall_seconds,
-        "speedup": direct.wall_seconds / qs_seconds,
-        "energy_residual": direct.run.energy_residual_j(),
-    }
-    return doc
-
-
 @dataclass
 class DirectSpinup:
     """Direct spin-up from rest under constant W towards Omega_sync (SI)."""
@@ -976,26 +744,23 @@ class DirectSpinup:
     race_speed_rad_s: np.ndarray
     time_to_sync_s: float | None
     energy_dissipated_j: float                 # inside the bearing (race + element contacts + damping)
-    wall_seconds: float
     run: DirectRun = field(repr=False)
 
 
 def direct_spinup(params: BearingParameters, force_n: float, sync_speed_rad_s: float, duration_s: float,
                   samples: int = 400, options: DirectOptions = DirectOptions(), t_eval=None) -> DirectSpinup:
     """Spin the race up from rest with every ball, the race and the separator integrated (see :class:`DirectModel`)."""
-    start = time.perf_counter()
     model = DirectModel(params, force_n, sync_speed_rad_s=sync_speed_rad_s, options=options)
     y0 = model.rest_state()
     if t_eval is None:
         run = model.run(y0, duration_s, samples=samples, speed_scale=sync_speed_rad_s)
     else:
         t_eval = np.asarray(t_eval, float)
-        begin = time.perf_counter()
         calls = (model.rhs_calls, model.jac_calls)
         sol = model.integrate(y0, (0.0, float(t_eval[-1])), t_eval=t_eval, speed_scale=sync_speed_rad_s)
         run = DirectRun(model=model, time_s=sol.t, states=sol.y, pass_times_s=sol.t_events[0],
                         pass_states=sol.y_events[0].T.reshape(model.size, -1),
-                        wall_seconds=time.perf_counter() - begin, lu_decompositions=int(sol.nlu),
+                        lu_decompositions=int(sol.nlu),
                         rhs_calls=model.rhs_calls - calls[0], jac_calls=model.jac_calls - calls[1],
                         success=bool(sol.success), message=str(sol.message))
     if not run.success:
@@ -1009,50 +774,4 @@ def direct_spinup(params: BearingParameters, force_n: float, sync_speed_rad_s: f
         tts = float(run.time_s[k]) if k == 0 else float(np.interp(reach, omega[k - 1:k + 1], run.time_s[k - 1:k + 1]))
     q = run.states[model.i_quad:, -1]
     return DirectSpinup(time_s=run.time_s, race_speed_rad_s=omega, time_to_sync_s=tts,
-                        energy_dissipated_j=float(q[1] + q[2] + q[3]), wall_seconds=time.perf_counter() - start,
-                        run=run)
-
-
-def compare_spinup(params: BearingParameters, force_n: float, sync_speed_rad_s: float, duration_s: float,
-                   samples: int = 1000, options: DirectOptions = DirectOptions()) -> dict:
-    """Both spin-ups from rest, each timed in this run: quasi-static (acceleration map + :func:`.transient.spinup`)
-    and direct. ``max_relative_difference`` = max_t |Omega_qs(t) - Omega_direct(t)| / max_t Omega_direct(t)
-    (normalised by the peak direct speed, so that the start from rest does not divide by zero); the per-sample
-    relative difference over the samples above 10 % of that peak is reported beside it."""
-    from .accel_map import build_map
-    from .load_distribution import load_table as _lt
-    from .transient import spinup
-    _lt(params)
-    t0 = time.perf_counter()
-    amap = build_map(params)
-    t1 = time.perf_counter()
-    qs = spinup(amap, force_n, sync_speed_rad_s, duration_s, samples=samples)
-    t2 = time.perf_counter()
-    direct = direct_spinup(params, force_n, sync_speed_rad_s, duration_s, options=options, t_eval=qs.time_s)
-    om_d, om_q = direct.race_speed_rad_s, qs.race_speed_rad_s
-    peak = float(np.max(om_d))
-    diff = np.abs(om_q - om_d)
-    k = int(np.argmax(diff))
-    above = om_d >= 0.1 * peak
-    per_sample = float(np.max(diff[above] / om_d[above])) if np.any(above) else None
-    qs_seconds = t2 - t0
-    return {
-        "bearing": params.name, "force": float(force_n), "sync_speed": float(sync_speed_rad_s),
-        "duration": float(duration_s), "samples": int(samples),
-        "max_relative_difference": float(diff[k] / peak),
-        "max_relative_difference_definition": "max_t |Omega_qs - Omega_direct| / max_t Omega_direct",
-        "max_relative_difference_at": float(qs.time_s[k]),
-        "max_per_sample_relative_difference": per_sample,
-        "quasi_static_time_to_sync": qs.time_to_sync_s, "direct_time_to_sync": direct.time_to_sync_s,
-        "quasi_static_final_speed": float(om_q[-1]), "direct_final_speed": float(om_d[-1]),
-        "quasi_static_energy_dissipated": qs.energy_dissipated_j,
-        "direct_energy_dissipated": direct.energy_dissipated_j,
-        "quasi_static_seconds": qs_seconds, "quasi_static_map_seconds": t1 - t0,
-        "quasi_static_spinup_seconds": t2 - t1, "direct_seconds": direct.wall_seconds,
-        "speedup": direct.wall_seconds / qs_seconds,
-        "direct_passes": int(len(direct.run.pass_times_s)), "direct_rhs_calls": direct.run.rhs_calls,
-        "energy_residual": direct.run.energy_residual_j(),
-        "time": qs.time_s.tolist() if samples <= 2000 else None,
-        "quasi_static_speed": om_q.tolist() if samples <= 2000 else None,
-        "direct_speed": om_d.tolist() if samples <= 2000 else None,
-    }
+                        energy_dissipated_j=float(q[1] + q[2] + q[3]), run=run)
