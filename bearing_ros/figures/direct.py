@@ -10,15 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from bearing_ros.model.direct import DirectModel
+from bearing_ros.model.parameters import preset
 
-from bearing_ros.figures import _save  # noqa: E402
-from bearing_ros.model.direct import DirectModel  # noqa: E402
-from bearing_ros.model.parameters import preset  # noqa: E402
+from .common import plt, save_figure
 
 
 def gap_run(force_n: float = 2000.0, speed_rad_s: float = 1200.0, passes: int = 100, samples: int = 5000):
@@ -29,7 +26,8 @@ def gap_run(force_n: float = 2000.0, speed_rad_s: float = 1200.0, passes: int = 
 
 
 def fig_gap(path, force_n: float = 2000.0, speed_rad_s: float = 1200.0, passes: int = 100, balls=(0, 13, 26)) -> Path:
-    """Write the gap figure to ``path`` (PNG); about 20 s of integration (two and a half orbits)."""
+    """Write the gap figure to ``path`` (PNG): ``passes`` ball passes of direct integration (two and a half orbits
+    by default)."""
     run = gap_run(force_n, speed_rad_s, passes)
     model = run.model
     p = model.params
@@ -64,6 +62,6 @@ def fig_gap(path, force_n: float = 2000.0, speed_rad_s: float = 1200.0, passes: 
     ax.plot(t_ms, omega, color="C0")
     ax.set_ylabel(r"race speed $\Omega$, rad/s")
     ax.set_xlabel("time, ms")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 

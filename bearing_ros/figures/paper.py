@@ -1,4 +1,4 @@
-"""The paper's figures, rebuilt from the model (ROS-free; matplotlib with the Agg backend).
+"""The paper's figures, rebuilt from the quasi-static model (ROS-free; matplotlib with the Agg backend).
 
 - ``fig3_traction.png``: traction curves of the dry and EHL laws at Omega = 1000 rad/s (paper Fig. 3);
 - ``fig4_accel_ab.png`` / ``fig6_accel_cd.png``: normalised acceleration against speed at W = 2000 N (Figs. 4, 6);
@@ -8,26 +8,15 @@
 """
 from __future__ import annotations
 
-from pathlib import Path
+import numpy as np
 
-import matplotlib
+from bearing_ros.model.parameters import preset
+from bearing_ros.model.quasi_static import QuasiStaticSolver
+from bearing_ros.model.traction import race_traction
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from bearing_ros.model.parameters import preset  # noqa: E402
-from bearing_ros.model.quasi_static import QuasiStaticSolver  # noqa: E402
-from bearing_ros.model.traction import race_traction  # noqa: E402
+from .common import plt, save_figure
 
 CURVE_SPEEDS_RAD_S = np.linspace(50.0, 3000.0, 60)
-
-
-def _save(fig, path):
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def acceleration_curve(params, force_n, speeds=CURVE_SPEEDS_RAD_S):
@@ -75,7 +64,7 @@ def fig_accel(path, names, force_n=2000.0, title=""):
     ax.set_title(title or f"Normalised acceleration, W = {force_n:g} N")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_traction(path, speed_rad_s=1000.0):
@@ -91,7 +80,7 @@ def fig_traction(path, speed_rad_s=1000.0):
     ax.set_title(f"Ball-race traction at Omega = {speed_rad_s:g} rad/s (rolling speed {rolling:.0f} m/s)")
     ax.grid(alpha=0.3)
     ax.legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_balls(path, force_n=2000.0, speeds=(100.0, 3000.0)):
@@ -117,7 +106,7 @@ def fig_balls(path, force_n=2000.0, speeds=(100.0, 3000.0)):
         ax.set_xlabel("ball position (0 = under the rotor contact)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_spinup(path, force_n=4000.0, sync_rad_s=3000.0, duration_s=0.5):
@@ -142,7 +131,7 @@ def fig_spinup(path, force_n=4000.0, sync_rad_s=3000.0, duration_s=0.5):
     ax2.set_ylabel("heat rate, kW")
     ax2.legend(fontsize=7)
     ax2.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def fig_loads(path, force_n=2000.0):
@@ -161,25 +150,4 @@ def fig_loads(path, force_n=2000.0):
     ax.set_title(f"Load distribution, bearing A, W = {force_n:g} N")
     ax.grid(alpha=0.3)
     ax.legend()
-    return _save(fig, path)
-
-
-def write_all(out_dir) -> list[Path]:
-    """Write every figure into ``out_dir`` and return their paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    return [
-        fig_traction(out / "fig3_traction.png"),
-        fig_accel(out / "fig4_accel_ab.png", ("A", "B"), title="Bearings A and B (full complement), W = 2000 N"),
-        fig_balls(out / "fig5_balls_a.png"),
-        fig_accel(out / "fig6_accel_cd.png", ("C", "D"), title="Bearings C and D (separator), W = 2000 N"),
-        fig_spinup(out / "fig8_9_spinup.png"),
-        fig_loads(out / "load_distribution.png"),
-        _fig_gap(out / "fig_gap_a_direct.png"),
-    ]
-
-
-def _fig_gap(path):
-    """Bearing A in its gap, integrated directly (bearing_ros.figures_direct; about 15 s)."""
-    from bearing_ros.figures_direct import fig_gap
-    return fig_gap(path)
+    return save_figure(fig, path)
