@@ -20,15 +20,12 @@ from typing import Iterable
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .mcap_writer import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_CHUNK_INDEX, OP_DATA_END, OP_FOOTER, OP_HEADER,
-                          OP_MESSAGE, OP_MESSAGE_INDEX, OP_METADATA, OP_SCHEMA, OP_STATISTICS)
+from .mcap_format import (MAGIC, MESSAGE_HEAD_DTYPE, OP_CHANNEL, OP_CHUNK, OP_CHUNK_INDEX, OP_DATA_END, OP_FOOTER,
+                          OP_HEADER, OP_MESSAGE, OP_MESSAGE_INDEX, OP_METADATA, OP_SCHEMA, OP_STATISTICS, RECORD_HEAD,
+                          decode_map, decode_string)
 
-_REC = struct.Struct('<BQ')
 #: threads that decompress the chunks of a complete file ahead of the indexing (0: none)
 DECOMPRESS_WORKERS = max(1, min(2, os.cpu_count() or 1))
-#: the 31 bytes of a message record before its payload (opcode, length, channel id, sequence, log, publish time)
-_MESSAGE_HEAD = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'),
-                          ('log', '<u8'), ('publish', '<u8')])
 
 
 def _rows(u8: np.ndarray, starts: np.ndarray, size: int) -> np.ndarray:
@@ -210,24 +207,6 @@ class Recording:
         return int(min(x.min() for x in logs)), int(max(x.max() for x in logs))
 
 
-def _string(buf, pos: int) -> tuple[str, int]:
-    (n,) = struct.unpack_from('<I', buf, pos)
-    pos += 4
-    return bytes(buf[pos:pos + n]).decode('utf-8', 'replace'), pos + n
-
-
-def _str_map(buf, pos: int) -> tuple[dict, int]:
-    (n,) = struct.unpack_from('<I', buf, pos)
-    pos += 4
-    end = pos + n
-    out = {}
-    while pos < end:
-        k, pos = _string(buf, pos)
-        v, pos = _string(buf, pos)
-        out[k] = v
-    return out, end
-
-
 def _decompress(compression: str, data, size: int) -> bytes:
     if compression == '':
         return bytes(data)
@@ -256,23 +235,23 @@ class _FileReader:
     # --- records -------------------------------------------------------------------------------------------------
     def _schema(self, buf, pos: int) -> None:
         (sid,) = struct.unpack_from('<H', buf, pos)
-        name, pos = _string(buf, pos + 2)
-        enc, pos = _string(buf, pos)
+        name, pos = decode_string(buf, pos + 2)
+        enc, pos = decode_string(buf, pos)
         (n,) = struct.unpack_from('<I', buf, pos)
         self.schemas[sid] = (name, enc, bytes(buf[pos + 4:pos + 4 + n]).decode('utf-8', 'replace'))
 
     def _channel(self, buf, pos: int) -> None:
         cid, sid = struct.unpack_from('<HH', buf, pos)
-        topic, pos = _string(buf, pos + 4)
-        enc, pos = _string(buf, pos)
-        meta, pos = _str_map(buf, pos)
+        topic, pos = decode_string(buf, pos + 4)
+        enc, pos = decode_string(buf, pos)
+        meta, pos = decode_map(buf, pos)
         name, senc, text = self.schemas.get(sid, ('', '', ''))
         if cid not in self.channels:
             self.channels[cid] = Channel(cid, topic, name, senc, text, enc, meta)
 
     def _metadata(self, buf, pos: int) -> None:
-        name, pos = _string(buf, pos)
-        meta, _ = _str_map(buf, pos)
+        name, pos = decode_string(buf, pos)
+        meta, _ = decode_map(buf, pos)
         self.rec.metadata[name] = meta
 
     def _want(self, cid: int) -> bool:
@@ -298,7 +277,7 @@ class _FileReader:
         """Linear scan of records (a decompressed chunk, or the data section of an unchunked file)."""
         per: dict[int, tuple[list, list, list, list]] = {}
         while pos + 9 <= end:
-            op, n = _REC.unpack_from(buf, pos)
+            op, n = RECORD_HEAD.unpack_from(buf, pos)
             body = pos + 9
             if body + n > end:
                 break
@@ -328,7 +307,7 @@ class _FileReader:
         # schema and channel records come first in a chunk; parse those that are there
         pos = 0
         while pos + 9 <= len(data):
-            op, n = _REC.unpack_from(data, pos)
+            op, n = RECORD_HEAD.unpack_from(data, pos)
             if op == OP_SCHEMA:
                 self._schema(data, pos + 9)
             elif op == OP_CHANNEL:
@@ -340,9 +319,9 @@ class _FileReader:
             if not self._want(cid) or len(offs) == 0:
                 continue
             offs = offs.astype(np.int64)
-            if offs.min() < 0 or offs.max() + _MESSAGE_HEAD.itemsize > len(data):
+            if offs.min() < 0 or offs.max() + MESSAGE_HEAD_DTYPE.itemsize > len(data):
                 return False
-            head = _rows(u8, offs, _MESSAGE_HEAD.itemsize).view(_MESSAGE_HEAD).ravel()
+            head = _rows(u8, offs, MESSAGE_HEAD_DTYPE.itemsize).view(MESSAGE_HEAD_DTYPE).ravel()
             if np.any(head['op'] != OP_MESSAGE) or np.any(head['channel'] != cid):
                 return False
             length = head['length'].astype(np.int64)
@@ -356,7 +335,7 @@ class _FileReader:
     def _chunk_data(self, buf, body: int, n: int) -> bytes:
         """The decompressed records of the chunk record whose body starts at ``body``."""
         _start, _end, usize, _crc = struct.unpack_from('<QQQI', buf, body)
-        comp, pos = _string(buf, body + 28)
+        comp, pos = decode_string(buf, body + 28)
         (clen,) = struct.unpack_from('<Q', buf, pos)
         pos += 8
         if pos + clen > body + n:
@@ -396,7 +375,7 @@ class _FileReader:
         if size < 8 + 9 + 37 or bytes(buf[size - 8:]) != MAGIC:
             return None
         fpos = size - 8 - 29
-        op, n = _REC.unpack_from(buf, fpos)
+        op, n = RECORD_HEAD.unpack_from(buf, fpos)
         if op != OP_FOOTER or n != 20:
             return None
         summary_start, _offset_start, _crc = struct.unpack_from('<QQI', buf, fpos + 9)
@@ -405,7 +384,7 @@ class _FileReader:
         chunks = []
         pos = summary_start
         while pos + 9 <= fpos:
-            op, n = _REC.unpack_from(buf, pos)
+            op, n = RECORD_HEAD.unpack_from(buf, pos)
             body = pos + 9
             if op == OP_SCHEMA:
                 self._schema(buf, body)
@@ -439,7 +418,7 @@ class _FileReader:
 
         try:
             while pos + 9 <= summary_start:
-                op, n = _REC.unpack_from(buf, pos)
+                op, n = RECORD_HEAD.unpack_from(buf, pos)
                 body = pos + 9
                 if body + n > len(buf):
                     break
@@ -449,7 +428,7 @@ class _FileReader:
                     if idx is not None:
                         offsets = {}
                         for cid, ioff in idx.items():
-                            iop, il = _REC.unpack_from(buf, ioff)
+                            iop, il = RECORD_HEAD.unpack_from(buf, ioff)
                             if iop != OP_MESSAGE_INDEX:
                                 offsets = None
                                 break
@@ -478,7 +457,7 @@ class _FileReader:
         pos = 8
         size = len(buf)
         while pos + 9 <= size:
-            op, n = _REC.unpack_from(buf, pos)
+            op, n = RECORD_HEAD.unpack_from(buf, pos)
             body = pos + 9
             if body + n > size or op == 0 or op > 0x0F:
                 break                                  # the record the recorder did not finish

@@ -46,46 +46,12 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from . import msgdefs, qos as qos_mod
-
-MAGIC = b'\x89MCAP0\r\n'
-PROFILE = 'ros2'
-ROS_DISTRO = 'jazzy'
-LIBRARY = 'bearing_ros recording 0.1 (rosbag2_storage_mcap layout)'
-
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = 1, 2, 3, 4, 5, 6, 7
-OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 8, 11, 12, 13, 14, 15
-
-_REC = struct.Struct('<BQ')
-_MSG = struct.Struct('<BQHIQQ')          # opcode, length, channel id, sequence, log time, publish time
-_U16, _U32, _U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
-MESSAGE_OVERHEAD = _MSG.size             # 31 bytes of record around the CDR payload
-
-
-def _string(s: str) -> bytes:
-    b = s.encode()
-    return _U32.pack(len(b)) + b
-
-
-def _map(d: Mapping[str, str]) -> bytes:
-    body = b''.join(_string(k) + _string(v) for k, v in d.items())
-    return _U32.pack(len(body)) + body
-
-
-def record(opcode: int, body: bytes) -> bytes:
-    return _REC.pack(opcode, len(body)) + body
-
-
-def schema_record(schema_id: int, name: str, encoding: str, data: bytes) -> bytes:
-    return record(OP_SCHEMA, _U16.pack(schema_id) + _string(name) + _string(encoding) + _U32.pack(len(data)) + data)
-
-
-def channel_record(channel_id: int, schema_id: int, topic: str, encoding: str, metadata: Mapping[str, str]) -> bytes:
-    return record(OP_CHANNEL, _U16.pack(channel_id) + _U16.pack(schema_id) + _string(topic) + _string(encoding)
-                  + _map(metadata))
-
-
-def metadata_record(name: str, metadata: Mapping[str, str]) -> bytes:
-    return record(OP_METADATA, _string(name) + _map(metadata))
+from .mcap_format import (LIBRARY, MAGIC, MESSAGE_OVERHEAD, OP_CHANNEL, OP_CHUNK, OP_CHUNK_INDEX,  # noqa: F401
+                          OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE, OP_MESSAGE_INDEX, OP_METADATA,
+                          OP_METADATA_INDEX, OP_SCHEMA, OP_STATISTICS, OP_SUMMARY_OFFSET, PROFILE, ROS_DISTRO,
+                          channel_record, metadata_record, record, schema_record)
+from .mcap_format import MESSAGE_HEAD as _MSG, RECORD_HEAD as _REC, U16 as _U16, U32 as _U32, U64 as _U64
+from .mcap_format import encode_string as _string
 
 
 @dataclass
