@@ -108,6 +108,9 @@ DESCRIPTIONS = {
     'replay.recording_node_cpu_fraction': ('core', 'node CPU with record true'),
 }
 
+# targets that bench/results.json does not carry (issue 3: the node)
+TARGETS = {'node.latency_ratio_p99': '<= 1.5', 'node.overruns': '0', 'node.cpu_fraction': '< 0.5'}
+
 PERFORMANCE_INTRO = """\
 # Performance
 
@@ -173,7 +176,7 @@ def performance_md(results):
                 lists.append((key, value))
                 continue
             unit, meaning = DESCRIPTIONS.get(f'{section}.{key}', ('', ''))
-            target = targets.get(key, '')
+            target = targets.get(key, TARGETS.get(f'{section}.{key}', ''))
             lines.append(f'| `{key}` | {fmt(value)} | {unit} | {fmt(meaning)} | {fmt(target)} |')
         for key, value in lists:
             lines += ['', f'`{section}.{key}`:', '']
