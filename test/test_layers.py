@@ -10,8 +10,8 @@ Checks: (a) the import graph of ``bearing_ros`` has no cycle; (b) no module impo
 ``nodes`` and ``cli`` import rclpy or the ROS message packages; (c) no module uses a private module-level name
 (``_name``) of another ``bearing_ros`` module, by ``from X import _name`` or ``X._name``.
 
-:data:`KNOWN_OFFENDERS_TO_REMOVE` lists what still breaks these rules in the monitor / node / re-simulation side,
-being rewritten separately; it is to be emptied by that work (a listed offence that no longer occurs fails too).
+:data:`KNOWN_OFFENDERS_TO_REMOVE` would list what still breaks these rules (a listed offence that no longer
+occurs fails too); it is empty.
 """
 from __future__ import annotations
 
@@ -23,26 +23,9 @@ import pytest
 PACKAGE = "bearing_ros"
 ROOT = Path(__file__).resolve().parent.parent / PACKAGE
 
-#: Each offence still present in files owned by the monitor / node / re-simulation rewrite:
-#: ("cycle", "a -> b -> ... -> a"), ("layer", "importer -> imported"), ("private", "importer uses module._name").
-#: Empty it as those files are fixed.
-KNOWN_OFFENDERS_TO_REMOVE = frozenset({
-    # transient_kernel reads transient's private table builder
-    ("private", "bearing_ros.model.transient_kernel uses bearing_ros.model.transient._list_tables"),
-    # the re-simulation kernel reuses the transient kernel's private numba helpers
-    ("private", "bearing_ros.recording.resim_kernel uses bearing_ros.model.transient_kernel._bisect_right"),
-    ("private", "bearing_ros.recording.resim_kernel uses bearing_ros.model.transient_kernel._force_weights"),
-    ("private", "bearing_ros.recording.resim_kernel uses bearing_ros.model.transient_kernel._pmax"),
-    ("private", "bearing_ros.recording.resim_kernel uses bearing_ros.model.transient_kernel._pmin"),
-    ("private", "bearing_ros.recording.resim_kernel uses bearing_ros.model.transient_kernel._time_to"),
-    # recording imports the node-side monitor (to move to bearing_ros/monitor)
-    ("layer", "bearing_ros.recording.offline -> bearing_ros.nodes.monitor"),
-    ("layer", "bearing_ros.recording.resim -> bearing_ros.nodes.monitor"),
-    ("layer", "bearing_ros.recording.resim_kernel -> bearing_ros.nodes.monitor"),
-    ("layer", "bearing_ros.recording.synthetic -> bearing_ros.nodes.monitor"),
-    # the re-simulator and its kernel import each other
-    ("cycle", "bearing_ros.recording.resim -> bearing_ros.recording.resim_kernel -> bearing_ros.recording.resim"),
-})
+#: Offences tolerated for now: ("cycle", "a -> b -> ... -> a"), ("layer", "importer -> imported"),
+#: ("private", "importer uses module._name").
+KNOWN_OFFENDERS_TO_REMOVE: frozenset = frozenset()
 
 #: Layer of a module: its first package below ``bearing_ros`` (``model``, ``recording``, ...).
 #: Which layers each layer may import (a layer absent from the table is not restricted, apart from the rules on

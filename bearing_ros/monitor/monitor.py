@@ -10,10 +10,9 @@ import numpy as np
 from bearing_ros.model.jit import COMPILED, array
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
-from . import loop
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
 from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, SPEED, SPEED_MALFORMED,
-                   config_from_settings, new_monitor_state)
+                   config_from_settings, input_entry, new_monitor_state, replay_events, restart_entry, tick_entry)
 from .settings import NodeSettings
 
 #: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
@@ -96,24 +95,24 @@ class Monitor:
 
     # --- events --------------------------------------------------------------------------------------------
     def restart_clock(self, now_ns: int, origin_ns: int) -> None:
-        loop.restart_entry(self.state, int(now_ns), int(origin_ns))
+        restart_entry(self.state, int(now_ns), int(origin_ns))
 
     def on_force(self, t_ns: int, fx: float, fy: float, stamp_ns: int, clock_running: bool = True) -> int:
-        return loop.input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns,
-                                clock_running, FORCE, fx, fy, stamp_ns, 0.0, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, clock_running,
+                           FORCE, fx, fy, stamp_ns, 0.0, self.out)
 
     def on_speed(self, t_ns: int, speed: float, clock_running: bool = True) -> int:
-        return loop.input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns,
-                                clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, clock_running,
+                           SPEED, 0.0, 0.0, 0, speed, self.out)
 
     def on_malformed(self, t_ns: int, force: bool, clock_running: bool = True) -> int:
         """A sample whose bytes do not decode (``force``: on contact_force, else on rotor/speed)."""
         kind = FORCE_MALFORMED if force else SPEED_MALFORMED
-        return loop.input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns,
-                                clock_running, kind, 0.0, 0.0, 0, 0.0, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, clock_running,
+                           kind, 0.0, 0.0, 0, 0.0, self.out)
 
     def on_tick(self, t_ns: int) -> int:
-        return loop.tick_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, self.out)
+        return tick_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, self.out)
 
     # --- what to publish -------------------------------------------------------------------------------------
     def output(self) -> tuple:
@@ -146,7 +145,7 @@ class Monitor:
     # --- offline ---------------------------------------------------------------------------------------------
     def replay(self, events: Events, start_ns: int | None = None,
                progress: Callable[[int, int], None] | None = None) -> Replay:
-        """Feed recorded ``events`` through the loop with the node's timers (:func:`loop.replay_events`); the model
+        """Feed recorded ``events`` through the loop with the node's timers (``loop.replay_events``); the model
         clock starts at ``start_ns`` (default: the first event) on the sub-step grid, the race at rest.
         ``progress(done, total)`` is called about a hundred times when given."""
         n = len(events)
@@ -168,9 +167,8 @@ class Monitor:
                    array(events.fy), array(events.stamp_ns, np.int64), array(events.speed)]
         piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
         while counters[3] == 0:
-            loop.replay_events(self.model, self.state, self.tables, self.constants, self.config, *columns,
-                               int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states,
-                               counters)
+            replay_events(self.model, self.state, self.tables, self.constants, self.config, *columns,
+                          int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states, counters)
             if progress is not None:
                 progress(int(counters[0]), n)
         n_rows, n_diag = int(counters[1]), int(counters[2])
