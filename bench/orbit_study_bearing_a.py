@@ -1,4 +1,5 @@
-"""Issue 5: direct vs quasi-static race acceleration over several whole orbits, with an enlarged race inertia.
+"""Orbit study (bearing A): direct vs quasi-static race acceleration over several whole orbits, with an enlarged
+race inertia: a validation study of the quasi-static model (bearing A; B and C as reference points).
 
 The direct measurement of :func:`bearing_ros.model.direct.direct_acceleration` averages a few ball passes of a
 spin-up shorter than one orbit (40 passes per orbit in A/B); the unloaded balls' spins drift from orbit to orbit,
@@ -14,7 +15,11 @@ mean over the same speed window (:func:`quasi_static_window_acceleration`). Ball
 slipping by more than GROSS_SLIP_RATIO of its rolling speed (the quasi-static test), counted at every pass event of
 the last orbit.
 
-Usage (one heavy process; nice it):  nice -n 19 .venv/bin/python bench/issue5_orbits.py A 700 --k 30 [--json]
+Usage (one heavy process; nice it):  nice -n 19 .venv/bin/python bench/orbit_study_bearing_a.py A 700 --k 30 [--json]
+
+The study's runs so far are kept one JSON line per point (``--json`` output) in bench/orbit_study_bearing_a.jsonl:
+
+    nice -n 19 .venv/bin/python bench/orbit_study_bearing_a.py A 700 --k 30 --json >> bench/orbit_study_bearing_a.jsonl
 """
 from __future__ import annotations
 
