@@ -1,4 +1,4 @@
-"""The direct-integration reference (issue 5) against the quasi-static model.
+"""The direct-integration reference against the quasi-static model.
 
 Each direct run takes a few seconds; results are shared between tests through ``_measured``.
 """
@@ -156,7 +156,8 @@ def test_cli_compare_spinup_json(capsys):
     assert doc["max_relative_difference"] < 0.05
     assert doc["direct_time_to_sync"] == pytest.approx(doc["quasi_static_time_to_sync"], rel=0.05)
     assert doc["direct_final_speed"] == pytest.approx(300.0, abs=2 * DirectOptions().sync_band_rad_s)
-    assert doc["speedup"] > 1
+    # the wall times are reported, not bounded (how fast each model runs is the benches' business, bench/)
+    assert doc["speedup"] == pytest.approx(doc["direct_seconds"] / doc["quasi_static_seconds"])
 
 
 @pytest.mark.parametrize("argv", [
