@@ -50,16 +50,9 @@ def _recordings_in_a_temporary_directory(tmp_path_factory):
     mp.undo()
 
 
-@pytest.fixture(scope="session")
-def model_maps():
-    """Acceleration maps of bearings A-D (built once, cached on disk under BEARING_ROS_CACHE_DIR)."""
-    from bearing_ros.model.accel_map import build_map
-    from bearing_ros.model.parameters import preset
-    return {name: build_map(preset(name)) for name in "ABCD"}
-
-
 class _MapCache(dict):
-    """bearing letter -> AccelerationMap, built on first use (build_map's disk cache makes later sessions fast)."""
+    """bearing letter -> AccelerationMap, built on first use (build_map's disk cache, $BEARING_ROS_CACHE_DIR, makes
+    later sessions fast). One per session, behind both map fixtures."""
 
     def __missing__(self, letter):
         from bearing_ros.model.accel_map import build_map
@@ -68,9 +61,21 @@ class _MapCache(dict):
         self[letter] = amap
         return amap
 
+    def build(self, letters):
+        for letter in letters:
+            self[letter]
+        return self
+
 
 @pytest.fixture(scope='session')
 def bearing_maps():
-    """Acceleration maps of the preset bearings, ``bearing_maps['A']``; built once per session (and cached on disk,
-    in $BEARING_ROS_CACHE_DIR), so nodes started by the tests load them in well under a second."""
+    """Acceleration maps of the preset bearings, ``bearing_maps['A']``; each built once per session on first use (and
+    cached on disk, in $BEARING_ROS_CACHE_DIR), so nodes started by the tests load them in well under a second."""
     return _MapCache()
+
+
+@pytest.fixture(scope='session')
+def model_maps(bearing_maps):
+    """The same maps as ``bearing_maps`` (the same object), with A-D built up front: some tests only need the disk
+    cache filled for the processes they start."""
+    return bearing_maps.build('ABCD')
