@@ -94,6 +94,77 @@ def percentile(values, q):
     return s[k]
 
 
+NEIGHBOUR_CODE = ('import os, sys, time\n'
+                  'os.nice(0)\n'
+                  'end = time.monotonic() + float(sys.argv[1])\n'
+                  'while time.monotonic() < end:\n'
+                  '    pass\n')
+
+
+class Neighbour:
+    """Another process keeping one core busy (a plain Python busy loop at the default nice level), as a controller on
+    the node's machine would. It stops by itself after ``limit_s``; ``stop()`` (or leaving the ``with``) kills it."""
+
+    def __init__(self, limit_s: float):
+        self.limit_s = limit_s
+        self.proc = None
+
+    def __enter__(self):
+        self.proc = subprocess.Popen([sys.executable, '-c', NEIGHBOUR_CODE, str(self.limit_s)],
+                                     stdin=subprocess.DEVNULL)
+        return self
+
+    def stop(self):
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
+
+
+def callback_stats(probe: dict | None, window: tuple[float, float], period_s: float = 0.001) -> dict:
+    """Callback wall times (tick and input callbacks, from bench/node_probe.py) and GC pauses in ``window``
+    (monotonic s): count, p99 / max ms, callbacks longer than one tick period, collections by generation."""
+    if probe is None or not len(probe['cb_end']):
+        return {}
+    import numpy as np
+    lo, hi = window
+    sel = (probe['cb_end'] >= lo) & (probe['cb_end'] <= hi)
+    wall, cpu, end = probe['cb_wall'][sel], probe['cb_cpu'][sel], probe['cb_end'][sel]
+    gsel = (probe['gc_start'] >= lo) & (probe['gc_start'] <= hi)
+    gstart, gpause, ggen = probe['gc_start'][gsel], probe['gc_pause'][gsel], probe['gc_gen'][gsel]
+    out = {'callbacks': int(len(wall))}
+    if len(wall):
+        long_ = wall > period_s
+        # a long callback "with a collection" had a GC pause start inside it
+        starts = end - wall
+        with_gc = 0
+        for s0, e0 in zip(starts[long_], end[long_]):
+            with_gc += bool(np.any((gstart >= s0) & (gstart <= e0)))
+        out.update({'callback_p99_ms': round(float(np.percentile(wall, 99)) * 1e3, 4),
+                    'callback_p999_ms': round(float(np.percentile(wall, 99.9)) * 1e3, 4),
+                    'callback_max_ms': round(float(wall.max()) * 1e3, 4),
+                    'callback_cpu_p99_ms': round(float(np.percentile(cpu, 99)) * 1e3, 4),
+                    'callback_cpu_max_ms': round(float(cpu.max()) * 1e3, 4),
+                    'callbacks_over_period': int(long_.sum()),
+                    'callbacks_over_period_with_gc': int(with_gc)})
+    out['gc_collections'] = [int(np.sum(ggen == g)) for g in range(3)]
+    out['gc_pause_max_ms'] = [round(float(gpause[ggen == g].max()) * 1e3, 4) if np.any(ggen == g) else 0.0
+                              for g in range(3)]
+    return out
+
+
+def load_probe(path: Path):
+    try:
+        import numpy as np
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError):
+        return None
+
+
 class Spinner:
     """Spins ``self.executor`` until a condition holds (with a deadline) or for a while; shared by the benches."""
 
@@ -286,7 +357,10 @@ class Bench(Spinner):
                   'inputs_sent_hz': round(sent / (wall1 - wall0), 1),
                   'steal_fraction': round((steal1 - steal0) / ((wall1 - wall0) * (os.cpu_count() or 1)), 4),
                   'overruns_without_steal': overruns_without_steal,
-                  'intervals_without_steal': seconds_without_steal, 'intervals': len(pairs)}
+                  'intervals_without_steal': seconds_without_steal, 'intervals': len(pairs),
+                  'window_monotonic_s': (wall0, wall1)}
+        if 'callback_p99_ms' in d1:     # the node's own, where it has one (see bench/README.md)
+            result['node_callback_p99_ms'] = float(d1['callback_p99_ms'])
         print(f"  step_rate {step_rate:>6} Hz: measured {result['step_rate_measured_hz']:.0f} Hz, "
               f"overruns {result['overruns']}, late ticks {result['late_ticks']}, catch-ups {result['catchups']}, "
               f"longest callback {result['max_callback_ms']:.1f} ms, node CPU {result['cpu_fraction']:.2f} core "
@@ -301,25 +375,58 @@ class Bench(Spinner):
         self.rclpy.try_shutdown()
 
 
-def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_samples: int = 2000,
-        rates=(500, 1000, 2000, 5000, 10000), rate_duration_s: float = 2.0, bearing: str = 'A',
-        record: bool = False) -> dict:
-    """Run the benchmark; returns ``{'node': {...}}``."""
+def start_node(env: dict, bearing: str, record: bool, probe_out: Path | None = None,
+               gc_options: str = '') -> subprocess.Popen:
+    """bearing_node on the bench namespace; through bench/node_probe.py (callback and GC record in ``probe_out``)
+    when ``probe_out`` is given, else plain ``python -m bearing_ros.nodes.bearing_node``."""
+    env = dict(env)
+    if probe_out is not None:
+        cmd = [sys.executable, str(Path(__file__).resolve().parent / 'node_probe.py')]
+        env['BENCH_PROBE_OUT'] = str(probe_out)
+        env['BENCH_PROBE_GC'] = gc_options
+    else:
+        cmd = [sys.executable, '-m', 'bearing_ros.nodes.bearing_node']
+    return subprocess.Popen(cmd + ['--ros-args', '-r', '__ns:=/bench_node', '-p', f'bearing:={bearing}',
+                                   '-p', 'input_timeout:=3600.0', '-p', f'record:={str(record).lower()}',
+                                   '--log-level', 'warn'], env=env, stdin=subprocess.DEVNULL)
+
+
+def bench_env() -> tuple[int, dict]:
+    """A private ROS domain with localhost-only discovery (also set in os.environ, for this process's rclpy)."""
     domain = int(os.environ.get('BENCH_ROS_DOMAIN_ID', 60 + os.getpid() % 40))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     for name in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER'):
         env.pop(name, None)
     env['PYTHONPATH'] = os.pathsep.join(p for p in (str(REPO), env.get('PYTHONPATH', '')) if p)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+    return domain, env
+
+
+def stop(procs) -> None:
+    for proc in procs:
+        if proc is not None and proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+
+
+def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_samples: int = 2000,
+        rates=(500, 1000, 2000, 5000, 10000), rate_duration_s: float = 2.0, bearing: str = 'A',
+        record: bool = False, neighbour: bool = True, probe: bool = True) -> dict:
+    """Run the benchmark; returns ``{'node': {...}}``."""
+    import tempfile
+    domain, env = bench_env()
 
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import preset
     build_map(preset(bearing))   # cold build here, not inside the measured node
 
-    node_proc = subprocess.Popen([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--ros-args',
-                                  '-r', '__ns:=/bench_node', '-p', f'bearing:={bearing}', '-p', 'input_timeout:=3600.0',
-                                  '-p', f'record:={str(record).lower()}', '--log-level', 'warn'],
-                                 env=env, stdin=subprocess.DEVNULL)
+    tmp = tempfile.TemporaryDirectory(prefix='node_bench_')
+    probe_out = Path(tmp.name) / 'probe.npz' if probe else None
+    node_proc = start_node(env, bearing, record, probe_out)
     echo_proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--echo-node'], env=env,
                                  stdin=subprocess.DEVNULL)
     bench = None
@@ -343,34 +450,71 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
             runs.append(r)
             if r['overruns'] > 0:
                 break
-        clean = [r for r in runs if r['overruns'] == 0 and r['catchups'] == 0]
-        target = runs[0]
-        result = {
-            'latency_p50_ms': round(p50, 4), 'latency_p99_ms': round(p99, 4),
-            'echo_latency_p50_ms': round(e50, 4), 'echo_latency_p99_ms': round(e99, 4),
-            'latency_ratio_p99': round(p99 / e99, 3),
-            'max_input_rate_hz': round(max_rate, 1),
-            'step_rate_hz': max((r['step_rate_measured_hz'] for r in clean), default=0.0),
-            'overruns': target['overruns'],
-            'cpu_fraction': target['cpu_fraction'],
-            'late_ticks': target['late_ticks'],
-            'steal_fraction': target['steal_fraction'],
-            'overruns_without_steal': target['overruns_without_steal'],
-            'step_runs': runs, 'input_rates': rate_details,
-            'config': {'duration_s': duration_s, 'publish_rate_hz': 1000.0, 'input_rate_hz': 1000.0,
-                       'bearing': bearing, 'latency_samples': latency_samples, 'record': record},
-        }
-        return {'node': result}
+        loaded = None
+        if neighbour:
+            # the same as the first step run, while another process keeps one core busy; the latency pings too
+            print('  with a neighbour process keeping one core busy:')
+            with Neighbour(limit_s=duration_s + 180.0):
+                bench.spin_for(1.0)
+                n_ms, ne_ms = bench.latency(latency_samples)
+                n99, ne99 = percentile(n_ms, 99), percentile(ne_ms, 99)
+                print(f'  latency node p99 {n99:.3f} ms | echo p99 {ne99:.3f} ms | ratio p99 {n99 / ne99:.2f}')
+                loaded = bench.step_run(node_proc.pid, step_rates[0], duration_s)
+                loaded.update({'latency_p99_ms': round(n99, 4), 'echo_latency_p99_ms': round(ne99, 4),
+                               'latency_ratio_p99': round(n99 / ne99, 3), 'neighbour': 'busy loop, 1 process'})
     finally:
         if bench is not None:
             bench.close()
-        for proc in (node_proc, echo_proc):
-            if proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
+        stop((node_proc, echo_proc))
+    recorded = load_probe(probe_out) if probe_out is not None else None
+    tmp.cleanup()
+    for r in runs + ([loaded] if loaded else []):
+        r.update(callback_stats(recorded, r.pop('window_monotonic_s'), 1.0 / 1000.0))
+        if 'callback_p99_ms' in r:
+            print(f"  step_rate {r['step_rate_set_hz']} Hz{' (neighbour)' if r is loaded else ''}: callbacks "
+                  f"{r['callbacks']}, p99 {r['callback_p99_ms']:.3f} ms, max {r['callback_max_ms']:.3f} ms, "
+                  f"{r['callbacks_over_period']} over 1 ms ({r['callbacks_over_period_with_gc']} with a GC pause); "
+                  f"collections by generation {r['gc_collections']}, longest pause {r['gc_pause_max_ms']} ms")
+    clean = [r for r in runs if r['overruns'] == 0 and r['catchups'] == 0]
+    target = runs[0]
+
+    def callback(r, key):
+        # bench/node_probe.py's record, else the node's own diagnostics value where it has one
+        if key in r:
+            return r[key]
+        return r.get('node_' + key) if key == 'callback_p99_ms' else r.get('max_callback_ms')
+
+    result = {
+        'latency_p50_ms': round(p50, 4), 'latency_p99_ms': round(p99, 4),
+        'echo_latency_p50_ms': round(e50, 4), 'echo_latency_p99_ms': round(e99, 4),
+        'latency_ratio_p99': round(p99 / e99, 3),
+        'max_input_rate_hz': round(max_rate, 1),
+        'step_rate_hz': max((r['step_rate_measured_hz'] for r in clean), default=0.0),
+        'overruns': target['overruns'],
+        'cpu_fraction': target['cpu_fraction'],
+        'late_ticks': target['late_ticks'],
+        'steal_fraction': target['steal_fraction'],
+        'overruns_without_steal': target['overruns_without_steal'],
+        'callback_p99_ms': callback(target, 'callback_p99_ms'),
+        'callback_max_ms': callback(target, 'callback_max_ms'),
+        'step_runs': runs, 'input_rates': rate_details,
+        'config': {'duration_s': duration_s, 'publish_rate_hz': 1000.0, 'input_rate_hz': 1000.0,
+                   'bearing': bearing, 'latency_samples': latency_samples, 'record': record,
+                   'callback_times': 'bench/node_probe.py' if probe else 'node diagnostics'},
+    }
+    if loaded is not None:
+        result.update({
+            'overruns_with_neighbour': loaded['overruns'],
+            'steal_fraction_with_neighbour': loaded['steal_fraction'],
+            'overruns_without_steal_with_neighbour': loaded['overruns_without_steal'],
+            'cpu_fraction_with_neighbour': loaded['cpu_fraction'],
+            'late_ticks_with_neighbour': loaded['late_ticks'],
+            'latency_ratio_p99_with_neighbour': loaded['latency_ratio_p99'],
+            'callback_p99_ms_with_neighbour': callback(loaded, 'callback_p99_ms'),
+            'callback_max_ms_with_neighbour': callback(loaded, 'callback_max_ms'),
+            'step_run_with_neighbour': loaded,
+        })
+    return {'node': result}
 
 
 def main(argv=None) -> int:
@@ -385,6 +529,11 @@ def main(argv=None) -> int:
     parser.add_argument('--record', action='store_true',
                         help="leave the node's MCAP recording on (parameter record; off by default here: the "
                              'targets are for the monitor itself)')
+    parser.add_argument('--no-neighbour', action='store_true',
+                        help='skip the run with a neighbour process keeping one core busy')
+    parser.add_argument('--no-probe', action='store_true',
+                        help='run the node plain (python -m bearing_ros.nodes.bearing_node), without the callback '
+                             'and GC record of bench/node_probe.py')
     parser.add_argument('--json', help='also write the result dict to this file')
     parser.add_argument('--echo-node', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -392,7 +541,7 @@ def main(argv=None) -> int:
         return echo_main()
     result = run(args.duration, [int(x) for x in args.step_rates.split(',') if x],
                  args.latency_samples, [int(x) for x in args.rates.split(',') if x], args.rate_duration, args.bearing,
-                 args.record)
+                 args.record, neighbour=not args.no_neighbour, probe=not args.no_probe)
     flat = {f'node.{k}': v for k, v in result['node'].items() if not isinstance(v, (list, dict))}
     width = max(map(len, flat))
     for k, v in flat.items():
