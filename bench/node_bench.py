@@ -11,13 +11,21 @@ In one run, on a private ROS domain with localhost-only discovery:
 3. step rate: the node with ``publish_rate`` 1000 Hz and ``step_rate`` from ``--step-rates`` (stopping at the first
    with overruns), fed at 1 kHz with a repeating touchdown (0.5 s at 4000 N, 0.5 s free) for ``--duration`` s
    each: sub-steps per second of model time, overruns, and the node's CPU share over the run (psutil, else
-   /proc). ``step_rate_hz`` is the highest measured rate with zero overruns.
+   /proc). ``step_rate_hz`` is the highest measured rate with zero overruns;
+4. under load: the latency pings and the first step run (5 kHz) again while a neighbour process keeps one core busy
+   (a plain Python busy loop, nice 0, as a controller sharing the machine would; it stops by itself and is killed
+   after the run): ``*_with_neighbour``.
+
+The node runs through bench/node_probe.py (its own ``main``, with each callback's wall and CPU time and every
+garbage collection recorded; ``--no-probe``: plain), which gives ``callback_p99_ms`` / ``callback_max_ms`` per step
+run, the callbacks longer than one tick period and the collections in the run. Without the probe the node's
+diagnostics are used: ``callback_p99_ms`` where the node has one, and ``max_callback_ms`` (the longest since start).
 
 Prints a table and the result dict ``{'node': {...}}``; ``--json PATH`` also writes it (the keys of
-bench/results.json are ``node.<key>``). Targets: latency_ratio_p99 <= 1.5, step_rate_hz >= 5000 with 0 overruns,
-cpu_fraction < 0.5. Nothing here asserts: it measures.
+bench/results.json are ``node.<key>``, listed in bench/README.md). Targets: latency_ratio_p99 <= 1.5, step_rate_hz
+>= 5000 with 0 overruns, cpu_fraction < 0.5, also with the neighbour. Nothing here asserts: it measures.
 
-    python bench/node_bench.py [--duration 60] [--step-rates 5000,10000,20000] [--json out.json]
+    python bench/node_bench.py [--duration 60] [--step-rates 5000,10000,20000] [--no-neighbour] [--json out.json]
 """
 from __future__ import annotations
 
