@@ -158,6 +158,11 @@ def callback_stats(probe: dict | None, window: tuple[float, float], period_s: fl
                     'callback_cpu_max_ms': round(float(cpu.max()) * 1e3, 4),
                     'callbacks_over_period': int(long_.sum()),
                     'callbacks_over_period_with_gc': int(with_gc)})
+    if 'hk_end' in probe:
+        hk = probe['hk_wall'][(probe['hk_end'] >= lo) & (probe['hk_end'] <= hi)]
+        if len(hk):
+            out['housekeeping_max_ms'] = round(float(hk.max()) * 1e3, 4)
+            out['housekeeping_p99_ms'] = round(float(np.percentile(hk, 99)) * 1e3, 4)
     out['gc_collections'] = [int(np.sum(ggen == g)) for g in range(3)]
     out['gc_pause_max_ms'] = [round(float(gpause[ggen == g].max()) * 1e3, 4) if np.any(ggen == g) else 0.0
                               for g in range(3)]

@@ -12,7 +12,8 @@ Environment:
 
 - ``BENCH_PROBE_OUT``: path of the .npz written when ``main`` returns (SIGTERM / SIGINT end it cleanly):
   ``cb_end`` (time.monotonic at the callback's end, s; the same clock as the bench's), ``cb_wall`` and ``cb_cpu`` (s),
-  ``gc_start`` (monotonic, s), ``gc_pause`` (s), ``gc_gen``, ``gc_collected``; plus ``config`` (JSON text);
+  ``gc_start`` (monotonic, s), ``gc_pause`` (s), ``gc_gen``, ``gc_collected``, ``hk_end`` / ``hk_wall`` (the
+  diagnostics timer's ``_on_housekeeping``, which ``_account`` does not see); plus ``config`` (JSON text);
 - ``BENCH_PROBE_GC`` (for the GC study, bench/probe_gc_pauses.py), comma-separated, default: leave the node alone:
   ``nofreeze`` (the node's ``gc.freeze()`` at start-up becomes a no-op), ``threshold=A/B/C`` (``gc.set_threshold``
   before the node starts), ``disable`` (``gc.disable()`` once the node has started: no automatic collections).
@@ -57,6 +58,19 @@ def main(argv=None) -> int:
 
         node_cls._account = _account
 
+    hk_end, hk_wall = array('d'), array('d')
+    housekeeping = getattr(node_cls, '_on_housekeeping', None)
+    if housekeeping is not None:     # the diagnostics timer: not in _account, but it holds up the ticks
+        def _on_housekeeping(self, _original=housekeeping):
+            t = time.perf_counter()
+            try:
+                return _original(self)
+            finally:
+                hk_wall.append(time.perf_counter() - t)
+                hk_end.append(time.monotonic())
+
+        node_cls._on_housekeeping = _on_housekeeping
+
     started = [0.0]
 
     def on_gc(phase, info):
@@ -98,7 +112,8 @@ def main(argv=None) -> int:
             np.savez(tmp, cb_end=np.frombuffer(cb_end, dtype=float), cb_wall=np.frombuffer(cb_wall, dtype=float),
                      cb_cpu=np.frombuffer(cb_cpu, dtype=float), gc_start=np.frombuffer(gc_start, dtype=float),
                      gc_pause=np.frombuffer(gc_pause, dtype=float), gc_gen=np.frombuffer(gc_gen, dtype=np.int32),
-                     gc_collected=np.frombuffer(gc_collected, dtype=np.int32), config=json.dumps(config))
+                     gc_collected=np.frombuffer(gc_collected, dtype=np.int32), hk_end=np.frombuffer(hk_end, dtype=float),
+                     hk_wall=np.frombuffer(hk_wall, dtype=float), config=json.dumps(config))
             os.replace(tmp, out)
 
 
