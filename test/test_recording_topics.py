@@ -142,7 +142,7 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
     try:
         wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
         driver.run()
-        wait_for(lambda: node._gate.received >= 2 * driver.sent, 10.0, executor=driver.executor,
+        wait_for(lambda: node.monitor.get('inputs_received') >= 2 * driver.sent, 10.0, executor=driver.executor,
                  what='the node to take every input')
         graph_hashes = {i.topic_type: str(i.topic_type_hash) for name in
                         ('/rotor/contact_force', '/bearing/state', '/diagnostics')
@@ -152,7 +152,7 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
     finally:
         recorded_node.stop(node)
         driver.close()
-    received = node._gate.received
+    received = node.monitor.get('inputs_received')
     path = rec.path
     assert rec.error is None
 

@@ -79,7 +79,7 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
     try:
         wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
         driver.run()
-        wait_for(lambda: node._gate.received >= 2 * driver.sent, 10.0, executor=driver.executor, what='inputs')
+        wait_for(lambda: node.monitor.get('inputs_received') >= 2 * driver.sent, 10.0, executor=driver.executor, what='inputs')
     finally:
         recorded_node.stop(node)
         driver.close()
@@ -104,7 +104,7 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
         assert proc.returncode == 0, err
         assert f'published {recorded_inputs} messages' in err
         last_stamp = int(open_recording(first).messages('/rotor/contact_force').publish_ns[-1])
-        wait_for(lambda: node2._gate.newest_stamp_ns == last_stamp, 10.0, what='the last replayed input at the node')
+        wait_for(lambda: node2.monitor.get('newest_stamp_ns') == last_stamp, 10.0, what='the last replayed input at the node')
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import math
 import signal
 import sys
 import time
@@ -61,7 +60,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.monitor import DIAGNOSTICS, NODE_PARAMETERS, OK, PUBLISH, Monitor, NodeSettings, bearing_overrides, fmt
+from bearing_ros.monitor import DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, Monitor, NodeSettings, bearing_overrides, fmt
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
 from bearing_ros.recording import cdr
@@ -547,6 +546,11 @@ class BearingNode(Node):
     @property
     def level(self) -> int:
         return self._monitor.level
+
+    @property
+    def monitor(self) -> Monitor:
+        """The ROS-free monitor this node drives (its records: inputs received, level, ...)."""
+        return self._monitor
 
     def destroy_node(self) -> None:
         recorder = getattr(self, '_recorder', None)
