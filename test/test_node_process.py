@@ -94,7 +94,7 @@ def test_params_file_and_clean_shutdown(run_node, diagnostics_listener, tmp_path
     seen, executor = diagnostics_listener
     # publish_rate 1000 Hz: the signal is likely to land while a tick is publishing
     proc = run_node('--params-file', str(params_file_c(tmp_path)), '-p', 'publish_rate:=1000.0', bearing='C')
-    status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_ros: /bearing_node'), None), 30.0,
+    status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_node: auxiliary bearing'), None), 30.0,
                       executor, what='diagnostics of the node started with bearing_c.yaml')
     assert proc.poll() is None
     assert status.hardware_id == 'C'
@@ -108,7 +108,7 @@ def test_params_file_and_clean_shutdown(run_node, diagnostics_listener, tmp_path
 def test_no_params_file_runs_bearing_a(run_node, diagnostics_listener):
     seen, executor = diagnostics_listener
     proc = run_node()
-    status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_ros: /bearing_node'), None), 30.0,
+    status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_node: auxiliary bearing'), None), 30.0,
                       executor, what='diagnostics of the node')
     assert status.hardware_id == 'A'
     code, err = stop(proc, signal.SIGTERM)

@@ -22,3 +22,45 @@ def test_scenario_runs_and_writes_figure(ros_domain, bearing_maps, tmp_path):
     assert 't= ' in proc.stdout and 'risk=' in proc.stdout           # the live status lines
     assert out.is_file() and out.stat().st_size > 10_000
     assert out.with_suffix('.csv').is_file()
+
+
+def test_stalled_race_stays_error_and_summary_energy_is_the_nodes(ros_domain, bearing_maps, tmp_path):
+    """Bearing A stalls under 4 kN: the status line says ERROR for as long as the stall lasts, the summary's
+    energies are the node's latest (against the integrated heat-rate topics, within 2 %) and its levels are the
+    diagnostics' levels."""
+    import csv
+    import re
+
+    import numpy as np
+
+    bearing_maps['A']
+    out = tmp_path / 'touchdown.png'
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--bearing', 'A', '--contact', '0.6',
+                           '--after', '0.3', '--out', str(out), '--no-plot'], cwd=REPO, capture_output=True,
+                          text=True, timeout=300, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    status = [line for line in proc.stdout.splitlines() if line.startswith('t=')]
+    # from 0.2 s after the impact until lift-off the race sits at its stall speed: ERROR, never WARN or OK
+    stalled = [line for line in status if 0.4 <= float(re.match(r't=\s*([\d.]+)', line).group(1)) <= 0.78
+               and ' contact ' in line]
+    assert len(stalled) >= 3, proc.stdout
+    assert all(line.endswith('[ERROR]') for line in stalled), '\n'.join(stalled)
+    assert 'stalled at' in proc.stdout
+
+    rows = list(csv.reader(open(out.with_suffix('.csv'))))[1:]
+    energy = re.search(r'energy ([\d.]+) kJ inside, ([\d.]+) kJ at the contact \(node, t = ([\d.]+) s\)',
+                       proc.stdout)
+    assert energy, proc.stdout
+    inside, contact, t_end = (float(x) for x in energy.groups())
+
+    def integral(topic):
+        samples = sorted((float(t), float(v)) for name, t, v in rows if name == topic and float(t) <= t_end)
+        t, v = np.array(samples).T
+        return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t))) / 1e3
+
+    assert inside > 5.0 and inside == pytest.approx(integral('bearing/heat_rate'), rel=0.02)
+    assert contact > 1.0 and contact == pytest.approx(integral('bearing/contact_heat_rate'), rel=0.02)
+    levels = [int(v) for name, _t, v in rows if name == 'diagnostics/level']
+    names = {0: 'OK', 1: 'WARN', 2: 'ERROR'}
+    assert f'worst level {names[max(levels)]}' in proc.stdout and max(levels) == 2
+    assert f'last level       {names[levels[-1]]}' in proc.stdout

@@ -98,7 +98,7 @@ class Probe:
 
     def _on_diag(self, msg):
         for status in msg.status:
-            if status.name == f'bearing_ros: {NODE_FQN}':
+            if status.name == 'bearing_node: auxiliary bearing':
                 values = {kv.key: kv.value for kv in status.values}
                 self.outputs['diagnostics'].append((time.monotonic(), (status.level[0] if isinstance(
                     status.level, bytes) else int(status.level), status.message, status.hardware_id, values)))

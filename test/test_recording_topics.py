@@ -183,7 +183,7 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
     speeds = [m.data for _, m in decoded['/bearing/race_speed']]
     assert max(speeds) > 500.0 and all(math.isfinite(s) for s in speeds)
     diag = decoded['/diagnostics'][-1][1].status[0]
-    assert diag.name == 'bearing_ros: /bearing_node' and diag.hardware_id == 'A'
+    assert diag.name == 'bearing_node: auxiliary bearing' and diag.hardware_id == 'A'
 
     # --- mcap: the reference reader (CRCs checked), channel metadata, the rosbag2 record ----------------------
     with open(path, 'rb') as f:

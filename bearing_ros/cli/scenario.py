@@ -133,12 +133,14 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Bool, Float64
 
+    import threading
+
     rclpy.init()
     node = rclpy.create_node('touchdown_driver')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     rec: dict[str, list] = {k: [] for k in ('race_speed', 'heat_rate', 'contact_heat_rate', 'whirl_risk')}
-    diag: dict = {'values': {}, 'level': None, 'levels': []}
+    diag: dict = {'values': {}, 'level': None, 'levels': [], 'message': ''}
     clock = {'t0': None}
 
     def now():
@@ -149,12 +151,13 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
 
     for key, msg_type in (('race_speed', Float64), ('heat_rate', Float64), ('contact_heat_rate', Float64),
                           ('whirl_risk', Bool)):
-        node.create_subscription(msg_type, f'{ns}/bearing/{key}', recorder(key), 100)
-    status_name = f'bearing_ros: {ns}/bearing_node'
+        node.create_subscription(msg_type, f'{ns}/bearing/{key}', recorder(key), 1000)
+    from bearing_ros.monitor import status_name
+    name = status_name('bearing_node')
 
     def on_diag(msg):
         for s in msg.status:
-            if s.name == status_name:
+            if s.name == name:
                 diag['values'] = {kv.key: kv.value for kv in s.values}
                 diag['level'] = s.level[0] if isinstance(s.level, bytes) else int(s.level)
                 diag['message'] = s.message
@@ -165,6 +168,10 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
     pub_speed = node.create_publisher(Float64, f'{ns}/rotor/speed', 10)
     force_msg = WrenchStamped()
     speed_msg = Float64(data=rotor_speed)
+    # the subscriptions are served by their own thread, so that the status line and the summary show the node's
+    # latest state whatever the publishing loop is doing
+    spinner = threading.Thread(target=executor.spin, name='touchdown_driver', daemon=True)
+    spinner.start()
 
     def publish(w):
         force_msg.header.stamp = node.get_clock().now().to_msg()
@@ -172,25 +179,22 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
         pub_force.publish(force_msg)
         pub_speed.publish(speed_msg)
 
-    def spin_until(pred, timeout, what):
+    def wait_until(pred, timeout, what):
         deadline = time.monotonic() + timeout
-        last_feed = 0.0
         while not pred():
             if node_proc.poll() is not None:
                 raise RuntimeError(f'bearing_node exited with {node_proc.returncode} (see {log_path})')
             if time.monotonic() > deadline:
                 raise RuntimeError(f'timed out after {timeout:g} s waiting for {what} (see {log_path})')
-            if time.monotonic() - last_feed > 0.01:
-                publish(0.0)
-                last_feed = time.monotonic()
-            executor.spin_once(timeout_sec=0.005)
+            publish(0.0)
+            time.sleep(0.01)
 
     code = 0
     sent: list[tuple[float, float]] = []
     try:
-        spin_until(lambda: pub_force.get_subscription_count() and pub_speed.get_subscription_count()
+        wait_until(lambda: pub_force.get_subscription_count() and pub_speed.get_subscription_count()
                    and diag['level'] is not None, 120.0, 'bearing_node to come up')
-        spin_until(lambda: diag['values'].get('input_fault') == 'none'
+        wait_until(lambda: diag['values'].get('input_fault') == 'none'
                    and int(diag['values'].get('inputs_received', 0)) > 0, 10.0, 'the inputs to reach the node')
         tty = sys.stdout.isatty()
         print(f'touchdown of bearing {params.name}: W = {a.force:g} N after a {a.impact:g} N impact at '
@@ -215,14 +219,13 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
                 next_print += 0.05 if tty else 0.1
                 line = _status_line(t, scenario, sent, rec, diag)
                 print(('\r' + line + '  ') if tty else line, end='' if tty else '\n', flush=True)
-            executor.spin_once(timeout_sec=max(min(next_pub - now(), 0.002), 0.0))
-        # one more diagnostics message after the end, then stop the node (Ctrl-C, as a user would)
+            time.sleep(max(min(next_pub - now(), 0.002), 0.0))
+        # the node's state at the end: its next /diagnostics (at most diagnostic_period away) after the last input
         n_diag = len(diag['levels'])
-        t_wait = time.monotonic()
-        while len(diag['levels']) == n_diag and time.monotonic() - t_wait < 2.5:
-            if time.monotonic() - t_wait > 0.0:
-                publish(0.0)
-            executor.spin_once(timeout_sec=0.01)
+        deadline = time.monotonic() + 2.5
+        while len(diag['levels']) == n_diag and time.monotonic() < deadline:
+            time.sleep(0.005)
+        node_state = dict(diag['values'], time_s=now())
         if tty:
             print()
         node_proc.send_signal(signal.SIGINT)
@@ -231,10 +234,10 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
         except subprocess.TimeoutExpired:
             node_proc.kill()
             node_code = node_proc.wait()
-        summary, finite_ok = _summary(params, scenario, sent, rec, diag, a, node_code)
+        summary, finite_ok = _summary(params, scenario, sent, rec, diag, node_state, a, node_code)
         print(summary, flush=True)
         csv_path = Path(a.csv) if a.csv else out.with_suffix('.csv')
-        _write_csv(csv_path, sent, rec)
+        _write_csv(csv_path, sent, rec, diag)
         print(f'  data: {csv_path}')
         if not a.no_plot:
             _plot(out, params, scenario, sent, rec, diag, a)
@@ -246,6 +249,7 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
         code = 1
     finally:
         executor.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return code
@@ -264,7 +268,9 @@ def _status_line(t, scenario, sent, rec, diag) -> str:
             f'  risk={"YES" if risk else "no ":<3}  [{level}]')
 
 
-def _summary(params, scenario, sent, rec, diag, a, node_code) -> tuple[str, bool]:
+def _summary(params, scenario, sent, rec, diag, node_state, a, node_code) -> tuple[str, bool]:
+    """The summary: the race and whirl risk from the output topics, the energies and counters from the node's
+    last /diagnostics (``node_state``, received after the end of the scenario at ``node_state['time_s']``)."""
     speeds = rec['race_speed']
     sync = a.sync_speed
     finite_ok = all(math.isfinite(x) for k in ('race_speed', 'heat_rate', 'contact_heat_rate') for _, x in rec[k])
@@ -276,7 +282,7 @@ def _summary(params, scenario, sent, rec, diag, a, node_code) -> tuple[str, bool
     cleared = next((t for t, r in rec['whirl_risk'] if not r and onset is not None and t > onset), None)
     peak_heat = max((x for _, x in rec['heat_rate']), default=math.nan)
     peak_contact = max((x for _, x in rec['contact_heat_rate']), default=math.nan)
-    v = diag['values']
+    v = node_state
     worst = max((lv for t, lv, _m in diag['levels'] if t >= 0), default=0)
     messages = sorted({m for t, lv, m in diag['levels'] if t >= 0 and lv == worst})
     lines = ['', f'summary: touchdown of bearing {params.name} ({params.ball_count} balls, '
@@ -296,16 +302,20 @@ def _summary(params, scenario, sent, rec, diag, a, node_code) -> tuple[str, bool
     else:
         lines.append('  whirl risk       never raised')
     lines.append(f'  heat             peak {peak_heat / 1e3:.2f} kW inside the bearing, {peak_contact / 1e3:.2f} kW at '
-                 f'the rotor-race contact; energy {float(v.get("heat_energy", "nan")) / 1e3:.2f} kJ inside, '
-                 f'{float(v.get("contact_heat_energy", "nan")) / 1e3:.2f} kJ at the contact')
+                 f'the rotor-race contact; energy {float(v.get("heat_energy", "nan")) / 1e3:.3f} kJ inside, '
+                 f'{float(v.get("contact_heat_energy", "nan")) / 1e3:.3f} kJ at the contact '
+                 f'(node, t = {v["time_s"]:.2f} s)')
     lines.append(f'  diagnostics      worst level {LEVELS.get(worst, worst)}: {"; ".join(messages) or "-"}')
+    lines.append(f'  last level       {LEVELS.get(diag["level"], diag["level"])}: {diag["message"]}')
     lines.append(f'  node             overruns {v.get("overruns")}, late ticks {v.get("late_ticks")}, '
                  f'inputs {v.get("inputs_received")} ({v.get("inputs_rejected")} rejected), exit code {node_code}'
                  + ('' if finite_ok else ', NON-FINITE OUTPUT'))
     return '\n'.join(lines), finite_ok
 
 
-def _write_csv(path: Path, sent, rec) -> None:
+def _write_csv(path: Path, sent, rec, diag) -> None:
+    """One row per received sample: topic, time since the start of the scenario (s), value; the diagnostics level
+    as topic ``diagnostics/level``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, 'w', newline='') as f:
         w = csv.writer(f)
@@ -314,7 +324,9 @@ def _write_csv(path: Path, sent, rec) -> None:
             w.writerow(['rotor/contact_force', f'{t:.6f}', f'{x:.6g}'])
         for key, series in rec.items():
             for t, x in series:
-                w.writerow([f'bearing/{key}', f'{t:.6f}', f'{float(x):.6g}'])
+                w.writerow([f'bearing/{key}', f'{t:.6f}', f'{float(x):.9g}'])
+        for t, level, _message in diag['levels']:
+            w.writerow(['diagnostics/level', f'{t:.6f}', str(level)])
 
 
 def _plot(path: Path, params, scenario, sent, rec, diag, a) -> None:

@@ -13,6 +13,13 @@ from typing import Any, Iterable
 from .loop import ERROR, FAULT_CODES, OK, WARN
 
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
+#: the task of the status, as diagnostic_updater names a status ``<node name>: <task>``
+DIAGNOSTIC_TASK = 'auxiliary bearing'
+
+
+def status_name(node_name: str) -> str:
+    """The DiagnosticStatus name: ``<node name>: auxiliary bearing`` (the bearing is its ``hardware_id``)."""
+    return f'{node_name}: {DIAGNOSTIC_TASK}'
 
 
 def finite(value: Any, fallback: float = 0.0) -> float:
@@ -51,8 +58,12 @@ def diagnostic_message(state: dict[str, Any], problems: Iterable[str] = ()) -> s
     """The status message for the level :func:`~bearing_ros.monitor.loop.diagnostic_level` decided: what made it
     ERROR or WARN, else the contact state."""
     parts = []
-    stall_error = state['sustained'] and state['stall_predicted']
-    if stall_error:
+    stalled = state['sustained'] and state['stalled']
+    predicted = state['sustained'] and state['stall_predicted'] and not stalled
+    stall_error = stalled or predicted
+    if stalled:
+        parts.append(f"stalled at {state['stalled_speed_rad_s']:.0f} rad/s below sync under sustained contact")
+    if predicted:
         parts.append(f"stall predicted at {state['stall_speed_rad_s']:.0f} rad/s below sync under sustained contact")
     if state['whirl_risk'] and not stall_error:
         parts.append('backward-whirl risk: slow spin-up under sustained contact')
@@ -87,6 +98,7 @@ def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius
         'heat_energy': fmt(finite(model['heat_energy_j'])),
         'contact_heat_energy': fmt(finite(model['contact_heat_energy_j'])),
         'stall_predicted': fmt(bool(state['stall_predicted'])),
+        'stalled': fmt(bool(state['stalled'])),
         'stall_speed': fmt(finite(state['stall_speed_rad_s']) if evaluated and state['stall_known'] else None),
         'time_to_sync': fmt(finite(state['time_to_sync_s']) if evaluated and state['sync_time_known'] else None),
         'whirl_risk': fmt(bool(state['whirl_risk'])),

@@ -95,7 +95,8 @@ MONITOR_STATE = RecordType('MonitorState', [
     # the status of the last evaluation
     ('evaluated', np.bool_), ('touching', np.bool_), ('in_contact', np.bool_), ('sustained', np.bool_),
     ('contact_time_s', np.float64), ('synchronized', np.bool_), ('stall_predicted', np.bool_),
-    ('stall_known', np.bool_), ('stall_speed_rad_s', np.float64), ('sync_time_known', np.bool_),
+    ('stall_known', np.bool_), ('stall_speed_rad_s', np.float64), ('stalled', np.bool_),
+    ('stalled_speed_rad_s', np.float64), ('sync_time_known', np.bool_),
     ('time_to_sync_s', np.float64), ('faults', np.int64), ('level', np.int64), ('external_warning', np.bool_),
     # prediction cache (the map-row integration costs about 0.1 ms)
     ('cache_valid', np.bool_), ('cache_time_s', np.float64), ('cache_force_n', np.float64),
@@ -298,10 +299,10 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
 
 @jit
 def diagnostic_level(m):
-    """ERROR while a stall is predicted under sustained contact; WARN on whirl risk, an input fault or an external
-    problem; else OK (from the status of the last evaluation)."""
+    """ERROR while a stall is predicted under sustained contact or the race is stalled under it; WARN on whirl
+    risk, an input fault or an external problem; else OK (from the status of the last evaluation)."""
     level = OK
-    if m.sustained and m.stall_predicted:
+    if m.sustained and (m.stall_predicted or m.stalled):
         level = ERROR
     if (m.whirl_risk or m.faults != 0 or m.external_warning) and level < WARN:
         level = WARN
@@ -324,6 +325,9 @@ def evaluate(ms, m, tables, constants, cfg, t_ns):
     was_in_contact = m.in_contact
     _whirl_update(m, tables, constants, cfg, now_s, m.contact_force_n, ms.race_speed_rad_s,
                   sync_speed(m, cfg, constants), ms.locked)
+    # the race sits where the map's acceleration vanished, below sync, with the rotor on it
+    m.stalled = m.touching and not m.synchronized and ms.stalled
+    m.stalled_speed_rad_s = ms.race_speed_rad_s
     if was_evaluated:
         dt = t_ns - m.last_evaluation_ns
         if was_at_risk:
@@ -341,6 +345,9 @@ def evaluate(ms, m, tables, constants, cfg, t_ns):
         if m.sustained and m.stall_predicted:
             m.stall_seen = True
             m.stall_seen_speed_rad_s = m.stall_speed_rad_s
+        elif m.sustained and m.stalled and not m.stall_seen:
+            m.stall_seen = True
+            m.stall_seen_speed_rad_s = m.stalled_speed_rad_s
     level = diagnostic_level(m)
     changed = level != m.level
     m.level = level
@@ -493,6 +500,35 @@ def restart_clock(m, now_ns, origin_ns):
     m.next_diagnostics_ns = now_ns
 
 
+@jit
+def reset_run(ms, m):
+    """Start a new run without restarting: the heat energies, the whirl latch and contact session, the faults,
+    the counters and the run totals go back to zero; the race keeps its speed and the clock its grid."""
+    ms.heat_energy_j = 0.0
+    ms.contact_heat_energy_j = 0.0
+    m.whirl_risk = False
+    m.contact_open = False
+    m.out_of_order = False
+    for code in range(N_FAULTS):
+        m.fault_time_s[code] = -math.inf
+    m.inputs_received = 0
+    m.inputs_rejected = 0
+    m.steps = 0
+    m.catchups = 0
+    m.model_resets = 0
+    m.cache_valid = False
+    m.evaluated = False
+    m.first_contact_known = False
+    m.reached_sync = False
+    m.time_to_sync_ns = 0
+    m.stall_seen = False
+    m.stall_seen_speed_rad_s = 0.0
+    m.whirl_risk_ns = 0
+    m.contact_ns = 0
+    m.peak_heat_rate_w = 0.0
+    m.peak_contact_heat_rate_w = 0.0
+
+
 # --- entry points from Python (holders in, actions out) ----------------------------------------------------------
 @jit
 def input_entry(model, state, tables, constants, config, t_ns, clock_running, kind, fx, fy, stamp_ns, speed, out):
@@ -503,6 +539,11 @@ def input_entry(model, state, tables, constants, config, t_ns, clock_running, ki
 @jit
 def tick_entry(model, state, tables, constants, config, t_ns, out):
     return on_tick(model[0], state[0], tables, constants, config[0], t_ns, out[0])
+
+
+@jit
+def reset_entry(model, state):
+    reset_run(model[0], state[0])
 
 
 @jit

@@ -12,7 +12,8 @@ from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_
 
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
 from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, SPEED, SPEED_MALFORMED,
-                   config_from_settings, input_entry, new_monitor_state, replay_events, restart_entry, tick_entry)
+                   config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry, restart_entry,
+                   tick_entry)
 from .settings import NodeSettings
 
 #: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
@@ -96,6 +97,10 @@ class Monitor:
     # --- events --------------------------------------------------------------------------------------------
     def restart_clock(self, now_ns: int, origin_ns: int) -> None:
         restart_entry(self.state, int(now_ns), int(origin_ns))
+
+    def reset_run(self) -> None:
+        """Clear the heat energies, the whirl latch, the faults, the counters and the run totals (``~/reset``)."""
+        reset_entry(self.model, self.state)
 
     def on_force(self, t_ns: int, fx: float, fy: float, stamp_ns: int, clock_running: bool = True) -> int:
         return input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, clock_running,

@@ -58,9 +58,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64
+from std_srvs.srv import Trigger
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.monitor import DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, Monitor, NodeSettings, bearing_overrides, fmt
+from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, Monitor, NodeSettings, bearing_overrides, fmt,
+                                 status_name)
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
 from bearing_ros.recording import cdr
@@ -168,7 +170,8 @@ class BearingNode(Node):
         self._joint_state = JointState(name=['inner_race', 'cage'])
         self._out = (Float64(), Float64(), Float64(), Bool())
         self._monitor_clock_running = False
-        self._diag_name = f'bearing_ros: {self.get_fully_qualified_name()}'
+        self._diag_name = status_name(self.get_name())
+        self.create_service(Trigger, '~/reset', self._on_reset)
 
         # raw: the inputs arrive as CDR bytes and are decoded here (bearing_ros.recording.cdr: a few struct reads
         # instead of building WrenchStamped/Header/Time/Vector3 objects). The callbacks record those bytes
@@ -459,6 +462,19 @@ class BearingNode(Node):
             self._account(t0)
         finally:
             self._record_speed(data, self._log_ns(now))
+
+    def _on_reset(self, request, response):
+        """``~/reset`` (std_srvs/Trigger): a new run without a restart: heat energies, whirl latch, faults, the
+        monitor's counters and this node's overrun and timing counters back to zero; /diagnostics at once."""
+        self._monitor.reset_run()
+        self._overruns = self._late_ticks = 0
+        self._max_work_s = self._max_cpu_s = 0.0
+        self._diag_model_ns = None
+        self._publish_diagnostics()
+        response.success = True
+        response.message = 'heat energy, whirl latch and counters cleared'
+        self.get_logger().info('reset: ' + response.message)
+        return response
 
     def _act(self, actions: int, input_triggered: bool = False) -> None:
         """Carry out what the monitor returned: publish the outputs (an input-triggered publish restarts the

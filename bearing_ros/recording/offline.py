@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from bearing_ros.monitor import status_name
+
 from . import cdr, topics as T
 from .mcap_reader import Recording, RecordingError, open_recording
 from .mcap_writer import McapWriter
@@ -170,7 +172,7 @@ def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> No
         block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
         block[:, 4] = outputs.whirl_risk.astype(np.uint8)
         w.write_batch(handles[T.WHIRL_RISK], t, None, block)
-    name = f'bearing_ros: {T.resolve(ns, "bearing_node")} (offline)'
+    name = status_name('bearing_node')
     for td, level, message, values in outputs.diagnostics:
         w.write(diag_topic, cdr.diagnostic_array(td, [(level, name, message, params.name, list(values.items()))]),
                 td, td)
