@@ -1,23 +1,24 @@
 # bearing_ros developer entry points. Needs only python3 (3.11: the ROS wheels are cp311) and make.
 #
 # The venv (.venv) holds the pinned requirements.txt, ROS 2 Jazzy wheels included; it is (re)built
-# from scratch whenever requirements.txt changes (stamp file .venv/.requirements.stamp).
-# The package itself is NOT pip-installed into it: tests and `make run` use the source tree on
-# PYTHONPATH (pytest.ini sets pythonpath for pytest) and run modules with `python -m`. The real
-# ROS install layout (lib/bearing_ros/<exe>, share/bearing_ros/...) is built with colcon by
-# test/test_colcon_build.py.
+# from scratch whenever requirements.txt changes (stamp file .venv/.requirements.stamp). The package
+# itself is installed into it in development (editable) mode without re-resolving the pins
+# (`pip install --no-deps -e .`, stamp .venv/.editable.stamp), so the console scripts are in
+# .venv/bin (`source .venv/bin/activate` puts them on PATH). The real ROS install layout
+# (lib/bearing_ros/<exe>, share/bearing_ros/...) is built with colcon by test/test_colcon_build.py.
 
 PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.requirements.stamp
+EDITABLE := $(VENV)/.editable.stamp
 
 export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
 export BEARING_ROS_CACHE_DIR ?= $(CURDIR)/.cache/bearing_ros
 
 .PHONY: .venv venv test run bench clean distclean configs
 
-.venv venv: $(STAMP)
+.venv venv: $(EDITABLE)
 
 $(STAMP): requirements.txt
 	rm -rf $(VENV)
@@ -25,15 +26,19 @@ $(STAMP): requirements.txt
 	$(PY) -m pip install -r requirements.txt
 	touch $@
 
-test: $(STAMP)
+$(EDITABLE): $(STAMP) setup.py setup.cfg
+	$(PY) -m pip install --no-deps --no-build-isolation -e .
+	touch $@
+
+test: $(EDITABLE)
 	$(PY) -m pytest -q test
 
 # The main job: a touchdown of bearing A through bearing_node over ROS 2 topics (own domain, localhost only):
 # live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.
-run: $(STAMP)
+run: $(EDITABLE)
 	$(PY) -m bearing_ros.cli.scenario --bearing A --force 4000 --sync-speed 3000 --out runs/touchdown.png
 
-bench: $(STAMP)
+bench: $(EDITABLE)
 	$(PY) bench/run_all.py
 
 # Build/test leftovers. Keeps .venv, the model cache (.cache/) and runs/; `distclean` also removes
@@ -46,5 +51,5 @@ distclean: clean
 	rm -rf $(VENV) .cache
 
 # Regenerate config/bearing_[abcd].yaml from the presets in bearing_ros/model/parameters.py.
-configs: $(STAMP)
+configs: $(EDITABLE)
 	$(PY) -c "from bearing_ros.model.parameters import preset, params_file_text; [open(f'config/bearing_{c.lower()}.yaml', 'w').write(params_file_text(preset(c))) for c in 'ABCD']"

@@ -30,16 +30,21 @@ setup(
     data_files=data_files,
     # Only the non-ROS pip dependencies; the ROS ones (rclpy, *_msgs) are exec_depends in
     # package.xml and come from ros-jazzy-* wheels or a ROS install. Exact pins: requirements.txt.
+    # (test/test_dependencies.py checks these against what bearing_ros imports)
     install_requires=[
         'setuptools',
         'numpy',
         'scipy',
         'PyYAML',
         'matplotlib',
-        'mcap',
+        'zstandard',
     ],
-    # optional: the compiled event loop of the offline re-simulation (same numbers, ~20x faster)
-    extras_require={'fast': ['numba']},
+    extras_require={
+        # the compiled monitor loop (the same numbers as the interpreted one, from the same source)
+        'fast': ['numba'],
+        # reading recordings whose chunks are lz4-compressed (bearing_ros writes zstd)
+        'lz4': ['lz4'],
+    },
     zip_safe=True,
     maintainer='bearing_ros maintainers',
     maintainer_email='bearing_ros@example.com',

@@ -1,6 +1,6 @@
 # Bearing D: every bearing parameter of bearing_ros (SI units).
 # Generated from bearing_ros.model.parameters; a custom bearing is a copy of this file with other values.
-bearing_node:
+/**:
   ros__parameters:
     name: D
     inner_race_radius_m: 0.04  # inner race radius R at the ball contact [m]; Table 1 of the paper

@@ -140,6 +140,35 @@ def test_invalid_value_in_params_file_is_refused(ros_domain, tmp_path):
     assert "parameter 'ball_race_friction' = 3.0 is invalid" in proc.stderr
 
 
+def test_namespaced_node_takes_the_params_file(run_node, diagnostics_listener):
+    """config/bearing_*.yaml are keyed /**: a node in a namespace (two bearings of one machine) takes them."""
+    seen, executor = diagnostics_listener
+    assert (REPO / 'config' / 'bearing_c.yaml').read_text().count('/**:') == 1
+    proc = run_node('-r', '__ns:=/ns1', '--params-file', str(REPO / 'config' / 'bearing_c.yaml'), bearing='C')
+    status = wait_for(lambda: next((s for s in seen if s.name == 'bearing_node: auxiliary bearing'), None), 30.0,
+                      executor, what='diagnostics of the namespaced node')
+    assert status.hardware_id == 'C'
+    assert {kv.key: kv.value for kv in status.values}['bearing'] == 'C'
+    code, err = stop(proc, signal.SIGTERM)
+    assert code == 0, err
+
+
+@pytest.mark.parametrize('parameters, words', [
+    ({'name': 'C', 'bal_count': 30}, "parameter 'bal_count' = 30 is not a parameter of bearing_node"),
+    ({'name': 'C', 'ball_count': 'thirty'}, "parameter 'ball_count' = 'thirty' is invalid"),
+    ({'name': 'C', 'publish_rate': 'fast'}, "parameter 'publish_rate' = 'fast' is invalid"),
+])
+def test_params_file_with_unknown_parameter_or_wrong_type_exits_2(ros_domain, tmp_path, parameters, words):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': parameters}}))
+    proc = subprocess.run(node_command('--params-file', str(path)), env=node_env(), capture_output=True, text=True,
+                          timeout=60, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith('bearing_node: error: '), proc.stderr
+    assert words in lines[0], proc.stderr
+
+
 def test_help_and_parameter_table():
     proc = subprocess.run([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--list-parameters'],
                           env=node_env(), capture_output=True, text=True, timeout=60)

@@ -61,7 +61,7 @@ def test_config_files_hold_the_presets(letter):
     path = CONFIG / f"bearing_{letter.lower()}.yaml"
     assert load_params_file(path) == preset(letter)
     document = yaml.safe_load(path.read_text())
-    values = document["bearing_node"]["ros__parameters"]
+    values = document["/**"]["ros__parameters"]
     assert set(values) == set(BearingParameters.field_specs()) | {"name"}
     assert path.read_text() == params_file_text(preset(letter)), "regenerate with: make configs"
 

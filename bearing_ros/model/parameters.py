@@ -9,7 +9,8 @@ The presets A-D are the paper's four variants of the same high-speed deep-groove
 - A: full complement (40 balls), dry contacts;      B: full complement (40 balls), EHL contacts;
 - C: separator with 30 balls, dry contacts;        D: separator with 30 balls, EHL contacts.
 
-They live as ROS 2 params files in ``config/bearing_{a,b,c,d}.yaml`` (``bearing_node: ros__parameters``);
+They live as ROS 2 params files in ``config/bearing_{a,b,c,d}.yaml`` (``/**: ros__parameters``, any node name
+and namespace);
 :data:`PRESET_VALUES` holds the same numbers so the ROS-free core does not depend on the install layout,
 and a test checks that the two agree.
 """
@@ -393,8 +394,10 @@ def _yaml_number(value) -> str:
     return text
 
 
-def params_file_text(params: BearingParameters, node_name: str = "bearing_node") -> str:
-    """A ROS 2 params file (``<node>: ros__parameters:``) holding every bearing parameter, with units."""
+def params_file_text(params: BearingParameters, node_name: str = "/**") -> str:
+    """A ROS 2 params file (``<node>: ros__parameters:``) holding every bearing parameter, with units. Keyed
+    ``/**`` by default: it applies to a node of any name in any namespace (two bearings of one machine run as
+    ``bearing_node`` in two namespaces)."""
     specs = BearingParameters.field_specs()
     lines = [f"# Bearing {params.name}: every bearing parameter of bearing_ros (SI units).",
              "# Generated from bearing_ros.model.parameters; a custom bearing is a copy of this file with other values.",

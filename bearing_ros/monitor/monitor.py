@@ -71,6 +71,18 @@ class Monitor:
         self.configure(settings)
         self.use_map(accel_map)
 
+    def warm_up(self) -> None:
+        """Load the compiled loop now (numba loads each function from its disk cache on the first call, which can
+        take a tenth of a second): one of each event through a throwaway copy of this monitor."""
+        scratch = Monitor(self.accel_map, self.settings)
+        scratch.restart_clock(0, 0)
+        scratch.on_force(1_000_000, 100.0, 0.0, 0)
+        scratch.on_speed(2_000_000, 100.0)
+        scratch.on_malformed(3_000_000, True)
+        scratch.on_tick(4_000_000)
+        scratch.reset_run()
+        scratch.diagnostics()
+
     # --- configuration -------------------------------------------------------------------------------------
     def configure(self, settings: NodeSettings) -> None:
         """New node settings (validated); the state carries over."""

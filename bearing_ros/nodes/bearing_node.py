@@ -133,6 +133,7 @@ class BearingNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._params, self._settings = self._declare_all()
         self._declaring = False
+        self._refuse_unknown_overrides()
 
         self._map_params = self._params
         try:
@@ -144,6 +145,7 @@ class BearingNode(Node):
         self._loader = MapLoader(log=self.get_logger().info)
         self._map_status = 'ok'
         self._monitor = Monitor(amap, self._settings)
+        self._monitor.warm_up()
         self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = None
         self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # updated at each anchor (_grid_origin)
@@ -200,6 +202,17 @@ class BearingNode(Node):
         for name, value in bearing_overrides(values).items():
             if value is not values[name]:
                 overrides[name] = Parameter(name, value=value)
+
+    def _refuse_unknown_overrides(self) -> None:
+        """A params file (or -p) that names a parameter this node does not have is an error, not silently ignored
+        (a typo would otherwise run the default)."""
+        overrides = getattr(self, '_parameter_overrides', None) or {}
+        known = set(self._parameters) | set(RECORDER_PARAMETERS)
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            name = unknown[0]
+            raise StartupError(f"parameter '{name}' = {overrides[name].value!r} is not a parameter of {NODE_NAME} "
+                               f'(bearing_node --list-parameters lists them)')
 
     def _override(self, name: str):
         overrides = getattr(self, '_parameter_overrides', None) or {}
