@@ -45,7 +45,8 @@ def _start(log_dir: Path, bearing_maps) -> subprocess.Popen:
 
 
 def _one_file(log_dir: Path, timeout: float = 30.0) -> Path:
-    return wait_for(lambda: (sorted(log_dir.glob('bearing_*.mcap')) or [None])[0], timeout, what='the recording')
+    return wait_for(lambda: (sorted(log_dir.glob('bearing_*/bearing_*_0.mcap')) or [None])[0], timeout,
+                    what='the recording')
 
 
 @pytest.fixture
@@ -85,7 +86,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, driver, bearing_maps):
     rec = open_recording(path)
     assert rec.truncated                                           # no summary: it was killed
     force = rec.messages('/rotor/contact_force')
-    stamps = force.publish_ns
+    stamps = force.wrench_force()[0]                             # header stamps
     assert len(stamps) > 0, 'nothing was flushed before the kill'
     lost_s = (last_sent - int(stamps[-1])) * 1e-9
     assert lost_s <= 1.0, f'lost the last {lost_s:.2f} s'
@@ -119,7 +120,7 @@ def test_sigterm_and_ctrl_c_finalise_the_file(tmp_path, driver, bearing_maps, si
     assert proc.returncode == 0, out
     rec = open_recording(path)
     assert not rec.truncated
-    stamps = rec.messages('/rotor/contact_force').publish_ns.tolist()
+    stamps = rec.messages('/rotor/contact_force').wrench_force()[0].tolist()          # header stamps
     assert stamps == [s for s in driver.sent_stamps if s >= stamps[0]]     # all of them from the first one on
     with Reader(path) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}

@@ -85,6 +85,7 @@ class Driver:
         self.rate = rate
         self.sent = 0
         self.sent_stamps = []
+        self.zero_stamps = False
         self.t0 = None
         self.done = False
         self.running = False
@@ -105,7 +106,8 @@ class Driver:
         rotor = 3000.0 * R_BORE / ROTOR_RADIUS
         msg = self.WrenchStamped()
         now = self.node.get_clock().now()
-        msg.header.stamp = now.to_msg()
+        if not self.zero_stamps:
+            msg.header.stamp = now.to_msg()
         msg.wrench.force.x, msg.wrench.force.y = float(fx[0]), float(fy[0])
         self.pub_force.publish(msg)
         self.pub_speed.publish(self.Float64(data=rotor))
@@ -136,8 +138,10 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
     log_dir = tmp_path / 'runs'
     node = recorded_node('A', log_dir=str(log_dir) + '/', input_timeout=5.0)
     rec = node._recorder
-    assert rec.path is not None and rec.path.parent == log_dir
-    assert re.fullmatch(r'bearing_\d{8}-\d{6}(-\d+)?\.mcap', rec.path.name)
+    # a rosbag2 bag directory: <log_dir>/bearing_<stamp>/bearing_<stamp>_0.mcap, metadata.yaml at close
+    assert rec.path is not None and rec.path.parent.parent == log_dir
+    assert re.fullmatch(r'bearing_\d{8}-\d{6}(-\d+)?', rec.path.parent.name)
+    assert rec.path.name == rec.path.parent.name + '_0.mcap'
     driver = Driver(ros_context)
     try:
         wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
@@ -154,11 +158,12 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
         driver.close()
     received = node.monitor.get('inputs_received')
     path = rec.path
-    assert rec.error is None
+    bag = path.parent
+    assert rec.error is None and (bag / 'metadata.yaml').is_file()
 
     # --- rosbags: the independent rosbag2 reader (and CDR deserialiser) --------------------------------------
     store = get_typestore(Stores.EMPTY)
-    with Reader(path) as reader:
+    with Reader(bag) as reader:                                        # the bag directory, through metadata.yaml
         conns = {c.topic: c for c in reader.connections}
         assert {name: c.msgtype for name, c in conns.items()} == {T.resolve('/', k): v for k, v in T.ALL.items()}
         for c in reader.connections:
@@ -187,7 +192,7 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
 
     # --- mcap: the reference reader (CRCs checked), channel metadata, the rosbag2 record ----------------------
     with open(path, 'rb') as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         assert reader.get_header().profile == 'ros2'
         assert summary.statistics.message_count == sum(counts.values())
@@ -200,17 +205,48 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
                 assert ch.metadata['topic_type_hash'] == graph_hashes[schema.name]
         stamps = []
         for schema, channel, message in reader.iter_messages(topics=['/rotor/contact_force']):
-            stamps.append(message.publish_time)
-            assert message.log_time >= message.publish_time          # received after it was stamped
+            stamps.append(int.from_bytes(message.data[4:8], 'little') * 1_000_000_000
+                          + int.from_bytes(message.data[8:12], 'little'))            # header.stamp
+            assert message.publish_time == message.log_time              # an input's publish time: its log time
         assert stamps == driver.sent_stamps
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        # rosbag2's metadata record at open (nothing written yet) and at close (everything)
+        opened, closed = [m for m in reader.iter_metadata() if m.name == 'rosbag2']
     assert meta['rosbag2']['ROS_DISTRO'] == 'jazzy'
     import json
     import yaml
-    bag = yaml.safe_load(meta['rosbag2']['serialized_metadata'])
-    assert bag['message_count'] == sum(counts.values()) and bag['ros_distro'] == 'jazzy'
+    at_close = yaml.safe_load(closed.metadata['serialized_metadata'])
+    assert at_close['message_count'] == sum(counts.values()) and at_close['ros_distro'] == 'jazzy'
+    assert yaml.safe_load(opened.metadata['serialized_metadata'])['message_count'] == 0
+    assert yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information'] == at_close
     assert json.loads(meta['bearing_ros']['bearing'])['name'] == 'A'
     assert json.loads(meta['bearing_ros']['settings'])['step_rate'] == 5000.0
+
+
+def test_an_unstamped_input_is_recorded_at_its_log_time(ros_context, recorded_node, tmp_path):
+    """`ros2 topic pub` leaves header.stamp at 0: the recorded publish time (what PlotJuggler plots by) is the
+    time the node took the input at, never 1970."""
+    from mcap.reader import make_reader
+
+    node = recorded_node('A', log_dir=str(tmp_path / 'runs'))
+    driver = Driver(ros_context)
+    driver.zero_stamps = True
+    driver.scenario = type(driver.scenario)(duration=0.3, drop_at=0.05, contact_s=0.2)
+    try:
+        wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
+        t_start = time.time_ns()
+        driver.run()
+        wait_for(lambda: node.monitor.get('inputs_received') >= 2 * driver.sent, 10.0, executor=driver.executor,
+                 what='the node to take every input')
+        t_end = time.time_ns()
+    finally:
+        recorded_node.stop(node)
+        driver.close()
+    with open(node._recorder.path, 'rb') as f:
+        messages = [m for _s, _c, m in make_reader(f, validate_crcs=True).iter_messages(topics=['/rotor/contact_force'])]
+    assert len(messages) == driver.sent > 10
+    assert all(m.data[4:12] == bytes(8) for m in messages)                  # header.stamp 0 as sent
+    assert all(t_start <= m.publish_time == m.log_time <= t_end for m in messages)
 
 
 def test_record_false_and_an_unusable_log_dir(ros_context, recorded_node, tmp_path):
@@ -258,7 +294,7 @@ def test_record_can_be_switched_at_run_time(ros_context, recorded_node, tmp_path
     assert not open_recording(first).truncated                     # closed properly
     assert node.set_parameters([Parameter('log_dir', value=str(tmp_path / 'b')),
                                 Parameter('record', value=True)])[0].successful
-    assert rec.path is not None and rec.path.parent == tmp_path / 'b' and rec.recording
+    assert rec.path is not None and rec.path.parent.parent == tmp_path / 'b' and rec.recording
     assert node.set_parameters([Parameter('publish_rate', value=200.0)])[0].successful
     recorded_node.stop(node)
     second = open_recording(rec.path)

@@ -34,7 +34,7 @@ def _per_input(path):
     from bearing_ros.recording.mcap_reader import open_recording
     rec = open_recording(path)
     force = rec.messages('/rotor/contact_force')
-    t_in, stamps = force.log_ns, force.publish_ns
+    t_in, stamps = force.log_ns, force.wrench_force()[0]           # header stamps
     m = rec.messages('/bearing/race_speed')
     idx = np.searchsorted(t_in, m.log_ns, side='right') - 1
     out = {}
@@ -103,7 +103,7 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 0, err
         assert f'published {recorded_inputs} messages' in err
-        last_stamp = int(open_recording(first).messages('/rotor/contact_force').publish_ns[-1])
+        last_stamp = int(open_recording(first).messages('/rotor/contact_force').wrench_force()[0][-1])
         wait_for(lambda: node2.monitor.get('newest_stamp_ns') == last_stamp, 10.0, what='the last replayed input at the node')
     finally:
         if proc.poll() is None:
@@ -124,8 +124,9 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
     sent = {int(s): (x, y) for s, x, y in zip(*forces[0].wrench_force())}
     assert len(got) >= len(sent) - 5 and all(sent[s] == v for s, v in got.items())    # the recorded inputs
     # taken at its recorded time, apart from a few the node was too busy to take before the clock moved on
-    at = dict(zip(forces[0].publish_ns.tolist(), forces[0].log_ns.tolist()))
-    assert np.mean([at[s] == t for s, t in zip(forces[1].publish_ns.tolist(), forces[1].log_ns.tolist())]) > 0.5
+    at = dict(zip(forces[0].wrench_force()[0].tolist(), forces[0].log_ns.tolist()))
+    assert np.mean([at[s] == t for s, t in zip(forces[1].wrench_force()[0].tolist(),
+                                               forces[1].log_ns.tolist())]) > 0.5
 
     # 3. the offline re-simulation of the same recording: no DDS, the recorded receive times as the clock
     result = replay_offline(first, tmp_path / 'offline', plot_png=False)

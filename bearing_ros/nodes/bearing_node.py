@@ -38,6 +38,7 @@ what it returns.
 from __future__ import annotations
 
 import argparse
+import functools
 import gc
 import signal
 import sys
@@ -81,15 +82,14 @@ BEARING_SPECS = BearingParameters.field_specs()
 def _quiet_on_shutdown(callback):
     """A callback that ends silently when Ctrl-C/SIGTERM shut the context down while it ran: rclpy's RCLError
     "publisher's context is invalid", or the KeyboardInterrupt that Ctrl-C raises inside the callback (which the
-    EventsExecutor would log as FATAL instead of passing it on to ``main``)."""
+    EventsExecutor would log as FATAL instead of passing it on to ``main``). Keeps the callback's signature."""
+    @functools.wraps(callback)
     def wrapper(self, *args):
         try:
             return callback(self, *args)
         except BaseException:  # noqa: BLE001
             if self.context.ok():
                 raise
-    wrapper.__name__ = callback.__name__
-    wrapper.__doc__ = callback.__doc__
     return wrapper
 
 

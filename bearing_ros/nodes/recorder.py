@@ -20,7 +20,8 @@ header.
 
 The channel QoS (``offered_qos_profiles``) is what rosbag2 records: the publishers' QoS as the ROS graph reports
 it, read when the topic's first message is recorded (the publisher is known then); the node's own QoS when the
-graph has none. One file per run, ``<log_dir>/bearing_<YYYYmmdd-HHMMSS>.mcap`` (local time of the start; ``-2``,
+graph has none. One bag per run, ``<log_dir>/bearing_<YYYYmmdd-HHMMSS>/`` with ``metadata.yaml`` and the file
+``bearing_<YYYYmmdd-HHMMSS>_0.mcap``, as rosbag2 lays it out (local time of the start; ``-2``,
 ``-3``... if taken; ``$BEARING_ROS_LOG_DIR`` replaces the default ``runs/``, as ROS_LOG_DIR does for ROS
 logs), with a ``bearing_ros`` metadata record (node, bearing parameters, node settings) that the
 offline replay uses. ``record`` and ``log_dir`` can be changed at run time: ``record:=false`` closes the file,
@@ -44,7 +45,7 @@ from typing import Any, Callable
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.serialization import serialize_message
 
-from bearing_ros.recording import cdr, qos as qos_mod
+from bearing_ros.recording import qos as qos_mod
 from bearing_ros.recording.mcap_writer import McapWriter
 
 PARAMETERS = {
@@ -84,15 +85,16 @@ def qos_dict(profile) -> dict:
 
 
 def run_path(log_dir: str | os.PathLike, start: datetime | None = None) -> Path:
-    """``<log_dir>/bearing_<YYYYmmdd-HHMMSS>.mcap`` (the first free one; ``-2``, ``-3``... when taken)."""
+    """The first file of a new bag directory, as rosbag2 lays a bag out: ``<log_dir>/bearing_<YYYYmmdd-HHMMSS>/
+    bearing_<YYYYmmdd-HHMMSS>_0.mcap`` (the first free name; ``-2``, ``-3``... when taken). The directory gets its
+    ``metadata.yaml`` when the recording closes."""
     stamp = (start or datetime.now()).strftime('%Y%m%d-%H%M%S')
-    base = Path(log_dir) / f'{FILE_PREFIX}{stamp}'
-    path = base.with_suffix('.mcap')
+    name = f'{FILE_PREFIX}{stamp}'
     k = 2
-    while path.exists():
-        path = Path(f'{base}-{k}.mcap')
+    while (Path(log_dir) / name).exists():
+        name = f'{FILE_PREFIX}{stamp}-{k}'
         k += 1
-    return path
+    return Path(log_dir) / name / f'{name}_0.mcap'
 
 
 @dataclasses.dataclass
@@ -175,13 +177,15 @@ class NodeRecorder:
 
     def input(self, msg_type, topic: str, qos=None) -> Callable[[Any, int | None], None]:
         """For a node that records its inputs itself: ``record(msg_or_bytes, log_time_ns)`` (None: now), called
-        after the sample was processed, with the time the node took it at."""
+        after the sample was processed, with the time the node took it at. The publish time recorded is that log
+        time too: the sender's header stamp may be zero (``ros2 topic pub``) or on another clock, and the
+        EventsExecutor passes no message info with its source timestamp."""
         entry = self._add_entry(self._node.resolve_topic_name(topic), msg_type, qos)
         record = self._record
 
         def record_input(msg, t_ns: int | None) -> None:
             if entry.handle is not None:
-                record(entry, msg, t_ns)
+                record(entry, msg, t_ns, as_input=True)
         return record_input
 
     # --- files -------------------------------------------------------------------------------------------------
@@ -234,10 +238,15 @@ class NodeRecorder:
             entry.handle = None
         if writer is not None:
             error = writer.close()
+            if error is None:
+                try:
+                    (writer.path.parent / 'metadata.yaml').write_text(writer.bag_metadata_file_text())
+                except OSError as exc:
+                    error = f'cannot write {writer.path.parent / "metadata.yaml"}: {exc.strerror or exc}'
             if error:
                 self._set_error(error)
             else:
-                self._log(f'recorded {writer.message_count} messages to {writer.path}')
+                self._log(f'recorded {writer.message_count} messages to {writer.path.parent}')
 
     def close(self) -> None:
         """Finalise the file (node shutdown: destroy_node, Ctrl-C, SIGTERM)."""
@@ -263,8 +272,11 @@ class NodeRecorder:
             profiles = [qos_dict(entry.qos)]
         return profiles
 
-    def _record(self, entry: _Entry, msg, t_ns: int | None, original=None) -> None:
-        """Record ``msg`` (a message, or its CDR bytes; ``original`` = the message the bytes came from, if any)."""
+    def _record(self, entry: _Entry, msg, t_ns: int | None, original=None, as_input: bool = False) -> None:
+        """Record ``msg`` (a message, or its CDR bytes; ``original`` = the message the bytes came from, if any).
+
+        The publish time: for an input its log time; for the node's own outputs their header stamp (the node's
+        clock) or the log time. Never an input's header stamp, which the sender may leave at zero."""
         topic = entry.handle
         if topic is None:
             return
@@ -278,15 +290,9 @@ class NodeRecorder:
             else:
                 data, typed = serialize_message(msg), msg
             stamp = None
-            if entry.has_header:
-                if typed is not None:
-                    s = typed.header.stamp
-                    stamp = s.sec * 1_000_000_000 + s.nanosec
-                else:
-                    try:
-                        stamp = cdr.read_header_stamp(data)
-                    except cdr.CdrError:
-                        stamp = None        # recorded as received; the reader falls back to the log time
+            if entry.has_header and typed is not None and not as_input:
+                s = typed.header.stamp
+                stamp = s.sec * 1_000_000_000 + s.nanosec or None
             self._writer.write(topic, data, t_ns, stamp)
             if self._pending_change is not None:
                 self._note_change()

@@ -153,6 +153,8 @@ class McapWriter:
             self._raw_write(MAGIC + record(OP_HEADER, _string(PROFILE) + _string(LIBRARY)))
             for name, values in (metadata or {}).items():
                 self._write_metadata(name, values)
+            # rosbag2 writes its metadata record at open as well as at close, so a killed bag still carries it
+            self._write_metadata('rosbag2', self.rosbag2_metadata())
             self._file.flush()
         except OSError as exc:
             self._fail(exc)
@@ -459,7 +461,8 @@ class McapWriter:
 
     # --- close -------------------------------------------------------------------------------------------------
     def rosbag2_metadata(self) -> dict[str, str]:
-        """The 'rosbag2' metadata record that rosbag2 writes at close (BagMetadata YAML, version 9)."""
+        """The 'rosbag2' metadata record that rosbag2 writes at open and at close (BagMetadata YAML, version 9),
+        with what has been written so far."""
         start = self._start_time or 0
         end = self._end_time or start
         count = sum(self._channel_counts.values())
@@ -473,6 +476,12 @@ class McapWriter:
             files=[{'path': name, 'starting_time_ns': start, 'duration_ns': end - start, 'message_count': count}],
             ros_distro=self.ros_distro)
         return {'serialized_metadata': text, 'ROS_DISTRO': self.ros_distro}
+
+    def bag_metadata_file_text(self) -> str:
+        """The ``metadata.yaml`` of a rosbag2 bag directory holding this one file (``rosbag2_bagfile_information``:
+        the same BagMetadata as the 'rosbag2' record)."""
+        text = self.rosbag2_metadata()['serialized_metadata']
+        return 'rosbag2_bagfile_information:\n' + ''.join(f'  {line}\n' for line in text.splitlines())
 
     def close(self) -> str | None:
         """Finish the last chunk, write the rosbag2 metadata, the summary and the footer. Returns ``error``."""
