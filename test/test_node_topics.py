@@ -390,3 +390,35 @@ def test_use_sim_time_advances_the_model_by_clock(start_node, probe):
     stamp = probe.last('state').header.stamp
     assert 100.0 <= stamp.sec + stamp.nanosec * 1e-9 < 101.0
     probe.assert_outputs_finite()
+
+
+def test_reset_service_clears_heat_whirl_latch_and_counters(start_node, probe):
+    """~/reset (std_srvs/Trigger) after a stall of bearing A: heat energy, whirl latch and counters start again,
+    without a restart (the node keeps its race speed and keeps publishing)."""
+    from std_srvs.srv import Trigger
+
+    start_node('A')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    t_contact = time.monotonic()
+    probe.force = (4000.0, 0.0)
+    probe.wait(lambda: probe.diag_value('whirl_risk') == 'true' and float(probe.diag_value('heat_energy')) > 500.0
+               and time.monotonic() - t_contact > 0.3, 10.0, 'the stall to heat the bearing')
+    probe.force = (0.0, 0.0)                       # lift-off: the latch would clear only after whirl_clear_time
+    t_lift = time.monotonic()
+    probe.wait(lambda: any(v < 100.0 for v in probe.since('heat_rate', t_lift)), 5.0, 'the lift-off at the node')
+    client = probe.node.create_client(Trigger, '/bearing_node/reset')
+    probe.wait(lambda: client.service_is_ready(), 10.0, 'the ~/reset service')
+    received_before = int(probe.diag_value('inputs_received'))
+    future = client.call_async(Trigger.Request())
+    probe.wait(lambda: future.done(), 10.0, 'the ~/reset answer')
+    assert future.result().success and 'cleared' in future.result().message
+    t_reset = time.monotonic()
+    after = probe.wait(lambda: first_diag(probe, lambda d: True, since_t=t_reset), 5.0, 'diagnostics after reset')
+    values = after[3]
+    assert float(values['heat_energy']) < 50.0 and float(values['contact_heat_energy']) < 50.0
+    assert values['whirl_risk'] == 'false' and values['contact'] == 'false'
+    assert int(values['inputs_received']) < received_before and values['overruns'] == '0'
+    assert float(values['race_speed']) > 1000.0                       # the race kept turning: no restart
+    n = probe.count('race_speed')
+    probe.wait(lambda: probe.count('race_speed') > n + 20, 5.0, 'outputs after the reset')
