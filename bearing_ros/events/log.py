@@ -1,0 +1,349 @@
+"""The persistent life log: an embedded SQLite database with one row per finished touchdown.
+
+``<log_dir>/bearing_events.sqlite`` (node parameter ``event_db``). Rows are keyed by bearing (``hardware_id``) and a
+per-bearing event number, and say which life of the bearing they belong to and which recording holds them.
+
+Durability. Each :meth:`LifeLog.record` is its own transaction, committed before it returns, so a node killed at any
+later moment loses no finished event. The journal is a write-ahead log (``journal_mode=WAL``) with
+``synchronous=FULL``: the WAL is fsynced at every commit. ``NORMAL`` would already survive a killed process (the
+committed frames are in the OS's page cache) but may lose the last commits on a power loss or OS crash, and a
+touchdown is often caused by a power loss; at a few events a day the fsync (milliseconds) costs nothing.
+
+Concurrency. WAL lets readers (``bearing-events list``) read while the node writes; writers take the write lock at
+the start of their transaction (``BEGIN IMMEDIATE``) and wait up to ``busy_timeout_s`` for another writer. One
+:class:`LifeLog` may be used from several threads (a lock serialises its connection).
+
+Schema (version :data:`SCHEMA_VERSION`, in table ``schema_version``): ``lives (bearing, life, started_at,
+replaced_at)`` with times in ns, primary key ``(bearing, life)``; ``events`` with one column per
+:class:`~bearing_ros.events.record.TouchdownEvent` field, primary key ``(bearing, event_id)``, ``(bearing, life)``
+referencing ``lives``. See docs/events.md.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sqlite3
+import threading
+from pathlib import Path
+from typing import Any, Mapping, NamedTuple
+
+from bearing_ros.monitor.damage import LifeSettings, event_damage, life_settings, pressure_limit_exceeded
+
+from .errors import LifeLogError
+from .record import FIELD_NAMES, OPTIONAL_FIELDS, SQL_TYPES, TouchdownEvent
+
+SCHEMA_VERSION = 1
+DEFAULT_FILENAME = 'bearing_events.sqlite'
+
+
+def default_path(log_dir: str | os.PathLike) -> Path:
+    """``<log_dir>/bearing_events.sqlite``."""
+    return Path(log_dir) / DEFAULT_FILENAME
+
+
+class Totals(NamedTuple):
+    """The current life of a bearing after its last event (what a restarted node continues from)."""
+
+    life: int                          # current life, 1 until the first replacement
+    cumulative_drops: int              # events in this life
+    cumulative_heat_energy_j: float    # heat (inside the bearing + rotor-race contact) over this life, J
+    cumulative_damage: float           # damage over this life
+    next_event_id: int                 # event_id of the next event of this bearing (over all its lives)
+    last_event: TouchdownEvent | None  # last event of this life, None if none
+
+
+class Life(NamedTuple):
+    """One life of one bearing: times in ns, ``replaced_at`` None while it is the current life."""
+
+    bearing: str
+    life: int
+    started_at: int | None
+    replaced_at: int | None
+
+
+def _schema() -> list[str]:
+    columns = []
+    for name in FIELD_NAMES:
+        null = '' if name in OPTIONAL_FIELDS else ' NOT NULL'
+        columns.append(f'    {name} {SQL_TYPES[name]}{null}')
+    return [
+        'CREATE TABLE schema_version (version INTEGER NOT NULL)',
+        'CREATE TABLE lives (\n    bearing TEXT NOT NULL,\n    life INTEGER NOT NULL CHECK (life >= 1),\n'
+        '    started_at INTEGER,\n    replaced_at INTEGER,\n    PRIMARY KEY (bearing, life)\n)',
+        'CREATE TABLE events (\n' + ',\n'.join(columns) + ',\n    PRIMARY KEY (bearing, event_id),\n'
+        '    FOREIGN KEY (bearing, life) REFERENCES lives (bearing, life)\n)',
+        'CREATE INDEX events_by_life ON events (bearing, life, event_id)',
+        'CREATE INDEX events_by_time ON events (start_time_ns)',
+    ]
+
+
+#: The CREATE statements of schema version 1 (docs/events.md shows them).
+SCHEMA_SQL: tuple[str, ...] = tuple(_schema())
+
+_SELECT = 'SELECT ' + ', '.join(FIELD_NAMES) + ' FROM events'
+_INSERT = ('INSERT INTO events (' + ', '.join(FIELD_NAMES) + ') VALUES (' + ', '.join('?' * len(FIELD_NAMES)) + ')')
+
+
+class LifeLog:
+    """The life log at ``path``: created with its schema if absent (``create=True``), else opened and checked.
+
+    ``create=False`` (readers such as the CLI) raises :class:`LifeLogError` when the file does not exist or is not a
+    bearing events database, and never creates a file.
+    """
+
+    def __init__(self, path: str | os.PathLike, *, create: bool = True, busy_timeout_s: float = 5.0):
+        self.path = Path(path)
+        self._lock = threading.RLock()
+        if not create and not self.path.is_file():
+            raise LifeLogError(f'no events database at {self.path}')
+        if create:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            target = self.path.resolve().as_uri() + ('?mode=rwc' if create else '?mode=rw')
+            self._db = sqlite3.connect(target, uri=True, timeout=busy_timeout_s, isolation_level=None,
+                                       check_same_thread=False)
+        except sqlite3.Error as exc:
+            raise LifeLogError(f'cannot open {self.path}: {exc}') from None
+        self._db.row_factory = sqlite3.Row
+        try:
+            self._db.execute(f'PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}')
+            mode = self._db.execute('PRAGMA journal_mode = WAL').fetchone()[0]
+            if str(mode).lower() != 'wal':
+                raise LifeLogError(f'{self.path}: cannot use WAL journal mode (got {mode!r})')
+            self._db.execute('PRAGMA synchronous = FULL')
+            self._db.execute('PRAGMA foreign_keys = ON')
+            self._init_schema(create)
+        except sqlite3.DatabaseError as exc:
+            self._db.close()
+            raise LifeLogError(f'{self.path} is not a bearing events database: {exc}') from None
+        except LifeLogError:
+            self._db.close()
+            raise
+
+    # --- schema -------------------------------------------------------------------------------------------------
+    def _init_schema(self, create: bool) -> None:
+        with self._lock:
+            self._db.execute('BEGIN IMMEDIATE' if create else 'BEGIN')
+            try:
+                tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+                if 'schema_version' not in tables:
+                    if tables or not create:
+                        raise LifeLogError(f'{self.path} is not a bearing events database (no schema_version table)')
+                    for statement in SCHEMA_SQL:
+                        self._db.execute(statement)
+                    self._db.execute('INSERT INTO schema_version (version) VALUES (?)', (SCHEMA_VERSION,))
+                row = self._db.execute('SELECT MAX(version) FROM schema_version').fetchone()
+                version = row[0]
+                if version != SCHEMA_VERSION:
+                    raise LifeLogError(f'{self.path}: schema version {version}, this bearing_ros reads version '
+                                       f'{SCHEMA_VERSION}')
+                self._db.execute('COMMIT')
+            except BaseException:
+                self._db.execute('ROLLBACK')
+                raise
+
+    # --- writing ------------------------------------------------------------------------------------------------
+    def _current_life(self, bearing: str) -> int | None:
+        row = self._db.execute('SELECT MAX(life) FROM lives WHERE bearing = ?', (bearing,)).fetchone()
+        return row[0]
+
+    def record(self, event: TouchdownEvent) -> None:
+        """Write one finished event, committed (durably) before this returns.
+
+        The event must belong to the bearing's current life (:meth:`totals`); the first event of a bearing opens
+        its life 1. A second event with the same ``(bearing, event_id)`` or one for a life that is no longer current
+        (the bearing was replaced since) raises :class:`LifeLogError` and writes nothing.
+        """
+        if not isinstance(event, TouchdownEvent):
+            raise TypeError(f'record() takes a TouchdownEvent, got {type(event).__name__}')
+        with self._lock:
+            try:
+                self._db.execute('BEGIN IMMEDIATE')
+            except sqlite3.Error as exc:
+                raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
+            try:
+                current = self._current_life(event.bearing)
+                if current is None:
+                    self._db.execute('INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, 1, ?, NULL)',
+                                     (event.bearing, event.start_time_ns))
+                    current = 1
+                if event.life != current:
+                    raise LifeLogError(f'event {event.event_id} of bearing {event.bearing!r} is for life {event.life}, '
+                                       f'but its current life is {current}')
+                self._db.execute(_INSERT, event.as_row())
+                self._db.execute('COMMIT')
+            except sqlite3.IntegrityError as exc:
+                self._db.execute('ROLLBACK')
+                raise LifeLogError(f'event {event.event_id} of bearing {event.bearing!r} not written: {exc}') from None
+            except sqlite3.Error as exc:
+                self._db.execute('ROLLBACK')
+                raise LifeLogError(f'{self.path}: event {event.event_id} not written: {exc}') from None
+            except BaseException:
+                self._db.execute('ROLLBACK')
+                raise
+
+    def bearing_replaced(self, bearing: str, now_ns: int) -> int:
+        """The bearing was replaced at ``now_ns``: close its current life and start the next; returns the new life.
+
+        The old life's events stay, with their life number. A bearing with no row yet gets a life 1 (start
+        unknown) that is closed at once, so the new bearing is life 2.
+        """
+        now_ns = int(now_ns)
+        with self._lock:
+            try:
+                self._db.execute('BEGIN IMMEDIATE')
+            except sqlite3.Error as exc:
+                raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
+            try:
+                current = self._current_life(bearing)
+                if current is None:
+                    self._db.execute('INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, 1, NULL, NULL)',
+                                     (bearing,))
+                    current = 1
+                self._db.execute('UPDATE lives SET replaced_at = ? WHERE bearing = ? AND life = ?',
+                                 (now_ns, bearing, current))
+                self._db.execute('INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, ?, ?, NULL)',
+                                 (bearing, current + 1, now_ns))
+                self._db.execute('COMMIT')
+            except sqlite3.Error as exc:
+                self._db.execute('ROLLBACK')
+                raise LifeLogError(f'{self.path}: replacement of {bearing!r} not written: {exc}') from None
+            except BaseException:
+                self._db.execute('ROLLBACK')
+                raise
+        return current + 1
+
+    # --- reading ------------------------------------------------------------------------------------------------
+    def _query(self, sql: str, params: tuple = ()) -> list[sqlite3.Row]:
+        with self._lock:
+            try:
+                return self._db.execute(sql, params).fetchall()
+            except sqlite3.Error as exc:
+                raise LifeLogError(f'{self.path}: {exc}') from None
+
+    def totals(self, bearing: str) -> Totals:
+        """Where the bearing's current life stands: a restarted node continues from here (no write)."""
+        with self._lock:
+            try:
+                self._db.execute('BEGIN')          # one snapshot for the three reads
+                try:
+                    life = self._current_life(bearing) or 1
+                    last = self._db.execute(_SELECT + ' WHERE bearing = ? AND life = ? ORDER BY event_id DESC LIMIT 1',
+                                            (bearing, life)).fetchone()
+                    top = self._db.execute('SELECT MAX(event_id) FROM events WHERE bearing = ?', (bearing,)).fetchone()
+                finally:
+                    self._db.execute('COMMIT')
+            except sqlite3.Error as exc:
+                raise LifeLogError(f'{self.path}: {exc}') from None
+        next_id = (top[0] or 0) + 1
+        if last is None:
+            return Totals(life, 0, 0.0, 0.0, next_id, None)
+        event = TouchdownEvent.from_row(last)
+        return Totals(life, event.cumulative_drops, event.cumulative_heat_energy_j, event.cumulative_damage, next_id,
+                      event)
+
+    def events(self, bearing: str | None = None, life: int | None = None) -> list[TouchdownEvent]:
+        """Events in time order (start time, then bearing and event_id), optionally of one bearing and/or life."""
+        where, params = [], []
+        if bearing is not None:
+            where.append('bearing = ?')
+            params.append(bearing)
+        if life is not None:
+            where.append('life = ?')
+            params.append(int(life))
+        sql = _SELECT + (' WHERE ' + ' AND '.join(where) if where else '') + ' ORDER BY start_time_ns, bearing, event_id'
+        return [TouchdownEvent.from_row(r) for r in self._query(sql, tuple(params))]
+
+    def event(self, event_id: int, bearing: str | None = None) -> TouchdownEvent | None:
+        """One event, None if there is none; without ``bearing`` an id that several bearings have raises
+        :class:`LifeLogError` naming them."""
+        if bearing is None:
+            rows = self._query(_SELECT + ' WHERE event_id = ? ORDER BY bearing', (int(event_id),))
+        else:
+            rows = self._query(_SELECT + ' WHERE event_id = ? AND bearing = ?', (int(event_id), bearing))
+        if not rows:
+            return None
+        if len(rows) > 1:
+            names = ', '.join(repr(r['bearing']) for r in rows)
+            raise LifeLogError(f'event {event_id} exists for bearings {names}: name the bearing')
+        return TouchdownEvent.from_row(rows[0])
+
+    def lives(self, bearing: str | None = None) -> list[Life]:
+        """The lives of one bearing or of all, by bearing and life."""
+        if bearing is None:
+            rows = self._query('SELECT bearing, life, started_at, replaced_at FROM lives ORDER BY bearing, life')
+        else:
+            rows = self._query('SELECT bearing, life, started_at, replaced_at FROM lives WHERE bearing = ? '
+                               'ORDER BY life', (bearing,))
+        return [Life(*tuple(r)) for r in rows]
+
+    def bearings(self) -> list[str]:
+        """Every bearing with a life in the log, sorted."""
+        return [r[0] for r in self._query('SELECT DISTINCT bearing FROM lives ORDER BY bearing')]
+
+    # --- lifetime -----------------------------------------------------------------------------------------------
+    def close(self) -> None:
+        with self._lock:
+            if self._db is not None:
+                self._db.close()
+                self._db = None
+
+    def __enter__(self) -> 'LifeLog':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+#: Fields :func:`finish_event` derives; a partial event must not give them.
+DERIVED_FIELDS = frozenset({'event_id', 'life', 'damage', 'pressure_limit_exceeded', 'cumulative_drops',
+                            'cumulative_heat_energy_j', 'cumulative_damage'})
+#: Fields a partial event may leave out, with their default (``duration_s`` defaults to end - start).
+PARTIAL_DEFAULTS: dict[str, Any] = {
+    'time_to_sync_s': None, 'stall_speed_rad_s': None,
+    'peak_temperature_journal_k': None, 'peak_temperature_inner_race_k': None, 'peak_temperature_balls_k': None,
+    'peak_temperature_outer_race_k': None, 'min_internal_clearance_m': None,
+    'recording': '', 'recording_start_ns': None, 'recording_end_ns': None,
+}
+
+
+def finish_event(partial_fields: Mapping[str, Any], totals: Totals,
+                 life_params: LifeSettings | Mapping[str, Any] | None = None) -> TouchdownEvent:
+    """The finished event from what the detector measured, the bearing's :class:`Totals` before it and the life
+    parameters: applies the damage rule (:func:`~bearing_ros.monitor.damage.event_damage`) and the totals.
+
+    ``event_id = totals.next_event_id``, ``life = totals.life``, ``cumulative_drops = previous + 1``,
+    ``cumulative_heat_energy_j = previous + heat_energy_j + contact_heat_energy_j``, ``cumulative_damage = previous +
+    damage``, ``pressure_limit_exceeded = peak_contact_pressure_pa > pressure_limit_pa``. ``partial_fields`` holds
+    every other :class:`TouchdownEvent` field (those of :data:`PARTIAL_DEFAULTS` and ``duration_s`` may be left
+    out); a derived or unknown field raises ``ValueError``. The node and the offline replay both call this.
+    """
+    life = life_settings(life_params)
+    given = dict(partial_fields)
+    derived = sorted(DERIVED_FIELDS & set(given))
+    if derived:
+        raise ValueError(f'finish_event derives {", ".join(derived)}: do not pass them')
+    unknown = sorted(set(given) - set(FIELD_NAMES))
+    if unknown:
+        raise ValueError(f'unknown event field(s): {", ".join(unknown)}')
+    fields = {**PARTIAL_DEFAULTS, **given}
+    if 'duration_s' not in fields and 'start_time_ns' in fields and 'end_time_ns' in fields:
+        fields['duration_s'] = (int(fields['end_time_ns']) - int(fields['start_time_ns'])) * 1e-9
+    missing = sorted(set(FIELD_NAMES) - DERIVED_FIELDS - set(fields))
+    if missing:
+        raise ValueError(f'missing event field(s): {", ".join(missing)}')
+    heat = float(fields['heat_energy_j'])
+    contact_heat = float(fields['contact_heat_energy_j'])
+    pressure = fields['peak_contact_pressure_pa']
+    pressure = None if pressure is None or (isinstance(pressure, float) and math.isnan(pressure)) else pressure
+    damage = event_damage(heat, contact_heat, pressure, float(fields['duration_s']), life)
+    fields.update(
+        event_id=totals.next_event_id,
+        life=totals.life,
+        damage=damage,
+        pressure_limit_exceeded=pressure_limit_exceeded(pressure, life),
+        cumulative_drops=totals.cumulative_drops + 1,
+        cumulative_heat_energy_j=totals.cumulative_heat_energy_j + heat + contact_heat,
+        cumulative_damage=totals.cumulative_damage + damage,
+    )
+    return TouchdownEvent(**fields)
