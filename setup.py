@@ -9,6 +9,7 @@ PACKAGE_NAME = 'bearing_ros'
 # where `ros2 run bearing_ros <name>` looks. test/test_colcon_build.py checks every one of them.
 CONSOLE_SCRIPTS = [
     'bearing-model = bearing_ros.cli.bearing_model:main',
+    'bearing-events = bearing_ros.cli.bearing_events:main',
     'bearing_replay = bearing_ros.cli.bearing_replay:main',
     'bearing_node = bearing_ros.nodes.bearing_node:main',
     'bearing_scenario = bearing_ros.cli.scenario:main',
