@@ -452,8 +452,9 @@ def test_cli_console_script_and_help():
 
 def test_events_package_imports_no_ros():
     import ast
-    for path in list((REPO / 'bearing_ros' / 'events').rglob('*.py')) + [REPO / 'bearing_ros/monitor/damage.py',
-                                                                          REPO / 'bearing_ros/cli/bearing_events.py']:
+    paths = list((REPO / 'bearing_ros' / 'events').rglob('*.py'))
+    paths += [REPO / 'bearing_ros/monitor/damage.py', REPO / 'bearing_ros/cli/bearing_events.py']
+    for path in paths:
         for node in ast.walk(ast.parse(path.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ''] if isinstance(node, ast.ImportFrom) else [])

@@ -20,7 +20,7 @@ import os
 import sys
 from pathlib import Path
 
-from bearing_ros.events import FIELD_NAMES, LifeLog, LifeLogError, TouchdownEvent, default_path, format_value
+from bearing_ros.events import FIELD_NAMES, LifeLog, LifeLogError, TouchdownEvent, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS
 
 PROG = 'bearing-events'

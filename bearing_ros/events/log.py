@@ -81,6 +81,7 @@ def _schema() -> list[str]:
 SCHEMA_SQL: tuple[str, ...] = tuple(_schema())
 
 _SELECT = 'SELECT ' + ', '.join(FIELD_NAMES) + ' FROM events'
+_INSERT_LIFE = 'INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, ?, ?, NULL)'
 _INSERT = ('INSERT INTO events (' + ', '.join(FIELD_NAMES) + ') VALUES (' + ', '.join('?' * len(FIELD_NAMES)) + ')')
 
 
@@ -164,8 +165,7 @@ class LifeLog:
             try:
                 current = self._current_life(event.bearing)
                 if current is None:
-                    self._db.execute('INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, 1, ?, NULL)',
-                                     (event.bearing, event.start_time_ns))
+                    self._db.execute(_INSERT_LIFE, (event.bearing, 1, event.start_time_ns))
                     current = 1
                 if event.life != current:
                     raise LifeLogError(f'event {event.event_id} of bearing {event.bearing!r} is for life {event.life}, '
@@ -197,13 +197,11 @@ class LifeLog:
             try:
                 current = self._current_life(bearing)
                 if current is None:
-                    self._db.execute('INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, 1, NULL, NULL)',
-                                     (bearing,))
+                    self._db.execute(_INSERT_LIFE, (bearing, 1, None))
                     current = 1
                 self._db.execute('UPDATE lives SET replaced_at = ? WHERE bearing = ? AND life = ?',
                                  (now_ns, bearing, current))
-                self._db.execute('INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, ?, ?, NULL)',
-                                 (bearing, current + 1, now_ns))
+                self._db.execute(_INSERT_LIFE, (bearing, current + 1, now_ns))
                 self._db.execute('COMMIT')
             except sqlite3.Error as exc:
                 self._db.execute('ROLLBACK')
@@ -251,7 +249,8 @@ class LifeLog:
         if life is not None:
             where.append('life = ?')
             params.append(int(life))
-        sql = _SELECT + (' WHERE ' + ' AND '.join(where) if where else '') + ' ORDER BY start_time_ns, bearing, event_id'
+        sql = (_SELECT + (' WHERE ' + ' AND '.join(where) if where else '')
+               + ' ORDER BY start_time_ns, bearing, event_id')
         return [TouchdownEvent.from_row(r) for r in self._query(sql, tuple(params))]
 
     def event(self, event_id: int, bearing: str | None = None) -> TouchdownEvent | None:
