@@ -90,6 +90,15 @@ def test_damage_rule_against_hand_calculation():
     assert event_damage(300.0, 200.0, None, 0.2) == pytest.approx(0.01, rel=1e-12)
     # exponent 0 disables the overload term
     assert event_damage(0.0, 0.0, 9e9, 0.0, {'pressure_exponent': 0.0}) == pytest.approx(0.01)
+    # the life totals of the first three examples in that order
+    totals, cumulative = Totals(1, 0, 0.0, 0.0, 1, None), []
+    for heat, contact, p in ((300.0, 200.0, 2.5e9), (2400.0, 17600.0, 3.0e9), (300.0, 200.0, 4620e6)):
+        e = finish_event(partial(heat=heat, contact_heat=contact, pressure=p), totals)
+        totals = Totals(e.life, e.cumulative_drops, e.cumulative_heat_energy_j, e.cumulative_damage,
+                        e.event_id + 1, e)
+        cumulative.append((e.cumulative_drops, e.cumulative_heat_energy_j, e.cumulative_damage))
+    assert cumulative == [(1, 500.0, pytest.approx(0.01)), (2, 20500.0, pytest.approx(0.03)),
+                          (3, 21000.0, pytest.approx(0.05357947691, rel=1e-9))]
 
 
 def test_damage_rule_rejects_bad_inputs():

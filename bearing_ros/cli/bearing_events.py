@@ -267,6 +267,12 @@ def main(argv=None) -> int:
     try:
         with LifeLog(db, create=False) as log:
             return COMMANDS[args.command](log, args, sys.stdout)
+    except BrokenPipeError:            # `bearing-events list | head`: the reader left, nothing to report
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+        return 1
     except (LifeLogError, _Fail, OSError) as exc:
         message = ' '.join(str(exc).split())
         sys.stderr.write(f'{PROG}: error: {message}\n')
