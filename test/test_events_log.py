@@ -328,7 +328,9 @@ def test_reader_reads_while_writer_holds_the_db(tmp_path):
     db = tmp_path / 'bearing_events.sqlite'
     writer = LifeLog(db)
     add_event(writer, start_s=1.0)
-    reader = LifeLog(db, create=False)
+    reader = LifeLog(db, readonly=True)
+    with pytest.raises(LifeLogError, match='read-only'):
+        reader.bearing_replaced('AMB-1 NDE', 0)
     writer._db.execute('BEGIN IMMEDIATE')          # the node in the middle of a write
     assert len(reader.events()) == 1               # WAL: the reader is not blocked
     writer._db.execute('ROLLBACK')
@@ -336,6 +338,8 @@ def test_reader_reads_while_writer_holds_the_db(tmp_path):
     assert reader.totals('AMB-1 NDE').cumulative_drops == 2
     reader.close()
     writer.close()
+    with pytest.raises(LifeLogError, match='closed'):
+        writer.totals('AMB-1 NDE')
 
 
 # --- the CLI ----------------------------------------------------------------------------------------------------

@@ -265,7 +265,7 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     db = args.db if args.db is not None else default_db()
     try:
-        with LifeLog(db, create=False) as log:
+        with LifeLog(db, readonly=True) as log:
             return COMMANDS[args.command](log, args, sys.stdout)
     except BrokenPipeError:            # `bearing-events list | head`: the reader left, nothing to report
         try:

@@ -88,31 +88,36 @@ _INSERT = ('INSERT INTO events (' + ', '.join(FIELD_NAMES) + ') VALUES (' + ', '
 class LifeLog:
     """The life log at ``path``: created with its schema if absent (``create=True``), else opened and checked.
 
-    ``create=False`` (readers such as the CLI) raises :class:`LifeLogError` when the file does not exist or is not a
-    bearing events database, and never creates a file.
+    ``create=False`` raises :class:`LifeLogError` when the file does not exist or is not a bearing events database,
+    and never creates a file; ``readonly=True`` (readers such as the CLI) also opens the file read-only, so
+    :meth:`record` and :meth:`bearing_replaced` raise :class:`LifeLogError`.
     """
 
-    def __init__(self, path: str | os.PathLike, *, create: bool = True, busy_timeout_s: float = 5.0):
+    def __init__(self, path: str | os.PathLike, *, create: bool = True, readonly: bool = False,
+                 busy_timeout_s: float = 5.0):
         self.path = Path(path)
+        self.readonly = bool(readonly)
+        create = bool(create) and not self.readonly
         self._lock = threading.RLock()
         if not create and not self.path.is_file():
             raise LifeLogError(f'no events database at {self.path}')
         if create:
             self.path.parent.mkdir(parents=True, exist_ok=True)
+        mode = 'ro' if self.readonly else 'rwc' if create else 'rw'
         try:
-            target = self.path.resolve().as_uri() + ('?mode=rwc' if create else '?mode=rw')
-            self._db = sqlite3.connect(target, uri=True, timeout=busy_timeout_s, isolation_level=None,
-                                       check_same_thread=False)
+            self._db = sqlite3.connect(f'{self.path.resolve().as_uri()}?mode={mode}', uri=True,
+                                       timeout=busy_timeout_s, isolation_level=None, check_same_thread=False)
         except sqlite3.Error as exc:
             raise LifeLogError(f'cannot open {self.path}: {exc}') from None
         self._db.row_factory = sqlite3.Row
         try:
             self._db.execute(f'PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}')
-            mode = self._db.execute('PRAGMA journal_mode = WAL').fetchone()[0]
-            if str(mode).lower() != 'wal':
-                raise LifeLogError(f'{self.path}: cannot use WAL journal mode (got {mode!r})')
-            self._db.execute('PRAGMA synchronous = FULL')
-            self._db.execute('PRAGMA foreign_keys = ON')
+            if not self.readonly:
+                journal = self._db.execute('PRAGMA journal_mode = WAL').fetchone()[0]
+                if str(journal).lower() != 'wal':
+                    raise LifeLogError(f'{self.path}: cannot use WAL journal mode (got {journal!r})')
+                self._db.execute('PRAGMA synchronous = FULL')
+                self._db.execute('PRAGMA foreign_keys = ON')
             self._init_schema(create)
         except sqlite3.DatabaseError as exc:
             self._db.close()
@@ -144,6 +149,15 @@ class LifeLog:
                 raise
 
     # --- writing ------------------------------------------------------------------------------------------------
+    def _begin_write(self) -> None:
+        self._open_db()
+        if self.readonly:
+            raise LifeLogError(f'{self.path}: opened read-only')
+        try:
+            self._db.execute('BEGIN IMMEDIATE')
+        except sqlite3.Error as exc:
+            raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
+
     def _current_life(self, bearing: str) -> int | None:
         row = self._db.execute('SELECT MAX(life) FROM lives WHERE bearing = ?', (bearing,)).fetchone()
         return row[0]
@@ -158,10 +172,7 @@ class LifeLog:
         if not isinstance(event, TouchdownEvent):
             raise TypeError(f'record() takes a TouchdownEvent, got {type(event).__name__}')
         with self._lock:
-            try:
-                self._db.execute('BEGIN IMMEDIATE')
-            except sqlite3.Error as exc:
-                raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
+            self._begin_write()
             try:
                 current = self._current_life(event.bearing)
                 if current is None:
@@ -190,10 +201,7 @@ class LifeLog:
         """
         now_ns = int(now_ns)
         with self._lock:
-            try:
-                self._db.execute('BEGIN IMMEDIATE')
-            except sqlite3.Error as exc:
-                raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
+            self._begin_write()
             try:
                 current = self._current_life(bearing)
                 if current is None:
@@ -212,8 +220,14 @@ class LifeLog:
         return current + 1
 
     # --- reading ------------------------------------------------------------------------------------------------
+    def _open_db(self) -> sqlite3.Connection:
+        if self._db is None:
+            raise LifeLogError(f'{self.path}: the life log is closed')
+        return self._db
+
     def _query(self, sql: str, params: tuple = ()) -> list[sqlite3.Row]:
         with self._lock:
+            self._open_db()
             try:
                 return self._db.execute(sql, params).fetchall()
             except sqlite3.Error as exc:
@@ -222,6 +236,7 @@ class LifeLog:
     def totals(self, bearing: str) -> Totals:
         """Where the bearing's current life stands: a restarted node continues from here (no write)."""
         with self._lock:
+            self._open_db()
             try:
                 self._db.execute('BEGIN')          # one snapshot for the three reads
                 try:
