@@ -3,7 +3,7 @@
 # The venv (.venv) holds the pinned requirements.txt, ROS 2 Jazzy wheels included; it is (re)built
 # from scratch whenever requirements.txt changes (stamp file .venv/.requirements.stamp). The package
 # itself is installed into it in development (editable) mode without re-resolving the pins
-# (`pip install --no-deps -e .`, stamp .venv/.editable.stamp), so the console scripts are in
+# (`setup.py develop --no-deps`, stamp .venv/.editable.stamp), so the console scripts are in
 # .venv/bin (`source .venv/bin/activate` puts them on PATH). The real ROS install layout
 # (lib/bearing_ros/<exe>, share/bearing_ros/...) is built with colcon by test/test_colcon_build.py.
 
@@ -26,8 +26,10 @@ $(STAMP): requirements.txt
 	$(PY) -m pip install -r requirements.txt
 	touch $@
 
+# editable, no dependency resolution; the scripts into .venv/bin (setup.cfg sends them to lib/bearing_ros, where
+# `ros2 run` looks in a colcon install)
 $(EDITABLE): $(STAMP) setup.py setup.cfg
-	$(PY) -m pip install --no-deps --no-build-isolation -e .
+	$(PY) setup.py -q develop --no-deps --script-dir $(VENV)/bin
 	touch $@
 
 test: $(EDITABLE)
