@@ -34,3 +34,25 @@ bearing_node:
     idle_drag_torque_n_m: 0.005  # drag torque of seals and lubricant on the free-running race (W = 0) [N m]; chosen: order of a small sealed bearing's running torque
     idle_viscous_drag_n_m_s: 2.0e-06  # speed-proportional part of the idle drag torque [N m s]; chosen
     minimum_rolling_speed_m_s: 0.05  # floor on the rolling speed used in creep ratios [m/s]; chosen
+    ambient_temperature_k: 293.15  # ambient temperature: the fixed node of the thermal network, the start temperature of every body and the temperature at which the cold clearances hold [K]; chosen: 20 C machine room
+    steel_density_kg_m3: 7840.0  # density of the races, balls and journal sleeve (100Cr6 / 52100) [kg/m^3]; Thermca library thermca/lib/solids.py, 100Cr6 (THERMAL_AND_LIFE_NOTES)
+    steel_specific_heat_j_kg_k: 461.0  # specific heat of 100Cr6 at 20 C, held constant (it rises about 0.1 %/K: the lumped rise is over-predicted by about 5 % at 100 K, 13 % at 300 K) [J/(kg K)]; Thermca library thermca/lib/solids.py, 100Cr6 (THERMAL_AND_LIFE_NOTES)
+    steel_conductivity_w_m_k: 33.0  # thermal conductivity of 100Cr6 (Peclet numbers of the rotor-race heat partition) [W/(m K)]; Thermca library thermca/lib/solids.py, 100Cr6 (THERMAL_AND_LIFE_NOTES)
+    thermal_expansion_per_k: 1.15e-05  # linear thermal expansion coefficient of races, balls and journal [1/K]; 52100 bearing steel 11.5-12.5e-6 /K (THERMAL_AND_LIFE_NOTES, recalled); low end
+    separator_specific_heat_j_kg_k: 380.0  # specific heat of the separator, lumped with the balls [J/(kg K)]; brass ~380 J/(kg K) (handbook value, recalled); a polymer separator ~1500
+    outer_race_thickness_m: 0.005  # outer race radial thickness outside its raceway (radius R + 2r); its width is inner_race_width_m [m]; chosen: equal to the inner race thickness d (Table 1 gives no outer race)
+    journal_thickness_m: 0.005  # radial thickness of the rotor's touchdown sleeve (journal) inside its surface radius R - d - c [m]; chosen
+    journal_width_m: 0.03  # axial width of the touchdown sleeve [m]; chosen: wider than the race (20 mm) to allow axial float
+    journal_rotor_conductance_w_k: 10.0  # sleeve to rotor shaft conductance (shrink fit); the shaft is a heat sink at ambient [W/K]; estimate: fit contact conductance 2e3 W/(m^2 K) over the sleeve bore 2 pi x 29.25 mm x 30 mm = 5.5e-3 m^2
+    ball_race_conductance_speed_rad_s: 1000.0  # race speed at which the speed-dependent ball-race conductance (Schaeffler) is evaluated and then held fixed, so the network stays linear [rad/s]; chosen: mid-range of a touchdown (the conductance is -14 % at 100 rad/s, +6 % at 3000 rad/s, -53 % at rest)
+    outer_race_fit_conductance_w_m2_k: 5000.0  # contact conductance of the outer race to housing fit, over the outer race's outside cylinder [W/(m^2 K)]; steel interfaces ~4e3-3e4 W/(m^2 K) (Incropera, contact resistance table, recalled); low end for a slip fit
+    housing_mass_kg: 2.0  # mass of the bearing housing (one lumped node) [kg]; estimate: cast-iron ring 150 mm OD x 30 mm around the outer race
+    housing_specific_heat_j_kg_k: 460.0  # specific heat of the housing [J/(kg K)]; Thermca library, cast iron GJL-300 (THERMAL_AND_LIFE_NOTES)
+    housing_surface_area_m2: 0.03  # housing surface exposed to the surroundings (convection, radiation) [m^2]; estimate: outer cylinder and faces of the 150 mm x 30 mm ring
+    housing_convection_w_m2_k: 10.0  # convection coefficient housing to air (not used in vacuum) [W/(m^2 K)]; natural convection in air 2-25 W/(m^2 K) (Incropera, recalled)
+    housing_emissivity: 0.3  # emissivity of the housing surface (radiation, linearised at ambient); machined / lightly oxidised cast iron 0.2-0.6 (recalled)
+    housing_mount_conductance_w_k: 2.0  # conductance of the housing into the machine frame (at ambient) [W/K]; chosen
+    machine_in_vacuum: false  # true: no convection, the housing loses heat by radiation and its mount only; chosen: a machine in air
+    cold_internal_clearance_m: 2.0e-05  # radial internal clearance of the mounted bearing at ambient, for the thermal growth and seizure prediction only (internal_clearance_m is the mechanical model's, zero by choice) [m]; ISO 5753-1 Normal group (CN), deep-groove bearings, bore over 65 to 80 mm: 10-30 um (recalled; SKF catalogue table); mid value
+    rotor_race_heat_partition: blok  # split of the rotor-race sliding heat between journal and inner race: blok = equal-material Blok/Jaeger partition by the surface speeds relative to the contact (Tian-Kennedy form); fixed = journal_heat_fraction; Blok 1937 / Jaeger 1942 (recalled); Tian & Kennedy, J. Tribology 116 (1994) (recalled)
+    journal_heat_fraction: 0.5  # journal share of the rotor-race heat when rotor_race_heat_partition = fixed; chosen: equal split

@@ -5,14 +5,20 @@ The map stores, per grid cell, normalised quantities that vary smoothly with the
 - ``nu = Omega_dot / Omega_dot_max`` (Omega_dot_max = mu W (R - d) / I_eff),
 - ``eta = heat rate inside the bearing / (mu W (R - d) Omega)`` (the fraction of the rotor's frictional power
   dissipated inside; 1 - nu * I_eff / I_eff_exact at an exact solution),
-- the separator (or peak ball-ball) force, N, and the number of sliding balls.
+- the separator (or peak ball-ball) force, N, and the number of sliding balls;
+- where that heat is made (for the thermal network, :mod:`.thermal`): ``heat_inner_fraction`` and
+  ``heat_balls_fraction`` of the heat inside the bearing go to the inner race and to the balls, the rest
+  (``1 -`` both) to the outer race. Each ball-race contact's traction x slip is split half to each body (the
+  equal-material Blok partition at equal surface speeds); ball-ball and ball-pocket friction and the transition
+  heat (the balls' spin energy lost between positions, ``QuasiStaticSolution.heat_transition_w``) go to the balls.
 
 Cells where no quasi-static solution exists are marked invalid (``valid`` False); for integration the race takes
 ``nu = 0`` and ``eta = 1`` there (it cannot accelerate into a state with no solution; energy balance then puts all
 of the rotor's frictional power into heat). The map is built by
 continuation: marching up in speed from rest (the branch a spin-up follows) and, where that branch ends,
 down from the top speed (:func:`.continuation.map_row`). It is cached on disk keyed by
-:meth:`BearingParameters.digest`, the grid, :data:`MAP_VERSION`, the model's source (:func:`model_source_digest`)
+:meth:`BearingParameters.mechanical_digest` (the thermal parameters do not change it), the grid,
+:data:`MAP_VERSION`, the model's source (:func:`model_source_digest`)
 and the solver's :class:`.quasi_static.SolverOptions`.
 """
 from __future__ import annotations
@@ -34,7 +40,7 @@ from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
 from .quasi_static import QuasiStaticSolution, QuasiStaticSolver, SolverOptions
 
-MAP_VERSION = "2"
+MAP_VERSION = "3"
 
 #: Default grid: 100 speeds from 10 to 4000 rad/s and 20 forces from 100 N to 20 kN (geometric).
 DEFAULT_SPEEDS_RAD_S = tuple(np.linspace(10.0, 4000.0, 100).round(6))
@@ -70,12 +76,25 @@ class AccelerationMap:
         self.balls_sliding = arrays["balls_sliding"]
         self.valid = arrays["valid"].astype(bool)
         self.branch = arrays["branch"]
+        nan = np.full(self.nu.shape, np.nan)
+        #: Fractions of the heat inside the bearing made at the inner race and in the balls, per cell (NaN where
+        #: the cell is invalid or no heat is made); the outer race takes 1 - both (module docstring).
+        self.heat_inner_fraction = arrays.get("heat_inner_fraction", nan)
+        self.heat_balls_fraction = arrays.get("heat_balls_fraction", nan)
         # Where no quasi-static solution exists the race cannot accelerate into it: nu = 0 there, and by energy
         # balance all the rotor's frictional power is dissipated inside (eta = 1) -- the paper's bearing A stops
         # accelerating at the end of its steady solution (Fig. 8).
         self.nu_filled = np.where(self.valid, self.nu, 0.0)
         self.eta_filled = np.where(self.valid, self.eta, 1.0)
         self.sep_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.separator_force, self.valid)])
+        # The split where a cell has none (invalid, or no heat made): linear between the nearest cells of the same
+        # force row that have one, held beyond the row's ends (a convex combination of valid splits, so the
+        # fractions stay in [0, 1] and sum to at most 1); a row without any: 1/3 to each body.
+        has_split = self.valid & np.isfinite(self.heat_inner_fraction) & np.isfinite(self.heat_balls_fraction)
+        self.heat_inner_fraction_filled = np.vstack([_bridge(self.speeds, row, ok, 1.0 / 3.0) for row, ok in
+                                                     zip(np.nan_to_num(self.heat_inner_fraction), has_split)])
+        self.heat_balls_fraction_filled = np.vstack([_bridge(self.speeds, row, ok, 1.0 / 3.0) for row, ok in
+                                                     zip(np.nan_to_num(self.heat_balls_fraction), has_split)])
         self._speed_list = self.speeds.tolist()
         self._force_list = self.forces.tolist()
         self._max_accel_per_newton = params.rotor_race_friction * params.bore_radius_m / params.effective_inertia_kg_m2
@@ -121,6 +140,15 @@ class AccelerationMap:
         return MapPoint(nu, accel, max(eta, 0.0) * input_power, self._bilinear(self.sep_filled, k, fw, i, fs),
                         self._bilinear(self.balls_sliding, k, fw, i, fs), valid, in_f and in_s)
 
+    def heat_fractions(self, speed_rad_s: float, force_n: float) -> tuple[float, float, float]:
+        """(inner race, balls, outer race) fractions of the heat inside the bearing at race speed (rad/s) and rotor
+        force (N): bilinear in the ``_filled`` tables, clamped at the grid's edges like :meth:`lookup`."""
+        k, fw, _ = self._force_weights(force_n)
+        i, fs, _ = self._speed_weights(speed_rad_s)
+        inner = self._bilinear(self.heat_inner_fraction_filled, k, fw, i, fs)
+        balls = self._bilinear(self.heat_balls_fraction_filled, k, fw, i, fs)
+        return inner, balls, 1.0 - inner - balls
+
     def row(self, force_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(speeds, nu, eta) interpolated to force ``force_n``, gaps bridged (for integration in speed)."""
         k, fw, _ = self._force_weights(force_n)
@@ -147,7 +175,8 @@ class AccelerationMap:
     # --- persistence -------------------------------------------------------------------------------------
     def arrays(self) -> dict[str, np.ndarray]:
         return dict(nu=self.nu, eta=self.eta, separator_force=self.separator_force, balls_sliding=self.balls_sliding,
-                    valid=self.valid, branch=self.branch)
+                    valid=self.valid, branch=self.branch, heat_inner_fraction=self.heat_inner_fraction,
+                    heat_balls_fraction=self.heat_balls_fraction)
 
 
 def _bridge(speeds, values, ok, default=0.0):
@@ -159,12 +188,26 @@ def _bridge(speeds, values, ok, default=0.0):
     return np.interp(speeds, speeds[ok], values[ok])
 
 
+def heat_split(solution: QuasiStaticSolution) -> tuple[float, float]:
+    """(inner race, balls) fractions of the heat inside the bearing of a converged solution (module docstring):
+    inner race 1/2 heat_inner; balls 1/2 (heat_inner + heat_outer) + heat_element + heat_transition; outer race
+    1/2 heat_outer. (NaN, NaN) when no heat is made. Each part is floored at 0 (traction x slip is never negative
+    on a solution; the floor only guards the fractions' range)."""
+    inner = max(solution.heat_inner_w, 0.0)
+    outer = max(solution.heat_outer_w, 0.0)
+    balls = max(solution.heat_element_w, 0.0) + max(solution.heat_transition_w, 0.0)
+    total = inner + outer + balls
+    if not (total > 0.0 and math.isfinite(total)):
+        return math.nan, math.nan
+    return 0.5 * inner / total, (0.5 * (inner + outer) + balls) / total
+
+
 def _cell(solution: QuasiStaticSolution, params: BearingParameters):
     if not solution.converged:
-        return math.nan, math.nan, math.nan, math.nan
+        return math.nan, math.nan, math.nan, math.nan, math.nan, math.nan
     return (solution.normalized_acceleration, solution.heat_rate_w / solution.input_power_w,
             solution.separator_force_n if params.has_separator else float(np.max(solution.element_force_n)),
-            float(solution.balls_sliding))
+            float(solution.balls_sliding)) + heat_split(solution)
 
 
 def _build_row(args):
@@ -176,11 +219,13 @@ def _build_row(args):
     eta = np.full(n, np.nan)
     sep = np.full(n, np.nan)
     sliding = np.full(n, np.nan)
+    f_inner = np.full(n, np.nan)
+    f_balls = np.full(n, np.nan)
     br = np.zeros(n, int)
     for i, sol in chosen.items():
-        nu[i], eta[i], sep[i], sliding[i] = _cell(sol, params)
+        nu[i], eta[i], sep[i], sliding[i], f_inner[i], f_balls[i] = _cell(sol, params)
         br[i] = branch[i]
-    return nu, eta, sep, sliding, br
+    return nu, eta, sep, sliding, br, f_inner, f_balls
 
 
 def model_source_digest() -> str:
@@ -194,7 +239,7 @@ def model_source_digest() -> str:
 
 
 def _cache_path(params: BearingParameters, speeds, forces, directory: Path, options: SolverOptions) -> Path:
-    key = hashlib.sha256(json.dumps([params.digest(), list(map(float, speeds)), list(map(float, forces)),
+    key = hashlib.sha256(json.dumps([params.mechanical_digest(), list(map(float, speeds)), list(map(float, forces)),
                                      MAP_VERSION, model_source_digest(), options.cache_key()]).encode()).hexdigest()[:24]
     return directory / f"map-{key}.npz"
 
@@ -238,7 +283,8 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
             rows = list(pool.map(_build_row, jobs))
     else:
         rows = [_build_row(job) for job in jobs]
-    names = ("nu", "eta", "separator_force", "balls_sliding", "branch")
+    names = ("nu", "eta", "separator_force", "balls_sliding", "branch", "heat_inner_fraction",
+             "heat_balls_fraction")
     arrays = {name: np.vstack([row[k] for row in rows]) for k, name in enumerate(names)}
     arrays["valid"] = np.isfinite(arrays["nu"])
     result = AccelerationMap(params, speeds, forces, arrays)

@@ -188,6 +188,85 @@ class BearingParameters:
     minimum_rolling_speed_m_s: float = _f(0.05, FieldSpec(
         "m/s", 0.0, 100.0, low_inclusive=False, description="floor on the rolling speed used in creep ratios",
         source="chosen"))
+    # --- thermal network (bearing_ros.model.thermal; docs/model.md "Thermal model") -----------------------
+    # None of these changes the quasi-static solution: they are left out of the map's cache key
+    # (mechanical_digest). Temperatures are K; the cold clearances hold at ambient_temperature_k.
+    ambient_temperature_k: float = _f(293.15, FieldSpec(
+        "K", 150.0, 600.0, description="ambient temperature: the fixed node of the thermal network, the start "
+        "temperature of every body and the temperature at which the cold clearances hold",
+        source="chosen: 20 C machine room"))
+    steel_density_kg_m3: float = _f(7840.0, FieldSpec(
+        "kg/m^3", 1000.0, 20000.0, description="density of the races, balls and journal sleeve (100Cr6 / 52100)",
+        source="Thermca library thermca/lib/solids.py, 100Cr6 (THERMAL_AND_LIFE_NOTES)"))
+    steel_specific_heat_j_kg_k: float = _f(461.0, FieldSpec(
+        "J/(kg K)", 100.0, 2000.0, description="specific heat of 100Cr6 at 20 C, held constant (it rises about "
+        "0.1 %/K: the lumped rise is over-predicted by about 5 % at 100 K, 13 % at 300 K)",
+        source="Thermca library thermca/lib/solids.py, 100Cr6 (THERMAL_AND_LIFE_NOTES)"))
+    steel_conductivity_w_m_k: float = _f(33.0, FieldSpec(
+        "W/(m K)", 1.0, 500.0, description="thermal conductivity of 100Cr6 (Peclet numbers of the rotor-race heat "
+        "partition)", source="Thermca library thermca/lib/solids.py, 100Cr6 (THERMAL_AND_LIFE_NOTES)"))
+    thermal_expansion_per_k: float = _f(11.5e-6, FieldSpec(
+        "1/K", 0.0, 1e-4, description="linear thermal expansion coefficient of races, balls and journal",
+        source="52100 bearing steel 11.5-12.5e-6 /K (THERMAL_AND_LIFE_NOTES, recalled); low end"))
+    separator_specific_heat_j_kg_k: float = _f(380.0, FieldSpec(
+        "J/(kg K)", 100.0, 3000.0, description="specific heat of the separator, lumped with the balls",
+        source="brass ~380 J/(kg K) (handbook value, recalled); a polymer separator ~1500"))
+    outer_race_thickness_m: float = _f(0.005, FieldSpec(
+        "m", 0.0, 0.5, low_inclusive=False, description="outer race radial thickness outside its raceway "
+        "(radius R + 2r); its width is inner_race_width_m", source="chosen: equal to the inner race thickness d "
+        "(Table 1 gives no outer race)"))
+    journal_thickness_m: float = _f(0.005, FieldSpec(
+        "m", 0.0, 0.5, low_inclusive=False, description="radial thickness of the rotor's touchdown sleeve (journal) "
+        "inside its surface radius R - d - c", source="chosen"))
+    journal_width_m: float = _f(0.030, FieldSpec(
+        "m", 0.0, 1.0, low_inclusive=False, description="axial width of the touchdown sleeve", source="chosen: "
+        "wider than the race (20 mm) to allow axial float"))
+    journal_rotor_conductance_w_k: float = _f(10.0, FieldSpec(
+        "W/K", 0.0, 1e4, description="sleeve to rotor shaft conductance (shrink fit); the shaft is a heat sink at "
+        "ambient", source="estimate: fit contact conductance 2e3 W/(m^2 K) over the sleeve bore "
+        "2 pi x 29.25 mm x 30 mm = 5.5e-3 m^2"))
+    ball_race_conductance_speed_rad_s: float = _f(1000.0, FieldSpec(
+        "rad/s", 1.0, 1e5, description="race speed at which the speed-dependent ball-race conductance (Schaeffler) "
+        "is evaluated and then held fixed, so the network stays linear", source="chosen: mid-range of a touchdown "
+        "(the conductance is -14 % at 100 rad/s, +6 % at 3000 rad/s, -53 % at rest)"))
+    outer_race_fit_conductance_w_m2_k: float = _f(5000.0, FieldSpec(
+        "W/(m^2 K)", 0.0, 1e6, description="contact conductance of the outer race to housing fit, over the outer "
+        "race's outside cylinder", source="steel interfaces ~4e3-3e4 W/(m^2 K) (Incropera, contact resistance table, "
+        "recalled); low end for a slip fit"))
+    housing_mass_kg: float = _f(2.0, FieldSpec(
+        "kg", 0.0, 1e4, low_inclusive=False, description="mass of the bearing housing (one lumped node)",
+        source="estimate: cast-iron ring 150 mm OD x 30 mm around the outer race"))
+    housing_specific_heat_j_kg_k: float = _f(460.0, FieldSpec(
+        "J/(kg K)", 100.0, 3000.0, description="specific heat of the housing", source="Thermca library, cast iron "
+        "GJL-300 (THERMAL_AND_LIFE_NOTES)"))
+    housing_surface_area_m2: float = _f(0.03, FieldSpec(
+        "m^2", 0.0, 100.0, description="housing surface exposed to the surroundings (convection, radiation)",
+        source="estimate: outer cylinder and faces of the 150 mm x 30 mm ring"))
+    housing_convection_w_m2_k: float = _f(10.0, FieldSpec(
+        "W/(m^2 K)", 0.0, 1e4, description="convection coefficient housing to air (not used in vacuum)",
+        source="natural convection in air 2-25 W/(m^2 K) (Incropera, recalled)"))
+    housing_emissivity: float = _f(0.3, FieldSpec(
+        "", 0.0, 1.0, description="emissivity of the housing surface (radiation, linearised at ambient)",
+        source="machined / lightly oxidised cast iron 0.2-0.6 (recalled)"))
+    housing_mount_conductance_w_k: float = _f(2.0, FieldSpec(
+        "W/K", 0.0, 1e4, description="conductance of the housing into the machine frame (at ambient)",
+        source="chosen"))
+    machine_in_vacuum: bool = _f(False, FieldSpec(
+        "bool", description="true: no convection, the housing loses heat by radiation and its mount only",
+        source="chosen: a machine in air"))
+    cold_internal_clearance_m: float = _f(20e-6, FieldSpec(
+        "m", 0.0, 1e-3, description="radial internal clearance of the mounted bearing at ambient, for the thermal "
+        "growth and seizure prediction only (internal_clearance_m is the mechanical model's, zero by choice)",
+        source="ISO 5753-1 Normal group (CN), deep-groove bearings, bore over 65 to 80 mm: 10-30 um (recalled; "
+        "SKF catalogue table); mid value"))
+    rotor_race_heat_partition: str = _f("blok", FieldSpec(
+        "", choices=("blok", "fixed"), description="split of the rotor-race sliding heat between journal and inner "
+        "race: blok = equal-material Blok/Jaeger partition by the surface speeds relative to the contact (Tian-"
+        "Kennedy form); fixed = journal_heat_fraction", source="Blok 1937 / Jaeger 1942 (recalled); Tian & Kennedy, "
+        "J. Tribology 116 (1994) (recalled)"))
+    journal_heat_fraction: float = _f(0.5, FieldSpec(
+        "", 0.0, 1.0, description="journal share of the rotor-race heat when rotor_race_heat_partition = fixed",
+        source="chosen: equal split"))
 
     # ------------------------------------------------------------------------------------------------------
     @classmethod
@@ -230,6 +309,9 @@ class BearingParameters:
             raise ParameterError("ball_count", self.ball_count,
                                  f"at most {int(pitch / (2 * self.ball_radius_m))} balls of radius "
                                  f"{self.ball_radius_m:g} m on the pitch circle")
+        if self.journal_thickness_m >= self.rotor_radius_m:
+            raise ParameterError("journal_thickness_m", self.journal_thickness_m,
+                                 f"less than the journal radius R - d - c = {self.rotor_radius_m:g} m")
         if self.race_bending_thickness_m > self.inner_race_thickness_m:
             raise ParameterError("race_bending_thickness_m", self.race_bending_thickness_m,
                                  f"at most inner_race_thickness_m = {self.inner_race_thickness_m:g} m (0 = automatic)")
@@ -240,6 +322,12 @@ class BearingParameters:
     def digest(self) -> str:
         """SHA-256 of every physical parameter (``name`` excluded): the cache key of maps and load tables."""
         values = {k: v for k, v in self.to_mapping().items() if k != "name"}
+        return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
+
+    def mechanical_digest(self) -> str:
+        """SHA-256 of the parameters of the quasi-static model (:data:`THERMAL_FIELDS` and ``name`` excluded): the
+        acceleration map's key, so a change of a thermal parameter does not rebuild the map."""
+        values = {k: v for k, v in self.to_mapping().items() if k != "name" and k not in THERMAL_FIELDS}
         return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
 
     def replace(self, **changes: Any) -> "BearingParameters":
@@ -306,6 +394,16 @@ class BearingParameters:
         """Omega_sync = rotor speed * rotor radius / (R - d), rad/s: race speed for rolling contact with the rotor."""
         radius = self.rotor_radius_m if rotor_radius_m is None else rotor_radius_m
         return rotor_speed_rad_s * radius / self.bore_radius_m
+
+
+#: Parameters of the thermal network only (bearing_ros.model.thermal); the quasi-static model never reads them.
+THERMAL_FIELDS = frozenset((
+    "ambient_temperature_k", "steel_density_kg_m3", "steel_specific_heat_j_kg_k", "steel_conductivity_w_m_k",
+    "thermal_expansion_per_k", "separator_specific_heat_j_kg_k", "outer_race_thickness_m", "journal_thickness_m",
+    "journal_width_m", "journal_rotor_conductance_w_k", "ball_race_conductance_speed_rad_s",
+    "outer_race_fit_conductance_w_m2_k", "housing_mass_kg", "housing_specific_heat_j_kg_k", "housing_surface_area_m2",
+    "housing_convection_w_m2_k", "housing_emissivity", "housing_mount_conductance_w_k", "machine_in_vacuum",
+    "cold_internal_clearance_m", "rotor_race_heat_partition", "journal_heat_fraction"))
 
 
 # The four bearings of the paper. config/bearing_[abcd].yaml hold the same values (checked by a test).
