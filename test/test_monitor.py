@@ -47,7 +47,7 @@ class Gate:
     """The input gate's functions on a monitor record, with the accessors the tests read."""
 
     def __init__(self, settings):
-        self.state = loop.new_monitor_state()
+        self.state = loop.new_monitor_state(293.15)
         self.config = loop.config_from_settings(settings)
 
     def offer_force(self, fx, fy, stamp_ns, now_s):
@@ -162,7 +162,8 @@ class Rule:
                                 ('cache_sync_time_known', tts is not None),
                                 ('cache_time_to_sync_s', float(tts or 0.0))):
                 st.set(mon.state, name, value)
-        loop.evaluate(mon.model[0], mon.state[0], mon.tables, mon.constants, mon.config[0], int(round(t * 1e9)))
+        loop.evaluate(mon.model[0], mon.state[0], mon.tables, mon.constants, mon.thermal, mon.config[0],
+                      int(round(t * 1e9)))
         return Status(st.as_dict(mon.state))
 
 
@@ -286,7 +287,7 @@ def stepper(amap, step_rate=5000.0):
 def advance(monitor, t_ns, force, rotor_speed, max_steps=1000):
     MONITOR_STATE.set(monitor.state, 'contact_force_n', float(force))
     MONITOR_STATE.set(monitor.state, 'rotor_speed_rad_s', float(rotor_speed))
-    return loop.advance_to(monitor.model[0], monitor.state[0], monitor.tables, monitor.constants,
+    return loop.advance_to(monitor.model[0], monitor.state[0], monitor.tables, monitor.constants, monitor.thermal,
                            monitor.config[0], t_ns, max_steps)
 
 

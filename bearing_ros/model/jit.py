@@ -108,7 +108,11 @@ class RecordType:
     def get(self, holder, name: str, index: int = 0):
         """One field of record ``index`` as a Python value."""
         rec = holder[index]
-        return rec[name].item() if COMPILED else getattr(rec, name)
+        if COMPILED:
+            value = rec[name]
+            return value.tolist() if isinstance(value, np.ndarray) else value.item()
+        value = getattr(rec, name)
+        return list(value) if isinstance(value, list) else value
 
     def set(self, holder, name: str, value, index: int = 0) -> None:
         rec = holder[index]

@@ -31,6 +31,7 @@ import numpy as np
 
 from .accel_map import AccelerationMap
 from .jit import RecordType, array, bisect_left, bisect_right, fmax, fmin, jit
+from .thermal import IDLE_HEAT_SPLIT
 
 #: nu below which a race under contact and below sync counts as stalled.
 STALL_NU = 0.02
@@ -107,9 +108,10 @@ def reset_state(s, speed_rad_s):
 
 def model_tables(accel_map: AccelerationMap) -> tuple:
     """The map as the hot functions read it, built once per map: ``(grid, forces, nu, eta, sep, valid, speeds,
-    nu_row)``. ``grid`` is the map's speeds with a leading 0 and ``nu``/``eta``/``sep``/``valid`` have a leading
+    nu_row, heat_inner, heat_balls)``. ``grid`` is the map's speeds with a leading 0 and ``nu``/``eta``/``sep``/``valid`` have a leading
     column (values held below the first grid speed); ``speeds`` and ``nu_row`` are the map's own speeds and
-    ``nu_filled`` (for :func:`predict_row`). The 2-D tables are flat, row-major (force row k, speed column i at
+    ``nu_filled`` (for :func:`predict_row`); ``heat_inner``/``heat_balls`` the fractions of the heat inside the bearing
+    that go to the inner race and the balls (:mod:`.thermal`). The 2-D tables are flat, row-major (force row k, speed column i at
     ``k * len(grid) + i``). Arrays when compiled, lists otherwise (:func:`jit.array`)."""
     cached = getattr(accel_map, "transient_tables", None)
     if cached is None:
@@ -119,7 +121,9 @@ def model_tables(accel_map: AccelerationMap) -> tuple:
         cached = (array(np.concatenate([[0.0], accel_map.speeds])), array(accel_map.forces),
                   array(extend(accel_map.nu_filled)), array(extend(accel_map.eta_filled)),
                   array(extend(accel_map.sep_filled)), array(extend(accel_map.valid), np.bool_),
-                  array(accel_map.speeds), array(np.asarray(accel_map.nu_filled).ravel()))
+                  array(accel_map.speeds), array(np.asarray(accel_map.nu_filled).ravel()),
+                  array(extend(accel_map.heat_inner_fraction_filled)),
+                  array(extend(accel_map.heat_balls_fraction_filled)))
         accel_map.transient_tables = cached
     return cached
 
@@ -217,7 +221,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
     inside the bearing is the trapezoid of eta mu W (R - d) Omega over each cell's piece, the contact heat the
     exact integral of mu W (R - d) (Omega_sync - Omega).
     """
-    grid, forces, nu_t, eta_t, sep_t, valid, _speeds, _nu_row = tables
+    grid, forces, nu_t, eta_t, sep_t, valid = tables[0], tables[1], tables[2], tables[3], tables[4], tables[5]
     inertia, drive_per_newton, accel_per_newton, idle_a, idle_b, cage_ratio, _mu, _bore = constants
     ng = len(grid)
     force = force_n if force_n > 0.0 else 0.0
@@ -371,6 +375,16 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
         heat_j = s.heat_rate_w * dt_s
     s.heat_energy_j += heat_j
     s.contact_heat_energy_j += contact_j
+
+
+@jit
+def heat_split(tables, force_n, omega):
+    """(inner race, balls) fractions of the heat inside the bearing at race speed ``omega`` (rad/s) and W (N), from
+    the map; with no contact the idle drag's heat goes half to each race (:data:`.thermal.IDLE_HEAT_SPLIT`)."""
+    if force_n <= 0.0:
+        return IDLE_HEAT_SPLIT[0], IDLE_HEAT_SPLIT[1]
+    k, fw = force_weights(tables[1], force_n)
+    return _value(tables[0], tables[8], k, fw, omega), _value(tables[0], tables[9], k, fw, omega)
 
 
 @jit

@@ -13,6 +13,9 @@ from typing import Any, Iterable
 from .loop import ERROR, FAULT_CODES, OK, WARN
 
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
+#: the bodies of the thermal network, in its order (the housing is not a limit)
+THERMAL_NAMES = ('journal', 'inner race', 'balls', 'outer race', 'housing')
+THERMAL_KEYS = ('temperature_journal', 'temperature_inner_race', 'temperature_balls', 'temperature_outer_race')
 #: the task of the status, as diagnostic_updater names a status ``<node name>: <task>``
 DIAGNOSTIC_TASK = 'auxiliary bearing'
 
@@ -67,6 +70,17 @@ def diagnostic_message(state: dict[str, Any], problems: Iterable[str] = ()) -> s
         parts.append(f"stall predicted at {state['stall_speed_rad_s']:.0f} rad/s below sync under sustained contact")
     if state['whirl_risk'] and not stall_error:
         parts.append('backward-whirl risk: slow spin-up under sustained contact')
+    temps = state['temperature_k']
+    hottest = max(range(4), key=lambda i: temps[i])
+    if state['temperature_error'] or state['temperature_warning']:
+        if state['internal_clearance_m'] <= 0.0:
+            parts.append(f"no internal clearance left ({state['internal_clearance_m'] * 1e6:.1f} um): thermal "
+                         'seizure')
+        elif state['thermal_seizure_risk']:
+            parts.append(f"thermal seizure risk: internal clearance "
+                         f"{state['internal_clearance_m'] * 1e6:.1f} um, zero in "
+                         f"{state['time_to_zero_clearance_s']:.2f} s")
+        parts.append(f"hottest: {THERMAL_NAMES[hottest]} at {temps[hottest]:.0f} K")
     faults = fault_codes(state['faults'])
     if faults:
         parts.append('bad input: ' + fault_text(faults))
@@ -116,5 +130,17 @@ def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius
         'steps': fmt(int(state['steps'])),
         'model_resets': fmt(int(state['model_resets'])),
         'model_time': fmt(finite(state['clock_ns'] * 1e-9)),
+        **{key: fmt(finite(state['temperature_k'][i])) for i, key in enumerate(THERMAL_KEYS)},
+        'temperature_housing': fmt(finite(state['temperature_k'][4])),
+        'internal_clearance': fmt(finite(state['internal_clearance_m'])),
+        'rotor_clearance': fmt(finite(state['rotor_clearance_m'])),
+        'time_to_zero_clearance': fmt(_time(state['time_to_zero_clearance_s'])),
+        'time_to_temperature_limit': fmt(_time(state['time_to_temperature_limit_s'])),
+        'thermal_seizure_risk': fmt(bool(state['thermal_seizure_risk'])),
         'bearing': bearing_name,
     }
+
+
+def _time(seconds: float) -> float | None:
+    """A predicted time, s: None ('none') when it lies beyond the horizon (inf)."""
+    return float(seconds) if math.isfinite(seconds) else None

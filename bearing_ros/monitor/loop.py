@@ -43,8 +43,9 @@ import math
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
-from bearing_ros.model.transient import (TRANSIENT_STATE, advance, model_constants, model_tables, new_state,
-                                         predict_row, reset_state)
+from bearing_ros.model.thermal import (NODE_COUNT, heat_inputs, internal_clearance_m, journal_heat_fraction,
+                                       rotor_clearance_m, thermal_step, time_to_zero_clearance_s)
+from bearing_ros.model.transient import advance, heat_split, predict_row, reset_state
 
 from .settings import NodeSettings
 
@@ -54,6 +55,7 @@ FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED = 0, 1, 2, 3
 # --- actions (bits of what on_input / on_tick return) ------------------------------------------------------------
 PUBLISH = 1          # publish the output row
 DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
+THERMAL = 4          # publish the temperatures and the internal clearance too (at most publish_rate a second)
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
 FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
@@ -78,7 +80,9 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     ('whirl_contact_force_n', np.float64), ('whirl_min_contact_time_s', np.float64),
     ('whirl_time_to_sync_threshold_s', np.float64), ('whirl_clear_time_s', np.float64),
     ('sync_tolerance', np.float64), ('predictor_period_s', np.float64), ('predictor_force_tolerance', np.float64),
-    ('predictor_sync_tolerance', np.float64)])
+    ('predictor_sync_tolerance', np.float64), ('temperature_warn_k', np.float64),
+    ('temperature_error_k', np.float64), ('thermal_horizon_s', np.float64),
+    ('thermal_prediction_period_s', np.float64)])
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
@@ -108,13 +112,24 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('last_evaluation_ns', np.int64), ('first_contact_known', np.bool_), ('first_contact_ns', np.int64),
     ('reached_sync', np.bool_), ('time_to_sync_ns', np.int64), ('stall_seen', np.bool_),
     ('stall_seen_speed_rad_s', np.float64), ('whirl_risk_ns', np.int64), ('contact_ns', np.int64),
-    ('peak_heat_rate_w', np.float64), ('peak_contact_heat_rate_w', np.float64)])
+    ('peak_heat_rate_w', np.float64), ('peak_contact_heat_rate_w', np.float64),
+    # thermal network (K; journal, inner race, balls, outer race, housing) and what it predicts
+    ('temperature_k', np.float64, NODE_COUNT), ('peak_temperature_k', np.float64, NODE_COUNT),
+    ('scratch_k', np.float64, NODE_COUNT), ('heat_journal_w', np.float64), ('heat_inner_w', np.float64),
+    ('heat_balls_w', np.float64), ('heat_outer_w', np.float64), ('heat_into_network_j', np.float64),
+    ('heat_to_ambient_j', np.float64), ('internal_clearance_m', np.float64),
+    ('min_internal_clearance_m', np.float64), ('rotor_clearance_m', np.float64),
+    ('time_to_zero_clearance_s', np.float64), ('time_to_temperature_limit_s', np.float64),
+    ('thermal_prediction_s', np.float64), ('thermal_seizure_risk', np.bool_), ('temperature_warning', np.bool_),
+    ('temperature_error', np.bool_), ('next_thermal_ns', np.int64)])
 
 OUTPUT_ROW = RecordType('OutputRow', [
     ('time_ns', np.int64), ('race_speed_rad_s', np.float64), ('cage_speed_rad_s', np.float64),
     ('race_angle_rad', np.float64), ('cage_angle_rad', np.float64), ('net_torque_n_m', np.float64),
     ('heat_rate_w', np.float64), ('contact_heat_rate_w', np.float64), ('whirl_risk', np.bool_),
-    ('sync_speed_rad_s', np.float64)])
+    ('sync_speed_rad_s', np.float64), ('thermal', np.bool_), ('temperature_journal_k', np.float64),
+    ('temperature_inner_race_k', np.float64), ('temperature_balls_k', np.float64),
+    ('temperature_outer_race_k', np.float64), ('internal_clearance_m', np.float64)])
 
 
 def config_from_settings(settings: NodeSettings):
@@ -134,22 +149,31 @@ def config_from_settings(settings: NodeSettings):
         'whirl_time_to_sync_threshold_s': float(s.whirl_time_to_sync_threshold),
         'whirl_clear_time_s': float(s.whirl_clear_time), 'sync_tolerance': float(s.sync_tolerance),
         # the prediction is recomputed after 5 ms, or when W moves by 1 % or the sync speed by 0.2 %
-        'predictor_period_s': 0.005, 'predictor_force_tolerance': 0.01, 'predictor_sync_tolerance': 0.002}
+        'predictor_period_s': 0.005, 'predictor_force_tolerance': 0.01, 'predictor_sync_tolerance': 0.002,
+        'temperature_warn_k': float(s.temperature_warn), 'temperature_error_k': float(s.temperature_error),
+        'thermal_horizon_s': float(s.thermal_horizon),
+        # the thermal predictions (time to zero clearance, to the temperature limit) are redone every 10 ms
+        'thermal_prediction_period_s': 0.01}
     for name, value in values.items():
         MONITOR_CONFIG.set(holder, name, value)
     return holder
 
 
-def new_monitor_state():
-    """A :data:`MONITOR_STATE` holder before the first event: no fault has occurred, no publish slot is taken."""
+def new_monitor_state(ambient_temperature_k: float):
+    """A :data:`MONITOR_STATE` holder before the first event: no fault has occurred, no publish slot is taken,
+    every body of the thermal network at ``ambient_temperature_k``."""
     holder = MONITOR_STATE.new()
-    m = holder[0]
-    if COMPILED:
-        m['fault_time_s'][:] = -math.inf
-        m['next_slot_ns'] = NEVER_NS
-    else:
-        m.fault_time_s = [-math.inf] * N_FAULTS
-        m.next_slot_ns = NEVER_NS
+    start = {'fault_time_s': [-math.inf] * N_FAULTS, 'next_slot_ns': NEVER_NS,
+             'temperature_k': [ambient_temperature_k] * NODE_COUNT,
+             'peak_temperature_k': [ambient_temperature_k] * NODE_COUNT,
+             'scratch_k': [ambient_temperature_k] * NODE_COUNT, 'min_internal_clearance_m': math.inf,
+             'internal_clearance_m': math.nan, 'rotor_clearance_m': math.nan, 'time_to_zero_clearance_s': math.inf,
+             'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS}
+    for name, value in start.items():
+        if COMPILED:
+            holder[0][name] = value
+        else:
+            setattr(holder[0], name, list(value) if isinstance(value, list) else value)
     return holder
 
 
@@ -299,14 +323,103 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
 
 @jit
 def diagnostic_level(m):
-    """ERROR while a stall is predicted under sustained contact or the race is stalled under it; WARN on whirl
-    risk, an input fault or an external problem; else OK (from the status of the last evaluation)."""
+    """ERROR while a stall is predicted under sustained contact or the race is stalled under it, above
+    ``temperature_error`` or with no internal clearance; WARN on whirl risk, an input fault, an external problem,
+    above ``temperature_warn`` or on a predicted loss of clearance; else OK (the status of the last evaluation)."""
     level = OK
-    if m.sustained and (m.stall_predicted or m.stalled):
+    if (m.sustained and (m.stall_predicted or m.stalled)) or m.temperature_error:
         level = ERROR
-    if (m.whirl_risk or m.faults != 0 or m.external_warning) and level < WARN:
+    if (m.whirl_risk or m.faults != 0 or m.external_warning or m.temperature_warning) and level < WARN:
         level = WARN
     return level
+
+
+@jit
+def _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, dt_s, heat0_j, contact0_j):
+    """The heat the race step of ``dt_s`` made (J, exact) into the thermal network, split where it is made, and the
+    network stepped exactly over the same ``dt_s`` with it held constant."""
+    internal_w = (ms.heat_energy_j - heat0_j) / dt_s
+    contact_w = (ms.contact_heat_energy_j - contact0_j) / dt_s
+    inner_fraction, balls_fraction = heat_split(tables, force_n, ms.race_speed_rad_s)
+    journal_fraction = journal_heat_fraction(thermal, ms.race_speed_rad_s, sync_rad_s, force_n, 0.0)
+    q_journal, q_inner, q_balls, q_outer = heat_inputs(internal_w, contact_w, inner_fraction, balls_fraction,
+                                                       journal_fraction)
+    m.heat_journal_w = q_journal
+    m.heat_inner_w = q_inner
+    m.heat_balls_w = q_balls
+    m.heat_outer_w = q_outer
+    m.heat_into_network_j += (q_journal + q_inner + q_balls + q_outer) * dt_s
+    m.heat_to_ambient_j += thermal_step(m.temperature_k, thermal, dt_s, q_journal, q_inner, q_balls, q_outer)
+
+
+@jit
+def _hottest_k(temps):
+    """The highest temperature of the bearing's bodies and the journal (the housing excluded), K."""
+    hottest = temps[0]
+    for i in range(1, 4):
+        if temps[i] > hottest:
+            hottest = temps[i]
+    return hottest
+
+
+@jit
+def _time_to_temperature(m, thermal, limit_k, horizon_s):
+    """Time until the hottest body reaches ``limit_k`` with the present heat inputs held (exact network solution,
+    sampled at horizon (j/32)^2 and bisected), s; 0 when it is there, inf beyond ``horizon_s``."""
+    temps = m.scratch_k
+    if _hottest_k(m.temperature_k) >= limit_k:
+        return 0.0
+    lo = 0.0
+    hi = -1.0
+    for j in range(1, 33):
+        t = horizon_s * (j / 32.0) * (j / 32.0)
+        for i in range(NODE_COUNT):
+            temps[i] = m.temperature_k[i]
+        thermal_step(temps, thermal, t, m.heat_journal_w, m.heat_inner_w, m.heat_balls_w, m.heat_outer_w)
+        if _hottest_k(temps) >= limit_k:
+            hi = t
+            break
+        lo = t
+    if hi < 0.0:
+        return math.inf
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        for i in range(NODE_COUNT):
+            temps[i] = m.temperature_k[i]
+        thermal_step(temps, thermal, mid, m.heat_journal_w, m.heat_inner_w, m.heat_balls_w, m.heat_outer_w)
+        if _hottest_k(temps) >= limit_k:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@jit
+def _thermal_status(m, thermal, cfg, now_s):
+    """Clearances, peaks and the thermal predictions at ``now_s``: the seizure risk is a predicted loss of the
+    internal clearance within ``thermal_horizon``; warning above ``temperature_warn`` or on that risk; error above
+    ``temperature_error`` or with no internal clearance left."""
+    temps = m.temperature_k
+    for i in range(NODE_COUNT):
+        if temps[i] > m.peak_temperature_k[i]:
+            m.peak_temperature_k[i] = temps[i]
+    clearance = internal_clearance_m(temps, thermal)
+    m.internal_clearance_m = clearance
+    if clearance < m.min_internal_clearance_m:
+        m.min_internal_clearance_m = clearance
+    m.rotor_clearance_m = rotor_clearance_m(temps, thermal)
+    age = now_s - m.thermal_prediction_s
+    if not (0.0 <= age and age < cfg.thermal_prediction_period_s):
+        m.thermal_prediction_s = now_s
+        m.time_to_zero_clearance_s = time_to_zero_clearance_s(temps, thermal, m.heat_journal_w, m.heat_inner_w,
+                                                              m.heat_balls_w, m.heat_outer_w, cfg.thermal_horizon_s)
+        hottest = _hottest_k(temps)
+        limit = cfg.temperature_warn_k if hottest < cfg.temperature_warn_k else cfg.temperature_error_k
+        m.time_to_temperature_limit_s = _time_to_temperature(m, thermal, limit, cfg.thermal_horizon_s)
+    hottest = _hottest_k(temps)
+    m.thermal_seizure_risk = clearance <= 0.0 or m.time_to_zero_clearance_s <= cfg.thermal_horizon_s
+    m.temperature_error = hottest >= cfg.temperature_error_k or clearance <= 0.0
+    m.temperature_warning = hottest >= cfg.temperature_warn_k or m.thermal_seizure_risk
 
 
 @jit
@@ -316,9 +429,11 @@ def sync_speed(m, cfg, constants):
 
 
 @jit
-def evaluate(ms, m, tables, constants, cfg, t_ns):
-    """Faults, the whirl rule, the run totals and the level at model time ``t_ns``. True when the level changed."""
+def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
+    """Faults, the whirl rule, the thermal status, the run totals and the level at model time ``t_ns``. True when
+    the level changed, or a sustained contact's race stalled or got out of its stall (a new reason for ERROR)."""
     now_s = t_ns * 1e-9
+    _thermal_status(m, thermal, cfg, now_s)
     m.faults = gate_faults(m, cfg, now_s)
     was_evaluated = m.evaluated
     was_at_risk = m.whirl_risk
@@ -326,6 +441,7 @@ def evaluate(ms, m, tables, constants, cfg, t_ns):
     _whirl_update(m, tables, constants, cfg, now_s, m.contact_force_n, ms.race_speed_rad_s,
                   sync_speed(m, cfg, constants), ms.locked)
     # the race sits where the map's acceleration vanished, below sync, with the rotor on it
+    was_stalled = m.stalled
     m.stalled = m.touching and not m.synchronized and ms.stalled
     m.stalled_speed_rad_s = ms.race_speed_rad_s
     if was_evaluated:
@@ -349,7 +465,7 @@ def evaluate(ms, m, tables, constants, cfg, t_ns):
             m.stall_seen = True
             m.stall_seen_speed_rad_s = m.stalled_speed_rad_s
     level = diagnostic_level(m)
-    changed = level != m.level
+    changed = level != m.level or (m.sustained and m.stalled != was_stalled)   # also: predicted -> stalled
     m.level = level
     return changed
 
@@ -363,7 +479,7 @@ def _turn(m, race_angle, cage_ratio):
 
 
 @jit
-def advance_to(ms, m, tables, constants, cfg, t_ns, max_steps):
+def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
     """Whole sub-steps up to ``t_ns`` with the held inputs (the leftover fraction of a sub-step waits for the next
     call); more than ``max_steps`` due: the excess in one exact step first (a catch-up). Sub-steps taken."""
     if not m.anchored:
@@ -382,7 +498,10 @@ def advance_to(ms, m, tables, constants, cfg, t_ns, max_steps):
     if n > max_steps:
         extra = n - max_steps
         omega0 = ms.race_speed_rad_s
+        heat0 = ms.heat_energy_j
+        contact0 = ms.contact_heat_energy_j
         advance(ms, tables, constants, extra * step_s, force_n, sync_rad_s)
+        _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, extra * step_s, heat0, contact0)
         _turn(m, 0.5 * (omega0 + ms.race_speed_rad_s) * extra * step_s, cage_ratio)
         m.catchups += 1
         m.clock_ns += extra * step_ns
@@ -391,7 +510,10 @@ def advance_to(ms, m, tables, constants, cfg, t_ns, max_steps):
     omega = ms.race_speed_rad_s
     angle = 0.0
     for _ in range(n):
+        heat0 = ms.heat_energy_j
+        contact0 = ms.contact_heat_energy_j
         advance(ms, tables, constants, step_s, force_n, sync_rad_s)
+        _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, step_s, heat0, contact0)
         angle += 0.5 * (omega + ms.race_speed_rad_s) * step_s
         omega = ms.race_speed_rad_s
     _turn(m, angle, cage_ratio)
@@ -412,7 +534,7 @@ def _finite(value):
 
 @jit
 def write_output(ms, m, cfg, constants, t_ns, out):
-    """The output row at ``t_ns`` (non-finite values as 0)."""
+    """The output row at ``t_ns`` (non-finite values as 0); the thermal values are due at most every tick."""
     out.time_ns = t_ns
     out.race_speed_rad_s = _finite(ms.race_speed_rad_s)
     out.cage_speed_rad_s = _finite(ms.cage_speed_rad_s)
@@ -423,15 +545,23 @@ def write_output(ms, m, cfg, constants, t_ns, out):
     out.contact_heat_rate_w = _finite(ms.contact_heat_rate_w)
     out.whirl_risk = m.whirl_risk
     out.sync_speed_rad_s = _finite(sync_speed(m, cfg, constants))
+    out.thermal = t_ns >= m.next_thermal_ns
+    if out.thermal:
+        m.next_thermal_ns = t_ns + cfg.tick_ns
+    out.temperature_journal_k = _finite(m.temperature_k[0])
+    out.temperature_inner_race_k = _finite(m.temperature_k[1])
+    out.temperature_balls_k = _finite(m.temperature_k[2])
+    out.temperature_outer_race_k = _finite(m.temperature_k[3])
+    out.internal_clearance_m = _finite(m.internal_clearance_m)
 
 
 @jit
-def on_input(ms, m, tables, constants, cfg, t_ns, clock_running, kind, fx, fy, stamp_ns, speed, out):
+def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, fx, fy, stamp_ns, speed, out):
     """One input sample at model time ``t_ns`` (``kind`` FORCE with ``fx``, ``fy``, ``stamp_ns``; SPEED with
     ``speed``; or a malformed one). Returns the actions (PUBLISH, DIAGNOSTICS); the row to publish is in ``out``.
     Without a running clock (sim time before the first /clock) the sample is only validated."""
     if clock_running:
-        advance_to(ms, m, tables, constants, cfg, t_ns, cfg.max_steps)   # the previous inputs up to this arrival
+        advance_to(ms, m, tables, constants, thermal, cfg, t_ns, cfg.max_steps)   # the previous inputs up to this arrival
         now_s = t_ns * 1e-9
     else:
         now_s = m.clock_ns * 1e-9
@@ -447,7 +577,7 @@ def on_input(ms, m, tables, constants, cfg, t_ns, clock_running, kind, fx, fy, s
         return 0
     if accepted and m.clock_ns <= t_ns:
         # one sub-step with the new input, so the state published in answer already reflects it
-        advance_to(ms, m, tables, constants, cfg, m.clock_ns + cfg.step_ns, 1)
+        advance_to(ms, m, tables, constants, thermal, cfg, m.clock_ns + cfg.step_ns, 1)
     actions = 0
     # publish slots every 1/max_output_rate on a grid that follows the inputs: a sample may take its slot up to half
     # an interval early (input jitter), never two slots at once
@@ -455,9 +585,11 @@ def on_input(ms, m, tables, constants, cfg, t_ns, clock_running, kind, fx, fy, s
         slot = m.next_slot_ns if m.next_slot_ns > t_ns - cfg.slot_ns else t_ns - cfg.slot_ns
         m.next_slot_ns = slot + cfg.slot_ns
         actions = PUBLISH
-        if evaluate(ms, m, tables, constants, cfg, t_ns):
+        if evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
             actions |= DIAGNOSTICS
         write_output(ms, m, cfg, constants, t_ns, out)
+        if out.thermal:
+            actions |= THERMAL
         m.next_tick_ns = t_ns + cfg.tick_ns           # the output timer restarts
     if ms.heat_rate_w > m.peak_heat_rate_w:
         m.peak_heat_rate_w = ms.heat_rate_w
@@ -467,13 +599,15 @@ def on_input(ms, m, tables, constants, cfg, t_ns, clock_running, kind, fx, fy, s
 
 
 @jit
-def on_tick(ms, m, tables, constants, cfg, t_ns, out):
+def on_tick(ms, m, tables, constants, thermal, cfg, t_ns, out):
     """The output timer at model time ``t_ns``: advance, evaluate, publish. Returns the actions."""
-    advance_to(ms, m, tables, constants, cfg, t_ns, cfg.max_steps)
+    advance_to(ms, m, tables, constants, thermal, cfg, t_ns, cfg.max_steps)
     actions = PUBLISH
-    if evaluate(ms, m, tables, constants, cfg, t_ns):
+    if evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
         actions |= DIAGNOSTICS
     write_output(ms, m, cfg, constants, t_ns, out)
+    if out.thermal:
+        actions |= THERMAL
     m.next_tick_ns = t_ns + cfg.tick_ns
     return actions
 
@@ -527,18 +661,22 @@ def reset_run(ms, m):
     m.contact_ns = 0
     m.peak_heat_rate_w = 0.0
     m.peak_contact_heat_rate_w = 0.0
+    for i in range(NODE_COUNT):
+        m.peak_temperature_k[i] = m.temperature_k[i]
+    m.min_internal_clearance_m = math.inf
 
 
 # --- entry points from Python (holders in, actions out) ----------------------------------------------------------
 @jit
-def input_entry(model, state, tables, constants, config, t_ns, clock_running, kind, fx, fy, stamp_ns, speed, out):
-    return on_input(model[0], state[0], tables, constants, config[0], t_ns, clock_running, kind, fx, fy, stamp_ns,
-                    speed, out[0])
+def input_entry(model, state, tables, constants, thermal, config, t_ns, clock_running, kind, fx, fy, stamp_ns, speed,
+                out):
+    return on_input(model[0], state[0], tables, constants, thermal, config[0], t_ns, clock_running, kind, fx, fy,
+                    stamp_ns, speed, out[0])
 
 
 @jit
-def tick_entry(model, state, tables, constants, config, t_ns, out):
-    return on_tick(model[0], state[0], tables, constants, config[0], t_ns, out[0])
+def tick_entry(model, state, tables, constants, thermal, config, t_ns, out):
+    return on_tick(model[0], state[0], tables, constants, thermal, config[0], t_ns, out[0])
 
 
 @jit
@@ -552,8 +690,8 @@ def restart_entry(state, now_ns, origin_ns):
 
 
 @jit
-def replay_events(model, state, tables, constants, config, times, kinds, fx, fy, stamps, speeds, stop, out, rows,
-                  diag_times, diag_models, diag_states, counters):
+def replay_events(model, state, tables, constants, thermal, config, times, kinds, fx, fy, stamps, speeds, stop, out,
+                  rows, diag_times, diag_models, diag_states, counters):
     """The offline loop over recorded events ``counters[0]`` up to ``stop`` (exclusive), with the node's timers: the
     diagnostics timer and the output ticks due before each event, then the event (:func:`on_input`). Published rows
     go to ``rows``, /diagnostics snapshots (time, model record, monitor record) to ``diag_*``; ``counters`` =
@@ -575,7 +713,7 @@ def replay_events(model, state, tables, constants, config, times, kinds, fx, fy,
             n_diag += 1
             m.next_diagnostics_ns += cfg.diagnostics_ns
         while m.next_tick_ns <= t:                                 # output ticks before this event
-            actions = on_tick(ms, m, tables, constants, cfg, m.next_tick_ns, row)
+            actions = on_tick(ms, m, tables, constants, thermal, cfg, m.next_tick_ns, row)
             rows[n_rows] = row
             n_rows += 1
             if actions & DIAGNOSTICS:
@@ -583,8 +721,8 @@ def replay_events(model, state, tables, constants, config, times, kinds, fx, fy,
                 diag_models[n_diag] = ms
                 diag_states[n_diag] = m
                 n_diag += 1
-        actions = on_input(ms, m, tables, constants, cfg, t, True, kinds[i], fx[i], fy[i], stamps[i], speeds[i],
-                           row)
+        actions = on_input(ms, m, tables, constants, thermal, cfg, t, True, kinds[i], fx[i], fy[i], stamps[i],
+                           speeds[i], row)
         if actions & DIAGNOSTICS:
             diag_times[n_diag] = t
             diag_models[n_diag] = ms
@@ -596,7 +734,7 @@ def replay_events(model, state, tables, constants, config, times, kinds, fx, fy,
         i += 1
     if i >= n_events and counters[3] == 0 and n_events > 0:
         end = times[n_events - 1]
-        if evaluate(ms, m, tables, constants, cfg, end):
+        if evaluate(ms, m, tables, constants, thermal, cfg, end):
             diag_times[n_diag] = end
             diag_models[n_diag] = ms
             diag_states[n_diag] = m

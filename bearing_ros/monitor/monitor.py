@@ -8,6 +8,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, array
+from bearing_ros.model.thermal import thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
@@ -66,7 +67,7 @@ class Monitor:
 
     def __init__(self, accel_map, settings: NodeSettings):
         self.model = new_state()
-        self.state = new_monitor_state()
+        self.state = new_monitor_state(accel_map.params.ambient_temperature_k)
         self.out = OUTPUT_ROW.new()
         self.configure(settings)
         self.use_map(accel_map)
@@ -97,6 +98,7 @@ class Monitor:
         self.params = accel_map.params
         self.tables = model_tables(accel_map)
         self.constants = model_constants(accel_map.params)
+        self.thermal = thermal_constants(accel_map.params)
         self.invalidate_prediction()
 
     def invalidate_prediction(self) -> None:
@@ -115,21 +117,22 @@ class Monitor:
         reset_entry(self.model, self.state)
 
     def on_force(self, t_ns: int, fx: float, fy: float, stamp_ns: int, clock_running: bool = True) -> int:
-        return input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, clock_running,
-                           FORCE, fx, fy, stamp_ns, 0.0, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
+                           clock_running, FORCE, fx, fy, stamp_ns, 0.0, self.out)
 
     def on_speed(self, t_ns: int, speed: float, clock_running: bool = True) -> int:
-        return input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, clock_running,
-                           SPEED, 0.0, 0.0, 0, speed, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
+                           clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
 
     def on_malformed(self, t_ns: int, force: bool, clock_running: bool = True) -> int:
         """A sample whose bytes do not decode (``force``: on contact_force, else on rotor/speed)."""
         kind = FORCE_MALFORMED if force else SPEED_MALFORMED
-        return input_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, clock_running,
-                           kind, 0.0, 0.0, 0, 0.0, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
+                           clock_running, kind, 0.0, 0.0, 0, 0.0, self.out)
 
     def on_tick(self, t_ns: int) -> int:
-        return tick_entry(self.model, self.state, self.tables, self.constants, self.config, t_ns, self.out)
+        return tick_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
+                          self.out)
 
     # --- what to publish -------------------------------------------------------------------------------------
     def output(self) -> tuple:
@@ -184,7 +187,7 @@ class Monitor:
                    array(events.fy), array(events.stamp_ns, np.int64), array(events.speed)]
         piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
         while counters[3] == 0:
-            replay_events(self.model, self.state, self.tables, self.constants, self.config, *columns,
+            replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns,
                           int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states, counters)
             if progress is not None:
                 progress(int(counters[0]), n)

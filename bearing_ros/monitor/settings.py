@@ -55,6 +55,17 @@ NODE_PARAMETERS: dict[str, tuple[Any, FieldSpec]] = {
         'the whirl risk then clears')),
     'sync_tolerance': (0.02, FieldSpec(
         '', 0.0, 0.5, description='the race counts as synchronised at Omega >= (1 - sync_tolerance) Omega_sync')),
+    'temperature_warn': (393.15, FieldSpec(
+        'K', 200.0, 1500.0, low_inclusive=False,
+        description='WARN when the journal, a race or the balls are hotter: the grease limit of standard shielded '
+        'and sealed deep-groove bearings, +110 to +120 C (NSK deep groove ball bearing catalogue, table 1)')),
+    'temperature_error': (448.15, FieldSpec(
+        'K', 200.0, 1500.0, low_inclusive=False,
+        description='ERROR when the journal, a race or the balls are hotter: 52100 bearing steel is tempered at '
+        'about 160-180 C and softens for good above about 175-200 C (THERMAL_AND_LIFE_NOTES "Limits")')),
+    'thermal_horizon': (10.0, FieldSpec(
+        's', 0.01, 3600.0, description='thermal seizure risk when the internal clearance is predicted to reach '
+        'zero within this time under the present heat input (also the horizon of time_to_temperature_limit)')),
 }
 
 
@@ -77,6 +88,9 @@ class NodeSettings:
     whirl_time_to_sync_threshold: float = 0.15
     whirl_clear_time: float = 0.1
     sync_tolerance: float = 0.02
+    temperature_warn: float = 393.15
+    temperature_error: float = 448.15
+    thermal_horizon: float = 10.0
 
     @staticmethod
     def spec(name: str) -> FieldSpec:
@@ -98,6 +112,9 @@ class NodeSettings:
         if self.rotor_radius >= bore_radius_m:
             raise ParameterError('rotor_radius', self.rotor_radius,
                                  f'(0, {bore_radius_m:g}) m: less than the bore radius R - d')
+        if self.temperature_error <= self.temperature_warn:
+            raise ParameterError('temperature_error', self.temperature_error,
+                                 f'({self.temperature_warn:g}, 1500] K: above temperature_warn')
 
 
 def bearing_overrides(values: Mapping[str, Any]) -> dict[str, Any]:

@@ -57,16 +57,17 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, Monitor, NodeSettings, bearing_overrides, fmt,
-                                 status_name)
+from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, Monitor, NodeSettings, bearing_overrides,
+                                 fmt, status_name)
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
 from bearing_ros.recording import cdr
+from bearing_ros.recording.topics import TEMPERATURES as TEMPERATURE_TOPICS
 
 NODE_NAME = 'bearing_node'
 #: Best effort takes reliable and best-effort publishers. Depth 100 rides out 0.1 s of the executor being
@@ -168,6 +169,12 @@ class BearingNode(Node):
         self._pub_heat = rec.publisher(self.create_publisher(Float64, 'bearing/heat_rate', OUTPUT_QOS))
         self._pub_contact_heat = rec.publisher(self.create_publisher(Float64, 'bearing/contact_heat_rate', OUTPUT_QOS))
         self._pub_whirl = rec.publisher(self.create_publisher(Bool, 'bearing/whirl_risk', OUTPUT_QOS))
+        # the thermal network: degrees Celsius as sensor_msgs/Temperature defines; the clearance in m
+        self._pub_temperatures = [rec.publisher(self.create_publisher(Temperature, topic, OUTPUT_QOS))
+                                  for topic in TEMPERATURE_TOPICS]
+        self._pub_clearance = rec.publisher(self.create_publisher(Float64, 'bearing/internal_clearance', OUTPUT_QOS))
+        self._temperature_msgs = [Temperature() for _ in TEMPERATURE_TOPICS]
+        self._clearance_msg = Float64()
         self._pub_diag = rec.publisher(self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS))
         self._joint_state = JointState(name=['inner_race', 'cage'])
         self._out = (Float64(), Float64(), Float64(), Bool())
@@ -496,7 +503,7 @@ class BearingNode(Node):
             if input_triggered:
                 self._last_output_steady_ns = time.monotonic_ns()
                 self._timer.reset()
-            self._publish()
+            self._publish(actions & THERMAL)
         if actions & DIAGNOSTICS:
             self._publish_diagnostics()
         resets = self._monitor.get('model_resets')
@@ -505,11 +512,12 @@ class BearingNode(Node):
             self.get_logger().error('model state became non-finite; restarting the race from rest')
 
     # --- outputs -----------------------------------------------------------------------------------------------
-    def _publish(self) -> None:
-        (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk,
-         _) = self._monitor.output()
+    def _publish(self, thermal: bool) -> None:
+        (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _,
+         *temperatures_k, clearance) = self._monitor.output()
         js = self._joint_state
-        js.header.stamp = self.get_clock().now().to_msg()
+        stamp = self.get_clock().now().to_msg()
+        js.header.stamp = stamp
         js.position = [race_angle, cage_angle]
         js.velocity = [race_speed, cage_speed]
         js.effort = [torque, 0.0]
@@ -523,6 +531,13 @@ class BearingNode(Node):
         self._pub_heat.publish(out[1])
         self._pub_contact_heat.publish(out[2])
         self._pub_whirl.publish(out[3])
+        if thermal:
+            for pub, msg, kelvin in zip(self._pub_temperatures, self._temperature_msgs, temperatures_k):
+                msg.header.stamp = stamp
+                msg.temperature = kelvin - 273.15
+                pub.publish(msg)
+            self._clearance_msg.data = clearance
+            self._pub_clearance.publish(self._clearance_msg)
 
     def _problems(self) -> list[str]:
         problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []

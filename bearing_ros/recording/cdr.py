@@ -82,6 +82,16 @@ def wrench_stamped(stamp_ns: int, fx: float, fy: float, fz: float = 0.0, tx: flo
     return bytes(o.buf)
 
 
+def temperature(stamp_ns: int, celsius: float, variance: float = 0.0, frame_id: str = '') -> bytes:
+    """sensor_msgs/Temperature: header, temperature (degrees Celsius), variance (0: unknown)."""
+    o = _Out()
+    o.stamp(*_split_ns(stamp_ns))
+    o.string(frame_id)
+    o.align(8)
+    o.buf += struct.pack('<2d', celsius, variance)
+    return bytes(o.buf)
+
+
 def joint_state(stamp_ns: int, names, position, velocity, effort, frame_id: str = '') -> bytes:
     o = _Out()
     o.stamp(*_split_ns(stamp_ns))

@@ -143,6 +143,33 @@ def _write_recorded_inputs(w: McapWriter, rec: Recording) -> None:
         w.write_batch(topic, m.log_ns, m.publish_ns, block if block is not None else m.payloads())
 
 
+_TEMPERATURE_TEMPLATE = cdr.temperature(0, 0.0)
+# byte offsets: the stamp (sec, nsec) after the encapsulation header; temperature and variance are the last 16 bytes
+_TEMPERATURE_STAMP, _TEMPERATURE_VALUE = 4, len(_TEMPERATURE_TEMPLATE) - 16
+
+
+def _write_thermal_outputs(w: McapWriter, handles: dict, outputs: Outputs) -> None:
+    """The temperatures (sensor_msgs/Temperature, degrees Celsius) and the internal clearance (Float64, m) of the
+    rows where the node published them (at most publish_rate a second)."""
+    rows = np.flatnonzero(outputs.thermal)
+    t = outputs.t[rows]
+    n = len(t)
+    if not n:
+        return
+    sec, nsec = np.divmod(t, 1_000_000_000)
+    for rel, kelvin in zip(T.TEMPERATURES, outputs.temperatures_k):
+        block = np.tile(np.frombuffer(_TEMPERATURE_TEMPLATE, np.uint8), (n, 1))
+        block[:, _TEMPERATURE_STAMP:_TEMPERATURE_STAMP + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
+        block[:, _TEMPERATURE_STAMP + 4:_TEMPERATURE_STAMP + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
+        block[:, _TEMPERATURE_VALUE:_TEMPERATURE_VALUE + 8] = (kelvin[rows] - 273.15).astype('<f8').view(
+            np.uint8).reshape(n, 8)
+        w.write_batch(handles[rel], t, t, block)
+    block = np.empty((n, 12), np.uint8)
+    block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
+    block[:, 4:] = np.nan_to_num(outputs.internal_clearance[rows]).astype('<f8').view(np.uint8).reshape(n, 8)
+    w.write_batch(handles[T.INTERNAL_CLEARANCE], t, None, block)
+
+
 def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> None:
     """The re-simulated outputs on the node's topics (CDR built with numpy, one batch per topic) and
     /diagnostics."""
@@ -172,6 +199,7 @@ def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> No
         block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
         block[:, 4] = outputs.whirl_risk.astype(np.uint8)
         w.write_batch(handles[T.WHIRL_RISK], t, None, block)
+        _write_thermal_outputs(w, handles, outputs)
     name = status_name('bearing_node')
     for td, level, message, values in outputs.diagnostics:
         w.write(diag_topic, cdr.diagnostic_array(td, [(level, name, message, params.name, list(values.items()))]),
@@ -203,7 +231,8 @@ COMPRESS_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
 def plot(path: Path, outputs: Outputs, recorded: dict, t0_ns: int, title: str, labels: tuple[str, str]) -> None:
-    """PNG: race speed (with the sync speed), heat rate and whirl risk, recorded beside re-simulated."""
+    """PNG: race speed (with the sync speed), heat rate and whirl risk, recorded beside re-simulated, and the
+    re-simulated temperatures of the journal, races and balls."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -212,7 +241,7 @@ def plot(path: Path, outputs: Outputs, recorded: dict, t0_ns: int, title: str, l
         step = max(len(t) // n, 1)
         return (t[::step] - t0_ns) * 1e-9, v[::step]
 
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9.5), sharex=True)
     rec_label, sim_label = labels
     for ax, key, values, ylabel in ((axes[0], 'race_speed', outputs.race_speed, 'race speed [rad/s]'),
                                     (axes[1], 'heat_rate', outputs.heat_rate, 'heat rate [W]'),
@@ -233,6 +262,12 @@ def plot(path: Path, outputs: Outputs, recorded: dict, t0_ns: int, title: str, l
             ax.set_ylim(-0.15, 1.15)
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
+    for kelvin, label in zip(outputs.temperatures_k, ('journal', 'inner race', 'balls', 'outer race')):
+        ts, vs = thin(outputs.t, kelvin - 273.15)
+        axes[3].plot(ts, vs, lw=1.1, label=label)
+    axes[3].set_ylabel('temperature [°C]')
+    axes[3].legend(loc='best', fontsize=8)
+    axes[3].grid(alpha=0.3)
     axes[0].legend(loc='best', fontsize=8)
     axes[-1].set_xlabel('time since the first input [s]')
     fig.suptitle(title, fontsize=10)
@@ -369,6 +404,8 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
         'peak_contact_heat_rate': summary.peak_contact_heat_rate,
         'contact_heat_energy': summary.contact_heat_energy,
         'inputs_rejected': summary.inputs_rejected,
+        **{f'peak_{key}': value for key, value in summary.peak_temperatures_k.items()},
+        'min_internal_clearance': summary.min_internal_clearance,
         'source': str(path),
         'truncated': rec.truncated,
         'recovered_messages': rec.total_messages if rec.truncated else None,

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bearing_ros.monitor import Events, Monitor, NodeSettings
+from bearing_ros.monitor.diagnostics import THERMAL_KEYS
 
 
 @dataclass
@@ -67,6 +68,9 @@ class Outputs:
     contact_heat_rate: np.ndarray
     whirl_risk: np.ndarray
     sync_speed: np.ndarray
+    thermal: np.ndarray                  # rows where the node also published the temperatures and the clearance
+    temperatures_k: tuple                # journal, inner race, balls, outer race (K)
+    internal_clearance: np.ndarray       # m
     diagnostics: list = field(default_factory=list)
 
 
@@ -87,6 +91,8 @@ class Summary:
     peak_contact_heat_rate: float = 0.0
     heat_energy: float = 0.0
     contact_heat_energy: float = 0.0
+    peak_temperatures_k: dict = field(default_factory=dict)    # temperature_<body>: K
+    min_internal_clearance: float | None = None                # m
     wall_time_s: float = 0.0
     realtime_factor: float = 0.0
 
@@ -106,13 +112,16 @@ class Resimulator:
         summary = Summary(messages_replayed=inputs.count)
         if inputs.count == 0:
             empty = np.zeros(0)
-            return Outputs(np.zeros(0, np.int64), *([empty] * 7), np.zeros(0, bool), empty), summary
+            return Outputs(np.zeros(0, np.int64), *([empty] * 7), np.zeros(0, bool), empty, np.zeros(0, bool),
+                           (empty,) * 4, empty), summary
         monitor = Monitor(self.amap, self.settings)
         replay = monitor.replay(inputs.events(), start_ns, progress)
         r = replay.rows
         outputs = Outputs(r['time_ns'], r['race_speed_rad_s'], r['cage_speed_rad_s'], r['race_angle_rad'],
                           r['cage_angle_rad'], r['net_torque_n_m'], r['heat_rate_w'], r['contact_heat_rate_w'],
-                          r['whirl_risk'], r['sync_speed_rad_s'], replay.diagnostics)
+                          r['whirl_risk'], r['sync_speed_rad_s'], r['thermal'],
+                          tuple(r[f'{key}_k'] for key in THERMAL_KEYS), r['internal_clearance_m'],
+                          replay.diagnostics)
         state, model = replay.state, replay.model
         t0 = int(start_ns) if start_ns is not None else int(min(inputs.span_ns()))
         summary.inputs_rejected = int(state['inputs_rejected'])
@@ -127,6 +136,9 @@ class Resimulator:
         summary.contact_seconds = state['contact_ns'] * 1e-9
         summary.peak_heat_rate = max(state['peak_heat_rate_w'], 0.0)
         summary.peak_contact_heat_rate = max(state['peak_contact_heat_rate_w'], 0.0)
+        summary.peak_temperatures_k = {key: float(state['peak_temperature_k'][i])
+                                       for i, key in enumerate(THERMAL_KEYS)}
+        summary.min_internal_clearance = float(state['min_internal_clearance_m'])
         summary.heat_energy = model['heat_energy_j']
         summary.contact_heat_energy = model['contact_heat_energy_j']
         summary.wall_time_s = time.perf_counter() - wall0

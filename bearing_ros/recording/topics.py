@@ -8,18 +8,28 @@ RACE_SPEED = 'bearing/race_speed'
 HEAT_RATE = 'bearing/heat_rate'
 CONTACT_HEAT_RATE = 'bearing/contact_heat_rate'
 WHIRL_RISK = 'bearing/whirl_risk'
+TEMPERATURE_JOURNAL = 'bearing/temperature/journal'
+TEMPERATURE_INNER_RACE = 'bearing/temperature/inner_race'
+TEMPERATURE_BALLS = 'bearing/temperature/balls'
+TEMPERATURE_OUTER_RACE = 'bearing/temperature/outer_race'
+INTERNAL_CLEARANCE = 'bearing/internal_clearance'
 DIAGNOSTICS = '/diagnostics'
 
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
 FLOAT64 = 'std_msgs/msg/Float64'
 BOOL = 'std_msgs/msg/Bool'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
+TEMPERATURE = 'sensor_msgs/msg/Temperature'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 
 INPUTS = {CONTACT_FORCE: WRENCH_STAMPED, ROTOR_SPEED: FLOAT64}
+#: the temperature topics (sensor_msgs/Temperature, degrees Celsius as the message defines) in the order of the
+#: thermal network's bodies
+TEMPERATURES = (TEMPERATURE_JOURNAL, TEMPERATURE_INNER_RACE, TEMPERATURE_BALLS, TEMPERATURE_OUTER_RACE)
+THERMAL_OUTPUTS = {**{t: TEMPERATURE for t in TEMPERATURES}, INTERNAL_CLEARANCE: FLOAT64}
 OUTPUTS = {STATE: JOINT_STATE, RACE_SPEED: FLOAT64, HEAT_RATE: FLOAT64, CONTACT_HEAT_RATE: FLOAT64,
-           WHIRL_RISK: BOOL}
+           WHIRL_RISK: BOOL, **THERMAL_OUTPUTS}
 ALL = {**INPUTS, **OUTPUTS, DIAGNOSTICS: DIAGNOSTIC_ARRAY}
 JOINT_NAMES = ('inner_race', 'cage')
 
