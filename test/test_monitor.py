@@ -367,3 +367,26 @@ def test_map_loader_loads_in_the_background_newest_request_wins(bearing_maps):
         wait_for(lambda: not loader.busy, 5.0, what='the loader to go idle')
     finally:
         loader.close()
+
+
+def test_the_heat_of_a_touchdown_is_stored_or_lost_in_the_thermal_network(bearing_maps):
+    """Bearing A, 4 kN for 1 s then 1 s off, through the monitor's events: every joule the race model dissipated
+    went into the network (1e-9), and heat in = heat stored + heat lost to ambient (1e-6 of the input)."""
+    from bearing_ros.model.thermal import ThermalNetwork
+    amap = bearing_maps['A']
+    params = amap.params
+    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
+    monitor.restart_clock(0, 0)
+    rotor = 3000.0 * params.bore_radius_m / params.rotor_radius_m
+    for t in range(0, 2_000_000_000, 1_000_000):
+        monitor.on_force(t, 4000.0 if 100_000_000 <= t < 1_100_000_000 else 0.0, 0.0, 0)
+        monitor.on_speed(t + 1000, rotor)
+    heat_in = monitor.get('heat_into_network_j')
+    made = monitor.model_value('heat_energy_j') + monitor.model_value('contact_heat_energy_j')
+    assert heat_in > 20e3 and heat_in == pytest.approx(made, rel=1e-9)
+    capacity = ThermalNetwork(params).capacity_j_k
+    stored = sum(c * (t - params.ambient_temperature_k) for c, t in zip(capacity, monitor.get('temperature_k')))
+    assert abs(stored + monitor.get('heat_to_ambient_j') - heat_in) <= 1e-6 * heat_in
+    level, message, values = monitor.diagnostics()
+    assert float(values['temperature_balls']) > float(values['temperature_inner_race']) > 330.0
+    assert values['thermal_seizure_risk'] == 'true' and float(values['internal_clearance']) < 0.0

@@ -19,6 +19,7 @@ ROTOR_RADIUS = 0.03425
 SYNC = 3000.0
 ROTOR_FOR_SYNC = SYNC * R_BORE / ROTOR_RADIUS     # rotor speed giving Omega_sync = 3000 rad/s
 NODE_FQN = '/bearing_node'
+THERMAL_BODIES = ('journal', 'inner_race', 'balls', 'outer_race')
 
 
 # --- fixtures --------------------------------------------------------------------------------------------------
@@ -69,7 +70,14 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.outputs: dict[str, list] = {k: [] for k in ('state', 'race_speed', 'heat_rate', 'contact_heat_rate',
-                                                          'whirl_risk', 'diagnostics')}
+                                                          'whirl_risk', 'diagnostics', 'internal_clearance',
+                                                          *THERMAL_BODIES)}
+        from sensor_msgs.msg import Temperature
+        for body in THERMAL_BODIES:
+            self.node.create_subscription(Temperature, f'bearing/temperature/{body}',
+                                          self._recorder(body, lambda m: m.temperature), 100)
+        self.node.create_subscription(Float64, 'bearing/internal_clearance',
+                                      self._recorder('internal_clearance', lambda m: m.data), 100)
         for key, msg_type in (('race_speed', Float64), ('heat_rate', Float64), ('contact_heat_rate', Float64),
                               ('whirl_risk', Bool)):
             self.node.create_subscription(msg_type, f'bearing/{key}', self._recorder(key, lambda m: m.data), 100)
@@ -422,3 +430,37 @@ def test_reset_service_clears_heat_whirl_latch_and_counters(start_node, probe):
     assert float(values['race_speed']) > 1000.0                       # the race kept turning: no restart
     n = probe.count('race_speed')
     probe.wait(lambda: probe.count('race_speed') > n + 20, 5.0, 'outputs after the reset')
+
+
+@pytest.mark.parametrize('bearing', ['A', 'C'])
+def test_temperatures_of_a_one_second_touchdown(start_node, probe, bearing):
+    """4 kN held for 1 s at Omega_sync 3000 rad/s: bearing A (stalled, ~22 kW inside) heats its inner race by
+    30-500 K and goes to WARN or ERROR on temperature; bearing C (synchronised in ~60 ms) by less than 15 K. After
+    lift-off the hottest body and the journal cool down (the inner race of A is still fed by its hotter balls)."""
+    start_node(bearing)
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    start = {body: probe.last(body) for body in THERMAL_BODIES}           # degrees Celsius
+    clearance0 = probe.last('internal_clearance')
+    assert 10.0 <= start['inner_race'] <= 30.0 and clearance0 > 1e-6       # ambient 20 C, cold clearance 20 um
+    probe.force = (4000.0, 0.0)
+    t_contact = time.monotonic()
+    probe.wait(lambda: float(probe.diag_value('contact_time', '0')) >= 1.0 or time.monotonic() - t_contact > 8.0,
+               10.0, 'one second of contact')
+    probe.force = (0.0, 0.0)
+    t_lift = time.monotonic()
+    at_lift = {body: probe.last(body) for body in THERMAL_BODIES}
+    rise = at_lift['inner_race'] - start['inner_race']
+    if bearing == 'A':
+        assert 30.0 <= rise <= 500.0, at_lift
+        hot = [d for t, d in probe.outputs['diagnostics'] if t > t_contact and d[0] >= 1
+               and ('K' in d[1] and 'hottest' in d[1])]
+        assert hot, 'no WARN or ERROR on temperature'
+        assert min(v for t, v in probe.outputs['internal_clearance'] if t > t_contact) < clearance0
+    else:
+        assert 0.0 < rise < 15.0, at_lift
+    hottest = max(THERMAL_BODIES, key=lambda body: at_lift[body] - start[body])
+    probe.wait(lambda: len(probe.since(hottest, t_lift)) > 50, 10.0, 'temperatures after lift-off')
+    after = probe.since(hottest, t_lift)
+    assert after[-1] < at_lift[hottest] and probe.since('journal', t_lift)[-1] < at_lift['journal']
+    probe.assert_outputs_finite()

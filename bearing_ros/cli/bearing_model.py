@@ -110,13 +110,18 @@ def cmd_accel(params, args):
 
 def cmd_spinup(params, args):
     from bearing_ros.model.accel_map import build_map
-    from bearing_ros.model.transient import spinup
+    from bearing_ros.model.transient import spinup, spinup_temperatures
     amap = build_map(params)
     result = spinup(amap, args.force, args.sync_speed, args.duration, initial_speed_rad_s=args.initial_speed)
+    thermal = spinup_temperatures(amap, args.force, args.sync_speed, args.duration,
+                                  initial_speed_rad_s=args.initial_speed)
     doc = {"bearing": params.name, "force": args.force, "sync_speed": args.sync_speed, "duration": args.duration,
            "reached_sync": result.reached_sync, "final_speed": result.final_speed_rad_s,
            "time_to_sync": result.time_to_sync_s, "stall_speed": result.stall_speed_rad_s,
-           "peak_heat_rate": result.peak_heat_rate_w, "energy_dissipated": result.energy_dissipated_j}
+           "peak_heat_rate": result.peak_heat_rate_w, "energy_dissipated": result.energy_dissipated_j,
+           **{f"peak_temperature_{k}": v for k, v in thermal.peak_k.items()},
+           **{f"final_temperature_{k}": v for k, v in thermal.final_k.items()},
+           "min_internal_clearance": thermal.min_internal_clearance_m}
     if args.json:
         return doc
     stall = "none" if result.stall_speed_rad_s is None else f"{result.stall_speed_rad_s:.0f} rad/s"
@@ -125,7 +130,10 @@ def cmd_spinup(params, args):
             f"  reached sync: {'yes' if result.reached_sync else 'no'} (time to sync {tts})\n"
             f"  final speed: {result.final_speed_rad_s:.1f} rad/s; stall speed: {stall}\n"
             f"  peak heat rate inside the bearing: {result.peak_heat_rate_w:.0f} W; "
-            f"energy dissipated inside: {result.energy_dissipated_j:.0f} J")
+            f"energy dissipated inside: {result.energy_dissipated_j:.0f} J\n"
+            f"  peak temperatures: " + ", ".join(f"{k.replace('_', ' ')} {v - 273.15:.0f} C"
+                                                 for k, v in thermal.peak_k.items())
+            + f"; internal clearance down to {thermal.min_internal_clearance_m * 1e6:.1f} um")
 
 
 def cmd_loads(params, args):

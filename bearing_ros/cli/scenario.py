@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+TEMPERATURE_KEYS = ('journal', 'inner_race', 'balls', 'outer_race')
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -131,6 +132,7 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import Temperature
     from std_msgs.msg import Bool, Float64
 
     import threading
@@ -139,7 +141,8 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
     node = rclpy.create_node('touchdown_driver')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    rec: dict[str, list] = {k: [] for k in ('race_speed', 'heat_rate', 'contact_heat_rate', 'whirl_risk')}
+    rec: dict[str, list] = {k: [] for k in ('race_speed', 'heat_rate', 'contact_heat_rate', 'whirl_risk',
+                                            'internal_clearance', *TEMPERATURE_KEYS)}
     diag: dict = {'values': {}, 'level': None, 'levels': [], 'message': ''}
     clock = {'t0': None}
 
@@ -150,8 +153,11 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
         return lambda m: rec[key].append((now(), m.data))
 
     for key, msg_type in (('race_speed', Float64), ('heat_rate', Float64), ('contact_heat_rate', Float64),
-                          ('whirl_risk', Bool)):
+                          ('whirl_risk', Bool), ('internal_clearance', Float64)):
         node.create_subscription(msg_type, f'{ns}/bearing/{key}', recorder(key), 1000)
+    for key in TEMPERATURE_KEYS:          # degrees Celsius, as sensor_msgs/Temperature defines
+        node.create_subscription(Temperature, f'{ns}/bearing/temperature/{key}',
+                                 lambda m, key=key: rec[key].append((now(), m.temperature)), 1000)
     from bearing_ros.monitor import status_name
     name = status_name('bearing_node')
 
@@ -265,6 +271,7 @@ def _status_line(t, scenario, sent, rec, diag) -> str:
     level = LEVELS.get(diag['level'], '?')
     return (f't={t:6.3f} s  {scenario.phase(t):<8}  W={_last(sent, 0.0):7.0f} N  race={_last(rec["race_speed"]):7.1f} '
             f'rad/s  sync={float(v.get("sync_speed", "nan")):6.1f} rad/s  heat={_last(rec["heat_rate"]) / 1e3:6.2f} kW'
+            f'  inner race={_last(rec["inner_race"]):5.0f} C  balls={_last(rec["balls"]):5.0f} C'
             f'  risk={"YES" if risk else "no ":<3}  [{level}]')
 
 
@@ -305,6 +312,11 @@ def _summary(params, scenario, sent, rec, diag, node_state, a, node_code) -> tup
                  f'the rotor-race contact; energy {float(v.get("heat_energy", "nan")) / 1e3:.3f} kJ inside, '
                  f'{float(v.get("contact_heat_energy", "nan")) / 1e3:.3f} kJ at the contact '
                  f'(node, t = {v["time_s"]:.2f} s)')
+    peaks = {key: max((x for _, x in rec[key]), default=math.nan) for key in TEMPERATURE_KEYS}
+    clearance = min((x for _, x in rec['internal_clearance']), default=math.nan)
+    lines.append('  temperatures     peak ' + ', '.join(f'{key.replace("_", " ")} {peaks[key]:.0f} C'
+                                                    for key in TEMPERATURE_KEYS)
+                 + f'; internal clearance down to {clearance * 1e6:.1f} um')
     lines.append(f'  diagnostics      worst level {LEVELS.get(worst, worst)}: {"; ".join(messages) or "-"}')
     lines.append(f'  last level       {LEVELS.get(diag["level"], diag["level"])}: {diag["message"]}')
     lines.append(f'  node             overruns {v.get("overruns")}, late ticks {v.get("late_ticks")}, '
@@ -334,8 +346,8 @@ def _plot(path: Path, params, scenario, sent, rec, diag, a) -> None:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
-    ax_w, ax_s, ax_q = axes
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
+    ax_w, ax_s, ax_q, ax_t = axes
     ts = [t for t, _ in sent]
     ax_w.plot(ts, [w / 1e3 for _, w in sent], color='k', lw=1.2)
     ax_w.set_ylabel('contact force W, kN')
@@ -365,13 +377,18 @@ def _plot(path: Path, params, scenario, sent, rec, diag, a) -> None:
         series = rec[key]
         ax_q.plot([t for t, _ in series], [x / 1e3 for _, x in series], color=color, lw=1.3, label=label)
     ax_q.set_ylabel('heat rate, kW')
-    ax_q.set_xlabel('time, s')
     ax_q.legend(loc='upper right')
+    for key in TEMPERATURE_KEYS:
+        series = rec[key]
+        ax_t.plot([t for t, _ in series], [x for _, x in series], lw=1.3, label=key.replace('_', ' '))
+    ax_t.set_ylabel('temperature, °C')
+    ax_t.set_xlabel('time, s')
+    ax_t.legend(loc='upper left')
     for ax in axes:
         ax.axvline(scenario.contact_start, color='grey', lw=0.8, ls=':')
         ax.axvline(scenario.lift_off, color='grey', lw=0.8, ls=':')
         ax.grid(alpha=0.3)
-    ax_q.set_xlim(0.0, scenario.end)
+    ax_t.set_xlim(0.0, scenario.end)
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

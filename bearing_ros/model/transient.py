@@ -31,7 +31,8 @@ import numpy as np
 
 from .accel_map import AccelerationMap
 from .jit import RecordType, array, bisect_left, bisect_right, fmax, fmin, jit
-from .thermal import IDLE_HEAT_SPLIT
+from .thermal import (IDLE_HEAT_SPLIT, heat_inputs, initial_temperatures, internal_clearance_m, journal_heat_fraction,
+                      thermal_constants, thermal_step)
 
 #: nu below which a race under contact and below sync counts as stalled.
 STALL_NU = 0.02
@@ -388,6 +389,20 @@ def heat_split(tables, force_n, omega):
 
 
 @jit
+def heat_network_step(temps, tables, thermal, force_n, sync_rad_s, race_speed_rad_s, dt_s, heat_j, contact_heat_j):
+    """The thermal network ``temps`` (K, in place) over a race step of ``dt_s`` that made ``heat_j`` inside the
+    bearing and ``contact_heat_j`` at the rotor-race contact (J): the heat split where it is made (the map's
+    fractions at the step's end, the journal's share by :func:`.thermal.journal_heat_fraction`), held constant over
+    the step, stepped exactly. Returns (journal, inner race, balls, outer race heat inputs W, heat lost to ambient J)."""
+    inner_fraction, balls_fraction = heat_split(tables, force_n, race_speed_rad_s)
+    journal_fraction = journal_heat_fraction(thermal, race_speed_rad_s, sync_rad_s, force_n, 0.0)
+    q_journal, q_inner, q_balls, q_outer = heat_inputs(heat_j / dt_s, contact_heat_j / dt_s, inner_fraction,
+                                                       balls_fraction, journal_fraction)
+    loss = thermal_step(temps, thermal, dt_s, q_journal, q_inner, q_balls, q_outer)
+    return q_journal, q_inner, q_balls, q_outer, loss
+
+
+@jit
 def advance_holder(holder, tables, constants, dt_s, force_n, sync_speed_rad_s):
     """:func:`advance` on the record of a holder (the entry point from Python)."""
     advance(holder[0], tables, constants, dt_s, force_n, sync_speed_rad_s)
@@ -636,6 +651,40 @@ def _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid, eta, 
             int_w2 = c * c * span + 2.0 * c * d * g1 + d * d * g2
         total += drive * max(e0 * int_w + e1 * int_w2, 0.0)
     return total
+
+
+@dataclass
+class SpinupTemperatures:
+    """Temperatures of a spin-up under constant W: peak and final per body (K, journal, inner race, balls, outer
+    race, housing) and the smallest internal clearance (m)."""
+
+    peak_k: dict
+    final_k: dict
+    min_internal_clearance_m: float
+
+
+def spinup_temperatures(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, duration_s: float,
+                        step_s: float = 1e-3, initial_speed_rad_s: float = 0.0) -> SpinupTemperatures:
+    """The thermal network through a spin-up from ``initial_speed`` under constant ``force_n`` (N) towards
+    ``sync_speed`` (rad/s) for ``duration_s``: :class:`BearingTransient` in steps of ``step_s`` (exact each), the
+    heat of each step into the network by :func:`heat_network_step`, as the monitor loop does."""
+    from .thermal import NODES
+    sim = BearingTransient(accel_map, initial_speed_rad_s)
+    thermal = thermal_constants(accel_map.params)
+    temps = initial_temperatures(thermal)
+    peak = list(temps)
+    lowest = internal_clearance_m(temps, thermal)
+    steps = max(int(round(duration_s / step_s)), 1)
+    dt = duration_s / steps
+    for _ in range(steps):
+        before = sim.state
+        after = sim.advance(dt, force_n, sync_speed_rad_s)
+        heat_network_step(temps, sim.tables, thermal, float(force_n), float(sync_speed_rad_s),
+                          after.race_speed_rad_s, dt, after.heat_energy_j - before.heat_energy_j,
+                          after.contact_heat_energy_j - before.contact_heat_energy_j)
+        peak = [max(p, float(t)) for p, t in zip(peak, temps)]
+        lowest = min(lowest, internal_clearance_m(temps, thermal))
+    return SpinupTemperatures(dict(zip(NODES, peak)), dict(zip(NODES, (float(t) for t in temps))), float(lowest))
 
 
 @dataclass

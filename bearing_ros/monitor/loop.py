@@ -43,9 +43,9 @@ import math
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
-from bearing_ros.model.thermal import (NODE_COUNT, heat_inputs, internal_clearance_m, journal_heat_fraction,
-                                       rotor_clearance_m, thermal_step, time_to_zero_clearance_s)
-from bearing_ros.model.transient import advance, heat_split, predict_row, reset_state
+from bearing_ros.model.thermal import (NODE_COUNT, internal_clearance_m, rotor_clearance_m, thermal_step,
+                                       time_to_zero_clearance_s)
+from bearing_ros.model.transient import advance, heat_network_step, predict_row, reset_state
 
 from .settings import NodeSettings
 
@@ -336,20 +336,17 @@ def diagnostic_level(m):
 
 @jit
 def _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, dt_s, heat0_j, contact0_j):
-    """The heat the race step of ``dt_s`` made (J, exact) into the thermal network, split where it is made, and the
-    network stepped exactly over the same ``dt_s`` with it held constant."""
-    internal_w = (ms.heat_energy_j - heat0_j) / dt_s
-    contact_w = (ms.contact_heat_energy_j - contact0_j) / dt_s
-    inner_fraction, balls_fraction = heat_split(tables, force_n, ms.race_speed_rad_s)
-    journal_fraction = journal_heat_fraction(thermal, ms.race_speed_rad_s, sync_rad_s, force_n, 0.0)
-    q_journal, q_inner, q_balls, q_outer = heat_inputs(internal_w, contact_w, inner_fraction, balls_fraction,
-                                                       journal_fraction)
+    """The heat the race step of ``dt_s`` made into the thermal network (:func:`.transient.heat_network_step`), with
+    the inputs and the energy balance kept."""
+    q_journal, q_inner, q_balls, q_outer, loss = heat_network_step(
+        m.temperature_k, tables, thermal, force_n, sync_rad_s, ms.race_speed_rad_s, dt_s,
+        ms.heat_energy_j - heat0_j, ms.contact_heat_energy_j - contact0_j)
     m.heat_journal_w = q_journal
     m.heat_inner_w = q_inner
     m.heat_balls_w = q_balls
     m.heat_outer_w = q_outer
     m.heat_into_network_j += (q_journal + q_inner + q_balls + q_outer) * dt_s
-    m.heat_to_ambient_j += thermal_step(m.temperature_k, thermal, dt_s, q_journal, q_inner, q_balls, q_outer)
+    m.heat_to_ambient_j += loss
 
 
 @jit
