@@ -12,6 +12,7 @@ CONSOLE_SCRIPTS = [
     'bearing_replay = bearing_ros.cli.bearing_replay:main',
     'bearing_node = bearing_ros.nodes.bearing_node:main',
     'bearing_scenario = bearing_ros.cli.scenario:main',
+    'bearing-fleet = bearing_ros.cli.bearing_fleet:main',
 ]
 
 data_files = [

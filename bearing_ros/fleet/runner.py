@@ -1,0 +1,202 @@
+"""A fleet run on Dask: every (recording, bearing) pair re-simulated as one task (ROS-free).
+
+The engine is Dask's ``distributed``: an embedded :class:`distributed.LocalCluster` of worker processes by
+default, or any running scheduler (``scheduler='tcp://HOST:PORT'``, workers started there with
+``dask worker ADDRESS``). The client (this process):
+
+1. builds each bearing's acceleration map once (:func:`bearing_ros.model.accel_map.build_map`, disk cache) and
+   ``scatter``\\ s it to every worker (``broadcast=True``); the tasks get the map's future, so no task builds or
+   ships a map;
+2. submits :func:`.tasks.run_pair` per pair (``retries=2, pure=False``): the scheduler reruns the tasks of a
+   worker that dies on the other workers (and a task that raised, up to twice);
+3. takes the results ``as_completed`` and appends each to the journal ``DIR/results.jsonl`` (flushed and synced
+   per pair), with a progress bar (tqdm: pairs done / total, rate, time left);
+4. at the end, and on Ctrl-C (KeyboardInterrupt: the rest is cancelled), rewrites ``results.csv``,
+   ``results.parquet``, ``summary.json`` and ``fleet.png`` from the journal, deduplicated by pair key.
+
+``resume=True`` keeps the journal and submits only the pairs that have no successful record in it (failed pairs
+are tried again).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import logging
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+from .discover import FleetArgumentError, bearing_label, normalize_bearing
+from .results import (JOURNAL, Journal, columns, error_row, pair_key, read_journal, record_failed, table_rows,
+                      write_csv, write_parquet)
+from .summary import fleet_summary, plot_fleet, write_summary
+from .tasks import run_pair, warm_up
+
+#: how often the scheduler retries a task that raised (a worker that dies is handled by the scheduler anyway)
+RETRIES = 2
+
+
+@dataclasses.dataclass
+class FleetRun:
+    out_dir: Path
+    pairs: int                 # pairs of this fleet (recordings x bearings)
+    submitted: int             # pairs run now (the others were in the journal already, --resume)
+    completed: int             # of those, finished (with a result or an error row)
+    failed: int                # pairs of the whole table with an error
+    interrupted: bool
+    summary: dict[str, Any]
+
+
+def pair_dirs(recordings: list[str], bearings: list[str]) -> dict[tuple[str, str], str]:
+    """``<recording-stem>__<bearing>`` per pair; a stem shared by two recordings gets a hash of its path."""
+    stems: dict[str, int] = {}
+    for r in recordings:
+        stem = Path(r).stem if Path(r).suffix == '.mcap' else Path(r).name
+        stems[stem] = stems.get(stem, 0) + 1
+    out = {}
+    for r in recordings:
+        stem = Path(r).stem if Path(r).suffix == '.mcap' else Path(r).name
+        if stems[stem] > 1:
+            stem += '-' + hashlib.sha1(r.encode()).hexdigest()[:8]
+        for b in bearings:
+            out[pair_key(r, b)] = f'{stem}__{bearing_label(b)}'
+    return out
+
+
+def build_maps(bearings: list[str]) -> dict[str, Any]:
+    """Bearing spec -> AccelerationMap (FleetArgumentError for a params file that does not load)."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.parameters import resolve_bearing
+
+    maps = {}
+    for spec in bearings:
+        try:
+            params = resolve_bearing(spec)
+        except Exception as exc:  # noqa: BLE001 - ParameterError, YAML errors, OSError
+            raise FleetArgumentError(f'--bearing {spec}: {exc}') from None
+        maps[spec] = build_map(params)
+    return maps
+
+
+def write_results(out_dir: Path, bearings: list[str], order: list[tuple[str, str]] | None = None) -> dict[str, Any]:
+    """results.csv, results.parquet, summary.json, fleet.png from the journal; returns the summary."""
+    out_dir = Path(out_dir)
+    records = read_journal(out_dir / JOURNAL)
+    if order:
+        rank = {k: i for i, k in enumerate(order)}
+        records = dict(sorted(records.items(), key=lambda kv: rank.get(kv[0], len(rank))))
+    rows = table_rows(records)
+    cols = columns(rows)
+    write_csv(out_dir / 'results.csv', rows, cols)
+    write_parquet(out_dir / 'results.parquet', rows, cols)
+    summary = fleet_summary(records, bearings)
+    write_summary(out_dir / 'summary.json', summary)
+    plot_fleet(out_dir / 'fleet.png', summary)
+    return summary
+
+
+def _progress_bar(total: int, progress: str, initial: int = 0):
+    from tqdm import tqdm
+    show = progress == 'always' or (progress == 'auto' and sys.stderr.isatty())
+    return tqdm(total=total, initial=initial, unit='pair', desc='bearing-fleet', disable=not show,
+                file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
+
+
+def open_client(workers: int | None = None, scheduler: str | None = None):
+    """(client, cluster or None): a client of ``scheduler``, or of a new LocalCluster of ``workers`` processes
+    (default: one per core) with one thread each, on 127.0.0.1."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout='20s'), None
+        except (OSError, TimeoutError) as exc:
+            raise FleetArgumentError(f'--scheduler {scheduler}: cannot connect ({exc})') from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_fleet(recordings: list[str | os.PathLike], bearings: list[str], out_dir: str | os.PathLike,
+              workers: int | None = None, scheduler: str | None = None, resume: bool = False,
+              keep_pairs: bool = False, progress: str = 'auto', client=None,
+              log: Callable[[str], None] | None = None) -> FleetRun:
+    """Re-simulate every recording under every bearing (module docstring). ``recordings``: paths (see
+    :func:`.discover.find_recordings` for what a CLI argument may be); ``bearings``: preset letters or params
+    files. ``client``: an open ``distributed.Client`` to use (left open); else one is opened (``workers`` /
+    ``scheduler``) and closed at the end. FleetArgumentError for a bad bearing or scheduler."""
+    log = log or (lambda line: print(line, file=sys.stderr))
+    out_dir = Path(out_dir).absolute()
+    recs = [os.path.abspath(r) for r in recordings]
+    specs = list(dict.fromkeys(normalize_bearing(b) for b in bearings))
+    if not recs or not specs:
+        raise FleetArgumentError('no recording or no bearing given')
+    order = [pair_key(r, b) for r in recs for b in specs]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    journal_path = out_dir / JOURNAL
+    done = {k for k, rec in read_journal(journal_path).items() if not record_failed(rec)} if resume else set()
+    if not resume and journal_path.exists():
+        log(f'bearing-fleet: {journal_path} exists; starting it anew (use --resume to keep it)')
+    todo = [k for k in order if k not in done]
+    needed = list(dict.fromkeys(b for _, b in todo))
+    maps = build_maps(needed)
+    dirs = pair_dirs(recs, specs) if keep_pairs else {}
+
+    own = client is None
+    cluster = None
+    completed = 0
+    interrupted = False
+    futures = []
+    journal = Journal(journal_path, fresh=not resume)
+    try:
+        if todo:
+            if own:
+                client, cluster = open_client(workers, scheduler)
+            from distributed import as_completed
+
+            client.run(warm_up)
+            shared = {b: client.scatter(maps[b], broadcast=True, hash=False) for b in needed}
+            for rec, spec in todo:
+                keep = str(out_dir / 'pairs' / dirs[(rec, spec)]) if keep_pairs else None
+                fut = client.submit(run_pair, rec, spec, shared[spec], keep, retries=RETRIES, pure=False,
+                                    key=f'pair-{Path(rec).name}-{bearing_label(spec)}-'
+                                        f'{hashlib.sha1(repr((rec, spec)).encode()).hexdigest()[:10]}')
+                futures.append((fut, rec, spec))
+            meta = {fut.key: (rec, spec) for fut, rec, spec in futures}
+            bar = _progress_bar(len(todo), progress)
+            try:
+                for fut in as_completed([f for f, _, _ in futures]):
+                    rec, spec = meta[fut.key]
+                    try:
+                        record = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - the task was lost (KilledWorker, ...) or raised
+                        record = {'recording': rec, 'bearing': spec,
+                                  'rows': [error_row(rec, spec, f'{type(exc).__name__}: {exc}')], 'notices': []}
+                    journal.append(record)
+                    completed += 1
+                    for line in record.get('notices', []):
+                        bar.write(line, file=sys.stderr)
+                    bar.update(1)
+            finally:
+                bar.close()
+    except KeyboardInterrupt:
+        interrupted = True
+        log(f'bearing-fleet: interrupted after {completed} of {len(todo)} pairs; writing what is done')
+        if futures and client is not None:
+            try:
+                client.cancel([f for f, _, _ in futures])
+            except Exception:  # noqa: BLE001
+                pass
+    finally:
+        journal.close()
+        if own and client is not None:
+            try:
+                client.close()
+            finally:
+                if cluster is not None:
+                    cluster.close()
+    summary = write_results(out_dir, specs, order)
+    return FleetRun(out_dir=out_dir, pairs=len(order), submitted=len(todo), completed=completed,
+                    failed=summary['failed_pairs'], interrupted=interrupted, summary=summary)

@@ -1,0 +1,50 @@
+"""One fleet task: the offline re-simulation of one (recording, bearing) pair, on a Dask worker (ROS-free).
+
+:func:`run_pair` is exactly ``bearing_replay --offline RECORDING --bearing SPEC`` (the same
+:func:`bearing_ros.recording.offline.replay_offline`, with the bearing's acceleration map handed in instead of
+built) without the PNG and the progress bar, and turns its summary into result rows. The re-simulated recording
+goes into a temporary folder that is removed afterwards, or, with ``keep_dir``, stays there
+(``DIR/pairs/<recording-stem>__<bearing>/``). A recording that cannot be replayed gives an error row; the task
+itself does not fail (what fails the task is the worker dying, and then the scheduler runs it elsewhere).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import tempfile
+import time
+from typing import Any
+
+from .results import error_row, rows_from_summary
+
+
+def run_pair(recording: str, bearing: str, amap, keep_dir: str | None = None) -> dict[str, Any]:
+    """The journal record of one pair: ``{'recording', 'bearing', 'rows', 'notices', 'worker', 'wall_time_s'}``."""
+    from bearing_ros.recording.offline import replay_offline
+
+    t0 = time.perf_counter()
+    notices: list[str] = []
+    tmp = None
+    try:
+        if keep_dir:
+            out = keep_dir
+        else:
+            tmp = out = tempfile.mkdtemp(prefix='bearing_fleet_')
+        summary = replay_offline(recording, out, bearing=bearing, progress='never', plot_png=False,
+                                 log=notices.append, amap=amap)
+        rows = rows_from_summary(recording, bearing, summary)
+    except Exception as exc:  # noqa: BLE001 - any recording that cannot be replayed is a row, not a crash
+        rows = [error_row(recording, bearing, f'{type(exc).__name__}: {exc}')]
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return {'recording': recording, 'bearing': bearing, 'rows': rows, 'notices': notices,
+            'worker': f'{socket.gethostname()}:{os.getpid()}', 'wall_time_s': time.perf_counter() - t0}
+
+
+def warm_up() -> int:
+    """Import the re-simulation (and load its compiled loop) in a worker; returns the worker's pid."""
+    import bearing_ros.recording.offline  # noqa: F401
+    import bearing_ros.recording.resim  # noqa: F401
+    return os.getpid()
