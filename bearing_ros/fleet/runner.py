@@ -115,7 +115,7 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
             raise FleetArgumentError(f'--scheduler {scheduler}: cannot connect ({exc})') from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
