@@ -1,4 +1,4 @@
-"""``make bench``: speed of the model (and, when present, node, replay, reference) into bench/results.json.
+"""``make bench``: speed of the model (and, when present, node, replay, reference, fleet) into bench/results.json.
 
 Every timing is reported raw and as a ratio to a reference workload timed in the same run on the same machine
 (``reference_ms``: a dense 82 x 82 LU solve repeated 1000 times, the size of one Newton step for 40 balls), so
@@ -155,8 +155,13 @@ def run_replay_section() -> dict:
     return run_replay()["replay"]
 
 
+def run_fleet_section() -> dict:
+    from fleet_bench import run as run_fleet
+    return run_fleet()["fleet"]
+
+
 SECTIONS = {"model": run_model, "node": run_node_section, "replay": run_replay_section,
-            "reference": run_reference_section}
+            "reference": run_reference_section, "fleet": run_fleet_section}
 
 
 def main(argv=None) -> int:
