@@ -49,7 +49,7 @@ def _cell(value: Any) -> Any:
 
 def rows_from_summary(recording: str, bearing: str, summary: dict[str, Any]) -> list[dict[str, Any]]:
     """The result rows of one pair from the summary dict of :func:`bearing_ros.recording.offline.replay_offline`."""
-    base: dict[str, Any] = {'recording': recording, 'bearing': bearing}
+    base: dict[str, Any] = {'recording': str(recording), 'bearing': str(bearing)}
     for name in PAIR_FIELDS:
         base[name] = _cell(summary.get(name))
     for name, value in summary.items():
@@ -72,7 +72,7 @@ def rows_from_summary(recording: str, bearing: str, summary: dict[str, Any]) -> 
 
 
 def error_row(recording: str, bearing: str, error: str) -> dict[str, Any]:
-    row: dict[str, Any] = {'recording': recording, 'bearing': bearing}
+    row: dict[str, Any] = {'recording': str(recording), 'bearing': str(bearing)}
     row.update({name: None for name in PAIR_FIELDS})
     row['bearing_name'] = None
     row['error'] = error or 'failed'

@@ -31,7 +31,7 @@ from .discover import FleetArgumentError, bearing_label, normalize_bearing
 from .results import (JOURNAL, Journal, columns, error_row, pair_key, read_journal, record_failed, table_rows,
                       write_csv, write_parquet)
 from .summary import fleet_summary, plot_fleet, write_summary
-from .tasks import run_pair, warm_up
+from .tasks import run_pair, sigint_plugin, warm_up
 
 #: how often the scheduler retries a task that raised (a worker that dies is handled by the scheduler anyway)
 RETRIES = 2
@@ -154,6 +154,8 @@ def run_fleet(recordings: list[str | os.PathLike], bearings: list[str], out_dir:
         if todo:
             if own:
                 client, cluster = open_client(workers, scheduler)
+                if cluster is not None:     # our own workers leave Ctrl-C to this process
+                    client.register_plugin(sigint_plugin())
             from distributed import as_completed
 
             client.run(warm_up)

@@ -48,3 +48,29 @@ def warm_up() -> int:
     import bearing_ros.recording.offline  # noqa: F401
     import bearing_ros.recording.resim  # noqa: F401
     return os.getpid()
+
+
+def ignore_sigint() -> bool:
+    """In a worker process of the embedded local cluster: leave Ctrl-C (SIGINT to the terminal's whole process
+    group) to the client, which cancels the tasks and closes the cluster. True where it could be set (the
+    worker's main thread)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return True
+
+
+def sigint_plugin():
+    """A distributed WorkerPlugin that runs :func:`ignore_sigint` on every worker, those started later (a restarted
+    one) too."""
+    from distributed import WorkerPlugin
+
+    class IgnoreSigint(WorkerPlugin):
+        name = 'bearing-fleet-ignore-sigint'
+
+        def setup(self, worker):
+            ignore_sigint()
+
+    return IgnoreSigint()
