@@ -161,6 +161,27 @@ def test_rows_take_later_fields_and_events_without_code_changes():
     assert d['worst_temperature']['temperature'] == 99.0
 
 
+def test_task_uses_the_shared_map_and_keeps_no_output(monkeypatch, tmp_path):
+    """run_pair replays with the map it is handed (build_map is not called in the task) into a temporary folder
+    that it removes; with keep_dir the re-simulated recording stays there."""
+    import tempfile
+    import bearing_ros.model.accel_map as accel_map
+    from bearing_ros.fleet.tasks import run_pair
+    from bearing_ros.model.parameters import preset
+
+    amap = accel_map.build_map(preset('C'))
+
+    def no_build(*args, **kwargs):
+        raise AssertionError('a task built a map')
+    monkeypatch.setattr(accel_map, 'build_map', no_build)
+    monkeypatch.setattr(tempfile, 'tempdir', str(tmp_path))
+    record = run_pair(str(EXAMPLE), 'C', amap)
+    assert record['rows'][0]['error'] == '' and record['rows'][0]['bearing_name'] == 'C'
+    assert list(tmp_path.iterdir()) == []
+    record = run_pair(str(EXAMPLE), 'C', amap, keep_dir=str(tmp_path / 'keep'))
+    assert record['rows'][0]['error'] == '' and (tmp_path / 'keep' / 'touchdown_a.mcap').is_file()
+
+
 # --- the fleet on worker processes ----------------------------------------------------------------------------------
 def test_local_cluster_of_2_workers_equals_bearing_replay_offline(recordings, reference, tmp_path, capsys):
     out = tmp_path / 'fleet'
