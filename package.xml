@@ -23,9 +23,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- bearing-fleet (bearing_ros/fleet) also needs dask, distributed, pyarrow and tqdm: pinned in requirements.txt
-       and installed with pip. No exec_depend for them: their rosdep keys could not be checked here, and an
-       unknown key breaks `rosdep install`. -->
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- pyarrow (the fleet's Parquet results) has no rosdep key: pip install pyarrow (pinned in requirements.txt) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>

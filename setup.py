@@ -40,6 +40,10 @@ setup(
         'PyYAML',
         'matplotlib',
         'zstandard',
+        # bearing-fleet: the Dask engine, Parquet results, its progress bar
+        'distributed',
+        'pyarrow',
+        'tqdm',
     ],
     extras_require={
         # the compiled monitor loop (the same numbers as the interpreted one, from the same source)

@@ -12,7 +12,9 @@ REPO = Path(__file__).resolve().parents[1]
 PYTHON_PACKAGES = {'numpy': ('numpy', 'python3-numpy'), 'scipy': ('scipy', 'python3-scipy'),
                    'yaml': ('PyYAML', 'python3-yaml'), 'matplotlib': ('matplotlib', 'python3-matplotlib'),
                    'zstandard': ('zstandard', 'python3-zstandard'), 'numba': ('numba', None),
-                   'lz4': ('lz4', None)}
+                   'lz4': ('lz4', None), 'dask': ('dask', 'python3-dask'),
+                   'distributed': ('distributed', 'python3-distributed'), 'pyarrow': ('pyarrow', None),
+                   'tqdm': ('tqdm', 'python3-tqdm')}
 #: imported only where they are optional (a fallback exists): declared as extras, not as requirements
 OPTIONAL = {'numba', 'lz4'}
 
