@@ -506,6 +506,7 @@ class BearingNode(Node):
             self._publish(actions & THERMAL)
         if actions & DIAGNOSTICS:
             self._publish_diagnostics()
+        self._recorder.note_contact(self._monitor.get('contact_open'))
         resets = self._monitor.get('model_resets')
         if resets != self._model_resets:
             self._model_resets = resets

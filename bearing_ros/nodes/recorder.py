@@ -149,6 +149,7 @@ class NodeRecorder:
         self._clock = node.get_clock()
         self._pending_change = None
         self._sim_time = False
+        self._contact = False
         for name, (default, unit, description) in PARAMETERS.items():
             if name == 'log_dir':
                 default = os.environ.get(LOG_DIR_ENV) or default
@@ -299,6 +300,11 @@ class NodeRecorder:
         except Exception as exc:  # noqa: BLE001 - never into the node's callback
             self._set_error(f'recording {entry.name} failed: {exc}')
             self.stop()
+
+    def note_contact(self, active: bool) -> None:
+        """The node's touchdown state (a contact session open, the monitor's touchdown rule), told after every
+        input and tick: what the recording keeps at full rate and which parts hold a touchdown."""
+        self._contact = bool(active)
 
     # --- status ------------------------------------------------------------------------------------------------
     def _writer_failed(self, message: str) -> None:
