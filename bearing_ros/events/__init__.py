@@ -1,13 +1,14 @@
 """Touchdown events of the auxiliary bearing and its life log (no ROS).
 
-:class:`~bearing_ros.events.record.TouchdownEvent` is one finished touchdown; :class:`~bearing_ros.events.log.LifeLog`
-the SQLite database holding them (``<log_dir>/bearing_events.sqlite``); :func:`~bearing_ros.events.log.finish_event`
-turns what the detector measured into the event, applying the damage rule of :mod:`bearing_ros.monitor.damage` and
-the life totals. See docs/events.md.
+:class:`~bearing_ros.events.log.LifeLog` is the SQLite database of finished touchdowns
+(``<log_dir>/bearing_events.sqlite``); the record, :class:`~bearing_ros.monitor.touchdown.TouchdownEvent`, and
+:func:`~bearing_ros.monitor.touchdown.finish_event` (the damage rule and the life totals) live in the monitor, which
+the offline replay uses too, and are re-exported here. See docs/events.md.
 """
+from bearing_ros.monitor.touchdown import FIELD_NAMES, Totals, TouchdownEvent, finish_event, format_value
+
 from .errors import LifeLogError
-from .log import (DEFAULT_FILENAME, SCHEMA_VERSION, Life, LifeLog, Totals, default_path, finish_event)
-from .record import FIELD_NAMES, TouchdownEvent, format_value
+from .log import DEFAULT_FILENAME, SCHEMA_VERSION, Life, LifeLog, default_path
 
 __all__ = ['DEFAULT_FILENAME', 'FIELD_NAMES', 'SCHEMA_VERSION', 'Life', 'LifeLog', 'LifeLogError', 'Totals',
            'TouchdownEvent', 'default_path', 'finish_event', 'format_value']

@@ -20,17 +20,15 @@ referencing ``lives``. See docs/events.md.
 """
 from __future__ import annotations
 
-import math
 import os
 import sqlite3
 import threading
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple
+from typing import NamedTuple
 
-from bearing_ros.monitor.damage import LifeSettings, event_damage, life_settings, pressure_limit_exceeded
+from bearing_ros.monitor.touchdown import FIELD_NAMES, OPTIONAL_FIELDS, SQL_TYPES, Totals, TouchdownEvent
 
 from .errors import LifeLogError
-from .record import FIELD_NAMES, OPTIONAL_FIELDS, SQL_TYPES, TouchdownEvent
 
 SCHEMA_VERSION = 1
 DEFAULT_FILENAME = 'bearing_events.sqlite'
@@ -39,17 +37,6 @@ DEFAULT_FILENAME = 'bearing_events.sqlite'
 def default_path(log_dir: str | os.PathLike) -> Path:
     """``<log_dir>/bearing_events.sqlite``."""
     return Path(log_dir) / DEFAULT_FILENAME
-
-
-class Totals(NamedTuple):
-    """The current life of a bearing after its last event (what a restarted node continues from)."""
-
-    life: int                          # current life, 1 until the first replacement
-    cumulative_drops: int              # events in this life
-    cumulative_heat_energy_j: float    # heat (inside the bearing + rotor-race contact) over this life, J
-    cumulative_damage: float           # damage over this life
-    next_event_id: int                 # event_id of the next event of this bearing (over all its lives)
-    last_event: TouchdownEvent | None  # last event of this life, None if none
 
 
 class Life(NamedTuple):
@@ -307,57 +294,3 @@ class LifeLog:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-#: Fields :func:`finish_event` derives; a partial event must not give them.
-DERIVED_FIELDS = frozenset({'event_id', 'life', 'damage', 'pressure_limit_exceeded', 'cumulative_drops',
-                            'cumulative_heat_energy_j', 'cumulative_damage'})
-#: Fields a partial event may leave out, with their default (``duration_s`` defaults to end - start).
-PARTIAL_DEFAULTS: dict[str, Any] = {
-    'time_to_sync_s': None, 'stall_speed_rad_s': None,
-    'peak_temperature_journal_k': None, 'peak_temperature_inner_race_k': None, 'peak_temperature_balls_k': None,
-    'peak_temperature_outer_race_k': None, 'min_internal_clearance_m': None,
-    'recording': '', 'recording_start_ns': None, 'recording_end_ns': None,
-}
-
-
-def finish_event(partial_fields: Mapping[str, Any], totals: Totals,
-                 life_params: LifeSettings | Mapping[str, Any] | None = None) -> TouchdownEvent:
-    """The finished event from what the detector measured, the bearing's :class:`Totals` before it and the life
-    parameters: applies the damage rule (:func:`~bearing_ros.monitor.damage.event_damage`) and the totals.
-
-    ``event_id = totals.next_event_id``, ``life = totals.life``, ``cumulative_drops = previous + 1``,
-    ``cumulative_heat_energy_j = previous + heat_energy_j + contact_heat_energy_j``, ``cumulative_damage = previous +
-    damage``, ``pressure_limit_exceeded = peak_contact_pressure_pa > pressure_limit_pa``. ``partial_fields`` holds
-    every other :class:`TouchdownEvent` field (those of :data:`PARTIAL_DEFAULTS` and ``duration_s`` may be left
-    out); a derived or unknown field raises ``ValueError``. The node and the offline replay both call this.
-    """
-    life = life_settings(life_params)
-    given = dict(partial_fields)
-    derived = sorted(DERIVED_FIELDS & set(given))
-    if derived:
-        raise ValueError(f'finish_event derives {", ".join(derived)}: do not pass them')
-    unknown = sorted(set(given) - set(FIELD_NAMES))
-    if unknown:
-        raise ValueError(f'unknown event field(s): {", ".join(unknown)}')
-    fields = {**PARTIAL_DEFAULTS, **given}
-    if 'duration_s' not in fields and 'start_time_ns' in fields and 'end_time_ns' in fields:
-        fields['duration_s'] = (int(fields['end_time_ns']) - int(fields['start_time_ns'])) * 1e-9
-    missing = sorted(set(FIELD_NAMES) - DERIVED_FIELDS - set(fields))
-    if missing:
-        raise ValueError(f'missing event field(s): {", ".join(missing)}')
-    heat = float(fields['heat_energy_j'])
-    contact_heat = float(fields['contact_heat_energy_j'])
-    pressure = fields['peak_contact_pressure_pa']
-    pressure = None if pressure is None or (isinstance(pressure, float) and math.isnan(pressure)) else pressure
-    damage = event_damage(heat, contact_heat, pressure, float(fields['duration_s']), life)
-    fields.update(
-        event_id=totals.next_event_id,
-        life=totals.life,
-        damage=damage,
-        pressure_limit_exceeded=pressure_limit_exceeded(pressure, life),
-        cumulative_drops=totals.cumulative_drops + 1,
-        cumulative_heat_energy_j=totals.cumulative_heat_energy_j + heat + contact_heat,
-        cumulative_damage=totals.cumulative_damage + damage,
-    )
-    return TouchdownEvent(**fields)
