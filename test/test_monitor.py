@@ -390,3 +390,25 @@ def test_the_heat_of_a_touchdown_is_stored_or_lost_in_the_thermal_network(bearin
     level, message, values = monitor.diagnostics()
     assert float(values['temperature_balls']) > float(values['temperature_inner_race']) > 330.0
     assert values['thermal_seizure_risk'] == 'true' and float(values['internal_clearance']) < 0.0
+
+
+@pytest.mark.parametrize('whirl_speed, direction', [(-300.0, -1), (300.0, 1), (0.0, 0)])
+def test_measured_whirl_is_detected_within_a_tenth_of_a_second(bearing_maps, whirl_speed, direction):
+    """1 kHz force samples turning at `whirl_speed` (model time): the direction is known, and backward whirl
+    detected, within 0.1 s of the contact; the measured speed is the turning rate."""
+    monitor = Monitor(bearing_maps['A'], NodeSettings())
+    monitor.restart_clock(0, 0)
+    detected_at = None
+    for k in range(300):
+        t = k * 1_000_000
+        angle = whirl_speed * t * 1e-9
+        monitor.on_force(t, 3000.0 * math.cos(angle), 3000.0 * math.sin(angle), 0)
+        if t == 100_000_000:
+            assert monitor.get('whirl_direction') == direction
+        if detected_at is None and monitor.get('whirl_detected'):
+            detected_at = t
+    assert monitor.get('whirl_speed_rad_s') == pytest.approx(whirl_speed, abs=1e-6)
+    if direction < 0:
+        assert detected_at is not None and detected_at <= 100_000_000
+    else:
+        assert detected_at is None

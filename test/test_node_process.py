@@ -180,3 +180,73 @@ def test_help_and_parameter_table():
     proc = subprocess.run([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--help'], env=node_env(),
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and 'params-file' in proc.stdout
+
+
+def test_events_survive_a_sigkill_and_the_counts_continue(run_node, ros_context, tmp_path):
+    """Two touchdowns, SIGKILL, a restart with the same log_dir, a third touchdown: it is drop 3, and the life log
+    read with plain sqlite3 holds the three rows (each committed when its touchdown ended)."""
+    import sqlite3
+    import time as _time
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    node = rclpy.create_node('touchdown_driver', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    pub_force = node.create_publisher(WrenchStamped, '/rotor/contact_force', 10)
+    pub_speed = node.create_publisher(Float64, '/rotor/speed', 10)
+    events = []
+    node.create_subscription(DiagnosticStatus, '/bearing/touchdown_events',
+                             lambda m: events.append({kv.key: kv.value for kv in m.values}),
+                             QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                                        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL))
+    from diagnostic_msgs.msg import DiagnosticArray
+    diagnostics = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diagnostics.append(
+        (_time.monotonic(), {kv.key: kv.value for s in m.status for kv in s.values})), 10)
+    force = [0.0]
+
+    def feed():
+        msg = WrenchStamped()
+        msg.wrench.force.x = force[0]
+        pub_force.publish(msg)
+        pub_speed.publish(Float64(data=3000.0 * 0.035 / 0.03425))
+
+    node.create_timer(0.005, feed)
+
+    def touchdown(count):
+        force[0] = 4000.0
+        t0 = _time.monotonic()
+        wait_for(lambda: _time.monotonic() - t0 > 0.2, 5.0, executor, what='the contact')
+        force[0] = 0.0
+        wait_for(lambda: len(events) >= count, 10.0, executor, what=f'touchdown event {count}')
+
+    args = ('-p', f'log_dir:={tmp_path}', '-p', 'bearing:=C')
+    try:
+        proc = run_node(*args, bearing='C')
+        wait_for(lambda: any(int(v.get('inputs_received', '0')) > 0 for _t, v in diagnostics), 30.0, executor,
+                 what='the node to take inputs')
+        touchdown(1)
+        touchdown(2)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        restarted = _time.monotonic()
+        proc = run_node(*args, bearing='C')
+        # the killed node's subscription lingers in discovery: wait until the new node reports inputs
+        wait_for(lambda: any(t > restarted and int(v.get('inputs_received', '0')) > 0 for t, v in diagnostics), 30.0,
+                 executor, what='the restarted node to take inputs')
+        touchdown(3)
+        assert [e['cumulative_drops'] for e in events] == ['1', '2', '3']
+        assert [e['event_id'] for e in events] == ['1', '2', '3']
+        stop(proc, signal.SIGTERM)
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+    with sqlite3.connect(tmp_path / 'bearing_events.sqlite') as con:
+        rows = con.execute('SELECT event_id, bearing, cumulative_drops FROM events ORDER BY event_id').fetchall()
+    assert rows == [(1, 'C', 1), (2, 'C', 2), (3, 'C', 3)]

@@ -464,3 +464,94 @@ def test_temperatures_of_a_one_second_touchdown(start_node, probe, bearing):
     after = probe.since(hottest, t_lift)
     assert after[-1] < at_lift[hottest] and probe.since('journal', t_lift)[-1] < at_lift['journal']
     probe.assert_outputs_finite()
+
+
+def _touchdown_events(probe):
+    return [d for _t, d in probe.outputs['touchdowns']]
+
+
+@pytest.fixture
+def event_probe(probe):
+    """The probe, also listening on bearing/touchdown_events (reliable, transient local: a late subscriber gets the
+    last events)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+    probe.outputs['touchdowns'] = []
+    qos = QoSProfile(depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+    probe.node.create_subscription(DiagnosticStatus, 'bearing/touchdown_events', probe._recorder(
+        'touchdowns', lambda m: (m.name, m.hardware_id, {kv.key: kv.value for kv in m.values})), qos)
+    return probe
+
+
+def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe, tmp_path):
+    """Two contacts (4 kN for 0.3 s, then 6 kN for 0.15 s) of bearing C: two events on bearing/touchdown_events
+    with their durations and peak forces and cumulative_drops 1 and 2, committed to the SQLite life log (read here
+    with plain sqlite3); ~/bearing_replaced starts a new life with the old rows kept."""
+    import sqlite3
+    from std_srvs.srv import Trigger
+
+    probe = event_probe
+    db = tmp_path / 'life.sqlite'
+    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'))
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    for force, hold in ((4000.0, 0.3), (6000.0, 0.15)):
+        n = len(_touchdown_events(probe))
+        probe.force = (force, 0.0)
+        t0 = time.monotonic()
+        probe.wait(lambda: time.monotonic() - t0 >= hold, hold + 5.0, 'the contact')
+        probe.force = (0.0, 0.0)
+        probe.wait(lambda: len(_touchdown_events(probe)) > n, 5.0, 'the touchdown event')
+    events = _touchdown_events(probe)
+    assert [e[0] for e in events] == ['touchdown 1', 'touchdown 2'] and {e[1] for e in events} == {'C'}
+    first, second = (e[2] for e in events)
+    assert (first['cumulative_drops'], second['cumulative_drops']) == ('1', '2')
+    assert float(first['peak_contact_force_n']) == pytest.approx(4000.0)
+    assert float(second['peak_contact_force_n']) == pytest.approx(6000.0)
+    assert 0.25 <= float(first['duration_s']) <= 0.45 and 0.1 <= float(second['duration_s']) <= 0.3
+    assert first['reached_sync'] == 'true' and float(second['cumulative_damage']) > float(first['damage']) > 0.0
+    probe.wait(lambda: probe.diag_value('cumulative_drops') == '2', 5.0, 'the totals in the diagnostics')
+    assert probe.diag_value('last_touchdown') == '2'
+    with sqlite3.connect(db) as con:
+        rows = con.execute('SELECT event_id, bearing, life, peak_contact_force_n FROM events ORDER BY event_id').fetchall()
+    assert [(r[0], r[1], r[2]) for r in rows] == [(1, 'C', 1), (2, 'C', 1)]
+    client = probe.node.create_client(Trigger, '/bearing_node/bearing_replaced')
+    probe.wait(lambda: client.service_is_ready(), 10.0, 'the ~/bearing_replaced service')
+    future = client.call_async(Trigger.Request())
+    probe.wait(lambda: future.done(), 10.0, 'the answer')
+    assert future.result().success and 'life 2' in future.result().message
+    probe.wait(lambda: probe.diag_value('cumulative_drops') == '0' and probe.diag_value('life') == '2', 5.0,
+               'the new life in the diagnostics')
+    with sqlite3.connect(db) as con:
+        assert con.execute('SELECT COUNT(*) FROM events').fetchone()[0] == 2        # the old rows stay
+
+
+@pytest.mark.parametrize('whirl_speed, direction', [(-300.0, 'backward'), (300.0, 'forward'), (0.0, 'none')])
+def test_measured_whirl_direction(start_node, probe, whirl_speed, direction):
+    """A contact force turning at -300 rad/s (against the rotor's spin) is detected as backward whirl
+    (bearing/whirl_detected true), at +300 rad/s as forward, a fixed direction as none (the 0.1 s of model time it
+    takes is tested in test_monitor.py)."""
+    from std_msgs.msg import Bool
+    detected = []
+    probe.node.create_subscription(Bool, 'bearing/whirl_detected', lambda m: detected.append(
+        (time.monotonic(), m.data)), 100)
+    start_node('A')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    t0 = time.monotonic()
+
+    def turning():
+        angle = whirl_speed * (time.monotonic() - t0)
+        probe.force = (3000.0 * math.cos(angle), 3000.0 * math.sin(angle))
+        return False
+
+    probe.node.create_timer(0.001, turning)
+    probe.wait(lambda: time.monotonic() - t0 > 0.1 and probe.diag_value('contact') == 'true'
+               and probe.diag_value('whirl_direction') == direction, 5.0, f'whirl_direction {direction}')
+    if direction == 'backward':
+        probe.wait(lambda: any(value for t, value in detected if t > t0), 5.0, 'bearing/whirl_detected true')
+        assert float(probe.diag_value('whirl_speed')) == pytest.approx(whirl_speed, rel=0.1)
+    else:
+        probe.wait(lambda: len([v for t, v in detected if t > t0 + 0.1]) >= 5, 5.0, 'whirl_detected samples')
+        assert not any(v for t, v in detected if t > t0 + 0.1)

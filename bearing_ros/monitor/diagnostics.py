@@ -137,6 +137,10 @@ def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius
         'time_to_zero_clearance': fmt(_time(state['time_to_zero_clearance_s'])),
         'time_to_temperature_limit': fmt(_time(state['time_to_temperature_limit_s'])),
         'thermal_seizure_risk': fmt(bool(state['thermal_seizure_risk'])),
+        'whirl_direction': {1: 'forward', -1: 'backward'}.get(int(state['whirl_direction']), 'none'),
+        'whirl_speed': fmt(finite(state['whirl_speed_rad_s'])),
+        'whirl_detected': fmt(bool(state['whirl_detected'])),
+        'touchdown': fmt(bool(state['touchdown_active'])),
         'bearing': bearing_name,
     }
 

@@ -56,6 +56,7 @@ FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED = 0, 1, 2, 3
 PUBLISH = 1          # publish the output row
 DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
 THERMAL = 4          # publish the temperatures and the internal clearance too (at most publish_rate a second)
+TOUCHDOWN = 8        # a touchdown ended: its record is in the monitor record (touchdown_*)
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
 FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
@@ -82,7 +83,8 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     ('sync_tolerance', np.float64), ('predictor_period_s', np.float64), ('predictor_force_tolerance', np.float64),
     ('predictor_sync_tolerance', np.float64), ('temperature_warn_k', np.float64),
     ('temperature_error_k', np.float64), ('thermal_horizon_s', np.float64),
-    ('thermal_prediction_period_s', np.float64)])
+    ('thermal_prediction_period_s', np.float64), ('whirl_detect_speed_rad_s', np.float64),
+    ('whirl_detect_time_s', np.float64), ('whirl_filter_time_s', np.float64)])
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
@@ -121,7 +123,22 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('min_internal_clearance_m', np.float64), ('rotor_clearance_m', np.float64),
     ('time_to_zero_clearance_s', np.float64), ('time_to_temperature_limit_s', np.float64),
     ('thermal_prediction_s', np.float64), ('thermal_seizure_risk', np.bool_), ('temperature_warning', np.bool_),
-    ('temperature_error', np.bool_), ('next_thermal_ns', np.int64)])
+    ('temperature_error', np.bool_), ('next_thermal_ns', np.int64),
+    # measured whirl: the direction of the contact force and its filtered rate (the whirl speed of the contact)
+    ('force_angle_known', np.bool_), ('force_angle_rad', np.float64), ('force_angle_ns', np.int64),
+    ('whirl_speed_rad_s', np.float64), ('whirl_direction', np.int64), ('whirl_direction_since_ns', np.int64),
+    ('whirl_detected', np.bool_),
+    # the touchdown in progress (the contact session of the whirl rule) and the last one that ended
+    ('impulse_n_s', np.float64), ('touchdown_active', np.bool_), ('touchdowns', np.int64),
+    ('touchdown_start_ns', np.int64), ('touchdown_last_touch_ns', np.int64), ('touchdown_end_ns', np.int64),
+    ('touchdown_impulse0_n_s', np.float64), ('touchdown_impulse_n_s', np.float64),
+    ('touchdown_heat0_j', np.float64), ('touchdown_contact_heat0_j', np.float64),
+    ('touchdown_heat_j', np.float64), ('touchdown_contact_heat_j', np.float64),
+    ('touchdown_peak_force_n', np.float64), ('touchdown_max_race_speed_rad_s', np.float64),
+    ('touchdown_reached_sync', np.bool_), ('touchdown_time_to_sync_ns', np.int64), ('touchdown_stall_known', np.bool_),
+    ('touchdown_stall_speed_rad_s', np.float64), ('touchdown_whirl_risk_ns', np.int64),
+    ('touchdown_backward_whirl_ns', np.int64), ('touchdown_peak_heat_rate_w', np.float64),
+    ('touchdown_peak_temperature_k', np.float64, NODE_COUNT), ('touchdown_min_clearance_m', np.float64)])
 
 OUTPUT_ROW = RecordType('OutputRow', [
     ('time_ns', np.int64), ('race_speed_rad_s', np.float64), ('cage_speed_rad_s', np.float64),
@@ -129,7 +146,7 @@ OUTPUT_ROW = RecordType('OutputRow', [
     ('heat_rate_w', np.float64), ('contact_heat_rate_w', np.float64), ('whirl_risk', np.bool_),
     ('sync_speed_rad_s', np.float64), ('thermal', np.bool_), ('temperature_journal_k', np.float64),
     ('temperature_inner_race_k', np.float64), ('temperature_balls_k', np.float64),
-    ('temperature_outer_race_k', np.float64), ('internal_clearance_m', np.float64)])
+    ('temperature_outer_race_k', np.float64), ('internal_clearance_m', np.float64), ('whirl_detected', np.bool_)])
 
 
 def config_from_settings(settings: NodeSettings):
@@ -153,7 +170,9 @@ def config_from_settings(settings: NodeSettings):
         'temperature_warn_k': float(s.temperature_warn), 'temperature_error_k': float(s.temperature_error),
         'thermal_horizon_s': float(s.thermal_horizon),
         # the thermal predictions (time to zero clearance, to the temperature limit) are redone every 10 ms
-        'thermal_prediction_period_s': 0.01}
+        'thermal_prediction_period_s': 0.01,
+        'whirl_detect_speed_rad_s': float(s.whirl_detect_speed), 'whirl_detect_time_s': float(s.whirl_detect_time),
+        'whirl_filter_time_s': float(s.whirl_filter_time)}
     for name, value in values.items():
         MONITOR_CONFIG.set(holder, name, value)
     return holder
@@ -230,6 +249,41 @@ def gate_offer_speed(m, cfg, speed, now_s):
     m.rotor_speed_rad_s = speed
     m.last_speed_s = now_s
     return True
+
+
+@jit
+def measure_whirl(m, cfg, t_ns, fx, fy):
+    """The whirl of the contact point from an accepted force sample at ``t_ns``: the rate of the force direction
+    atan2(fy, fx) between touching samples (wrapped to (-pi, pi], so measurable up to pi times the sample rate),
+    filtered first-order over ``whirl_filter_time``. Forward (+1) or backward (-1, against the rotor's spin, which
+    is counter-clockwise positive about z as REP-103 and the non-negative rotor/speed say) beyond
+    ``whirl_detect_speed``; backward whirl is detected once it lasted ``whirl_detect_time``."""
+    if math.sqrt(fx * fx + fy * fy) > cfg.whirl_contact_force_n:
+        angle = math.atan2(fy, fx)
+        if m.force_angle_known and t_ns > m.force_angle_ns:
+            dt = (t_ns - m.force_angle_ns) * 1e-9
+            turn = angle - m.force_angle_rad
+            if turn > math.pi:
+                turn -= TWO_PI
+            elif turn <= -math.pi:
+                turn += TWO_PI
+            gain = dt / (cfg.whirl_filter_time_s + dt)
+            m.whirl_speed_rad_s += gain * (turn / dt - m.whirl_speed_rad_s)
+        m.force_angle_known = True
+        m.force_angle_rad = angle
+        m.force_angle_ns = t_ns
+    else:
+        m.force_angle_known = False
+        m.whirl_speed_rad_s = 0.0
+    direction = 0
+    if m.whirl_speed_rad_s > cfg.whirl_detect_speed_rad_s:
+        direction = 1
+    elif m.whirl_speed_rad_s < -cfg.whirl_detect_speed_rad_s:
+        direction = -1
+    if direction != m.whirl_direction:
+        m.whirl_direction = direction
+        m.whirl_direction_since_ns = t_ns
+    m.whirl_detected = direction < 0 and (t_ns - m.whirl_direction_since_ns) * 1e-9 >= cfg.whirl_detect_time_s
 
 
 @jit
@@ -319,6 +373,68 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
     m.stall_speed_rad_s = stall
     m.sync_time_known = tts_known
     m.time_to_sync_s = tts
+
+
+@jit
+def _touchdown(ms, m, t_ns, dt, was_at_risk):
+    """The touchdown record: it starts when the contact session opens (W above ``whirl_contact_force``) and ends
+    when the session closes (W stayed at or below it for ``whirl_clear_time``), the same contact rule as the whirl
+    risk; it ends at its last touch. True when a touchdown ended at this evaluation."""
+    if m.in_contact and not m.touchdown_active:
+        m.touchdown_active = True
+        m.touchdown_start_ns = t_ns
+        m.touchdown_last_touch_ns = t_ns
+        m.touchdown_impulse0_n_s = m.impulse_n_s
+        m.touchdown_heat0_j = ms.heat_energy_j
+        m.touchdown_contact_heat0_j = ms.contact_heat_energy_j
+        m.touchdown_peak_force_n = m.contact_force_n
+        m.touchdown_max_race_speed_rad_s = ms.race_speed_rad_s
+        m.touchdown_reached_sync = False
+        m.touchdown_stall_known = False
+        m.touchdown_whirl_risk_ns = 0
+        m.touchdown_backward_whirl_ns = 0
+        m.touchdown_peak_heat_rate_w = 0.0
+        for i in range(NODE_COUNT):
+            m.touchdown_peak_temperature_k[i] = m.temperature_k[i]
+        m.touchdown_min_clearance_m = m.internal_clearance_m
+        dt = 0
+    if not m.touchdown_active:
+        return False
+    if was_at_risk:
+        m.touchdown_whirl_risk_ns += dt           # dt: since the last evaluation, ns
+    if m.whirl_detected:
+        m.touchdown_backward_whirl_ns += dt
+    if m.touching:
+        m.touchdown_last_touch_ns = t_ns
+        if m.contact_force_n > m.touchdown_peak_force_n:
+            m.touchdown_peak_force_n = m.contact_force_n
+    if ms.race_speed_rad_s > m.touchdown_max_race_speed_rad_s:
+        m.touchdown_max_race_speed_rad_s = ms.race_speed_rad_s
+    if ms.heat_rate_w > m.touchdown_peak_heat_rate_w:
+        m.touchdown_peak_heat_rate_w = ms.heat_rate_w
+    for i in range(NODE_COUNT):
+        if m.temperature_k[i] > m.touchdown_peak_temperature_k[i]:
+            m.touchdown_peak_temperature_k[i] = m.temperature_k[i]
+    if m.internal_clearance_m < m.touchdown_min_clearance_m:
+        m.touchdown_min_clearance_m = m.internal_clearance_m
+    if m.in_contact and m.synchronized and not m.touchdown_reached_sync:
+        m.touchdown_reached_sync = True
+        m.touchdown_time_to_sync_ns = t_ns - m.touchdown_start_ns
+    if m.sustained and m.stall_predicted:
+        m.touchdown_stall_known = True
+        m.touchdown_stall_speed_rad_s = m.stall_speed_rad_s
+    elif m.sustained and m.stalled:
+        m.touchdown_stall_known = True
+        m.touchdown_stall_speed_rad_s = m.stalled_speed_rad_s
+    if m.in_contact:
+        return False
+    m.touchdown_active = False
+    m.touchdown_end_ns = m.touchdown_last_touch_ns
+    m.touchdown_impulse_n_s = m.impulse_n_s - m.touchdown_impulse0_n_s
+    m.touchdown_heat_j = ms.heat_energy_j - m.touchdown_heat0_j
+    m.touchdown_contact_heat_j = ms.contact_heat_energy_j - m.touchdown_contact_heat0_j
+    m.touchdowns += 1
+    return True
 
 
 @jit
@@ -427,8 +543,9 @@ def sync_speed(m, cfg, constants):
 
 @jit
 def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
-    """Faults, the whirl rule, the thermal status, the run totals and the level at model time ``t_ns``. True when
-    the level changed, or a sustained contact's race stalled or got out of its stall (a new reason for ERROR)."""
+    """Faults, the whirl rule, the thermal status, the touchdown record, the run totals and the level at model time
+    ``t_ns``. Returns (changed: the level changed, or a sustained contact's race stalled or got out of its stall, a
+    new reason for ERROR; ended: a touchdown ended)."""
     now_s = t_ns * 1e-9
     _thermal_status(m, thermal, cfg, now_s)
     m.faults = gate_faults(m, cfg, now_s)
@@ -441,12 +558,11 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
     was_stalled = m.stalled
     m.stalled = m.touching and not m.synchronized and ms.stalled
     m.stalled_speed_rad_s = ms.race_speed_rad_s
-    if was_evaluated:
-        dt = t_ns - m.last_evaluation_ns
-        if was_at_risk:
-            m.whirl_risk_ns += dt
-        if was_in_contact:
-            m.contact_ns += dt
+    dt = t_ns - m.last_evaluation_ns if was_evaluated else 0
+    if was_at_risk:
+        m.whirl_risk_ns += dt
+    if was_in_contact:
+        m.contact_ns += dt
     m.last_evaluation_ns = t_ns
     if m.in_contact:
         if not m.first_contact_known:
@@ -461,10 +577,11 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
         elif m.sustained and m.stalled and not m.stall_seen:
             m.stall_seen = True
             m.stall_seen_speed_rad_s = m.stalled_speed_rad_s
+    ended = _touchdown(ms, m, t_ns, dt, was_at_risk)
     level = diagnostic_level(m)
     changed = level != m.level or (m.sustained and m.stalled != was_stalled)   # also: predicted -> stalled
     m.level = level
-    return changed
+    return changed, ended
 
 
 # --- model runner ----------------------------------------------------------------------------------------------
@@ -499,6 +616,7 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
         contact0 = ms.contact_heat_energy_j
         advance(ms, tables, constants, extra * step_s, force_n, sync_rad_s)
         _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, extra * step_s, heat0, contact0)
+        m.impulse_n_s += force_n * (extra * step_s)
         _turn(m, 0.5 * (omega0 + ms.race_speed_rad_s) * extra * step_s, cage_ratio)
         m.catchups += 1
         m.clock_ns += extra * step_ns
@@ -514,6 +632,7 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
         angle += 0.5 * (omega + ms.race_speed_rad_s) * step_s
         omega = ms.race_speed_rad_s
     _turn(m, angle, cage_ratio)
+    m.impulse_n_s += force_n * (n * step_s)
     m.clock_ns += n * step_ns
     taken += n
     m.steps += taken
@@ -550,6 +669,7 @@ def write_output(ms, m, cfg, constants, t_ns, out):
     out.temperature_balls_k = _finite(m.temperature_k[2])
     out.temperature_outer_race_k = _finite(m.temperature_k[3])
     out.internal_clearance_m = _finite(m.internal_clearance_m)
+    out.whirl_detected = m.whirl_detected
 
 
 @jit
@@ -564,6 +684,8 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
         now_s = m.clock_ns * 1e-9
     if kind == FORCE:
         accepted = gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s)
+        if accepted and clock_running:
+            measure_whirl(m, cfg, t_ns, fx, fy)
     elif kind == SPEED:
         accepted = gate_offer_speed(m, cfg, speed, now_s)
     elif kind == FORCE_MALFORMED:
@@ -582,8 +704,11 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
         slot = m.next_slot_ns if m.next_slot_ns > t_ns - cfg.slot_ns else t_ns - cfg.slot_ns
         m.next_slot_ns = slot + cfg.slot_ns
         actions = PUBLISH
-        if evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
+        changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
+        if changed:
             actions |= DIAGNOSTICS
+        if ended:
+            actions |= TOUCHDOWN
         write_output(ms, m, cfg, constants, t_ns, out)
         if out.thermal:
             actions |= THERMAL
@@ -600,8 +725,11 @@ def on_tick(ms, m, tables, constants, thermal, cfg, t_ns, out):
     """The output timer at model time ``t_ns``: advance, evaluate, publish. Returns the actions."""
     advance_to(ms, m, tables, constants, thermal, cfg, t_ns, cfg.max_steps)
     actions = PUBLISH
-    if evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
+    changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
+    if changed:
         actions |= DIAGNOSTICS
+    if ended:
+        actions |= TOUCHDOWN
     write_output(ms, m, cfg, constants, t_ns, out)
     if out.thermal:
         actions |= THERMAL
@@ -688,11 +816,12 @@ def restart_entry(state, now_ns, origin_ns):
 
 @jit
 def replay_events(model, state, tables, constants, thermal, config, times, kinds, fx, fy, stamps, speeds, stop, out,
-                  rows, diag_times, diag_models, diag_states, counters):
+                  rows, diag_times, diag_models, diag_states, touchdown_states, counters):
     """The offline loop over recorded events ``counters[0]`` up to ``stop`` (exclusive), with the node's timers: the
     diagnostics timer and the output ticks due before each event, then the event (:func:`on_input`). Published rows
-    go to ``rows``, /diagnostics snapshots (time, model record, monitor record) to ``diag_*``; ``counters`` =
-    [next event, rows, snapshots, finished]. The slice that reaches the last event also evaluates the end."""
+    go to ``rows``, /diagnostics snapshots (time, model record, monitor record) to ``diag_*``, the monitor record
+    at the end of each touchdown to ``touchdown_states``; ``counters`` = [next event, rows, snapshots, finished,
+    touchdowns]. The slice that reaches the last event also evaluates the end."""
     ms = model[0]
     m = state[0]
     cfg = config[0]
@@ -701,6 +830,7 @@ def replay_events(model, state, tables, constants, thermal, config, times, kinds
     i = counters[0]
     n_rows = counters[1]
     n_diag = counters[2]
+    n_touchdowns = counters[4]
     while i < stop and i < n_events:
         t = times[i]
         while m.next_diagnostics_ns <= t:                          # the diagnostics timer
@@ -713,6 +843,9 @@ def replay_events(model, state, tables, constants, thermal, config, times, kinds
             actions = on_tick(ms, m, tables, constants, thermal, cfg, m.next_tick_ns, row)
             rows[n_rows] = row
             n_rows += 1
+            if actions & TOUCHDOWN:
+                touchdown_states[n_touchdowns] = m
+                n_touchdowns += 1
             if actions & DIAGNOSTICS:
                 diag_times[n_diag] = row.time_ns
                 diag_models[n_diag] = ms
@@ -720,6 +853,9 @@ def replay_events(model, state, tables, constants, thermal, config, times, kinds
                 n_diag += 1
         actions = on_input(ms, m, tables, constants, thermal, cfg, t, True, kinds[i], fx[i], fy[i], stamps[i],
                            speeds[i], row)
+        if actions & TOUCHDOWN:
+            touchdown_states[n_touchdowns] = m
+            n_touchdowns += 1
         if actions & DIAGNOSTICS:
             diag_times[n_diag] = t
             diag_models[n_diag] = ms
@@ -731,7 +867,11 @@ def replay_events(model, state, tables, constants, thermal, config, times, kinds
         i += 1
     if i >= n_events and counters[3] == 0 and n_events > 0:
         end = times[n_events - 1]
-        if evaluate(ms, m, tables, constants, thermal, cfg, end):
+        changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, end)
+        if ended:
+            touchdown_states[n_touchdowns] = m
+            n_touchdowns += 1
+        if changed:
             diag_times[n_diag] = end
             diag_models[n_diag] = ms
             diag_states[n_diag] = m
@@ -748,3 +888,4 @@ def replay_events(model, state, tables, constants, thermal, config, times, kinds
     counters[0] = i
     counters[1] = n_rows
     counters[2] = n_diag
+    counters[4] = n_touchdowns

@@ -50,6 +50,12 @@ class Events:
     def __len__(self) -> int:
         return len(self.time_ns)
 
+    def contact_onsets(self, contact_force_n: float) -> int:
+        """How many times W = |(fx, fy)| rises above ``contact_force_n`` (at most the number of touchdowns)."""
+        force = self.kind == FORCE
+        touching = np.hypot(self.fx[force], self.fy[force]) > contact_force_n
+        return int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (touching[:1].sum() if len(touching) else 0))
+
 
 @dataclass
 class Replay:
@@ -60,6 +66,7 @@ class Replay:
     diagnostics: list[tuple[int, int, str, dict[str, str]]]
     model: dict[str, Any]            # the final race record
     state: dict[str, Any]            # the final monitor record
+    touchdowns: list[dict[str, Any]]  # the monitor record at the end of each touchdown, in order
 
 
 class Monitor:
@@ -182,13 +189,15 @@ class Monitor:
         diag_times = array(np.zeros(diag_cap, np.int64), np.int64)
         diag_models = TRANSIENT_STATE.new_list(diag_cap)
         diag_states = MONITOR_STATE.new_list(diag_cap)
-        counters = array(np.zeros(4, np.int64), np.int64)
+        counters = array(np.zeros(5, np.int64), np.int64)
+        touchdown_states = MONITOR_STATE.new_list(events.contact_onsets(self.settings.whirl_contact_force) + 2)
         columns = [array(events.time_ns, np.int64), array(events.kind, np.int64), array(events.fx),
                    array(events.fy), array(events.stamp_ns, np.int64), array(events.speed)]
         piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
         while counters[3] == 0:
             replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns,
-                          int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states, counters)
+                          int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states,
+                          touchdown_states, counters)
             if progress is not None:
                 progress(int(counters[0]), n)
         n_rows, n_diag = int(counters[1]), int(counters[2])
@@ -197,8 +206,9 @@ class Monitor:
             level, message, values = self.status(TRANSIENT_STATE.as_dict(diag_models, k),
                                                  MONITOR_STATE.as_dict(diag_states, k))
             diagnostics.append((int(diag_times[k]), level, message, values))
+        touchdowns = [MONITOR_STATE.as_dict(touchdown_states, k) for k in range(int(counters[4]))]
         return Replay(_columns(rows, n_rows), diagnostics, TRANSIENT_STATE.as_dict(self.model),
-                      MONITOR_STATE.as_dict(self.state))
+                      MONITOR_STATE.as_dict(self.state), touchdowns)
 
 
 def _columns(rows, count: int) -> dict[str, np.ndarray]:

@@ -63,6 +63,15 @@ NODE_PARAMETERS: dict[str, tuple[Any, FieldSpec]] = {
         'K', 200.0, 1500.0, low_inclusive=False,
         description='ERROR when the journal, a race or the balls are hotter: 52100 bearing steel is tempered at '
         'about 160-180 C and softens for good above about 175-200 C (THERMAL_AND_LIFE_NOTES "Limits")')),
+    'whirl_detect_speed': (30.0, FieldSpec(
+        'rad/s', 0.0, 1e5, description='measured whirl: the contact force direction turning faster than this is '
+        'forward or backward whirl (slower: none)')),
+    'whirl_detect_time': (0.02, FieldSpec(
+        's', 0.0, 60.0, description='measured whirl: backward whirl lasting this long is published as '
+        'bearing/whirl_detected')),
+    'whirl_filter_time': (0.01, FieldSpec(
+        's', 0.0, 10.0, description='measured whirl: time constant of the first-order filter on the rate of the '
+        'force direction')),
     'thermal_horizon': (10.0, FieldSpec(
         's', 0.01, 3600.0, description='thermal seizure risk when the internal clearance is predicted to reach '
         'zero within this time under the present heat input (also the horizon of time_to_temperature_limit)')),
@@ -90,6 +99,9 @@ class NodeSettings:
     sync_tolerance: float = 0.02
     temperature_warn: float = 393.15
     temperature_error: float = 448.15
+    whirl_detect_speed: float = 30.0
+    whirl_detect_time: float = 0.02
+    whirl_filter_time: float = 0.01
     thermal_horizon: float = 10.0
 
     @staticmethod

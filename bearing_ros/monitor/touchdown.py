@@ -227,3 +227,42 @@ def finish_event(partial_fields: Mapping[str, Any], totals: Totals,
         cumulative_damage=totals.cumulative_damage + damage,
     )
     return TouchdownEvent(**fields)
+
+
+def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', recording_start_ns: int | None = None,
+                     recording_end_ns: int | None = None) -> dict[str, Any]:
+    """What the monitor measured of the touchdown that just ended (a monitor record as a dict, its ``touchdown_*``
+    fields), as the partial fields of :func:`finish_event`. The peak ball load is the largest inner-race ball load
+    of the load distribution (flexible ring) at the peak contact force, and the peak contact pressure its Hertz
+    pressure p_max = 3 Q / (2 pi a b) (:mod:`bearing_ros.model.contact`), at the inner or outer race, whichever is
+    higher."""
+    from bearing_ros.model.contact import hertz_contact
+    from bearing_ros.model.load_distribution import solve_load_distribution
+
+    start, end = int(state['touchdown_start_ns']), int(state['touchdown_end_ns'])
+    duration = max(end - start, 0) * 1e-9
+    peak_force = float(state['touchdown_peak_force_n'])
+    ball_load = float(max(solve_load_distribution(params, peak_force).ball_load_n)) if peak_force > 0 else 0.0
+    pressure = float(max(hertz_contact(params, race).max_pressure_pa(ball_load) for race in ('inner', 'outer')))
+    impulse = float(state['touchdown_impulse_n_s'])
+    temps = state['touchdown_peak_temperature_k']
+    clearance = float(state['touchdown_min_clearance_m'])
+    return {
+        'bearing': params.name, 'start_time_ns': start, 'end_time_ns': end, 'duration_s': duration,
+        'peak_contact_force_n': peak_force, 'mean_contact_force_n': impulse / duration if duration > 0 else peak_force,
+        'impulse_n_s': impulse, 'max_race_speed_rad_s': float(state['touchdown_max_race_speed_rad_s']),
+        'reached_sync': bool(state['touchdown_reached_sync']),
+        'time_to_sync_s': state['touchdown_time_to_sync_ns'] * 1e-9 if state['touchdown_reached_sync'] else None,
+        'stall_speed_rad_s': (float(state['touchdown_stall_speed_rad_s']) if state['touchdown_stall_known']
+                              and not state['touchdown_reached_sync'] else None),
+        'whirl_risk_time_s': state['touchdown_whirl_risk_ns'] * 1e-9,
+        'backward_whirl_time_s': state['touchdown_backward_whirl_ns'] * 1e-9,
+        'heat_energy_j': max(float(state['touchdown_heat_j']), 0.0),
+        'contact_heat_energy_j': max(float(state['touchdown_contact_heat_j']), 0.0),
+        'peak_heat_rate_w': float(state['touchdown_peak_heat_rate_w']), 'peak_ball_load_n': ball_load,
+        'peak_contact_pressure_pa': pressure,
+        'peak_temperature_journal_k': float(temps[0]), 'peak_temperature_inner_race_k': float(temps[1]),
+        'peak_temperature_balls_k': float(temps[2]), 'peak_temperature_outer_race_k': float(temps[3]),
+        'min_internal_clearance_m': clearance if math.isfinite(clearance) else None,
+        'recording': recording, 'recording_start_ns': recording_start_ns, 'recording_end_ns': recording_end_ns,
+    }

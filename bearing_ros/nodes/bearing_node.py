@@ -62,8 +62,12 @@ from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, Monitor, NodeSettings, bearing_overrides,
-                                 fmt, status_name)
+from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, TOUCHDOWN, Monitor, NodeSettings,
+                                 bearing_overrides, fmt, status_name)
+from bearing_ros.events import LifeLog, default_path
+from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings
+from bearing_ros.monitor.loop import MONITOR_STATE
+from bearing_ros.monitor.touchdown import Totals, finish_event, touchdown_fields
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
 from bearing_ros.recording import cdr
@@ -74,6 +78,8 @@ NODE_NAME = 'bearing_node'
 #: held up (another process on the CPU) at 1 kHz input without dropping samples.
 INPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100, reliability=QoSReliabilityPolicy.BEST_EFFORT,
                        durability=QoSDurabilityPolicy.VOLATILE)
+EVENT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
+                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                         durability=QoSDurabilityPolicy.VOLATILE)
 BEARING_CHOICES = ('',) + tuple(PRESET_VALUES)
@@ -133,6 +139,7 @@ class BearingNode(Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._params, self._settings = self._declare_all()
+        self._life = self._declare_life()
         self._declaring = False
         self._refuse_unknown_overrides()
 
@@ -176,6 +183,13 @@ class BearingNode(Node):
         self._temperature_msgs = [Temperature() for _ in TEMPERATURE_TOPICS]
         self._clearance_msg = Float64()
         self._pub_diag = rec.publisher(self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS))
+        self._pub_whirl_detected = rec.publisher(self.create_publisher(Bool, 'bearing/whirl_detected', OUTPUT_QOS))
+        self._whirl_detected_msg = Bool()
+        # touchdown events: a late subscriber gets the last ones (reliable, transient local)
+        self._pub_touchdowns = rec.publisher(self.create_publisher(DiagnosticStatus, 'bearing/touchdown_events',
+                                                                   EVENT_QOS))
+        self._open_life_log()
+        self.create_service(Trigger, '~/bearing_replaced', self._on_bearing_replaced)
         self._joint_state = JointState(name=['inner_race', 'cage'])
         self._out = (Float64(), Float64(), Float64(), Bool())
         self._monitor_clock_running = False
@@ -277,6 +291,19 @@ class BearingNode(Node):
             raise StartupError(str(exc)) from None
         return params, settings
 
+    def _declare_life(self) -> LifeSettings:
+        """The life parameters (damage rule) and ``event_db``, validated at start (one line, exit 2)."""
+        values = {name: self._declare(name, default, _descriptor(name, spec), spec)
+                  for name, (default, spec) in LIFE_PARAMETERS.items()}
+        self._declare('event_db', '', ParameterDescriptor(
+            name='event_db', type=ParameterType.PARAMETER_STRING,
+            description="the bearing's life log (SQLite): one row per touchdown, kept across restarts; "
+                        "'' = <log_dir>/bearing_events.sqlite"))
+        try:
+            return LifeSettings.from_mapping(values)
+        except (ParameterError, ValueError) as exc:
+            raise StartupError(str(exc)) from None
+
     def _pre_set_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
         """ros2/demos style: coerce ``ros2 param set x 5`` to 5.0 for doubles; expand ``bearing`` to its preset."""
         out = []
@@ -306,6 +333,10 @@ class BearingNode(Node):
                     bearing_changes[p.name] = BEARING_SPECS[p.name].check(p.name, p.value)
                 elif p.name in NODE_PARAMETERS:
                     node_changes[p.name] = NODE_PARAMETERS[p.name][1].check(p.name, p.value)
+                elif p.name in LIFE_PARAMETERS:
+                    LIFE_PARAMETERS[p.name][1].check(p.name, p.value)
+                elif p.name == 'event_db' and not self._declaring:
+                    raise ParameterError('event_db', p.value, 'set at start only (the life log stays open)')
             if self._declaring:   # one at a time while declaring: the cross-field checks come after
                 return SetParametersResult(successful=True)
             params = self._params.replace(**bearing_changes) if bearing_changes else self._params
@@ -318,6 +349,7 @@ class BearingNode(Node):
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         if self._declaring or self._candidate is None:
             return
+        self._life = LifeSettings.from_mapping({name: self.get_parameter(name).value for name in LIFE_PARAMETERS})
         params, settings = self._candidate
         self._candidate = None
         old_settings = self._settings
@@ -504,6 +536,8 @@ class BearingNode(Node):
                 self._last_output_steady_ns = time.monotonic_ns()
                 self._timer.reset()
             self._publish(actions & THERMAL)
+        if actions & TOUCHDOWN:
+            self._finish_touchdown()
         if actions & DIAGNOSTICS:
             self._publish_diagnostics()
         self._recorder.note_contact(self._monitor.get('contact_open'))
@@ -515,7 +549,7 @@ class BearingNode(Node):
     # --- outputs -----------------------------------------------------------------------------------------------
     def _publish(self, thermal: bool) -> None:
         (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _,
-         *temperatures_k, clearance) = self._monitor.output()
+         *temperatures_k, clearance, whirl_detected) = self._monitor.output()
         js = self._joint_state
         stamp = self.get_clock().now().to_msg()
         js.header.stamp = stamp
@@ -539,9 +573,86 @@ class BearingNode(Node):
                 pub.publish(msg)
             self._clearance_msg.data = clearance
             self._pub_clearance.publish(self._clearance_msg)
+            self._whirl_detected_msg.data = bool(whirl_detected)
+            self._pub_whirl_detected.publish(self._whirl_detected_msg)
+
+    # --- touchdowns and the life log ---------------------------------------------------------------------------
+    def _open_life_log(self) -> None:
+        """The life log at ``event_db`` (default ``<log_dir>/bearing_events.sqlite``) and the bearing's totals in it,
+        so that a restarted node continues the counts. A log that cannot be opened is a problem (WARN), never a
+        crash: the events are then still published."""
+        path = str(self.get_parameter('event_db').value) or str(default_path(self.get_parameter('log_dir').value))
+        self._life_log = None
+        self._life_log_error = None
+        self._totals = Totals(1, 0, 0.0, 0.0, 1, None)
+        try:
+            self._life_log = LifeLog(path)
+            self._totals = self._life_log.totals(self._params.name)
+        except Exception as exc:  # noqa: BLE001 - the monitor runs on without a log
+            self._life_log_error = f'life log {path}: {exc}'
+            self.get_logger().error(self._life_log_error)
+        self._pressure_exceeded = bool(self._totals.last_event and self._totals.last_event.pressure_limit_exceeded)
+
+    def _finish_touchdown(self) -> None:
+        """A touchdown ended: its record (damage rule, life totals), committed to the life log, published on
+        bearing/touchdown_events."""
+        state = MONITOR_STATE.as_dict(self._monitor.state)
+        recorder = self._recorder
+        bag = str(recorder.path.parent) if recorder.path is not None and recorder.recording else ''
+        offset = self._steady_to_system_ns if self._time_source == 'steady' else 0
+        try:
+            partial = touchdown_fields(state, self._map_params, bag,
+                                       int(state['touchdown_start_ns']) + offset if bag else None,
+                                       int(state['touchdown_end_ns']) + offset if bag else None)
+            event = finish_event(partial, self._totals, self._life)
+            if self._life_log is not None:
+                self._life_log.record(event)
+        except Exception as exc:  # noqa: BLE001 - never into the callback
+            self._life_log_error = f'touchdown record failed: {exc}'
+            self.get_logger().error(self._life_log_error)
+            return
+        self._totals = Totals(event.life, event.cumulative_drops, event.cumulative_heat_energy_j,
+                              event.cumulative_damage, event.event_id + 1, event)
+        self._pressure_exceeded = self._pressure_exceeded or event.pressure_limit_exceeded
+        warn = event.pressure_limit_exceeded or event.cumulative_damage > self._life.damage_warn
+        status = DiagnosticStatus(level=bytes([1 if warn else 0]), name=f'touchdown {event.event_id}',
+                                  hardware_id=self._params.name,
+                                  message=f'{event.duration_s:.3f} s, peak {event.peak_contact_force_n:.0f} N, '
+                                          f'{"reached sync" if event.reached_sync else "did not reach sync"}, '
+                                          f'damage {event.damage:.4g} (life total {event.cumulative_damage:.4g})')
+        status.values = [KeyValue(key=k, value=v) for k, v in event.as_key_values()]
+        self._pub_touchdowns.publish(status)
+        self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
+        self._publish_diagnostics()
+
+    def _on_bearing_replaced(self, request, response):
+        """``~/bearing_replaced`` (std_srvs/Trigger): a new life for the bearing; its old events stay in the log."""
+        try:
+            if self._life_log is None:
+                raise RuntimeError(self._life_log_error or 'no life log')
+            life = self._life_log.bearing_replaced(self._params.name, time.time_ns())
+            self._totals = self._life_log.totals(self._params.name)
+        except Exception as exc:  # noqa: BLE001
+            response.success = False
+            response.message = f'bearing {self._params.name} not replaced: {exc}'
+            return response
+        self._pressure_exceeded = False
+        self._publish_diagnostics()
+        response.success = True
+        response.message = f'bearing {self._params.name}: life {life} started'
+        self.get_logger().info(response.message)
+        return response
 
     def _problems(self) -> list[str]:
         problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
+        if self._life_log_error:
+            problems.append(self._life_log_error)
+        if self._totals.cumulative_damage > self._life.damage_warn:
+            problems.append(f'life: cumulative damage {self._totals.cumulative_damage:.3g} above damage_warn '
+                            f'{self._life.damage_warn:g} (inspect or replace the bearing)')
+        if self._pressure_exceeded:
+            problems.append(f'a touchdown exceeded the contact pressure limit of '
+                            f'{self._life.pressure_limit_pa / 1e6:.0f} MPa (ISO 76)')
         return problems + self._recorder.problems()
 
     def diagnostic_values(self, values: dict[str, str] | None = None) -> dict[str, str]:
@@ -563,6 +674,11 @@ class BearingNode(Node):
             'step_rate_measured': fmt(float(self._step_rate_measured)),
             'publish_rate': fmt(float(self._settings.publish_rate)),
             'map_status': self._map_status,
+            'cumulative_drops': fmt(int(self._totals.cumulative_drops)),
+            'cumulative_damage': fmt(float(self._totals.cumulative_damage)),
+            'cumulative_heat_energy': fmt(float(self._totals.cumulative_heat_energy_j)),
+            'life': fmt(int(self._totals.life)),
+            'last_touchdown': (fmt(int(self._totals.last_event.event_id)) if self._totals.last_event else 'none'),
             'bearing': self._map_params.name,
             **self._recorder.diagnostic_values(),
         })
@@ -604,6 +720,9 @@ class BearingNode(Node):
         loader = getattr(self, '_loader', None)
         if loader is not None:
             loader.close()
+        life_log = getattr(self, '_life_log', None)
+        if life_log is not None:
+            life_log.close()
         super().destroy_node()
 
 
@@ -622,6 +741,9 @@ def parameter_table() -> str:
     for field, (default, spec) in NODE_PARAMETERS.items():
         default = f'{a.rotor_radius_m:g} (R - d - c)' if field == 'rotor_radius' else repr(default)
         rows.append(f'| `{field}` | {default} | {spec.unit} | {allowed(spec)} | {spec.description} |')
+    for field, (default, spec) in LIFE_PARAMETERS.items():
+        rows.append(f'| `{field}` | {default!r} | {spec.unit} | {allowed(spec)} | {spec.description} |')
+    rows.append("| `event_db` | '' | | | the life log (SQLite); '' = <log_dir>/bearing_events.sqlite |")
     for field, (default, unit, description) in RECORDER_PARAMETERS.items():
         rows.append(f'| `{field}` | {default!r} | {unit} | | {description} |')
     rows.append('| `use_sim_time` | False | bool | | advance the model by ROS time from /clock |')

@@ -345,7 +345,7 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     t_read = time.perf_counter() - wall0
     t_map = time.perf_counter()
     amap = amap if amap is not None else build_map(params)
-    sim = Resimulator(amap, settings)
+    sim = Resimulator(amap, settings, recording=str(path))
     t_map = time.perf_counter() - t_map
     span = inputs.span_ns()
     starts = [span[0]]
@@ -406,6 +406,8 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
         'inputs_rejected': summary.inputs_rejected,
         **{f'peak_{key}': value for key, value in summary.peak_temperatures_k.items()},
         'min_internal_clearance': summary.min_internal_clearance,
+        'events': [event.as_dict() for event in summary.touchdowns],
+        'damage': sum(event.damage for event in summary.touchdowns),
         'source': str(path),
         'truncated': rec.truncated,
         'recovered_messages': rec.total_messages if rec.truncated else None,

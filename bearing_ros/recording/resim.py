@@ -13,7 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bearing_ros.monitor import Events, Monitor, NodeSettings
+from bearing_ros.monitor.damage import LifeSettings
 from bearing_ros.monitor.diagnostics import THERMAL_KEYS
+from bearing_ros.monitor.touchdown import Totals, finish_event, touchdown_fields
 
 
 @dataclass
@@ -91,6 +93,7 @@ class Summary:
     peak_contact_heat_rate: float = 0.0
     heat_energy: float = 0.0
     contact_heat_energy: float = 0.0
+    touchdowns: list = field(default_factory=list)            # TouchdownEvent of each touchdown, in order
     peak_temperatures_k: dict = field(default_factory=dict)    # temperature_<body>: K
     min_internal_clearance: float | None = None                # m
     wall_time_s: float = 0.0
@@ -100,10 +103,14 @@ class Summary:
 class Resimulator:
     """Re-simulates recorded inputs for one bearing map and node settings (module docstring)."""
 
-    def __init__(self, amap, settings: NodeSettings):
+    def __init__(self, amap, settings: NodeSettings, life: LifeSettings | None = None, recording: str = ''):
+        """``life``: the damage rule's parameters (default :data:`~bearing_ros.monitor.damage.LIFE_PARAMETERS`);
+        ``recording``: the path the touchdowns are recorded in (their ``recording`` field)."""
         self.amap = amap
         self.params = amap.params
         self.settings = settings
+        self.life = life or LifeSettings()
+        self.recording = recording
 
     def run(self, inputs: Inputs, start_ns: int | None = None, progress=None) -> tuple[Outputs, Summary]:
         """Feed ``inputs``; the model clock starts at ``start_ns`` (default: the first input), the race at rest.
@@ -136,6 +143,14 @@ class Resimulator:
         summary.contact_seconds = state['contact_ns'] * 1e-9
         summary.peak_heat_rate = max(state['peak_heat_rate_w'], 0.0)
         summary.peak_contact_heat_rate = max(state['peak_contact_heat_rate_w'], 0.0)
+        totals = Totals(1, 0, 0.0, 0.0, 1, None)           # a life of its own: the first touchdown is drop 1
+        for touchdown in replay.touchdowns:
+            partial = touchdown_fields(touchdown, self.params, self.recording, int(touchdown['touchdown_start_ns']),
+                                       int(touchdown['touchdown_end_ns']))
+            event = finish_event(partial, totals, self.life)
+            totals = Totals(event.life, event.cumulative_drops, event.cumulative_heat_energy_j,
+                            event.cumulative_damage, event.event_id + 1, event)
+            summary.touchdowns.append(event)
         summary.peak_temperatures_k = {key: float(state['peak_temperature_k'][i])
                                        for i, key in enumerate(THERMAL_KEYS)}
         summary.min_internal_clearance = float(state['min_internal_clearance_m'])
