@@ -112,7 +112,8 @@ def main(argv=None) -> int:
             np.savez(tmp, cb_end=np.frombuffer(cb_end, dtype=float), cb_wall=np.frombuffer(cb_wall, dtype=float),
                      cb_cpu=np.frombuffer(cb_cpu, dtype=float), gc_start=np.frombuffer(gc_start, dtype=float),
                      gc_pause=np.frombuffer(gc_pause, dtype=float), gc_gen=np.frombuffer(gc_gen, dtype=np.int32),
-                     gc_collected=np.frombuffer(gc_collected, dtype=np.int32), hk_end=np.frombuffer(hk_end, dtype=float),
+                     gc_collected=np.frombuffer(gc_collected, dtype=np.int32),
+                     hk_end=np.frombuffer(hk_end, dtype=float),
                      hk_wall=np.frombuffer(hk_wall, dtype=float), config=json.dumps(config))
             os.replace(tmp, out)
 

@@ -106,7 +106,8 @@ def measure(name, speed, force, k=30.0, start_closure="clearance", settle_orbits
     y = run.pass_states[:, edges[-1]]
     orbit_speed = y[1:3 * n:3] / (model.kappa * y[model.i_omega])
     doc = dict(
-        bearing=name, overrides=dict(overrides or {}), speed=speed, force=force, k=k, start=f"{start_closure} QS at {omega0:.1f} rad/s",
+        bearing=name, overrides=dict(overrides or {}), speed=speed, force=force, k=k,
+        start=f"{start_closure} QS at {omega0:.1f} rad/s",
         passes=int(len(t)), wall_seconds=round(wall, 1), success=run.success, window_speeds=window,
         direct_acceleration=float(mean), direct_per_orbit=[float(v) for v in per_orbit],
         direct_settling_orbits=[float(v) for v in settle],

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
 import time
@@ -98,7 +97,8 @@ def main(argv=None) -> int:
                       f"{r.get('callback_max_ms')} ms, cpu p99 {r.get('callback_cpu_p99_ms')} max "
                       f"{r.get('callback_cpu_max_ms')} ms, {r.get('callbacks_over_period')} over 1 ms "
                       f"({r.get('callbacks_over_period_with_gc')} with GC); collections {r.get('gc_collections')}, "
-                      f"longest pause {r.get('gc_pause_max_ms')} ms (whole process: {r.get('gc_collections_whole_process')}, "
+                      f"longest pause {r.get('gc_pause_max_ms')} ms "
+                      f"(whole process: {r.get('gc_collections_whole_process')}, "
                       f"{r.get('gc_pause_max_ms_whole_process')} ms)", flush=True)
                 if a.json:
                     with open(a.json, 'a') as f:

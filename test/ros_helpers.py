@@ -9,7 +9,8 @@ Usage in a test (see test/test_dds_smoke.py)::
         wait_for(lambda: got, 5.0, executor=ex, what='first message on /topic')
 
 Subprocesses (a node started with ``python -m ...``) get the same domain through
-``ros_env(domain_id)`` (a copy of os.environ) or simply by inheriting os.environ while the ``ros_domain`` fixture is active.
+``ros_env(domain_id)`` (a copy of os.environ) or simply by inheriting os.environ while the ``ros_domain`` fixture is
+active.
 """
 from __future__ import annotations
 

@@ -236,7 +236,7 @@ def test_scheduler_and_workers_as_separate_processes(recordings, reference, tmp_
             client.close()
         out = tmp_path / 'fleet'
         rc = fleet_main([str(r) for r in recordings] + ['--bearing', 'A', '--bearing', 'C', '--scheduler', address,
-                                                         '--out', str(out), '--progress', 'never'])
+                                                        '--out', str(out), '--progress', 'never'])
         assert rc == 0, capsys.readouterr().err
         assert_rows_equal_reference(read_parquet_rows(out / 'results.parquet'), reference)
         _csv_equal(out / 'results.csv', reference)
@@ -356,6 +356,7 @@ def test_worker_killed_mid_run_results_complete_no_duplicates(recordings, refere
         rows = read_parquet_rows(out / 'results.parquet')
         assert_rows_equal_reference(rows, reference)
         assert len((out / 'results.jsonl').read_text().splitlines()) == 6
+
         # the nanny restarts the killed worker: the cluster is whole again
         def restarted():
             try:

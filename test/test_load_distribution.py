@@ -183,7 +183,7 @@ def test_flexible_race_contact_pressure_ratio_table1():
 
 
 def test_thicker_race_lowers_the_contact_pressure_ratio():
-    """d = 5, 10, 15 mm with R fixed (the bore shrinks)."""
+    """Race thicknesses d = 5, 10, 15 mm with R fixed (the bore shrinks)."""
     by_thickness = {}
     for d in (0.005, 0.010, 0.015):
         p = table1(inner_race_thickness_m=d)

@@ -154,8 +154,11 @@ def test_cli_bad_arguments_exit_2_with_one_line():
 
 def test_cli_json_outputs(model_maps):
     import json
-    run = lambda *a: json.loads(subprocess.run([sys.executable, "-m", "bearing_ros.cli.bearing_model", *a, "--json"],
-                                               capture_output=True, text=True, check=True).stdout)
+
+    def run(*a):
+        return json.loads(subprocess.run([sys.executable, "-m", "bearing_ros.cli.bearing_model", *a, "--json"],
+                                         capture_output=True, text=True, check=True).stdout)
+
     accel = run("accel", "--bearing", "C", "--force", "2000", "--speed", "100", "--speed", "3000")["accel"]
     assert [row["speed"] for row in accel] == [100.0, 3000.0]
     assert set(accel[0]) >= {"speed", "force", "acceleration", "normalized_acceleration", "converged",

@@ -11,7 +11,8 @@ SPEEDS = np.arange(100.0, 3001.0, 50.0)
 
 
 def branch(name, force, down=False):
-    """nu along the continuation branch from 100 rad/s (or from 3000 rad/s with down=True); NaN = none."""
+    """The normalised acceleration nu along the continuation branch from 100 rad/s (or from 3000 rad/s with
+    down=True); NaN = none."""
     solver = QuasiStaticSolver(preset(name))
     order = range(len(SPEEDS) - 1, -1, -1) if down else range(len(SPEEDS))
     found = speed_continuation(solver, SPEEDS, force, order)

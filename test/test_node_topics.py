@@ -25,7 +25,8 @@ THERMAL_BODIES = ('journal', 'inner_race', 'balls', 'outer_race')
 # --- fixtures --------------------------------------------------------------------------------------------------
 @pytest.fixture
 def start_node(ros_context, bearing_maps):
-    """start_node(bearing='A', **parameters) -> the BearingNode, spinning on its own executor thread."""
+    """A factory: called with (bearing='A', **parameters), it returns the BearingNode, spinning on its own executor
+    thread."""
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
@@ -70,8 +71,8 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.outputs: dict[str, list] = {k: [] for k in ('state', 'race_speed', 'heat_rate', 'contact_heat_rate',
-                                                          'whirl_risk', 'diagnostics', 'internal_clearance',
-                                                          *THERMAL_BODIES)}
+                                                         'whirl_risk', 'diagnostics', 'internal_clearance',
+                                                         *THERMAL_BODIES)}
         from sensor_msgs.msg import Temperature
         for body in THERMAL_BODIES:
             self.node.create_subscription(Temperature, f'bearing/temperature/{body}',

@@ -33,7 +33,7 @@ def _write_sample(path, n=300, flush_period_s=0.5, background=True):
         w.write(handles[T.resolve(NS, T.CONTACT_FORCE)], force, t, t - 5000)
         w.write(handles[T.resolve(NS, T.ROTOR_SPEED)], cdr.float64(3000.0 - k), t + 10)
         w.write(handles[T.resolve(NS, T.STATE)], cdr.joint_state(t + 20, T.JOINT_NAMES, [0.1, 0.2], [k, k * 0.4],
-                                                                   [1.5, 0.0]), t + 20, t + 20)
+                                                                 [1.5, 0.0]), t + 20, t + 20)
         for rel in (T.RACE_SPEED, T.HEAT_RATE, T.CONTACT_HEAT_RATE):
             w.write(handles[T.resolve(NS, rel)], cdr.float64(float(k)), t + 30)
         w.write(handles[T.resolve(NS, T.WHIRL_RISK)], cdr.bool_(k % 2 == 1), t + 40)
@@ -149,7 +149,7 @@ def test_schema_text_is_rosbag2s_concatenation():
     sep = '\n' + '=' * 80 + '\n'
     parts = text.split(sep)
     assert [p.splitlines()[0] for p in parts[1:]] == ['MSG: geometry_msgs/Wrench', 'MSG: geometry_msgs/Vector3',
-                                                       'MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time']
+                                                      'MSG: std_msgs/Header', 'MSG: builtin_interfaces/Time']
     assert parts[0] == msgdefs.msg_text('geometry_msgs/msg/WrenchStamped')
     assert 'MSG: diagnostic_msgs/KeyValue' in msgdefs.full_text('diagnostic_msgs/msg/DiagnosticArray')
     assert msgdefs.full_text('std_msgs/msg/Float64') == msgdefs.msg_text('std_msgs/msg/Float64')

@@ -34,7 +34,8 @@ def make_recorded_node(context, bearing='A', **parameters):
 
 @pytest.fixture
 def recorded_node(ros_context, bearing_maps):
-    """recorded_node(bearing='A', **parameters) -> node spinning on its own thread; destroyed (file closed) after."""
+    """A factory: called with (bearing='A', **parameters), it returns a node spinning on its own thread; destroyed
+    (file closed) after."""
     from rclpy.executors import SingleThreadedExecutor
     started = []
 
@@ -176,7 +177,7 @@ def test_record_a_run_and_read_it_with_rosbags_and_mcap(ros_context, recorded_no
         n_out = counts['/bearing/race_speed']
         assert n_out > driver.sent // 2
         assert all(counts[f'/bearing/{k}'] == n_out for k in ('state', 'heat_rate', 'contact_heat_rate',
-                                                                'whirl_risk'))
+                                                              'whirl_risk'))
         assert counts['/diagnostics'] >= 1
         assert conns['/rotor/contact_force'].ext.offered_qos_profiles[0].reliability.name == 'RELIABLE'
         decoded = {}
@@ -243,7 +244,8 @@ def test_an_unstamped_input_is_recorded_at_its_log_time(ros_context, recorded_no
         recorded_node.stop(node)
         driver.close()
     with open(node._recorder.path, 'rb') as f:
-        messages = [m for _s, _c, m in make_reader(f, validate_crcs=True).iter_messages(topics=['/rotor/contact_force'])]
+        messages = [m for _s, _c, m in
+                    make_reader(f, validate_crcs=True).iter_messages(topics=['/rotor/contact_force'])]
     assert len(messages) == driver.sent > 10
     assert all(m.data[4:12] == bytes(8) for m in messages)                  # header.stamp 0 as sent
     assert all(t_start <= m.publish_time == m.log_time <= t_end for m in messages)

@@ -65,7 +65,9 @@ def _replay(*args, timeout=120):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
 
 
-def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_context, recorded_node, tmp_path):
+def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_context,
+                                                                        recorded_node,  # noqa: F811 (the fixture)
+                                                                        tmp_path):
     """The replay publishes /clock with the recorded time and the node runs on it (use_sim_time), at a quarter of
     the recorded speed: the node then takes every input at its recorded time (on a loaded two-core machine a
     wall-clock replay is late by a few ms here and there, which at the impact, 40 000 rad/s^2, is several
@@ -79,7 +81,8 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
     try:
         wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
         driver.run()
-        wait_for(lambda: node.monitor.get('inputs_received') >= 2 * driver.sent, 10.0, executor=driver.executor, what='inputs')
+        wait_for(lambda: node.monitor.get('inputs_received') >= 2 * driver.sent, 10.0, executor=driver.executor,
+                 what='inputs')
     finally:
         recorded_node.stop(node)
         driver.close()
@@ -104,7 +107,8 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
         assert proc.returncode == 0, err
         assert f'published {recorded_inputs} messages' in err
         last_stamp = int(open_recording(first).messages('/rotor/contact_force').wrench_force()[0][-1])
-        wait_for(lambda: node2.monitor.get('newest_stamp_ns') == last_stamp, 10.0, what='the last replayed input at the node')
+        wait_for(lambda: node2.monitor.get('newest_stamp_ns') == last_stamp, 10.0,
+                 what='the last replayed input at the node')
     finally:
         if proc.poll() is None:
             proc.kill()

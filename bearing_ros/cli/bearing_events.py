@@ -186,7 +186,7 @@ def cmd_show(log: LifeLog, args, out) -> int:
 
 
 def _times(events):
-    """x values of the events: UTC datetimes when the clock was UNIX time, else seconds; and the axis label."""
+    """The x values of the events: UTC datetimes when the clock was UNIX time, else seconds; and the axis label."""
     if all(e.start_time_ns >= _EPOCH_NS for e in events):
         return ([datetime.datetime.fromtimestamp(e.start_time_ns / 1e9, tz=datetime.timezone.utc) for e in events],
                 'event start (UTC)')

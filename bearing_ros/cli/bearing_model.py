@@ -27,7 +27,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _number(name, strictly_positive=True):
-    """argparse type: a finite number > 0 (or >= 0), with a one-line message naming the option."""
+    """An argparse type: a finite number > 0 (or >= 0), with a one-line message naming the option."""
     bound = "> 0" if strictly_positive else ">= 0"
 
     def parse(text):
@@ -59,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
     p.add_argument("--sync-speed", type=_number("--sync-speed"), required=True, help="Omega_sync, rad/s")
     p.add_argument("--duration", type=_number("--duration"), default=0.5, help="simulated time, s")
-    p.add_argument("--initial-speed", type=_number("--initial-speed", strictly_positive=False), default=0.0, help="rad/s")
+    p.add_argument("--initial-speed", type=_number("--initial-speed", strictly_positive=False), default=0.0,
+                   help="rad/s")
     p = sub.add_parser("loads", help="ball load distribution, flexible against rigid race")
     bearing_arg(p)
     p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
@@ -97,7 +98,8 @@ def cmd_accel(params, args):
     rows.sort(key=lambda r: order.get(r["speed"], 0))
     if args.json:
         return {"bearing": params.name, "accel": rows}
-    lines = [f"bearing {params.name}, W = {args.force:g} N, Omega_dot_max = {params.max_acceleration(args.force):.4g} rad/s^2",
+    lines = [f"bearing {params.name}, W = {args.force:g} N, "
+             f"Omega_dot_max = {params.max_acceleration(args.force):.4g} rad/s^2",
              f"{'speed rad/s':>12} {'accel rad/s^2':>14} {'normalised':>10} {'sliding':>7} {'heat W':>10}"]
     for r in rows:
         if r["converged"]:
@@ -126,7 +128,8 @@ def cmd_spinup(params, args):
         return doc
     stall = "none" if result.stall_speed_rad_s is None else f"{result.stall_speed_rad_s:.0f} rad/s"
     tts = "not reached" if result.time_to_sync_s is None else f"{result.time_to_sync_s * 1e3:.1f} ms"
-    return (f"bearing {params.name}, W = {args.force:g} N, Omega_sync = {args.sync_speed:g} rad/s, {args.duration:g} s\n"
+    return (f"bearing {params.name}, W = {args.force:g} N, Omega_sync = {args.sync_speed:g} rad/s, "
+            f"{args.duration:g} s\n"
             f"  reached sync: {'yes' if result.reached_sync else 'no'} (time to sync {tts})\n"
             f"  final speed: {result.final_speed_rad_s:.1f} rad/s; stall speed: {stall}\n"
             f"  peak heat rate inside the bearing: {result.peak_heat_rate_w:.0f} W; "

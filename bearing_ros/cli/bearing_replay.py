@@ -98,7 +98,7 @@ def offline(args) -> int:
           f"at the end, {sync}, whirl risk {risk:.2f} s, peak heat {result['peak_heat_rate']:.0f} W, "
           f"heat {result['heat_energy']:.0f} J")
     print(f"wrote {result['output_mcap']}, {out / 'summary.json'}" + (f", {result['plot']}" if 'plot' in result
-                                                                       else ''))
+                                                                      else ''))
     return 0
 
 

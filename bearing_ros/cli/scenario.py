@@ -315,7 +315,7 @@ def _summary(params, scenario, sent, rec, diag, node_state, a, node_code) -> tup
     peaks = {key: max((x for _, x in rec[key]), default=math.nan) for key in TEMPERATURE_KEYS}
     clearance = min((x for _, x in rec['internal_clearance']), default=math.nan)
     lines.append('  temperatures     peak ' + ', '.join(f'{key.replace("_", " ")} {peaks[key]:.0f} C'
-                                                    for key in TEMPERATURE_KEYS)
+                                                        for key in TEMPERATURE_KEYS)
                  + f'; internal clearance down to {clearance * 1e6:.1f} um')
     lines.append(f'  diagnostics      worst level {LEVELS.get(worst, worst)}: {"; ".join(messages) or "-"}')
     lines.append(f'  last level       {LEVELS.get(diag["level"], diag["level"])}: {diag["message"]}')

@@ -63,5 +63,3 @@ def fig_gap(path, force_n: float = 2000.0, speed_rad_s: float = 1200.0, passes: 
     ax.set_ylabel(r"race speed $\Omega$, rad/s")
     ax.set_xlabel("time, ms")
     return save_figure(fig, path)
-
-

@@ -141,7 +141,8 @@ def fig_loads(path, force_n=2000.0):
     for thickness, style in ((0.005, "o-"), (0.010, "s-"), (0.015, "^-")):
         p = params.replace(inner_race_thickness_m=thickness)
         flex = solve_load_distribution(p, force_n, mounting="flexible")
-        ax.plot(np.degrees(flex.theta_rad), flex.ball_load_n, style, ms=3, label=f"flexible race d = {thickness * 1e3:g} mm")
+        ax.plot(np.degrees(flex.theta_rad), flex.ball_load_n, style, ms=3,
+                label=f"flexible race d = {thickness * 1e3:g} mm")
     rigid = solve_load_distribution(params, force_n, mounting="rigid")
     ax.plot(np.degrees(rigid.theta_rad), rigid.ball_load_n, "k--", label="rigid (shaft-mounted) race")
     ax.set_xlim(-5, 90)

@@ -1,11 +1,11 @@
-"""A fleet run on Dask: every (recording, bearing) pair re-simulated as one task (ROS-free).
+r"""A fleet run on Dask: every (recording, bearing) pair re-simulated as one task (ROS-free).
 
 The engine is Dask's ``distributed``: an embedded :class:`distributed.LocalCluster` of worker processes by
 default, or any running scheduler (``scheduler='tcp://HOST:PORT'``, workers started there with
 ``dask worker ADDRESS``). The client (this process):
 
 1. builds each bearing's acceleration map once (:func:`bearing_ros.model.accel_map.build_map`, disk cache) and
-   ``scatter``\\ s it to every worker (``broadcast=True``); the tasks get the map's future, so no task builds or
+   ``scatter``\ s it to every worker (``broadcast=True``); the tasks get the map's future, so no task builds or
    ships a map;
 2. submits :func:`.tasks.run_pair` per pair (``retries=2, pure=False``): the scheduler reruns the tasks of a
    worker that dies on the other workers (and a task that raised, up to twice);

@@ -159,7 +159,7 @@ def plot_fleet(path: Path, summary: dict[str, Any]) -> None:
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
     counts = ', '.join(f"{d['label']}: {d['touchdowns']} touchdowns" + (f", {d['failed_pairs']} failed"
-                                                                         if d['failed_pairs'] else '')
+                                                                        if d['failed_pairs'] else '')
                        for d in designs)
     fig.suptitle(f"bearing-fleet: {summary['recordings']} recordings x {len(designs)} designs ({counts})",
                  fontsize=10)

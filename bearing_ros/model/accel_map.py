@@ -86,7 +86,8 @@ class AccelerationMap:
         # accelerating at the end of its steady solution (Fig. 8).
         self.nu_filled = np.where(self.valid, self.nu, 0.0)
         self.eta_filled = np.where(self.valid, self.eta, 1.0)
-        self.sep_filled = np.vstack([_bridge(self.speeds, row, ok) for row, ok in zip(self.separator_force, self.valid)])
+        self.sep_filled = np.vstack([_bridge(self.speeds, row, ok)
+                                     for row, ok in zip(self.separator_force, self.valid)])
         # The split where a cell has none (invalid, or no heat made): linear between the nearest cells of the same
         # force row that have one, held beyond the row's ends (a convex combination of valid splits, so the
         # fractions stay in [0, 1] and sum to at most 1); a row without any: 1/3 to each body.
@@ -240,7 +241,8 @@ def model_source_digest() -> str:
 
 def _cache_path(params: BearingParameters, speeds, forces, directory: Path, options: SolverOptions) -> Path:
     key = hashlib.sha256(json.dumps([params.mechanical_digest(), list(map(float, speeds)), list(map(float, forces)),
-                                     MAP_VERSION, model_source_digest(), options.cache_key()]).encode()).hexdigest()[:24]
+                                     MAP_VERSION, model_source_digest(),
+                                     options.cache_key()]).encode()).hexdigest()[:24]
     return directory / f"map-{key}.npz"
 
 

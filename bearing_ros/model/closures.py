@@ -33,7 +33,8 @@ CLEARANCE_STEPS = (0.02, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 
 class RingClosure:
     """Interface of a ring closure; the default implementation is that of the closures whose unknowns x[N:2N] are
-    the ball-ball (or pocket) forces H_j over mu W, evaluated by the solver's kernel (:meth:`.QuasiStaticSolver.kernel`).
+    the ball-ball (or pocket) forces H_j over mu W, evaluated by the solver's kernel
+    (:meth:`.QuasiStaticSolver.kernel`).
 
     A closure instance belongs to one solver (``self.solver``). Methods (scaled state ``x``, race speed ``speed``,
     inner loads ``P_I``, scales ``sc``, open contact index ``open_contact``; see the solver):
@@ -364,7 +365,8 @@ class ClearanceRing(RingClosure):
 
         Ball j's rows depend on its own unknowns, on those of the contacts j - 1 (balls j - 1, j) and j (balls j,
         j + 1) and on the two globals. At the kinks of the laws the derivative of the branch active at the point
-        (as in :meth:`.QuasiStaticSolver.jacobian_from`); ``max(delta, 0)^1.5`` and its slope are continuous at delta = 0.
+        (as in :meth:`.QuasiStaticSolver.jacobian_from`); ``max(delta, 0)^1.5`` and its slope are continuous at
+        delta = 0.
 
         A contact's quantities are differentiated in its five unknowns (w_c, w_(c+1), gamma_c, gamma_(c+1), w_p);
         ball j collects those of its rear contact j - 1 and front contact j into its seven columns (w_(j-1), w_j,
@@ -605,7 +607,6 @@ class ClearanceRing(RingClosure):
             contact_gap_rad=gaps.copy(), orbit_speed_rad_s=o.copy())
         solution._rolling_spin = sc["w_roll"]
         return solution
-
 
 
 #: Full-complement ring closures by name (:attr:`.quasi_static.SolverOptions.ring_closure`).

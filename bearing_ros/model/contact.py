@@ -58,7 +58,7 @@ class HertzContact:
 
     @property
     def ellipticity(self) -> float:
-        """k = a / b."""
+        """The ellipticity k = a / b."""
         return self.semi_major_per_cbrt_n_m / self.semi_minor_per_cbrt_n_m
 
     def deflection_m(self, load_n):

@@ -41,7 +41,8 @@ COMPILED: bool = _numba is not None
 
 
 def jit(function: Callable) -> Callable:
-    """``numba.njit(cache=True, nogil=True)(function)`` when compiling, else ``function`` itself."""
+    """The ``function`` compiled by numba's ``njit`` with ``cache=True, nogil=True`` when compiling, else
+    ``function`` itself."""
     if _numba is None:
         return function
     return _numba.njit(cache=True, nogil=True)(function)

@@ -290,7 +290,7 @@ class LoadDistribution:
 
     @property
     def g(self) -> np.ndarray:
-        """g(theta_j) = Q_j / W (paper eq. 6)."""
+        """The ball load shares g_j = Q_j / W at theta_j (paper eq. 6: g of theta_j)."""
         if self.contact_force_n <= 0:
             return np.zeros_like(self.ball_load_n)
         return self.ball_load_n / self.contact_force_n
@@ -394,7 +394,8 @@ class _Model:
         Pi(u) = 1/2 u^T Kr u + sum_j (2/5) K [u_j - P_d/2]_+^2.5 - W u_0 (Kr: :meth:`_ring_stiffness`), by
         Newton's method with an Armijo line search (globally convergent; its stationary point is the solution
         of the equations above) down to an energy gradient of 1e-9 W. Phase 2 polishes with Newton steps on
-        the better-conditioned compliance form, Jacobian [[I + C diag(k_j), -cos], [(k cos)^T, 0]], k_j = 1.5 K [delta_j]_+^0.5. Converged when
+        the better-conditioned compliance form, Jacobian [[I + C diag(k_j), -cos], [(k cos)^T, 0]],
+        k_j = 1.5 K [delta_j]_+^0.5. Converged when
         max(|R_u| / delta_ref, |R_e| / W) < tol, delta_ref = (W / K)^(2/3) (floored at the rounding level of
         u). Unloaded balls have Q = 0 exactly and a gap delta_j <= 0. ``start``: (u, e) to start from
         (default: the rigid-race solution).
@@ -594,7 +595,7 @@ class LoadTable:
 
     # --- look-ups --------------------------------------------------------------------------------
     def g(self, contact_force_n: float) -> np.ndarray:
-        """g(theta_j; W) = Q_j / W, shape (N,) (zeros at W = 0)."""
+        """The ball load shares g_j = Q_j / W at theta_j and contact force W, shape (N,) (zeros at W = 0)."""
         w = float(contact_force_n)
         if w == 0.0:
             return np.zeros(self.ball_count)

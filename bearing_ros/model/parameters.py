@@ -338,7 +338,7 @@ class BearingParameters:
     # --- derived quantities (MODEL_NOTES "Geometry and what follows") --------------------------------------
     @property
     def radius_ratio(self) -> float:
-        """s = r / R."""
+        """The radius ratio s = r / R."""
         return self.ball_radius_m / self.inner_race_radius_m
 
     @property
@@ -358,7 +358,7 @@ class BearingParameters:
 
     @property
     def ball_spacing_rad(self) -> float:
-        """alpha = 2 pi / N, rad."""
+        """The ball spacing alpha = 2 pi / N, rad."""
         return 2 * math.pi / self.ball_count
 
     @property
@@ -498,7 +498,8 @@ def params_file_text(params: BearingParameters, node_name: str = "/**") -> str:
     ``bearing_node`` in two namespaces)."""
     specs = BearingParameters.field_specs()
     lines = [f"# Bearing {params.name}: every bearing parameter of bearing_ros (SI units).",
-             "# Generated from bearing_ros.model.parameters; a custom bearing is a copy of this file with other values.",
+             "# Generated from bearing_ros.model.parameters; "
+             "a custom bearing is a copy of this file with other values.",
              f"{node_name}:", "  ros__parameters:", f"    name: {params.name}"]
     for key, spec in specs.items():
         value = getattr(params, key)

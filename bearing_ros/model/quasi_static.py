@@ -85,6 +85,7 @@ class SolverOptions:
         """JSON-serialisable values of every field (for cache keys)."""
         return [[f.name, getattr(self, f.name)] for f in dataclasses.fields(self)]
 
+
 class QuasiStaticSolver:
     """Newton solver for eqs. 1-9 with an active set for the full-complement ring closure.
 
@@ -679,7 +680,7 @@ class QuasiStaticSolver:
         vector or a neighbouring solution), then narrow it back to the real parameters; None if that fails."""
         level = math.log10(start or self.homotopy_start)
         current = self.smoothed(10 ** level).solve(speed, force, guess=x0, inner_loads_n=inner_loads_n,
-                                                     locked=locked, fresh_starts=False)
+                                                   locked=locked, fresh_starts=False)
         if not current.converged:
             return None
         step = 0.5
@@ -756,8 +757,10 @@ class QuasiStaticSolver:
             outer_traction_n=q["T_O"], element_friction_n=q["F"], inner_slip_m_s=q["dv_I"],
             outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=q["dv_I"] / rolling,
             outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
-            heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=heat_transition, input_power_w=input_power, kinetic_power_w=kinetic,
-            separator_force_n=separator_force, rotor_friction_n=q["drive"], locked=sc["locked"], residual_norm=norm, iterations=iterations,
+            heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=heat_transition,
+            input_power_w=input_power, kinetic_power_w=kinetic,
+            separator_force_n=separator_force, rotor_friction_n=q["drive"], locked=sc["locked"], residual_norm=norm,
+            iterations=iterations,
             open_contact=open_contact, state_vector=x.copy(), ring_closure=self.closure.label)
         solution._rolling_spin = sc["w_roll"]
         return solution

@@ -58,7 +58,8 @@ class QuasiStaticSolution:
     @property
     def heat_rate_w(self) -> float:
         """Heat generated inside the bearing, W: traction x slip summed over all contacts, plus the spin energy lost
-        in transitions between ball positions (``heat_transition_w``, see :meth:`.quasi_static.QuasiStaticSolver.package`)."""
+        in transitions between ball positions (``heat_transition_w``, see
+        :meth:`.quasi_static.QuasiStaticSolver.package`)."""
         return self.heat_inner_w + self.heat_outer_w + self.heat_element_w + self.heat_transition_w
 
     @property

@@ -59,7 +59,8 @@ def schaeffler_conductance_w_k(params: BearingParameters, speed_rad_s: float) ->
     d_b = 2.0 * params.ball_radius_m
     d_i = 2.0 * params.bore_radius_m
     omega = max(abs(speed_rad_s), 1.0)
-    return params.ball_count * 590.0 * d_b ** 2 * math.sqrt(math.log(omega * (d_i + d_b) / 2000.0) - math.log(d_b) + 7.0)
+    return params.ball_count * 590.0 * d_b ** 2 * math.sqrt(math.log(omega * (d_i + d_b) / 2000.0)
+                                                            - math.log(d_b) + 7.0)
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,8 @@ class ThermalNetwork:
                       (BALLS, OUTER_RACE): 2.0 * self.bearing_conductance_w_k,
                       (OUTER_RACE, HOUSING): fit}
         t_amb = p.ambient_temperature_k
-        self.radiation_w_k = 4.0 * p.housing_emissivity * STEFAN_BOLTZMANN_W_M2_K4 * p.housing_surface_area_m2 * t_amb ** 3
+        self.radiation_w_k = (4.0 * p.housing_emissivity * STEFAN_BOLTZMANN_W_M2_K4 * p.housing_surface_area_m2
+                              * t_amb ** 3)
         self.convection_w_k = 0.0 if p.machine_in_vacuum else p.housing_convection_w_m2_k * p.housing_surface_area_m2
         g_amb = np.zeros(NODE_COUNT)
         g_amb[JOURNAL] = p.journal_rotor_conductance_w_k

@@ -109,11 +109,12 @@ def reset_state(s, speed_rad_s):
 
 def model_tables(accel_map: AccelerationMap) -> tuple:
     """The map as the hot functions read it, built once per map: ``(grid, forces, nu, eta, sep, valid, speeds,
-    nu_row, heat_inner, heat_balls)``. ``grid`` is the map's speeds with a leading 0 and ``nu``/``eta``/``sep``/``valid`` have a leading
-    column (values held below the first grid speed); ``speeds`` and ``nu_row`` are the map's own speeds and
-    ``nu_filled`` (for :func:`predict_row`); ``heat_inner``/``heat_balls`` the fractions of the heat inside the bearing
-    that go to the inner race and the balls (:mod:`.thermal`). The 2-D tables are flat, row-major (force row k, speed column i at
-    ``k * len(grid) + i``). Arrays when compiled, lists otherwise (:func:`jit.array`)."""
+    nu_row, heat_inner, heat_balls)``. ``grid`` is the map's speeds with a leading 0 and
+    ``nu``/``eta``/``sep``/``valid`` have a leading column (values held below the first grid speed); ``speeds`` and
+    ``nu_row`` are the map's own speeds and ``nu_filled`` (for :func:`predict_row`); ``heat_inner``/``heat_balls``
+    the fractions of the heat inside the bearing that go to the inner race and the balls (:mod:`.thermal`). The 2-D
+    tables are flat, row-major (force row k, speed column i at ``k * len(grid) + i``). Arrays when compiled, lists
+    otherwise (:func:`jit.array`)."""
     cached = getattr(accel_map, "transient_tables", None)
     if cached is None:
         def extend(table):
@@ -393,7 +394,8 @@ def heat_network_step(temps, tables, thermal, force_n, sync_rad_s, race_speed_ra
     """The thermal network ``temps`` (K, in place) over a race step of ``dt_s`` that made ``heat_j`` inside the
     bearing and ``contact_heat_j`` at the rotor-race contact (J): the heat split where it is made (the map's
     fractions at the step's end, the journal's share by :func:`.thermal.journal_heat_fraction`), held constant over
-    the step, stepped exactly. Returns (journal, inner race, balls, outer race heat inputs W, heat lost to ambient J)."""
+    the step, stepped exactly. Returns (journal, inner race, balls, outer race heat inputs W, heat lost to
+    ambient J)."""
     inner_fraction, balls_fraction = heat_split(tables, force_n, race_speed_rad_s)
     journal_fraction = journal_heat_fraction(thermal, race_speed_rad_s, sync_rad_s, force_n, 0.0)
     q_journal, q_inner, q_balls, q_outer = heat_inputs(heat_j / dt_s, contact_heat_j / dt_s, inner_fraction,
@@ -592,6 +594,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
             break
         t, omega = t + dt, target
     t_start = np.asarray(t_start)
+
     # --- evaluate at the output times and on a fine grid for the energy ------------------------------------------
     def state_at(times):
         seg = np.clip(np.searchsorted(t_start, times, side="right") - 1, 0, len(t_start) - 1)
@@ -704,8 +707,8 @@ class TransientResult:
     stall_speed_rad_s: float | None
 
 
-def simulate(accel_map: AccelerationMap, time_s, contact_force_n, rotor_speed_rad_s, rotor_radius_m: float | None = None,
-             initial_speed_rad_s: float = 0.0) -> TransientResult:
+def simulate(accel_map: AccelerationMap, time_s, contact_force_n, rotor_speed_rad_s,
+             rotor_radius_m: float | None = None, initial_speed_rad_s: float = 0.0) -> TransientResult:
     """Race response to sampled inputs W(t) (N) and rotor speed(t) (rad/s), each held until the next sample.
 
     Omega_sync(t) = rotor speed x rotor radius / (R - d) (default rotor radius R - d - c). Returns the state after

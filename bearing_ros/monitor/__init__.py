@@ -7,5 +7,5 @@ from .monitor import Events, Monitor, Replay
 from .settings import NODE_PARAMETERS, NodeSettings, bearing_overrides
 
 __all__ = ['DIAGNOSTICS', 'ERROR', 'FAULT_CODES', 'LEVEL_NAMES', 'NODE_PARAMETERS', 'OK', 'PUBLISH', 'WARN', 'Events',
-           'Monitor', 'NodeSettings', 'Replay', 'THERMAL', 'bearing_overrides', 'diagnostic_message', 'diagnostic_values',
-           'fault_codes', 'fault_text', 'finite', 'fmt', 'status_name']
+           'Monitor', 'NodeSettings', 'Replay', 'THERMAL', 'bearing_overrides', 'diagnostic_message',
+           'diagnostic_values', 'fault_codes', 'fault_text', 'finite', 'fmt', 'status_name']

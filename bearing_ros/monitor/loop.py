@@ -558,7 +558,7 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
     ``speed``; or a malformed one). Returns the actions (PUBLISH, DIAGNOSTICS); the row to publish is in ``out``.
     Without a running clock (sim time before the first /clock) the sample is only validated."""
     if clock_running:
-        advance_to(ms, m, tables, constants, thermal, cfg, t_ns, cfg.max_steps)   # the previous inputs up to this arrival
+        advance_to(ms, m, tables, constants, thermal, cfg, t_ns, cfg.max_steps)   # previous inputs up to this arrival
         now_s = t_ns * 1e-9
     else:
         now_s = m.clock_ns * 1e-9

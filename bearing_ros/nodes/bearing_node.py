@@ -62,8 +62,8 @@ from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, Monitor, NodeSettings, bearing_overrides,
-                                 fmt, status_name)
+from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, Monitor, NodeSettings,
+                                 bearing_overrides, fmt, status_name)
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
 from bearing_ros.recording import cdr
@@ -613,6 +613,7 @@ def parameter_table() -> str:
     a = preset('A')
     rows.append("| `bearing` | '' | | '', A, B, C, D | preset A-D; sets every bearing parameter (explicit ones win) |")
     rows.append('| `name` | A | | non-empty | bearing name, hardware_id of the diagnostics |')
+
     def allowed(spec):
         return 'true, false' if spec.unit == 'bool' else spec.allowed()
 
@@ -656,7 +657,7 @@ def make_executor(kind: str = 'events'):
 
 
 def spin(node: Node, executor) -> None:
-    """rclpy.spin(node, executor), with a bounded wait per spin_once: the EventsExecutor of rclpy 7.1 never runs
+    """Spin node on executor (rclpy.spin) with a bounded wait per spin_once: the EventsExecutor of rclpy 7.1 never runs
     timers from ``spin()`` or ``spin_once()`` without a timeout, but does with one."""
     executor.add_node(node)
     stopped = []

@@ -83,7 +83,7 @@ def wrench_stamped(stamp_ns: int, fx: float, fy: float, fz: float = 0.0, tx: flo
 
 
 def temperature(stamp_ns: int, celsius: float, variance: float = 0.0, frame_id: str = '') -> bytes:
-    """sensor_msgs/Temperature: header, temperature (degrees Celsius), variance (0: unknown)."""
+    """A sensor_msgs/Temperature: header, temperature in degrees Celsius, variance (0: unknown)."""
     o = _Out()
     o.stamp(*_split_ns(stamp_ns))
     o.string(frame_id)
@@ -158,7 +158,7 @@ def read_bool(data) -> bool:
 
 
 def read_header_stamp(data) -> int:
-    """ns of header.stamp of a message whose first field is std_msgs/Header."""
+    """The header.stamp, in ns, of a message whose first field is std_msgs/Header."""
     e = _endian(data)
     if len(data) < 12:
         raise CdrError('message too short for a std_msgs/Header')

@@ -273,7 +273,7 @@ def compare_point(params: BearingParameters, speed_rad_s: float, force_n: float,
     (:func:`direct_acceleration` over ``window_passes`` passes) and the quasi-static mean over the direct window.
     ``quasi_static`` / ``direct``: those results when already computed (the CLI times them)."""
     sol = quasi_static if quasi_static is not None else quasi_static_point(params, speed_rad_s, force_n,
-                                                                          solver_options)
+                                                                           solver_options)
     if direct is None:
         direct = direct_acceleration(params, speed_rad_s, force_n, window_passes=window_passes, options=options,
                                      solver_options=solver_options)
