@@ -63,7 +63,8 @@ from std_srvs.srv import Trigger
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
 from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, Monitor, NodeSettings,
-                                 bearing_overrides, fmt, status_name)
+                                 bearing_overrides,
+                                 fmt, status_name)
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
 from bearing_ros.recording import cdr
