@@ -6,6 +6,6 @@ from .loop import DIAGNOSTICS, ERROR, FAULT_CODES, OK, PUBLISH, THERMAL, TOUCHDO
 from .monitor import Events, Monitor, Replay
 from .settings import NODE_PARAMETERS, NodeSettings, bearing_overrides
 
-__all__ = ['DIAGNOSTICS', 'ERROR', 'FAULT_CODES', 'LEVEL_NAMES', 'NODE_PARAMETERS', 'OK', 'PUBLISH', 'WARN', 'Events',
-           'Monitor', 'NodeSettings', 'Replay', 'THERMAL', 'TOUCHDOWN', 'bearing_overrides', 'diagnostic_message', 'diagnostic_values',
-           'fault_codes', 'fault_text', 'finite', 'fmt', 'status_name']
+__all__ = ['DIAGNOSTICS', 'ERROR', 'FAULT_CODES', 'LEVEL_NAMES', 'NODE_PARAMETERS', 'OK', 'PUBLISH', 'THERMAL',
+           'TOUCHDOWN', 'WARN', 'Events', 'Monitor', 'NodeSettings', 'Replay', 'bearing_overrides',
+           'diagnostic_message', 'diagnostic_values', 'fault_codes', 'fault_text', 'finite', 'fmt', 'status_name']

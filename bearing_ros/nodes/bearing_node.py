@@ -733,6 +733,7 @@ def parameter_table() -> str:
     a = preset('A')
     rows.append("| `bearing` | '' | | '', A, B, C, D | preset A-D; sets every bearing parameter (explicit ones win) |")
     rows.append('| `name` | A | | non-empty | bearing name, hardware_id of the diagnostics |')
+
     def allowed(spec):
         return 'true, false' if spec.unit == 'bool' else spec.allowed()
 
@@ -779,7 +780,7 @@ def make_executor(kind: str = 'events'):
 
 
 def spin(node: Node, executor) -> None:
-    """rclpy.spin(node, executor), with a bounded wait per spin_once: the EventsExecutor of rclpy 7.1 never runs
+    """Spin node on executor (rclpy.spin) with a bounded wait per spin_once: the EventsExecutor of rclpy 7.1 never runs
     timers from ``spin()`` or ``spin_once()`` without a timeout, but does with one."""
     executor.add_node(node)
     stopped = []
