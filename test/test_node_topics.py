@@ -515,8 +515,8 @@ def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe,
     probe.wait(lambda: probe.diag_value('cumulative_drops') == '2', 5.0, 'the totals in the diagnostics')
     assert probe.diag_value('last_touchdown') == '2'
     with sqlite3.connect(db) as con:
-        rows = con.execute('SELECT event_id, bearing, life, peak_contact_force_n FROM events ORDER BY event_id').fetchall()
-    assert [(r[0], r[1], r[2]) for r in rows] == [(1, 'C', 1), (2, 'C', 1)]
+        rows = con.execute('SELECT event_id, bearing, life FROM events ORDER BY event_id').fetchall()
+    assert rows == [(1, 'C', 1), (2, 'C', 1)]
     client = probe.node.create_client(Trigger, '/bearing_node/bearing_replaced')
     probe.wait(lambda: client.service_is_ready(), 10.0, 'the ~/bearing_replaced service')
     future = client.call_async(Trigger.Request())

@@ -22,7 +22,6 @@ from typing import Any, Iterable, Mapping, NamedTuple
 from .damage import LifeSettings, event_damage, life_settings, pressure_limit_exceeded
 
 
-
 @dataclass(frozen=True)
 class TouchdownEvent:
     """One finished touchdown of one bearing, with the life totals after it (SI units, times in ns)."""
