@@ -462,8 +462,10 @@ def test_temperatures_of_a_one_second_touchdown(start_node, probe, bearing):
         assert 0.0 < rise < 15.0, at_lift
     hottest = max(THERMAL_BODIES, key=lambda body: at_lift[body] - start[body])
     probe.wait(lambda: len(probe.since(hottest, t_lift)) > 50, 10.0, 'temperatures after lift-off')
-    after = probe.since(hottest, t_lift)
-    assert after[-1] < at_lift[hottest] and probe.since('journal', t_lift)[-1] < at_lift['journal']
+    # the last samples of the contact arrive after t_lift: compare with the highest value since then
+    for body in (hottest, 'journal'):
+        after = probe.since(body, t_lift)
+        assert after[-1] < max(after), (body, after[:3], after[-3:])
     probe.assert_outputs_finite()
 
 
