@@ -16,7 +16,7 @@ EDITABLE := $(VENV)/.editable.stamp
 export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
 export BEARING_ROS_CACHE_DIR ?= $(CURDIR)/.cache/bearing_ros
 
-.PHONY: .venv venv test run bench clean distclean configs
+.PHONY: .venv venv test run bench soak clean distclean configs
 
 .venv venv: $(EDITABLE)
 
@@ -42,6 +42,12 @@ run: $(EDITABLE)
 
 bench: $(EDITABLE)
 	$(PY) bench/run_all.py
+
+# A soak of bearing_node (not part of `make test`): SOAK_DURATION s (default 600) of 1 kHz input with a touchdown
+# every 3 s, 1 % bad samples, a disk budget and one SIGKILL + restart; writes soak.* into bench/results.json.
+SOAK_DURATION ?= 600
+soak: $(EDITABLE)
+	$(PY) bench/soak.py --duration $(SOAK_DURATION) --json bench/results.json
 
 # Build/test leftovers. Keeps .venv, the model cache (.cache/) and runs/; `distclean` also removes
 # .venv and .cache (never runs/).

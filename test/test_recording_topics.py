@@ -305,3 +305,33 @@ def test_record_can_be_switched_at_run_time(ros_context, recorded_node, tmp_path
     change = second.metadata['bearing_ros_parameters']                  # run-time changes are noted
     assert json.loads(change['changes']) == {'publish_rate': 200.0}
     assert json.loads(change['settings'])['publish_rate'] == 200.0
+
+
+def test_offline_replay_gives_the_live_nodes_touchdown_events(ros_context, recorded_node, tmp_path):
+    """The touchdown of a recorded run, re-simulated offline from the recording: the same event (start and end
+    in the recorded time, peak force, impulse, energies) as the live node committed to its life log."""
+    from bearing_ros.events import LifeLog
+    from bearing_ros.recording.offline import replay_offline
+
+    log_dir = tmp_path / 'runs'
+    node = recorded_node('A', log_dir=str(log_dir), input_timeout=5.0)
+    driver = Driver(ros_context)
+    try:
+        wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
+        driver.run()
+        wait_for(lambda: node.monitor.get('touchdowns') >= 1, 10.0, executor=driver.executor,
+                 what='the touchdown to end at the node')
+    finally:
+        recorded_node.stop(node)
+        driver.close()
+    with LifeLog(log_dir / 'bearing_events.sqlite', readonly=True) as log:
+        live = log.events('A')
+    result = replay_offline(node._recorder.path.parent, tmp_path / 'offline', plot_png=False)
+    offline = result['events']
+    assert len(live) == len(offline) == 1
+    a, b = live[0], offline[0]
+    assert (a.start_time_ns, a.end_time_ns) == (b['start_time_ns'], b['end_time_ns'])
+    for key in ('peak_contact_force_n', 'impulse_n_s', 'heat_energy_j', 'contact_heat_energy_j', 'damage',
+                'max_race_speed_rad_s', 'peak_temperature_inner_race_k'):
+        assert getattr(a, key) == pytest.approx(b[key], rel=1e-9), key
+    assert a.recording == str(node._recorder.path.parent)

@@ -599,11 +599,14 @@ class BearingNode(Node):
         state = MONITOR_STATE.as_dict(self._monitor.state)
         recorder = self._recorder
         bag = str(recorder.path.parent) if recorder.path is not None and recorder.recording else ''
+        # the event's times on the recordings' clock (system time, or ROS time under use_sim_time)
         offset = self._steady_to_system_ns if self._time_source == 'steady' else 0
+        state['touchdown_start_ns'] += offset
+        state['touchdown_end_ns'] += offset
         try:
             partial = touchdown_fields(state, self._map_params, bag,
-                                       int(state['touchdown_start_ns']) + offset if bag else None,
-                                       int(state['touchdown_end_ns']) + offset if bag else None)
+                                       int(state['touchdown_start_ns']) if bag else None,
+                                       int(state['touchdown_end_ns']) if bag else None)
             event = finish_event(partial, self._totals, self._life)
             if self._life_log is not None:
                 self._life_log.record(event)
