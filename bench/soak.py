@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import signal
 import sqlite3
 import subprocess
@@ -173,7 +172,8 @@ def run(duration_s: float, period_s: float, max_log_bytes: int) -> dict:
         'duration_s': duration_s, 'touchdown_period_s': period_s, 'samples_sent': driver.sent,
         'samples_bad_sent': driver.bad, 'inputs_rejected_last_run': rejected,
         # every touchdown that ended (0.3 s of contact + 0.1 s to clear) before the end
-        'touchdowns_sent': int((duration_s - 0.5) // period_s) + 1, 'events_recorded': events, 'nonfinite_outputs': nonfinite,
+        'touchdowns_sent': int((duration_s - 0.5) // period_s) + 1, 'events_recorded': events,
+        'nonfinite_outputs': nonfinite,
         'rss_start_mb': rss_start, 'rss_end_mb': rss_end, 'cpu_fraction': cpu / wall,
         'disk_used_bytes': disk, 'max_log_bytes': max_log_bytes, 'log_dir': str(log_dir)}}
 
@@ -182,7 +182,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration', type=float, default=600.0, help='s of input (default 600)')
     parser.add_argument('--period', type=float, default=3.0, help='s between touchdowns (default 3)')
-    parser.add_argument('--max-log-bytes', type=int, default=20_000_000, help='the disk budget (default 20 MB)')
+    parser.add_argument('--max-log-bytes', type=int, default=20_000_000,
+                        help='the disk budget (default 20 MB)')
     parser.add_argument('--json', help='merge soak.* into this results file')
     args = parser.parse_args(argv)
     result = run(args.duration, args.period, args.max_log_bytes)

@@ -10,6 +10,13 @@ import pytest
 from ros_helpers import UNSET_VARS, allocate_domain_id, ros_env_overrides
 
 
+@pytest.fixture(autouse=True)
+def own_log_dir(tmp_path, monkeypatch):
+    """Every test's nodes record (and keep their life log) in a directory of the test's own: a bearing's life,
+    counts and flags never leak from one test into another, or into the checkout's runs/."""
+    monkeypatch.setenv('BEARING_ROS_LOG_DIR', str(tmp_path / 'runs'))
+
+
 @pytest.fixture
 def ros_domain(monkeypatch) -> int:
     """Give this test its own ROS_DOMAIN_ID (1..101) with localhost-only discovery, in os.environ.

@@ -109,7 +109,8 @@ def test_mcap_reader_sees_the_rosbag2_layout(sample):
         summary = reader.get_summary()
         assert header.profile == 'ros2'
         stats = summary.statistics
-        assert stats.message_count == 300 * 12 + 3 and stats.channel_count == len(TYPES) == 13 and stats.chunk_count >= 1
+        assert stats.message_count == 300 * 12 + 3 and stats.channel_count == len(TYPES) == 13
+        assert stats.chunk_count >= 1
         assert {s.name for s in summary.schemas.values()} == set(TYPES.values())
         for s in summary.schemas.values():
             assert s.encoding == 'ros2msg'

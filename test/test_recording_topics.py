@@ -255,7 +255,8 @@ def test_record_false_and_an_unusable_log_dir(ros_context, recorded_node, tmp_pa
     """record:=false writes nothing; a log_dir that cannot be made is reported and the node keeps monitoring."""
     from bearing_ros.nodes.recorder import NodeRecorder
     off = recorded_node('A', record=False, log_dir=str(tmp_path / 'off'))
-    assert off._recorder.path is None and not (tmp_path / 'off').exists()
+    # no recording: no bag in log_dir (the bearing's life log is kept there all the same)
+    assert off._recorder.path is None and not list((tmp_path / 'off').glob('bearing_*/'))
     assert off._recorder.diagnostic_values()['recording'] == 'off' and off._recorder.problems() == []
     recorded_node.stop(off)
 
