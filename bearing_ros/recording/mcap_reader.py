@@ -473,6 +473,13 @@ class _FileReader:
             pos = body + n
 
 
+def _part_key(path: Path) -> tuple:
+    """Sort key of a bag's files: by the part number after the last '_' (``_10`` after ``_9``), then by name."""
+    stem = path.stem
+    head, _, tail = stem.rpartition('_')
+    return (head, int(tail), stem) if head and tail.isdigit() else (stem, -1, stem)
+
+
 def _bag_files(path: Path) -> list[Path]:
     meta = path / 'metadata.yaml'
     if meta.is_file():
@@ -491,7 +498,7 @@ def _bag_files(path: Path) -> list[Path]:
             raise RecordingError(f'{path}: bag file {missing[0].name} listed in metadata.yaml is missing')
         if files:
             return files
-    files = sorted(path.glob('*.mcap'))
+    files = sorted(path.glob('*.mcap'), key=_part_key)
     if not files:
         raise RecordingError(f'{path} is a directory without metadata.yaml or .mcap files (not a rosbag2 bag)')
     return files

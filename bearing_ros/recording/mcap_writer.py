@@ -477,11 +477,33 @@ class McapWriter:
             ros_distro=self.ros_distro)
         return {'serialized_metadata': text, 'ROS_DISTRO': self.ros_distro}
 
-    def bag_metadata_file_text(self) -> str:
-        """The ``metadata.yaml`` of a rosbag2 bag directory holding this one file (``rosbag2_bagfile_information``:
-        the same BagMetadata as the 'rosbag2' record)."""
-        text = self.rosbag2_metadata()['serialized_metadata']
-        return 'rosbag2_bagfile_information:\n' + ''.join(f'  {line}\n' for line in text.splitlines())
+    def bag_metadata_file_text(self, parts: list[dict] | None = None,
+                               custom_data: Mapping[str, str] | None = None) -> str:
+        """The ``metadata.yaml`` of a rosbag2 bag directory (``rosbag2_bagfile_information``): of this one file
+        (the same BagMetadata as the 'rosbag2' record), or of the bag split into ``parts`` (each the
+        :meth:`part_stats` of a closed part, in order), see :func:`bag_metadata_file_text`."""
+        if parts is None and custom_data is None:
+            text = self.rosbag2_metadata()['serialized_metadata']
+            return 'rosbag2_bagfile_information:\n' + ''.join(f'  {line}\n' for line in text.splitlines())
+        return bag_metadata_file_text([self.part_stats()] if parts is None else parts, self.ros_distro, custom_data)
+
+    @property
+    def file_size(self) -> int:
+        """Bytes in the file so far (what the flusher has written; the chunk in memory is not counted, as rosbag2's
+        MCAP storage counts the file it has written when it checks ``max_bagfile_size``)."""
+        return self._pos
+
+    def part_stats(self) -> dict:
+        """What the bag's metadata.yaml says about this file (call after close): path (file name), starting_time_ns,
+        duration_ns, message_count, size (bytes) and topics (name, type, offered_qos_profiles,
+        type_description_hash, message_count)."""
+        start = self._start_time or 0
+        end = self._end_time or start
+        topics = [{'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
+                   'offered_qos_profiles': list(t.offered_qos_profiles), 'type_description_hash': t.type_hash,
+                   'message_count': self._channel_counts.get(t.channel_id, 0)} for t in self._topics.values()]
+        return {'path': self.path.name, 'starting_time_ns': start, 'duration_ns': end - start,
+                'message_count': sum(self._channel_counts.values()), 'size': self._pos, 'topics': topics}
 
     def close(self) -> str | None:
         """Finish the last chunk, write the rosbag2 metadata, the summary and the footer. Returns ``error``."""
@@ -562,3 +584,36 @@ class McapWriter:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def bag_metadata_text(parts: list[dict], ros_distro: str = ROS_DISTRO,
+                      custom_data: Mapping[str, str] | None = None) -> str:
+    """The BagMetadata YAML (version 9) of a bag split into ``parts`` (dicts as :meth:`McapWriter.part_stats`
+    returns, in part order): ``relative_file_paths`` and ``files`` list every part, the topics' message counts and
+    the bag's start and duration are over all of them."""
+    topics: dict[str, dict] = {}
+    for part in parts:
+        for t in part.get('topics', ()):
+            known = topics.get(t['name'])
+            if known is None:
+                topics[t['name']] = dict(t)
+            else:
+                known['message_count'] += t['message_count']
+                if not known.get('offered_qos_profiles') and t.get('offered_qos_profiles'):
+                    known['offered_qos_profiles'] = t['offered_qos_profiles']
+    timed = [p for p in parts if p['message_count']]
+    start = min((p['starting_time_ns'] for p in timed), default=0)
+    end = max((p['starting_time_ns'] + p['duration_ns'] for p in timed), default=start)
+    return qos_mod.bag_metadata_yaml(
+        storage_identifier='mcap', duration_ns=end - start, starting_time_ns=start,
+        message_count=sum(p['message_count'] for p in parts), topics=list(topics.values()),
+        relative_file_paths=[p['path'] for p in parts],
+        files=[{k: p[k] for k in ('path', 'starting_time_ns', 'duration_ns', 'message_count')} for p in parts],
+        custom_data=custom_data, ros_distro=ros_distro)
+
+
+def bag_metadata_file_text(parts: list[dict], ros_distro: str = ROS_DISTRO,
+                           custom_data: Mapping[str, str] | None = None) -> str:
+    """The ``metadata.yaml`` of a bag directory whose files are ``parts`` (see :func:`bag_metadata_text`)."""
+    text = bag_metadata_text(parts, ros_distro, custom_data)
+    return 'rosbag2_bagfile_information:\n' + ''.join(f'  {line}\n' for line in text.splitlines())
