@@ -34,7 +34,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
+import threading
+from collections import deque
 import socket
 import sys
 import time
@@ -42,18 +45,108 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from bearing_ros.recording import qos as qos_mod
-from bearing_ros.recording.mcap_writer import McapWriter
+from bearing_ros.recording.mcap_writer import McapWriter, bag_metadata_file_text
 
 PARAMETERS = {
     'record': (True, 'bool', 'record every input and output topic and /diagnostics to an MCAP file per run'),
-    'log_dir': ('runs/', '', "directory of the recordings (relative to the working directory), one file per run "
-                "named bearing_<YYYYmmdd-HHMMSS>.mcap; the environment variable BEARING_ROS_LOG_DIR, when set, "
-                "replaces the default"),
+    'log_dir': ('runs/', '', "directory of the recordings (relative to the working directory), one rosbag2 bag "
+                "directory per run named bearing_<YYYYmmdd-HHMMSS>/; the environment variable BEARING_ROS_LOG_DIR, "
+                "when set, replaces the default"),
+    'max_file_duration': (0.0, 's', 'split the run into parts bearing_<stamp>_0.mcap, _1, ... of at most this '
+                          'recorded duration, as rosbag2 does (0: no split); allowed 0 or [1, 604800]'),
+    'max_file_size': (0, 'bytes', 'split the run into a new part once the file has this many bytes (0: no '
+                      'split); allowed 0 or [65536, 2^62]'),
+    'max_log_bytes': (0, 'bytes', 'budget of the recordings in log_dir: over it, the oldest closed parts that hold '
+                      'no touchdown are deleted (never a part with a touchdown, never the part being written); '
+                      '0: unlimited; allowed [0, 2^62]'),
+    'record_idle': ('full', '', "what is recorded while no touchdown is open: 'full' (everything), 'decimated' "
+                    "(every idle_decimation-th message of each topic) or 'none'; /diagnostics always, and "
+                    'pre_trigger_time before each touchdown at full rate'),
+    'idle_decimation': (50, 'count', "record_idle 'decimated': one message of each topic in this many while "
+                        'idle; allowed [1, 1000000]'),
+    'pre_trigger_time': (2.0, 's', "record_idle 'decimated' or 'none': the seconds before each touchdown kept "
+                         'at full rate (a ring buffer written when the contact starts); allowed [0, 60]'),
 }
+IDLE_MODES = ('full', 'decimated', 'none')
+MAX_BYTES = 2 ** 62
+#: how often (recorded time) the budget of log_dir is checked while recording, besides each closed part, ns
+BUDGET_PERIOD_NS = 10_000_000_000
+
+
+class RecorderParameterError(ValueError):
+    """A recorder parameter out of range: one line naming the parameter, the value and what is allowed."""
+
+
+def _startup_error(message: str) -> Exception:
+    """The node's StartupError (bearing_node exits 2 with the line) when it is loaded, else a ValueError."""
+    cls = getattr(sys.modules.get('bearing_ros.nodes.bearing_node'), 'StartupError', None)
+    return cls(message) if isinstance(cls, type) and issubclass(cls, Exception) else RecorderParameterError(message)
+
+
+def check_parameter(name: str, value: Any) -> Any:
+    """The value of recorder parameter ``name`` as the recorder uses it; RecorderParameterError if out of range."""
+    def bad(allowed: str):
+        return RecorderParameterError(f"parameter '{name}' = {value!r} is invalid: allowed {allowed}")
+    unit = PARAMETERS[name][1]
+    if unit == 'bool':
+        if not isinstance(value, bool):
+            raise bad('true or false')
+        return value
+    if name == 'log_dir':
+        if not isinstance(value, str):
+            raise bad('a directory path')
+        return value
+    if name == 'record_idle':
+        if value not in IDLE_MODES:
+            raise bad("one of 'full', 'decimated', 'none'")
+        return value
+    if unit == 's':
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise bad({'max_file_duration': '0 or [1, 604800] s', 'pre_trigger_time': '[0, 60] s'}[name])
+        value = float(value)
+        if name == 'max_file_duration' and not (value == 0 or 1 <= value <= 604800):
+            raise bad('0 (no split) or [1, 604800] s')
+        if name == 'pre_trigger_time' and not 0 <= value <= 60:
+            raise bad('[0, 60] s')
+        return value
+    # integers: bytes, counts
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+            isinstance(value, float) and not value.is_integer()):
+        raise bad({'max_file_size': '0 or [65536, 2^62] bytes', 'max_log_bytes': '[0, 2^62] bytes (0: unlimited)',
+                   'idle_decimation': 'an integer in [1, 1000000]'}[name])
+    value = int(value)
+    if name == 'max_file_size' and not (value == 0 or 65536 <= value <= MAX_BYTES):
+        raise bad('0 (no split) or [65536, 2^62] bytes')
+    if name == 'max_log_bytes' and not 0 <= value <= MAX_BYTES:
+        raise bad('[0, 2^62] bytes (0: unlimited)')
+    if name == 'idle_decimation' and not 1 <= value <= 1_000_000:
+        raise bad('an integer in [1, 1000000]')
+    return value
+
+
+def _parameter_type(unit: str) -> int:
+    return {'bool': ParameterType.PARAMETER_BOOL, 's': ParameterType.PARAMETER_DOUBLE,
+            'bytes': ParameterType.PARAMETER_INTEGER, 'count': ParameterType.PARAMETER_INTEGER}.get(
+        unit, ParameterType.PARAMETER_STRING)
+
+
+def coerce_parameter(name: str, value: Any) -> Any:
+    """``max_file_duration:=10`` (an integer) for a double parameter, 1e6 for an integer one: the value of the
+    declared type (the recorder applies it to the node's start-up overrides; a node's pre-set callback may apply it
+    to run-time sets: rclpy concatenates what several pre-set callbacks return, so the recorder adds none)."""
+    unit = PARAMETERS[name][1]
+    if unit == 's' and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if unit in ('bytes', 'count') and isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
+
+
 LOG_DIR_ENV = 'BEARING_ROS_LOG_DIR'
 FILE_PREFIX = 'bearing_'
 
@@ -105,6 +198,8 @@ class _Entry:
     has_header: bool
     qos: Any                  # the node's own QoS profile of the endpoint (fallback for the channel metadata)
     handle: Any = None        # the writer's Topic of the current file
+    always: bool = False      # recorded whatever record_idle says (/diagnostics)
+    idle_count: int = 0       # messages of this topic since the last one kept while idle (decimated)
 
 
 class RecordingPublisher:
@@ -131,7 +226,8 @@ class RecordingPublisher:
 
 class NodeRecorder:
     """Records a node's inputs and outputs (module docstring). Create it after the node's own state, before its
-    publishers and subscriptions; it declares the parameters ``record`` and ``log_dir``."""
+    publishers and subscriptions; it declares the parameters of :data:`PARAMETERS` (``record``, ``log_dir``, the
+    split, budget and idle settings) and raises the node's StartupError (one line) for a value out of range."""
 
     def __init__(self, node, info: Callable[[], dict] | None = None, flush_period_s: float = 0.5,
                  clock_ns: Callable[[], int] | None = None):
@@ -144,29 +240,78 @@ class NodeRecorder:
         self._entries: list[_Entry] = []
         self._writer: McapWriter | None = None
         self._error: str | None = None
-        self.path: Path | None = None
-        self.files: list[Path] = []
+        self.path: Path | None = None          # the part being written (the last one once closed)
+        self.files: list[Path] = []            # every part written, in order
+        self.deleted: list[Path] = []          # parts the max_log_bytes budget deleted
         self._clock = node.get_clock()
         self._pending_change = None
         self._sim_time = False
         self._contact = False
+        # parts of the current bag
+        self._lock = threading.Lock()          # _parts, _closers
+        self._parts: list[dict] = []           # closed parts: McapWriter.part_stats() + index, contact, touchdowns
+        self._closers: list[threading.Thread] = []
+        self._bag: Path | None = None
+        self._part = 0
+        self._part_t0: int | None = None
+        self._part_contact = False
+        self._part_touchdowns = 0
+        # idle recording
+        self._ring: deque = deque()            # (log ns, entry, data, publish ns) of the last pre_trigger_time
+        self.idle_skipped = 0                  # idle messages not recorded (decimated away, or out of the ring)
+        # budget
+        self._budget_lock = threading.Lock()
+        self._budget_problem: str | None = None
+        self._budget_next_ns = 0
+        self._cfg: dict[str, Any] = {}
+        overrides = getattr(node, '_parameter_overrides', None)
+        overrides = overrides if isinstance(overrides, dict) else {}
         for name, (default, unit, description) in PARAMETERS.items():
             if name == 'log_dir':
                 default = os.environ.get(LOG_DIR_ENV) or default
+            if name in overrides:
+                given = overrides[name].value
+                value = coerce_parameter(name, given)
+                try:
+                    check_parameter(name, value)
+                except RecorderParameterError as exc:
+                    raise _startup_error(str(exc)) from None
+                if value is not given:
+                    overrides[name] = Parameter(name, value=value)
             if not node.has_parameter(name):
-                node.declare_parameter(name, default, ParameterDescriptor(
-                    name=name, description=description,
-                    type=ParameterType.PARAMETER_BOOL if unit == 'bool' else ParameterType.PARAMETER_STRING))
-        self._record_on = bool(node.get_parameter('record').value)
-        self._log_dir = str(node.get_parameter('log_dir').value)
+                try:
+                    node.declare_parameter(name, default, ParameterDescriptor(
+                        name=name, description=description, type=_parameter_type(unit)))
+                except Exception as exc:  # noqa: BLE001 - rclpy's InvalidParameter*Exception: one line
+                    reason = getattr(exc, 'reason', None) or str(exc).replace('\n', ' ')
+                    raise _startup_error(f"parameter '{name}' is invalid: {reason}") from None
+            try:
+                self._cfg[name] = check_parameter(name, coerce_parameter(name, node.get_parameter(name).value))
+            except RecorderParameterError as exc:
+                raise _startup_error(str(exc)) from None
+        self._record_on = bool(self._cfg['record'])
+        self._log_dir = str(self._cfg['log_dir'])
+        self._apply_cfg()
         self._update_sim_time()
+        node.add_on_set_parameters_callback(self._validate_parameters)
         node.add_post_set_parameters_callback(self._on_parameters)
         if self._record_on:
             self.start()
 
+    def _apply_cfg(self) -> None:
+        """The settings as the hot path reads them."""
+        cfg = self._cfg
+        self._idle_mode = None if cfg['record_idle'] == 'full' else cfg['record_idle']
+        self._decimation = int(cfg['idle_decimation'])
+        self._pre_ns = int(round(cfg['pre_trigger_time'] * 1e9))
+        self._split_ns = int(round(cfg['max_file_duration'] * 1e9))
+        self._split_bytes = int(cfg['max_file_size'])
+        self._budget_bytes = int(cfg['max_log_bytes'])
+
     # --- wiring ------------------------------------------------------------------------------------------------
     def _add_entry(self, name: str, msg_type, qos) -> _Entry:
         entry = _Entry(name, msg_type, type_name_of(msg_type), _has_header(msg_type), qos)
+        entry.always = entry.type_name == 'diagnostic_msgs/msg/DiagnosticArray'
         self._entries.append(entry)
         if self._writer is not None:
             self._register(self._writer, entry)
@@ -203,33 +348,127 @@ class NodeRecorder:
             meta['settings'] = json.dumps(dataclasses.asdict(settings), sort_keys=True)
         if self._info is not None:
             meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in self._info().items()})
+        meta['part'] = str(self._part)
+        meta['record_idle'] = self._cfg['record_idle']
         return meta
 
     def _register(self, writer: McapWriter, entry: _Entry) -> None:
-        entry.handle = writer.add_topic(entry.name, entry.type_name)
+        previous = entry.handle
+        entry.handle = writer.add_topic(entry.name, entry.type_name,
+                                        previous.offered_qos_profiles if previous is not None else None)
 
-    def start(self) -> Path | None:
-        """Open a new file in log_dir (closing the current one). None (and ``problems()``) if it cannot."""
-        self.stop()
-        self._error = None
+    def _open(self, path: Path) -> McapWriter | None:
+        """A new part's writer (None, with the error set, if it cannot be opened)."""
         try:
-            path = run_path(self._log_dir)
             writer = McapWriter(path, flush_period_s=self._flush_period_s, metadata={'bearing_ros': self._metadata()},
                                 on_error=self._writer_failed)
         except Exception as exc:  # noqa: BLE001 - the recorder must never stop the node
-            self._set_error(f'cannot record to {self._log_dir}: {exc}')
+            self._set_error(f'cannot record to {path.parent}: {exc}')
             return None
         if writer.error is not None:
             self._set_error(writer.error)
             writer.close()
             return None
+        return writer
+
+    def start(self) -> Path | None:
+        """Open a new bag in log_dir (closing the current one). None (and ``problems()``) if it cannot."""
+        self.stop()
+        self._error = None
+        self._budget_problem = None
+        self._part = 0
+        try:
+            path = run_path(self._log_dir)
+        except Exception as exc:  # noqa: BLE001
+            self._set_error(f'cannot record to {self._log_dir}: {exc}')
+            return None
+        writer = self._open(path)
+        if writer is None:
+            return None
+        for entry in self._entries:
+            entry.handle = None
+            self._register(writer, entry)
+            entry.idle_count = 0
+        with self._lock:
+            self._parts = []
+        self._bag = path.parent
+        self._part_t0 = None
+        self._part_contact = self._contact
+        self._part_touchdowns = 0
+        self._ring.clear()
+        self._writer = writer
+        self.path = path
+        self.files.append(path)
+        self._log(f'recording to {path}')
+        self._budget_next_ns = 0
+        if self._budget_bytes:
+            self._budget_async()
+        return path
+
+    def _part_info(self) -> dict:
+        return {'index': self._part, 'contact': bool(self._part_contact), 'touchdowns': self._part_touchdowns}
+
+    @staticmethod
+    def _part_custom_data(info: dict) -> dict[str, str]:
+        return {'bearing_ros.contact': 'true' if info['contact'] else 'false',
+                'bearing_ros.touchdowns': str(info['touchdowns'])}
+
+    def _finish_part(self, writer: McapWriter, info: dict) -> tuple[dict, str | None]:
+        """Close a part: its ``bearing_ros_part`` record and rosbag2 custom data say whether it holds a touchdown."""
+        writer.custom_data = self._part_custom_data(info)
+        writer.queue_metadata('bearing_ros_part', {'part': str(info['index']), **{
+            k.split('.', 1)[1]: v for k, v in writer.custom_data.items()}, 'record_idle': self._cfg['record_idle']})
+        error = writer.close()
+        stats = writer.part_stats()
+        stats.update(info)
+        return stats, error
+
+    def _split(self) -> bool:
+        """Close the part being written (in a thread: the node's callback only opens the next one) and go on in
+        ``<bag>_<k+1>.mcap``."""
+        old = self._writer
+        info = self._part_info()
+        self._part += 1
+        path = self._bag / f'{self._bag.name}_{self._part}.mcap'
+        writer = self._open(path)
+        if writer is None:
+            self._part -= 1
+            self.stop()
+            return False
         for entry in self._entries:
             self._register(writer, entry)
         self._writer = writer
         self.path = path
         self.files.append(path)
-        self._log(f'recording to {path}')
-        return path
+        self._part_t0 = None
+        self._part_contact = self._contact
+        self._part_touchdowns = 0
+        thread = threading.Thread(target=self._close_part, args=(old, info), name=f'close:{old.path.name}',
+                                  daemon=True)
+        with self._lock:
+            self._closers = [t for t in self._closers if t.is_alive()] + [thread]
+        thread.start()
+        return True
+
+    def _close_part(self, writer: McapWriter, info: dict) -> None:
+        try:
+            stats, error = self._finish_part(writer, info)
+            with self._lock:
+                self._parts.append(stats)
+                self._parts.sort(key=lambda p: p['index'])
+            if error:
+                self._set_error(error)
+            if self._budget_bytes:
+                self.enforce_budget()
+        except Exception as exc:  # noqa: BLE001 - a closing thread must not die silently
+            self._set_error(f'closing {writer.path} failed: {exc}')
+
+    def _join_closers(self) -> None:
+        with self._lock:
+            closers, self._closers = self._closers, []
+        for t in closers:
+            if t is not threading.current_thread():
+                t.join(timeout=30.0)
 
     def stop(self) -> None:
         if self._pending_change is not None and self._writer is not None:
@@ -237,21 +476,69 @@ class NodeRecorder:
         writer, self._writer = self._writer, None
         for entry in self._entries:
             entry.handle = None
-        if writer is not None:
-            error = writer.close()
-            if error is None:
-                try:
-                    (writer.path.parent / 'metadata.yaml').write_text(writer.bag_metadata_file_text())
-                except OSError as exc:
-                    error = f'cannot write {writer.path.parent / "metadata.yaml"}: {exc.strerror or exc}'
-            if error:
-                self._set_error(error)
-            else:
-                self._log(f'recorded {writer.message_count} messages to {writer.path.parent}')
+        self._ring.clear()
+        if writer is None:
+            self._join_closers()
+            return
+        stats, error = self._finish_part(writer, self._part_info())
+        self._join_closers()
+        with self._lock:
+            parts = sorted(self._parts + [stats], key=lambda p: p['index'])
+            self._parts = []
+        bag = writer.path.parent
+        if error is None:
+            try:
+                (bag / 'metadata.yaml').write_text(bag_metadata_file_text(
+                    [_public(p) for p in parts], writer.ros_distro, _bag_custom_data(parts)))
+            except OSError as exc:
+                error = f'cannot write {bag / "metadata.yaml"}: {exc.strerror or exc}'
+        if error:
+            self._set_error(error)
+        else:
+            count = sum(p['message_count'] for p in parts)
+            self._log(f'recorded {count} messages to {bag}' + (f' in {len(parts)} parts' if len(parts) > 1 else ''))
+        if self._budget_bytes:
+            self.enforce_budget()
 
     def close(self) -> None:
         """Finalise the file (node shutdown: destroy_node, Ctrl-C, SIGTERM)."""
         self.stop()
+
+    @property
+    def bag_dir(self) -> Path | None:
+        """The bag directory of the run (being) recorded."""
+        return self._bag
+
+    # --- budget ------------------------------------------------------------------------------------------------
+    def _budget_async(self) -> None:
+        threading.Thread(target=self.enforce_budget, name='recording-budget', daemon=True).start()
+
+    def enforce_budget(self) -> list[Path]:
+        """Apply ``max_log_bytes`` to log_dir now (see :func:`enforce_log_budget`); the parts deleted."""
+        limit = self._budget_bytes
+        if not limit:
+            self._budget_problem = None
+            return []
+        with self._budget_lock:
+            writer = self._writer
+            with self._lock:
+                live = [(self._bag / p['path'], p['size'], p['starting_time_ns'], p['contact'])
+                        for p in self._parts] if self._bag is not None else []
+            open_bytes = writer.file_size if writer is not None else 0
+            try:
+                deleted, over = enforce_log_budget(self._log_dir, limit, current_bag=self._bag, current_parts=live,
+                                                   open_bytes=open_bytes, log=self._log)
+            except Exception as exc:  # noqa: BLE001 - never into the node
+                self._budget_problem = f'recording budget: {exc}'
+                return []
+            if deleted:
+                gone = {p.name for p in deleted if p.parent == self._bag}
+                with self._lock:
+                    self._parts = [p for p in self._parts if p['path'] not in gone]
+                self.deleted.extend(deleted)
+            self._budget_problem = (f'recording budget: log_dir is {over} bytes over max_log_bytes {limit} in '
+                                    f'parts that hold touchdowns (kept) or the part being written') if over else None
+            return deleted
 
     # --- recording ---------------------------------------------------------------------------------------------
     def _now(self) -> int:
@@ -277,15 +564,15 @@ class NodeRecorder:
         """Record ``msg`` (a message, or its CDR bytes; ``original`` = the message the bytes came from, if any).
 
         The publish time: for an input its log time; for the node's own outputs their header stamp (the node's
-        clock) or the log time. Never an input's header stamp, which the sender may leave at zero."""
-        topic = entry.handle
-        if topic is None:
+        clock) or the log time. Never an input's header stamp, which the sender may leave at zero.
+
+        While no touchdown is open and record_idle is not 'full': the idle_decimation-th message of each topic is
+        written ('decimated'), the others go to the pre-trigger ring buffer (written when a contact starts)."""
+        if entry.handle is None:
             return
         try:
             if t_ns is None:
                 t_ns = self._now()
-            if not topic.emitted and not topic.offered_qos_profiles:
-                topic.offered_qos_profiles = self._offered_qos(entry)
             if isinstance(msg, bytes):
                 data, typed = msg, original
             else:
@@ -294,17 +581,84 @@ class NodeRecorder:
             if entry.has_header and typed is not None and not as_input:
                 s = typed.header.stamp
                 stamp = s.sec * 1_000_000_000 + s.nanosec or None
-            self._writer.write(topic, data, t_ns, stamp)
-            if self._pending_change is not None:
-                self._note_change()
+            if self._idle_mode is not None and not self._contact and not entry.always:
+                if self._idle_mode == 'decimated':
+                    entry.idle_count += 1
+                    if entry.idle_count >= self._decimation:
+                        entry.idle_count = 0
+                        self._write(entry, data, t_ns, stamp)
+                        return
+                if self._pre_ns:
+                    ring = self._ring
+                    ring.append((t_ns, entry, data, stamp))
+                    cutoff = t_ns - self._pre_ns
+                    while ring[0][0] < cutoff:
+                        ring.popleft()
+                        self.idle_skipped += 1
+                else:
+                    self.idle_skipped += 1
+                return
+            self._write(entry, data, t_ns, stamp)
         except Exception as exc:  # noqa: BLE001 - never into the node's callback
             self._set_error(f'recording {entry.name} failed: {exc}')
             self.stop()
 
+    def _write(self, entry: _Entry, data: bytes, t_ns: int, stamp: int | None) -> None:
+        writer = self._writer
+        if self._part_t0 is None:
+            self._part_t0 = t_ns
+        elif ((self._split_ns and t_ns - self._part_t0 >= self._split_ns)
+              or (self._split_bytes and writer.file_size >= self._split_bytes)):
+            if not self._split():
+                return
+            writer = self._writer
+            self._part_t0 = t_ns
+        topic = entry.handle
+        if not topic.emitted and not topic.offered_qos_profiles:
+            topic.offered_qos_profiles = self._offered_qos(entry)
+        writer.write(topic, data, t_ns, stamp)
+        if self._pending_change is not None:
+            self._note_change()
+        if self._budget_bytes and t_ns >= self._budget_next_ns:
+            if self._budget_next_ns:
+                self._budget_async()
+            self._budget_next_ns = t_ns + BUDGET_PERIOD_NS
+
+    def _flush_ring(self) -> None:
+        """The pre-trigger messages, in log-time order, into the part being written."""
+        ring = sorted(self._ring, key=lambda e: e[0])
+        self._ring.clear()
+        writer = self._writer
+        if writer is None:
+            return
+        try:
+            for t_ns, entry, data, stamp in ring:
+                topic = entry.handle
+                if topic is None:
+                    continue
+                if not topic.emitted and not topic.offered_qos_profiles:
+                    topic.offered_qos_profiles = self._offered_qos(entry)
+                writer.write(topic, data, t_ns, stamp)
+            if self._part_t0 is None and ring:
+                self._part_t0 = ring[0][0]
+        except Exception as exc:  # noqa: BLE001
+            self._set_error(f'recording the pre-trigger buffer failed: {exc}')
+            self.stop()
+
     def note_contact(self, active: bool) -> None:
         """The node's touchdown state (a contact session open, the monitor's touchdown rule), told after every
-        input and tick: what the recording keeps at full rate and which parts hold a touchdown."""
-        self._contact = bool(active)
+        input and tick: what the recording keeps at full rate and which parts hold a touchdown. A contact that
+        starts writes the pre-trigger ring buffer first."""
+        if active:
+            if not self._contact:
+                self._contact = True
+                if self._writer is not None:
+                    self._part_contact = True
+                    self._part_touchdowns += 1
+                    if self._ring:
+                        self._flush_ring()
+        elif self._contact:
+            self._contact = False
 
     # --- status ------------------------------------------------------------------------------------------------
     def _writer_failed(self, message: str) -> None:
@@ -336,9 +690,13 @@ class NodeRecorder:
         return self._writer is not None and self._writer.error is None
 
     def problems(self) -> list[str]:
-        """['recording failed: <reason>'] while recording was asked for and does not work, else []."""
+        """['recording failed: <reason>'] while recording was asked for and does not work; the budget's problem
+        (log_dir over max_log_bytes in parts that are kept); else []."""
         err = self.error
-        return [f'recording failed: {err}'] if err and self._record_on else []
+        out = [f'recording failed: {err}'] if err and self._record_on else []
+        if self._budget_problem and self._record_on:
+            out.append(self._budget_problem)
+        return out
 
     def diagnostic_values(self) -> dict[str, str]:
         w = self._writer
@@ -352,7 +710,10 @@ class NodeRecorder:
         return {'recording': state, 'recording_file': str(self.path) if (self.path and state != 'off') else 'none',
                 'recorded_messages': str(w.message_count if w is not None else 0),
                 'recording_dropped': str(w.dropped if w is not None else 0),
-                'recording_error': err or 'none'}
+                'recording_error': err or 'none',
+                'recording_part': str(self._part if w is not None else 0),
+                'recording_idle': self._cfg['record_idle'],
+                'recording_idle_skipped': str(self.idle_skipped)}
 
     # --- parameters --------------------------------------------------------------------------------------------
     def _update_sim_time(self) -> None:
@@ -361,8 +722,18 @@ class NodeRecorder:
         except Exception:  # noqa: BLE001
             self._sim_time = False
 
+    def _validate_parameters(self, parameters: list) -> SetParametersResult:
+        for p in parameters:
+            if p.name in PARAMETERS:
+                try:
+                    check_parameter(p.name, p.value)
+                except RecorderParameterError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
     def _on_parameters(self, parameters) -> None:
         restart = False
+        budget = False
         for p in parameters:
             if p.name == 'record':
                 self._record_on = bool(p.value)
@@ -371,14 +742,28 @@ class NodeRecorder:
                 if str(p.value) != self._log_dir:
                     self._log_dir = str(p.value)
                     restart = True
+            elif p.name in PARAMETERS:
+                value = check_parameter(p.name, p.value)
+                if p.name == 'record_idle' and value == 'full' and self._ring:
+                    self._flush_ring()
+                if p.name == 'max_log_bytes':
+                    budget = True
+                self._cfg[p.name] = value
+                self._apply_cfg()
+                if not self._pre_ns:
+                    self.idle_skipped += len(self._ring)
+                    self._ring.clear()
             elif p.name == 'use_sim_time':
                 self._update_sim_time()
+        self._cfg['record'], self._cfg['log_dir'] = self._record_on, self._log_dir
         if restart:
             if self._record_on:
                 self.start()
             else:
                 self.stop()
                 self._error = None
+        elif budget and self._writer is not None:
+            self._budget_async()
         others = [p for p in parameters if p.name not in PARAMETERS and p.name != 'use_sim_time']
         if others and self._writer is not None:
             # noted with the next recorded message: rclpy runs this callback before the node's own (which applies
@@ -391,3 +776,164 @@ class NodeRecorder:
         meta = self._metadata()
         self._writer.queue_metadata('bearing_ros_parameters', {
             'time_ns': str(t_ns), 'changes': changes, **{k: meta[k] for k in ('bearing', 'settings') if k in meta}})
+
+
+# --- metadata of a split bag, the log_dir budget ----------------------------------------------------------------
+def _public(part: dict) -> dict:
+    return {k: part[k] for k in ('path', 'starting_time_ns', 'duration_ns', 'message_count', 'topics')}
+
+
+def _bag_custom_data(parts: list[dict]) -> dict[str, str]:
+    """rosbag2 ``custom_data`` of a bag: whether it holds a touchdown, and for a bag of several parts each part's
+    (``bearing_ros.parts``: path, contact, touchdowns, message counts by topic: what the budget needs to delete a
+    part and keep metadata.yaml right). For one part it is the part's own 'rosbag2' record's."""
+    data = {'bearing_ros.contact': 'true' if any(p['contact'] for p in parts) else 'false',
+            'bearing_ros.touchdowns': str(sum(p['touchdowns'] for p in parts))}
+    if len(parts) > 1:
+        data['bearing_ros.parts'] = json.dumps([
+            {'path': p['path'], 'contact': bool(p['contact']), 'touchdowns': p['touchdowns'],
+             'topics': {t['name']: t['message_count'] for t in p['topics']}} for p in parts], sort_keys=True)
+    return data
+
+
+@dataclasses.dataclass
+class LogPart:
+    """One recorded file in log_dir, as the budget sees it."""
+
+    path: Path
+    size: int
+    start_ns: int
+    contact: bool | None          # None: unknown (a bag without metadata.yaml: killed, or being recorded)
+    live: bool = False            # a closed part of the bag this recorder is writing
+
+
+def _load_bag_metadata(bag: Path) -> dict | None:
+    import yaml
+    try:
+        doc = yaml.safe_load((bag / 'metadata.yaml').read_text())
+        return doc['rosbag2_bagfile_information']
+    except Exception:  # noqa: BLE001 - absent or unreadable: the bag's parts are kept
+        return None
+
+
+def _bag_contacts(info: dict) -> dict[str, bool]:
+    """file name -> holds a touchdown, from a bag's custom_data (bearing_ros writes it); {} if not known."""
+    custom = info.get('custom_data') or {}
+    files = [Path(p).name for p in info.get('relative_file_paths') or []]
+    if 'bearing_ros.parts' in custom:
+        try:
+            return {Path(p['path']).name: bool(p['contact']) for p in json.loads(custom['bearing_ros.parts'])}
+        except (ValueError, KeyError, TypeError):
+            return {}
+    if 'bearing_ros.contact' in custom and len(files) == 1:
+        return {files[0]: str(custom['bearing_ros.contact']).lower() == 'true'}
+    return {}
+
+
+def log_parts(log_dir: str | os.PathLike, current_bag: Path | None = None) -> list[LogPart]:
+    """Every ``.mcap`` of the bag directories ``bearing_*`` in log_dir, except ``current_bag``'s."""
+    out = []
+    root = Path(log_dir)
+    if not root.is_dir():
+        return out
+    for bag in root.glob(f'{FILE_PREFIX}*'):
+        if not bag.is_dir() or (current_bag is not None and bag.resolve() == Path(current_bag).resolve()):
+            continue
+        info = _load_bag_metadata(bag)
+        contacts = _bag_contacts(info) if info else {}
+        starts = {Path(f['path']).name: int(f['starting_time']['nanoseconds_since_epoch'])
+                  for f in (info or {}).get('files') or [] if f.get('starting_time')}
+        for f in bag.glob('*.mcap'):
+            try:
+                st = f.stat()
+            except OSError:
+                continue
+            out.append(LogPart(f, st.st_size, starts.get(f.name) or st.st_mtime_ns, contacts.get(f.name)))
+    return out
+
+
+def _remove_from_bag(part: Path) -> None:
+    """Delete a closed part of a closed bag and rewrite the bag's metadata.yaml without it (the bag directory goes
+    when its last part does)."""
+    bag = part.parent
+    part.unlink()
+    info = _load_bag_metadata(bag)
+    remaining = sorted(bag.glob('*.mcap'))
+    if not remaining:
+        for f in (bag / 'metadata.yaml',):
+            try:
+                f.unlink()
+            except OSError:
+                pass
+        try:
+            bag.rmdir()
+        except OSError:
+            pass
+        return
+    if info is None:
+        return
+    import yaml
+    name = part.name
+    info['relative_file_paths'] = [p for p in info.get('relative_file_paths') or [] if Path(p).name != name]
+    files = [f for f in info.get('files') or [] if Path(f['path']).name != name]
+    info['files'] = files
+    custom = info.get('custom_data') or {}
+    parts = []
+    if 'bearing_ros.parts' in custom:
+        parts = json.loads(custom['bearing_ros.parts'])
+        gone = [p for p in parts if Path(p['path']).name == name]
+        parts = [p for p in parts if Path(p['path']).name != name]
+        for p in gone:
+            for t in info.get('topics_with_message_count') or []:
+                removed = int(p['topics'].get(t['topic_metadata']['name'], 0))
+                t['message_count'] = max(0, int(t['message_count']) - removed)
+        custom['bearing_ros.parts'] = json.dumps(parts, sort_keys=True)
+        custom['bearing_ros.contact'] = 'true' if any(p['contact'] for p in parts) else 'false'
+        custom['bearing_ros.touchdowns'] = str(sum(p['touchdowns'] for p in parts))
+    info['message_count'] = sum(int(f['message_count']) for f in files)
+    timed = [f for f in files if int(f['message_count'])]
+    if timed:
+        start = min(int(f['starting_time']['nanoseconds_since_epoch']) for f in timed)
+        end = max(int(f['starting_time']['nanoseconds_since_epoch']) + int(f['duration']['nanoseconds'])
+                  for f in timed)
+        info['starting_time'] = {'nanoseconds_since_epoch': start}
+        info['duration'] = {'nanoseconds': end - start}
+    tmp = bag / 'metadata.yaml.tmp'
+    tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
+    os.replace(tmp, bag / 'metadata.yaml')
+
+
+def enforce_log_budget(log_dir: str | os.PathLike, max_bytes: int, current_bag: Path | None = None,
+                       current_parts: list[tuple[Path, int, int, bool]] = (), open_bytes: int = 0,
+                       log: Callable[[str], None] | None = None) -> tuple[list[Path], int]:
+    """Keep the recordings in log_dir within ``max_bytes``: while over it, delete the oldest closed part that holds
+    no touchdown (by start time; across the bags of log_dir and the closed parts of the bag being recorded,
+    ``current_parts``: (path, size, start ns, contact)). Never deleted: a part that holds a touchdown, a part of a
+    bag without metadata.yaml (killed, or being recorded by another node: whether it holds one is not known), the
+    part being written (counted as ``open_bytes``). Returns (parts deleted, bytes still over the budget)."""
+    parts = log_parts(log_dir, current_bag)
+    parts += [LogPart(Path(p), int(size), int(start), bool(contact), live=True)
+              for p, size, start, contact in current_parts]
+    total = sum(p.size for p in parts) + int(open_bytes)
+    deleted: list[Path] = []
+    if total <= max_bytes:
+        return deleted, 0
+    for part in sorted((p for p in parts if p.contact is False), key=lambda p: (p.start_ns, str(p.path))):
+        if total <= max_bytes:
+            break
+        try:
+            if part.live:
+                part.path.unlink()
+            else:
+                _remove_from_bag(part.path)
+        except FileNotFoundError:
+            pass
+        except OSError as exc:
+            if log is not None:
+                log(f'recording budget: cannot delete {part.path}: {exc.strerror or exc}', True)
+            continue
+        total -= part.size
+        deleted.append(part.path)
+        if log is not None:
+            log(f'recording budget: deleted {part.path} ({part.size} bytes, no touchdown)')
+    return deleted, max(total - max_bytes, 0)

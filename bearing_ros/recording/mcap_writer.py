@@ -115,6 +115,8 @@ class McapWriter:
         self.flush_period_s = float(flush_period_s)
         self.ros_distro = ros_distro
         self.error: str | None = None
+        #: rosbag2 ``custom_data`` of the 'rosbag2' record written at close (and of metadata.yaml); settable
+        self.custom_data: dict[str, str] | None = None
         self.dropped = 0
         self.message_count = 0
         self.chunks_written = 0
@@ -474,7 +476,7 @@ class McapWriter:
             storage_identifier='mcap', duration_ns=end - start, starting_time_ns=start, message_count=count,
             topics=topics, relative_file_paths=[name],
             files=[{'path': name, 'starting_time_ns': start, 'duration_ns': end - start, 'message_count': count}],
-            ros_distro=self.ros_distro)
+            custom_data=self.custom_data, ros_distro=self.ros_distro)
         return {'serialized_metadata': text, 'ROS_DISTRO': self.ros_distro}
 
     def bag_metadata_file_text(self, parts: list[dict] | None = None,
