@@ -82,10 +82,14 @@ class RecorderParameterError(ValueError):
     """A recorder parameter out of range: one line naming the parameter, the value and what is allowed."""
 
 
-def _startup_error(message: str) -> Exception:
-    """The node's StartupError (bearing_node exits 2 with the line) when it is loaded, else a ValueError."""
-    cls = getattr(sys.modules.get('bearing_ros.nodes.bearing_node'), 'StartupError', None)
-    return cls(message) if isinstance(cls, type) and issubclass(cls, Exception) else RecorderParameterError(message)
+def _startup_error(message: str, node=None) -> Exception:
+    """The node's StartupError (bearing_node exits 2 with the line: the class of the node's own module, which is
+    ``__main__`` under ``python -m``), else RecorderParameterError (a ValueError)."""
+    for module in (type(node).__module__ if node is not None else None, 'bearing_ros.nodes.bearing_node'):
+        cls = getattr(sys.modules.get(module) if module else None, 'StartupError', None)
+        if isinstance(cls, type) and issubclass(cls, Exception):
+            return cls(message)
+    return RecorderParameterError(message)
 
 
 def check_parameter(name: str, value: Any) -> Any:
@@ -275,7 +279,7 @@ class NodeRecorder:
                 try:
                     check_parameter(name, value)
                 except RecorderParameterError as exc:
-                    raise _startup_error(str(exc)) from None
+                    raise _startup_error(str(exc), node) from None
                 if value is not given:
                     overrides[name] = Parameter(name, value=value)
             if not node.has_parameter(name):
@@ -284,11 +288,11 @@ class NodeRecorder:
                         name=name, description=description, type=_parameter_type(unit)))
                 except Exception as exc:  # noqa: BLE001 - rclpy's InvalidParameter*Exception: one line
                     reason = getattr(exc, 'reason', None) or str(exc).replace('\n', ' ')
-                    raise _startup_error(f"parameter '{name}' is invalid: {reason}") from None
+                    raise _startup_error(f"parameter '{name}' is invalid: {reason}", node) from None
             try:
                 self._cfg[name] = check_parameter(name, coerce_parameter(name, node.get_parameter(name).value))
             except RecorderParameterError as exc:
-                raise _startup_error(str(exc)) from None
+                raise _startup_error(str(exc), node) from None
         self._record_on = bool(self._cfg['record'])
         self._log_dir = str(self._cfg['log_dir'])
         self._apply_cfg()
@@ -521,18 +525,19 @@ class NodeRecorder:
             return []
         with self._budget_lock:
             writer = self._writer
+            bag = self._bag if writer is not None else None       # a closed bag is one of log_dir's like any
             with self._lock:
-                live = [(self._bag / p['path'], p['size'], p['starting_time_ns'], p['contact'])
-                        for p in self._parts] if self._bag is not None else []
+                live = [(bag / p['path'], p['size'], p['starting_time_ns'], p['contact'])
+                        for p in self._parts] if bag is not None else []
             open_bytes = writer.file_size if writer is not None else 0
             try:
-                deleted, over = enforce_log_budget(self._log_dir, limit, current_bag=self._bag, current_parts=live,
+                deleted, over = enforce_log_budget(self._log_dir, limit, current_bag=bag, current_parts=live,
                                                    open_bytes=open_bytes, log=self._log)
             except Exception as exc:  # noqa: BLE001 - never into the node
                 self._budget_problem = f'recording budget: {exc}'
                 return []
             if deleted:
-                gone = {p.name for p in deleted if p.parent == self._bag}
+                gone = {p.name for p in deleted if bag is not None and p.parent == bag}
                 with self._lock:
                     self._parts = [p for p in self._parts if p['path'] not in gone]
                 self.deleted.extend(deleted)

@@ -1,0 +1,337 @@
+"""Recordings split into parts, a disk budget that keeps every touchdown, and the idle modes (issue 13 item 7).
+
+Most tests drive the recorder (bearing_ros.nodes.recorder.NodeRecorder) on a plain rclpy node with its own
+recording clock (``clock_ns``): the recorded time runs as the test says, so a 35 s run takes well under a second and
+nothing depends on wall-clock time. The ratio of decimated to full-rate recording is measured on bearing_node over
+real DDS, two nodes (one per setting) taking the same input at once.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros_helpers import wait_for
+
+pytestmark = pytest.mark.ros
+
+REPO = Path(__file__).resolve().parents[1]
+S = 1_000_000_000
+T0 = 1_797_000_000 * S
+
+
+class Fake:
+    """A plain node with a NodeRecorder on a clock the test sets; inputs and outputs recorded as the node does."""
+
+    def __init__(self, context, log_dir: Path, name='rec', **parameters):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import WrenchStamped
+        from rclpy.parameter import Parameter
+        from std_msgs.msg import Float64
+        from bearing_ros.nodes.recorder import NodeRecorder
+        from bearing_ros.recording import cdr
+
+        self.now = T0
+        overrides = [Parameter('log_dir', value=str(log_dir))] + [Parameter(k, value=v) for k, v in parameters.items()]
+        self.node = rclpy.create_node(name, context=context, parameter_overrides=overrides)
+        self.rec = NodeRecorder(self.node, clock_ns=lambda: self.now)
+        self.out = self.rec.publisher(self.node.create_publisher(Float64, 'bearing/race_speed', 10))
+        self.diag = self.rec.publisher(self.node.create_publisher(DiagnosticArray, '/diagnostics', 10))
+        self.force = self.rec.input(WrenchStamped, 'rotor/contact_force')
+        self.speed = self.rec.input(Float64, 'rotor/speed')
+        self.Float64, self.DiagnosticArray, self.cdr = Float64, DiagnosticArray, cdr
+        self.sent = 0
+
+    def step(self, dt_ns: int, contact: bool = False, diagnostics: bool = False) -> None:
+        """One input sample (force and speed), one output, the contact state; at the recorder's clock."""
+        self.now += dt_ns
+        self.force(self.cdr.wrench_stamped(self.now, 1000.0 if contact else 0.0, 0.0), self.now)
+        self.speed(self.cdr.float64(3000.0), self.now)
+        self.out.publish(self.Float64(data=float(self.sent)))
+        self.sent += 3
+        if diagnostics:
+            self.diag.publish(self.DiagnosticArray())
+            self.sent += 1
+        self.rec.note_contact(contact)
+
+    def run(self, seconds: float, rate_hz: float = 100.0, contact=lambda t: False, diag_hz: float = 1.0) -> None:
+        n = int(round(seconds * rate_hz))
+        every = max(int(round(rate_hz / diag_hz)), 1)
+        start = self.now
+        for k in range(n):
+            self.step(int(S / rate_hz), contact((self.now - start) / S), diagnostics=k % every == 0)
+
+    def close(self) -> None:
+        self.rec.close()
+        self.node.destroy_node()
+
+
+def _check_part(path: Path) -> int:
+    """A complete, readable MCAP on its own (CRCs, summary, the bearing_ros record): its message count."""
+    from mcap.reader import make_reader
+    from bearing_ros.recording.mcap_reader import open_recording
+    rec = open_recording(path)
+    assert not rec.truncated and 'bearing_ros' in rec.metadata, path
+    with open(path, 'rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        count = sum(1 for _ in reader.iter_messages())
+        assert reader.get_summary().statistics.message_count == count == rec.total_messages
+    return count
+
+
+def test_a_35_s_run_split_every_10_s_gives_4_readable_parts(ros_context, tmp_path):
+    """max_file_duration 10 s, 35 s recorded: parts _0 to _3 (10, 10, 10, 5 s), each a complete MCAP with its own
+    metadata, metadata.yaml lists all four; the bag reads in order with bearing_ros's reader and with rosbags."""
+    from rosbags.rosbag2 import Reader
+    from bearing_ros.recording.mcap_reader import open_recording
+
+    fake = Fake(ros_context, tmp_path / 'runs', max_file_duration=10)      # an integer for a double: accepted
+    try:
+        fake.run(35.0)
+    finally:
+        fake.close()
+    bag = fake.rec.bag_dir
+    names = [f'{bag.name}_{k}.mcap' for k in range(4)]
+    assert sorted(p.name for p in bag.glob('*.mcap')) == sorted(names)
+    assert [p.name for p in fake.rec.files] == names
+    counts = [_check_part(bag / n) for n in names]
+    assert sum(counts) == fake.sent
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['relative_file_paths'] == names
+    assert [f['path'] for f in info['files']] == names
+    assert [f['message_count'] for f in info['files']] == counts and info['message_count'] == fake.sent
+    durations = [f['duration']['nanoseconds'] / S for f in info['files']]
+    assert all(d < 10.0 for d in durations) and durations[-1] < 5.0
+    starts = [f['starting_time']['nanoseconds_since_epoch'] for f in info['files']]
+    assert starts == sorted(starts) and starts[1] - starts[0] == 10 * S
+    rec = open_recording(bag)
+    speed = rec.messages('/rotor/speed')
+    assert len(speed) == 3500 and (speed.log_ns[1:] > speed.log_ns[:-1]).all()
+    assert [f.path.name for f in rec.files] == names
+    with Reader(bag) as reader:
+        assert reader.message_count == fake.sent
+        assert sum(1 for _ in reader.messages()) == fake.sent
+        assert sum(c.msgcount for c in reader.connections if c.topic == '/rotor/speed') == 3500
+
+
+def test_parts_sort_by_number_and_split_by_size(ros_context, tmp_path):
+    """max_file_size: a new part once the file has that many bytes; a bag of 11+ parts reads _10 after _9."""
+    from bearing_ros.recording.mcap_reader import _bag_files, open_recording
+
+    fake = Fake(ros_context, tmp_path / 'runs', max_file_size=65536)
+    try:
+        for _ in range(60):
+            fake.run(1.0, rate_hz=1000.0)
+            # the flusher writes the chunk in memory every flush period; the size counts what is on disk
+            fake.rec._writer.flush()
+    finally:
+        fake.close()
+    bag = fake.rec.bag_dir
+    parts = sorted(bag.glob('*.mcap'))
+    assert len(parts) >= 11
+    (bag / 'metadata.yaml').rename(bag / 'metadata.saved')          # without metadata.yaml: by part number
+    assert [int(p.stem.rsplit('_', 1)[1]) for p in _bag_files(bag)] == list(range(len(parts)))
+    (bag / 'metadata.saved').rename(bag / 'metadata.yaml')
+    sizes = [p.stat().st_size for p in parts]
+    assert max(sizes) < 2 * 65536 + 200_000
+    assert sum(_check_part(p) for p in parts) == fake.sent == open_recording(bag).total_messages
+
+
+def test_idle_modes_and_the_pre_trigger_ring(ros_context, tmp_path):
+    """record_idle none: only /diagnostics while idle, then the pre_trigger_time before the touchdown at full rate
+    (written in time order when the contact starts) and the touchdown itself; decimated: one message in
+    idle_decimation of each topic while idle."""
+    from bearing_ros.recording.mcap_reader import open_recording
+
+    def contact(t):
+        return 5.0 <= t < 6.0
+
+    runs = {}
+    for mode in ('full', 'decimated', 'none'):
+        fake = Fake(ros_context, tmp_path / mode, name=f'rec_{mode}', record_idle=mode, idle_decimation=10,
+                    pre_trigger_time=1.5)
+        try:
+            fake.run(10.0, contact=contact)
+        finally:
+            fake.close()
+        runs[mode] = (fake, open_recording(fake.rec.bag_dir))
+    full = runs['full'][1].messages('/rotor/speed').log_ns
+    assert len(full) == 1000
+    touchdown_start = T0 + 501 * S // 100            # the first sample with contact (t = 5.0 s after the start)
+    for mode in ('decimated', 'none'):
+        fake, rec = runs[mode]
+        log = rec.messages('/rotor/speed').log_ns
+        assert (log[1:] > log[:-1]).all()
+        window = full[(full >= touchdown_start - int(1.5 * S)) & (full <= touchdown_start + S)]
+        assert set(window.tolist()) <= set(log.tolist())          # pre-trigger + touchdown at full rate
+        idle = log[(log < touchdown_start - int(1.5 * S)) | (log > touchdown_start + S)]
+        if mode == 'none':
+            assert len(idle) == 0
+        else:
+            idle_full = len(full) - len(window)
+            assert idle_full // 10 - 2 <= len(idle) <= idle_full // 10 + 2
+        assert len(rec.messages('/diagnostics')) == len(runs['full'][1].messages('/diagnostics')) == 10
+        assert fake.rec.idle_skipped > 0
+        # the forces of the pre-trigger seconds are the zero forces sent then, in order
+        stamps, fx, _ = rec.messages('/rotor/contact_force').wrench_force()
+        assert (stamps[1:] > stamps[:-1]).all()
+    info = yaml.safe_load((runs['none'][0].rec.bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    custom = {k: str(v).lower() for k, v in info['custom_data'].items()}
+    assert custom['bearing_ros.contact'] == 'true' and custom['bearing_ros.touchdowns'] == '1'
+
+
+def test_budget_deletes_the_oldest_parts_without_a_touchdown(ros_context, tmp_path):
+    """max_log_bytes: over budget, the oldest closed parts with no touchdown go first, across the runs in log_dir
+    (metadata.yaml rewritten for the bag that lost a part); parts with a touchdown and the part being written stay,
+    and the recorder says the log is still over budget."""
+    from rosbags.rosbag2 import Reader
+    from bearing_ros.recording.mcap_reader import open_recording
+    from rclpy.parameter import Parameter
+
+    log_dir = tmp_path / 'runs'
+    # an earlier run: 4 parts of 2 s, a touchdown in the second
+    old = Fake(ros_context, log_dir, name='old', max_file_duration=2.0)
+    try:
+        old.run(8.0, contact=lambda t: 2.5 <= t < 3.0)
+    finally:
+        old.close()
+    old_bag = old.rec.bag_dir
+    old_info = yaml.safe_load((old_bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    parts = json.loads(old_info['custom_data']['bearing_ros.parts'])
+    assert [p['contact'] for p in parts] == [False, True, False, False]
+    # this run: parts of 2 s, a touchdown in the third; the budget set at run time, then everything over it
+    new = Fake(ros_context, log_dir, name='new', max_file_duration=2.0)
+    new.now += 100 * S                                               # recorded after the earlier run
+    try:
+        new.run(7.0, contact=lambda t: 4.5 <= t < 5.0)
+        new.rec._join_closers()
+        assert new.node.set_parameters([Parameter('max_log_bytes', value=1)])[0].successful
+        new.rec.enforce_budget()         # (the change started one in the background too: either does the work)
+        deleted = list(new.rec.deleted)
+        problems = new.rec.problems()
+        bag = new.rec.bag_dir
+        assert (bag / f'{bag.name}_3.mcap').is_file()                # the part being written is never deleted
+    finally:
+        new.close()
+    n = bag.name
+    assert [p.name for p in deleted] == ([f'{old_bag.name}_{k}.mcap' for k in (0, 2, 3)]
+                                         + [f'{n}_{k}.mcap' for k in (0, 1)])
+    assert problems and 'over max_log_bytes' in problems[0]
+    assert sorted(p.name for p in old_bag.glob('*.mcap')) == [f'{old_bag.name}_1.mcap']
+    # closed at the end, the last part (no touchdown) went too: only the touchdown's part is left
+    assert sorted(p.name for p in bag.glob('*.mcap')) == [f'{n}_2.mcap']
+    for b in (old_bag, bag):       # both bags still consistent: metadata.yaml, our reader, rosbags
+        info = yaml.safe_load((b / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        files = sorted(p.name for p in b.glob('*.mcap'))
+        assert sorted(info['relative_file_paths']) == files == sorted(f['path'] for f in info['files'])
+        total = sum(_check_part(b / f) for f in files)
+        assert info['message_count'] == total == open_recording(b).total_messages
+        with Reader(b) as reader:
+            assert reader.message_count == total == sum(1 for _ in reader.messages())
+            assert sum(c.msgcount for c in reader.connections) == total
+
+
+def test_bad_values_are_refused_at_run_time_and_at_start(ros_context, tmp_path, bearing_maps):
+    from rclpy.parameter import Parameter
+    from bearing_ros.nodes.recorder import RecorderParameterError
+
+    fake = Fake(ros_context, tmp_path / 'runs')
+    try:
+        for name, value in (('record_idle', 'sometimes'), ('max_file_duration', 0.5), ('max_file_size', 1000),
+                            ('max_log_bytes', -1), ('pre_trigger_time', 61.0), ('idle_decimation', 0)):
+            result = fake.node.set_parameters([Parameter(name, value=value)])[0]
+            assert not result.successful and f"parameter '{name}' = {value!r} is invalid: allowed" in result.reason
+        assert fake.node.set_parameters([Parameter('record_idle', value='none')])[0].successful
+        assert fake.rec.diagnostic_values()['recording_idle'] == 'none'
+    finally:
+        fake.close()
+    # RecorderParameterError, or bearing_node's StartupError once that module is loaded (so the node exits 2)
+    with pytest.raises(Exception, match=r"parameter 'record_idle' = 'x' is invalid: allowed one of") as caught:
+        Fake(ros_context, tmp_path / 'x', name='bad', record_idle='x')
+    assert isinstance(caught.value, RecorderParameterError) or type(caught.value).__name__ == 'StartupError'
+
+    bearing_maps['A']
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH', '')) if p))
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--ros-args', '-p',
+                           f'log_dir:={tmp_path / "p"}', '-p', 'max_file_duration:=0.25'],
+                          env=env, capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.startswith('bearing_node: error')]
+    assert lines == ["bearing_node: error: parameter 'max_file_duration' = 0.25 is invalid: allowed 0 (no split) "
+                     "or [1, 604800] s"]
+
+
+# --- over DDS: bearing_node, decimated against full rate ---------------------------------------------------------
+def _start_node(context, name, **parameters):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from bearing_ros.nodes.bearing_node import BearingNode
+    node = BearingNode(node_name=name, context=context,
+                       parameter_overrides=[Parameter('bearing', value='A')]
+                       + [Parameter(k, value=v) for k, v in parameters.items()])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    return node, executor, thread
+
+
+def _payload_bytes(bag: Path) -> tuple[int, int]:
+    """(messages, bytes of their CDR payloads) in a bag."""
+    from bearing_ros.recording.mcap_reader import open_recording
+    rec = open_recording(bag)
+    n = size = 0
+    for name in rec.topics:
+        m = rec.messages(name)
+        n += len(m)
+        size += sum(len(p) for p in m.payloads())
+    return n, size
+
+
+def test_decimated_idle_writes_at_most_a_twentieth_of_full_rate(ros_context, tmp_path, bearing_maps):
+    """Issue 13: "a 60 s idle run at 1 kHz input with record_idle: decimated writes at most a twentieth of what
+    full-rate recording writes". Shortened to 15 s of idle input at (nominally) 1 kHz, since it is real DDS
+    traffic: two bearing_nodes, one recording in full and one decimated (idle_decimation 50), take the same
+    published input at once; the ratio compares what the two wrote of it (message payload bytes, and file
+    bytes), never a duration."""
+    from test_recording_topics import Driver
+    from bearing_ros.recording.scenario import Touchdown
+
+    bearing_maps['A']
+    nodes = [_start_node(ros_context, 'bearing_full', log_dir=str(tmp_path / 'full'), input_timeout=30.0),
+             _start_node(ros_context, 'bearing_decimated', log_dir=str(tmp_path / 'decimated'),
+                         record_idle='decimated', input_timeout=30.0)]
+    driver = Driver(ros_context, rate=1000.0)
+    driver.scenario = Touchdown(duration=15.0, drop_at=1000.0)          # no drop: 15 s of idle rotor
+    try:
+        wait_for(lambda: driver.pub_force.get_subscription_count() >= 2
+                 and driver.pub_speed.get_subscription_count() >= 2, 30.0, executor=driver.executor,
+                 what='both nodes subscribed')
+        driver.run(timeout=120.0)
+        wait_for(lambda: all(n.monitor.get('inputs_received') >= 2 * driver.sent * 0.9 for n, _, _ in nodes),
+                 20.0, executor=driver.executor, what='the nodes to take the inputs')
+        assert all(not n.monitor.get('contact_open') for n, _, _ in nodes)
+    finally:
+        for node, executor, thread in nodes:
+            executor.shutdown(timeout_sec=5.0)
+            thread.join(timeout=5.0)
+            node.destroy_node()
+        driver.close()
+    (full, _, _), (dec, _, _) = nodes
+    full_n, full_bytes = _payload_bytes(full._recorder.bag_dir)
+    dec_n, dec_bytes = _payload_bytes(dec._recorder.bag_dir)
+    full_file = sum(p.stat().st_size for p in full._recorder.bag_dir.glob('*.mcap'))
+    dec_file = sum(p.stat().st_size for p in dec._recorder.bag_dir.glob('*.mcap'))
+    print(f'\nsent {driver.sent} samples; full: {full_n} messages, {full_bytes} payload bytes, {full_file} file '
+          f'bytes; decimated: {dec_n} messages, {dec_bytes} payload bytes, {dec_file} file bytes; ratios '
+          f'{dec_bytes / full_bytes:.4f} (payload), {dec_file / full_file:.4f} (file)')
+    assert full_n > 2 * driver.sent * 0.9
+    assert dec_bytes * 20 <= full_bytes
+    assert dec_file * 20 <= full_file
