@@ -18,6 +18,13 @@ or another one, and write ``DIR/<name>.mcap`` (inputs and re-simulated outputs),
 
     bearing_replay --offline RUN.mcap [--bearing D | --bearing config/bearing_d.yaml] --out DIR
 
+One touchdown of the life log (bearing_events), from wherever it is recorded: the event's row names its
+recording (a bag directory, or one of its parts) and its times; the parts that hold ``--pre`` s before the
+touchdown to ``--post`` s after it are cut to that window (``event_<bearing>_<id>.mcap``, beside the offline
+output, or in a temporary directory for a live replay) and replayed live or ``--offline`` as above::
+
+    bearing_replay --event 3 --db runs/bearing_events.sqlite [--event-bearing A] [--pre 2] [--post 1] [--offline]
+
 RUN.mcap may also be a rosbag2 bag directory (metadata.yaml with .mcap files). A truncated recording (the recorder
 was killed) is replayed up to its last complete message. Exit status 2, with one line on stderr, for a file that
 is empty, is not MCAP, or has none of the input topics.
@@ -44,7 +51,15 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='bearing_replay', description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
                                 epilog=__doc__.split('\n\n', 1)[1])
-    p.add_argument('recording', help='a .mcap file or a rosbag2 bag directory')
+    p.add_argument('recording', nargs='?', help='a .mcap file or a rosbag2 bag directory (not with --event)')
+    p.add_argument('--event', type=int, default=None, metavar='EVENT_ID',
+                   help='replay this touchdown of the life log (--db): its recording, --pre s before to --post s after')
+    p.add_argument('--db', help='--event: the life log (bearing_events.sqlite)')
+    p.add_argument('--event-bearing', default=None, metavar='NAME',
+                   help='--event: the bearing (hardware_id) when several have an event of that number')
+    p.add_argument('--pre', type=float, default=2.0,
+                   help='--event: seconds before the touchdown (default 2, the recorder\'s pre_trigger_time)')
+    p.add_argument('--post', type=float, default=1.0, help='--event: seconds after the touchdown (default 1)')
     p.add_argument('--offline', action='store_true', help='re-simulate without DDS (writes into --out)')
     p.add_argument('--out', help='output directory of --offline (default: replay_<name>/ beside the recording)')
     p.add_argument('--bearing', help='--offline: bearing A-D or a params file (default: the recorded bearing)')
@@ -100,6 +115,120 @@ def offline(args) -> int:
     print(f"wrote {result['output_mcap']}, {out / 'summary.json'}" + (f", {result['plot']}" if 'plot' in result
                                                                        else ''))
     return 0
+
+
+# --- one touchdown of the life log -----------------------------------------------------------------------------
+def _event_source(recording: str, db: Path) -> Path:
+    """The recording an event names, found as it was written (relative to the node's working directory) or, when
+    the log directory moved, beside the life log (``<db dir>/<bag>[/<part>]``); a part of a bag: the bag."""
+    from bearing_ros.recording.mcap_reader import RecordingError
+    given = Path(recording)
+    candidates = [given]
+    if not given.is_absolute():
+        candidates.append(db.parent / given)
+    tail = given.parts[-2:] if given.suffix == '.mcap' else given.parts[-1:]
+    candidates.append(db.parent.joinpath(*tail))
+    if given.suffix == '.mcap':
+        candidates.append(db.parent / given.parent.name)          # the part is gone: the rest of its bag
+    for c in candidates:
+        if c.exists():
+            if c.is_file() and c.suffix == '.mcap' and ((c.parent / 'metadata.yaml').is_file()
+                                                        or len(list(c.parent.glob('*.mcap'))) > 1):
+                return c.parent
+            return c
+    raise RecordingError(f'the recording of the event, {recording}, is not there (nor beside {db})')
+
+
+def _parts_in_window(source: Path, lo: int, hi: int) -> list[Path]:
+    """The files of ``source`` that may hold messages in [lo, hi] (metadata.yaml's file times; every file when
+    they are not known)."""
+    from bearing_ros.recording.mcap_reader import _bag_files
+    if source.is_file():
+        return [source]
+    files = _bag_files(source)
+    try:
+        import yaml
+        info = yaml.safe_load((source / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        times = {Path(f['path']).name: (int(f['starting_time']['nanoseconds_since_epoch']),
+                                        int(f['duration']['nanoseconds'])) for f in info['files']}
+    except Exception:  # noqa: BLE001 - no metadata.yaml (a killed recorder): look in every file
+        return files
+    return [f for f in files if f.name not in times
+            or (times[f.name][0] <= hi and times[f.name][0] + times[f.name][1] >= lo)]
+
+
+def extract_window(files: list[Path], lo: int, hi: int, out: Path, where: str | None = None) -> int:
+    """Write the messages of ``files`` logged in [lo, hi] (every topic, as recorded) to ``out`` with the recording's
+    bearing_ros metadata (the offline replay's bearing and settings); the number of messages."""
+    from bearing_ros.recording.mcap_reader import RecordingError, open_recording
+    from bearing_ros.recording.mcap_writer import McapWriter
+    from bearing_ros.recording.qos import parse_qos_yaml
+
+    meta: dict[str, dict] = {}
+    pieces = []
+    for f in files:
+        rec = open_recording(f)
+        for name in ('bearing_ros', 'bearing_ros_parameters'):
+            if name in rec.metadata and name not in meta:
+                meta[name] = dict(rec.metadata[name])
+        for name, info in rec.topics.items():
+            m = rec.messages(name)
+            keep = [i for i, t in enumerate(m.log_ns.tolist()) if lo <= t <= hi]
+            if keep:
+                payloads = m.payloads()
+                pieces.append((info, [(int(m.log_ns[i]), int(m.publish_ns[i]), payloads[i]) for i in keep]))
+    if not pieces:
+        where = where or (str(files[0]) if files else 'the recording')
+        raise RecordingError(f'{where}: no message between {lo} and {hi} ns (the touchdown is not in the '
+                             f'recording)')
+    out.parent.mkdir(parents=True, exist_ok=True)
+    w = McapWriter(out, exclusive=False, background=False, fsync_on_close=False, metadata=meta)
+    topics = {}
+    for info, _ in pieces:
+        if info.name not in topics:
+            try:
+                profiles = parse_qos_yaml(info.offered_qos_profiles)
+            except Exception:  # noqa: BLE001
+                profiles = []
+            topics[info.name] = w.add_topic(info.name, info.type_name, profiles, info.type_hash or None)
+    messages = sorted(((t, p, d, info.name) for info, rows in pieces for t, p, d in rows), key=lambda e: e[0])
+    for t, p, d, name in messages:
+        w.write(topics[name], d, t, p)
+    error = w.close()
+    if error:
+        raise RecordingError(error)
+    return len(messages)
+
+
+def event_recording(args, out_dir: Path | None) -> tuple[Path, str]:
+    """(the window's MCAP, a line about it) of ``--event``; RecordingError/LifeLogError with a one-line reason."""
+    from bearing_ros.events.log import LifeLog
+    from bearing_ros.recording.mcap_reader import RecordingError
+
+    if not args.db:
+        raise RecordingError('--event needs --db (the life log, e.g. runs/bearing_events.sqlite)')
+    db = Path(args.db)
+    if not db.is_file():
+        raise RecordingError(f'--db {db}: no such life log')
+    if not (math.isfinite(args.pre) and math.isfinite(args.post) and 0 <= args.pre <= 600 and 0 <= args.post <= 600):
+        raise RecordingError(f'--pre {args.pre} / --post {args.post}: allowed [0, 600] s')
+    with LifeLog(db, create=False, readonly=True) as log:
+        event = log.event(args.event, args.event_bearing)
+    if event is None:
+        who = f' of bearing {args.event_bearing!r}' if args.event_bearing else ''
+        raise RecordingError(f'--event {args.event}: no such event{who} in {db}')
+    if not event.recording:
+        raise RecordingError(f'event {event.event_id} of bearing {event.bearing} has no recording')
+    source = _event_source(event.recording, db)
+    lo = event.start_time_ns - int(args.pre * 1e9)
+    hi = event.end_time_ns + int(args.post * 1e9)
+    files = _parts_in_window(source, lo, hi)
+    tag = f'event_{event.bearing}_{event.event_id}'
+    out = (out_dir or source.parent) / f'{tag}.mcap'
+    n = extract_window(files, lo, hi, out, where=str(source))
+    line = (f'event {event.event_id} of bearing {event.bearing}: {event.duration_s:.2f} s touchdown, {n} messages '
+            f'from {", ".join(f.name for f in files)} of {source} ({args.pre:g} s before to {args.post:g} s after)')
+    return out, line
 
 
 # --- live ----------------------------------------------------------------------------------------------------------
@@ -297,9 +426,34 @@ def main(argv: list[str] | None = None) -> int:
     if '--ros-args' in argv:                          # `ros2 run` passes ROS arguments: not ours
         argv = argv[:argv.index('--ros-args')]
     args = _parser().parse_args(argv)
-    if args.offline:
-        return offline(args)
-    return live(args)
+    if args.event is None:
+        if not args.recording:
+            return _fail('give a recording (a .mcap file or a bag directory) or --event EVENT_ID --db PATH')
+        if args.offline:
+            return offline(args)
+        return live(args)
+    if args.recording:
+        return _fail('--event replays the recording the life log names: give no recording')
+    if args.start is not None or args.end is not None:
+        return _fail('--event chooses the window itself (--pre, --post): no --start/--end')
+    import tempfile
+    from bearing_ros.events.errors import LifeLogError
+    from bearing_ros.recording.mcap_reader import RecordingError
+    with tempfile.TemporaryDirectory(prefix='bearing_replay_') as tmp:
+        out_dir = None
+        if args.offline:
+            out_dir = Path(args.out) if args.out else None
+        try:
+            window, line = event_recording(args, out_dir if args.offline else Path(tmp))
+        except (RecordingError, LifeLogError, OSError) as exc:
+            return _fail(str(exc))
+        print(f'bearing_replay: {line}', file=sys.stderr)
+        args.recording = str(window)
+        if args.offline:
+            if args.out is None:
+                args.out = str(window.parent / f'replay_{window.stem}')
+            return offline(args)
+        return live(args)
 
 
 if __name__ == '__main__':
