@@ -123,7 +123,7 @@ def test_a_35_s_run_split_every_10_s_gives_4_readable_parts(ros_context, tmp_pat
 
 def test_parts_sort_by_number_and_split_by_size(ros_context, tmp_path):
     """max_file_size: a new part once the file has that many bytes; a bag of 11+ parts reads _10 after _9."""
-    from bearing_ros.recording.mcap_reader import _bag_files, open_recording
+    from bearing_ros.recording.mcap_reader import bag_files, open_recording
 
     fake = Fake(ros_context, tmp_path / 'runs', max_file_size=65536)
     try:
@@ -137,7 +137,7 @@ def test_parts_sort_by_number_and_split_by_size(ros_context, tmp_path):
     parts = sorted(bag.glob('*.mcap'))
     assert len(parts) >= 11
     (bag / 'metadata.yaml').rename(bag / 'metadata.saved')          # without metadata.yaml: by part number
-    assert [int(p.stem.rsplit('_', 1)[1]) for p in _bag_files(bag)] == list(range(len(parts)))
+    assert [int(p.stem.rsplit('_', 1)[1]) for p in bag_files(bag)] == list(range(len(parts)))
     (bag / 'metadata.saved').rename(bag / 'metadata.yaml')
     sizes = [p.stat().st_size for p in parts]
     assert max(sizes) < 2 * 65536 + 200_000

@@ -142,10 +142,10 @@ def _event_source(recording: str, db: Path) -> Path:
 def _parts_in_window(source: Path, lo: int, hi: int) -> list[Path]:
     """The files of ``source`` that may hold messages in [lo, hi] (metadata.yaml's file times; every file when
     they are not known)."""
-    from bearing_ros.recording.mcap_reader import _bag_files
+    from bearing_ros.recording.mcap_reader import bag_files
     if source.is_file():
         return [source]
-    files = _bag_files(source)
+    files = bag_files(source)
     try:
         import yaml
         info = yaml.safe_load((source / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

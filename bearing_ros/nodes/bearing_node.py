@@ -69,7 +69,8 @@ from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings
 from bearing_ros.monitor.loop import MONITOR_STATE
 from bearing_ros.monitor.touchdown import Totals, finish_event, touchdown_fields
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
-from bearing_ros.nodes.recorder import PARAMETERS as RECORDER_PARAMETERS, NodeRecorder
+from bearing_ros.nodes.recorder import (PARAMETERS as RECORDER_PARAMETERS, NodeRecorder, RecorderParameterError,
+                                        coerce_parameter)
 from bearing_ros.recording import cdr
 from bearing_ros.recording.topics import TEMPERATURES as TEMPERATURE_TOPICS
 
@@ -170,7 +171,10 @@ class BearingNode(Node):
 
         # recording (parameters `record`, `log_dir`): every output is recorded after it is published, every input
         # after its callback ran (bearing_ros.nodes.recorder)
-        self._recorder = rec = NodeRecorder(self, clock_ns=self._recording_clock_ns)
+        try:
+            self._recorder = rec = NodeRecorder(self, clock_ns=self._recording_clock_ns)
+        except RecorderParameterError as exc:
+            raise StartupError(str(exc)) from None
         self._pub_state = rec.publisher(self.create_publisher(JointState, 'bearing/state', OUTPUT_QOS))
         self._pub_speed = rec.publisher(self.create_publisher(Float64, 'bearing/race_speed', OUTPUT_QOS))
         self._pub_heat = rec.publisher(self.create_publisher(Float64, 'bearing/heat_rate', OUTPUT_QOS))
@@ -309,7 +313,8 @@ class BearingNode(Node):
         out = []
         names = {p.name for p in parameters}
         for p in parameters:
-            coerced = bearing_overrides({p.name: p.value})[p.name]
+            coerced = (coerce_parameter(p.name, p.value) if p.name in RECORDER_PARAMETERS
+                       else bearing_overrides({p.name: p.value})[p.name])
             out.append(Parameter(p.name, value=coerced) if coerced is not p.value else p)
             if p.name == 'bearing' and isinstance(p.value, str) and p.value.upper() in PRESET_VALUES:
                 base = preset(p.value)

@@ -82,16 +82,6 @@ class RecorderParameterError(ValueError):
     """A recorder parameter out of range: one line naming the parameter, the value and what is allowed."""
 
 
-def _startup_error(message: str, node=None) -> Exception:
-    """The node's StartupError (bearing_node exits 2 with the line: the class of the node's own module, which is
-    ``__main__`` under ``python -m``), else RecorderParameterError (a ValueError)."""
-    for module in (type(node).__module__ if node is not None else None, 'bearing_ros.nodes.bearing_node'):
-        cls = getattr(sys.modules.get(module) if module else None, 'StartupError', None)
-        if isinstance(cls, type) and issubclass(cls, Exception):
-            return cls(message)
-    return RecorderParameterError(message)
-
-
 def check_parameter(name: str, value: Any) -> Any:
     """The value of recorder parameter ``name`` as the recorder uses it; RecorderParameterError if out of range."""
     def bad(allowed: str):
@@ -231,7 +221,7 @@ class RecordingPublisher:
 class NodeRecorder:
     """Records a node's inputs and outputs (module docstring). Create it after the node's own state, before its
     publishers and subscriptions; it declares the parameters of :data:`PARAMETERS` (``record``, ``log_dir``, the
-    split, budget and idle settings) and raises the node's StartupError (one line) for a value out of range."""
+    split, budget and idle settings) and raises RecorderParameterError (one line) for a value out of range."""
 
     def __init__(self, node, info: Callable[[], dict] | None = None, flush_period_s: float = 0.5,
                  clock_ns: Callable[[], int] | None = None):
@@ -276,10 +266,7 @@ class NodeRecorder:
             if name in overrides:
                 given = overrides[name].value
                 value = coerce_parameter(name, given)
-                try:
-                    check_parameter(name, value)
-                except RecorderParameterError as exc:
-                    raise _startup_error(str(exc), node) from None
+                check_parameter(name, value)
                 if value is not given:
                     overrides[name] = Parameter(name, value=value)
             if not node.has_parameter(name):
@@ -288,11 +275,8 @@ class NodeRecorder:
                         name=name, description=description, type=_parameter_type(unit)))
                 except Exception as exc:  # noqa: BLE001 - rclpy's InvalidParameter*Exception: one line
                     reason = getattr(exc, 'reason', None) or str(exc).replace('\n', ' ')
-                    raise _startup_error(f"parameter '{name}' is invalid: {reason}", node) from None
-            try:
-                self._cfg[name] = check_parameter(name, coerce_parameter(name, node.get_parameter(name).value))
-            except RecorderParameterError as exc:
-                raise _startup_error(str(exc), node) from None
+                    raise RecorderParameterError(f"parameter '{name}' is invalid: {reason}") from None
+            self._cfg[name] = check_parameter(name, coerce_parameter(name, node.get_parameter(name).value))
         self._record_on = bool(self._cfg['record'])
         self._log_dir = str(self._cfg['log_dir'])
         self._apply_cfg()

@@ -480,7 +480,9 @@ def _part_key(path: Path) -> tuple:
     return (head, int(tail), stem) if head and tail.isdigit() else (stem, -1, stem)
 
 
-def _bag_files(path: Path) -> list[Path]:
+def bag_files(path: Path) -> list[Path]:
+    """The MCAP files of a rosbag2 bag directory, in part order: those metadata.yaml lists, else its *.mcap by part
+    number (``_10`` after ``_9``). RecordingError for a directory that is not an MCAP bag."""
     meta = path / 'metadata.yaml'
     if meta.is_file():
         import yaml
@@ -510,7 +512,7 @@ def open_recording(path: str | os.PathLike, topics: Iterable[str] | None = None,
     path = Path(path)
     if not path.exists():
         raise RecordingError(f'{path} does not exist')
-    files = _bag_files(path) if path.is_dir() else [path]
+    files = bag_files(path) if path.is_dir() else [path]
     rec = Recording(path)
     wanted: set[str] | None = set(topics) if topics is not None else None
     suffixes = [s.strip('/') for s in topic_suffixes] if topic_suffixes is not None else None
