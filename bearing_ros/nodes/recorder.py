@@ -806,7 +806,8 @@ def _load_bag_metadata(bag: Path) -> dict | None:
 
 
 def _bag_contacts(info: dict) -> dict[str, bool]:
-    """file name -> holds a touchdown, from a bag's custom_data (bearing_ros writes it); {} if not known."""
+    """Which files of a bag hold a touchdown (file name -> bool), from its custom_data (bearing_ros writes it); {} if
+    not known."""
     custom = info.get('custom_data') or {}
     files = [Path(p).name for p in info.get('relative_file_paths') or []]
     if 'bearing_ros.parts' in custom:
