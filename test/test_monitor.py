@@ -272,7 +272,7 @@ def test_diagnostic_level_faults_and_problems(bearing_maps):
     loop.gate_offer_speed(m.monitor.state[0], m.monitor.config[0], math.nan, 0.0)
     s = m.update(0.001, 0.0, 0.0, 3000.0)
     assert level_and_message(s) == (WARN, 'bad input: rotor_speed:nonfinite')
-    m.monitor.set_external_warning(True)
+    m.monitor.set_external_level(WARN)
     s = m.update(1.5, 0.0, 0.0, 3000.0)            # the fault has expired; the problem keeps WARN
     assert level_and_message(s, ['map rebuild failed: x']) == (WARN, 'map rebuild failed: x')
     assert fault_text([]) == 'none' and fault_text(['a', 'b']) == 'a, b'

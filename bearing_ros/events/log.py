@@ -15,7 +15,7 @@ the start of their transaction (``BEGIN IMMEDIATE``) and wait up to ``busy_timeo
 
 Schema (version :data:`SCHEMA_VERSION`, in table ``schema_version``): ``lives (bearing, life, started_at,
 replaced_at)`` with times in ns, primary key ``(bearing, life)``; ``events`` with one column per
-:class:`~bearing_ros.events.record.TouchdownEvent` field, primary key ``(bearing, event_id)``, ``(bearing, life)``
+:class:`~bearing_ros.monitor.touchdown.TouchdownEvent` field, primary key ``(bearing, event_id)``, ``(bearing, life)``
 referencing ``lives``. See docs/events.md.
 """
 from __future__ import annotations

@@ -4,20 +4,26 @@ The live node and the offline re-simulation both drive this loop; neither keeps 
 
 - ``on_input(t, sample)``: the model advances to the sample's arrival with the previous inputs held, the input gate
   validates the sample (bad samples are rejected and the last good value is held), an accepted sample is followed
-  by one sub-step with it, and in the publish slots of ``max_output_rate`` the whirl rule is evaluated and the
-  outputs are returned for publishing (which restarts the ``publish_rate`` output timer);
+  by one sub-step with it, and in the publish slots of ``max_output_rate`` the state is evaluated (faults, whirl
+  rule, thermal status, touchdown record, level) and the output row is returned for publishing (which restarts the
+  ``publish_rate`` output timer);
 - ``on_tick(t)``: the output timer fired (no input published for one period): advance, evaluate, publish;
 - the diagnostics timer (every ``diagnostic_period``) and a change of level publish /diagnostics.
 
+Both return actions: PUBLISH (the row in ``out``), THERMAL (the temperatures, clearance and measured whirl too, at
+most every tick), DIAGNOSTICS (the level, or the reason for ERROR, changed), TOUCHDOWN (a touchdown ended; its
+record is in the ``touchdown_*`` fields).
+
 The hot functions are written in the subset of Python that numba compiles (:mod:`bearing_ros.model.jit`) and work
 on named-field records: :data:`MONITOR_STATE` (model runner, input gate, whirl rule, prediction cache, publish
-slots, diagnostics level, run totals), :data:`MONITOR_CONFIG` (the settings in the units the loop uses) and
+slots, diagnostics level, run totals, thermal network, measured whirl, the touchdown in progress), :data:`MONITOR_CONFIG` (the settings in the units the loop uses) and
 :data:`OUTPUT_ROW` (what is published). :func:`replay_events` is the offline loop over recorded events: it calls
 the same :func:`on_input` and :func:`on_tick` as the node, so the two agree by construction.
 
 Stepping: the model advances on a fixed grid of sub-steps of 1/step_rate in integer nanoseconds (whole multiples of
 the sub-step in the recorded time); inputs take effect on that grid. The integration over each sub-step is exact
-(:func:`bearing_ros.model.transient.advance`); when more than ``max_steps`` sub-steps are due (the process was held
+(:func:`bearing_ros.model.transient.advance`), and the heat it made steps the thermal network exactly over the same
+sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than ``max_steps`` sub-steps are due (the process was held
 up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a catch-up. The race and
 cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
@@ -26,8 +32,15 @@ session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_ti
 began at least ``whirl_min_contact_time`` ago; (2) the race is not synchronised: Omega < (1 - ``sync_tolerance``)
 Omega_sync and not locked; (3) the map row at the present W predicts a stall below Omega_sync or a remaining time to
 sync above ``whirl_time_to_sync_threshold``. Once raised it stays latched while the session lasts and the race is not
-synchronised. Levels: ERROR while a stall is predicted under sustained contact; WARN on whirl risk, on any input
-fault or on an external problem the adapter reports (a failed map rebuild, a recording failure); else OK.
+synchronised. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is stalled under
+sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any input
+fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
+problems; else OK.
+
+Touchdown: it starts when the contact session opens and ends when it closes (the whirl rule's contact rule); the
+record (start, last touch, impulse, peaks, energies, sync, stall, whirl times) is kept in the ``touchdown_*`` fields.
+Measured whirl (:func:`measure_whirl`): the rate of the contact force's direction, filtered; backward (against the
+rotor's spin) for longer than ``whirl_detect_time`` is ``whirl_detected``.
 
 Input gate: force components non-finite -> ``contact_force:nonfinite``; W = sqrt(fx^2 + fy^2) above
 ``max_contact_force`` -> ``contact_force:absurd``; a header stamp older than the newest accepted one ->
@@ -103,7 +116,7 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('contact_time_s', np.float64), ('synchronized', np.bool_), ('stall_predicted', np.bool_),
     ('stall_known', np.bool_), ('stall_speed_rad_s', np.float64), ('stalled', np.bool_),
     ('stalled_speed_rad_s', np.float64), ('sync_time_known', np.bool_),
-    ('time_to_sync_s', np.float64), ('faults', np.int64), ('level', np.int64), ('external_warning', np.bool_),
+    ('time_to_sync_s', np.float64), ('faults', np.int64), ('level', np.int64), ('external_level', np.int64),
     # prediction cache (the map-row integration costs about 0.1 ms)
     ('cache_valid', np.bool_), ('cache_time_s', np.float64), ('cache_force_n', np.float64),
     ('cache_sync_rad_s', np.float64), ('cache_stall_known', np.bool_), ('cache_stall_speed_rad_s', np.float64),
@@ -441,12 +454,15 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
 def diagnostic_level(m):
     """ERROR while a stall is predicted under sustained contact or the race is stalled under it, above
     ``temperature_error`` or with no internal clearance; WARN on whirl risk, an input fault, an external problem,
-    above ``temperature_warn`` or on a predicted loss of clearance; else OK (the status of the last evaluation)."""
+    above ``temperature_warn`` or on a predicted loss of clearance; else OK (the status of the last evaluation); at
+    least the adapter's ``external_level`` (its own problems: a failed map rebuild or recording, the bearing's life)."""
     level = OK
     if (m.sustained and (m.stall_predicted or m.stalled)) or m.temperature_error:
         level = ERROR
-    if (m.whirl_risk or m.faults != 0 or m.external_warning or m.temperature_warning) and level < WARN:
+    if (m.whirl_risk or m.faults != 0 or m.temperature_warning) and level < WARN:
         level = WARN
+    if m.external_level > level:
+        level = m.external_level
     return level
 
 
@@ -762,7 +778,10 @@ def restart_clock(m, now_ns, origin_ns):
 @jit
 def reset_run(ms, m):
     """Start a new run without restarting: the heat energies, the whirl latch and contact session, the faults,
-    the counters and the run totals go back to zero; the race keeps its speed and the clock its grid."""
+    the counters and the run totals go back to zero; the race keeps its speed and the clock its grid, and a
+    touchdown in progress keeps the heat it has made so far."""
+    m.touchdown_heat0_j -= ms.heat_energy_j
+    m.touchdown_contact_heat0_j -= ms.contact_heat_energy_j
     ms.heat_energy_j = 0.0
     ms.contact_heat_energy_j = 0.0
     m.whirl_risk = False

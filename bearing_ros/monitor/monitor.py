@@ -111,9 +111,10 @@ class Monitor:
     def invalidate_prediction(self) -> None:
         MONITOR_STATE.set(self.state, 'cache_valid', False)
 
-    def set_external_warning(self, warning: bool) -> None:
-        """An adapter's problem (a failed map rebuild, a failing recording) that keeps the level at WARN or above."""
-        MONITOR_STATE.set(self.state, 'external_warning', bool(warning))
+    def set_external_level(self, level: int) -> None:
+        """The level of the adapter's own problems (a failed map rebuild or recording: WARN; a used-up bearing life:
+        ERROR), below which the diagnostics level does not go."""
+        MONITOR_STATE.set(self.state, 'external_level', int(level))
 
     # --- events --------------------------------------------------------------------------------------------
     def restart_clock(self, now_ns: int, origin_ns: int) -> None:

@@ -2,10 +2,11 @@
 the one function that finishes it with the damage rule and the bearing's life totals (ROS-free; the node and the
 offline replay both call :func:`finish_event`).
 
-SI units throughout (s, N, N s, rad/s, J, W, Pa, K, m); times are integer nanoseconds (the node's clock, ROS time).
-Field names carry their unit. Optional fields (None): ``time_to_sync_s`` (the race never synchronised),
-``stall_speed_rad_s`` (no stall), the four peak temperatures and ``min_internal_clearance_m`` (until the thermal
-model exists), ``recording_start_ns`` / ``recording_end_ns`` (no recording; then ``recording`` is '').
+SI units throughout (s, N, N s, rad/s, J, W, Pa, K, m); times are integer nanoseconds on the recordings' clock
+(system time, or ROS time under use_sim_time). Field names carry their unit. Optional fields (None):
+``time_to_sync_s`` (the race never synchronised), ``stall_speed_rad_s`` (no stall), the four peak temperatures and
+``min_internal_clearance_m`` (a record made without the thermal model), ``recording_start_ns`` / ``recording_end_ns``
+(no recording; then ``recording`` is '').
 
 ``heat_energy_j`` is the heat generated inside the bearing during the event, ``contact_heat_energy_j`` the heat at
 the rotor-race contact; ``cumulative_heat_energy_j`` sums both over the events of this life (the energy the damage

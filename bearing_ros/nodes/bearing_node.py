@@ -4,12 +4,17 @@ Run it with ``ros2 run bearing_ros bearing_node [--ros-args --params-file config
 a file), or from the source tree with ``python -m bearing_ros.nodes.bearing_node``. Topics are relative to the node
 namespace (``--ros-args -r __ns:=/rotor1``) so several bearings can run side by side:
 
-- subscribes ``rotor/contact_force`` (geometry_msgs/WrenchStamped, W = hypot(force.x, force.y), N) and
+- subscribes ``rotor/contact_force`` (geometry_msgs/WrenchStamped, W = sqrt(force.x^2 + force.y^2), N) and
   ``rotor/speed`` (std_msgs/Float64, rad/s), best-effort QoS depth 100 (takes reliable and best-effort publishers);
 - publishes ``bearing/race_speed``, ``bearing/heat_rate``, ``bearing/contact_heat_rate`` (std_msgs/Float64),
   ``bearing/whirl_risk`` (std_msgs/Bool), ``bearing/state`` (sensor_msgs/JointState: joints inner_race and cage,
   position (rad, wrapped to [0, 2 pi)), velocity (rad/s), effort (N m: net torque on the race; 0 for the cage,
-  whose torque is not modelled)), and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray).
+  whose torque is not modelled)); at most ``publish_rate`` a second ``bearing/temperature/{journal, inner_race,
+  balls, outer_race}`` (sensor_msgs/Temperature, degrees Celsius), ``bearing/internal_clearance`` (Float64, m) and
+  ``bearing/whirl_detected`` (Bool); ``bearing/touchdown_events`` (diagnostic_msgs/DiagnosticStatus, reliable,
+  transient local) at the end of each touchdown; and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray);
+- serves ``~/reset`` (a new run: heat energies, whirl latch, counters) and ``~/bearing_replaced`` (a new life of the
+  bearing in its life log), both std_srvs/Trigger.
 
 Timing: a timer on the steady clock at ``publish_rate`` (the output clock) advances the model to "now" in sub-steps
 of 1/``step_rate`` (exact integration of the transient over each sub-step, inputs held) and publishes. Each accepted
@@ -65,7 +70,7 @@ from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, Param
 from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, TOUCHDOWN, Monitor, NodeSettings,
                                  bearing_overrides, fmt, status_name)
 from bearing_ros.events import LifeLog, default_path
-from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings
+from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
 from bearing_ros.monitor.loop import MONITOR_STATE
 from bearing_ros.monitor.touchdown import Totals, finish_event, touchdown_fields
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
@@ -622,7 +627,7 @@ class BearingNode(Node):
         self._totals = Totals(event.life, event.cumulative_drops, event.cumulative_heat_energy_j,
                               event.cumulative_damage, event.event_id + 1, event)
         self._pressure_exceeded = self._pressure_exceeded or event.pressure_limit_exceeded
-        warn = event.pressure_limit_exceeded or event.cumulative_damage > self._life.damage_warn
+        warn = event.pressure_limit_exceeded or damage_level(event.cumulative_damage, self._life) != 'ok'
         status = DiagnosticStatus(level=bytes([1 if warn else 0]), name=f'touchdown {event.event_id}',
                                   hardware_id=self._params.name,
                                   message=f'{event.duration_s:.3f} s, peak {event.peak_contact_force_n:.0f} N, '
@@ -651,12 +656,22 @@ class BearingNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _problem_level(self, problems: list[str]) -> int:
+        """ERROR once the bearing's life is used up (cumulative damage >= 1), WARN on any other problem."""
+        if damage_level(self._totals.cumulative_damage, self._life) == 'error':
+            return 2
+        return 1 if problems else 0
+
     def _problems(self) -> list[str]:
         problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
         if self._life_log_error:
             problems.append(self._life_log_error)
-        if self._totals.cumulative_damage > self._life.damage_warn:
-            problems.append(f'life: cumulative damage {self._totals.cumulative_damage:.3g} above damage_warn '
+        life_level = damage_level(self._totals.cumulative_damage, self._life)
+        if life_level == 'error':
+            problems.append(f'life used up: cumulative damage {self._totals.cumulative_damage:.3g} (replace the '
+                            f'bearing, then call ~/bearing_replaced)')
+        elif life_level == 'warn':
+            problems.append(f'life: cumulative damage {self._totals.cumulative_damage:.3g} at or above damage_warn '
                             f'{self._life.damage_warn:g} (inspect or replace the bearing)')
         if self._pressure_exceeded:
             problems.append(f'a touchdown exceeded the contact pressure limit of '
@@ -694,7 +709,7 @@ class BearingNode(Node):
 
     def _publish_diagnostics(self) -> None:
         problems = self._problems()
-        self._monitor.set_external_warning(bool(problems))
+        self._monitor.set_external_level(self._problem_level(problems))
         level, message, values = self._monitor.diagnostics(problems)
         status = DiagnosticStatus(level=bytes([level]), name=self._diag_name, message=message,
                                   hardware_id=self._params.name)

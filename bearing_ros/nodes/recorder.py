@@ -53,7 +53,8 @@ from bearing_ros.recording import qos as qos_mod
 from bearing_ros.recording.mcap_writer import McapWriter, bag_metadata_file_text
 
 PARAMETERS = {
-    'record': (True, 'bool', 'record every input and output topic and /diagnostics to an MCAP file per run'),
+    'record': (True, 'bool', 'record every input and output topic and /diagnostics, one rosbag2 bag (MCAP parts) per '
+               'run'),
     'log_dir': ('runs/', '', "directory of the recordings (relative to the working directory), one rosbag2 bag "
                 "directory per run named bearing_<YYYYmmdd-HHMMSS>/; the environment variable BEARING_ROS_LOG_DIR, "
                 "when set, replaces the default"),
