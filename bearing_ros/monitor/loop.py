@@ -17,15 +17,15 @@ record is in the ``touchdown_*`` fields).
 The hot functions are written in the subset of Python that numba compiles (:mod:`bearing_ros.model.jit`) and work
 on named-field records: :data:`MONITOR_STATE` (model runner, input gate, whirl rule, prediction cache, publish
 slots, diagnostics level, run totals, thermal network, measured whirl, the touchdown in progress),
-:data:`MONITOR_CONFIG` (the settings in the units the loop uses) and :data:`OUTPUT_ROW` (what is published). :func:`replay_events` is the offline loop over recorded events: it calls
-the same :func:`on_input` and :func:`on_tick` as the node, so the two agree by construction.
+:data:`MONITOR_CONFIG` (the settings in the units the loop uses) and :data:`OUTPUT_ROW` (what is published).
+:func:`replay_events` is the offline loop over recorded events: it calls the same :func:`on_input` and :func:`on_tick` as the node, so the two agree by construction.
 
 Stepping: the model advances on a fixed grid of sub-steps of 1/step_rate in integer nanoseconds (whole multiples of
 the sub-step in the recorded time); inputs take effect on that grid. The integration over each sub-step is exact
 (:func:`bearing_ros.model.transient.advance`), and the heat it made steps the thermal network exactly over the same
 sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than ``max_steps`` sub-steps are due
-(the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a catch-up. The race and
-cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
+(the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a
+catch-up. The race and cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
 Backward-whirl risk rule (MODEL_NOTES "Backward whirl"): raised when all hold: (1) sustained contact: a contact
 session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same session) and
