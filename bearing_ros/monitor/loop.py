@@ -18,7 +18,8 @@ The hot functions are written in the subset of Python that numba compiles (:mod:
 on named-field records: :data:`MONITOR_STATE` (model runner, input gate, whirl rule, prediction cache, publish
 slots, diagnostics level, run totals, thermal network, measured whirl, the touchdown in progress),
 :data:`MONITOR_CONFIG` (the settings in the units the loop uses) and :data:`OUTPUT_ROW` (what is published).
-:func:`replay_events` is the offline loop over recorded events: it calls the same :func:`on_input` and :func:`on_tick` as the node, so the two agree by construction.
+:func:`replay_events` is the offline loop over recorded events: it calls the same :func:`on_input` and :func:`on_tick`
+as the node, so the two agree by construction.
 
 Stepping: the model advances on a fixed grid of sub-steps of 1/step_rate in integer nanoseconds (whole multiples of
 the sub-step in the recorded time); inputs take effect on that grid. The integration over each sub-step is exact
