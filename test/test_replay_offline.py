@@ -246,3 +246,24 @@ def test_a_truncated_recording_is_replayed_up_to_its_last_complete_message(tmp_p
     summary = json.loads((tmp_path / 'out' / 'summary.json').read_text())
     assert summary['truncated'] is True and summary['recovered_messages'] == part.total_messages
     assert summary['messages_replayed'] == summary['recovered_inputs'] < 3000
+
+
+def test_offline_events_to_a_life_log_of_their_own(tmp_path):
+    """`bearing_replay --offline REC --events-db DB`: the touchdowns of the re-simulation listed in summary.json and
+    committed to DB; a second re-simulation continues the counts there."""
+    import json
+    import sqlite3
+
+    from bearing_ros.cli.bearing_replay import main
+
+    db = tmp_path / 'life.sqlite'
+    example = Path(__file__).resolve().parents[1] / 'examples' / 'touchdown_a.mcap'
+    for run in ('a', 'b'):
+        assert main(['--offline', str(example), '--out', str(tmp_path / run), '--no-plot', '--events-db',
+                     str(db)]) == 0
+        summary = json.loads((tmp_path / run / 'summary.json').read_text())
+        assert len(summary['events']) == 1 and summary['events'][0]['cumulative_drops'] == 1
+    with sqlite3.connect(db) as con:
+        rows = con.execute('SELECT event_id, bearing, cumulative_drops, damage FROM events').fetchall()
+    assert [r[:3] for r in rows] == [(1, 'A', 1), (2, 'A', 2)]
+    assert rows[0][3] == pytest.approx(summary['events'][0]['damage'])

@@ -66,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--progress', choices=('auto', 'always', 'never'), default='auto',
                    help='--offline progress bar on stderr (auto: on a terminal, for recordings of a minute or more)')
     p.add_argument('--no-plot', action='store_true', help='--offline: skip the PNG')
+    p.add_argument('--events-db', metavar='PATH',
+                   help='--offline: also commit the re-simulated touchdown events to this life log (SQLite, created '
+                        'if missing; numbered after the events already there for the bearing)')
     p.add_argument('--rate', type=float, default=1.0, help='live: playback speed factor (default 1)')
     p.add_argument('--loop', action='store_true', help='live: play again and again until Ctrl-C')
     p.add_argument('--start', type=float, default=None, help='live: start this many s into the recording')
@@ -114,7 +117,30 @@ def offline(args) -> int:
           f"heat {result['heat_energy']:.0f} J")
     print(f"wrote {result['output_mcap']}, {out / 'summary.json'}" + (f", {result['plot']}" if 'plot' in result
                                                                       else ''))
+    if args.events_db:
+        try:
+            committed = _commit_events(Path(args.events_db), result['events'])
+        except Exception as exc:  # noqa: BLE001 - sqlite3 / LifeLogError: one line
+            return _fail(f'cannot write the events to {args.events_db}: {exc}')
+        print(f"{len(result['events'])} touchdown event(s) to {args.events_db}: " + (', '.join(
+            f'{e.bearing} #{e.event_id} (damage {e.damage:.3g})' for e in committed) or 'none'))
     return 0
+
+
+def _commit_events(db: Path, events: list[dict]) -> list:
+    """The re-simulation's touchdowns committed to the life log ``db``: finished again against the totals the log
+    holds for the bearing (:func:`~bearing_ros.monitor.touchdown.finish_event`), so they continue its counts."""
+    from bearing_ros.events import LifeLog, finish_event
+    from bearing_ros.monitor.touchdown import DERIVED_FIELDS
+
+    committed = []
+    with LifeLog(db) as log:
+        for fields in events:
+            event = finish_event({k: v for k, v in fields.items() if k not in DERIVED_FIELDS},
+                                 log.totals(fields['bearing']))
+            log.record(event)
+            committed.append(event)
+    return committed
 
 
 # --- one touchdown of the life log -----------------------------------------------------------------------------
