@@ -22,11 +22,11 @@
     internal_clearance_m: 0.0  # radial internal clearance between balls and races [m]; chosen: zero clearance, as in the Stribeck reference
     race_mounting: flexible  # flexible: race loaded by the rotor through its bore (auxiliary bearing); rigid: shaft-mounted race (comparison); paper text
     traction_model: ehl  # traction law at ball-race contacts (paper Fig. 3a dry, 3b EHL); paper text
-    ball_race_friction: 0.25  # dry: Coulomb coefficient at ball-race contacts (gross sliding); MODEL_NOTES range 0.1-0.3 for dry steel
+    ball_race_friction: 0.25  # dry: Coulomb coefficient at ball-race contacts (gross sliding); docs/model.md "Traction": range 0.1-0.3 for dry steel
     creep_coefficient: 100.0  # dry: linear creep slope d(T/P)/d(slip ratio); Kalker: G a b C11 / P ~ 100-200 for these Hertz contacts at 100-1000 N
     high_speed_friction_fraction: 0.25  # dry contacts: Coulomb coefficient at high sliding speed over its low-speed value (velocity weakening by flash heating; 1 = constant Coulomb friction); chosen: dry steel friction falls with sliding speed (Bowden & Tabor; Montgomery 1976)
     friction_weakening_speed_m_s: 30.0  # dry contacts: sliding speed at which the Coulomb coefficient has fallen half-way to its high-speed value [m/s]; chosen
-    ehl_limiting_traction: 0.06  # EHL: limiting traction coefficient of the lubricant; MODEL_NOTES range 0.05-0.1
+    ehl_limiting_traction: 0.06  # EHL: limiting traction coefficient of the lubricant; docs/model.md "Traction": range 0.05-0.1
     ehl_slip_speed_m_s: 0.5  # EHL: sliding speed at which traction reaches tanh(1) of its limit [m/s]; chosen
     ball_ball_friction: 0.3  # friction coefficient at ball-ball contacts (full complement); chosen: dry steel 0.1-0.3; lubricated lower
     ball_separator_friction: 0.1  # friction coefficient at ball-pocket contacts (separator); chosen

@@ -37,7 +37,7 @@ def test_inner_contact_stiffness_is_of_the_expected_order():
     p = table1()
     inner = ld.hertz_contact(p, "inner")
     outer = ld.hertz_contact(p, "outer")
-    # MODEL_NOTES: "of order 1.8e10 N/m^1.5 at the inner contact for a groove conformity of 0.52"
+    # docs/model.md "Load distribution": "of order 1.8e10 N/m^1.5 at the inner contact for a groove conformity of 0.52"
     assert 0.5 * 1.8e10 < inner.stiffness_n_m1_5 < 2.0 * 1.8e10
     assert inner.stiffness_n_m1_5 == pytest.approx(2.647e10, rel=2e-3)
     assert outer.stiffness_n_m1_5 == pytest.approx(2.706e10, rel=2e-3)

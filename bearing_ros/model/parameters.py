@@ -99,7 +99,7 @@ class BearingParameters:
     """One auxiliary ball bearing, in SI units.
 
     Geometry and masses come from Table 1; traction, friction, separator and Hertz-contact values are the
-    choices the paper leaves open (see MODEL_NOTES.md and README "Calibration").
+    choices the paper leaves open (see docs/model.md "Calibration").
     """
 
     name: str = "A"
@@ -156,7 +156,7 @@ class BearingParameters:
         source="paper text"))
     ball_race_friction: float = _f(0.25, FieldSpec(
         "", 0.0, 1.0, low_inclusive=False, description="dry: Coulomb coefficient at ball-race contacts (gross sliding)",
-        source="MODEL_NOTES range 0.1-0.3 for dry steel"))
+        source="docs/model.md \"Traction\": range 0.1-0.3 for dry steel"))
     creep_coefficient: float = _f(100.0, FieldSpec(
         "", 0.0, 1e4, low_inclusive=False, description="dry: linear creep slope d(T/P)/d(slip ratio)",
         source="Kalker: G a b C11 / P ~ 100-200 for these Hertz contacts at 100-1000 N"))
@@ -169,7 +169,7 @@ class BearingParameters:
         "coefficient has fallen half-way to its high-speed value", source="chosen"))
     ehl_limiting_traction: float = _f(0.06, FieldSpec(
         "", 0.0, 1.0, low_inclusive=False, description="EHL: limiting traction coefficient of the lubricant",
-        source="MODEL_NOTES range 0.05-0.1"))
+        source="docs/model.md \"Traction\": range 0.05-0.1"))
     ehl_slip_speed_m_s: float = _f(0.5, FieldSpec(
         "m/s", 0.0, 100.0, low_inclusive=False, description="EHL: sliding speed at which traction reaches tanh(1) of "
         "its limit", source="chosen"))
@@ -335,7 +335,7 @@ class BearingParameters:
         """A validated copy with ``changes`` applied."""
         return BearingParameters.from_mapping(changes, base=self)
 
-    # --- derived quantities (MODEL_NOTES "Geometry and what follows") --------------------------------------
+    # --- derived quantities (docs/model.md "Geometry and what follows") --------------------------------------
     @property
     def radius_ratio(self) -> float:
         """The radius ratio s = r / R."""

@@ -9,7 +9,7 @@ the step size never limits accuracy, only the map's resolution does.
 Regimes:
 
 - sliding (W > 0, Omega < Omega_sync): the map above; heat inside the bearing eta(Omega, W) mu W (R - d) Omega, heat
-  at the rotor-race contact mu W (R - d)(Omega_sync - Omega) (MODEL_NOTES "Energy and heat");
+  at the rotor-race contact mu W (R - d)(Omega_sync - Omega) (docs/model.md "Energy and heat");
 - locked (the race reached Omega_sync = w_rotor r_rotor / (R - d)): the race turns with the rotor, and follows changes
   of the rotor speed no faster than the map's acceleration (or the braking mu W (R - d) / I_eff) allows; at constant
   speed the quasi-static equations have the lossless all-rolling solution (no rolling resistance is modelled), so

@@ -28,7 +28,7 @@ sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than
 (the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a
 catch-up. The race and cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
-Backward-whirl risk rule (MODEL_NOTES "Backward whirl"): raised when all hold: (1) sustained contact: a contact
+Backward-whirl risk rule (docs/model.md "Backward whirl"): raised when all hold: (1) sustained contact: a contact
 session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same session) and
 began at least ``whirl_min_contact_time`` ago; (2) the race is not synchronised: Omega < (1 - ``sync_tolerance``)
 Omega_sync and not locked; (3) the map row at the present W predicts a stall below Omega_sync or a remaining time to
