@@ -155,13 +155,18 @@ def run_replay_section() -> dict:
     return run_replay()["replay"]
 
 
+def run_thermal_section() -> dict:
+    from thermal_bench import run as run_thermal
+    return run_thermal()["thermal"]
+
+
 def run_fleet_section() -> dict:
     from fleet_bench import run as run_fleet
     return run_fleet()["fleet"]
 
 
 SECTIONS = {"model": run_model, "node": run_node_section, "replay": run_replay_section,
-            "reference": run_reference_section, "fleet": run_fleet_section}
+            "reference": run_reference_section, "thermal": run_thermal_section, "fleet": run_fleet_section}
 
 
 def main(argv=None) -> int:

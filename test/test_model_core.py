@@ -205,3 +205,49 @@ def test_spinup_equals_stepping_the_transient(model_maps, name, force):
     if not result.reached_sync:      # settling towards the stall speed predicted from the map row
         assert result.stall_speed_rad_s == pytest.approx(amap.stall_speed(force, 1.0, 3000.0), rel=1e-6)
         assert 0.99 * result.stall_speed_rad_s < state.race_speed_rad_s <= result.stall_speed_rad_s
+
+
+@pytest.mark.parametrize("ring_closure", ["clearance", "rigid"])
+@pytest.mark.parametrize("name", "ABCD")
+def test_every_map_force_spins_up_from_rest(name, ring_closure):
+    """Issue 11: the map rows are seeded from their neighbouring force rows and from the first speed that converges,
+    so a touchdown from rest spins the race up at every map force from 100 N to 20 kN, under both closures; and
+    the row ranges with and without a solution are reported per row."""
+    from bearing_ros.model.accel_map import DEFAULT_FORCES_N
+    from bearing_ros.model.transient import spinup
+    amap = build_map(preset(name), ring_closure=ring_closure)
+    assert amap.params.ring_closure == ring_closure
+    ranges = amap.row_ranges()
+    assert [r["force"] for r in ranges] == pytest.approx(list(DEFAULT_FORCES_N))
+    for force, row, valid in zip(DEFAULT_FORCES_N, ranges, amap.valid):
+        assert row["valid_cells"] == int(valid.sum()) and valid[0], (name, ring_closure, force, row)
+        assert row["solution"][0][0] == amap.speeds[0]
+        result = spinup(amap, float(force), 3000.0, 0.5)
+        assert result.reached_sync or result.final_speed_rad_s >= 100.0, (name, ring_closure, force, result)
+
+
+def test_map_rows_have_more_solutions_than_before_continuation_in_force(model_maps):
+    """Valid cells per force row of bearing A (default grid) before issue 11 (speed continuation from the first cell
+    only; same parameters, A ball-race friction 0.3) against now: never fewer, and every row has some."""
+    before = {"clearance": [88, 92, 86, 85, 77, 82, 80, 78, 75, 72, 68, 61, 57, 53, 52, 52, 57, 0, 0, 0],
+              "rigid": [92, 95, 89, 90, 82, 86, 75, 81, 80, 77, 75, 71, 68, 64, 60, 53, 58, 63, 68, 95]}
+    for closure, counts in before.items():
+        now = build_map(preset("A"), ring_closure=closure).valid.sum(axis=1)
+        assert np.all(now >= np.array(counts)) and np.all(now > 0), (closure, now.tolist())
+
+
+def test_energy_identity_on_every_map_cell_with_a_solution():
+    """The energy identity (1e-6 of the input power) on the solutions behind a map row's cells (A at 2 kN and at
+    20 kN, the force reached by continuation in force, clearance closure)."""
+    from bearing_ros.model.accel_map import DEFAULT_FORCES_N, DEFAULT_SPEEDS_RAD_S
+    from bearing_ros.model.continuation import map_row, repair_rows
+    solver = QuasiStaticSolver(preset("A"))
+    speeds = np.asarray(DEFAULT_SPEEDS_RAD_S)
+    forces = np.asarray(DEFAULT_FORCES_N)[-3:]
+    rows, branches = zip(*(map_row(solver, speeds, float(f)) for f in forces))
+    rows, branches = [dict(r) for r in rows], [dict(b) for b in branches]
+    repair_rows(solver, speeds, forces, rows, branches)
+    assert rows[-1]
+    for row in rows:
+        for sol in row.values():
+            assert abs(sol.energy_residual_w) <= 1e-6 * abs(sol.input_power_w)

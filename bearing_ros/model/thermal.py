@@ -202,12 +202,31 @@ def _phi2(lam, dt):
 
 
 @jit
+def step_factors(constants, dt_s):
+    """The per-mode factors of an exact step of ``dt_s`` (s): ((1 - exp(-lam_k dt)) / lam_k for k = 0..4, then the
+    integrals of those over the step), a tuple of 10 floats; computed once for a step length used again and again
+    (the monitor's sub-step)."""
+    lam = constants[4]
+    return (_phi1(lam[0], dt_s), _phi1(lam[1], dt_s), _phi1(lam[2], dt_s), _phi1(lam[3], dt_s),
+            _phi1(lam[4], dt_s), _phi2(lam[0], dt_s), _phi2(lam[1], dt_s), _phi2(lam[2], dt_s),
+            _phi2(lam[3], dt_s), _phi2(lam[4], dt_s))
+
+
+@jit
 def thermal_step(temps, constants, dt_s, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
     """Advance the node temperatures ``temps`` (K, length 5, in place: journal, inner race, balls, outer race,
     housing) exactly over ``dt_s`` (s, any length) with the heat inputs (W) held constant. Returns the heat lost to
     ambient over the step, J (exact integral of sum_i g_amb_i (T_i - T_amb))."""
     if not dt_s > 0.0:
         return 0.0
+    return thermal_step_factored(temps, constants, step_factors(constants, dt_s), heat_journal_w, heat_inner_w,
+                                 heat_balls_w, heat_outer_w)
+
+
+@jit
+def thermal_step_factored(temps, constants, factors, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
+    """:func:`thermal_step` with the step's :func:`step_factors` given: in the modal coordinates y = V^T C^1/2
+    (T - T_amb) each mode decays as z(dt) = exp(-lam dt) z + (1 - exp(-lam dt)) / lam p, p = V^T C^-1/2 q."""
     t_amb = constants[0]
     isc = constants[1]
     sc = constants[2]
@@ -241,10 +260,9 @@ def thermal_step(temps, constants, dt_s, heat_journal_w, heat_inner_w, heat_ball
         v4 = vecs[20 + k]
         z = v0 * y0 + v1 * y1 + v2 * y2 + v3 * y3 + v4 * y4
         p = v0 * r0 + v1 * r1 + v2 * r2 + v3 * r3
-        lk = lam[k]
-        f1 = _phi1(lk, dt_s)
-        z_end = (1.0 - lk * f1) * z + f1 * p          # exp(-lam dt) = 1 - lam phi1
-        loss += mode_loss[k] * (f1 * z + _phi2(lk, dt_s) * p)
+        f1 = factors[k]
+        z_end = (1.0 - lam[k] * f1) * z + f1 * p          # exp(-lam dt) = 1 - lam phi1
+        loss += mode_loss[k] * (f1 * z + factors[5 + k] * p)
         a0 += v0 * z_end
         a1 += v1 * z_end
         a2 += v2 * z_end

@@ -32,7 +32,7 @@ import numpy as np
 from .accel_map import AccelerationMap
 from .jit import RecordType, array, bisect_left, bisect_right, fmax, fmin, jit
 from .thermal import (IDLE_HEAT_SPLIT, heat_inputs, initial_temperatures, internal_clearance_m, journal_heat_fraction,
-                      thermal_constants, thermal_step)
+                      step_factors, thermal_constants, thermal_step_factored)
 
 #: nu below which a race under contact and below sync counts as stalled.
 STALL_NU = 0.02
@@ -390,17 +390,18 @@ def heat_split(tables, force_n, omega):
 
 
 @jit
-def heat_network_step(temps, tables, thermal, force_n, sync_rad_s, race_speed_rad_s, dt_s, heat_j, contact_heat_j):
+def heat_network_step(temps, tables, thermal, factors, force_n, sync_rad_s, race_speed_rad_s, dt_s, heat_j,
+                      contact_heat_j):
     """The thermal network ``temps`` (K, in place) over a race step of ``dt_s`` that made ``heat_j`` inside the
     bearing and ``contact_heat_j`` at the rotor-race contact (J): the heat split where it is made (the map's
     fractions at the step's end, the journal's share by :func:`.thermal.journal_heat_fraction`), held constant over
-    the step, stepped exactly. Returns (journal, inner race, balls, outer race heat inputs W, heat lost to
+    the step, stepped exactly (``factors``: :func:`.thermal.step_factors` of ``dt_s``). Returns (journal, inner race, balls, outer race heat inputs W, heat lost to
     ambient J)."""
     inner_fraction, balls_fraction = heat_split(tables, force_n, race_speed_rad_s)
     journal_fraction = journal_heat_fraction(thermal, race_speed_rad_s, sync_rad_s, force_n, 0.0)
     q_journal, q_inner, q_balls, q_outer = heat_inputs(heat_j / dt_s, contact_heat_j / dt_s, inner_fraction,
                                                        balls_fraction, journal_fraction)
-    loss = thermal_step(temps, thermal, dt_s, q_journal, q_inner, q_balls, q_outer)
+    loss = thermal_step_factored(temps, thermal, factors, q_journal, q_inner, q_balls, q_outer)
     return q_journal, q_inner, q_balls, q_outer, loss
 
 
@@ -679,10 +680,11 @@ def spinup_temperatures(accel_map: AccelerationMap, force_n: float, sync_speed_r
     lowest = internal_clearance_m(temps, thermal)
     steps = max(int(round(duration_s / step_s)), 1)
     dt = duration_s / steps
+    factors = step_factors(thermal, dt)
     for _ in range(steps):
         before = sim.state
         after = sim.advance(dt, force_n, sync_speed_rad_s)
-        heat_network_step(temps, sim.tables, thermal, float(force_n), float(sync_speed_rad_s),
+        heat_network_step(temps, sim.tables, thermal, factors, float(force_n), float(sync_speed_rad_s),
                           after.race_speed_rad_s, dt, after.heat_energy_j - before.heat_energy_j,
                           after.contact_heat_energy_j - before.contact_heat_energy_j)
         peak = [max(p, float(t)) for p, t in zip(peak, temps)]

@@ -57,8 +57,8 @@ import math
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
-from bearing_ros.model.thermal import (NODE_COUNT, internal_clearance_m, rotor_clearance_m, thermal_step,
-                                       time_to_zero_clearance_s)
+from bearing_ros.model.thermal import (NODE_COUNT, internal_clearance_m, rotor_clearance_m, step_factors,
+                                       thermal_step, time_to_zero_clearance_s)
 from bearing_ros.model.transient import advance, heat_network_step, predict_row, reset_state
 
 from .settings import NodeSettings
@@ -468,11 +468,11 @@ def diagnostic_level(m):
 
 
 @jit
-def _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, dt_s, heat0_j, contact0_j):
+def _heat_network(ms, m, tables, thermal, factors, force_n, sync_rad_s, dt_s, heat0_j, contact0_j):
     """The heat the race step of ``dt_s`` made into the thermal network (:func:`.transient.heat_network_step`), with
     the inputs and the energy balance kept."""
     q_journal, q_inner, q_balls, q_outer, loss = heat_network_step(
-        m.temperature_k, tables, thermal, force_n, sync_rad_s, ms.race_speed_rad_s, dt_s,
+        m.temperature_k, tables, thermal, factors, force_n, sync_rad_s, ms.race_speed_rad_s, dt_s,
         ms.heat_energy_j - heat0_j, ms.contact_heat_energy_j - contact0_j)
     m.heat_journal_w = q_journal
     m.heat_inner_w = q_inner
@@ -632,7 +632,8 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
         heat0 = ms.heat_energy_j
         contact0 = ms.contact_heat_energy_j
         advance(ms, tables, constants, extra * step_s, force_n, sync_rad_s)
-        _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, extra * step_s, heat0, contact0)
+        _heat_network(ms, m, tables, thermal, step_factors(thermal, extra * step_s), force_n, sync_rad_s,
+                      extra * step_s, heat0, contact0)
         m.impulse_n_s += force_n * (extra * step_s)
         _turn(m, 0.5 * (omega0 + ms.race_speed_rad_s) * extra * step_s, cage_ratio)
         m.catchups += 1
@@ -641,11 +642,12 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
         n = max_steps
     omega = ms.race_speed_rad_s
     angle = 0.0
+    factors = step_factors(thermal, step_s)          # the same sub-step each time: its exponentials once
     for _ in range(n):
         heat0 = ms.heat_energy_j
         contact0 = ms.contact_heat_energy_j
         advance(ms, tables, constants, step_s, force_n, sync_rad_s)
-        _heat_network(ms, m, tables, thermal, force_n, sync_rad_s, step_s, heat0, contact0)
+        _heat_network(ms, m, tables, thermal, factors, force_n, sync_rad_s, step_s, heat0, contact0)
         angle += 0.5 * (omega + ms.race_speed_rad_s) * step_s
         omega = ms.race_speed_rad_s
     _turn(m, angle, cage_ratio)
