@@ -291,7 +291,7 @@ def test_corrupt_recording_gives_one_error_row_and_exit_3(recordings, reference,
 def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, cluster, tmp_path, capsys):
     many = tmp_path / 'many'
     many.mkdir()
-    for i in range(6):
+    for i in range(30):                       # 60 pairs: the interrupt lands while most are still to run
         shutil.copy(recordings[0], many / f'machine{i}.mcap')
     out = tmp_path / 'fleet'
     cmd = [sys.executable, '-m', 'bearing_ros.cli.bearing_fleet', str(many), '--bearing', 'A', '--bearing', 'C',
@@ -310,7 +310,7 @@ def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, clu
             proc.wait()
     assert proc.returncode == 130, stderr
     done = read_journal(out / 'results.jsonl')
-    assert 1 <= len(done) < 12
+    assert 1 <= len(done) < 60
     rows = read_parquet_rows(out / 'results.parquet')
     assert {pair_key(r['recording'], r['bearing']) for r in rows} == set(done) and len(rows) == len(done)
     with open(out / 'results.csv', newline='') as fh:
@@ -319,10 +319,10 @@ def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, clu
     rc = fleet_main(cmd[3:] + ['--resume'])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
-    assert f'{12 - len(done)} of {12 - len(done)} pairs run now ({len(done)} already done)' in captured.out
+    assert f'{60 - len(done)} of {60 - len(done)} pairs run now ({len(done)} already done)' in captured.out
     rows = read_parquet_rows(out / 'results.parquet')
     keys = [pair_key(r['recording'], r['bearing']) for r in rows]
-    assert len(keys) == 12 == len(set(keys))
+    assert len(keys) == 60 == len(set(keys))
 
 
 def test_worker_killed_mid_run_results_complete_no_duplicates(recordings, reference, tmp_path):

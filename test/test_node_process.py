@@ -224,7 +224,7 @@ def test_events_survive_a_sigkill_and_the_counts_continue(run_node, ros_context,
         t0 = _time.monotonic()
         wait_for(lambda: _time.monotonic() - t0 > 0.2, 5.0, executor, what='the contact')
         force[0] = 0.0
-        wait_for(lambda: len(events) >= count, 10.0, executor, what=f'touchdown event {count}')
+        wait_for(lambda: len(events) >= count, 30.0, executor, what=f'touchdown event {count}')
 
     args = ('-p', f'log_dir:={tmp_path}', '-p', 'bearing:=C')
     try:

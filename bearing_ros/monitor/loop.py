@@ -143,8 +143,10 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('whirl_speed_rad_s', np.float64), ('whirl_direction', np.int64), ('whirl_direction_since_ns', np.int64),
     ('whirl_detected', np.bool_),
     # the touchdown in progress (the contact session of the whirl rule) and the last one that ended
-    ('impulse_n_s', np.float64), ('touchdown_active', np.bool_), ('touchdowns', np.int64),
-    ('touchdown_start_ns', np.int64), ('touchdown_last_touch_ns', np.int64), ('touchdown_end_ns', np.int64),
+    ('impulse_n_s', np.float64), ('force_above', np.bool_), ('force_above_since_ns', np.int64),
+    ('force_last_above_ns', np.int64), ('force_above_peak_n', np.float64),
+    ('touchdown_active', np.bool_), ('touchdowns', np.int64),
+    ('touchdown_start_ns', np.int64), ('touchdown_end_ns', np.int64),
     ('touchdown_impulse0_n_s', np.float64), ('touchdown_impulse_n_s', np.float64),
     ('touchdown_heat0_j', np.float64), ('touchdown_contact_heat0_j', np.float64),
     ('touchdown_heat_j', np.float64), ('touchdown_contact_heat_j', np.float64),
@@ -301,6 +303,25 @@ def measure_whirl(m, cfg, t_ns, fx, fy):
 
 
 @jit
+def _note_force(m, cfg, t_ns):
+    """The times of the accepted force samples above ``whirl_contact_force``: since when W is above it, the last one
+    above it, and the highest W since (kept through the gaps of a touchdown in progress): a touchdown's start, end
+    and peak are those input times and values, the same live and offline whatever the timer did."""
+    w = m.contact_force_n
+    if w > cfg.whirl_contact_force_n:
+        if not m.force_above:
+            m.force_above = True
+            m.force_above_since_ns = t_ns
+            if not m.touchdown_active:
+                m.force_above_peak_n = w
+        m.force_last_above_ns = t_ns
+        if w > m.force_above_peak_n:
+            m.force_above_peak_n = w
+    else:
+        m.force_above = False
+
+
+@jit
 def gate_faults(m, cfg, now_s):
     """The active faults as a mask: timeouts while they last, bad samples within ``fault_hold_time``."""
     mask = 0
@@ -393,15 +414,15 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
 def _touchdown(ms, m, t_ns, dt, was_at_risk):
     """The touchdown record: it starts when the contact session opens (W above ``whirl_contact_force``) and ends
     when the session closes (W stayed at or below it for ``whirl_clear_time``), the same contact rule as the whirl
-    risk; it ends at its last touch. True when a touchdown ended at this evaluation."""
+    risk; its start, end and peak force are those of the force samples (:func:`_note_force`). True when a touchdown
+    ended at this evaluation."""
     if m.in_contact and not m.touchdown_active:
         m.touchdown_active = True
-        m.touchdown_start_ns = t_ns
-        m.touchdown_last_touch_ns = t_ns
+        m.touchdown_start_ns = m.force_above_since_ns
         m.touchdown_impulse0_n_s = m.impulse_n_s
         m.touchdown_heat0_j = ms.heat_energy_j
         m.touchdown_contact_heat0_j = ms.contact_heat_energy_j
-        m.touchdown_peak_force_n = m.contact_force_n
+        m.touchdown_peak_force_n = m.force_above_peak_n
         m.touchdown_max_race_speed_rad_s = ms.race_speed_rad_s
         m.touchdown_reached_sync = False
         m.touchdown_stall_known = False
@@ -418,10 +439,8 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
         m.touchdown_whirl_risk_ns += dt           # dt: since the last evaluation, ns
     if m.whirl_detected:
         m.touchdown_backward_whirl_ns += dt
-    if m.touching:
-        m.touchdown_last_touch_ns = t_ns
-        if m.contact_force_n > m.touchdown_peak_force_n:
-            m.touchdown_peak_force_n = m.contact_force_n
+    if m.force_above_peak_n > m.touchdown_peak_force_n:
+        m.touchdown_peak_force_n = m.force_above_peak_n
     if ms.race_speed_rad_s > m.touchdown_max_race_speed_rad_s:
         m.touchdown_max_race_speed_rad_s = ms.race_speed_rad_s
     if ms.heat_rate_w > m.touchdown_peak_heat_rate_w:
@@ -443,7 +462,7 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
     if m.in_contact:
         return False
     m.touchdown_active = False
-    m.touchdown_end_ns = m.touchdown_last_touch_ns
+    m.touchdown_end_ns = m.force_last_above_ns
     m.touchdown_impulse_n_s = m.impulse_n_s - m.touchdown_impulse0_n_s
     m.touchdown_heat_j = ms.heat_energy_j - m.touchdown_heat0_j
     m.touchdown_contact_heat_j = ms.contact_heat_energy_j - m.touchdown_contact_heat0_j
@@ -705,6 +724,7 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
         accepted = gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s)
         if accepted and clock_running:
             measure_whirl(m, cfg, t_ns, fx, fy)
+            _note_force(m, cfg, t_ns)
     elif kind == SPEED:
         accepted = gate_offer_speed(m, cfg, speed, now_s)
     elif kind == FORCE_MALFORMED:

@@ -266,3 +266,16 @@ def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', reco
         'min_internal_clearance_m': clearance if math.isfinite(clearance) else None,
         'recording': recording, 'recording_start_ns': recording_start_ns, 'recording_end_ns': recording_end_ns,
     }
+
+
+def event_status(event: TouchdownEvent, life: LifeSettings | Mapping[str, Any] | None = None) -> tuple:
+    """The event as a diagnostic_msgs/DiagnosticStatus, for bearing/touchdown_events: (level, name ``touchdown
+    <event_id>``, message, hardware_id (the bearing), [(key, value), ...] one per field). WARN when it exceeded the
+    contact pressure limit or left the life at or above ``damage_warn``, ERROR when the life is used up."""
+    from .damage import damage_level
+    life_level = damage_level(event.cumulative_damage, life)
+    level = 2 if life_level == 'error' else (1 if event.pressure_limit_exceeded or life_level == 'warn' else 0)
+    message = (f'{event.duration_s:.3f} s, peak {event.peak_contact_force_n:.0f} N, '
+               f'{"reached sync" if event.reached_sync else "did not reach sync"}, '
+               f'damage {event.damage:.4g} (life total {event.cumulative_damage:.4g})')
+    return level, f'touchdown {event.event_id}', message, event.bearing, event.as_key_values()

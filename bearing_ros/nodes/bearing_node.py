@@ -72,7 +72,7 @@ from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL,
 from bearing_ros.events import LifeLog, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
 from bearing_ros.monitor.loop import MONITOR_STATE
-from bearing_ros.monitor.touchdown import Totals, finish_event, touchdown_fields
+from bearing_ros.monitor.touchdown import Totals, event_status, finish_event, touchdown_fields
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import (PARAMETERS as RECORDER_PARAMETERS, NodeRecorder, RecorderParameterError,
                                         coerce_parameter)
@@ -627,13 +627,9 @@ class BearingNode(Node):
         self._totals = Totals(event.life, event.cumulative_drops, event.cumulative_heat_energy_j,
                               event.cumulative_damage, event.event_id + 1, event)
         self._pressure_exceeded = self._pressure_exceeded or event.pressure_limit_exceeded
-        warn = event.pressure_limit_exceeded or damage_level(event.cumulative_damage, self._life) != 'ok'
-        status = DiagnosticStatus(level=bytes([1 if warn else 0]), name=f'touchdown {event.event_id}',
-                                  hardware_id=self._params.name,
-                                  message=f'{event.duration_s:.3f} s, peak {event.peak_contact_force_n:.0f} N, '
-                                          f'{"reached sync" if event.reached_sync else "did not reach sync"}, '
-                                          f'damage {event.damage:.4g} (life total {event.cumulative_damage:.4g})')
-        status.values = [KeyValue(key=k, value=v) for k, v in event.as_key_values()]
+        level, name, message, hardware_id, values = event_status(event, self._life)
+        status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
+        status.values = [KeyValue(key=k, value=v) for k, v in values]
         self._pub_touchdowns.publish(status)
         self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
         self._publish_diagnostics()

@@ -105,6 +105,18 @@ def joint_state(stamp_ns: int, names, position, velocity, effort, frame_id: str 
     return bytes(o.buf)
 
 
+def _status(o: '_Out', level, name, message, hardware_id, values) -> None:
+    o.u8(int(level))
+    o.string(name)
+    o.string(message)
+    o.string(hardware_id)
+    values = list(values)
+    o.u32(len(values))
+    for k, v in values:
+        o.string(k)
+        o.string(v)
+
+
 def diagnostic_array(stamp_ns: int, statuses, frame_id: str = '') -> bytes:
     """``statuses``: iterable of (level, name, message, hardware_id, [(key, value), ...])."""
     o = _Out()
@@ -112,16 +124,15 @@ def diagnostic_array(stamp_ns: int, statuses, frame_id: str = '') -> bytes:
     o.string(frame_id)
     statuses = list(statuses)
     o.u32(len(statuses))
-    for level, name, message, hardware_id, values in statuses:
-        o.u8(int(level))
-        o.string(name)
-        o.string(message)
-        o.string(hardware_id)
-        values = list(values)
-        o.u32(len(values))
-        for k, v in values:
-            o.string(k)
-            o.string(v)
+    for status in statuses:
+        _status(o, *status)
+    return bytes(o.buf)
+
+
+def diagnostic_status(level, name, message, hardware_id, values) -> bytes:
+    """One diagnostic_msgs/DiagnosticStatus (a touchdown event on bearing/touchdown_events)."""
+    o = _Out()
+    _status(o, level, name, message, hardware_id, values)
     return bytes(o.buf)
 
 

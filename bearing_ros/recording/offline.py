@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from bearing_ros.monitor import status_name
+from bearing_ros.monitor.touchdown import event_status
 
 from . import cdr, topics as T
 from .mcap_reader import Recording, RecordingError, open_recording
@@ -168,6 +169,10 @@ def _write_thermal_outputs(w: McapWriter, handles: dict, outputs: Outputs) -> No
     block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
     block[:, 4:] = np.nan_to_num(outputs.internal_clearance[rows]).astype('<f8').view(np.uint8).reshape(n, 8)
     w.write_batch(handles[T.INTERNAL_CLEARANCE], t, None, block)
+    block = np.zeros((n, 8), np.uint8)
+    block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
+    block[:, 4] = outputs.whirl_detected[rows].astype(np.uint8)
+    w.write_batch(handles[T.WHIRL_DETECTED], t, None, block)
 
 
 def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> None:
@@ -200,6 +205,8 @@ def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> No
         block[:, 4] = outputs.whirl_risk.astype(np.uint8)
         w.write_batch(handles[T.WHIRL_RISK], t, None, block)
         _write_thermal_outputs(w, handles, outputs)
+    for t_event, event in outputs.touchdown_events:
+        w.write(handles[T.TOUCHDOWN_EVENTS], cdr.diagnostic_status(*event_status(event)), t_event, t_event)
     name = status_name('bearing_node')
     for td, level, message, values in outputs.diagnostics:
         w.write(diag_topic, cdr.diagnostic_array(td, [(level, name, message, params.name, list(values.items()))]),

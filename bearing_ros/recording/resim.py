@@ -73,7 +73,9 @@ class Outputs:
     thermal: np.ndarray                  # rows where the node also published the temperatures and the clearance
     temperatures_k: tuple                # journal, inner race, balls, outer race (K)
     internal_clearance: np.ndarray       # m
+    whirl_detected: np.ndarray           # backward whirl measured (at the thermal rows)
     diagnostics: list = field(default_factory=list)
+    touchdown_events: list = field(default_factory=list)     # (time ns published, TouchdownEvent)
 
 
 @dataclass
@@ -120,7 +122,7 @@ class Resimulator:
         if inputs.count == 0:
             empty = np.zeros(0)
             return Outputs(np.zeros(0, np.int64), *([empty] * 7), np.zeros(0, bool), empty, np.zeros(0, bool),
-                           (empty,) * 4, empty), summary
+                           (empty,) * 4, empty, np.zeros(0, bool)), summary
         monitor = Monitor(self.amap, self.settings)
         replay = monitor.replay(inputs.events(), start_ns, progress)
         r = replay.rows
@@ -128,7 +130,7 @@ class Resimulator:
                           r['cage_angle_rad'], r['net_torque_n_m'], r['heat_rate_w'], r['contact_heat_rate_w'],
                           r['whirl_risk'], r['sync_speed_rad_s'], r['thermal'],
                           tuple(r[f'{key}_k'] for key in THERMAL_KEYS), r['internal_clearance_m'],
-                          replay.diagnostics)
+                          r['whirl_detected'], replay.diagnostics)
         state, model = replay.state, replay.model
         t0 = int(start_ns) if start_ns is not None else int(min(inputs.span_ns()))
         summary.inputs_rejected = int(state['inputs_rejected'])
@@ -151,6 +153,7 @@ class Resimulator:
             totals = Totals(event.life, event.cumulative_drops, event.cumulative_heat_energy_j,
                             event.cumulative_damage, event.event_id + 1, event)
             summary.touchdowns.append(event)
+            outputs.touchdown_events.append((int(touchdown['last_evaluation_ns']), event))
         summary.peak_temperatures_k = {key: float(state['peak_temperature_k'][i])
                                        for i, key in enumerate(THERMAL_KEYS)}
         summary.min_internal_clearance = float(state['min_internal_clearance_m'])

@@ -13,6 +13,8 @@ TEMPERATURE_INNER_RACE = 'bearing/temperature/inner_race'
 TEMPERATURE_BALLS = 'bearing/temperature/balls'
 TEMPERATURE_OUTER_RACE = 'bearing/temperature/outer_race'
 INTERNAL_CLEARANCE = 'bearing/internal_clearance'
+WHIRL_DETECTED = 'bearing/whirl_detected'
+TOUCHDOWN_EVENTS = 'bearing/touchdown_events'
 DIAGNOSTICS = '/diagnostics'
 
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
@@ -21,15 +23,17 @@ BOOL = 'std_msgs/msg/Bool'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 TEMPERATURE = 'sensor_msgs/msg/Temperature'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+DIAGNOSTIC_STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 
 INPUTS = {CONTACT_FORCE: WRENCH_STAMPED, ROTOR_SPEED: FLOAT64}
 #: the temperature topics (sensor_msgs/Temperature, degrees Celsius as the message defines) in the order of the
 #: thermal network's bodies
 TEMPERATURES = (TEMPERATURE_JOURNAL, TEMPERATURE_INNER_RACE, TEMPERATURE_BALLS, TEMPERATURE_OUTER_RACE)
-THERMAL_OUTPUTS = {**{t: TEMPERATURE for t in TEMPERATURES}, INTERNAL_CLEARANCE: FLOAT64}
+#: published at most at publish_rate: the thermal network and the measured whirl
+THERMAL_OUTPUTS = {**{t: TEMPERATURE for t in TEMPERATURES}, INTERNAL_CLEARANCE: FLOAT64, WHIRL_DETECTED: BOOL}
 OUTPUTS = {STATE: JOINT_STATE, RACE_SPEED: FLOAT64, HEAT_RATE: FLOAT64, CONTACT_HEAT_RATE: FLOAT64,
-           WHIRL_RISK: BOOL, **THERMAL_OUTPUTS}
+           WHIRL_RISK: BOOL, **THERMAL_OUTPUTS, TOUCHDOWN_EVENTS: DIAGNOSTIC_STATUS}
 ALL = {**INPUTS, **OUTPUTS, DIAGNOSTICS: DIAGNOSTIC_ARRAY}
 JOINT_NAMES = ('inner_race', 'cage')
 
