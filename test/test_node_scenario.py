@@ -1,4 +1,5 @@
 """The `make run` driver (bearing_ros.cli.scenario): a short touchdown through a real bearing_node process."""
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -51,11 +52,21 @@ def test_stalled_race_stays_error_and_summary_energy_is_the_nodes(ros_domain, be
     energy = re.search(r'energy ([\d.]+) kJ inside, ([\d.]+) kJ at the contact \(node, t = ([\d.]+) s\)',
                        proc.stdout)
     assert energy, proc.stdout
-    inside, contact, t_end = (float(x) for x in energy.groups())
+    inside, contact = float(energy.group(1)), float(energy.group(2))
+    # the node's own recording of the run (in the test's log directory): the heat-rate topics integrated over
+    # their log times up to the last /diagnostics, which carries the energies the summary printed
+    from bearing_ros.recording.mcap_reader import open_recording
+    from bearing_ros.recording.topics import resolve
+    bags = sorted(Path(os.environ['BEARING_ROS_LOG_DIR']).glob('bearing_*/'))
+    assert len(bags) == 1, bags
+    rec = open_recording(bags[0])
+    last_diag = rec.messages('/diagnostics').log_ns[-1]
 
     def integral(topic):
-        samples = sorted((float(t), float(v)) for name, t, v in rows if name == topic and float(t) <= t_end)
-        t, v = np.array(samples).T
+        m = rec.messages(resolve('/touchdown', topic))
+        t, v = m.log_ns, m.float64()
+        keep = t <= last_diag
+        t, v = t[keep] * 1e-9, v[keep]
         return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t))) / 1e3
 
     assert inside > 5.0 and inside == pytest.approx(integral('bearing/heat_rate'), rel=0.02)
