@@ -22,6 +22,7 @@
     internal_clearance_m: 0.0  # radial internal clearance between balls and races [m]; chosen: zero clearance, as in the Stribeck reference
     race_mounting: flexible  # flexible: race loaded by the rotor through its bore (auxiliary bearing); rigid: shaft-mounted race (comparison); paper text
     traction_model: ehl  # traction law at ball-race contacts (paper Fig. 3a dry, 3b EHL); paper text
+    ring_closure: clearance  # full-complement ring closure of the quasi-static model: clearance = the ring's real circumferential clearance, per-ball orbit speeds and Hertz ball-ball contacts (the default; agrees with direct integration); rigid = one cage speed and one open contact, min H = 0 (the paper's closure). Bearings with a separator (has_separator) are closed by the separator and ignore it; docs/validation.md, the clearance default (issue 11)
     ball_race_friction: 0.25  # dry: Coulomb coefficient at ball-race contacts (gross sliding); MODEL_NOTES range 0.1-0.3 for dry steel
     creep_coefficient: 100.0  # dry: linear creep slope d(T/P)/d(slip ratio); Kalker: G a b C11 / P ~ 100-200 for these Hertz contacts at 100-1000 N
     high_speed_friction_fraction: 0.25  # dry contacts: Coulomb coefficient at high sliding speed over its low-speed value (velocity weakening by flash heating; 1 = constant Coulomb friction); chosen: dry steel friction falls with sliding speed (Bowden & Tabor; Montgomery 1976)

@@ -74,7 +74,7 @@ def test_map_is_cached_and_interpolates_solutions(tmp_path, monkeypatch):
     cold = build_map(params, speeds, forces, workers=1)
     assert list(tmp_path.glob("map-*.npz"))
     calls = []
-    monkeypatch.setattr(accel_map_module, "_build_row", lambda *a: calls.append(a))
+    monkeypatch.setattr(accel_map_module, "_solve_row", lambda *a: calls.append(a))
     warm = build_map(params, speeds, forces)
     assert not calls
     assert np.array_equal(cold.nu, warm.nu)

@@ -3,11 +3,14 @@
     bearing-model accel   --bearing A --force 2000 --speed 100 --speed 3000 [--json]
     bearing-model spinup  --bearing A --force 4000 --sync-speed 3000 --duration 0.5 [--json]
     bearing-model loads   --bearing A --force 2000 [--json]
+    bearing-model map     --bearing A [--ring-closure rigid] [--json]
     bearing-model figures --out DIR
     bearing-model compare --bearing B --force 2000 --speed 500 [--json]
     bearing-model compare --spinup --bearing B --force 4000 --sync-speed 3000 --duration 0.2 [--json]
 
-``--bearing`` takes A, B, C, D or the path of a ROS 2 params file. SI units throughout (N, rad/s, rad/s^2, W, J,
+``--bearing`` takes A, B, C, D or the path of a ROS 2 params file; ``--ring-closure clearance|rigid`` replaces its
+ring closure. Every ``--json`` document names ``"ring_closure"`` (the bearing's parameter) and ``"closure"`` (the
+one used: ``"separator"`` for C and D) at its top level. SI units throughout (N, rad/s, rad/s^2, W, J,
 Pa). Bad arguments exit with status 2 and one line saying what was wrong.
 """
 from __future__ import annotations
@@ -48,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     def bearing_arg(p):
         p.add_argument("--bearing", default="A", help="A, B, C, D or a params file (default A)")
         p.add_argument("--json", action="store_true", help="print one JSON document")
+        p.add_argument("--ring-closure", choices=("clearance", "rigid"), default=None,
+                       help="full-complement ring closure (default: the bearing's ring_closure parameter, clearance "
+                            "for the presets; rigid = the paper's closure); separator bearings ignore it")
 
     p = sub.add_parser("accel", help="race acceleration at given speeds and force")
     bearing_arg(p)
@@ -72,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sync-speed", type=_number("--sync-speed"), help="Omega_sync for --spinup, rad/s")
     p.add_argument("--duration", type=_number("--duration"), default=0.2, help="simulated time for --spinup, s")
     p.add_argument("--passes", type=int, default=None, help="whole ball passes averaged at the operating point")
+    p = sub.add_parser("map", help="the acceleration map: per force row, the speed ranges with and without a "
+                                   "quasi-static solution")
+    bearing_arg(p)
     p = sub.add_parser("figures", help="write the paper's figures as PNG files")
     p.add_argument("--out", required=True, help="output directory")
     return parser
@@ -157,6 +166,23 @@ def cmd_loads(params, args):
     lines.append(f"peak contact pressure: flexible {flexible.max_contact_pressure_pa / 1e9:.2f} GPa, "
                  f"rigid {rigid.max_contact_pressure_pa / 1e9:.2f} GPa "
                  f"(ratio {flexible.max_contact_pressure_pa / rigid.max_contact_pressure_pa:.2f})")
+    return "\n".join(lines)
+
+
+def cmd_map(params, args):
+    from bearing_ros.model.accel_map import build_map
+    amap = build_map(params)
+    rows = amap.row_ranges()
+    doc = {"bearing": params.name, "valid_cells": int(amap.valid.sum()), "cells": int(amap.valid.size),
+           "rows": rows}
+    if args.json:
+        return doc
+    lines = [f"bearing {params.name} ({'separator' if params.has_separator else params.ring_closure} closure): "
+             f"{doc['valid_cells']} of {doc['cells']} cells with a quasi-static solution",
+             f"{'force N':>10} {'valid':>5}  speed ranges with a solution, rad/s | without"]
+    for r in rows:
+        fmt = lambda ranges: ", ".join(f"{a:.0f}-{b:.0f}" for a, b in ranges) or "none"   # noqa: E731
+        lines.append(f"{r['force']:10.1f} {r['valid_cells']:5d}  {fmt(r['solution'])} | {fmt(r['no_solution'])}")
     return "\n".join(lines)
 
 
@@ -267,20 +293,48 @@ def cmd_figures(args):
     return "\n".join(str(p) for p in paths)
 
 
+def bearing_params(args):
+    """The bearing of ``--bearing`` with ``--ring-closure``, when given, in place of its ring closure."""
+    params = resolve_bearing(args.bearing)
+    if getattr(args, "ring_closure", None) is not None:
+        params = params.replace(ring_closure=args.ring_closure)
+    return params
+
+
+def with_ring_closure(doc: dict, params) -> dict:
+    """``doc`` with ``"ring_closure"`` (the bearing's parameter) after ``"bearing"`` at the top level, and
+    ``"closure"``: the closure actually used (``"separator"`` for a bearing with a separator)."""
+    out = {}
+    for key, value in doc.items():
+        out[key] = value
+        if key == "bearing":
+            out["ring_closure"] = params.ring_closure
+            out["closure"] = "separator" if params.has_separator else params.ring_closure
+    if "ring_closure" not in out:
+        out = {"ring_closure": params.ring_closure,
+               "closure": "separator" if params.has_separator else params.ring_closure, **out}
+    return out
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    params = None
     try:
         if args.command == "figures":
             output = cmd_figures(args)
         elif args.command == "compare":
-            output = cmd_compare(resolve_bearing(args.bearing), args, parser)
+            params = bearing_params(args)
+            output = cmd_compare(params, args, parser)
         else:
-            params = resolve_bearing(args.bearing)
-            output = {"accel": cmd_accel, "spinup": cmd_spinup, "loads": cmd_loads}[args.command](params, args)
+            params = bearing_params(args)
+            output = {"accel": cmd_accel, "spinup": cmd_spinup, "loads": cmd_loads,
+                      "map": cmd_map}[args.command](params, args)
     except ParameterError as error:
         print(f"bearing-model: error: {error}", file=sys.stderr)
         return 2
+    if isinstance(output, dict) and params is not None:
+        output = with_ring_closure(output, params)
     if isinstance(output, dict):
         print(json.dumps(output, indent=2))
     else:

@@ -35,12 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .continuation import map_row
+from .continuation import map_row, repair_rows
 from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
 from .quasi_static import QuasiStaticSolution, QuasiStaticSolver, SolverOptions
 
-MAP_VERSION = "3"
+MAP_VERSION = "4"
 
 #: Default grid: 100 speeds from 10 to 4000 rad/s and 20 forces from 100 N to 20 kN (geometric).
 DEFAULT_SPEEDS_RAD_S = tuple(np.linspace(10.0, 4000.0, 100).round(6))
@@ -173,6 +173,21 @@ class AccelerationMap:
                 return float(s) if s < sync_speed_rad_s else None
         return None
 
+    def row_ranges(self) -> list[dict]:
+        """Per force row: ``force`` (N), ``valid_cells``, and the speed ranges (rad/s, grid speeds [first, last])
+        with a quasi-static solution (``solution``) and without one (``no_solution``)."""
+        out = []
+        for force, ok in zip(self.forces, self.valid):
+            runs = {True: [], False: []}
+            start = 0
+            for i in range(1, len(ok) + 1):
+                if i == len(ok) or ok[i] != ok[start]:
+                    runs[bool(ok[start])].append((float(self.speeds[start]), float(self.speeds[i - 1])))
+                    start = i
+            out.append({"force": float(force), "valid_cells": int(ok.sum()), "solution": runs[True],
+                        "no_solution": runs[False]})
+        return out
+
     # --- persistence -------------------------------------------------------------------------------------
     def arrays(self) -> dict[str, np.ndarray]:
         return dict(nu=self.nu, eta=self.eta, separator_force=self.separator_force, balls_sliding=self.balls_sliding,
@@ -211,11 +226,14 @@ def _cell(solution: QuasiStaticSolution, params: BearingParameters):
             float(solution.balls_sliding)) + heat_split(solution)
 
 
-def _build_row(args):
+def _solve_row(args):
+    """Worker: one map row by continuation in speed (:func:`.continuation.map_row`): ({index: solution},
+    {index: branch})."""
     params, speeds, force, options = args
-    solver = QuasiStaticSolver(params, options=options)
-    n = len(speeds)
-    chosen, branch = map_row(solver, speeds, force)
+    return map_row(QuasiStaticSolver(params, options=options), speeds, force)
+
+
+def _row_arrays(params, n, chosen, branch):
     nu = np.full(n, np.nan)
     eta = np.full(n, np.nan)
     sep = np.full(n, np.nan)
@@ -239,6 +257,19 @@ def model_source_digest() -> str:
     return digest.hexdigest()
 
 
+def resolved(params: BearingParameters, options: SolverOptions | None = None,
+             ring_closure: str | None = None) -> tuple[BearingParameters, SolverOptions]:
+    """(params, options) with the ring closure moved into the parameters: ``ring_closure`` (or
+    ``options.ring_closure``), when given, replaces ``params.ring_closure``, and the options' closure is None. One
+    map, one key, whichever way the closure was given (``ValueError`` naming ``ring_closure`` for an unknown one)."""
+    options = resolved_options(options, ring_closure)
+    if options.ring_closure is not None:
+        if options.ring_closure != params.ring_closure:
+            params = params.replace(ring_closure=options.ring_closure)
+        options = dataclasses.replace(options, ring_closure=None)
+    return params, options
+
+
 def _cache_path(params: BearingParameters, speeds, forces, directory: Path, options: SolverOptions) -> Path:
     key = hashlib.sha256(json.dumps([params.mechanical_digest(), list(map(float, speeds)), list(map(float, forces)),
                                      MAP_VERSION, model_source_digest(),
@@ -259,8 +290,9 @@ def is_cached(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
               directory: Path | None = None, ring_closure: str | None = None,
               options: SolverOptions | None = None) -> bool:
     """True when :func:`build_map` with the same arguments would load the map from the disk cache."""
+    params, options = resolved(params, options, ring_closure)
     return _cache_path(params, np.asarray(speeds, float), np.asarray(forces, float), directory or cache_dir(),
-                       resolved_options(options, ring_closure)).is_file()
+                       options).is_file()
 
 
 def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEFAULT_FORCES_N,
@@ -268,12 +300,13 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
               ring_closure: str | None = None, options: SolverOptions | None = None) -> AccelerationMap:
     """The acceleration map of ``params`` over ``speeds`` (rad/s) x ``forces`` (N), from cache when present.
 
-    ``options``: the :class:`SolverOptions` of the quasi-static solves (default ``SolverOptions()``: the rigid
-    ring closure); ``ring_closure``, when given, replaces its ring closure. The options are part of the cache key
-    and are handed to the worker processes."""
+    ``options``: the :class:`SolverOptions` of the quasi-static solves (default ``SolverOptions()``: the bearing's
+    own ring closure, ``params.ring_closure``); ``ring_closure``, when given, replaces it (:func:`resolved`; the
+    map's :attr:`AccelerationMap.params` then carry that closure). The parameters (closure included) and options
+    are part of the cache key and are handed to the worker processes."""
     speeds = np.asarray(speeds, float)
     forces = np.asarray(forces, float)
-    options = resolved_options(options, ring_closure)
+    params, options = resolved(params, options, ring_closure)
     path = _cache_path(params, speeds, forces, directory or cache_dir(), options)
     if use_cache and path.is_file():
         with np.load(path) as data:
@@ -282,9 +315,14 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
     jobs = [(params, speeds, float(f), options) for f in forces]
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(pool.map(_build_row, jobs))
+            solved = list(pool.map(_solve_row, jobs))
     else:
-        rows = [_build_row(job) for job in jobs]
+        solved = [_solve_row(job) for job in jobs]
+    chosen = [dict(row) for row, _ in solved]
+    branches = [dict(branch) for _, branch in solved]
+    # continuation in force: the cells a row's own continuation in speed missed, from the neighbouring rows
+    repair_rows(QuasiStaticSolver(params, options=options), speeds, forces, chosen, branches)
+    rows = [_row_arrays(params, len(speeds), c, b) for c, b in zip(chosen, branches)]
     names = ("nu", "eta", "separator_force", "balls_sliding", "branch", "heat_inner_fraction",
              "heat_balls_fraction")
     arrays = {name: np.vstack([row[k] for row in rows]) for k, name in enumerate(names)}

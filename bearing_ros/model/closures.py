@@ -7,11 +7,11 @@ one interface (:class:`RingClosure`), the way ``scipy.integrate.solve_ivp`` pick
 
 - :class:`SeparatorClosure` (bearings with a separator, C and D): H_j is the pocket force on ball j (either sign),
   closed by the separator's equation of motion (paper eq. 4: I_c w_c_dot = -(R + r) sum H_j - r sum F_j);
-- :class:`RigidRing` (``"rigid"``, the default): a full complement with one cage speed and one open ball-ball
+- :class:`RigidRing` (``"rigid"``, the paper's closure): a full complement with one cage speed and one open ball-ball
   contact, min_j H_j = 0 (the ring closure of the paper's description), a complementarity condition treated by an
   active set;
-- :class:`ClearanceRing` (``"clearance"``, opt-in): the ring's real circumferential clearance, per-ball orbit
-  speeds of the steady pattern and Hertz ball-ball contacts (:func:`.contact.ball_ball_stiffness`).
+- :class:`ClearanceRing` (``"clearance"``, the default of the presets): the ring's real circumferential clearance,
+  per-ball orbit speeds of the steady pattern and Hertz ball-ball contacts (:func:`.contact.ball_ball_stiffness`).
 
 :data:`RING_CLOSURES` maps the full-complement closure names of :class:`.quasi_static.SolverOptions` to their
 classes.

@@ -7,6 +7,8 @@ march along a branch with :func:`speed_continuation` instead of solving each spe
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .quasi_static import QuasiStaticSolution, QuasiStaticSolver
@@ -23,7 +25,8 @@ BRANCH_START_SPEEDS_RAD_S = (100.0, 4000.0)
 
 
 def speed_continuation(solver: QuasiStaticSolver, speeds, force, indices, max_jump: float = MAX_JUMP,
-                       min_fraction: float = MIN_FRACTION, locked: bool = False) -> dict[int, QuasiStaticSolution]:
+                       min_fraction: float = MIN_FRACTION, locked: bool = False,
+                       start: QuasiStaticSolution | None = None) -> dict[int, QuasiStaticSolution]:
     """March over the grid cells ``indices`` of ``speeds`` (rad/s; in that order) at rotor force ``force`` (N)
     along one solution branch.
 
@@ -32,14 +35,15 @@ def speed_continuation(solver: QuasiStaticSolver, speeds, force, indices, max_ju
     of the friction laws) the branch is followed through the regularisation homotopy
     (:meth:`QuasiStaticSolver.solve_along`), accepted only if it stays on the branch; otherwise the branch ends
     there (a fold, or the edge of the region with no quasi-static solution). The first cell gets fresh starts.
-    Returns {index: solution} for the converged cells, contiguous from the first index.
+    Returns {index: solution} for the converged cells, contiguous from the first index. ``start``: the solution at
+    the first cell, when already known (a cell seeded by continuation in force), instead of the fresh solve.
     """
     out = {}
     indices = list(indices)
     if not indices:
         return out
     first = indices[0]
-    prev = solver.solve(speeds[first], force, locked=locked)
+    prev = start if start is not None else solver.solve(speeds[first], force, locked=locked)
     if not prev.converged:
         return out
     out[first] = prev
@@ -73,20 +77,135 @@ def speed_continuation(solver: QuasiStaticSolver, speeds, force, indices, max_ju
     return out
 
 
-def map_row(solver: QuasiStaticSolver, speeds, force) -> tuple[dict[int, QuasiStaticSolution], dict[int, int]]:
+#: Number of speeds of a map row at which a cold start is tried when the row's first cell has none (the row then
+#: starts at the first of them that converges).
+ROW_START_PROBES = 8
+#: Continuation in force: smallest step (fraction of the step between the rows) and whether a stalled continuation
+#: tries the regularisation homotopy.
+FORCE_MIN_FRACTION = 1.0 / 4
+FORCE_HOMOTOPY = False
+
+
+def force_continuation(solver: QuasiStaticSolver, speed, neighbour: QuasiStaticSolution, force,
+                       max_jump: float = MAX_JUMP, min_fraction: float | None = None,
+                       locked: bool = False, homotopy: bool | None = None) -> QuasiStaticSolution:
+    """Continue the solution ``neighbour`` (at the same race speed ``speed``, rad/s, another force) to rotor force
+    ``force`` (N) along its branch: adaptive steps in log(force), halved on a failed step or a jump of nu by more
+    than ``max_jump`` down to ``min_fraction`` of the whole step, then through the regularisation homotopy
+    (:meth:`QuasiStaticSolver.solve_along`) when ``homotopy``. Unconverged if no route gets there. Defaults:
+    :data:`FORCE_MIN_FRACTION`, :data:`FORCE_HOMOTOPY`."""
+    min_fraction = FORCE_MIN_FRACTION if min_fraction is None else min_fraction
+    homotopy = FORCE_HOMOTOPY if homotopy is None else homotopy
+    key = "rotor_friction_n" if locked else "normalized_acceleration"
+    target = math.log(float(force))
+    here = math.log(float(neighbour.contact_force_n))
+    span = abs(target - here)
+    step = target - here
+    prev = neighbour
+
+    def value(sol):
+        return getattr(sol, key) / (solver.params.rotor_race_friction * sol.contact_force_n if locked else 1.0)
+
+    while span > 0:
+        trial = here + step
+        sol = solver.solve(speed, math.exp(trial), guess=prev, fresh_starts=False, locked=locked)
+        if sol.converged and abs(value(sol) - value(prev)) <= max_jump:
+            prev, here = sol, trial
+            if here == target:
+                return sol
+            step = min(abs(2 * step), abs(target - here)) * (1 if target > here else -1)
+            continue
+        step /= 2
+        if abs(step) < min_fraction * span:
+            if not homotopy:
+                break
+            sol = solver.solve_along(speed, math.exp(target), prev, locked=locked)
+            if sol.converged and abs(value(sol) - value(prev)) <= max_jump * max(
+                    1.0, 2 * abs(target - here) / span):
+                return sol
+            break
+    if span == 0:
+        return neighbour
+    return QuasiStaticSolution(float(speed), float(force), False, "no quasi-static solution found by continuation "
+                               "in force")
+
+
+def map_row(solver: QuasiStaticSolver, speeds, force,
+            probes: int = ROW_START_PROBES) -> tuple[dict[int, QuasiStaticSolution], dict[int, int]]:
     """The branches of one acceleration-map row at force ``force`` (N): marching up in speed from the first cell
-    (the branch a spin-up from rest follows, branch 1) and, where that branch ends, down from the last cell
-    (branch 2). Returns ({index: solution}, {index: branch})."""
+    that converges (the branch a spin-up from rest follows, branch 1; from the first cell, else the first of
+    ``probes`` speeds spread over the row that converges, marching down from there too) and, where that branch
+    ends, down from the last cell (branch 2). Returns ({index: solution}, {index: branch}). Cells still missing are
+    then tried by continuation in force from the neighbouring rows (:func:`repair_rows`)."""
     n = len(speeds)
     up = speed_continuation(solver, speeds, force, range(n))
+    if not up:
+        for i0 in np.unique(np.linspace(1, n - 1, probes).round().astype(int)):
+            first = solver.solve(speeds[i0], force)
+            if first.converged:
+                up = speed_continuation(solver, speeds, force, range(i0, n), start=first)
+                up.update(speed_continuation(solver, speeds, force, range(i0, -1, -1), start=first))
+                break
     chosen = dict(up)
     branch = {i: 1 for i in up}
     if len(up) < n:
-        down = speed_continuation(solver, speeds, force, range(n - 1, max(up) if up else -1, -1))
+        top = max(up) if up else -1
+        down = speed_continuation(solver, speeds, force, range(n - 1, top, -1))
         for i, sol in down.items():
             chosen[i] = sol
             branch[i] = 2
     return chosen, branch
+
+
+def fill_from(solver: QuasiStaticSolver, speeds, force, row: dict, branch: dict, index: int,
+              seed: QuasiStaticSolution, label: int) -> int:
+    """Put the solution ``seed`` at cell ``index`` of the row ``row`` ({index: solution}, with ``branch``
+    {index: branch label}) and march from it up and down in speed over the row's missing cells, labelled
+    ``label``. Returns the number of cells added."""
+    n = len(speeds)
+    added = 0
+    for direction in (1, -1):
+        stop = index
+        while 0 <= stop + direction < n and (stop + direction) not in row:
+            stop += direction
+        cells = list(range(index, stop + direction, direction))
+        found = speed_continuation(solver, speeds, force, cells, start=seed)
+        for i, sol in found.items():
+            if i not in row:
+                row[i] = sol
+                branch[i] = label
+                added += 1
+    return added
+
+
+def repair_rows(solver: QuasiStaticSolver, speeds, forces, rows: list[dict], branches: list[dict],
+                max_sweeps: int = 4) -> int:
+    """Continuation in force: every missing cell of a row whose neighbouring force row has a solution at the same
+    speed is continued from it (:func:`force_continuation`), and the row is marched in speed from each cell so
+    found (:func:`fill_from`); sweeps up and down in force until a sweep adds nothing (at most ``max_sweeps``
+    pairs). A cell is left without a solution only when every route to it failed. ``rows``/``branches`` are
+    updated in place; returns the number of cells added."""
+    n = len(speeds)
+    total = 0
+    failed = set()      # (row, cell, source row): a route that failed once fails again (the source never changes)
+    for _ in range(max_sweeps):
+        added = 0
+        for order, offset in ((range(1, len(forces)), -1), (range(len(forces) - 2, -1, -1), 1)):
+            for k in order:
+                source = rows[k + offset]
+                for i in range(n):
+                    if i in rows[k] or i not in source or (k, i, k + offset) in failed:
+                        continue
+                    sol = force_continuation(solver, float(speeds[i]), source[i], float(forces[k]))
+                    if not sol.converged:
+                        failed.add((k, i, k + offset))
+                    else:
+                        added += fill_from(solver, speeds, float(forces[k]), rows[k], branches[k], i, sol,
+                                           branches[k + offset].get(i, 1))
+        total += added
+        if not added:
+            break
+    return total
 
 
 def branch_solution(solver: QuasiStaticSolver, speed_rad_s: float, force_n: float,

@@ -154,6 +154,12 @@ class BearingParameters:
     traction_model: str = _f("dry", FieldSpec(
         "", choices=("dry", "ehl"), description="traction law at ball-race contacts (paper Fig. 3a dry, 3b EHL)",
         source="paper text"))
+    ring_closure: str = _f("clearance", FieldSpec(
+        "", choices=("clearance", "rigid"), description="full-complement ring closure of the quasi-static model: "
+        "clearance = the ring's real circumferential clearance, per-ball orbit speeds and Hertz ball-ball contacts "
+        "(the default; agrees with direct integration); rigid = one cage speed and one open contact, min H = 0 (the "
+        "paper's closure). Bearings with a separator (has_separator) are closed by the separator and ignore it",
+        source="docs/validation.md, the clearance default (issue 11)"))
     ball_race_friction: float = _f(0.25, FieldSpec(
         "", 0.0, 1.0, low_inclusive=False, description="dry: Coulomb coefficient at ball-race contacts (gross sliding)",
         source="MODEL_NOTES range 0.1-0.3 for dry steel"))
@@ -409,8 +415,10 @@ THERMAL_FIELDS = frozenset((
 
 # The four bearings of the paper. config/bearing_[abcd].yaml hold the same values (checked by a test).
 # Calibrated (README "Calibration") against findings 2 and 7 (A's collapse and stall), 1 and 6 (C/D), 5 and 7 (B).
+# A's ball_race_friction 0.3 (0.25 under the rigid closure) is fitted to finding 2 under the clearance closure.
 PRESET_VALUES: dict[str, dict[str, Any]] = {
-    "A": {"name": "A", "ball_count": 40, "has_separator": False, "traction_model": "dry"},
+    "A": {"name": "A", "ball_count": 40, "has_separator": False, "traction_model": "dry",
+          "ball_race_friction": 0.3},
     "B": {"name": "B", "ball_count": 40, "has_separator": False, "traction_model": "ehl",
           "ball_ball_friction": 0.1},
     "C": {"name": "C", "ball_count": 30, "has_separator": True, "traction_model": "dry",

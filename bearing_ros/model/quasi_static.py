@@ -63,22 +63,23 @@ class SolverOptions:
     """Choices of the quasi-static solver that change its results; frozen, and part of the acceleration map's cache
     key (:func:`.accel_map.build_map`).
 
-    ``ring_closure``: the full-complement closure, a key of :data:`.closures.RING_CLOSURES`: ``"rigid"`` (default;
-    one cage speed, one open contact: the ring closure min H = 0 of the paper's description) or ``"clearance"``
-    (opt-in for now: the ring's real circumferential clearance, per-ball orbit speeds, Hertz ball-ball contacts; see
-    :class:`.closures.ClearanceRing`). Bearings with a separator ignore it (:class:`.closures.SeparatorClosure`).
+    ``ring_closure``: None (default) takes the bearing's own closure, :attr:`.BearingParameters.ring_closure`
+    (``"clearance"`` for the presets: the ring's real circumferential clearance, per-ball orbit speeds, Hertz
+    ball-ball contacts, :class:`.closures.ClearanceRing`); a key of :data:`.closures.RING_CLOSURES` (``"clearance"``
+    or ``"rigid"``: one cage speed, one open contact, the ring closure min H = 0 of the paper) overrides it. Bearings
+    with a separator ignore it (:class:`.closures.SeparatorClosure`).
     ``tolerance``: on the max-norm of the scaled residual (forces over mu W, torques over r mu W);
     ``max_iterations``: Newton iterations per start; ``analytic_jacobian`` False: Newton uses the colored
     finite-difference Jacobian (:meth:`QuasiStaticSolver.jacobian_fd`) instead of the analytic one.
     """
 
-    ring_closure: str = "rigid"
+    ring_closure: str | None = None
     tolerance: float = 1e-10
     max_iterations: int = 60
     analytic_jacobian: bool = True
 
     def __post_init__(self):
-        if self.ring_closure not in RING_CLOSURES:
+        if self.ring_closure is not None and self.ring_closure not in RING_CLOSURES:
             raise ValueError(f"ring_closure = {self.ring_closure!r}: allowed {', '.join(RING_CLOSURES)}")
 
     def cache_key(self) -> list:
@@ -100,13 +101,17 @@ class QuasiStaticSolver:
     def __init__(self, params: BearingParameters, load_table=None, ring_closure: str | None = None,
                  options: SolverOptions | None = None):
         """``options`` (default :class:`SolverOptions`); ``ring_closure``, when given, replaces its ring closure.
-        ``tolerance``, ``max_iterations`` and ``analytic_jacobian`` are copied from the options into instance
-        attributes (tests tune them on an instance)."""
+        The closure used is ``options.ring_closure`` when set, else the bearing's ``params.ring_closure``;
+        :attr:`params` holds it (a copy of ``params`` with that closure). ``tolerance``, ``max_iterations`` and
+        ``analytic_jacobian`` are copied from the options into instance attributes (tests tune them on an
+        instance)."""
         options = options if options is not None else SolverOptions()
         if ring_closure is not None:
             options = dataclasses.replace(options, ring_closure=ring_closure)
+        if options.ring_closure is not None and options.ring_closure != params.ring_closure:
+            params = params.replace(ring_closure=options.ring_closure)
         self.options = options
-        self.ring_closure = options.ring_closure
+        self.ring_closure = params.ring_closure
         self.tolerance = options.tolerance
         self.max_iterations = options.max_iterations
         self.analytic_jacobian = options.analytic_jacobian
