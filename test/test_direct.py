@@ -17,10 +17,19 @@ from bearing_ros.model.quasi_static import QuasiStaticSolver, SolverOptions
 from bearing_ros.validation import direct_acceleration, quasi_static_window_acceleration
 
 
+def rigid_preset(name):
+    """The preset under the paper's rigid ring closure with the calibration it had as the default (A's ball-race
+    friction 0.25): the parameters the rigid-ring statements below were measured at (issue 11 made the clearance
+    closure and 0.3 the default)."""
+    params = preset(name).replace(ring_closure="rigid")
+    return params.replace(ball_race_friction=0.25) if name == "A" else params
+
+
 @functools.lru_cache(maxsize=None)
-def _measured(name, speed, force):
-    """(direct measurement, quasi-static mean acceleration over the same speed window)."""
-    params = preset(name)
+def _measured(name, speed, force, rigid=False):
+    """(direct measurement, quasi-static mean acceleration over the same speed window); ``rigid``: at
+    :func:`rigid_preset`."""
+    params = rigid_preset(name) if rigid else preset(name)
     direct = direct_acceleration(params, speed, force)
     return direct, quasi_static_window_acceleration(params, direct.window_speeds_rad_s, force)
 
@@ -81,8 +90,9 @@ def test_energy_balance_of_a_run():
 AGREEMENT = [("C", 1000.0, 2000.0), ("C", 500.0, 4000.0), ("D", 1000.0, 2000.0), ("D", 500.0, 4000.0),
              ("B", 300.0, 2000.0), ("B", 500.0, 2000.0),
              pytest.param("A", 300.0, 2000.0, marks=pytest.mark.xfail(
-                 strict=True, reason="direct A accelerates ~20% faster: the balls entering the load zone separate, "
-                                     "which the quasi-static model's single cage speed excludes"))]
+                 strict=True, reason="A at the default (clearance, ball-race friction 0.3): no cold quasi-static "
+                                     "solution at 300 rad/s, window 7.8 % below direct; the orbit study puts the "
+                                     "clearance closure 10-17 % from direct from 500 rad/s up (validation.md)"))]
 
 
 @pytest.mark.parametrize("name, speed, force", AGREEMENT)
@@ -102,8 +112,8 @@ def test_bearing_a_entry_balls_separate():
     """Why A disagrees: in the direct model the balls on the entry half of the load zone roll apart (no contact
     force), and the chain of unloaded balls is pushed only by the balls leaving the zone; the quasi-static ring
     (one cage speed, one open contact) presses them together, and the co-rotating balls rub at about Omega R."""
-    p = preset("A")
-    direct, qs_window = _measured("A", 300.0, 2000.0)
+    p = rigid_preset("A")
+    direct, qs_window = _measured("A", 300.0, 2000.0, rigid=True)
     model = direct.run.model
     entry = np.zeros(3)
     for y in direct.run.pass_states[:, -7:].T:
@@ -124,8 +134,8 @@ def test_bearing_a_entry_balls_separate():
 def test_bearing_a_in_its_gap_has_no_steady_state():
     """A at 2000 N between its branches: the quasi-static solver finds nothing; the direct model keeps running,
     but its ball spins and the race acceleration swing from pass to pass, with no steady pattern."""
-    p = preset("A")
-    assert not QuasiStaticSolver(p).solve(1200.0, 2000.0).converged
+    p = rigid_preset("A")      # under the clearance closure with 0.3 a cold solve at 1200 rad/s finds an off-branch
+    assert not QuasiStaticSolver(p).solve(1200.0, 2000.0).converged      # solution (validation.md)
     direct = direct_acceleration(p, 1200.0, 2000.0, settle_passes=24)
     steady, _ = _measured("B", 500.0, 2000.0)
     assert direct.start.startswith("rolling")
@@ -183,7 +193,9 @@ def test_cli_compare_bad_arguments_exit_2(argv, capsys):
 @functools.lru_cache(maxsize=None)
 def _measured_clearance(name, speed, force):
     options = SolverOptions(ring_closure="clearance")
-    params = preset(name)
+    # A at 0.25, the friction this agreement was measured at; with the default 0.3 the clearance closure has no
+    # cold solution at 300 rad/s and its window is 7.8 % below direct (validation.md)
+    params = preset(name).replace(ball_race_friction=0.25) if name == "A" else preset(name)
     direct = direct_acceleration(params, speed, force, solver_options=options)
     window = quasi_static_window_acceleration(params, direct.window_speeds_rad_s, force, solver_options=options)
     point = QuasiStaticSolver(params, options=options).solve(speed, force)

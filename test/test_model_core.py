@@ -205,3 +205,21 @@ def test_spinup_equals_stepping_the_transient(model_maps, name, force):
     if not result.reached_sync:      # settling towards the stall speed predicted from the map row
         assert result.stall_speed_rad_s == pytest.approx(amap.stall_speed(force, 1.0, 3000.0), rel=1e-6)
         assert 0.99 * result.stall_speed_rad_s < state.race_speed_rad_s <= result.stall_speed_rad_s
+
+
+def test_bearing_model_json_reports_the_ring_closure(capsys):
+    """Every --json output of bearing-model names the ring closure at its top level; --ring-closure replaces it."""
+    import json
+    from bearing_ros.cli.bearing_model import main
+    for argv, closure, used in ((["accel", "--bearing", "B", "--force", "2000", "--speed", "500"], "clearance",
+                                 "clearance"),
+                                (["accel", "--bearing", "B", "--force", "2000", "--speed", "500", "--ring-closure",
+                                  "rigid"], "rigid", "rigid"),
+                                (["loads", "--bearing", "C", "--force", "2000"], "clearance", "separator"),
+                                (["spinup", "--bearing", "C", "--force", "4000", "--sync-speed", "1000",
+                                  "--duration", "0.05"], "clearance", "separator"),
+                                (["map", "--bearing", "C"], "clearance", "separator")):
+        assert main(argv + ["--json"]) == 0
+        doc = json.loads(capsys.readouterr().out)
+        assert doc["ring_closure"] == closure and doc["closure"] == used, argv
+    assert doc["valid_cells"] == 2000 and len(doc["rows"]) == 20 and doc["rows"][0]["no_solution"] == []

@@ -217,6 +217,10 @@ def clearance_states(solver, speed, force, locked, seed):
     P_I = solver.inner_loads(force)
     sc = solver._scales(speed, force, locked)
     sol = solver.solve(speed, force, locked=locked)
+    if not sol.converged and not locked:
+        # A at 300 rad/s, 2000 N with its default ball-race friction 0.3: no cold start, reached along the branch
+        from bearing_ros.model.continuation import branch_solution
+        sol = branch_solution(solver, speed, force)
     assert sol.converged and sol.ring_closure == "clearance"
     rng = np.random.default_rng(seed)
     base = sol.state_vector
@@ -261,14 +265,21 @@ def test_clearance_analytic_jacobian_matches_finite_differences(name, speed, for
 def test_clearance_solve_with_analytic_jacobian_equals_finite_difference_solve(name):
     analytic = make_solver(name, True, ring_closure="clearance")
     fd = make_solver(name, False, ring_closure="clearance")
-    a = analytic.solve(300.0, 2000.0)
-    b = fd.solve(300.0, 2000.0)
+    speed, force = 300.0, 2000.0
+    if name == "A":   # the friction this was written for: with the default 0.3 A has no cold start there
+        for solver in (analytic, fd):
+            solver.__init__(preset("A").replace(ball_race_friction=0.25), load_table=solver.load_table,
+                            ring_closure="clearance")
+        fd.analytic_jacobian = False
+    a = analytic.solve(speed, force)
+    b = fd.solve(speed, force)
     assert a.converged and b.converged
     assert a.race_acceleration_rad_s2 == pytest.approx(b.race_acceleration_rad_s2, rel=1e-8)
+    start = speed
     for k in range(1, 6):
-        speed = 300.0 * (1 + 0.01 * k)
-        a = analytic.solve(speed, 2000.0, guess=a, fresh_starts=False)
-        b = fd.solve(speed, 2000.0, guess=b, fresh_starts=False)
+        speed = start * (1 + 0.01 * k)
+        a = analytic.solve(speed, force, guess=a, fresh_starts=False)
+        b = fd.solve(speed, force, guess=b, fresh_starts=False)
         assert a.converged and b.converged and a.residual_norm < analytic.tolerance
         assert a.race_acceleration_rad_s2 == pytest.approx(b.race_acceleration_rad_s2, rel=1e-8)
         np.testing.assert_allclose(a.state_vector, b.state_vector, rtol=0, atol=1e-6)

@@ -183,8 +183,10 @@ def repair_rows(solver: QuasiStaticSolver, speeds, forces, rows: list[dict], bra
     """Continuation in force: every missing cell of a row whose neighbouring force row has a solution at the same
     speed is continued from it (:func:`force_continuation`), and the row is marched in speed from each cell so
     found (:func:`fill_from`); sweeps up and down in force until a sweep adds nothing (at most ``max_sweeps``
-    pairs). A cell is left without a solution only when every route to it failed. ``rows``/``branches`` are
-    updated in place; returns the number of cells added."""
+    pairs), with steps down to a quarter of the row spacing and no homotopy; the cells below a row's first
+    solution (where a spin-up from rest starts) then also get steps down to 1/32 and the regularisation homotopy.
+    A cell is left without a solution only when these routes failed. ``rows``/``branches`` are updated in place;
+    returns the number of cells added."""
     n = len(speeds)
     total = 0
     failed = set()      # (row, cell, source row): a route that failed once fails again (the source never changes)
@@ -205,6 +207,22 @@ def repair_rows(solver: QuasiStaticSolver, speeds, forces, rows: list[dict], bra
         total += added
         if not added:
             break
+    # the start of a spin-up from rest: cells below a row's first solution get the costly route too (small steps
+    # in force and the regularisation homotopy), from both neighbouring rows
+    for k in range(len(forces)):
+        if not rows[k]:
+            continue
+        for i in range(min(rows[k]) - 1, -1, -1):
+            if i in rows[k]:
+                continue
+            for src in (k - 1, k + 1):
+                if 0 <= src < len(forces) and i in rows[src]:
+                    sol = force_continuation(solver, float(speeds[i]), rows[src][i], float(forces[k]),
+                                             min_fraction=1.0 / 32, homotopy=True)
+                    if sol.converged:
+                        total += fill_from(solver, speeds, float(forces[k]), rows[k], branches[k], i, sol,
+                                           branches[src].get(i, 1))
+                        break
     return total
 
 
