@@ -55,7 +55,9 @@ def test_ball_ball_stiffness_is_hertz_for_equal_spheres():
 def test_analytic_jacobian_matches_central_differences(name, speed, force):
     p = preset(name)
     model = DirectModel(p, force, sync_speed_rad_s=speed + 0.3)       # the sync band's slope is active too
-    y = _perturbed_state(model, QuasiStaticSolver(p).solve(speed, force))
+    # a quasi-static start state: along the branch (A at its default friction 0.3 has no cold start at 300 rad/s)
+    from bearing_ros.model.continuation import branch_solution
+    y = _perturbed_state(model, branch_solution(QuasiStaticSolver(p), speed, force))
     J = model.jacobian(0.0, y).toarray()
     scale = model.scales(y)
     Jc = np.zeros_like(J)
