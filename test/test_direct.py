@@ -53,11 +53,11 @@ def test_ball_ball_stiffness_is_hertz_for_equal_spheres():
 
 @pytest.mark.parametrize("name, speed, force", [("A", 300.0, 2000.0), ("D", 500.0, 4000.0)])
 def test_analytic_jacobian_matches_central_differences(name, speed, force):
-    p = preset(name)
+    # A at the state this was written for (rigid_preset: with the default friction 0.3 and the clearance closure
+    # there is no cold quasi-static start at 300 rad/s, and the branch's state sits at a kink of the direct model)
+    p = rigid_preset(name)
     model = DirectModel(p, force, sync_speed_rad_s=speed + 0.3)       # the sync band's slope is active too
-    # a quasi-static start state: along the branch (A at its default friction 0.3 has no cold start at 300 rad/s)
-    from bearing_ros.model.continuation import branch_solution
-    y = _perturbed_state(model, branch_solution(QuasiStaticSolver(p), speed, force))
+    y = _perturbed_state(model, QuasiStaticSolver(p).solve(speed, force))
     J = model.jacobian(0.0, y).toarray()
     scale = model.scales(y)
     Jc = np.zeros_like(J)
