@@ -19,7 +19,8 @@ def test_table1_and_derived_geometry():
     assert p.ball_spacing_rad == pytest.approx(0.157, abs=1e-3)
     assert preset("C").ball_spacing_rad == pytest.approx(0.209, abs=1e-3)
     assert p.rolling_cage_ratio == pytest.approx(0.461, abs=1e-3)
-    # docs/model.md "Geometry and what follows": I_eff = I_I + N 0.35 m_b R^2 = 2.871e-4 (40 balls), 2.798e-4 (30 balls, before the separator)
+    # docs/model.md "Geometry and what follows": I_eff = I_I + N 0.35 m_b R^2 = 2.871e-4 (40 balls), 2.798e-4
+    # (30 balls, before the separator)
     assert p.effective_inertia_kg_m2 == pytest.approx(2.871e-4, rel=2e-3)
     c = preset("C")
     assert c.effective_inertia_kg_m2 - c.separator_inertia_kg_m2 * c.rolling_cage_ratio ** 2 == pytest.approx(

@@ -17,8 +17,8 @@ Two race models (``mounting``):
   n = 1 harmonic can be dropped because the loads on the ring are in equilibrium (that last equation).
 
 Hertz contact: :mod:`.contact` (:func:`.contact.hertz_contact`, :func:`.contact.ball_stiffness`; re-exported
-here). For Table 1 the ball's two contacts in series give K = 9.46e9 N/m^1.5 (docs/model.md "Load distribution" quotes "of order 1.8e10"
-for K_I).
+here). For Table 1 the ball's two contacts in series give K = 9.46e9 N/m^1.5 (docs/model.md "Load distribution"
+quotes "of order 1.8e10" for K_I).
 
 Race cross-section (:func:`race_section`). Geometry convention: the race is the ring R - d <= rho <= R of
 width w (Table 1: 35-40 mm x 20 mm). Table 1's race inertia, 2.58e-4 kg m^2, is that of this plain ring

@@ -395,8 +395,8 @@ def heat_network_step(temps, tables, thermal, factors, force_n, sync_rad_s, race
     """The thermal network ``temps`` (K, in place) over a race step of ``dt_s`` that made ``heat_j`` inside the
     bearing and ``contact_heat_j`` at the rotor-race contact (J): the heat split where it is made (the map's
     fractions at the step's end, the journal's share by :func:`.thermal.journal_heat_fraction`), held constant over
-    the step, stepped exactly (``factors``: :func:`.thermal.step_factors` of ``dt_s``). Returns (journal, inner race, balls, outer race heat inputs W, heat lost to
-    ambient J)."""
+    the step, stepped exactly (``factors``: :func:`.thermal.step_factors` of ``dt_s``). Returns (journal, inner
+    race, balls, outer race heat inputs W, heat lost to ambient J)."""
     inner_fraction, balls_fraction = heat_split(tables, force_n, race_speed_rad_s)
     journal_fraction = journal_heat_fraction(thermal, race_speed_rad_s, sync_rad_s, force_n, 0.0)
     q_journal, q_inner, q_balls, q_outer = heat_inputs(heat_j / dt_s, contact_heat_j / dt_s, inner_fraction,

@@ -34,8 +34,9 @@ def finite(value: Any, fallback: float = 0.0) -> float:
     return v if math.isfinite(v) else fallback
 
 
-def fmt(value: Any) -> str:
-    """A diagnostics value string: finite numbers with 6 significant digits, None as 'none', bools lower case."""
+def fmt(value: Any, digits: int = 6) -> str:
+    """A diagnostics value string: finite numbers with ``digits`` significant digits, None and non-finite numbers
+    as 'none', bools lower case, ints exact, strings as they are."""
     if value is None:
         return 'none'
     if isinstance(value, bool):
@@ -43,7 +44,7 @@ def fmt(value: Any) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, float):
-        return f'{value:.6g}' if math.isfinite(value) else 'none'
+        return f'{value:.{digits}g}' if math.isfinite(value) else 'none'
     return str(value)
 
 

@@ -711,6 +711,23 @@ def write_output(ms, m, cfg, constants, t_ns, out):
 
 
 @jit
+def _evaluate_and_publish(ms, m, tables, constants, thermal, cfg, t_ns, out):
+    """Evaluate at ``t_ns``, write the output row and restart the output timer (an input's publish slot or a
+    tick). Returns the actions: PUBLISH, and DIAGNOSTICS, TOUCHDOWN, THERMAL when due."""
+    actions = PUBLISH
+    changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
+    if changed:
+        actions |= DIAGNOSTICS
+    if ended:
+        actions |= TOUCHDOWN
+    write_output(ms, m, cfg, constants, t_ns, out)
+    if out.thermal:
+        actions |= THERMAL
+    m.next_tick_ns = t_ns + cfg.tick_ns           # the output timer (re)starts
+    return actions
+
+
+@jit
 def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, fx, fy, stamp_ns, speed, out):
     """One input sample at model time ``t_ns`` (``kind`` FORCE with ``fx``, ``fy``, ``stamp_ns``; SPEED with
     ``speed``; or a malformed one). Returns the actions (PUBLISH, DIAGNOSTICS); the row to publish is in ``out``.
@@ -742,16 +759,7 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
     if cfg.publish_on_input and t_ns >= m.next_slot_ns - cfg.slot_ns // 2:
         slot = m.next_slot_ns if m.next_slot_ns > t_ns - cfg.slot_ns else t_ns - cfg.slot_ns
         m.next_slot_ns = slot + cfg.slot_ns
-        actions = PUBLISH
-        changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
-        if changed:
-            actions |= DIAGNOSTICS
-        if ended:
-            actions |= TOUCHDOWN
-        write_output(ms, m, cfg, constants, t_ns, out)
-        if out.thermal:
-            actions |= THERMAL
-        m.next_tick_ns = t_ns + cfg.tick_ns           # the output timer restarts
+        actions = _evaluate_and_publish(ms, m, tables, constants, thermal, cfg, t_ns, out)
     if ms.heat_rate_w > m.peak_heat_rate_w:
         m.peak_heat_rate_w = ms.heat_rate_w
     if ms.contact_heat_rate_w > m.peak_contact_heat_rate_w:
@@ -763,17 +771,7 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
 def on_tick(ms, m, tables, constants, thermal, cfg, t_ns, out):
     """The output timer at model time ``t_ns``: advance, evaluate, publish. Returns the actions."""
     advance_to(ms, m, tables, constants, thermal, cfg, t_ns, cfg.max_steps)
-    actions = PUBLISH
-    changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
-    if changed:
-        actions |= DIAGNOSTICS
-    if ended:
-        actions |= TOUCHDOWN
-    write_output(ms, m, cfg, constants, t_ns, out)
-    if out.thermal:
-        actions |= THERMAL
-    m.next_tick_ns = t_ns + cfg.tick_ns
-    return actions
+    return _evaluate_and_publish(ms, m, tables, constants, thermal, cfg, t_ns, out)
 
 
 @jit

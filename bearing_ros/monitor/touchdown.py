@@ -149,19 +149,10 @@ def _coerce(name: str, kind: type, value: Any) -> Any:
 
 
 def format_value(value: Any) -> str:
-    """A diagnostics value: None 'none', bools 'true'/'false', ints exact, floats with 9 significant digits
-    (NaN 'none', infinities 'inf' / '-inf'), strings as they are."""
-    if value is None:
-        return 'none'
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return 'none'
-        return f'{value:.9g}'
-    return str(value)
+    """An event field as a diagnostics value (:func:`~bearing_ros.monitor.diagnostics.fmt` with 9 significant
+    digits)."""
+    from .diagnostics import fmt
+    return fmt(value, 9)
 
 
 class Totals(NamedTuple):
