@@ -224,28 +224,28 @@ def thermal_step(temps, constants, dt_s, heat_journal_w, heat_inner_w, heat_ball
 
 
 @jit
+def _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
+    """The state and the heat in the symmetric form: y = C^1/2 (T - T_amb) (5) and r = C^-1/2 q (4; the housing
+    has no heat input), as a tuple (y0..y4, r0..r3)."""
+    t_amb = constants[0]
+    isc = constants[1]
+    sc = constants[2]
+    return (sc[0] * (temps[0] - t_amb), sc[1] * (temps[1] - t_amb), sc[2] * (temps[2] - t_amb),
+            sc[3] * (temps[3] - t_amb), sc[4] * (temps[4] - t_amb), isc[0] * heat_journal_w, isc[1] * heat_inner_w,
+            isc[2] * heat_balls_w, isc[3] * heat_outer_w)
+
+
+@jit
 def thermal_step_factored(temps, constants, factors, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
     """:func:`thermal_step` with the step's :func:`step_factors` given: in the modal coordinates y = V^T C^1/2
     (T - T_amb) each mode decays as z(dt) = exp(-lam dt) z + (1 - exp(-lam dt)) / lam p, p = V^T C^-1/2 q."""
     t_amb = constants[0]
     isc = constants[1]
-    sc = constants[2]
     vecs = constants[3]
     lam = constants[4]
     mode_loss = constants[5]
-    q0 = heat_journal_w
-    q1 = heat_inner_w
-    q2 = heat_balls_w
-    q3 = heat_outer_w
-    y0 = sc[0] * (temps[0] - t_amb)
-    y1 = sc[1] * (temps[1] - t_amb)
-    y2 = sc[2] * (temps[2] - t_amb)
-    y3 = sc[3] * (temps[3] - t_amb)
-    y4 = sc[4] * (temps[4] - t_amb)
-    r0 = isc[0] * q0
-    r1 = isc[1] * q1
-    r2 = isc[2] * q2
-    r3 = isc[3] * q3
+    y0, y1, y2, y3, y4, r0, r1, r2, r3 = _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w,
+                                                 heat_outer_w)
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
@@ -315,9 +315,6 @@ def time_to_zero_clearance_s(temps, constants, heat_journal_w, heat_inner_w, hea
     The clearance along the solution is G(t) = G_const + G_lin t + sum_k c_k exp(-lam_k t) (G_lin from modes without
     loss). It is sampled at horizon (j / 64)^2, j = 1..64 (fine early, where a touchdown moves it fastest), and the
     first sign change is bisected to 1e-9 of the horizon (about 110 evaluations)."""
-    t_amb = constants[0]
-    isc = constants[1]
-    sc = constants[2]
     vecs = constants[3]
     lam = constants[4]
     hk = constants[7]
@@ -326,15 +323,8 @@ def time_to_zero_clearance_s(temps, constants, heat_journal_w, heat_inner_w, hea
         return 0.0
     if not horizon_s > 0.0:
         return math.inf
-    y0 = sc[0] * (temps[0] - t_amb)
-    y1 = sc[1] * (temps[1] - t_amb)
-    y2 = sc[2] * (temps[2] - t_amb)
-    y3 = sc[3] * (temps[3] - t_amb)
-    y4 = sc[4] * (temps[4] - t_amb)
-    r0 = isc[0] * heat_journal_w
-    r1 = isc[1] * heat_inner_w
-    r2 = isc[2] * heat_balls_w
-    r3 = isc[3] * heat_outer_w
+    y0, y1, y2, y3, y4, r0, r1, r2, r3 = _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w,
+                                                 heat_outer_w)
     g_const = constants[8]
     g_lin = 0.0
     c0 = 0.0
