@@ -296,8 +296,11 @@ def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, clu
     out = tmp_path / 'fleet'
     cmd = [sys.executable, '-m', 'bearing_ros.cli.bearing_fleet', str(many), '--bearing', 'A', '--bearing', 'C',
            '--scheduler', cluster.scheduler_address, '--out', str(out), '--progress', 'never']
+    # the default Ctrl-C disposition in the child whatever this process has (a child inherits an ignored SIGINT,
+    # and Python then installs no KeyboardInterrupt)
     proc = subprocess.Popen(cmd, env=_env(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         journal = out / 'results.jsonl'
         _wait(lambda: journal.is_file() and journal.read_text().count('\n') >= 1, 120, 'the first finished pair',
