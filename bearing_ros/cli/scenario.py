@@ -292,6 +292,8 @@ def _summary(params, scenario, sent, rec, diag, node_state, a, node_code) -> tup
     v = node_state
     worst = max((lv for t, lv, _m in diag['levels'] if t >= 0), default=0)
     messages = sorted({m for t, lv, m in diag['levels'] if t >= 0 and lv == worst})
+    if len(messages) > 3:
+        messages = messages[:3] + [f'(+{len(messages) - 3} more)']
     lines = ['', f'summary: touchdown of bearing {params.name} ({params.ball_count} balls, '
                  f'{"separator" if params.has_separator else "full complement"}, {params.traction_model})',
              f'  contact          {a.force:g} N from t = {scenario.contact_start:g} s to {scenario.lift_off:g} s '

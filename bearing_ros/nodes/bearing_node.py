@@ -160,6 +160,7 @@ class BearingNode(Node):
         self._map_status = 'ok'
         self._monitor = Monitor(amap, self._settings)
         self._monitor.warm_up()
+        touchdown_fields(MONITOR_STATE.as_dict(self._monitor.state), self._params)   # the load model, built now
         self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = None
         self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # updated at each anchor (_grid_origin)
