@@ -21,6 +21,7 @@ import argparse
 import csv
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -291,9 +292,13 @@ def _summary(params, scenario, sent, rec, diag, node_state, a, node_code) -> tup
     peak_contact = max((x for _, x in rec['contact_heat_rate']), default=math.nan)
     v = node_state
     worst = max((lv for t, lv, _m in diag['levels'] if t >= 0), default=0)
-    messages = sorted({m for t, lv, m in diag['levels'] if t >= 0 and lv == worst})
-    if len(messages) > 3:
-        messages = messages[:3] + [f'(+{len(messages) - 3} more)']
+    # the reasons at the worst level, each once (its last wording: the numbers in it change as the run goes on)
+    reasons: dict[str, str] = {}
+    for t, lv, message in diag['levels']:
+        if t >= 0 and lv == worst:
+            for part in message.split('; '):
+                reasons[re.sub(r'[-\d.]+', '#', part)] = part
+    messages = list(reasons.values())
     lines = ['', f'summary: touchdown of bearing {params.name} ({params.ball_count} balls, '
                  f'{"separator" if params.has_separator else "full complement"}, {params.traction_model})',
              f'  contact          {a.force:g} N from t = {scenario.contact_start:g} s to {scenario.lift_off:g} s '
