@@ -42,6 +42,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from bearing_ros.monitor import status_name  # noqa: E402  (the repository root is on sys.path above)
+
 SYNC = 3000.0
 ROTOR_FOR_SYNC = SYNC * 0.035 / 0.03425
 
@@ -235,7 +237,7 @@ class Bench(Spinner):
 
     def _on_diag(self, msg):
         for status in msg.status:
-            if status.name == 'bearing_ros: /bench_node/bearing_node':
+            if status.name == status_name('bearing_node'):
                 self.diag = {kv.key: kv.value for kv in status.values}
                 self.diag_count += 1
                 self.diag_log.append((time.monotonic(), int(self.diag.get('overruns', 0)), steal_seconds()))

@@ -69,7 +69,7 @@ FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED = 0, 1, 2, 3
 # --- actions (bits of what on_input / on_tick return) ------------------------------------------------------------
 PUBLISH = 1          # publish the output row
 DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
-THERMAL = 4          # publish the temperatures and the internal clearance too (at most publish_rate a second)
+THERMAL = 4          # publish the temperatures, the internal clearance and whirl_detected too (thermal_rate)
 TOUCHDOWN = 8        # a touchdown ended: its record is in the monitor record (touchdown_*)
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
@@ -89,6 +89,7 @@ TWO_PI = 2.0 * math.pi
 
 MONITOR_CONFIG = RecordType('MonitorConfig', [
     ('step_ns', np.int64), ('tick_ns', np.int64), ('slot_ns', np.int64), ('diagnostics_ns', np.int64),
+    ('thermal_ns', np.int64),
     ('max_steps', np.int64),
     ('publish_on_input', np.bool_), ('rotor_radius_m', np.float64), ('input_timeout_s', np.float64),
     ('fault_hold_time_s', np.float64), ('max_contact_force_n', np.float64), ('max_rotor_speed_rad_s', np.float64),
@@ -173,6 +174,7 @@ def config_from_settings(settings: NodeSettings):
     values = {
         'step_ns': max(int(round(1e9 / s.step_rate)), 1), 'tick_ns': max(int(round(1e9 / s.publish_rate)), 1),
         'slot_ns': max(int(round(1e9 / s.max_output_rate)), 1), 'diagnostics_ns': int(s.diagnostic_period * 1e9),
+        'thermal_ns': max(int(round(1e9 / min(s.thermal_rate, s.publish_rate))), 1),
         'max_steps': max(int(s.step_rate * max(0.1, 2.0 / s.publish_rate)), 1),
         'publish_on_input': bool(s.publish_on_input), 'rotor_radius_m': float(s.rotor_radius),
         'input_timeout_s': float(s.input_timeout), 'fault_hold_time_s': float(s.fault_hold_time),
@@ -688,7 +690,7 @@ def _finite(value):
 
 @jit
 def write_output(ms, m, cfg, constants, t_ns, out):
-    """The output row at ``t_ns`` (non-finite values as 0); the thermal values are due at most every tick."""
+    """The output row at ``t_ns`` (non-finite values as 0); the thermal values are due every 1/thermal_rate."""
     out.time_ns = t_ns
     out.race_speed_rad_s = _finite(ms.race_speed_rad_s)
     out.cage_speed_rad_s = _finite(ms.cage_speed_rad_s)
@@ -701,7 +703,7 @@ def write_output(ms, m, cfg, constants, t_ns, out):
     out.sync_speed_rad_s = _finite(sync_speed(m, cfg, constants))
     out.thermal = t_ns >= m.next_thermal_ns
     if out.thermal:
-        m.next_thermal_ns = t_ns + cfg.tick_ns
+        m.next_thermal_ns = t_ns + cfg.thermal_ns
     out.temperature_journal_k = _finite(m.temperature_k[0])
     out.temperature_inner_race_k = _finite(m.temperature_k[1])
     out.temperature_balls_k = _finite(m.temperature_k[2])

@@ -32,6 +32,9 @@ NODE_PARAMETERS: dict[str, tuple[Any, FieldSpec]] = {
     'max_output_rate': (1000.0, FieldSpec(
         'Hz', 1.0, 20000.0, description='upper bound on input-triggered output publishing (on average: one '
         'publish slot per 1/max_output_rate, which a sample may take up to half an interval early)')),
+    'thermal_rate': (50.0, FieldSpec(
+        'Hz', 1.0, 2000.0, description='rate of bearing/temperature/*, bearing/internal_clearance and '
+        'bearing/whirl_detected (at most publish_rate; the network itself is stepped on every sub-step)')),
     'diagnostic_period': (1.0, FieldSpec(
         's', 0.01, 1.0, description='period of /diagnostics (also published at once on every change of level)')),
     'input_timeout': (0.5, FieldSpec(
@@ -87,6 +90,7 @@ class NodeSettings:
     publish_rate: float = 100.0
     publish_on_input: bool = True
     max_output_rate: float = 1000.0
+    thermal_rate: float = 50.0
     diagnostic_period: float = 1.0
     input_timeout: float = 0.5
     fault_hold_time: float = 1.0

@@ -48,6 +48,7 @@ import gc
 import signal
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import rclpy
@@ -199,6 +200,7 @@ class BearingNode(Node):
         self._pub_touchdowns = rec.publisher(self.create_publisher(DiagnosticStatus, 'bearing/touchdown_events',
                                                                    EVENT_QOS))
         self._open_life_log()
+        self._event_thread = ThreadPoolExecutor(1, thread_name_prefix='touchdown_events')
         self.create_service(Trigger, '~/bearing_replaced', self._on_bearing_replaced)
         self._joint_state = JointState(name=['inner_race', 'cage'])
         self._out = (Float64(), Float64(), Float64(), Bool())
@@ -605,8 +607,9 @@ class BearingNode(Node):
         self._pressure_exceeded = bool(self._totals.last_event and self._totals.last_event.pressure_limit_exceeded)
 
     def _finish_touchdown(self) -> None:
-        """A touchdown ended: its record (damage rule, life totals), committed to the life log, published on
-        bearing/touchdown_events."""
+        """A touchdown ended: its record is finished (peak ball load and pressure from the load model, the damage
+        rule, the life totals), committed to the life log (an fsync) and published on bearing/touchdown_events by
+        the node's event thread, in order, so that the callback that saw it end takes no longer than any other."""
         state = MONITOR_STATE.as_dict(self._monitor.state)
         recorder = self._recorder
         bag = str(recorder.path.parent) if recorder.path is not None and recorder.recording else ''
@@ -614,6 +617,10 @@ class BearingNode(Node):
         offset = self._steady_to_system_ns if self._time_source == 'steady' else 0
         state['touchdown_start_ns'] += offset
         state['touchdown_end_ns'] += offset
+        self._event_thread.submit(self._record_touchdown, state, bag)
+
+    def _record_touchdown(self, state: dict, bag: str) -> None:
+        """The event thread's part of :meth:`_finish_touchdown`."""
         try:
             partial = touchdown_fields(state, self._map_params, bag,
                                        int(state['touchdown_start_ns']) if bag else None,
@@ -631,12 +638,20 @@ class BearingNode(Node):
         level, name, message, hardware_id, values = event_status(event, self._life)
         status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
         status.values = [KeyValue(key=k, value=v) for k, v in values]
-        self._pub_touchdowns.publish(status)
+        try:
+            self._pub_touchdowns.publish(status)
+        except Exception:  # noqa: BLE001 - shut down meanwhile
+            if self.context.ok():
+                raise
+            return
         self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
-        self._publish_diagnostics()
 
     def _on_bearing_replaced(self, request, response):
-        """``~/bearing_replaced`` (std_srvs/Trigger): a new life for the bearing; its old events stay in the log."""
+        """``~/bearing_replaced`` (std_srvs/Trigger): a new life for the bearing; its old events stay in the log. On
+        the event thread, after the touchdowns that ended before it."""
+        return self._event_thread.submit(self._replace_bearing, response).result()
+
+    def _replace_bearing(self, response):
         try:
             if self._life_log is None:
                 raise RuntimeError(self._life_log_error or 'no life log')
@@ -708,12 +723,10 @@ class BearingNode(Node):
         problems = self._problems()
         self._monitor.set_external_level(self._problem_level(problems))
         level, message, values = self._monitor.diagnostics(problems)
-        status = DiagnosticStatus(level=bytes([level]), name=self._diag_name, message=message,
-                                  hardware_id=self._params.name)
-        status.values = [KeyValue(key=k, value=v) for k, v in self.diagnostic_values(values).items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._pub_diag.publish(array)
+        # serialised here (struct packing: a tenth of building ~80 KeyValue messages for rclpy to convert)
+        self._pub_diag.publish(cdr.diagnostic_array(
+            self.get_clock().now().nanoseconds,
+            [(level, self._diag_name, message, self._params.name, self.diagnostic_values(values).items())]))
 
     # --- introspection (tests, the scenario driver) ------------------------------------------------------------
     @property
@@ -740,6 +753,9 @@ class BearingNode(Node):
         loader = getattr(self, '_loader', None)
         if loader is not None:
             loader.close()
+        events = getattr(self, '_event_thread', None)
+        if events is not None:
+            events.shutdown(wait=True)          # every finished touchdown is committed before the log closes
         life_log = getattr(self, '_life_log', None)
         if life_log is not None:
             life_log.close()

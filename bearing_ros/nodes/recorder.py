@@ -208,12 +208,16 @@ class RecordingPublisher:
         self._entry = entry
 
     def publish(self, msg) -> None:
+        """Publish ``msg`` (a message, or its CDR bytes) and record what was sent."""
         if self._entry.handle is None:          # not recording: rclpy converts and serialises in C
             self._pub.publish(msg)
             return
-        data = serialize_message(msg)           # serialised once: the bytes sent are the bytes recorded
+        if isinstance(msg, bytes):
+            data, typed = msg, None
+        else:
+            data, typed = serialize_message(msg), msg    # serialised once: the bytes sent are the bytes recorded
         self._pub.publish(data)
-        self._record(self._entry, data, None, msg)
+        self._record(self._entry, data, None, typed)
 
     def __getattr__(self, name):
         return getattr(self._pub, name)
