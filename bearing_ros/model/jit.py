@@ -85,9 +85,10 @@ class RecordType:
         return [self.python_class()]
 
     def new_list(self, length: int):
-        """A holder of ``length`` records, for snapshots: ``holder[i] = record`` stores a copy."""
+        """A holder of ``length`` records, for snapshots: ``holder[i] = record`` stores a copy. The records are not
+        initialised (every one is written before it is read), so a long list costs only the pages it uses."""
         if COMPILED:
-            return np.zeros(max(length, 1), self.dtype)
+            return np.empty(max(length, 1), self.dtype)
         return RecordList(self.python_class() for _ in range(max(length, 1)))
 
     def as_dict(self, holder, index: int = 0) -> dict[str, Any]:

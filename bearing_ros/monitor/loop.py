@@ -98,7 +98,8 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     ('sync_tolerance', np.float64), ('predictor_period_s', np.float64), ('predictor_force_tolerance', np.float64),
     ('predictor_sync_tolerance', np.float64), ('temperature_warn_k', np.float64),
     ('temperature_error_k', np.float64), ('thermal_horizon_s', np.float64),
-    ('thermal_prediction_period_s', np.float64), ('whirl_detect_speed_rad_s', np.float64),
+    ('thermal_prediction_period_s', np.float64), ('thermal_step_factors', np.float64, 10),
+    ('whirl_detect_speed_rad_s', np.float64),
     ('whirl_detect_time_s', np.float64), ('whirl_filter_time_s', np.float64)])
 
 MONITOR_STATE = RecordType('MonitorState', [
@@ -663,7 +664,7 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
         n = max_steps
     omega = ms.race_speed_rad_s
     angle = 0.0
-    factors = step_factors(thermal, step_s)          # the same sub-step each time: its exponentials once
+    factors = cfg.thermal_step_factors              # the sub-step's exponentials, computed once (Monitor.configure)
     for _ in range(n):
         heat0 = ms.heat_energy_j
         contact0 = ms.contact_heat_energy_j

@@ -8,7 +8,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, array
-from bearing_ros.model.thermal import thermal_constants
+from bearing_ros.model.thermal import step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
@@ -97,6 +97,7 @@ class Monitor:
         self.settings = settings
         self.config = config_from_settings(settings)
         self.step_ns = MONITOR_CONFIG.get(self.config, 'step_ns')
+        self._refresh_step_factors()
         self.invalidate_prediction()
 
     def use_map(self, accel_map) -> None:
@@ -106,7 +107,14 @@ class Monitor:
         self.tables = model_tables(accel_map)
         self.constants = model_constants(accel_map.params)
         self.thermal = thermal_constants(accel_map.params)
+        self._refresh_step_factors()
         self.invalidate_prediction()
+
+    def _refresh_step_factors(self) -> None:
+        """The thermal network's exact-step factors for the sub-step (config ``thermal_step_factors``)."""
+        thermal = getattr(self, 'thermal', None)
+        if thermal is not None:
+            MONITOR_CONFIG.set(self.config, 'thermal_step_factors', list(step_factors(thermal, self.step_ns * 1e-9)))
 
     def invalidate_prediction(self) -> None:
         MONITOR_STATE.set(self.state, 'cache_valid', False)
