@@ -31,8 +31,9 @@ def run_pair(recording: str, bearing: str, amap, keep_dir: str | None = None) ->
             out = keep_dir
         else:
             tmp = out = tempfile.mkdtemp(prefix='bearing_fleet_')
+        # one worker process a core: its pair compresses in its own thread (the same bytes as with helpers)
         summary = replay_offline(recording, out, bearing=bearing, progress='never', plot_png=False,
-                                 log=notices.append, amap=amap)
+                                 log=notices.append, amap=amap, compress_workers=0)
         rows = rows_from_summary(recording, bearing, summary)
     except Exception as exc:  # noqa: BLE001 - any recording that cannot be replayed is a row, not a crash
         rows = [error_row(recording, bearing, f'{type(exc).__name__}: {exc}')]

@@ -333,9 +333,11 @@ def _finite(x):
 
 
 def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = None, progress: str = 'auto',
-                   plot_png: bool = True, log=None, amap=None) -> dict[str, Any]:
+                   plot_png: bool = True, log=None, amap=None,
+                   compress_workers: int = COMPRESS_WORKERS) -> dict[str, Any]:
     """Re-simulate ``path`` into ``out_dir`` (module docstring). Returns the summary dict (also summary.json).
-    Raises RecordingError for a recording that cannot be replayed. ``log(line)`` gets the notices."""
+    Raises RecordingError for a recording that cannot be replayed. ``log(line)`` gets the notices.
+    ``compress_workers``: threads compressing the output chunks (0: the writing thread itself; the same bytes)."""
     from bearing_ros.model.accel_map import build_map
 
     log = log or (lambda line: print(line, file=sys.stderr))
@@ -375,7 +377,7 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     t1 = time.perf_counter()
     w = _output_writer(mcap_path, ns, params, settings,
                        {'replayed_from': str(path), 'recorded_bearing': recorded_bearing or 'unknown'},
-                       compress_workers=COMPRESS_WORKERS)
+                       compress_workers=compress_workers)
     try:
         with ThreadPoolExecutor(1, thread_name_prefix='resim') as pool:
             simulation = pool.submit(sim.run, inputs, start_ns=t0, progress=bar)
