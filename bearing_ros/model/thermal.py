@@ -236,6 +236,18 @@ def _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w, heat_o
 
 
 @jit
+def _mode(vecs, k, y0, y1, y2, y3, y4, r0, r1, r2, r3):
+    """Mode ``k``'s coordinate z = V_k . y and forcing p = V_k . r (y, r from :func:`_scaled`; V row-major, node i of
+    mode k at ``vecs[i * 5 + k]``)."""
+    v0 = vecs[k]
+    v1 = vecs[5 + k]
+    v2 = vecs[10 + k]
+    v3 = vecs[15 + k]
+    v4 = vecs[20 + k]
+    return v0 * y0 + v1 * y1 + v2 * y2 + v3 * y3 + v4 * y4, v0 * r0 + v1 * r1 + v2 * r2 + v3 * r3
+
+
+@jit
 def thermal_step_factored(temps, constants, factors, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
     """:func:`thermal_step` with the step's :func:`step_factors` given: in the modal coordinates y = V^T C^1/2
     (T - T_amb) each mode decays as z(dt) = exp(-lam dt) z + (1 - exp(-lam dt)) / lam p, p = V^T C^-1/2 q."""
@@ -258,8 +270,7 @@ def thermal_step_factored(temps, constants, factors, heat_journal_w, heat_inner_
         v2 = vecs[10 + k]
         v3 = vecs[15 + k]
         v4 = vecs[20 + k]
-        z = v0 * y0 + v1 * y1 + v2 * y2 + v3 * y3 + v4 * y4
-        p = v0 * r0 + v1 * r1 + v2 * r2 + v3 * r3
+        z, p = _mode(vecs, k, y0, y1, y2, y3, y4, r0, r1, r2, r3)
         f1 = factors[k]
         z_end = (1.0 - lam[k] * f1) * z + f1 * p          # exp(-lam dt) = 1 - lam phi1
         loss += mode_loss[k] * (f1 * z + factors[5 + k] * p)
@@ -333,13 +344,7 @@ def time_to_zero_clearance_s(temps, constants, heat_journal_w, heat_inner_w, hea
     c3 = 0.0
     c4 = 0.0
     for k in range(5):
-        v0 = vecs[k]
-        v1 = vecs[5 + k]
-        v2 = vecs[10 + k]
-        v3 = vecs[15 + k]
-        v4 = vecs[20 + k]
-        z = v0 * y0 + v1 * y1 + v2 * y2 + v3 * y3 + v4 * y4
-        p = v0 * r0 + v1 * r1 + v2 * r2 + v3 * r3
+        z, p = _mode(vecs, k, y0, y1, y2, y3, y4, r0, r1, r2, r3)
         lk = lam[k]
         if lk > 0.0:
             z_inf = p / lk

@@ -53,7 +53,8 @@ class Events:
     def contact_onsets(self, contact_force_n: float) -> int:
         """How many times W = |(fx, fy)| rises above ``contact_force_n`` (at most the number of touchdowns)."""
         force = self.kind == FORCE
-        touching = np.hypot(self.fx[force], self.fy[force]) > contact_force_n
+        fx, fy = self.fx[force], self.fy[force]
+        touching = np.sqrt(fx * fx + fy * fy) > contact_force_n          # W as the input gate computes it
         return int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (touching[:1].sum() if len(touching) else 0))
 
 
