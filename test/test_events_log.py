@@ -252,6 +252,34 @@ def test_log_counts_continue_over_reopen_and_sigkill(tmp_path):
     con.close()
 
 
+def test_a_deleted_recording_is_marked_and_the_rows_stay(tmp_path):
+    """The disk budget deleted a part of a bag: the events whose recording window it held (bag matched by name,
+    times overlapping) get recording_deleted_ns, the others not; every row stays. A database made before the
+    column gets it when opened for writing, and a read-only open of such a database reads None."""
+    db = tmp_path / 'old.sqlite'
+    log = LifeLog(db)
+    for start in (10.0, 20.0, 30.0):          # recording windows [start - 1, start + 2] s of 'runs/bearing_x'
+        add_event(log, start_s=start, recording='runs/bearing_x')
+    add_event(log, start_s=21.0, bearing='other', recording='runs/bearing_y')
+    log.close()
+    with sqlite3.connect(db) as con:           # as a database of before the column
+        con.execute('ALTER TABLE events DROP COLUMN recording_deleted_ns')
+    con.close()
+    with LifeLog(db, readonly=True) as reader:
+        assert reader.recording_deleted_at(1, 'AMB-1 NDE') is None
+    log = LifeLog(db)                          # opened for writing: the column is added, the rows kept
+    assert log.recording_deleted('/elsewhere/runs/bearing_x/bearing_x_3.mcap', 18 * 10**9, 25 * 10**9, 777) == 1
+    assert log.recording_deleted('runs/bearing_x/bearing_x_4.mcap', 18 * 10**9, 25 * 10**9, 888) == 0   # marked
+    assert [log.recording_deleted_at(i, 'AMB-1 NDE') for i in (1, 2, 3)] == [None, 777, None]
+    assert log.recording_deleted_at(1, 'other') is None
+    assert len(log.events()) == 4 and log.totals('AMB-1 NDE').cumulative_drops == 3
+    log.close()
+    with sqlite3.connect(db) as con:
+        assert con.execute('SELECT event_id FROM events WHERE recording_deleted_ns IS NOT NULL').fetchall() == [(2,)]
+        assert con.execute('SELECT version FROM schema_version').fetchall() == [(1,)]
+    con.close()
+
+
 def test_synchronous_full_and_busy_timeout(tmp_path):
     log = LifeLog(tmp_path / 'x.sqlite', busy_timeout_s=2.5)
     assert log._db.execute('PRAGMA synchronous').fetchone()[0] == 2      # FULL

@@ -187,55 +187,78 @@ def test_idle_modes_and_the_pre_trigger_ring(ros_context, tmp_path):
     assert custom['bearing_ros.contact'] == 'true' and custom['bearing_ros.touchdowns'] == '1'
 
 
-def test_budget_deletes_the_oldest_parts_without_a_touchdown(ros_context, tmp_path):
-    """max_log_bytes: over budget, the oldest closed parts with no touchdown go first, across the runs in log_dir
-    (metadata.yaml rewritten for the bag that lost a part); parts with a touchdown and the part being written stay,
-    and the recorder says the log is still over budget."""
+def _check_bag(bag: Path) -> None:
+    """metadata.yaml lists the bag's files and their messages; our reader and rosbags read them all."""
     from rosbags.rosbag2 import Reader
     from bearing_ros.recording.mcap_reader import open_recording
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    files = sorted(p.name for p in bag.glob('*.mcap'))
+    assert sorted(info['relative_file_paths']) == files == sorted(f['path'] for f in info['files'])
+    total = sum(_check_part(bag / f) for f in files)
+    assert info['message_count'] == total == open_recording(bag).total_messages
+    with Reader(bag) as reader:
+        assert reader.message_count == total == sum(1 for _ in reader.messages())
+        assert sum(c.msgcount for c in reader.connections) == total
+
+
+def test_budget_deletes_idle_parts_first_then_the_oldest_touchdown_part(ros_context, tmp_path):
+    """max_log_bytes, across the runs in log_dir: the oldest closed parts with no touchdown go first; when none is
+    left and log_dir is still over, the oldest closed part with a touchdown (a WARN, counted in /diagnostics);
+    the part being written never. metadata.yaml is rewritten for a bag that lost a part."""
     from rclpy.parameter import Parameter
 
     log_dir = tmp_path / 'runs'
-    # an earlier run: 4 parts of 2 s, a touchdown in the second
+    # an earlier run: 4 parts of 2 s, touchdowns in the second and the third
     old = Fake(ros_context, log_dir, name='old', max_file_duration=2.0)
     try:
-        old.run(8.0, contact=lambda t: 2.5 <= t < 3.0)
+        old.run(8.0, contact=lambda t: 2.5 <= t < 3.0 or 4.5 <= t < 5.0)
     finally:
         old.close()
-    old_bag = old.rec.bag_dir
-    old_info = yaml.safe_load((old_bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    parts = json.loads(old_info['custom_data']['bearing_ros.parts'])
-    assert [p['contact'] for p in parts] == [False, True, False, False]
-    # this run: parts of 2 s, a touchdown in the third; the budget set at run time, then everything over it
+    ob = old.rec.bag_dir
+    old_info = yaml.safe_load((ob / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert [p['contact'] for p in json.loads(old_info['custom_data']['bearing_ros.parts'])] == [False, True, True,
+                                                                                                False]
+    # this run: parts of 2 s, a touchdown in the third, the fourth being written
     new = Fake(ros_context, log_dir, name='new', max_file_duration=2.0)
     new.now += 100 * S                                               # recorded after the earlier run
+    logged = []
+    log = new.rec._log
+    new.rec._log = lambda message, level='info': (logged.append((level, message)), log(message, level))
     try:
         new.run(7.0, contact=lambda t: 4.5 <= t < 5.0)
         new.rec._join_closers()
-        assert new.node.set_parameters([Parameter('max_log_bytes', value=1)])[0].successful
+        new.rec._writer.flush()               # nothing more is written: the part being written keeps its size
+        nb = new.rec.bag_dir
+
+        def part(bag, k):
+            return bag / f'{bag.name}_{k}.mcap'
+        size = {p: p.stat().st_size for p in log_dir.glob('bearing_*/*.mcap')}
+        assert part(nb, 3) in size and new.rec._writer.file_size == size[part(nb, 3)]
+        idle = [part(ob, 0), part(ob, 3), part(nb, 0), part(nb, 1)]
+        # a budget that the idle parts and the oldest touchdown part just make
+        budget = sum(size.values()) - sum(size[p] for p in idle) - size[part(ob, 1)]
+        assert new.node.set_parameters([Parameter('max_log_bytes', value=budget)])[0].successful
         new.rec.enforce_budget()         # (the change started one in the background too: either does the work)
-        deleted = list(new.rec.deleted)
+        assert new.rec.deleted == idle + [part(ob, 1)]
+        assert [level for level, m in logged if 'recording budget: deleted' in m] == ['info'] * 4 + ['warn']
+        warning = next(m for level, m in logged if level == 'warn')
+        assert str(part(ob, 1)) in warning and '1 touchdown' in warning and 'life log' in warning
+        assert new.rec.diagnostic_values()['recording_touchdown_parts_deleted'] == '1'
         problems = new.rec.problems()
-        bag = new.rec.bag_dir
-        assert (bag / f'{bag.name}_3.mcap').is_file()                # the part being written is never deleted
+        assert len(problems) == 1 and '1 recorded part holding touchdowns deleted' in problems[0]
+        assert sorted(ob.glob('*.mcap')) == [part(ob, 2)]
+        _check_bag(ob)
+        # everything over the budget: the touchdown parts, oldest first; never the part being written
+        assert new.node.set_parameters([Parameter('max_log_bytes', value=1)])[0].successful
+        new.rec.enforce_budget()
+        assert new.rec.deleted[len(idle) + 1:] == [part(ob, 2), part(nb, 2)]
+        assert not ob.exists() and sorted(nb.glob('*.mcap')) == [part(nb, 3)]
+        assert new.rec.diagnostic_values()['recording_touchdown_parts_deleted'] == '2'
+        assert 'over max_log_bytes 1 in the part being written' in new.rec.problems()[0]
+        assert new.node.set_parameters([Parameter('max_log_bytes', value=0)])[0].successful
     finally:
         new.close()
-    n = bag.name
-    assert [p.name for p in deleted] == ([f'{old_bag.name}_{k}.mcap' for k in (0, 2, 3)]
-                                         + [f'{n}_{k}.mcap' for k in (0, 1)])
-    assert problems and 'over max_log_bytes' in problems[0]
-    assert sorted(p.name for p in old_bag.glob('*.mcap')) == [f'{old_bag.name}_1.mcap']
-    # closed at the end, the last part (no touchdown) went too: only the touchdown's part is left
-    assert sorted(p.name for p in bag.glob('*.mcap')) == [f'{n}_2.mcap']
-    for b in (old_bag, bag):       # both bags still consistent: metadata.yaml, our reader, rosbags
-        info = yaml.safe_load((b / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-        files = sorted(p.name for p in b.glob('*.mcap'))
-        assert sorted(info['relative_file_paths']) == files == sorted(f['path'] for f in info['files'])
-        total = sum(_check_part(b / f) for f in files)
-        assert info['message_count'] == total == open_recording(b).total_messages
-        with Reader(b) as reader:
-            assert reader.message_count == total == sum(1 for _ in reader.messages())
-            assert sum(c.msgcount for c in reader.connections) == total
+    _check_bag(nb)                       # closed: metadata.yaml of the part that is left
 
 
 def test_bad_values_are_refused_at_run_time_and_at_start(ros_context, tmp_path, bearing_maps):

@@ -135,6 +135,30 @@ def test_a_part_named_by_a_path_that_moved_is_found_beside_the_log(event_log, tm
     assert f'messages from {bag.name}_3.mcap of {bag} (0.5 s before' in proc.stderr
 
 
+def test_an_event_whose_recording_the_budget_deleted_says_so(event_log, tmp_path):
+    """The disk budget deleted the parts of event 1 (the node marks its row): --event names the deletion."""
+    import argparse
+    import shutil
+    import sqlite3
+    from bearing_ros.cli.bearing_replay import event_recording
+    from bearing_ros.events import LifeLog
+    from bearing_ros.recording.mcap_reader import RecordingError
+
+    log_dir, db, bag, event, src = event_log
+    copy = tmp_path / 'runs'
+    shutil.copytree(log_dir, copy)
+    with sqlite3.connect(copy / db.name) as con:          # the rows name the copy's bag
+        con.execute('UPDATE events SET recording = ? WHERE recording = ?', (str(copy / bag.name), str(bag)))
+    con.close()
+    with LifeLog(copy / db.name) as log:
+        assert log.recording_deleted(copy / bag.name / f'{bag.name}_1.mcap', event.recording_start_ns,
+                                     event.recording_end_ns, 1_797_000_000 * S) == 1
+    shutil.rmtree(copy / bag.name)
+    args = argparse.Namespace(db=str(copy / db.name), event=event.event_id, event_bearing=None, pre=2.0, post=1.0)
+    with pytest.raises(RecordingError, match=r'its recording in .* was deleted by the disk budget \(max_log_bytes\)'):
+        event_recording(args, tmp_path / 'out')
+
+
 @pytest.mark.parametrize('args, words', [
     (['--event', 7], 'needs --db'),
     (['--event', 7, '--db', 'DB'], 'no such event'),

@@ -32,6 +32,7 @@ is empty, is not MCAP, or has none of the input topics.
 from __future__ import annotations
 
 import argparse
+import datetime
 import math
 import signal
 import sys
@@ -240,18 +241,26 @@ def event_recording(args, out_dir: Path | None) -> tuple[Path, str]:
         raise RecordingError(f'--pre {args.pre} / --post {args.post}: allowed [0, 600] s')
     with LifeLog(db, create=False, readonly=True) as log:
         event = log.event(args.event, args.event_bearing)
+        deleted_ns = log.recording_deleted_at(event.event_id, event.bearing) if event is not None else None
     if event is None:
         who = f' of bearing {args.event_bearing!r}' if args.event_bearing else ''
         raise RecordingError(f'--event {args.event}: no such event{who} in {db}')
     if not event.recording:
         raise RecordingError(f'event {event.event_id} of bearing {event.bearing} has no recording')
-    source = _event_source(event.recording, db)
     lo = event.start_time_ns - int(args.pre * 1e9)
     hi = event.end_time_ns + int(args.post * 1e9)
-    files = _parts_in_window(source, lo, hi)
-    tag = f'event_{event.bearing}_{event.event_id}'
-    out = (out_dir or source.parent) / f'{tag}.mcap'
-    n = extract_window(files, lo, hi, out, where=str(source))
+    try:
+        source = _event_source(event.recording, db)
+        files = _parts_in_window(source, lo, hi)
+        tag = f'event_{event.bearing}_{event.event_id}'
+        out = (out_dir or source.parent) / f'{tag}.mcap'
+        n = extract_window(files, lo, hi, out, where=str(source))
+    except RecordingError as exc:
+        if deleted_ns is None:
+            raise
+        when = datetime.datetime.fromtimestamp(deleted_ns / 1e9).astimezone().isoformat(timespec='seconds')
+        raise RecordingError(f'event {event.event_id} of bearing {event.bearing}: its recording in {event.recording} '
+                             f'was deleted by the disk budget (max_log_bytes) at {when} ({exc})') from None
     line = (f'event {event.event_id} of bearing {event.bearing}: {event.duration_s:.2f} s touchdown, {n} messages '
             f'from {", ".join(f.name for f in files)} of {source} ({args.pre:g} s before to {args.post:g} s after)')
     return out, line

@@ -16,7 +16,9 @@ the start of their transaction (``BEGIN IMMEDIATE``) and wait up to ``busy_timeo
 Schema (version :data:`SCHEMA_VERSION`, in table ``schema_version``): ``lives (bearing, life, started_at,
 replaced_at)`` with times in ns, primary key ``(bearing, life)``; ``events`` with one column per
 :class:`~bearing_ros.monitor.touchdown.TouchdownEvent` field, primary key ``(bearing, event_id)``, ``(bearing, life)``
-referencing ``lives``. See docs/events.md.
+referencing ``lives``, and ``recording_deleted_ns``: when the disk budget (``max_log_bytes``) deleted a recorded
+part that held the event (NULL while it is there, as far as the log knows). That column is an addition to version 1
+that older readers ignore; a database made before it gets it when it is opened for writing. See docs/events.md.
 """
 from __future__ import annotations
 
@@ -32,6 +34,8 @@ from .errors import LifeLogError
 
 SCHEMA_VERSION = 1
 DEFAULT_FILENAME = 'bearing_events.sqlite'
+#: the column (not a TouchdownEvent field) that says when the disk budget deleted a part of the event's recording
+DELETED_COLUMN = 'recording_deleted_ns'
 
 
 def default_path(log_dir: str | os.PathLike) -> Path:
@@ -53,6 +57,7 @@ def _schema() -> list[str]:
     for name in FIELD_NAMES:
         null = '' if name in OPTIONAL_FIELDS else ' NOT NULL'
         columns.append(f'    {name} {SQL_TYPES[name]}{null}')
+    columns.append(f'    {DELETED_COLUMN} INTEGER')
     return [
         'CREATE TABLE schema_version (version INTEGER NOT NULL)',
         'CREATE TABLE lives (\n    bearing TEXT NOT NULL,\n    life INTEGER NOT NULL CHECK (life >= 1),\n'
@@ -130,6 +135,12 @@ class LifeLog:
                 if version != SCHEMA_VERSION:
                     raise LifeLogError(f'{self.path}: schema version {version}, this bearing_ros reads version '
                                        f'{SCHEMA_VERSION}')
+                columns = {r[1] for r in self._db.execute('PRAGMA table_info(events)')}
+                self._has_deleted_column = DELETED_COLUMN in columns
+                if not self._has_deleted_column and not self.readonly:
+                    # a database made before the column: added in place (NULL for every row), still version 1
+                    self._db.execute(f'ALTER TABLE events ADD COLUMN {DELETED_COLUMN} INTEGER')
+                    self._has_deleted_column = True
                 self._db.execute('COMMIT')
             except BaseException:
                 self._db.execute('ROLLBACK')
@@ -205,6 +216,41 @@ class LifeLog:
                 self._db.execute('ROLLBACK')
                 raise
         return current + 1
+
+    def recording_deleted(self, part: str | os.PathLike, start_ns: int, end_ns: int, deleted_at_ns: int) -> int:
+        """The disk budget deleted the recorded ``part`` (``<bag>/<bag>_<k>.mcap``), which held log times
+        [``start_ns``, ``end_ns``], at ``deleted_at_ns``: the events whose ``recording`` names its bag or that part
+        (by name) and whose recording window overlaps it get ``recording_deleted_ns`` (the first deletion is kept).
+        The rows stay. The number of rows marked."""
+        part = Path(part)
+        names = {part.parent.name, part.name}
+        with self._lock:
+            self._begin_write()
+            try:
+                rows = self._db.execute(
+                    f'SELECT bearing, event_id, recording FROM events WHERE {DELETED_COLUMN} IS NULL AND '
+                    'recording_start_ns <= ? AND recording_end_ns >= ?', (int(end_ns), int(start_ns))).fetchall()
+                hits = [(r[0], r[1]) for r in rows if r[2] and Path(r[2]).name in names]
+                for bearing, event_id in hits:
+                    self._db.execute(f'UPDATE events SET {DELETED_COLUMN} = ? WHERE bearing = ? AND event_id = ?',
+                                     (int(deleted_at_ns), bearing, event_id))
+                self._db.execute('COMMIT')
+            except sqlite3.Error as exc:
+                self._db.execute('ROLLBACK')
+                raise LifeLogError(f'{self.path}: recording deletion not written: {exc}') from None
+            except BaseException:
+                self._db.execute('ROLLBACK')
+                raise
+        return len(hits)
+
+    def recording_deleted_at(self, event_id: int, bearing: str) -> int | None:
+        """When the disk budget deleted (a part of) the recording of an event, ns; None if it did not (or the
+        database predates the column and is opened read-only)."""
+        if not self._has_deleted_column:
+            return None
+        rows = self._query(f'SELECT {DELETED_COLUMN} FROM events WHERE event_id = ? AND bearing = ?',
+                           (int(event_id), bearing))
+        return rows[0][0] if rows else None
 
     # --- reading ------------------------------------------------------------------------------------------------
     def _open_db(self) -> sqlite3.Connection:

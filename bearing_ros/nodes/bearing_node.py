@@ -48,6 +48,7 @@ import gc
 import signal
 import sys
 import time
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -178,8 +179,10 @@ class BearingNode(Node):
 
         # recording (parameters `record`, `log_dir`): every output is recorded after it is published, every input
         # after its callback ran (bearing_ros.nodes.recorder)
+        self._deleted_parts: deque = deque()   # recorded parts with touchdowns the disk budget deleted, to mark
         try:
-            self._recorder = rec = NodeRecorder(self, clock_ns=self._recording_clock_ns)
+            self._recorder = rec = NodeRecorder(self, clock_ns=self._recording_clock_ns,
+                                                on_part_deleted=self._recording_part_deleted)
         except RecorderParameterError as exc:
             raise StartupError(str(exc)) from None
         self._pub_state = rec.publisher(self.create_publisher(JointState, 'bearing/state', OUTPUT_QOS))
@@ -201,6 +204,7 @@ class BearingNode(Node):
                                                                    EVENT_QOS))
         self._open_life_log()
         self._event_thread = ThreadPoolExecutor(1, thread_name_prefix='touchdown_events')
+        self._event_thread.submit(self._mark_deleted_recordings)     # parts deleted while the life log opened
         self.create_service(Trigger, '~/bearing_replaced', self._on_bearing_replaced)
         self._joint_state = JointState(name=['inner_race', 'cage'])
         self._out = (Float64(), Float64(), Float64(), Bool())
@@ -645,6 +649,27 @@ class BearingNode(Node):
                 raise
             return
         self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
+
+    def _recording_part_deleted(self, part) -> None:
+        """The recording's disk budget deleted ``part`` (a LogPart that held touchdowns, or a killed one), from the
+        budget's thread: its events are marked in the life log by the event thread, after the touchdowns that ended
+        before."""
+        self._deleted_parts.append((str(part.path), part.start_ns, part.end_ns, time.time_ns()))
+        events = getattr(self, '_event_thread', None)
+        if events is not None:
+            events.submit(self._mark_deleted_recordings)
+
+    def _mark_deleted_recordings(self) -> None:
+        """The event thread's part of :meth:`_recording_part_deleted`: ``recording_deleted_ns`` of the events whose
+        recording window the deleted parts held (the rows stay)."""
+        while self._deleted_parts:
+            path, start_ns, end_ns, deleted_ns = self._deleted_parts.popleft()
+            if self._life_log is None:
+                continue
+            try:
+                self._life_log.recording_deleted(path, start_ns, end_ns, deleted_ns)
+            except Exception as exc:  # noqa: BLE001 - the monitor runs on
+                self.get_logger().error(f'life log: the deletion of {path} not marked: {exc}')
 
     def _on_bearing_replaced(self, request, response):
         """``~/bearing_replaced`` (std_srvs/Trigger): a new life for the bearing; its old events stay in the log. On

@@ -63,8 +63,9 @@ PARAMETERS = {
     'max_file_size': (0, 'bytes', 'split the run into a new part once the file has this many bytes (0: no '
                       'split); allowed 0 or [65536, 2^62]'),
     'max_log_bytes': (0, 'bytes', 'budget of the recordings in log_dir: over it, the oldest closed parts that hold '
-                      'no touchdown are deleted (never a part with a touchdown, never the part being written); '
-                      '0: unlimited; allowed [0, 2^62]'),
+                      'no touchdown are deleted first, then, if still over, the oldest closed parts that hold one '
+                      '(a WARN; their events stay in the life log); never the part being written; 0: unlimited; '
+                      'allowed [0, 2^62]'),
     'record_idle': ('full', '', "what is recorded while no touchdown is open: 'full' (everything), 'decimated' "
                     "(every idle_decimation-th message of each topic) or 'none'; /diagnostics always, and "
                     'pre_trigger_time before each touchdown at full rate'),
@@ -229,10 +230,12 @@ class NodeRecorder:
     split, budget and idle settings) and raises RecorderParameterError (one line) for a value out of range."""
 
     def __init__(self, node, info: Callable[[], dict] | None = None, flush_period_s: float = 0.5,
-                 clock_ns: Callable[[], int] | None = None):
+                 clock_ns: Callable[[], int] | None = None, on_part_deleted: Callable[[LogPart], None] | None = None):
         """``clock_ns``: the log time of what is recorded without one (outputs, tapped inputs), ns; default the
-        system clock, or the ROS clock under use_sim_time once it runs."""
+        system clock, or the ROS clock under use_sim_time once it runs. ``on_part_deleted(part)``: called (from the
+        budget's thread) for each part the budget deletes that held a touchdown or whose contents were not known."""
         self._node = node
+        self._on_part_deleted = on_part_deleted
         self._info = info
         self._clock_ns = clock_ns
         self._flush_period_s = flush_period_s
@@ -261,6 +264,9 @@ class NodeRecorder:
         # budget
         self._budget_lock = threading.Lock()
         self._budget_problem: str | None = None
+        self._budget_over = 0                  # bytes over max_log_bytes after the last pass
+        self.touchdown_parts_deleted = 0       # parts with touchdowns (or not known) the budget deleted, this run
+        self._touchdown_part_last: Path | None = None
         self._budget_next_ns = 0
         self._cfg: dict[str, Any] = {}
         overrides = getattr(node, '_parameter_overrides', None)
@@ -369,6 +375,9 @@ class NodeRecorder:
         self.stop()
         self._error = None
         self._budget_problem = None
+        self._budget_over = 0
+        self.touchdown_parts_deleted = 0
+        self._touchdown_part_last = None
         self._part = 0
         try:
             path = run_path(self._log_dir)
@@ -516,12 +525,13 @@ class NodeRecorder:
             writer = self._writer
             bag = self._bag if writer is not None else None       # a closed bag is one of log_dir's like any
             with self._lock:
-                live = [(bag / p['path'], p['size'], p['starting_time_ns'], p['contact'])
+                live = [LogPart(bag / p['path'], p['size'], p['starting_time_ns'], bool(p['contact']), live=True,
+                                duration_ns=p['duration_ns'], touchdowns=p['touchdowns'])
                         for p in self._parts] if bag is not None else []
             open_bytes = writer.file_size if writer is not None else 0
             try:
                 deleted, over = enforce_log_budget(self._log_dir, limit, current_bag=bag, current_parts=live,
-                                                   open_bytes=open_bytes, log=self._log)
+                                                   open_bytes=open_bytes, log=self._log, on_delete=self._part_deleted)
             except Exception as exc:  # noqa: BLE001 - never into the node
                 self._budget_problem = f'recording budget: {exc}'
                 return []
@@ -530,9 +540,35 @@ class NodeRecorder:
                 with self._lock:
                     self._parts = [p for p in self._parts if p['path'] not in gone]
                 self.deleted.extend(deleted)
-            self._budget_problem = (f'recording budget: log_dir is {over} bytes over max_log_bytes {limit} in '
-                                    f'parts that hold touchdowns (kept) or the part being written') if over else None
+            self._budget_over = over
+            self._budget_problem = self._budget_message(limit)
             return deleted
+
+    def _part_deleted(self, part: LogPart) -> None:
+        """The budget deleted ``part``: counted (and told to ``on_part_deleted``) if it held a touchdown."""
+        if part.contact is False:
+            return
+        self.touchdown_parts_deleted += 1
+        self._touchdown_part_last = part.path
+        if self._on_part_deleted is not None:
+            try:
+                self._on_part_deleted(part)
+            except Exception as exc:  # noqa: BLE001 - a reporting callback must not stop the budget
+                self._log(f'recording budget: on_part_deleted failed: {exc}', 'error')
+
+    def _budget_message(self, limit: int) -> str | None:
+        """The budget's problem for /diagnostics: parts holding touchdowns deleted in this run, and log_dir still
+        over ``limit`` bytes (in what is never deleted); None if neither."""
+        words = []
+        if self.touchdown_parts_deleted:
+            n = self.touchdown_parts_deleted
+            words.append(f'recording budget: {n} recorded part{"s" if n != 1 else ""} holding touchdowns deleted to '
+                         f'keep log_dir within max_log_bytes {limit} (last {self._touchdown_part_last}); their '
+                         f'events stay in the life log')
+        if self._budget_over:
+            words.append(f'recording budget: log_dir is {self._budget_over} bytes over max_log_bytes {limit} in '
+                         f'the part being written or bags without metadata.yaml (kept)')
+        return '; '.join(words) or None
 
     # --- recording ---------------------------------------------------------------------------------------------
     def _now(self) -> int:
@@ -658,21 +694,22 @@ class NodeRecorder:
     def _writer_failed(self, message: str) -> None:
         self._set_error(message)
 
-    def _log(self, message: str, error: bool = False) -> None:
-        """The node's logger; stderr once the context is shut down (the logger would also try /rosout)."""
+    def _log(self, message: str, level: str = 'info') -> None:
+        """``message`` to the node's logger at ``level`` ('info', 'warn' or 'error'); stderr once the context is shut
+        down (the logger would also try /rosout)."""
         try:
             if self._node.context.ok():
                 logger = self._node.get_logger()
-                (logger.error if error else logger.info)(message)
+                {'info': logger.info, 'warn': logger.warning, 'error': logger.error}[level](message)
                 return
         except Exception:  # noqa: BLE001
             pass
-        print(f'[{"ERROR" if error else "INFO"}] [{self._node.get_name()}]: {message}', file=sys.stderr, flush=True)
+        print(f'[{level.upper()}] [{self._node.get_name()}]: {message}', file=sys.stderr, flush=True)
 
     def _set_error(self, message: str) -> None:
         if self._error is None:
             self._error = message
-            self._log(f'recording stopped: {message}', error=True)
+            self._log(f'recording stopped: {message}', 'error')
 
     @property
     def error(self) -> str | None:
@@ -685,7 +722,7 @@ class NodeRecorder:
 
     def problems(self) -> list[str]:
         """['recording failed: <reason>'] while recording was asked for and does not work; the budget's problem
-        (log_dir over max_log_bytes in parts that are kept); else []."""
+        (parts holding touchdowns deleted in this run, log_dir over max_log_bytes in what is kept); else []."""
         err = self.error
         out = [f'recording failed: {err}'] if err and self._record_on else []
         if self._budget_problem and self._record_on:
@@ -707,7 +744,8 @@ class NodeRecorder:
                 'recording_error': err or 'none',
                 'recording_part': str(self._part if w is not None else 0),
                 'recording_idle': self._cfg['record_idle'],
-                'recording_idle_skipped': str(self.idle_skipped)}
+                'recording_idle_skipped': str(self.idle_skipped),
+                'recording_touchdown_parts_deleted': str(self.touchdown_parts_deleted)}
 
     # --- parameters --------------------------------------------------------------------------------------------
     def _update_sim_time(self) -> None:
@@ -742,6 +780,8 @@ class NodeRecorder:
                     self._flush_ring()
                 if p.name == 'max_log_bytes':
                     budget = True
+                    self.touchdown_parts_deleted = 0          # a new budget: its own count
+                    self._touchdown_part_last = None
                 self._cfg[p.name] = value
                 self._apply_cfg()
                 if not self._pre_ns:
@@ -777,28 +817,54 @@ def _public(part: dict) -> dict:
     return {k: part[k] for k in ('path', 'starting_time_ns', 'duration_ns', 'message_count', 'topics')}
 
 
+def _contact_word(contacts) -> str:
+    """'true' if one of ``contacts`` (True, False, or None: not known) is True, else 'unknown' if one is None, else
+    'false': what ``bearing_ros.contact`` says of a bag or a part."""
+    contacts = list(contacts)
+    if any(c for c in contacts):
+        return 'true'
+    return 'unknown' if any(c is None for c in contacts) else 'false'
+
+
+def _parse_contact(value) -> bool | None:
+    """True / False of a ``contact`` as metadata.yaml holds it ('true', 'false', a bool), None for anything else
+    ('unknown': a killed part)."""
+    text = str(value).lower() if value is not None else ''
+    return True if text == 'true' else False if text == 'false' else None
+
+
 def _bag_custom_data(parts: list[dict]) -> dict[str, str]:
-    """rosbag2 ``custom_data`` of a bag: whether it holds a touchdown, and for a bag of several parts each part's
+    """rosbag2 ``custom_data`` of a bag: whether it holds a touchdown ('true', 'false', or 'unknown' for a killed
+    part recovered without its ``bearing_ros_part`` record), and for a bag of several parts each part's
     (``bearing_ros.parts``: path, contact, touchdowns, message counts by topic: what the budget needs to delete a
     part and keep metadata.yaml right). For one part it is the part's own 'rosbag2' record's."""
-    data = {'bearing_ros.contact': 'true' if any(p['contact'] for p in parts) else 'false',
-            'bearing_ros.touchdowns': str(sum(p['touchdowns'] for p in parts))}
+    data = {'bearing_ros.contact': _contact_word(p['contact'] for p in parts),
+            'bearing_ros.touchdowns': str(sum(p['touchdowns'] or 0 for p in parts))}
     if len(parts) > 1:
         data['bearing_ros.parts'] = json.dumps([
-            {'path': p['path'], 'contact': bool(p['contact']), 'touchdowns': p['touchdowns'],
-             'topics': {t['name']: t['message_count'] for t in p['topics']}} for p in parts], sort_keys=True)
+            {'path': p['path'], 'contact': None if p['contact'] is None else bool(p['contact']),
+             'touchdowns': p['touchdowns'], 'topics': {t['name']: t['message_count'] for t in p['topics']}}
+            for p in parts], sort_keys=True)
     return data
 
 
 @dataclasses.dataclass
 class LogPart:
-    """One recorded file in log_dir, as the budget sees it."""
+    """One recorded file in log_dir, as the budget sees it (sizes in bytes, times in ns of log time)."""
 
     path: Path
     size: int
-    start_ns: int
-    contact: bool | None          # None: unknown (a bag without metadata.yaml: killed, or being recorded)
+    start_ns: int                 # its first message (the file's mtime when metadata.yaml does not say)
+    contact: bool | None          # holds a touchdown; None: not known (a killed part, recovered)
     live: bool = False            # a closed part of the bag this recorder is writing
+    deletable: bool = True        # False: its bag has no metadata.yaml (killed and not recovered, or being recorded)
+    duration_ns: int = 0
+    touchdowns: int | None = None
+
+    @property
+    def end_ns(self) -> int:
+        """Its last message's log time."""
+        return self.start_ns + self.duration_ns
 
 
 def _load_bag_metadata(bag: Path) -> dict | None:
@@ -810,18 +876,23 @@ def _load_bag_metadata(bag: Path) -> dict | None:
         return None
 
 
-def _bag_contacts(info: dict) -> dict[str, bool]:
-    """Which files of a bag hold a touchdown (file name -> bool), from its custom_data (bearing_ros writes it); {} if
-    not known."""
+def _bag_contacts(info: dict) -> dict[str, tuple[bool | None, int | None]]:
+    """Whether each file of a bag holds a touchdown and how many (file name -> (True / False / None, count or
+    None)), from its custom_data (bearing_ros writes it); {} if not known."""
     custom = info.get('custom_data') or {}
     files = [Path(p).name for p in info.get('relative_file_paths') or []]
     if 'bearing_ros.parts' in custom:
         try:
-            return {Path(p['path']).name: bool(p['contact']) for p in json.loads(custom['bearing_ros.parts'])}
-        except (ValueError, KeyError, TypeError):
+            return {Path(p['path']).name: (_parse_contact(p.get('contact')), p.get('touchdowns'))
+                    for p in json.loads(custom['bearing_ros.parts'])}
+        except (ValueError, KeyError, TypeError, AttributeError):
             return {}
     if 'bearing_ros.contact' in custom and len(files) == 1:
-        return {files[0]: str(custom['bearing_ros.contact']).lower() == 'true'}
+        try:
+            touchdowns = int(custom.get('bearing_ros.touchdowns'))
+        except (TypeError, ValueError):
+            touchdowns = None
+        return {files[0]: (_parse_contact(custom['bearing_ros.contact']), touchdowns)}
     return {}
 
 
@@ -836,14 +907,22 @@ def log_parts(log_dir: str | os.PathLike, current_bag: Path | None = None) -> li
             continue
         info = _load_bag_metadata(bag)
         contacts = _bag_contacts(info) if info else {}
-        starts = {Path(f['path']).name: int(f['starting_time']['nanoseconds_since_epoch'])
-                  for f in (info or {}).get('files') or [] if f.get('starting_time')}
+        times = {}
+        for f in (info or {}).get('files') or []:
+            try:
+                times[Path(f['path']).name] = (int(f['starting_time']['nanoseconds_since_epoch']),
+                                               int(f['duration']['nanoseconds']))
+            except (KeyError, TypeError, ValueError):
+                pass
         for f in bag.glob('*.mcap'):
             try:
                 st = f.stat()
             except OSError:
                 continue
-            out.append(LogPart(f, st.st_size, starts.get(f.name) or st.st_mtime_ns, contacts.get(f.name)))
+            start, duration = times.get(f.name) or (0, 0)
+            contact, touchdowns = contacts.get(f.name, (None, None))
+            out.append(LogPart(f, st.st_size, start or st.st_mtime_ns, contact, deletable=info is not None,
+                               duration_ns=duration, touchdowns=touchdowns))
     return out
 
 
@@ -883,8 +962,8 @@ def _remove_from_bag(part: Path) -> None:
                 removed = int(p['topics'].get(t['topic_metadata']['name'], 0))
                 t['message_count'] = max(0, int(t['message_count']) - removed)
         custom['bearing_ros.parts'] = json.dumps(parts, sort_keys=True)
-        custom['bearing_ros.contact'] = 'true' if any(p['contact'] for p in parts) else 'false'
-        custom['bearing_ros.touchdowns'] = str(sum(p['touchdowns'] for p in parts))
+        custom['bearing_ros.contact'] = _contact_word(_parse_contact(p.get('contact')) for p in parts)
+        custom['bearing_ros.touchdowns'] = str(sum(p.get('touchdowns') or 0 for p in parts))
     info['message_count'] = sum(int(f['message_count']) for f in files)
     timed = [f for f in files if int(f['message_count'])]
     if timed:
@@ -898,22 +977,36 @@ def _remove_from_bag(part: Path) -> None:
     os.replace(tmp, bag / 'metadata.yaml')
 
 
+def _what_it_held(part: LogPart) -> str:
+    if part.contact is None:
+        return 'a killed recording whose touchdowns are not known'
+    n = part.touchdowns
+    return 'touchdowns' if n is None else f'{n} touchdown' + ('s' if n != 1 else '')
+
+
 def enforce_log_budget(log_dir: str | os.PathLike, max_bytes: int, current_bag: Path | None = None,
-                       current_parts: list[tuple[Path, int, int, bool]] = (), open_bytes: int = 0,
-                       log: Callable[[str], None] | None = None) -> tuple[list[Path], int]:
-    """Keep the recordings in log_dir within ``max_bytes``: while over it, delete the oldest closed part that holds
-    no touchdown (by start time; across the bags of log_dir and the closed parts of the bag being recorded,
-    ``current_parts``: (path, size, start ns, contact)). Never deleted: a part that holds a touchdown, a part of a
-    bag without metadata.yaml (killed, or being recorded by another node: whether it holds one is not known), the
-    part being written (counted as ``open_bytes``). Returns (parts deleted, bytes still over the budget)."""
-    parts = log_parts(log_dir, current_bag)
-    parts += [LogPart(Path(p), int(size), int(start), bool(contact), live=True)
-              for p, size, start, contact in current_parts]
+                       current_parts: list[LogPart] = (), open_bytes: int = 0,
+                       log: Callable[[str, str], None] | None = None,
+                       on_delete: Callable[[LogPart], None] | None = None) -> tuple[list[Path], int]:
+    """Keep the recordings in log_dir within ``max_bytes``: while over it, delete the oldest closed part (by start
+    time, across the bags of log_dir and the closed parts of the bag being recorded, ``current_parts``) that holds
+    no touchdown; when none is left, the oldest closed part that holds one (or whose contents are not known: a
+    killed part), logged as a warning (``log(message, level)``). Never deleted: the part being written (counted as
+    ``open_bytes``) and the parts of a bag without metadata.yaml (killed and not recovered yet, or being recorded
+    by another node). ``on_delete(part)`` is called for every part deleted. Returns (parts deleted, bytes still
+    over the budget)."""
+    parts = log_parts(log_dir, current_bag) + list(current_parts)
     total = sum(p.size for p in parts) + int(open_bytes)
     deleted: list[Path] = []
     if total <= max_bytes:
         return deleted, 0
-    for part in sorted((p for p in parts if p.contact is False), key=lambda p: (p.start_ns, str(p.path))):
+
+    def oldest(candidates):
+        return sorted(candidates, key=lambda p: (p.start_ns, str(p.path)))
+
+    idle = oldest(p for p in parts if p.deletable and p.contact is False)
+    touchdown = oldest(p for p in parts if p.deletable and p.contact is not False)
+    for part in idle + touchdown:
         if total <= max_bytes:
             break
         try:
@@ -925,10 +1018,17 @@ def enforce_log_budget(log_dir: str | os.PathLike, max_bytes: int, current_bag: 
             pass
         except OSError as exc:
             if log is not None:
-                log(f'recording budget: cannot delete {part.path}: {exc.strerror or exc}', True)
+                log(f'recording budget: cannot delete {part.path}: {exc.strerror or exc}', 'error')
             continue
         total -= part.size
         deleted.append(part.path)
         if log is not None:
-            log(f'recording budget: deleted {part.path} ({part.size} bytes, no touchdown)')
+            if part.contact is False:
+                log(f'recording budget: deleted {part.path} ({part.size} bytes, no touchdown)', 'info')
+            else:
+                log(f'recording budget: deleted {part.path} ({part.size} bytes), which held {_what_it_held(part)}: '
+                    f'no part without a touchdown was left and log_dir was {total + part.size - max_bytes} bytes '
+                    f'over max_log_bytes {max_bytes}; the touchdown events stay in the life log', 'warn')
+        if on_delete is not None:
+            on_delete(part)
     return deleted, max(total - max_bytes, 0)
