@@ -184,7 +184,9 @@ def test_help_and_parameter_table():
 
 def test_events_survive_a_sigkill_and_the_counts_continue(run_node, ros_context, tmp_path):
     """Two touchdowns, SIGKILL, a restart with the same log_dir, a third touchdown: it is drop 3, and the life log
-    read with plain sqlite3 holds the three rows (each committed when its touchdown ended)."""
+    read with plain sqlite3 holds the three rows (each committed when its touchdown ended). The restarted node
+    makes the killed node's bag readable (summary, footer, metadata.yaml): rosbags opens it and reads every
+    message, mcap with the CRCs validated too."""
     import sqlite3
     import time as _time
 
@@ -233,8 +235,10 @@ def test_events_survive_a_sigkill_and_the_counts_continue(run_node, ros_context,
                  what='the node to take inputs')
         touchdown(1)
         touchdown(2)
+        killed_bag, = (p for p in tmp_path.glob('bearing_*') if p.is_dir())
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
+        assert not (killed_bag / 'metadata.yaml').exists()
         restarted = _time.monotonic()
         proc = run_node(*args, bearing='C')
         # the killed node's subscription lingers in discovery: wait until the new node reports inputs
@@ -243,10 +247,21 @@ def test_events_survive_a_sigkill_and_the_counts_continue(run_node, ros_context,
         touchdown(3)
         assert [e['cumulative_drops'] for e in events] == ['1', '2', '3']
         assert [e['event_id'] for e in events] == ['1', '2', '3']
-        stop(proc, signal.SIGTERM)
+        wait_for(lambda: (killed_bag / 'metadata.yaml').is_file(), 30.0, executor,
+                 what='the killed bag reindexed by the restarted node')
+        _, err = stop(proc, signal.SIGTERM)
     finally:
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
     with sqlite3.connect(tmp_path / 'bearing_events.sqlite') as con:
         rows = con.execute('SELECT event_id, bearing, cumulative_drops FROM events ORDER BY event_id').fetchall()
     assert rows == [(1, 'C', 1), (2, 'C', 2), (3, 'C', 3)]
+    from rosbags.rosbag2 import Reader
+    from test_recording_split import _check_part
+    assert f'{killed_bag} of a killed recorder reindexed' in err, err
+    files = sorted(killed_bag.glob('*.mcap'))
+    counts = [_check_part(f) for f in files]                   # CRCs of the chunks and of the data section
+    with Reader(killed_bag) as reader:
+        assert reader.message_count == sum(counts) > 0
+        assert sum(1 for _ in reader.messages()) == sum(counts)
+        assert {c.topic for c in reader.connections} >= {'/rotor/contact_force', '/bearing/race_speed'}

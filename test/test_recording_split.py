@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import threading
@@ -74,8 +75,10 @@ class Fake:
 
 
 def _check_part(path: Path) -> int:
-    """A complete, readable MCAP on its own (CRCs, summary, the bearing_ros record): its message count."""
+    """A complete, readable MCAP on its own (CRCs of the chunks and of the data section, summary, the bearing_ros
+    record): its message count."""
     from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
     from bearing_ros.recording.mcap_reader import open_recording
     rec = open_recording(path)
     assert not rec.truncated and 'bearing_ros' in rec.metadata, path
@@ -83,6 +86,8 @@ def _check_part(path: Path) -> int:
         reader = make_reader(f, validate_crcs=True)
         count = sum(1 for _ in reader.iter_messages())
         assert reader.get_summary().statistics.message_count == count == rec.total_messages
+    with open(path, 'rb') as f:
+        assert sum(1 for _ in StreamReader(f, validate_crcs=True).records) > count
     return count
 
 
@@ -259,6 +264,89 @@ def test_budget_deletes_idle_parts_first_then_the_oldest_touchdown_part(ros_cont
     finally:
         new.close()
     _check_bag(nb)                       # closed: metadata.yaml of the part that is left
+
+
+def _records(path: Path) -> list[tuple[int, int, int]]:
+    """(opcode, offset, length) of the top-level records of an MCAP file."""
+    from bearing_ros.recording.mcap_format import RECORD_HEAD
+    buf = path.read_bytes()
+    out, pos = [], 8
+    while pos + 9 <= len(buf) - 8:
+        op, n = RECORD_HEAD.unpack_from(buf, pos)
+        out.append((op, pos, 9 + n))
+        pos += 9 + n
+    return out
+
+
+def test_bags_of_a_killed_recorder_are_finished_and_reindexed(ros_context, tmp_path):
+    """A bag without metadata.yaml whose parts end where a kill leaves them (cleanly after a chunk's indexes, in a
+    chunk, in a chunk's message indexes): recover_killed_bags keeps every complete chunk, says which tails were
+    truncated, and writes metadata.yaml; rosbags and mcap (CRCs validated) read every message our reader recovers
+    from the killed files. A bag being written (its writer's lock) is left alone."""
+    from rosbags.rosbag2 import Reader
+    from bearing_ros.nodes.recorder import LogPart, enforce_log_budget, log_parts, recover_killed_bags
+    from bearing_ros.recording.mcap_format import OP_CHUNK, OP_DATA_END, OP_MESSAGE_INDEX
+    from bearing_ros.recording.mcap_reader import open_recording
+    from bearing_ros.recording.mcap_writer import McapWriter
+
+    fake = Fake(ros_context, tmp_path / 'made', max_file_duration=2.0)
+    try:
+        for _ in range(8):
+            fake.run(0.75, rate_hz=1000.0)
+            fake.rec._writer.flush()                     # several chunks per part, as the flusher makes them
+    finally:
+        fake.close()
+    parts = sorted(fake.rec.bag_dir.glob('*.mcap'))[:3]
+    log_dir = tmp_path / 'runs'
+    bag = log_dir / fake.rec.bag_dir.name
+    bag.mkdir(parents=True)
+    cuts = {}
+    for k, src in enumerate(parts):                     # where a kill may leave each part
+        records = _records(src)
+        data_end = next(off for op, off, _ in records if op == OP_DATA_END)
+        chunks = [(off, n) for op, off, n in records if op == OP_CHUNK]
+        index = [(off, n) for op, off, n in records if op == OP_MESSAGE_INDEX and off > chunks[-1][0]]
+        cut = {0: chunks[-1][0] + chunks[-1][1] // 2,           # in the last chunk
+               1: index[1][0] + 5,                              # in its second message index
+               2: index[-1][0] + index[-1][1]}[k]               # right after its last message index: a clean cut
+        assert cut < data_end
+        (bag / src.name).write_bytes(src.read_bytes()[:cut])
+        cuts[src.name] = cut
+    killed = {p.name: open_recording(p) for p in sorted(bag.glob('*.mcap'))}
+    assert all(r.truncated for r in killed.values())
+    live = McapWriter(log_dir / 'bearing_live' / 'bearing_live_0.mcap')     # another node recording
+    logged = []
+    try:
+        assert recover_killed_bags(log_dir, log=lambda m, level: logged.append((level, m))) == [bag]
+        assert not (log_dir / 'bearing_live' / 'metadata.yaml').exists()
+        assert not any(p.deletable for p in log_parts(log_dir) if p.path.parent.name == 'bearing_live')
+    finally:
+        live.close()
+    tails = [m for level, m in logged if 'its tail was truncated' in m]
+    assert [level for level, m in logged if 'was killed' in m] == ['warn', 'warn', 'info']
+    assert parts[0].name in tails[0] and parts[1].name in tails[1] and 'indexes rebuilt' in tails[1]
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['relative_file_paths'] == [p.name for p in parts]
+    assert info['custom_data']['bearing_ros.contact'] == 'unknown'
+    for name, rec in killed.items():                    # every message the reader recovered, nothing else
+        assert _check_part(bag / name) == rec.total_messages > 0
+    kept = [rec.total_messages for rec in killed.values()]
+    assert [f['message_count'] for f in info['files']] == kept and info['message_count'] == sum(kept)
+    with Reader(bag) as reader:
+        assert reader.message_count == sum(kept) == sum(1 for _ in reader.messages())
+    _check_bag(bag)
+    # done once; the other node's bag, closed meanwhile (complete, no metadata.yaml), gets one, its file untouched
+    size = (log_dir / 'bearing_live' / 'bearing_live_0.mcap').stat().st_size
+    assert recover_killed_bags(log_dir) == [log_dir / 'bearing_live']
+    assert (log_dir / 'bearing_live' / 'bearing_live_0.mcap').stat().st_size == size
+    shutil.rmtree(log_dir / 'bearing_live')
+    # a killed part counts as one that holds a touchdown: it goes after the idle ones
+    found = [p for p in log_parts(log_dir) if p.path.parent == bag]
+    assert len(found) == 3 and all(p.contact is None and p.deletable for p in found)
+    idle = LogPart(tmp_path / 'idle.mcap', 10, 0, False, live=True)
+    idle.path.write_bytes(b'x' * 10)
+    deleted, _ = enforce_log_budget(log_dir, sum(p.size for p in found) - 1, current_parts=[idle])
+    assert deleted == [idle.path, bag / parts[0].name]
 
 
 def test_bad_values_are_refused_at_run_time_and_at_start(ros_context, tmp_path, bearing_maps):

@@ -29,6 +29,10 @@ offline replay uses. ``record`` and ``log_dir`` can be changed at run time: ``re
 
 Failures (the directory cannot be created, disk full, the file deleted) never raise into the node: the recorder
 stops, ``problems()`` names the failure (the node turns it into a WARN in /diagnostics) and monitoring goes on.
+
+When a run starts, the bags of killed recorders in log_dir (no metadata.yaml, no writer holding their files) are
+made readable (:func:`recover_killed_bags`), then the ``max_log_bytes`` budget is applied
+(:func:`enforce_log_budget`).
 """
 from __future__ import annotations
 
@@ -50,6 +54,8 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from bearing_ros.recording import qos as qos_mod
+from bearing_ros.recording.mcap_reader import RecordingError, bag_files
+from bearing_ros.recording.mcap_recover import file_in_use, file_stats, finish_file
 from bearing_ros.recording.mcap_writer import McapWriter, bag_metadata_file_text
 
 PARAMETERS = {
@@ -403,9 +409,20 @@ class NodeRecorder:
         self.files.append(path)
         self._log(f'recording to {path}')
         self._budget_next_ns = 0
-        if self._budget_bytes:
-            self._budget_async()
+        threading.Thread(target=self._start_pass, args=(self._log_dir, path.parent), name='recording-recover',
+                         daemon=True).start()
         return path
+
+    def _start_pass(self, log_dir: str, bag: Path) -> None:
+        """When a run starts: the bags of killed recorders in log_dir made readable (:func:`recover_killed_bags`),
+        then the budget."""
+        with self._budget_lock:
+            try:
+                recover_killed_bags(log_dir, current_bag=bag, log=self._log)
+            except Exception as exc:  # noqa: BLE001 - never into the node
+                self._log(f'recording: recovering the bags of killed recorders in {log_dir} failed: {exc}', 'error')
+        if self._budget_bytes:
+            self.enforce_budget()
 
     def _part_info(self) -> dict:
         return {'index': self._part, 'contact': bool(self._part_contact), 'touchdowns': self._part_touchdowns}
@@ -975,6 +992,71 @@ def _remove_from_bag(part: Path) -> None:
     tmp = bag / 'metadata.yaml.tmp'
     tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
     os.replace(tmp, bag / 'metadata.yaml')
+
+
+def recover_killed_bags(log_dir: str | os.PathLike, current_bag: Path | None = None,
+                        log: Callable[[str, str], None] | None = None) -> list[Path]:
+    """Make the bags of killed recorders in log_dir readable, as ``ros2 bag reindex`` does: each bag directory
+    ``bearing_*`` without metadata.yaml (other than ``current_bag``) whose files no writer holds gets its files
+    finished (:func:`~bearing_ros.recording.mcap_recover.finish_file`: a killed part keeps every complete chunk
+    and gets its summary and footer; a tail the kill cut off is logged as a warning) and a metadata.yaml listing
+    them. A killed part's touchdowns are not known (``bearing_ros.contact: unknown``): the budget counts it among
+    the parts that hold one. A file that cannot be read is left out of metadata.yaml (and logged). Returns the bags
+    given a metadata.yaml."""
+    def say(message: str, level: str = 'info') -> None:
+        if log is not None:
+            log(message, level)
+
+    out = []
+    root = Path(log_dir)
+    if not root.is_dir():
+        return out
+    for bag in sorted(root.glob(f'{FILE_PREFIX}*')):
+        if not bag.is_dir() or (bag / 'metadata.yaml').exists() or (
+                current_bag is not None and bag.resolve() == Path(current_bag).resolve()):
+            continue
+        try:
+            files = bag_files(bag)
+        except RecordingError:
+            continue                                       # no .mcap (yet)
+        if any(file_in_use(f) for f in files):
+            continue                                       # being recorded by another node
+        parts = []
+        for f in files:
+            try:
+                done = finish_file(f, custom_data={'bearing_ros.contact': 'unknown'})
+                stats = file_stats(f)
+            except (RecordingError, OSError, ValueError, KeyError, TypeError) as exc:
+                say(f'recording: {f} of a killed recording cannot be read, left out of {bag.name}/metadata.yaml: '
+                    f'{exc}', 'warn')
+                continue
+            custom = stats.pop('custom_data')
+            try:
+                touchdowns = int(custom.get('bearing_ros.touchdowns'))
+            except (TypeError, ValueError):
+                touchdowns = None
+            stats.update(contact=None if done is not None else _parse_contact(custom.get('bearing_ros.contact')),
+                         touchdowns=None if done is not None else touchdowns)
+            parts.append(stats)
+            if done is None:
+                continue
+            if done.dropped_bytes:
+                say(f'recording: {f} was killed mid-write: its tail was truncated ({done.dropped_bytes} bytes of an '
+                    f'unfinished record dropped); {done.messages} messages in {done.chunks} complete chunks kept'
+                    + (', their last message indexes rebuilt' if done.indexes_rebuilt else '')
+                    + ', summary and footer written', 'warn')
+            else:
+                say(f'recording: {f} was killed: {done.messages} messages in {done.chunks} chunks kept, summary and '
+                    f'footer written')
+        if not parts:
+            continue
+        tmp = bag / 'metadata.yaml.tmp'
+        tmp.write_text(bag_metadata_file_text([_public(p) for p in parts], custom_data=_bag_custom_data(parts)))
+        os.replace(tmp, bag / 'metadata.yaml')
+        say(f'recording: {bag} of a killed recorder reindexed: metadata.yaml lists {len(parts)} part'
+            f'{"s" if len(parts) != 1 else ""}, {sum(p["message_count"] for p in parts)} messages')
+        out.append(bag)
+    return out
 
 
 def _what_it_held(part: LogPart) -> str:

@@ -207,7 +207,8 @@ class Recording:
         return int(min(x.min() for x in logs)), int(max(x.max() for x in logs))
 
 
-def _decompress(compression: str, data, size: int) -> bytes:
+def decompress(compression: str, data, size: int) -> bytes:
+    """The records of a chunk: its ``data`` decompressed (``compression`` '', 'zstd' or 'lz4'; ``size`` bytes)."""
     if compression == '':
         return bytes(data)
     if compression == 'zstd':
@@ -340,7 +341,7 @@ class _FileReader:
         pos += 8
         if pos + clen > body + n:
             raise RecordingError(f'{self.path}: corrupt chunk record')
-        return _decompress(comp, memoryview(buf)[pos:pos + clen], usize)
+        return decompress(comp, memoryview(buf)[pos:pos + clen], usize)
 
     def _chunk_records(self, data: bytes, index_offsets: dict[int, np.ndarray] | None) -> None:
         if index_offsets is not None and self._indexed(data, index_offsets):

@@ -16,7 +16,9 @@ caller), else the receive time; ``sequence`` counts the channel's messages from 
 Durability: ``write`` only appends to an in-memory chunk. A background thread closes the chunk every
 ``flush_period_s`` (and when it reaches ``chunk_size``), compresses it (zstd releases the GIL), writes it with
 its message indexes and flushes the file, so a process killed with SIGKILL loses at most the last
-``flush_period_s``; :func:`.mcap_reader.read_recording` recovers the rest. ``close`` finalises the file.
+``flush_period_s``; :func:`.mcap_reader.read_recording` recovers the rest, and :func:`.mcap_recover.finish_file`
+finishes such a file in place. ``close`` finalises the file. The open file carries an advisory lock (``flock``)
+until it is closed, so that a recovery in another process leaves a file being written alone.
 
 Failures never raise out of ``write``/``flush``/``close``: the first OSError (disk full, file or directory gone)
 is kept in ``error`` (a one-line string), the writer stops writing and counts what it drops in ``dropped``;
@@ -73,7 +75,9 @@ class Topic:
 
 
 @dataclass
-class _ChunkIndex:
+class ChunkIndex:
+    """A chunk index record of the summary: where a chunk and its message indexes are, and its times."""
+
     start: int
     end: int
     offset: int
@@ -129,7 +133,7 @@ class McapWriter:
         self._topics: dict[str, Topic] = {}
         self._schemas: dict[str, tuple[int, bytes]] = {}    # type -> (id, schema record)
         self._channel_records: dict[int, bytes] = {}
-        self._chunk_indexes: list[_ChunkIndex] = []
+        self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[tuple[int, int, str]] = []
         self._channel_counts: dict[int, int] = {}
         self._start_time: int | None = None
@@ -152,6 +156,7 @@ class McapWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, 'xb' if exclusive else 'wb')
+            _lock(self._file)
             self._raw_write(MAGIC + record(OP_HEADER, _string(PROFILE) + _string(LIBRARY)))
             for name, values in (metadata or {}).items():
                 self._write_metadata(name, values)
@@ -379,8 +384,8 @@ class McapWriter:
         if start or end:
             self._start_time = start if self._start_time is None else min(self._start_time, start)
             self._end_time = end if self._end_time is None else max(self._end_time, end)
-        self._chunk_indexes.append(_ChunkIndex(start, end, chunk_offset, chunk_length, index_offsets, len(blob),
-                                               self.compression, len(data), len(buf)))
+        self._chunk_indexes.append(ChunkIndex(start, end, chunk_offset, chunk_length, index_offsets, len(blob),
+                                              self.compression, len(data), len(buf)))
         self.chunks_written += 1
         self.last_flush_monotonic = time.monotonic()
 
@@ -546,37 +551,10 @@ class McapWriter:
 
     def _finish(self) -> None:
         self._raw_write(record(OP_DATA_END, _U32.pack(self._crc)))
-        summary_start = self._pos
-        groups = []
-        parts = []
-        pos = summary_start
-
-        def group(opcode: int, records: list[bytes]) -> None:
-            nonlocal pos
-            if not records:
-                return
-            blob = b''.join(records)
-            groups.append((opcode, pos, len(blob)))
-            parts.append(blob)
-            pos += len(blob)
-
-        group(OP_SCHEMA, [rec for _, rec in sorted(self._schemas.values())])
-        group(OP_CHANNEL, [self._channel_records[k] for k in sorted(self._channel_records)])
-        counts = b''.join(struct.pack('<HQ', k, v) for k, v in sorted(self._channel_counts.items()))
-        stats = struct.pack('<QHIIIIQQ', sum(self._channel_counts.values()), len(self._schemas),
-                            len(self._channel_records), 0, len(self._metadata_indexes), len(self._chunk_indexes),
-                            self._start_time or 0, self._end_time or 0) + _U32.pack(len(counts)) + counts
-        group(OP_STATISTICS, [record(OP_STATISTICS, stats)])
-        group(OP_CHUNK_INDEX, [c.record() for c in self._chunk_indexes])
-        group(OP_METADATA_INDEX, [record(OP_METADATA_INDEX, struct.pack('<QQ', off, length) + _string(name))
-                                  for off, length, name in self._metadata_indexes])
-        summary_offset_start = pos
-        parts.append(b''.join(record(OP_SUMMARY_OFFSET, struct.pack('<BQQ', op, start, length))
-                              for op, start, length in groups))
-        summary = b''.join(parts)
-        footer_head = struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, summary_offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        self._raw_write(summary + footer_head + _U32.pack(crc) + MAGIC)
+        self._raw_write(summary_and_footer(
+            self._pos, [rec for _, rec in sorted(self._schemas.values())],
+            [self._channel_records[k] for k in sorted(self._channel_records)], self._channel_counts,
+            self._chunk_indexes, self._metadata_indexes, self._start_time or 0, self._end_time or 0))
         self._file.flush()
         if self._fsync_on_close:
             os.fsync(self._file.fileno())
@@ -586,6 +564,54 @@ class McapWriter:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def _lock(file) -> None:
+    """Hold an advisory lock (flock, exclusive) on the open file until it is closed: a recovery of killed files in
+    another process (:func:`.mcap_recover.file_in_use`) leaves a file being written alone. The kernel drops the lock
+    when the process dies."""
+    try:
+        import fcntl
+        fcntl.flock(file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except (ImportError, OSError):      # no flock (not POSIX), or a file system without it: nothing to hold
+        pass
+
+
+def summary_and_footer(summary_start: int, schema_records: list[bytes], channel_records: list[bytes],
+                       channel_counts: Mapping[int, int], chunk_indexes: list[ChunkIndex],
+                       metadata_indexes: list[tuple[int, int, str]], start_ns: int, end_ns: int) -> bytes:
+    """The bytes after the data-end record of a file: the summary section (schemas, channels, statistics, chunk
+    indexes, metadata indexes, summary offsets) that starts at file offset ``summary_start``, the footer and the
+    closing magic. ``metadata_indexes``: (offset, length, name) of each metadata record; times in ns."""
+    groups = []
+    parts = []
+    pos = summary_start
+
+    def group(opcode: int, records: list[bytes]) -> None:
+        nonlocal pos
+        if not records:
+            return
+        blob = b''.join(records)
+        groups.append((opcode, pos, len(blob)))
+        parts.append(blob)
+        pos += len(blob)
+
+    group(OP_SCHEMA, list(schema_records))
+    group(OP_CHANNEL, list(channel_records))
+    counts = b''.join(struct.pack('<HQ', k, v) for k, v in sorted(channel_counts.items()))
+    stats = struct.pack('<QHIIIIQQ', sum(channel_counts.values()), len(schema_records), len(channel_records), 0,
+                        len(metadata_indexes), len(chunk_indexes), start_ns, end_ns) + _U32.pack(len(counts)) + counts
+    group(OP_STATISTICS, [record(OP_STATISTICS, stats)])
+    group(OP_CHUNK_INDEX, [c.record() for c in chunk_indexes])
+    group(OP_METADATA_INDEX, [record(OP_METADATA_INDEX, struct.pack('<QQ', off, length) + _string(name))
+                              for off, length, name in metadata_indexes])
+    summary_offset_start = pos
+    parts.append(b''.join(record(OP_SUMMARY_OFFSET, struct.pack('<BQQ', op, start, length))
+                          for op, start, length in groups))
+    summary = b''.join(parts)
+    footer_head = struct.pack('<BQQQ', OP_FOOTER, 20, summary_start, summary_offset_start)
+    crc = zlib.crc32(footer_head, zlib.crc32(summary))
+    return summary + footer_head + _U32.pack(crc) + MAGIC
 
 
 def bag_metadata_text(parts: list[dict], ros_distro: str = ROS_DISTRO,
