@@ -1,4 +1,5 @@
-"""Recordings split into parts, a disk budget that keeps every touchdown, and the idle modes (issue 13 item 7).
+"""Recordings split into parts, a disk budget that deletes touchdown parts last, the bags of killed recorders made
+readable, and the idle modes (issue 13 item 7).
 
 Most tests drive the recorder (bearing_ros.nodes.recorder.NodeRecorder) on a plain rclpy node with its own
 recording clock (``clock_ns``): the recorded time runs as the test says, so a 35 s run takes well under a second and
@@ -206,6 +207,26 @@ def _check_bag(bag: Path) -> None:
         assert sum(c.msgcount for c in reader.connections) == total
 
 
+def test_idle_chunks_are_closed_every_5_s_and_a_touchdown_every_flush_period(ros_context, tmp_path):
+    """record_idle decimated: the writer closes a chunk every IDLE_FLUSH_PERIOD_S while idle, every flush period (the
+    node's 0.5 s) from the moment a contact starts, and again every 5 s once it has ended; 'full' never waits."""
+    from rclpy.parameter import Parameter
+    from bearing_ros.nodes.recorder import IDLE_FLUSH_PERIOD_S
+
+    fake = Fake(ros_context, tmp_path / 'runs', record_idle='decimated')
+    try:
+        periods = [fake.rec._writer.flush_period_s]
+        fake.step(S // 100, contact=True)
+        periods.append(fake.rec._writer.flush_period_s)
+        fake.step(S // 100, contact=False)
+        periods.append(fake.rec._writer.flush_period_s)
+        assert fake.node.set_parameters([Parameter('record_idle', value='full')])[0].successful
+        periods.append(fake.rec._writer.flush_period_s)
+    finally:
+        fake.close()
+    assert IDLE_FLUSH_PERIOD_S == 5.0 and periods == [5.0, 0.5, 5.0, 0.5]
+
+
 def test_budget_deletes_idle_parts_first_then_the_oldest_touchdown_part(ros_context, tmp_path):
     """max_log_bytes, across the runs in log_dir: the oldest closed parts with no touchdown go first; when none is
     left and log_dir is still over, the oldest closed part with a touchdown (a WARN, counted in /diagnostics);
@@ -408,11 +429,11 @@ def _payload_bytes(bag: Path) -> tuple[int, int]:
 
 def test_decimated_idle_writes_at_most_a_twentieth_of_full_rate(ros_context, tmp_path, bearing_maps):
     """Issue 13: "a 60 s idle run at 1 kHz input with record_idle: decimated writes at most a twentieth of what
-    full-rate recording writes". Shortened to 15 s of idle input at (nominally) 1 kHz, since it is real DDS
-    traffic (the driver's Python timer reaches about 500 Hz on a loaded machine): two bearing_nodes, one recording
-    in full and one decimated (idle_decimation 50), take the same published input at once; the ratio compares what
-    the two wrote of it, per input taken: the bytes of the messages written (CDR payloads, /diagnostics included)
-    and their number, never a duration. The file sizes are printed and checked loosely (see below)."""
+    full-rate recording writes". 60 s of idle input at (nominally) 1 kHz over real DDS (the driver's Python timer
+    reaches about 500 Hz on a loaded machine): two bearing_nodes, one recording in full and one decimated
+    (idle_decimation 50), take the same published input at once; the ratio compares what the two wrote of it, per
+    input taken (best-effort inputs are dropped differently for each node): the bytes of the files, and of the
+    messages written (CDR payloads, /diagnostics included) and their number, never a duration."""
     from test_recording_topics import Driver
     from bearing_ros.recording.scenario import Touchdown
 
@@ -421,12 +442,12 @@ def test_decimated_idle_writes_at_most_a_twentieth_of_full_rate(ros_context, tmp
              _start_node(ros_context, 'bearing_decimated', log_dir=str(tmp_path / 'decimated'),
                          record_idle='decimated', input_timeout=30.0)]
     driver = Driver(ros_context, rate=1000.0)
-    driver.scenario = Touchdown(duration=15.0, drop_at=1000.0)          # no drop: 15 s of idle rotor
+    driver.scenario = Touchdown(duration=60.0, drop_at=1000.0)          # no drop: 60 s of idle rotor
     try:
         wait_for(lambda: driver.pub_force.get_subscription_count() >= 2
                  and driver.pub_speed.get_subscription_count() >= 2, 30.0, executor=driver.executor,
                  what='both nodes subscribed')
-        driver.run(timeout=120.0)
+        driver.run(timeout=240.0)
         # best-effort inputs at 1 kHz to two nodes on a shared machine: some are dropped, differently for each
         # node; the comparison below is per input the node took. Wait until neither takes any more.
         seen = {'counts': None, 'same': 0}
@@ -459,8 +480,7 @@ def test_decimated_idle_writes_at_most_a_twentieth_of_full_rate(ros_context, tmp
           f'{full_n} messages, {full_bytes} payload bytes, {full_file} file bytes; decimated: {dec_n} messages, '
           f'{dec_bytes} payload bytes, {dec_file} file bytes; ratios per input taken {payload_ratio:.4f} '
           f'(payload), {file_ratio:.4f} (file)')
+    # the files also hold what does not grow with the run (metadata records, schemas, channels, summary: about 40 KB)
+    assert file_ratio <= 1 / 20
     assert payload_ratio <= 1 / 20
     assert dec_n / full_n * per_input[0] ** -1 <= 1 / 20
-    # the files also hold what does not grow with the run (metadata records, schemas, summary: about 40 KB) and a
-    # small chunk per flush period, which 15 s do not amortise: about 0.056 here, where a 60 s run gets below 0.05
-    assert file_ratio <= 0.1

@@ -84,6 +84,11 @@ IDLE_MODES = ('full', 'decimated', 'none')
 MAX_BYTES = 2 ** 62
 #: how often (recorded time) the budget of log_dir is checked while recording, besides each closed part, ns
 BUDGET_PERIOD_NS = 10_000_000_000
+#: the writer's flush period while idle with record_idle 'decimated' or 'none', s. A chunk of a few dozen idle
+#: messages every 0.5 s pays a chunk record, a message index record per topic and a chunk index each, and compresses
+#: worse: a quarter of a decimated file (docs/recording.md). A kill then loses up to this much of the idle recording
+#: (the pre-trigger ring buffer is in memory whatever the period).
+IDLE_FLUSH_PERIOD_S = 5.0
 
 
 class RecorderParameterError(ValueError):
@@ -313,6 +318,18 @@ class NodeRecorder:
         self._split_bytes = int(cfg['max_file_size'])
         self._budget_bytes = int(cfg['max_log_bytes'])
 
+    def _flush_period_now(self) -> float:
+        """The writer's flush period, s: the node's while a touchdown is open or everything is recorded, at least
+        :data:`IDLE_FLUSH_PERIOD_S` while idle with record_idle 'decimated' or 'none'."""
+        if self._idle_mode is not None and not self._contact:
+            return max(self._flush_period_s, IDLE_FLUSH_PERIOD_S)
+        return self._flush_period_s
+
+    def _apply_flush_period(self) -> None:
+        writer = self._writer
+        if writer is not None and writer.flush_period_s != self._flush_period_now():
+            writer.set_flush_period(self._flush_period_now())
+
     # --- wiring ------------------------------------------------------------------------------------------------
     def _add_entry(self, name: str, msg_type, qos) -> _Entry:
         entry = _Entry(name, msg_type, type_name_of(msg_type), _has_header(msg_type), qos)
@@ -365,8 +382,8 @@ class NodeRecorder:
     def _open(self, path: Path) -> McapWriter | None:
         """A new part's writer (None, with the error set, if it cannot be opened)."""
         try:
-            writer = McapWriter(path, flush_period_s=self._flush_period_s, metadata={'bearing_ros': self._metadata()},
-                                on_error=self._writer_failed)
+            writer = McapWriter(path, flush_period_s=self._flush_period_now(),
+                                metadata={'bearing_ros': self._metadata()}, on_error=self._writer_failed)
         except Exception as exc:  # noqa: BLE001 - the recorder must never stop the node
             self._set_error(f'cannot record to {path.parent}: {exc}')
             return None
@@ -704,8 +721,10 @@ class NodeRecorder:
                     self._part_touchdowns += 1
                     if self._ring:
                         self._flush_ring()
+                    self._apply_flush_period()        # the touchdown at the node's flush period, from now
         elif self._contact:
             self._contact = False
+            self._apply_flush_period()
 
     # --- status ------------------------------------------------------------------------------------------------
     def _writer_failed(self, message: str) -> None:
@@ -801,6 +820,7 @@ class NodeRecorder:
                     self._touchdown_part_last = None
                 self._cfg[p.name] = value
                 self._apply_cfg()
+                self._apply_flush_period()
                 if not self._pre_ns:
                     self.idle_skipped += len(self._ring)
                     self._ring.clear()

@@ -441,6 +441,14 @@ class McapWriter:
                 except OSError as exc:
                     self._fail(exc)
 
+    def set_flush_period(self, seconds: float) -> None:
+        """Close the chunk in progress every ``seconds`` (s) from now on; a shorter period than before wakes the
+        flusher, which writes the chunk it holds at once."""
+        shorter = seconds < self.flush_period_s
+        self.flush_period_s = float(seconds)
+        if shorter and self._thread is not None:
+            self._wake.set()
+
     def _run(self) -> None:
         while not self._stop.is_set():
             self._wake.wait(self.flush_period_s)
