@@ -13,7 +13,11 @@ hot function ``rec = holder[0]`` then reads and writes ``rec.field`` either way.
 from __future__ import annotations
 
 import copy
+import hashlib
 import os
+import re
+import shutil
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -21,12 +25,50 @@ import numpy as np
 from .load_distribution import default_cache_dir
 
 
+def jitted_sources_digest() -> str:
+    """SHA-256 (first 16 hex digits) of the package's modules that hold compiled functions (those with ``@jit``).
+
+    numba keys its disk cache of a function by that function's own file only, while a compiled function carries the
+    code of what it calls (and inlines) from other modules: a change in ``thermal.py`` would leave a stale
+    ``loop.py`` function in the cache. A cache directory per digest of all of them cannot serve stale code."""
+    package = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob('*.py')):
+        text = path.read_bytes()
+        if b'@jit' in text:
+            digest.update(path.relative_to(package).as_posix().encode() + b'\0' + text)
+    return digest.hexdigest()[:16]
+
+
+#: numba cache directories kept (the newest by modification time; older versions of the sources are pruned)
+NUMBA_CACHES_KEPT = 4
+_DIGEST_NAME = re.compile('[0-9a-f]{16}')
+
+
+def _numba_cache_dir(root: Path) -> Path:
+    """``root/<digest of the compiled sources>``, created and touched; all but the :data:`NUMBA_CACHES_KEPT` newest
+    of its siblings removed (best effort: a cache that cannot be written or pruned only costs compile time)."""
+    here = root / jitted_sources_digest()
+    try:
+        here.mkdir(parents=True, exist_ok=True)
+        os.utime(here)
+        others = sorted((d for d in root.iterdir() if d != here and _DIGEST_NAME.fullmatch(d.name) and d.is_dir()),
+                        key=lambda d: d.stat().st_mtime)
+        for old in others[:max(len(others) - (NUMBA_CACHES_KEPT - 1), 0)]:
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        pass
+    return here
+
+
 def _load_numba():
     if os.environ.get('BEARING_ROS_JIT', '1') == '0':
         return None
     # numba's on-disk cache of the compiled functions: beside the model caches (an installed package tree may be
-    # read-only), unless NUMBA_CACHE_DIR is set. Must be set before numba is imported.
-    os.environ.setdefault('NUMBA_CACHE_DIR', str(default_cache_dir() / 'numba'))
+    # read-only), one directory per version of the compiled sources, unless NUMBA_CACHE_DIR is set. Must be set
+    # before numba is imported.
+    if 'NUMBA_CACHE_DIR' not in os.environ:
+        os.environ['NUMBA_CACHE_DIR'] = str(_numba_cache_dir(default_cache_dir() / 'compiled'))
     try:
         import numba
     except ImportError:
@@ -40,12 +82,17 @@ _numba = _load_numba()
 COMPILED: bool = _numba is not None
 
 
-def jit(function: Callable) -> Callable:
+def jit(function: Callable | None = None, *, inline: bool = False) -> Callable:
     """The ``function`` compiled by numba's ``njit`` with ``cache=True, nogil=True`` when compiling, else
-    ``function`` itself."""
-    if _numba is None:
-        return function
-    return _numba.njit(cache=True, nogil=True)(function)
+    ``function`` itself. ``@jit(inline=True)``: numba inlines the function into its compiled callers (numba's
+    ``inline='always'``), for the small functions called on every sub-step or event: a compiled call passes the
+    model's table tuples with a reference-count increment and decrement per array in them, which costs more than
+    such a function's arithmetic. Inlining changes no operation or its order, so no number."""
+    def compile_(f: Callable) -> Callable:
+        if _numba is None:
+            return f
+        return _numba.njit(cache=True, nogil=True, inline='always' if inline else 'never')(f)
+    return compile_ if function is None else compile_(function)
 
 
 class RecordType:
@@ -142,7 +189,7 @@ def array(values, dtype=np.float64):
     return a.tolist()
 
 
-@jit
+@jit(inline=True)
 def bisect_right(seq, x):
     """Index of the first element of the sorted ``seq`` greater than ``x`` (``bisect.bisect_right``)."""
     lo = 0
@@ -156,7 +203,7 @@ def bisect_right(seq, x):
     return lo
 
 
-@jit
+@jit(inline=True)
 def bisect_left(seq, x):
     """Index of the first element of the sorted ``seq`` not less than ``x`` (``bisect.bisect_left``)."""
     lo = 0
@@ -170,13 +217,13 @@ def bisect_left(seq, x):
     return lo
 
 
-@jit
+@jit(inline=True)
 def fmin(a, b):
     """Python's ``min(a, b)``: ``a`` unless ``b < a``."""
     return b if b < a else a
 
 
-@jit
+@jit(inline=True)
 def fmax(a, b):
     """Python's ``max(a, b)``: ``a`` unless ``b > a``."""
     return b if b > a else a

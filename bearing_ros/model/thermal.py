@@ -223,7 +223,7 @@ def thermal_step(temps, constants, dt_s, heat_journal_w, heat_inner_w, heat_ball
                                  heat_balls_w, heat_outer_w)
 
 
-@jit
+@jit(inline=True)
 def _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
     """The state and the heat in the symmetric form: y = C^1/2 (T - T_amb) (5) and r = C^-1/2 q (4; the housing
     has no heat input), as a tuple (y0..y4, r0..r3)."""
@@ -235,7 +235,7 @@ def _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w, heat_o
             isc[2] * heat_balls_w, isc[3] * heat_outer_w)
 
 
-@jit
+@jit(inline=True)
 def _mode(vecs, k, y0, y1, y2, y3, y4, r0, r1, r2, r3):
     """Mode ``k``'s coordinate z = V_k . y and forcing p = V_k . r (y, r from :func:`_scaled`; V row-major, node i of
     mode k at ``vecs[i * 5 + k]``)."""
@@ -247,7 +247,7 @@ def _mode(vecs, k, y0, y1, y2, y3, y4, r0, r1, r2, r3):
     return v0 * y0 + v1 * y1 + v2 * y2 + v3 * y3 + v4 * y4, v0 * r0 + v1 * r1 + v2 * r2 + v3 * r3
 
 
-@jit
+@jit(inline=True)
 def thermal_step_factored(temps, constants, factors, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
     """:func:`thermal_step` with the step's :func:`step_factors` given: in the modal coordinates y = V^T C^1/2
     (T - T_amb) each mode decays as z(dt) = exp(-lam dt) z + (1 - exp(-lam dt)) / lam p, p = V^T C^-1/2 q."""
@@ -287,7 +287,7 @@ def thermal_step_factored(temps, constants, factors, heat_journal_w, heat_inner_
     return loss
 
 
-@jit
+@jit(inline=True)
 def internal_clearance_m(temps, constants):
     """Radial internal clearance after thermal growth, m (ISO 5753 sense, D_o - D_i - 2 D_w; negative = preload).
 
@@ -303,7 +303,7 @@ def internal_clearance_m(temps, constants):
     return g
 
 
-@jit
+@jit(inline=True)
 def rotor_clearance_m(temps, constants):
     """Rotor-race radial clearance after thermal growth, m: c + alpha [(R - d) dT_inner - r_journal dT_journal] (the
     bore grows with the inner race, the journal surface with the sleeve)."""
@@ -386,7 +386,7 @@ def time_to_zero_clearance_s(temps, constants, heat_journal_w, heat_inner_w, hea
     return hi
 
 
-@jit
+@jit(inline=True)
 def journal_heat_fraction(constants, race_speed_rad_s, sync_speed_rad_s, force_n, whirl_speed_rad_s):
     """Share of the rotor-race sliding heat mu W (R - d)|Omega_sync - Omega| that goes into the journal (the rest
     into the inner race).
@@ -410,7 +410,7 @@ def journal_heat_fraction(constants, race_speed_rad_s, sync_speed_rad_s, force_n
     return s_j / (s_j + s_r)
 
 
-@jit
+@jit(inline=True)
 def heat_inputs(internal_heat_w, contact_heat_w, inner_fraction, balls_fraction, journal_fraction):
     """Node heat inputs (journal, inner race, balls, outer race), W, from the heat inside the bearing (split by the
     map's ``heat_inner_fraction`` / ``heat_balls_fraction``, the outer race taking the rest) and the rotor-race

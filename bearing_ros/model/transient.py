@@ -140,7 +140,7 @@ def model_constants(params) -> tuple:
             float(params.rolling_cage_ratio), float(params.rotor_race_friction), float(params.bore_radius_m))
 
 
-@jit
+@jit(inline=True)
 def force_weights(forces, force):
     """(row k, weight of row k + 1) for linear interpolation between the map's force rows; clamped at the ends."""
     n = len(forces)
@@ -152,7 +152,7 @@ def force_weights(forces, force):
     return k, (force - forces[k]) / (forces[k + 1] - forces[k])
 
 
-@jit
+@jit(inline=True)
 def _speed_index(grid, omega):
     i = bisect_right(grid, omega) - 1
     if i < 0:
@@ -162,7 +162,7 @@ def _speed_index(grid, omega):
     return i
 
 
-@jit
+@jit(inline=True)
 def _blend(table, ng, k, fw, i):
     """The values of columns i and i + 1 interpolated between force rows k and k + 1 (weight fw)."""
     a = k * ng + i
@@ -172,7 +172,7 @@ def _blend(table, ng, k, fw, i):
     return lo, hi
 
 
-@jit
+@jit(inline=True)
 def _value(grid, table, k, fw, omega):
     i = _speed_index(grid, omega)
     lo, hi = _blend(table, len(grid), k, fw, i)
@@ -182,14 +182,14 @@ def _value(grid, table, k, fw, omega):
     return lo + f * (hi - lo)
 
 
-@jit
+@jit(inline=True)
 def _locked_values(k, fw, omega):
     """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed: the quasi-static
     equations then have the lossless all-rolling solution (the model has no rolling resistance)."""
     return 0.0, 0.0
 
 
-@jit
+@jit(inline=True)
 def time_to(start, target, a, b):
     """Time for dOmega/dt = a + b Omega to go from start to target (inf if it never gets there)."""
     rate0 = a + b * start
@@ -203,7 +203,7 @@ def time_to(start, target, a, b):
     return math.log(rate1 / rate0) / b
 
 
-@jit
+@jit(inline=True)
 def advance_linear(start, a, b, dt):
     """Omega(dt) and the integral of Omega over dt for dOmega/dt = a + b Omega (exact)."""
     rate0 = a + b * start
@@ -379,7 +379,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
     s.contact_heat_energy_j += contact_j
 
 
-@jit
+@jit(inline=True)
 def heat_split(tables, force_n, omega):
     """(inner race, balls) fractions of the heat inside the bearing at race speed ``omega`` (rad/s) and W (N), from
     the map; with no contact the idle drag's heat goes half to each race (:data:`.thermal.IDLE_HEAT_SPLIT`)."""
@@ -389,7 +389,7 @@ def heat_split(tables, force_n, omega):
     return _value(tables[0], tables[8], k, fw, omega), _value(tables[0], tables[9], k, fw, omega)
 
 
-@jit
+@jit(inline=True)
 def heat_network_step(temps, tables, thermal, factors, force_n, sync_rad_s, race_speed_rad_s, dt_s, heat_j,
                       contact_heat_j):
     """The thermal network ``temps`` (K, in place) over a race step of ``dt_s`` that made ``heat_j`` inside the

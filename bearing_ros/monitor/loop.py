@@ -216,21 +216,21 @@ def new_monitor_state(ambient_temperature_k: float):
 
 
 # --- input gate ------------------------------------------------------------------------------------------------
-@jit
+@jit(inline=True)
 def _fault(m, code, now_s):
     m.fault_time_s[code] = now_s
     m.inputs_rejected += 1
     return False
 
 
-@jit
+@jit(inline=True)
 def gate_reject(m, code, now_s):
     """A sample that could not be read at all (fault ``code``). Returns False."""
     m.inputs_received += 1
     return _fault(m, code, now_s)
 
 
-@jit
+@jit(inline=True)
 def gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s):
     """One contact_force sample (force components N, header stamp ns, 0 = unstamped). True if accepted."""
     m.inputs_received += 1
@@ -255,7 +255,7 @@ def gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s):
     return True
 
 
-@jit
+@jit(inline=True)
 def gate_offer_speed(m, cfg, speed, now_s):
     """One rotor_speed sample, rad/s. True if accepted."""
     m.inputs_received += 1
@@ -270,7 +270,7 @@ def gate_offer_speed(m, cfg, speed, now_s):
     return True
 
 
-@jit
+@jit(inline=True)
 def measure_whirl(m, cfg, t_ns, fx, fy):
     """The whirl of the contact point from an accepted force sample at ``t_ns``: the rate of the force direction
     atan2(fy, fx) between touching samples (wrapped to (-pi, pi], so measurable up to pi times the sample rate),
@@ -305,7 +305,7 @@ def measure_whirl(m, cfg, t_ns, fx, fy):
     m.whirl_detected = direction < 0 and (t_ns - m.whirl_direction_since_ns) * 1e-9 >= cfg.whirl_detect_time_s
 
 
-@jit
+@jit(inline=True)
 def _note_force(m, cfg, t_ns):
     """The times of the accepted force samples above ``whirl_contact_force``: since when W is above it, the last one
     above it, and the highest W since (kept through the gaps of a touchdown in progress): a touchdown's start, end
@@ -324,7 +324,7 @@ def _note_force(m, cfg, t_ns):
         m.force_above = False
 
 
-@jit
+@jit(inline=True)
 def gate_faults(m, cfg, now_s):
     """The active faults as a mask: timeouts while they last, bad samples within ``fault_hold_time``."""
     mask = 0
@@ -343,7 +343,7 @@ def gate_faults(m, cfg, now_s):
 
 
 # --- prediction and whirl rule ---------------------------------------------------------------------------------
-@jit
+@jit(inline=True)
 def _predict_cached(m, tables, constants, cfg, now_s, force_n, speed_rad_s, sync_rad_s):
     """Refresh the prediction cache unless it is younger than the period and W and the sync speed are within their
     tolerances of the cached ones."""
@@ -366,7 +366,7 @@ def _predict_cached(m, tables, constants, cfg, now_s, force_n, speed_rad_s, sync
     m.cache_sync_rad_s = sync_rad_s
 
 
-@jit
+@jit(inline=True)
 def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, sync_rad_s, locked):
     """Advance the whirl rule (module docstring) to ``now_s`` and store its status; the map prediction is asked
     only when the rotor touches a race that is not synchronised."""
@@ -413,7 +413,7 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
     m.time_to_sync_s = tts
 
 
-@jit
+@jit(inline=True)
 def _touchdown(ms, m, t_ns, dt, was_at_risk):
     """The touchdown record: it starts when the contact session opens (W above ``whirl_contact_force``) and ends
     when the session closes (W stayed at or below it for ``whirl_clear_time``), the same contact rule as the whirl
@@ -473,7 +473,7 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
     return True
 
 
-@jit
+@jit(inline=True)
 def diagnostic_level(m):
     """ERROR while a stall is predicted under sustained contact or the race is stalled under it, above
     ``temperature_error`` or with no internal clearance; WARN on whirl risk, an input fault, an external problem,
@@ -489,7 +489,7 @@ def diagnostic_level(m):
     return level
 
 
-@jit
+@jit(inline=True)
 def _heat_network(ms, m, tables, thermal, factors, force_n, sync_rad_s, dt_s, heat0_j, contact0_j):
     """The heat the race step of ``dt_s`` made into the thermal network (:func:`.transient.heat_network_step`), with
     the inputs and the energy balance kept."""
@@ -504,7 +504,7 @@ def _heat_network(ms, m, tables, thermal, factors, force_n, sync_rad_s, dt_s, he
     m.heat_to_ambient_j += loss
 
 
-@jit
+@jit(inline=True)
 def _hottest_k(temps):
     """The highest temperature of the bearing's bodies and the journal (the housing excluded), K."""
     hottest = temps[0]
@@ -546,7 +546,7 @@ def _time_to_temperature(m, thermal, limit_k, horizon_s):
     return hi
 
 
-@jit
+@jit(inline=True)
 def _thermal_status(m, thermal, cfg, now_s):
     """Clearances, peaks and the thermal predictions at ``now_s``: the seizure risk is a predicted loss of the
     internal clearance within ``thermal_horizon``; warning above ``temperature_warn`` or on that risk; error above
@@ -574,7 +574,7 @@ def _thermal_status(m, thermal, cfg, now_s):
     m.temperature_warning = hottest >= cfg.temperature_warn_k or m.thermal_seizure_risk
 
 
-@jit
+@jit(inline=True)
 def sync_speed(m, cfg, constants):
     """Omega_sync = rotor speed * rotor radius / (R - d), rad/s, from the held rotor speed."""
     return m.rotor_speed_rad_s * cfg.rotor_radius_m / constants[7]
@@ -624,7 +624,7 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
 
 
 # --- model runner ----------------------------------------------------------------------------------------------
-@jit
+@jit(inline=True)
 def _turn(m, race_angle, cage_ratio):
     if math.isfinite(race_angle):
         m.race_angle_rad = (m.race_angle_rad + race_angle) % TWO_PI
@@ -684,12 +684,12 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
 
 
 # --- events ----------------------------------------------------------------------------------------------------
-@jit
+@jit(inline=True)
 def _finite(value):
     return value if math.isfinite(value) else 0.0
 
 
-@jit
+@jit(inline=True)
 def write_output(ms, m, cfg, constants, t_ns, out):
     """The output row at ``t_ns`` (non-finite values as 0); the thermal values are due every 1/thermal_rate."""
     out.time_ns = t_ns
