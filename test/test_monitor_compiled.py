@@ -54,3 +54,25 @@ def test_compiled_and_interpreted_loops_agree_exactly(tmp_path, model_maps):
         assert code in messages, code
     rows = compiled['settings 1'][0]                             # no publish on input: only the 100 Hz ticks
     assert set(np.diff(rows['time_ns'][:-1]).tolist()) == {10_000_000}
+
+
+def test_the_compiled_cache_is_kept_per_version_of_the_sources(tmp_path):
+    """The disk cache of numba goes to one directory per digest of the modules with compiled functions (a compiled
+    function carries the code it calls from other modules, which numba's own per-file cache key misses); the
+    NUMBA_CACHES_KEPT newest are kept, and nothing else in the cache root is touched."""
+    from bearing_ros.model.jit import NUMBA_CACHES_KEPT, jitted_sources_digest, numba_cache_dir
+
+    digest = jitted_sources_digest()
+    assert len(digest) == 16 and digest == jitted_sources_digest()
+    old = []
+    for k in range(NUMBA_CACHES_KEPT + 2):
+        d = tmp_path / f'{k:016x}'
+        d.mkdir()
+        os.utime(d, (1_000_000 + k, 1_000_000 + k))
+        old.append(d)
+    other = tmp_path / 'model_16dce180c66338b9'          # not a digest directory: left alone
+    other.mkdir()
+    here = numba_cache_dir(tmp_path)
+    assert here == tmp_path / digest and here.is_dir()
+    kept = sorted(p.name for p in tmp_path.iterdir())
+    assert kept == sorted([digest, other.name] + [d.name for d in old[-(NUMBA_CACHES_KEPT - 1):]])

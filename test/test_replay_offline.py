@@ -267,3 +267,53 @@ def test_offline_events_to_a_life_log_of_their_own(tmp_path):
         rows = con.execute('SELECT event_id, bearing, cumulative_drops, damage FROM events').fetchall()
     assert [r[:3] for r in rows] == [(1, 'A', 1), (2, 'A', 2)]
     assert rows[0][3] == pytest.approx(summary['events'][0]['damage'])
+
+
+def test_the_streamed_output_file_holds_what_one_batch_would_write(recording, tmp_path, model_maps, monkeypatch):
+    """replay_offline writes each slice of rows while the loop runs the next (ROWS_SLICE_EVENTS = 2000 of the
+    recording's 3000 events, so two slices here): per topic the same messages, in the same order, as writing the
+    whole re-simulation at once (offline.write_outputs), read back by the mcap library with CRCs checked."""
+    from mcap.reader import make_reader
+
+    from bearing_ros.recording import offline
+    from bearing_ros.recording.offline import recorded_inputs, recorded_setup, write_outputs
+    from bearing_ros.recording.resim import Resimulator
+
+    slices = []
+    write_rows = offline._write_output_rows
+    monkeypatch.setattr(offline, '_write_output_rows', lambda w, h, o: (slices.append(len(o.t)), write_rows(w, h, o)))
+    result = replay_offline(recording, tmp_path / 'streamed', plot_png=False, amap=model_maps['A'])
+    monkeypatch.undo()
+    assert len(slices) == 2 and sum(slices) == result['output_samples']
+    rec = open_recording(recording)
+    inputs, ns = recorded_inputs(rec)
+    params, settings, _ = recorded_setup(rec)
+    outputs, _ = Resimulator(model_maps['A'], settings, recording=str(recording)).run(inputs)
+    batch = tmp_path / 'batch.mcap'
+    write_outputs(batch, rec, ns, outputs, params, settings, {})
+
+    def by_topic(path):
+        topics: dict[str, list] = {}
+        with open(path, 'rb') as f:
+            reader = make_reader(f, validate_crcs=True)
+            for _, channel, message in reader.iter_messages(log_time_order=True):
+                topics.setdefault(channel.topic, []).append((message.log_time, message.publish_time, message.data))
+        return topics
+
+    streamed = by_topic(tmp_path / 'streamed' / 'touchdown_a.mcap')
+    assert streamed == by_topic(batch)
+    assert len(streamed[T.resolve(ns, T.RACE_SPEED)]) == result['output_samples']
+
+
+def test_a_failing_writer_fails_the_replay_and_leaves_no_file(recording, tmp_path, model_maps, monkeypatch):
+    """An error while the output rows are written (a full disk, say) reaches the caller once the simulation
+    ends, and the half-written file is removed."""
+    from bearing_ros.recording import offline
+
+    def broken(*_):
+        raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(offline, '_write_output_rows', broken)
+    with pytest.raises(OSError, match='No space left'):
+        replay_offline(recording, tmp_path / 'out', plot_png=False, amap=model_maps['A'])
+    assert not (tmp_path / 'out' / 'touchdown_a.mcap').exists()

@@ -45,7 +45,7 @@ NUMBA_CACHES_KEPT = 4
 _DIGEST_NAME = re.compile('[0-9a-f]{16}')
 
 
-def _numba_cache_dir(root: Path) -> Path:
+def numba_cache_dir(root: Path) -> Path:
     """``root/<digest of the compiled sources>``, created and touched; all but the :data:`NUMBA_CACHES_KEPT` newest
     of its siblings removed (best effort: a cache that cannot be written or pruned only costs compile time)."""
     here = root / jitted_sources_digest()
@@ -68,7 +68,7 @@ def _load_numba():
     # read-only), one directory per version of the compiled sources, unless NUMBA_CACHE_DIR is set. Must be set
     # before numba is imported.
     if 'NUMBA_CACHE_DIR' not in os.environ:
-        os.environ['NUMBA_CACHE_DIR'] = str(_numba_cache_dir(default_cache_dir() / 'compiled'))
+        os.environ['NUMBA_CACHE_DIR'] = str(numba_cache_dir(default_cache_dir() / 'compiled'))
     try:
         import numba
     except ImportError:

@@ -19,6 +19,9 @@ from .settings import NodeSettings
 
 #: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
 PROGRESS_SLICE_EVENTS = 10_000
+#: the slice of events between two hand-overs of output rows (``on_rows``) of :meth:`Monitor.replay`: a consumer
+#: (the offline writer) works on one slice while the loop runs the next
+ROWS_SLICE_EVENTS = 2_000
 
 
 @dataclass
@@ -181,10 +184,12 @@ class Monitor:
 
     # --- offline ---------------------------------------------------------------------------------------------
     def replay(self, events: Events, start_ns: int | None = None,
-               progress: Callable[[int, int], None] | None = None) -> Replay:
+               progress: Callable[[int, int], None] | None = None,
+               on_rows: Callable[[dict[str, np.ndarray]], None] | None = None) -> Replay:
         """Feed recorded ``events`` through the loop with the node's timers (``loop.replay_events``); the model
         clock starts at ``start_ns`` (default: the first event) on the sub-step grid, the race at rest.
-        ``progress(done, total)`` is called about a hundred times when given."""
+        ``progress(done, total)`` is called about a hundred times when given; ``on_rows(columns)`` with the output
+        rows of each slice of events as they are published (the rows of the whole replay are in the result too)."""
         n = len(events)
         if n == 0:
             raise ValueError('a replay needs at least one event')
@@ -204,10 +209,16 @@ class Monitor:
         columns = [array(events.time_ns, np.int64), array(events.kind, np.int64), array(events.fx),
                    array(events.fy), array(events.stamp_ns, np.int64), array(events.speed)]
         piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
+        if on_rows is not None:
+            piece = min(piece, ROWS_SLICE_EVENTS)
+        handed = 0
         while counters[3] == 0:
             replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns,
                           int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states,
                           touchdown_states, counters)
+            if on_rows is not None and counters[1] > handed:
+                on_rows(_columns(rows, handed, int(counters[1])))
+                handed = int(counters[1])
             if progress is not None:
                 progress(int(counters[0]), n)
         n_rows, n_diag = int(counters[1]), int(counters[2])
@@ -217,13 +228,13 @@ class Monitor:
                                                  MONITOR_STATE.as_dict(diag_states, k))
             diagnostics.append((int(diag_times[k]), level, message, values))
         touchdowns = [MONITOR_STATE.as_dict(touchdown_states, k) for k in range(int(counters[4]))]
-        return Replay(_columns(rows, n_rows), diagnostics, TRANSIENT_STATE.as_dict(self.model),
+        return Replay(_columns(rows, 0, n_rows), diagnostics, TRANSIENT_STATE.as_dict(self.model),
                       MONITOR_STATE.as_dict(self.state), touchdowns)
 
 
-def _columns(rows, count: int) -> dict[str, np.ndarray]:
-    """The first ``count`` output rows as column arrays."""
+def _columns(rows, start: int, stop: int) -> dict[str, np.ndarray]:
+    """Output rows ``start`` to ``stop`` (exclusive) as column arrays."""
     if COMPILED:
-        return {name: rows[name][:count].copy() for name in OUTPUT_ROW.names}
-    return {name: np.array([getattr(rows[i], name) for i in range(count)],
+        return {name: rows[name][start:stop].copy() for name in OUTPUT_ROW.names}
+    return {name: np.array([getattr(rows[i], name) for i in range(start, stop)],
                            dtype=OUTPUT_ROW.dtype[name]) for name in OUTPUT_ROW.names}

@@ -18,9 +18,10 @@ import dataclasses
 import json
 import math
 import os
+import queue
 import sys
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -175,42 +176,102 @@ def _write_thermal_outputs(w: McapWriter, handles: dict, outputs: Outputs) -> No
     w.write_batch(handles[T.WHIRL_DETECTED], t, None, block)
 
 
-def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> None:
-    """The re-simulated outputs on the node's topics (CDR built with numpy, one batch per topic) and
-    /diagnostics."""
+def _add_output_topics(w: McapWriter, ns: str) -> tuple[dict, Any]:
+    """The node's output topics and /diagnostics in ``w``: ({relative name: topic}, the /diagnostics topic)."""
     from .qos import profile
     offered = [profile(reliability='reliable')]
+    handles = {rel: w.add_topic(T.resolve(ns, rel), type_name, offered) for rel, type_name in T.OUTPUTS.items()}
+    return handles, w.add_topic(T.DIAGNOSTICS, T.DIAGNOSTIC_ARRAY, offered)
+
+
+def _write_output_rows(w: McapWriter, handles: dict, outputs: Outputs) -> None:
+    """The re-simulated output rows on the node's topics (CDR built with numpy, one batch per topic)."""
     t = outputs.t
     n = len(t)
-    handles = {rel: w.add_topic(T.resolve(ns, rel), type_name, offered) for rel, type_name in T.OUTPUTS.items()}
-    diag_topic = w.add_topic(T.DIAGNOSTICS, T.DIAGNOSTIC_ARRAY, offered)
-    if n:
-        js = np.tile(np.frombuffer(_JS_TEMPLATE, np.uint8), (n, 1))
-        sec, nsec = np.divmod(t, 1_000_000_000)
-        js[:, _JS_STAMP:_JS_STAMP + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
-        js[:, _JS_STAMP + 4:_JS_STAMP + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
-        for off, a, b in ((_JS_POS, outputs.race_angle, outputs.cage_angle),
-                          (_JS_VEL, outputs.race_speed, outputs.cage_speed),
-                          (_JS_EFF, outputs.net_torque, np.zeros(n))):
-            js[:, off:off + 16] = np.column_stack([a, b]).astype('<f8').view(np.uint8).reshape(n, 16)
-        w.write_batch(handles[T.STATE], t, t, js)
-        for rel, values in ((T.RACE_SPEED, outputs.race_speed), (T.HEAT_RATE, outputs.heat_rate),
-                            (T.CONTACT_HEAT_RATE, outputs.contact_heat_rate)):
-            block = np.empty((n, 12), np.uint8)
-            block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
-            block[:, 4:] = np.nan_to_num(values).astype('<f8').view(np.uint8).reshape(n, 8)
-            w.write_batch(handles[rel], t, None, block)
-        block = np.zeros((n, 8), np.uint8)
+    if not n:
+        return
+    js = np.tile(np.frombuffer(_JS_TEMPLATE, np.uint8), (n, 1))
+    sec, nsec = np.divmod(t, 1_000_000_000)
+    js[:, _JS_STAMP:_JS_STAMP + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
+    js[:, _JS_STAMP + 4:_JS_STAMP + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
+    for off, a, b in ((_JS_POS, outputs.race_angle, outputs.cage_angle),
+                      (_JS_VEL, outputs.race_speed, outputs.cage_speed),
+                      (_JS_EFF, outputs.net_torque, np.zeros(n))):
+        js[:, off:off + 16] = np.column_stack([a, b]).astype('<f8').view(np.uint8).reshape(n, 16)
+    w.write_batch(handles[T.STATE], t, t, js)
+    for rel, values in ((T.RACE_SPEED, outputs.race_speed), (T.HEAT_RATE, outputs.heat_rate),
+                        (T.CONTACT_HEAT_RATE, outputs.contact_heat_rate)):
+        block = np.empty((n, 12), np.uint8)
         block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
-        block[:, 4] = outputs.whirl_risk.astype(np.uint8)
-        w.write_batch(handles[T.WHIRL_RISK], t, None, block)
-        _write_thermal_outputs(w, handles, outputs)
+        block[:, 4:] = np.nan_to_num(values).astype('<f8').view(np.uint8).reshape(n, 8)
+        w.write_batch(handles[rel], t, None, block)
+    block = np.zeros((n, 8), np.uint8)
+    block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
+    block[:, 4] = outputs.whirl_risk.astype(np.uint8)
+    w.write_batch(handles[T.WHIRL_RISK], t, None, block)
+    _write_thermal_outputs(w, handles, outputs)
+
+
+def _write_events_and_diagnostics(w: McapWriter, handles: dict, diag_topic, outputs: Outputs, params) -> None:
+    """The touchdown events (DiagnosticStatus) and /diagnostics of the re-simulation."""
     for t_event, event in outputs.touchdown_events:
         w.write(handles[T.TOUCHDOWN_EVENTS], cdr.diagnostic_status(*event_status(event)), t_event, t_event)
     name = status_name('bearing_node')
     for td, level, message, values in outputs.diagnostics:
         w.write(diag_topic, cdr.diagnostic_array(td, [(level, name, message, params.name, list(values.items()))]),
                 td, td)
+
+
+def _write_model_outputs(w: McapWriter, ns: str, outputs: Outputs, params) -> None:
+    """The re-simulated outputs on the node's topics and /diagnostics."""
+    handles, diag_topic = _add_output_topics(w, ns)
+    _write_output_rows(w, handles, outputs)
+    _write_events_and_diagnostics(w, handles, diag_topic, outputs, params)
+
+
+class _StreamWriter:
+    """A thread that writes the recorded inputs, then each slice of output rows handed to :meth:`put` while the
+    re-simulation runs on (the compiled loop drops the GIL): only the last slice, the events and /diagnostics are
+    left to write when the simulation ends."""
+
+    def __init__(self, w: McapWriter, rec: Recording, ns: str):
+        self.w = w
+        self.handles, self.diag_topic = _add_output_topics(w, ns)
+        self.inputs_wall_time_s = 0.0
+        self.rows_wall_time_s = 0.0
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, args=(rec,), name='resim-writer', daemon=True)
+        self._thread.start()
+
+    def put(self, outputs: Outputs) -> None:
+        self._queue.put(outputs)
+
+    def _run(self, rec: Recording) -> None:
+        try:
+            t = time.perf_counter()
+            _write_recorded_inputs(self.w, rec)
+            self.inputs_wall_time_s = time.perf_counter() - t
+            while (outputs := self._queue.get()) is not None:
+                t = time.perf_counter()
+                _write_output_rows(self.w, self.handles, outputs)
+                self.rows_wall_time_s += time.perf_counter() - t
+        except BaseException as exc:  # noqa: BLE001 (re-raised in finish)
+            self.error = exc
+            while self._queue.get() is not None:      # drain: the simulation goes on putting
+                pass
+
+    def close(self) -> None:
+        """Wait for the writes handed over so far (what failed stays in :attr:`error`)."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+
+    def finish(self) -> None:
+        """:meth:`close`, then raise what failed in the thread."""
+        self.close()
+        if self.error is not None:
+            raise self.error
 
 
 def _close(w: McapWriter) -> int:
@@ -372,27 +433,28 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     mcap_path = out_dir / f'{name}.mcap'
     if mcap_path.resolve() == path.resolve():
         mcap_path = out_dir / f'{name}_resim.mcap'
-    # the simulation runs in a thread (the compiled loop drops the GIL) while this one writes the recorded
-    # inputs into the output file; its chunks are compressed by COMPRESS_WORKERS more threads
+    # the simulation runs in this thread (the compiled loop drops the GIL) while a writer thread writes the recorded
+    # inputs and then each slice of outputs as it comes; the chunks are compressed by COMPRESS_WORKERS more threads
     t1 = time.perf_counter()
     w = _output_writer(mcap_path, ns, params, settings,
                        {'replayed_from': str(path), 'recorded_bearing': recorded_bearing or 'unknown'},
                        compress_workers=compress_workers)
+    writer = None
     try:
-        with ThreadPoolExecutor(1, thread_name_prefix='resim') as pool:
-            simulation = pool.submit(sim.run, inputs, start_ns=t0, progress=bar)
-            _write_recorded_inputs(w, rec)
-            t_inputs = time.perf_counter() - t1
-            outputs, summary = simulation.result()
+        writer = _StreamWriter(w, rec, ns)
+        outputs, summary = sim.run(inputs, start_ns=t0, progress=bar, on_outputs=writer.put)
         t2 = time.perf_counter()
-        _write_model_outputs(w, ns, outputs, params)
+        writer.finish()
+        _write_events_and_diagnostics(w, writer.handles, writer.diag_topic, outputs, params)
     except BaseException:
+        if writer is not None:
+            writer.close()
         w.close()
         mcap_path.unlink(missing_ok=True)
         raise
     written = _close(w)
     t_end = time.perf_counter()
-    t_write = t_inputs + (t_end - t2)
+    t_write = writer.inputs_wall_time_s + writer.rows_wall_time_s + (t_end - t2)
     t_pipeline = t_read + (t_end - t1)
     recorded = recorded_outputs(rec)
     result: dict[str, Any] = {

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -78,6 +79,15 @@ class Outputs:
     touchdown_events: list = field(default_factory=list)     # (time ns published, TouchdownEvent)
 
 
+def outputs_from_rows(rows: dict[str, np.ndarray], diagnostics: list | None = None) -> Outputs:
+    """:class:`Outputs` from the monitor's output rows (column arrays named as ``loop.OUTPUT_ROW``)."""
+    r = rows
+    return Outputs(r['time_ns'], r['race_speed_rad_s'], r['cage_speed_rad_s'], r['race_angle_rad'],
+                   r['cage_angle_rad'], r['net_torque_n_m'], r['heat_rate_w'], r['contact_heat_rate_w'],
+                   r['whirl_risk'], r['sync_speed_rad_s'], r['thermal'], tuple(r[f'{key}_k'] for key in THERMAL_KEYS),
+                   r['internal_clearance_m'], r['whirl_detected'], list(diagnostics or []))
+
+
 @dataclass
 class Summary:
     messages_replayed: int = 0
@@ -114,9 +124,11 @@ class Resimulator:
         self.life = life or LifeSettings()
         self.recording = recording
 
-    def run(self, inputs: Inputs, start_ns: int | None = None, progress=None) -> tuple[Outputs, Summary]:
+    def run(self, inputs: Inputs, start_ns: int | None = None, progress=None,
+            on_outputs: Callable[[Outputs], None] | None = None) -> tuple[Outputs, Summary]:
         """Feed ``inputs``; the model clock starts at ``start_ns`` (default: the first input), the race at rest.
-        ``progress(done, total)`` is called about a hundred times when given."""
+        ``progress(done, total)`` is called about a hundred times when given; ``on_outputs`` with the output rows of
+        each slice of the replay as they are published (without diagnostics and touchdown events)."""
         wall0 = time.perf_counter()
         summary = Summary(messages_replayed=inputs.count)
         if inputs.count == 0:
@@ -124,13 +136,9 @@ class Resimulator:
             return Outputs(np.zeros(0, np.int64), *([empty] * 7), np.zeros(0, bool), empty, np.zeros(0, bool),
                            (empty,) * 4, empty, np.zeros(0, bool)), summary
         monitor = Monitor(self.amap, self.settings)
-        replay = monitor.replay(inputs.events(), start_ns, progress)
-        r = replay.rows
-        outputs = Outputs(r['time_ns'], r['race_speed_rad_s'], r['cage_speed_rad_s'], r['race_angle_rad'],
-                          r['cage_angle_rad'], r['net_torque_n_m'], r['heat_rate_w'], r['contact_heat_rate_w'],
-                          r['whirl_risk'], r['sync_speed_rad_s'], r['thermal'],
-                          tuple(r[f'{key}_k'] for key in THERMAL_KEYS), r['internal_clearance_m'],
-                          r['whirl_detected'], replay.diagnostics)
+        rows_callback = None if on_outputs is None else (lambda rows: on_outputs(outputs_from_rows(rows)))
+        replay = monitor.replay(inputs.events(), start_ns, progress, rows_callback)
+        outputs = outputs_from_rows(replay.rows, replay.diagnostics)
         state, model = replay.state, replay.model
         t0 = int(start_ns) if start_ns is not None else int(min(inputs.span_ns()))
         summary.inputs_rejected = int(state['inputs_rejected'])
