@@ -411,3 +411,22 @@ def test_reader_decompressing_ahead_reads_what_a_serial_reader_reads(tmp_path, m
         assert np.array_equal(a.log_ns, b.log_ns) and a.payloads() == b.payloads()
     speed = ahead.messages(T.resolve(NS, T.RACE_SPEED)).float64()
     assert np.array_equal(speed, np.r_[np.arange(20_000.0), -1.0])
+
+
+def test_the_templates_pack_what_rclpy_reads_back():
+    """The node publishes bearing/state and the temperatures as CDR bytes packed from cdr.STATE_TEMPLATE and
+    cdr.TEMPERATURE_TEMPLATE (the offline writer fills the same offsets with numpy): rclpy reads every field
+    back, the bytes are those of the general encoders, the sizes rclpy's."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState, Temperature
+
+    data = cdr.STATE_TEMPLATE.pack(12_000_000_345, (0.5, 1.25), (300.0, 120.0), (-2.5, 0.0))
+    assert data == cdr.joint_state(12_000_000_345, T.JOINT_NAMES, [0.5, 1.25], [300.0, 120.0], [-2.5, 0.0])
+    js = deserialize_message(data, JointState)
+    assert (js.header.stamp.sec, js.header.stamp.nanosec) == (12, 345) and list(js.name) == list(T.JOINT_NAMES)
+    assert (list(js.position), list(js.velocity), list(js.effort)) == ([0.5, 1.25], [300.0, 120.0], [-2.5, 0.0])
+    data = cdr.TEMPERATURE_TEMPLATE.pack(7_000_000_001, 81.5)
+    assert data == cdr.temperature(7_000_000_001, 81.5)
+    t = deserialize_message(data, Temperature)
+    assert (t.header.stamp.sec, t.header.stamp.nanosec, t.temperature, t.variance) == (7, 1, 81.5, 0.0)
+    assert len(serialize_message(Temperature(temperature=81.5))) == len(data)

@@ -194,11 +194,8 @@ class BearingNode(Node):
         self._pub_temperatures = [rec.publisher(self.create_publisher(Temperature, topic, OUTPUT_QOS))
                                   for topic in TEMPERATURE_TOPICS]
         self._pub_clearance = rec.publisher(self.create_publisher(Float64, 'bearing/internal_clearance', OUTPUT_QOS))
-        self._temperature_msgs = [Temperature() for _ in TEMPERATURE_TOPICS]
-        self._clearance_msg = Float64()
         self._pub_diag = rec.publisher(self.create_publisher(DiagnosticArray, '/diagnostics', OUTPUT_QOS))
         self._pub_whirl_detected = rec.publisher(self.create_publisher(Bool, 'bearing/whirl_detected', OUTPUT_QOS))
-        self._whirl_detected_msg = Bool()
         # touchdown events: a late subscriber gets the last ones (reliable, transient local)
         self._pub_touchdowns = rec.publisher(self.create_publisher(DiagnosticStatus, 'bearing/touchdown_events',
                                                                    EVENT_QOS))
@@ -206,8 +203,6 @@ class BearingNode(Node):
         self._event_thread = ThreadPoolExecutor(1, thread_name_prefix='touchdown_events')
         self._event_thread.submit(self._mark_deleted_recordings)     # parts deleted while the life log opened
         self.create_service(Trigger, '~/bearing_replaced', self._on_bearing_replaced)
-        self._joint_state = JointState(name=['inner_race', 'cage'])
-        self._out = (Float64(), Float64(), Float64(), Bool())
         self._monitor_clock_running = False
         self._diag_name = status_name(self.get_name())
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -565,33 +560,23 @@ class BearingNode(Node):
 
     # --- outputs -----------------------------------------------------------------------------------------------
     def _publish(self, thermal: bool) -> None:
+        """The output row as CDR bytes (rclpy publishes them as they are, with no conversion of a Python message; a
+        recording stores the same bytes): bearing/state and the rates, and the temperatures, the clearance and
+        whirl_detected when ``thermal``."""
         (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _,
          *temperatures_k, clearance, whirl_detected) = self._monitor.output()
-        js = self._joint_state
-        stamp = self.get_clock().now().to_msg()
-        js.header.stamp = stamp
-        js.position = [race_angle, cage_angle]
-        js.velocity = [race_speed, cage_speed]
-        js.effort = [torque, 0.0]
-        self._pub_state.publish(js)
-        out = self._out
-        out[0].data = race_speed
-        out[1].data = heat
-        out[2].data = contact_heat
-        out[3].data = bool(risk)
-        self._pub_speed.publish(out[0])
-        self._pub_heat.publish(out[1])
-        self._pub_contact_heat.publish(out[2])
-        self._pub_whirl.publish(out[3])
+        stamp_ns = self.get_clock().now().nanoseconds
+        self._pub_state.publish(cdr.STATE_TEMPLATE.pack(stamp_ns, (race_angle, cage_angle), (race_speed, cage_speed),
+                                                        (torque, 0.0)))
+        self._pub_speed.publish(cdr.float64(race_speed))
+        self._pub_heat.publish(cdr.float64(heat))
+        self._pub_contact_heat.publish(cdr.float64(contact_heat))
+        self._pub_whirl.publish(cdr.bool_(risk))
         if thermal:
-            for pub, msg, kelvin in zip(self._pub_temperatures, self._temperature_msgs, temperatures_k):
-                msg.header.stamp = stamp
-                msg.temperature = kelvin - 273.15
-                pub.publish(msg)
-            self._clearance_msg.data = clearance
-            self._pub_clearance.publish(self._clearance_msg)
-            self._whirl_detected_msg.data = bool(whirl_detected)
-            self._pub_whirl_detected.publish(self._whirl_detected_msg)
+            for pub, kelvin in zip(self._pub_temperatures, temperatures_k):
+                pub.publish(cdr.TEMPERATURE_TEMPLATE.pack(stamp_ns, kelvin - 273.15))
+            self._pub_clearance.publish(cdr.float64(clearance))
+            self._pub_whirl_detected.publish(cdr.bool_(whirl_detected))
 
     # --- touchdowns and the life log ---------------------------------------------------------------------------
     def _open_life_log(self) -> None:

@@ -54,6 +54,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
 from bearing_ros.recording import qos as qos_mod
+from bearing_ros.recording.cdr import read_header_stamp
 from bearing_ros.recording.mcap_reader import RecordingError, bag_files
 from bearing_ros.recording.mcap_recover import file_in_use, file_stats, finish_file
 from bearing_ros.recording.mcap_writer import McapWriter, bag_metadata_file_text
@@ -642,9 +643,12 @@ class NodeRecorder:
             else:
                 data, typed = serialize_message(msg), msg
             stamp = None
-            if entry.has_header and typed is not None and not as_input:
-                s = typed.header.stamp
-                stamp = s.sec * 1_000_000_000 + s.nanosec or None
+            if entry.has_header and not as_input:
+                if typed is not None:
+                    s = typed.header.stamp
+                    stamp = s.sec * 1_000_000_000 + s.nanosec or None
+                else:
+                    stamp = read_header_stamp(data) or None
             if self._idle_mode is not None and not self._contact and not entry.always:
                 if self._idle_mode == 'decimated':
                     entry.idle_count += 1

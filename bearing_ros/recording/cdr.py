@@ -5,13 +5,16 @@ endian) followed by the fields; every primitive is aligned to its size counted f
 string is a uint32 length (with the terminating NUL) and the bytes; a sequence is a uint32 count and the elements.
 Padding is written as zeros (rclpy leaves whatever was in memory). Decoders read both endiannesses.
 
-Encoders: ``float64``, ``bool_``, ``wrench_stamped``, ``joint_state``, ``diagnostic_array``. Decoders:
+Encoders: ``float64``, ``bool_``, ``wrench_stamped``, ``temperature``, ``joint_state``, ``diagnostic_array``,
+and :class:`Template` (``joint_state_template``, ``temperature_template``) for messages of a fixed layout. Decoders:
 ``read_float64``, ``read_bool``, ``read_wrench_stamped`` and ``read_header_stamp`` (the stamp of any type whose
 first field is a std_msgs/Header). Byte-for-byte with rclpy apart from padding (checked by the tests).
 """
 from __future__ import annotations
 
 import struct
+
+from .topics import JOINT_NAMES
 
 LE = b'\x00\x01\x00\x00'
 _D = struct.Struct('<d')
@@ -93,16 +96,65 @@ def temperature(stamp_ns: int, celsius: float, variance: float = 0.0, frame_id: 
 
 
 def joint_state(stamp_ns: int, names, position, velocity, effort, frame_id: str = '') -> bytes:
+    return _joint_state(stamp_ns, names, position, velocity, effort, frame_id)[0]
+
+
+def _joint_state(stamp_ns, names, position, velocity, effort, frame_id):
+    """The JointState bytes and the byte offsets of its stamp and of its three float64 sequences' elements."""
     o = _Out()
     o.stamp(*_split_ns(stamp_ns))
+    stamp = len(o.buf) - 8
     o.string(frame_id)
     o.u32(len(names))
     for n in names:
         o.string(n)
-    o.doubles(position)
-    o.doubles(velocity)
-    o.doubles(effort)
-    return bytes(o.buf)
+    offsets = []
+    for values in (position, velocity, effort):
+        o.doubles(values)
+        offsets.append(len(o.buf) - 8 * len(values))
+    return bytes(o.buf), stamp, offsets
+
+
+class Template:
+    """A message whose layout is fixed (names, frame id, sequence lengths) as CDR bytes, with the byte offsets of
+    its variable fields: ``stamp`` (int32 sec, uint32 nsec) and each float64 field (a run of little-endian
+    doubles). :meth:`pack` writes a message from it, the node's way (struct); the offline writer fills many rows at
+    once with numpy at the same offsets."""
+
+    __slots__ = ('data', 'stamp', 'fields', '_packers')
+
+    def __init__(self, data: bytes, stamp: int, fields: dict[str, tuple[int, int]]):
+        """``fields``: name -> (byte offset, number of doubles)."""
+        self.data = data
+        self.stamp = stamp
+        self.fields = fields
+        self._packers = [(struct.Struct(f'<{count}d'), offset) for offset, count in fields.values()]
+
+    def pack(self, stamp_ns: int, *values) -> bytes:
+        """The message at ``stamp_ns`` with the float64 fields in the order of :attr:`fields` (a tuple for a run of
+        several doubles, a float for one)."""
+        buf = bytearray(self.data)
+        _II.pack_into(buf, self.stamp, *divmod(int(stamp_ns), 1_000_000_000))
+        for (packer, offset), value in zip(self._packers, values):
+            if isinstance(value, tuple):
+                packer.pack_into(buf, offset, *value)
+            else:
+                packer.pack_into(buf, offset, value)
+        return bytes(buf)
+
+
+def joint_state_template(names, frame_id: str = '') -> Template:
+    """sensor_msgs/JointState for joints ``names``: fields ``position``, ``velocity``, ``effort``."""
+    zeros = [0.0] * len(names)
+    data, stamp, offsets = _joint_state(0, names, zeros, zeros, zeros, frame_id)
+    return Template(data, stamp, {key: (offset, len(names)) for key, offset in
+                                  zip(('position', 'velocity', 'effort'), offsets)})
+
+
+def temperature_template(frame_id: str = '') -> Template:
+    """sensor_msgs/Temperature: field ``temperature`` (degrees Celsius) and ``variance`` (0: unknown)."""
+    data = temperature(0, 0.0, 0.0, frame_id)
+    return Template(data, 4, {'temperature': (len(data) - 16, 1), 'variance': (len(data) - 8, 1)})
 
 
 def _status(o: '_Out', level, name, message, hardware_id, values) -> None:
@@ -143,6 +195,12 @@ def clock(stamp_ns: int) -> bytes:
 
 
 # --- decoding ------------------------------------------------------------------------------------------------
+#: bearing/state (joints :data:`~.topics.JOINT_NAMES`) and the temperatures as the node publishes them: the node
+#: packs one message at a time, the offline writer many rows with numpy, at the same offsets
+STATE_TEMPLATE = joint_state_template(JOINT_NAMES)
+TEMPERATURE_TEMPLATE = temperature_template()
+
+
 def _endian(data) -> str:
     if len(data) < 4 or data[0] != 0:
         raise CdrError('not a CDR message (bad encapsulation header)')

@@ -35,9 +35,22 @@ from .mcap_reader import Recording, RecordingError, open_recording
 from .mcap_writer import McapWriter
 from .resim import Inputs, Outputs, Resimulator
 
-_JS_TEMPLATE = cdr.joint_state(0, T.JOINT_NAMES, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
-# byte offsets in that payload: stamp sec/nsec, then position, velocity, effort (2 doubles each)
-_JS_STAMP, _JS_POS, _JS_VEL, _JS_EFF = 4, 60, 84, 108
+
+def _stamped_rows(template: cdr.Template, t_ns: np.ndarray) -> np.ndarray:
+    """``len(t_ns)`` copies of ``template`` as rows of a 2-D uint8 array, each with its header stamp."""
+    n = len(t_ns)
+    block = np.tile(np.frombuffer(template.data, np.uint8), (n, 1))
+    sec, nsec = np.divmod(t_ns, 1_000_000_000)
+    block[:, template.stamp:template.stamp + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
+    block[:, template.stamp + 4:template.stamp + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
+    return block
+
+
+def _set_doubles(block: np.ndarray, template: cdr.Template, name: str, *columns: np.ndarray) -> None:
+    """Field ``name`` of every row of ``block`` from ``columns`` (one per double of the field)."""
+    offset, count = template.fields[name]
+    n = len(block)
+    block[:, offset:offset + 8 * count] = np.column_stack(columns).astype('<f8').view(np.uint8).reshape(n, 8 * count)
 
 
 def recorded_inputs(rec: Recording) -> tuple[Inputs, str]:
@@ -145,11 +158,6 @@ def _write_recorded_inputs(w: McapWriter, rec: Recording) -> None:
         w.write_batch(topic, m.log_ns, m.publish_ns, block if block is not None else m.payloads())
 
 
-_TEMPERATURE_TEMPLATE = cdr.temperature(0, 0.0)
-# byte offsets: the stamp (sec, nsec) after the encapsulation header; temperature and variance are the last 16 bytes
-_TEMPERATURE_STAMP, _TEMPERATURE_VALUE = 4, len(_TEMPERATURE_TEMPLATE) - 16
-
-
 def _write_thermal_outputs(w: McapWriter, handles: dict, outputs: Outputs) -> None:
     """The temperatures (sensor_msgs/Temperature, degrees Celsius) and the internal clearance (Float64, m) of the
     rows where the node published them (at most publish_rate a second)."""
@@ -158,13 +166,9 @@ def _write_thermal_outputs(w: McapWriter, handles: dict, outputs: Outputs) -> No
     n = len(t)
     if not n:
         return
-    sec, nsec = np.divmod(t, 1_000_000_000)
     for rel, kelvin in zip(T.TEMPERATURES, outputs.temperatures_k):
-        block = np.tile(np.frombuffer(_TEMPERATURE_TEMPLATE, np.uint8), (n, 1))
-        block[:, _TEMPERATURE_STAMP:_TEMPERATURE_STAMP + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
-        block[:, _TEMPERATURE_STAMP + 4:_TEMPERATURE_STAMP + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
-        block[:, _TEMPERATURE_VALUE:_TEMPERATURE_VALUE + 8] = (kelvin[rows] - 273.15).astype('<f8').view(
-            np.uint8).reshape(n, 8)
+        block = _stamped_rows(cdr.TEMPERATURE_TEMPLATE, t)
+        _set_doubles(block, cdr.TEMPERATURE_TEMPLATE, 'temperature', kelvin[rows] - 273.15)
         w.write_batch(handles[rel], t, t, block)
     block = np.empty((n, 12), np.uint8)
     block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
@@ -190,14 +194,10 @@ def _write_output_rows(w: McapWriter, handles: dict, outputs: Outputs) -> None:
     n = len(t)
     if not n:
         return
-    js = np.tile(np.frombuffer(_JS_TEMPLATE, np.uint8), (n, 1))
-    sec, nsec = np.divmod(t, 1_000_000_000)
-    js[:, _JS_STAMP:_JS_STAMP + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
-    js[:, _JS_STAMP + 4:_JS_STAMP + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
-    for off, a, b in ((_JS_POS, outputs.race_angle, outputs.cage_angle),
-                      (_JS_VEL, outputs.race_speed, outputs.cage_speed),
-                      (_JS_EFF, outputs.net_torque, np.zeros(n))):
-        js[:, off:off + 16] = np.column_stack([a, b]).astype('<f8').view(np.uint8).reshape(n, 16)
+    js = _stamped_rows(cdr.STATE_TEMPLATE, t)
+    _set_doubles(js, cdr.STATE_TEMPLATE, 'position', outputs.race_angle, outputs.cage_angle)
+    _set_doubles(js, cdr.STATE_TEMPLATE, 'velocity', outputs.race_speed, outputs.cage_speed)
+    _set_doubles(js, cdr.STATE_TEMPLATE, 'effort', outputs.net_torque, np.zeros(n))
     w.write_batch(handles[T.STATE], t, t, js)
     for rel, values in ((T.RACE_SPEED, outputs.race_speed), (T.HEAT_RATE, outputs.heat_rate),
                         (T.CONTACT_HEAT_RATE, outputs.contact_heat_rate)):
