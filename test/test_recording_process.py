@@ -106,11 +106,21 @@ def test_sigterm_and_ctrl_c_finalise_the_file(tmp_path, driver, bearing_maps, si
     from rosbags.rosbag2 import Reader
     from bearing_ros.recording.mcap_reader import open_recording
 
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    taken = []          # the node's inputs_received, from its /diagnostics
+    driver.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: taken.extend(
+        int(kv.value) for st in m.status for kv in st.values if kv.key == 'inputs_received'), 10)
     log_dir = tmp_path / 'runs'
     proc = _start(log_dir, bearing_maps)
     try:
         path = _one_file(log_dir)
         _drive_for(driver, 1.0, proc)
+        # nothing in transit at the signal: the node's input count the same in two /diagnostics after the last
+        # sample (a sample still on its way at the signal would never have been the node's)
+        after = len(taken)
+        wait_for(lambda: len(taken) >= after + 2 and taken[-1] == taken[-2], 30.0, executor=driver.executor,
+                 what="the node's input count to settle")
         proc.send_signal(signum)
         out, _ = proc.communicate(timeout=30)
     finally:
