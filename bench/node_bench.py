@@ -14,7 +14,10 @@ In one run, on a private ROS domain with localhost-only discovery:
    /proc). ``step_rate_hz`` is the highest measured rate with zero overruns;
 4. under load: the latency pings and the first step run (5 kHz) again while a neighbour process keeps one core busy
    (a plain Python busy loop, nice 0, as a controller sharing the machine would; it stops by itself and is killed
-   after the run): ``*_with_neighbour``.
+   after the run): ``*_with_neighbour``;
+5. the I/O floor: the node stopped, a reference process with the node's subscriptions and output row and nothing
+   else (``io_floor_main``: the same executor, QoS and CDR bytes, no model) under the step run's feed for up to
+   30 s: ``io_floor_cpu_fraction``, and ``cpu_ratio_to_io_floor`` (the node's step-run CPU over it).
 
 The node runs through bench/node_probe.py (its own ``main``, with each callback's wall and CPU time and every
 garbage collection recorded; ``--no-probe``: plain), which gives ``callback_p99_ms`` / ``callback_max_ms`` per step
@@ -67,6 +70,45 @@ def echo_main() -> int:
     except Exception:  # noqa: BLE001 - shut down mid-publish
         if rclpy.ok():
             raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def io_floor_main() -> int:
+    """The reference for the node's CPU: the node's middleware traffic and nothing else. The same subscriptions (raw,
+    the node's QoS) and, for each contact force sample, the node's output row as CDR bytes (bearing/state and four
+    Float64/Bool) on the same QoS, through the same executor; no model, no diagnostics, no recording."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import ExternalShutdownException
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool, Float64
+
+    from bearing_ros.nodes.bearing_node import INPUT_QOS, OUTPUT_QOS, make_executor, spin
+    from bearing_ros.recording import cdr
+
+    rclpy.init()
+    node = rclpy.create_node('io_floor', namespace='/bench_floor')
+    state = node.create_publisher(JointState, 'bearing/state', OUTPUT_QOS)
+    floats = [node.create_publisher(Float64, name, OUTPUT_QOS)
+              for name in ('bearing/race_speed', 'bearing/heat_rate', 'bearing/contact_heat_rate')]
+    whirl = node.create_publisher(Bool, 'bearing/whirl_risk', OUTPUT_QOS)
+
+    def on_force(data: bytes) -> None:
+        stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
+        state.publish(cdr.STATE_TEMPLATE.pack(node.get_clock().now().nanoseconds, (fx, fy), (fx, fy), (0.0, 0.0)))
+        for pub in floats:
+            pub.publish(cdr.float64(fx))
+        whirl.publish(cdr.bool_(fx > 0.0))
+
+    node.create_subscription(WrenchStamped, 'rotor/contact_force', on_force, INPUT_QOS, raw=True)
+    node.create_subscription(Float64, 'rotor/speed', lambda data: cdr.read_float64(data), INPUT_QOS, raw=True)
+    try:
+        spin(node, make_executor('events'))           # the node's own spin loop
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -384,6 +426,31 @@ class Bench(Spinner):
               f"{overruns_without_steal}")
         return result
 
+    def floor_run(self, floor_pid, duration_s):
+        """The step run's feed (1 kHz force with the same touchdown pattern, 1 kHz speed) to the I/O floor node
+        (:func:`io_floor_main`): its CPU share over the run."""
+        pub_force = self.node.create_publisher(self.WrenchStamped, '/bench_floor/rotor/contact_force', 10)
+        pub_speed = self.node.create_publisher(self.Float64, '/bench_floor/rotor/speed', 10)
+        self.spin_until(lambda: pub_force.get_subscription_count() and pub_speed.get_subscription_count(), 60.0,
+                        'the I/O floor node')
+        self.spin_for(1.0)
+        cpu0, wall0 = cpu_seconds(floor_pid), time.monotonic()
+        t0 = time.perf_counter()
+        next_t = t0
+        while True:
+            now = time.perf_counter()
+            if now - t0 >= duration_s:
+                break
+            if now >= next_t:
+                self.publish_force(pub_force, 4000.0 if (now - t0) % 1.0 < 0.5 else 0.0)
+                pub_speed.publish(self.Float64(data=ROTOR_FOR_SYNC))
+                next_t += 0.001
+            else:
+                self.executor.spin_once(timeout_sec=min(max(next_t - now, 0.0), 0.0005))
+        cpu_fraction = (cpu_seconds(floor_pid) - cpu0) / (time.monotonic() - wall0)
+        print(f'  I/O floor (the subscriptions and output row of the node, no model): CPU {cpu_fraction:.2f} core')
+        return round(cpu_fraction, 3)
+
     def close(self):
         self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
@@ -477,6 +544,13 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
                 loaded = bench.step_run(node_proc.pid, step_rates[0], duration_s)
                 loaded.update({'latency_p99_ms': round(n99, 4), 'echo_latency_p99_ms': round(ne99, 4),
                                'latency_ratio_p99': round(n99 / ne99, 3), 'neighbour': 'busy loop, 1 process'})
+        stop((node_proc,))
+        floor_proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--io-floor-node'], env=env,
+                                      stdin=subprocess.DEVNULL)
+        try:
+            floor_cpu = bench.floor_run(floor_proc.pid, min(duration_s, 30.0))
+        finally:
+            stop((floor_proc,))
     finally:
         if bench is not None:
             bench.close()
@@ -512,6 +586,8 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
         'overruns_without_steal': target['overruns_without_steal'],
         'callback_p99_ms': callback(target, 'callback_p99_ms'),
         'callback_max_ms': callback(target, 'callback_max_ms'),
+        'io_floor_cpu_fraction': floor_cpu,
+        'cpu_ratio_to_io_floor': round(target['cpu_fraction'] / floor_cpu, 3) if floor_cpu > 0 else None,
         'step_runs': runs, 'input_rates': rate_details,
         'config': {'duration_s': duration_s, 'publish_rate_hz': 1000.0, 'input_rate_hz': 1000.0,
                    'bearing': bearing, 'latency_samples': latency_samples, 'record': record,
@@ -551,9 +627,12 @@ def main(argv=None) -> int:
                              'and GC record of bench/node_probe.py')
     parser.add_argument('--json', help='also write the result dict to this file')
     parser.add_argument('--echo-node', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--io-floor-node', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.echo_node:
         return echo_main()
+    if args.io_floor_node:
+        return io_floor_main()
     result = run(args.duration, [int(x) for x in args.step_rates.split(',') if x],
                  args.latency_samples, [int(x) for x in args.rates.split(',') if x], args.rate_duration, args.bearing,
                  args.record, neighbour=not args.no_neighbour, probe=not args.no_probe)
