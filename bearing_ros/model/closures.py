@@ -345,7 +345,7 @@ class ClearanceRing(RingClosure):
         against the columns w_(j-1), w_j, w_(j+1), gamma_(j-1), gamma_j, gamma_(j+1), x[2N], x[2N+1]; then the race
         row against w_j and gamma_j."""
         s = self.solver
-        tables = getattr(self, "_gap_table_cache", None)
+        tables = getattr(s, "_gap_table_cache", None)
         if tables is None:
             n = s.n
             m = 2 * n + 2
