@@ -10,7 +10,14 @@ The map stores, per grid cell, normalised quantities that vary smoothly with the
   ``heat_balls_fraction`` of the heat inside the bearing go to the inner race and to the balls, the rest
   (``1 -`` both) to the outer race. Each ball-race contact's traction x slip is split half to each body (the
   equal-material Blok partition at equal surface speeds); ball-ball and ball-pocket friction and the transition
-  heat (the balls' spin energy lost between positions, ``QuasiStaticSolution.heat_transition_w``) go to the balls.
+  heat (the balls' spin energy lost between positions, ``QuasiStaticSolution.heat_transition_w``) go to the balls;
+- the locked race (turning with the rotor at constant speed, Omega_dot = 0): the rotor-race friction force f
+  needed to hold it there, N (``locked_friction``), its heat rate, W (``locked_heat``: f (R - d) Omega, all of the
+  power the rotor puts in), and where that heat is made (``locked_inner_fraction``, ``locked_balls_fraction``),
+  from :func:`.continuation.locked_row` (the branch of the sliding state the race arrives in; at the cells a
+  spin-up from rest can reach and lock at) and :func:`.continuation.repair_locked_rows` (from the neighbouring
+  force rows); :func:`locked_filled` gives every cell a value. The race can stay locked only where f <= mu W
+  (``locked_valid``); beyond it, it slips back out of sync.
 
 Cells where no quasi-static solution exists are marked invalid (``valid`` False); for integration the race takes
 ``nu = 0`` and ``eta = 1`` there (it cannot accelerate into a state with no solution; energy balance then puts all
@@ -35,12 +42,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .continuation import map_row, repair_rows
+from .continuation import (LOCKED_MAX_ITERATIONS, locked_row, map_row, reachable_cells, repair_locked_rows,
+                           repair_rows)
 from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
 from .quasi_static import QuasiStaticSolution, QuasiStaticSolver, SolverOptions
 
-MAP_VERSION = "4"
+MAP_VERSION = "5"
 
 #: Default grid: 100 speeds from 10 to 4000 rad/s and 20 forces from 100 N to 20 kN (geometric).
 DEFAULT_SPEEDS_RAD_S = tuple(np.linspace(10.0, 4000.0, 100).round(6))
@@ -96,6 +104,25 @@ class AccelerationMap:
                                                      zip(np.nan_to_num(self.heat_inner_fraction), has_split)])
         self.heat_balls_fraction_filled = np.vstack([_bridge(self.speeds, row, ok, 1.0 / 3.0) for row, ok in
                                                      zip(np.nan_to_num(self.heat_balls_fraction), has_split)])
+        #: The locked race per cell (module docstring): friction needed, N, and its heat rate, W, with the fractions
+        #: of that heat made at the inner race and in the balls (NaN where no locked solution was found).
+        self.locked_friction = arrays.get("locked_friction", nan)
+        self.locked_heat = arrays.get("locked_heat", nan)
+        self.locked_inner_fraction = arrays.get("locked_inner_fraction", nan)
+        self.locked_balls_fraction = arrays.get("locked_balls_fraction", nan)
+        #: Friction needed over the largest the rotor can give, f / (mu W), per cell (NaN where not found); the race
+        #: can stay locked where it is at most 1 (``locked_valid``).
+        self.locked_ratio = self.locked_friction / (params.rotor_race_friction * self.forces[:, None])
+        self.locked_valid = np.isfinite(self.locked_ratio) & (self.locked_ratio <= 1.0)
+        #: ``locked_ratio`` where every cell has one (:func:`locked_filled`), and the split of the locked heat where
+        #: every cell has one (the locked solution's, else the sliding ``_filled`` split).
+        self.locked_ratio_filled = np.vstack([locked_filled(self.speeds, row, ok)
+                                              for row, ok in zip(self.locked_ratio, self.valid)])
+        has_locked_split = np.isfinite(self.locked_inner_fraction) & np.isfinite(self.locked_balls_fraction)
+        self.locked_inner_fraction_filled = np.where(has_locked_split, self.locked_inner_fraction,
+                                                     self.heat_inner_fraction_filled)
+        self.locked_balls_fraction_filled = np.where(has_locked_split, self.locked_balls_fraction,
+                                                     self.heat_balls_fraction_filled)
         self._speed_list = self.speeds.tolist()
         self._force_list = self.forces.tolist()
         self._max_accel_per_newton = params.rotor_race_friction * params.bore_radius_m / params.effective_inertia_kg_m2
@@ -150,6 +177,19 @@ class AccelerationMap:
         balls = self._bilinear(self.heat_balls_fraction_filled, k, fw, i, fs)
         return inner, balls, 1.0 - inner - balls
 
+    def locked_point(self, speed_rad_s: float, force_n: float) -> tuple[float, float, tuple[float, float, float]]:
+        """The race locked to the rotor at race speed (rad/s) and rotor force (N > 0): (friction needed over mu W,
+        heat rate W = that ratio x mu W (R - d) Omega, (inner race, balls, outer race) fractions of the heat),
+        bilinear in the ``_filled`` tables, clamped at the grid's edges like :meth:`lookup`. The ratio above 1 means
+        the race cannot stay locked there."""
+        k, fw, _ = self._force_weights(force_n)
+        i, fs, _ = self._speed_weights(speed_rad_s)
+        ratio = self._bilinear(self.locked_ratio_filled, k, fw, i, fs)
+        inner = self._bilinear(self.locked_inner_fraction_filled, k, fw, i, fs)
+        balls = self._bilinear(self.locked_balls_fraction_filled, k, fw, i, fs)
+        heat = min(ratio, 1.0) * self.params.rotor_race_friction * force_n * self.params.bore_radius_m * speed_rad_s
+        return ratio, heat, (inner, balls, 1.0 - inner - balls)
+
     def row(self, force_n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(speeds, nu, eta) interpolated to force ``force_n``, gaps bridged (for integration in speed)."""
         k, fw, _ = self._force_weights(force_n)
@@ -192,7 +232,9 @@ class AccelerationMap:
     def arrays(self) -> dict[str, np.ndarray]:
         return dict(nu=self.nu, eta=self.eta, separator_force=self.separator_force, balls_sliding=self.balls_sliding,
                     valid=self.valid, branch=self.branch, heat_inner_fraction=self.heat_inner_fraction,
-                    heat_balls_fraction=self.heat_balls_fraction)
+                    heat_balls_fraction=self.heat_balls_fraction, locked_friction=self.locked_friction,
+                    locked_heat=self.locked_heat, locked_inner_fraction=self.locked_inner_fraction,
+                    locked_balls_fraction=self.locked_balls_fraction)
 
 
 def _bridge(speeds, values, ok, default=0.0):
@@ -202,6 +244,20 @@ def _bridge(speeds, values, ok, default=0.0):
     if not np.any(ok):
         return np.full(len(values), default, float)
     return np.interp(speeds, speeds[ok], values[ok])
+
+
+def locked_filled(speeds, ratio, valid) -> np.ndarray:
+    """One map row of the locked friction ratio f / (mu W) with every cell given a value: the cells where a locked
+    solution was found keep it (floored at 0); a cell without a sliding solution (``valid`` False) takes 1, the
+    map's convention there (all of the rotor's frictional power becomes heat, eta = 1); the other cells (a sliding
+    solution but no locked one found) are interpolated linearly in speed between those cells and 0 at rest, held
+    beyond the last of them."""
+    ratio = np.asarray(ratio, float)
+    found = np.isfinite(ratio)
+    anchor_speed = np.concatenate([[0.0], speeds[found | ~valid]])
+    anchor_value = np.concatenate([[0.0], np.where(found, np.maximum(np.nan_to_num(ratio), 0.0), 1.0)[found | ~valid]])
+    return np.where(found, np.maximum(np.nan_to_num(ratio), 0.0),
+                    np.where(valid, np.interp(speeds, anchor_speed, anchor_value), 1.0))
 
 
 def heat_split(solution: QuasiStaticSolution) -> tuple[float, float]:
@@ -224,6 +280,31 @@ def _cell(solution: QuasiStaticSolution, params: BearingParameters):
     return (solution.normalized_acceleration, solution.heat_rate_w / solution.input_power_w,
             solution.separator_force_n if params.has_separator else float(np.max(solution.element_force_n)),
             float(solution.balls_sliding)) + heat_split(solution)
+
+
+def _locked_cell(solution: QuasiStaticSolution):
+    """(friction N, heat W, inner race and balls fractions of the heat) of a converged locked solution."""
+    return (solution.rotor_friction_n, solution.heat_rate_w) + heat_split(solution)
+
+
+def _locked_solver(params, options):
+    """The solver of the locked solves: at most :data:`.continuation.LOCKED_MAX_ITERATIONS` Newton iterations."""
+    return QuasiStaticSolver(params, options=dataclasses.replace(options, max_iterations=LOCKED_MAX_ITERATIONS))
+
+
+def _locked_row(args):
+    """Worker: the locked solutions of one map row, {index: solution} (:func:`.continuation.locked_row`)."""
+    params, speeds, force, options, sliding = args
+    return locked_row(_locked_solver(params, options), speeds, force, sliding)
+
+
+def _locked_arrays(n, found):
+    """Per-cell arrays (friction N, heat W, inner race fraction, balls fraction; NaN where no solution) of a row's
+    locked solutions ``found`` ({index: solution})."""
+    out = np.full((4, n), np.nan)
+    for i, sol in found.items():
+        out[:, i] = _locked_cell(sol)
+    return out
 
 
 def _solve_row(args):
@@ -313,20 +394,29 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
             return AccelerationMap(params, speeds, forces, {k: data[k] for k in data.files})
     workers = workers if workers is not None else min(len(forces), os.cpu_count() or 1)
     jobs = [(params, speeds, float(f), options) for f in forces]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            solved = list(pool.map(_solve_row, jobs))
-    else:
-        solved = [_solve_row(job) for job in jobs]
-    chosen = [dict(row) for row, _ in solved]
-    branches = [dict(branch) for _, branch in solved]
-    # continuation in force: the cells a row's own continuation in speed missed, from the neighbouring rows
-    repair_rows(QuasiStaticSolver(params, options=options), speeds, forces, chosen, branches)
+    pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    try:
+        solved = list(pool.map(_solve_row, jobs)) if pool else [_solve_row(job) for job in jobs]
+        chosen = [dict(row) for row, _ in solved]
+        branches = [dict(branch) for _, branch in solved]
+        # continuation in force: the cells a row's own continuation in speed missed, from the neighbouring rows
+        repair_rows(QuasiStaticSolver(params, options=options), speeds, forces, chosen, branches)
+        # the race locked to the rotor, from each cell's sliding solution
+        locked_jobs = [(params, speeds, float(f), options, c) for f, c in zip(forces, chosen)]
+        locked = list(pool.map(_locked_row, locked_jobs)) if pool else [_locked_row(job) for job in locked_jobs]
+    finally:
+        if pool:
+            pool.shutdown()
+    # continuation in force for the locked cells the rows' own marches missed
+    repair_locked_rows(_locked_solver(params, options), speeds, forces, locked, [reachable_cells(c) for c in chosen])
+    locked = [_locked_arrays(len(speeds), row) for row in locked]
     rows = [_row_arrays(params, len(speeds), c, b) for c, b in zip(chosen, branches)]
     names = ("nu", "eta", "separator_force", "balls_sliding", "branch", "heat_inner_fraction",
              "heat_balls_fraction")
     arrays = {name: np.vstack([row[k] for row in rows]) for k, name in enumerate(names)}
     arrays["valid"] = np.isfinite(arrays["nu"])
+    for k, name in enumerate(("locked_friction", "locked_heat", "locked_inner_fraction", "locked_balls_fraction")):
+        arrays[name] = np.vstack([row[k] for row in locked])
     result = AccelerationMap(params, speeds, forces, arrays)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)

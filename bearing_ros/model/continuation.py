@@ -242,3 +242,107 @@ def branch_solution(solver: QuasiStaticSolver, speed_rad_s: float, force_n: floa
             if len(speeds) - 1 in found:
                 return found[len(speeds) - 1]
     return sol
+
+
+#: Newton iterations allowed to a locked solve of :func:`locked_row` from a cell's own sliding solution, and from
+#: its solved neighbours (a failed start costs at most this many; converged ones take 2-4 from the neighbours and
+#: up to about 15 from the sliding solution).
+LOCKED_MAX_ITERATIONS = 20
+LOCKED_NEIGHBOUR_ITERATIONS = 8
+#: :func:`locked_row` stops marching down a row after this many cells in a row without a locked solution.
+LOCKED_MAX_FAILURES = 10
+
+
+def locked_guess(sliding: QuasiStaticSolution) -> np.ndarray:
+    """Start vector of a locked solve (Omega_dot = 0, the rotor-race friction the unknown) from the sliding
+    solution at the same (Omega, W): its ball state, and the friction over mu W set to its heat fraction
+    eta = heat / (mu W (R - d) Omega) (the heat a locked race must be driven against is close to the heat the sliding
+    race makes where it accelerates little)."""
+    x = sliding.state_vector.copy()
+    x[-2] = sliding.heat_rate_w / sliding.input_power_w
+    return x
+
+
+def reachable_cells(sliding: dict[int, QuasiStaticSolution]) -> list[int]:
+    """The cells of a map row ({index: sliding solution}) at which a race spun up from rest can reach sync and lock:
+    the run of cells from the first one with a solution and nu > 0, and the first cell after it (the race stalls
+    between the two when that one has nu <= 0 or no solution). Ascending."""
+    cells = []
+    i = 0
+    while i in sliding and sliding[i].normalized_acceleration > 0.0:
+        cells.append(i)
+        i += 1
+    if i in sliding:
+        cells.append(i)
+    return cells
+
+
+def locked_row(solver: QuasiStaticSolver, speeds, force, sliding: dict[int, QuasiStaticSolution],
+               cells=None, max_failures: int = LOCKED_MAX_FAILURES) -> dict[int, QuasiStaticSolution]:
+    """The locked solutions of one map row at rotor force ``force`` (N): at the cells ``cells`` (default
+    :func:`reachable_cells` of ``sliding``, {index: converged sliding solution}), the quasi-static solution at
+    constant race speed (Omega_dot = 0) with the rotor-race friction as the unknown (:meth:`QuasiStaticSolver.solve`
+    with ``locked``), on the branch of the sliding state the race arrives in when it reaches sync there.
+
+    Marched down in speed from the highest cell: a cell next to a solved one starts from it (secant predictor over
+    two solved cells, else the neighbour); a cell without a solved neighbour, or whose start from it fails, from its
+    own sliding solution (:func:`locked_guess`). Newton gets at most :data:`LOCKED_NEIGHBOUR_ITERATIONS` from the
+    neighbours and the solver's ``max_iterations`` (:data:`LOCKED_MAX_ITERATIONS` in the map) from the sliding
+    solution, and no fresh starts (a cold locked solve finds the lossless
+    all-rolling state, an exact solution at every speed). The march stops after ``max_failures`` cells in a row
+    without a solution (the cells below are left to the map's fill, :func:`.accel_map.locked_filled`). Returns
+    {index: solution} for the cells that converged; the friction needed may exceed mu W there (the race cannot
+    stay locked)."""
+    cells = reachable_cells(sliding) if cells is None else cells
+    max_iterations = solver.max_iterations
+    out: dict[int, QuasiStaticSolution] = {}
+    failures = 0
+    for i in sorted(cells, reverse=True):
+        starts = []
+        prev = out.get(i + 1)
+        if prev is not None:
+            prev2 = out.get(i + 2)
+            if prev2 is not None:
+                starts.append(prev.state_vector + (prev.state_vector - prev2.state_vector) * (
+                    (speeds[i] - speeds[i + 1]) / (speeds[i + 1] - speeds[i + 2])))
+            else:
+                starts.append(prev)
+        starts.append(locked_guess(sliding[i]))
+        budgets = (LOCKED_NEIGHBOUR_ITERATIONS, max_iterations) if len(starts) == 2 else (max_iterations,)
+        for start, budget in zip(starts, budgets):
+            solver.max_iterations = budget
+            try:
+                sol = solver.solve(speeds[i], force, guess=start, fresh_starts=False, locked=True)
+            finally:
+                solver.max_iterations = max_iterations
+            if sol.converged:
+                out[i] = sol
+                break
+        failures = 0 if i in out else failures + 1
+        if failures >= max_failures:
+            break
+    return out
+
+
+def repair_locked_rows(solver: QuasiStaticSolver, speeds, forces, rows: list[dict], cells: list[list[int]],
+                       sweeps: int = 2) -> int:
+    """Continuation in force for the locked solutions (:func:`locked_row`): every cell of ``cells[k]`` (the cells
+    wanted in row k) without a solution in ``rows[k]`` ({index: locked solution}, updated in place) whose
+    neighbouring force row has one at the same speed gets one Newton solve from it (no steps in force, at most the
+    solver's ``max_iterations``); ``sweeps`` sweeps up and down in force. Returns the number of cells added."""
+    added = 0
+    failed = set()      # (row, cell, source row): a start that failed once fails again (the source never changes)
+    for _ in range(sweeps):
+        for order, offset in ((range(1, len(forces)), -1), (range(len(forces) - 2, -1, -1), 1)):
+            for k in order:
+                source = rows[k + offset]
+                for i in cells[k]:
+                    if i in rows[k] or i not in source or (k, i, k + offset) in failed:
+                        continue
+                    sol = solver.solve(speeds[i], float(forces[k]), guess=source[i], fresh_starts=False, locked=True)
+                    if sol.converged:
+                        rows[k][i] = sol
+                        added += 1
+                    else:
+                        failed.add((k, i, k + offset))
+    return added
