@@ -11,9 +11,11 @@ Regimes:
 - sliding (W > 0, Omega < Omega_sync): the map above; heat inside the bearing eta(Omega, W) mu W (R - d) Omega, heat
   at the rotor-race contact mu W (R - d)(Omega_sync - Omega) (docs/model.md "Energy and heat");
 - locked (the race reached Omega_sync = w_rotor r_rotor / (R - d)): the race turns with the rotor, and follows changes
-  of the rotor speed no faster than the map's acceleration (or the braking mu W (R - d) / I_eff) allows; at constant
-  speed the quasi-static equations have the lossless all-rolling solution (no rolling resistance is modelled), so
-  the contact rolls and neither contact heat nor bearing heat is generated;
+  of the rotor speed no faster than the map's acceleration (or the braking mu W (R - d) / I_eff) allows. The rotor
+  rolls on the bore (no contact heat) and drives the race with the friction f the bearing needs at constant speed
+  (the map's locked solution, :attr:`AccelerationMap.locked_ratio_filled` = f / (mu W)), so the heat inside the
+  bearing is all the power put in, f (R - d) Omega_sync. Where the bearing needs more than mu W the race cannot
+  stay locked: it slips back out of sync and follows the map's (then negative) acceleration;
 - race faster than the rotor surface (Omega > Omega_sync with contact): friction brakes the race at mu W (R - d) / I_eff
   until it locks;
 - no contact (W = 0): coast-down under the idle drag torque T_0 + c Omega of seals and lubricant.
@@ -114,7 +116,9 @@ def model_tables(accel_map: AccelerationMap) -> tuple:
     ``nu_row`` are the map's own speeds and ``nu_filled`` (for :func:`predict_row`); ``heat_inner``/``heat_balls``
     the fractions of the heat inside the bearing that go to the inner race and the balls (:mod:`.thermal`). The 2-D
     tables are flat, row-major (force row k, speed column i at ``k * len(grid) + i``). Arrays when compiled, lists
-    otherwise (:func:`jit.array`)."""
+    otherwise (:func:`jit.array`). Then ``locked_ratio, locked_inner, locked_balls``: the locked race's friction over
+    mu W and the split of its heat (:attr:`AccelerationMap.locked_ratio_filled` and the ``locked_*_fraction_filled``
+    tables), laid out like ``nu``."""
     cached = getattr(accel_map, "transient_tables", None)
     if cached is None:
         def extend(table):
@@ -125,7 +129,9 @@ def model_tables(accel_map: AccelerationMap) -> tuple:
                   array(extend(accel_map.sep_filled)), array(extend(accel_map.valid), np.bool_),
                   array(accel_map.speeds), array(np.asarray(accel_map.nu_filled).ravel()),
                   array(extend(accel_map.heat_inner_fraction_filled)),
-                  array(extend(accel_map.heat_balls_fraction_filled)))
+                  array(extend(accel_map.heat_balls_fraction_filled)), array(extend(accel_map.locked_ratio_filled)),
+                  array(extend(accel_map.locked_inner_fraction_filled)),
+                  array(extend(accel_map.locked_balls_fraction_filled)))
         accel_map.transient_tables = cached
     return cached
 
@@ -183,10 +189,12 @@ def _value(grid, table, k, fw, omega):
 
 
 @jit
-def _locked_values(k, fw, omega):
-    """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed: the quasi-static
-    equations then have the lossless all-rolling solution (the model has no rolling resistance)."""
-    return 0.0, 0.0
+def _locked_values(tables, k, fw, omega, drive):
+    """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed ``omega`` (rad/s): the
+    map's locked ratio f / (mu W) interpolated like nu (force row k, weight fw), and the heat rate, all the power the
+    rotor puts in, ratio mu W (R - d) Omega (``drive`` = mu W (R - d), N m), with the ratio taken in [0, 1]."""
+    ratio = _value(tables[0], tables[10], k, fw, omega)
+    return ratio, fmin(fmax(ratio, 0.0), 1.0) * drive * omega
 
 
 @jit
@@ -234,6 +242,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
     contact_j = 0.0
     accel = 0.0
     locked = s.locked and force > 0.0
+    slipped = False
     have_cell = False
     c_lo = c_hi = c_nu_lo = c_nu_hi = c_eta_lo = c_eta_hi = 0.0
     c_i = 0
@@ -249,7 +258,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
     if locked:
         # keep turning with the rotor while the friction can supply what the bearing needs
         needed = (sync - omega) / remaining if remaining > 0 else 0.0
-        ratio, heat_locked = _locked_values(k, fw, sync)
+        ratio, heat_locked = _locked_values(tables, k, fw, sync, drive)
         available = scale * fmax(_value(grid, nu_t, k, fw, omega), 0.0)
         if ratio <= 1.0 and -scale <= needed and needed <= available:
             accel = needed
@@ -258,6 +267,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
             remaining = 0.0
         else:
             locked = False
+            slipped = ratio > 1.0        # the friction cannot hold it: it slides back from sync on the map
     guard = 0
     while remaining > 0.0 and guard < 1000:
         guard += 1
@@ -275,7 +285,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
                 omega = 0.0
             remaining -= step
             continue
-        if omega >= sync:                                 # braked by the rotor until it locks
+        if omega > sync or (omega == sync and not slipped):   # braked by the rotor until it locks
             a = -scale
             t_lock = (sync - omega) / a
             step = remaining if remaining < t_lock else t_lock
@@ -287,7 +297,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
             if step >= t_lock:
                 omega = sync
                 locked = True
-                heat_j += _locked_values(k, fw, sync)[1] * remaining
+                heat_j += _locked_values(tables, k, fw, sync, drive)[1] * remaining
                 accel = 0.0
                 remaining = 0.0
             continue
@@ -332,7 +342,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
             break
         if step >= t_cross and target == sync and rate > 0.0:
             locked = True
-            heat_j += _locked_values(k, fw, sync)[1] * remaining
+            heat_j += _locked_values(tables, k, fw, sync, drive)[1] * remaining
             accel = 0.0
             remaining = 0.0
     # --- outputs
@@ -360,8 +370,8 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
         j = k * ng + i
         s.solution_exists = bool(valid[j] and valid[j + 1] and valid[j + ng] and valid[j + ng + 1])
         if locked:
-            s.heat_rate_w = 0.0          # locked at constant speed: the lossless all-rolling state
-            s.contact_heat_rate_w = 0.0
+            s.heat_rate_w = _locked_values(tables, k, fw, omega, drive)[1]   # all the power the rotor puts in
+            s.contact_heat_rate_w = 0.0  # the rotor rolls on the bore
             s.stalled = False
         else:
             eta = c_eta_lo + f * (c_eta_hi - c_eta_lo)
@@ -390,14 +400,28 @@ def heat_split(tables, force_n, omega):
 
 
 @jit
+def locked_heat_split(tables, force_n, omega):
+    """(inner race, balls) fractions of the heat inside the bearing with the race locked to the rotor at ``omega``
+    (rad/s) under W (N > 0): the map's locked split (:attr:`AccelerationMap.locked_inner_fraction_filled`,
+    ``locked_balls_fraction_filled``), interpolated like nu."""
+    k, fw = force_weights(tables[1], force_n)
+    return _value(tables[0], tables[11], k, fw, omega), _value(tables[0], tables[12], k, fw, omega)
+
+
+@jit
 def heat_network_step(temps, tables, thermal, factors, force_n, sync_rad_s, race_speed_rad_s, dt_s, heat_j,
                       contact_heat_j):
     """The thermal network ``temps`` (K, in place) over a race step of ``dt_s`` that made ``heat_j`` inside the
     bearing and ``contact_heat_j`` at the rotor-race contact (J): the heat split where it is made (the map's
-    fractions at the step's end, the journal's share by :func:`.thermal.journal_heat_fraction`), held constant over
-    the step, stepped exactly (``factors``: :func:`.thermal.step_factors` of ``dt_s``). Returns (journal, inner
-    race, balls, outer race heat inputs W, heat lost to ambient J)."""
-    inner_fraction, balls_fraction = heat_split(tables, force_n, race_speed_rad_s)
+    fractions at the step's end: :func:`locked_heat_split` when the race ends the step at or above sync under
+    contact, i.e. locked, :func:`heat_split` otherwise; the journal's share by
+    :func:`.thermal.journal_heat_fraction`), held constant over the step, stepped exactly (``factors``:
+    :func:`.thermal.step_factors` of ``dt_s``). Returns (journal, inner race, balls, outer race heat inputs W, heat
+    lost to ambient J)."""
+    if force_n > 0.0 and race_speed_rad_s >= sync_rad_s:
+        inner_fraction, balls_fraction = locked_heat_split(tables, force_n, race_speed_rad_s)
+    else:
+        inner_fraction, balls_fraction = heat_split(tables, force_n, race_speed_rad_s)
     journal_fraction = journal_heat_fraction(thermal, race_speed_rad_s, sync_rad_s, force_n, 0.0)
     q_journal, q_inner, q_balls, q_outer = heat_inputs(heat_j / dt_s, contact_heat_j / dt_s, inner_fraction,
                                                        balls_fraction, journal_fraction)
@@ -543,7 +567,8 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
     if not (force_n > 0 and sync_speed_rad_s > 0 and duration_s > 0 and samples >= 1):
         raise ValueError("spinup needs force_n > 0, sync_speed_rad_s > 0, duration_s > 0, samples >= 1")
     params = accel_map.params
-    grid_t, forces_t, nu_t, eta_t = model_tables(accel_map)[:4]
+    tables = model_tables(accel_map)
+    grid_t, forces_t, nu_t, eta_t = tables[:4]
     k, fw = force_weights(forces_t, float(force_n))
     grid = np.asarray(grid_t)
     ng = len(grid)
@@ -554,6 +579,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
     scale = params.max_acceleration(force_n)
     drive = params.rotor_race_friction * params.bore_radius_m * force_n
     sync = float(sync_speed_rad_s)
+    locked_heat = _locked_values(tables, k, fw, sync, float(drive))[1]     # W, while locked at sync
     # --- segments of the exact solution: (start time, start speed, a, b) ---------------------------------------
     t_start, w_start, seg_a, seg_b, seg_locked = [], [], [], [], []
     t, omega = 0.0, float(initial_speed_rad_s)
@@ -607,12 +633,13 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
             growth = np.where(np.abs(b * tau) < 1e-8, tau, np.expm1(b * tau) / np.where(b == 0.0, 1.0, b))
         w = w0 + rate0 * growth
         acc = a + b * w
-        heat = np.where(locked, 0.0, np.maximum(np.interp(w, grid, eta), 0.0) * drive * w)
+        heat = np.where(locked, locked_heat, np.maximum(np.interp(w, grid, eta), 0.0) * drive * w)
         contact = np.where(locked, 0.0, drive * np.abs(sync - w))
         return w, acc, heat, contact
     times = np.linspace(0.0, duration_s, samples + 1)
     w, acc, heat, contact = state_at(times)
-    energy = _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid_l, eta.tolist(), drive, duration_s)
+    energy = _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid_l, eta.tolist(), drive, duration_s,
+                                  locked_heat)
     reached = bool(time_to_sync is not None and time_to_sync <= duration_s)
     if reached:
         stall = None
@@ -623,11 +650,13 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
                         race_speed_rad_s=w, heat_rate_w=heat, contact_heat_rate_w=contact, acceleration_rad_s2=acc)
 
 
-def _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid, eta, drive, duration_s) -> float:
-    """Exact integral of the heat rate drive * eta(Omega) * Omega over [0, duration] along the segments of the solution.
+def _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid, eta, drive, duration_s,
+                         locked_heat_w=0.0) -> float:
+    """Exact integral of the heat rate over [0, duration] along the segments of the solution: drive * eta(Omega) *
+    Omega while sliding, ``locked_heat_w`` (W) while locked.
 
-    In each segment Omega(tau) = c + d exp(b tau) (or Omega0 + rate0 tau when b = 0) stays in one map cell, where eta
-    is linear in Omega (eta = e0 + e1 Omega), so the integrand is e0 Omega + e1 Omega^2: closed form.
+    In each sliding segment Omega(tau) = c + d exp(b tau) (or Omega0 + rate0 tau when b = 0) stays in one map cell,
+    where eta is linear in Omega (eta = e0 + e1 Omega), so the integrand is e0 Omega + e1 Omega^2: closed form.
     """
     total = 0.0
     ends = list(t_start[1:]) + [math.inf]
@@ -635,7 +664,10 @@ def _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid, eta, 
         if start >= duration_s:
             break
         span = min(end, duration_s) - start
-        if locked or span <= 0.0:
+        if span <= 0.0:
+            continue
+        if locked:
+            total += locked_heat_w * span
             continue
         rate0 = a + b * w0
         w1 = w0 + rate0 * (span if abs(b * span) < 1e-8 else math.expm1(b * span) / b)
