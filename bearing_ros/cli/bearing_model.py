@@ -242,6 +242,11 @@ def timed_compare_spinup(params, force_n: float, sync_speed_rad_s: float, durati
     return _with_timings(comparison.as_dict(), timings, before="direct_passes")
 
 
+def _value(value, unit: str) -> str:
+    """``value`` (None: not reached) with its unit, for the text output."""
+    return "not reached" if value is None else f"{value:.0f} {unit}"
+
+
 def cmd_compare(params, args, parser):
     if args.spinup:
         if args.sync_speed is None:
@@ -261,6 +266,11 @@ def cmd_compare(params, args, parser):
                 f"direct {tts['direct_time_to_sync']}\n"
                 f"  max |Omega_qs - Omega_direct| / max Omega_direct: {doc['max_relative_difference']:.2%} "
                 f"(at {doc['max_relative_difference_at'] * 1e3:.1f} ms)\n"
+                f"  heat inside over the spin-up + {doc['after_sync']:g} s after sync: quasi-static "
+                f"{_value(doc['quasi_static_energy_after_sync'], 'J')}, direct "
+                f"{_value(doc['direct_energy_after_sync'], 'J')}\n"
+                f"  heat rate after sync: quasi-static {_value(doc['quasi_static_heat_rate_after_sync'], 'W')}, "
+                f"direct {_value(doc['direct_heat_rate_after_sync'], 'W')}\n"
                 f"  wall time: quasi-static {doc['quasi_static_seconds'] * 1e3:.1f} ms, "
                 f"direct {doc['direct_seconds']:.1f} s "
                 f"({doc['direct_passes']} ball passes); speedup {doc['speedup']:.0f}x")

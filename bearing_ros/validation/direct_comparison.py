@@ -5,7 +5,10 @@
   same speed window;
 - :func:`compare_point`: both at one (Omega, W) (:class:`PointComparison`);
 - :func:`compare_spinup`: both spin-ups from rest (:class:`SpinupComparison`; the quasi-static one is the
-  acceleration map and :func:`bearing_ros.model.transient.spinup`).
+  acceleration map and :func:`bearing_ros.model.transient.spinup`), with the energy over each spin-up plus a time
+  after sync and the heat rate after sync;
+- :func:`compare_locked`: the race held at sync by the rotor-race friction (:class:`LockedComparison`): the
+  quasi-static locked solution's heat against the direct model's mean dissipation over whole ball passes.
 
 Results are dataclasses with ``as_dict()`` for JSON. Nothing here measures wall-clock time: the ``bearing-model
 compare`` command (:mod:`bearing_ros.cli.bearing_model`) and the benchmarks time the steps themselves, which is why
@@ -19,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bearing_ros.model.accel_map import AccelerationMap, build_map
-from bearing_ros.model.continuation import branch_solution
+from bearing_ros.model.continuation import branch_solution, locked_guess
 from bearing_ros.model.direct import DirectModel, DirectOptions, DirectRun, DirectSpinup, direct_spinup
 from bearing_ros.model.parameters import BearingParameters
 from bearing_ros.model.quasi_static import QuasiStaticSolution, QuasiStaticSolver, SolverOptions
@@ -32,6 +35,11 @@ WINDOW_PASSES = 6
 SETTLE_PASSES = 30
 #: Operating points reached from rest within this many passes are measured on a spin-up from rest.
 MAX_PASSES_FROM_REST = 120
+#: The time after sync over which a spin-up's energy is compared (issue 11: the spin-up plus 0.1 s after sync), s.
+AFTER_SYNC_S = 0.1
+#: Time after the direct race reaches sync before its heat rate counts as the locked state's, s (about two orbits
+#: of the balls at 3000 rad/s).
+SYNC_SETTLE_S = 0.01
 
 
 @dataclass
@@ -311,13 +319,53 @@ class SpinupComparison:
         per_sample = float(np.max(diff[above] / om_d[above])) if np.any(above) else None
         return diff[k] / peak, k, per_sample
 
+    def quasi_static_energy_at(self, time_s: float) -> float:
+        """Heat dissipated inside the bearing by the quasi-static spin-up from rest to ``time_s``, J (at most the
+        run's duration; after sync the heat rate is the constant locked one, so the energy is exact there)."""
+        qs = self.quasi_static
+        if qs.reached_sync and time_s >= qs.time_to_sync_s:
+            return float(qs.energy_dissipated_j - qs.heat_rate_w[-1] * (self.duration_s - time_s))
+        return float(np.interp(time_s, qs.time_s, _cumulative(qs.time_s, qs.heat_rate_w)))
+
+    def direct_energy_at(self, time_s: float) -> float:
+        """Heat dissipated inside the bearing by the direct spin-up from rest to ``time_s``, J (race contacts,
+        element contacts and damping; linear between the samples)."""
+        run = self.direct.run
+        q = run.states[run.model.i_quad + 1:run.model.i_quad + 4].sum(axis=0)
+        return float(np.interp(time_s, run.time_s, q))
+
+    def energy_after_sync(self, after_s: float = AFTER_SYNC_S) -> tuple[float | None, float | None]:
+        """(quasi-static, direct) heat dissipated inside the bearing, J, from rest to each model's own time to sync
+        plus ``after_s``; None for a model that does not get there within the run."""
+        out = []
+        for tts, energy in ((self.quasi_static.time_to_sync_s, self.quasi_static_energy_at),
+                            (self.direct.time_to_sync_s, self.direct_energy_at)):
+            out.append(energy(tts + after_s) if tts is not None and tts + after_s <= self.duration_s else None)
+        return out[0], out[1]
+
+    def heat_rate_after_sync(self, settle_s: float = SYNC_SETTLE_S) -> tuple[float | None, float | None]:
+        """(quasi-static, direct) heat rate inside the bearing after sync, W: the quasi-static locked heat rate, and
+        the direct model's mean from ``settle_s`` after its sync to the end of the run; None where a model did not
+        reach sync (or the direct run ends within ``settle_s`` of it)."""
+        qs = self.quasi_static
+        q_rate = float(qs.heat_rate_w[-1]) if qs.reached_sync else None
+        tts = self.direct.time_to_sync_s
+        if tts is None or tts + settle_s >= self.duration_s:
+            return q_rate, None
+        start = tts + settle_s
+        return q_rate, (self.direct_energy_at(self.duration_s) - self.direct_energy_at(start)) / (
+            self.duration_s - start)
+
     def as_dict(self) -> dict:
         """JSON document (the keys of ``bearing-model compare --spinup --json`` less its wall times); the per-sample
-        relative difference over the samples above 10 % of the peak direct speed is reported beside the maximum."""
+        relative difference over the samples above 10 % of the peak direct speed is reported beside the maximum;
+        the energies over each spin-up plus :data:`AFTER_SYNC_S` after its sync and the heat rates after sync."""
         qs, direct = self.quasi_static, self.direct
         om_d, om_q = direct.race_speed_rad_s, qs.race_speed_rad_s
         worst, k, per_sample = self._difference()
         samples = self.samples
+        energy_q, energy_d = self.energy_after_sync()
+        rate_q, rate_d = self.heat_rate_after_sync()
         return {
             "bearing": self.params.name, "force": float(self.force_n), "sync_speed": float(self.sync_speed_rad_s),
             "duration": float(self.duration_s), "samples": int(samples),
@@ -329,6 +377,9 @@ class SpinupComparison:
             "quasi_static_final_speed": float(om_q[-1]), "direct_final_speed": float(om_d[-1]),
             "quasi_static_energy_dissipated": qs.energy_dissipated_j,
             "direct_energy_dissipated": direct.energy_dissipated_j,
+            "after_sync": AFTER_SYNC_S,
+            "quasi_static_energy_after_sync": energy_q, "direct_energy_after_sync": energy_d,
+            "quasi_static_heat_rate_after_sync": rate_q, "direct_heat_rate_after_sync": rate_d,
             "direct_passes": int(len(direct.run.pass_times_s)), "direct_rhs_calls": direct.run.rhs_calls,
             "energy_residual": direct.run.energy_residual_j(),
             "time": qs.time_s.tolist() if samples <= 2000 else None,
@@ -354,3 +405,107 @@ def compare_spinup(params: BearingParameters, force_n: float, sync_speed_rad_s: 
     return SpinupComparison(params=params, force_n=float(force_n), sync_speed_rad_s=float(sync_speed_rad_s),
                             duration_s=float(duration_s), samples=int(samples), quasi_static=quasi_static,
                             direct=direct)
+
+
+def _cumulative(times, rates):
+    """Trapezoidal running integral of ``rates`` over ``times`` (starting at 0)."""
+    out = np.zeros(len(times))
+    out[1:] = np.cumsum(0.5 * (rates[1:] + rates[:-1]) * np.diff(times))
+    return out
+
+
+def quasi_static_locked_point(params: BearingParameters, speed_rad_s: float, force_n: float,
+                              solver_options: SolverOptions | None = None) -> QuasiStaticSolution:
+    """The quasi-static solution with the race locked to the rotor at ``speed_rad_s`` (Omega_dot = 0, the rotor-race
+    friction the unknown) under ``force_n`` (N), on the branch of the sliding state there (as the map takes it,
+    :func:`bearing_ros.model.continuation.locked_row`): Newton from the sliding solution
+    (:func:`quasi_static_point`) with its heat fraction as the friction guess; unconverged if either fails."""
+    sliding = quasi_static_point(params, speed_rad_s, force_n, solver_options)
+    if not sliding.converged:
+        return sliding
+    solver = QuasiStaticSolver(params, options=solver_options)
+    return solver.solve(speed_rad_s, force_n, guess=locked_guess(sliding), fresh_starts=False, locked=True)
+
+
+@dataclass
+class LockedComparison:
+    """The race held at sync (Omega_sync, W): the quasi-static locked solution against the direct model started from
+    it and driven by the regularised rotor-race friction (SI)."""
+
+    params: BearingParameters = field(repr=False)
+    speed_rad_s: float
+    force_n: float
+    quasi_static: QuasiStaticSolution = field(repr=False)
+    direct_heat_rate_w: float            # mean over the window: race contacts + element contacts + damping
+    direct_input_power_w: float          # mean over the window: the work the rotor put in
+    direct_mean_speed_rad_s: float
+    pass_heat_rates_w: np.ndarray        # per ball pass in the window
+    window_passes: int
+    settle_passes: int
+    run: DirectRun = field(repr=False)
+
+    @property
+    def relative_difference(self) -> float | None:
+        """Direct over quasi-static heat rate, minus 1 (None without a quasi-static locked solution)."""
+        qs = self.quasi_static.heat_rate_w if self.quasi_static.converged else None
+        return self.direct_heat_rate_w / qs - 1.0 if qs else None
+
+    @property
+    def pass_spread(self) -> float:
+        """Standard deviation of the per-pass heat rates over their mean (0 for a steady pattern)."""
+        return float(np.std(self.pass_heat_rates_w) / np.mean(self.pass_heat_rates_w))
+
+    def as_dict(self) -> dict:
+        """JSON document: both heat rates (W), the friction needed over mu W, the per-pass spread."""
+        sol, p = self.quasi_static, self.params
+        return {"bearing": p.name, "speed": self.speed_rad_s, "force": self.force_n,
+                "quasi_static_converged": bool(sol.converged),
+                "quasi_static_heat_rate": sol.heat_rate_w if sol.converged else None,
+                "quasi_static_friction_ratio": (sol.rotor_friction_n / (p.rotor_race_friction * self.force_n)
+                                                if sol.converged else None),
+                "quasi_static_balls_sliding": sol.balls_sliding if sol.converged else None,
+                "direct_heat_rate": self.direct_heat_rate_w, "direct_input_power": self.direct_input_power_w,
+                "direct_friction_ratio": self.direct_input_power_w / (
+                    p.rotor_race_friction * self.force_n * p.bore_radius_m * self.direct_mean_speed_rad_s),
+                "direct_mean_speed": self.direct_mean_speed_rad_s, "relative_difference": self.relative_difference,
+                "pass_spread": self.pass_spread, "window_passes": self.window_passes,
+                "settle_passes": self.settle_passes, "energy_residual": self.run.energy_residual_j()}
+
+
+def compare_locked(params: BearingParameters, speed_rad_s: float, force_n: float, window_passes: int = 120,
+                   settle_passes: int = 80, options: DirectOptions = DirectOptions(),
+                   solver_options: SolverOptions | None = None,
+                   quasi_static: QuasiStaticSolution | None = None) -> LockedComparison:
+    """The race locked to the rotor at ``speed_rad_s`` (= Omega_sync, rad/s) under ``force_n`` (N): the quasi-static
+    locked solution (:func:`quasi_static_locked_point`, or ``quasi_static``) and the direct model started from that
+    state with the sync speed ``speed_rad_s`` (the regularised stick holds the race within a band of it), integrated
+    for ``settle_passes`` ball passes and then ``window_passes`` more (defaults: 2 and 3 orbits of a 40-ball bearing),
+    whose mean heat rate is compared. ``RuntimeError`` without a quasi-static locked solution."""
+    sol = quasi_static if quasi_static is not None else quasi_static_locked_point(params, speed_rad_s, force_n,
+                                                                                  solver_options)
+    if not sol.converged:
+        raise RuntimeError(f"no quasi-static locked solution at {speed_rad_s} rad/s, {force_n} N: {sol.reason}")
+    model = DirectModel(params, force_n, sync_speed_rad_s=speed_rad_s, options=options)
+    y0 = model.state_from_quasi_static(sol)
+    # the regularised stick gives f = mu W (Omega_sync - Omega) / band: start where it gives the friction needed
+    y0[model.i_omega] = speed_rad_s - options.sync_band_rad_s * sol.rotor_friction_n / (
+        params.rotor_race_friction * force_n)
+    total = settle_passes + window_passes
+
+    def done(run):
+        return len(run.pass_times_s) >= total + 1
+
+    run = model.run_passes(y0, done, max_passes=total + 1, speed_scale=speed_rad_s)
+    if len(run.pass_times_s) < total + 1:
+        raise RuntimeError(f"direct integration gave only {len(run.pass_times_s)} ball passes ({run.message})")
+    i = model.i_quad
+    t = run.pass_times_s[settle_passes:total + 1]
+    q = run.pass_states[:, settle_passes:total + 1]
+    heat = q[i + 1] + q[i + 2] + q[i + 3]
+    span = t[-1] - t[0]
+    return LockedComparison(params=params, speed_rad_s=float(speed_rad_s), force_n=float(force_n), quasi_static=sol,
+                            direct_heat_rate_w=float((heat[-1] - heat[0]) / span),
+                            direct_input_power_w=float((q[i, -1] - q[i, 0]) / span),
+                            direct_mean_speed_rad_s=float(np.trapezoid(q[model.i_omega], t) / span),
+                            pass_heat_rates_w=np.diff(heat) / np.diff(t), window_passes=window_passes,
+                            settle_passes=settle_passes, run=run)
