@@ -42,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .continuation import (LOCKED_MAX_ITERATIONS, locked_row, map_row, reachable_cells, repair_locked_rows,
-                           repair_rows)
+from .continuation import (LOCKED_MAX_ITERATIONS, locked_guess, locked_row, map_row, reachable_cells,
+                           repair_locked_rows, repair_rows)
 from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
 from .quasi_static import QuasiStaticSolution, QuasiStaticSolver, SolverOptions
@@ -293,18 +293,15 @@ def _locked_solver(params, options):
 
 
 def _locked_row(args):
-    """Worker: the locked solutions of one map row, {index: solution} (:func:`.continuation.locked_row`)."""
-    params, speeds, force, options, sliding = args
-    return locked_row(_locked_solver(params, options), speeds, force, sliding)
-
-
-def _locked_arrays(n, found):
-    """Per-cell arrays (friction N, heat W, inner race fraction, balls fraction; NaN where no solution) of a row's
-    locked solutions ``found`` ({index: solution})."""
-    out = np.full((4, n), np.nan)
+    """Worker: the locked solutions of one map row (:func:`.continuation.locked_row`, from ``guesses``): (per-cell
+    arrays friction N, heat W, inner race fraction, balls fraction, NaN where no solution; {index: state
+    vector})."""
+    params, speeds, force, options, guesses = args
+    found = locked_row(_locked_solver(params, options), speeds, force, guesses)
+    out = np.full((4, len(speeds)), np.nan)
     for i, sol in found.items():
         out[:, i] = _locked_cell(sol)
-    return out
+    return out, {i: sol.state_vector for i, sol in found.items()}
 
 
 def _solve_row(args):
@@ -401,15 +398,22 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
         branches = [dict(branch) for _, branch in solved]
         # continuation in force: the cells a row's own continuation in speed missed, from the neighbouring rows
         repair_rows(QuasiStaticSolver(params, options=options), speeds, forces, chosen, branches)
-        # the race locked to the rotor, from each cell's sliding solution
-        locked_jobs = [(params, speeds, float(f), options, c) for f, c in zip(forces, chosen)]
-        locked = list(pool.map(_locked_row, locked_jobs)) if pool else [_locked_row(job) for job in locked_jobs]
+        # the race locked to the rotor, from the sliding solutions at the cells a spin-up can lock at
+        reachable = [reachable_cells(c) for c in chosen]
+        locked_jobs = [(params, speeds, float(f), options, {i: locked_guess(c[i]) for i in cells})
+                       for f, c, cells in zip(forces, chosen, reachable)]
+        found = list(pool.map(_locked_row, locked_jobs)) if pool else [_locked_row(job) for job in locked_jobs]
     finally:
         if pool:
             pool.shutdown()
     # continuation in force for the locked cells the rows' own marches missed
-    repair_locked_rows(_locked_solver(params, options), speeds, forces, locked, [reachable_cells(c) for c in chosen])
-    locked = [_locked_arrays(len(speeds), row) for row in locked]
+    locked = [arrays for arrays, _ in found]
+    vectors = [dict(row) for _, row in found]
+    repair_locked_rows(_locked_solver(params, options), speeds, forces, vectors, reachable)
+    for arrays, row in zip(locked, vectors):
+        for i, sol in row.items():
+            if isinstance(sol, QuasiStaticSolution):
+                arrays[:, i] = _locked_cell(sol)
     rows = [_row_arrays(params, len(speeds), c, b) for c, b in zip(chosen, branches)]
     names = ("nu", "eta", "separator_force", "balls_sliding", "branch", "heat_inner_fraction",
              "heat_balls_fraction")

@@ -277,27 +277,26 @@ def reachable_cells(sliding: dict[int, QuasiStaticSolution]) -> list[int]:
     return cells
 
 
-def locked_row(solver: QuasiStaticSolver, speeds, force, sliding: dict[int, QuasiStaticSolution],
-               cells=None, max_failures: int = LOCKED_MAX_FAILURES) -> dict[int, QuasiStaticSolution]:
-    """The locked solutions of one map row at rotor force ``force`` (N): at the cells ``cells`` (default
-    :func:`reachable_cells` of ``sliding``, {index: converged sliding solution}), the quasi-static solution at
-    constant race speed (Omega_dot = 0) with the rotor-race friction as the unknown (:meth:`QuasiStaticSolver.solve`
-    with ``locked``), on the branch of the sliding state the race arrives in when it reaches sync there.
+def locked_row(solver: QuasiStaticSolver, speeds, force, guesses: dict[int, np.ndarray],
+               max_failures: int = LOCKED_MAX_FAILURES) -> dict[int, QuasiStaticSolution]:
+    """The locked solutions of one map row at rotor force ``force`` (N): at the cells of ``guesses`` ({index: start
+    vector from the cell's sliding solution, :func:`locked_guess`}; the map passes its :func:`reachable_cells`), the
+    quasi-static solution at constant race speed (Omega_dot = 0) with the rotor-race friction as the unknown
+    (:meth:`QuasiStaticSolver.solve` with ``locked``), on the branch of the sliding state the race arrives in when
+    it reaches sync there.
 
     Marched down in speed from the highest cell: a cell next to a solved one starts from it (secant predictor over
     two solved cells, else the neighbour); a cell without a solved neighbour, or whose start from it fails, from its
-    own sliding solution (:func:`locked_guess`). Newton gets at most :data:`LOCKED_NEIGHBOUR_ITERATIONS` from the
-    neighbours and the solver's ``max_iterations`` (:data:`LOCKED_MAX_ITERATIONS` in the map) from the sliding
-    solution, and no fresh starts (a cold locked solve finds the lossless
-    all-rolling state, an exact solution at every speed). The march stops after ``max_failures`` cells in a row
-    without a solution (the cells below are left to the map's fill, :func:`.accel_map.locked_filled`). Returns
-    {index: solution} for the cells that converged; the friction needed may exceed mu W there (the race cannot
-    stay locked)."""
-    cells = reachable_cells(sliding) if cells is None else cells
+    own guess. Newton gets at most :data:`LOCKED_NEIGHBOUR_ITERATIONS` from the neighbours and the solver's
+    ``max_iterations`` (:data:`LOCKED_MAX_ITERATIONS` in the map) from the guess, and no fresh starts (a cold locked
+    solve finds the lossless all-rolling state, an exact solution at every speed). The march stops after
+    ``max_failures`` cells in a row without a solution (the cells below are left to the map's fill,
+    :func:`.accel_map.locked_filled`). Returns {index: solution} for the cells that converged; the friction needed
+    may exceed mu W there (the race cannot stay locked)."""
     max_iterations = solver.max_iterations
     out: dict[int, QuasiStaticSolution] = {}
     failures = 0
-    for i in sorted(cells, reverse=True):
+    for i in sorted(guesses, reverse=True):
         starts = []
         prev = out.get(i + 1)
         if prev is not None:
@@ -307,7 +306,7 @@ def locked_row(solver: QuasiStaticSolver, speeds, force, sliding: dict[int, Quas
                     (speeds[i] - speeds[i + 1]) / (speeds[i + 1] - speeds[i + 2])))
             else:
                 starts.append(prev)
-        starts.append(locked_guess(sliding[i]))
+        starts.append(guesses[i])
         budgets = (LOCKED_NEIGHBOUR_ITERATIONS, max_iterations) if len(starts) == 2 else (max_iterations,)
         for start, budget in zip(starts, budgets):
             solver.max_iterations = budget
@@ -327,9 +326,10 @@ def locked_row(solver: QuasiStaticSolver, speeds, force, sliding: dict[int, Quas
 def repair_locked_rows(solver: QuasiStaticSolver, speeds, forces, rows: list[dict], cells: list[list[int]],
                        sweeps: int = 2) -> int:
     """Continuation in force for the locked solutions (:func:`locked_row`): every cell of ``cells[k]`` (the cells
-    wanted in row k) without a solution in ``rows[k]`` ({index: locked solution}, updated in place) whose
-    neighbouring force row has one at the same speed gets one Newton solve from it (no steps in force, at most the
-    solver's ``max_iterations``); ``sweeps`` sweeps up and down in force. Returns the number of cells added."""
+    wanted in row k) without a solution in ``rows[k]`` ({index: locked solution, or its state vector}; the solutions
+    found are added in place) whose neighbouring force row has one at the same speed gets one Newton solve from it
+    (no steps in force, at most the solver's ``max_iterations``); ``sweeps`` sweeps up and down in force. Returns
+    the number of cells added."""
     added = 0
     failed = set()      # (row, cell, source row): a start that failed once fails again (the source never changes)
     for _ in range(sweeps):
