@@ -3,7 +3,8 @@ a child process, so that the compiled and the interpreted path each get a proces
 
     python test/monitor_cases.py OUT_DIR OUT_FILE
 
-The cases: the example and the bench touchdowns for bearings A and C; the example with bad inputs of every kind
+The cases: the example and the bench touchdowns for bearings A and C; the example for bearing B (it reaches sync
+and stays locked, heating: the locked branch of the race step); the example with bad inputs of every kind
 (NaN, infinite and absurd forces and speeds, negative speeds, late stamps, a restarted publisher, unstamped samples,
 gaps longer than input_timeout), cut into slices of 997 events; and three sets of other node settings (slow ticks
 and fast diagnostics, no publish on input, a short input timeout) from 1.5 s before the first
@@ -54,7 +55,7 @@ def main(out_dir: Path, out_file: Path) -> None:
     from bearing_ros.recording.scenario import BENCH, EXAMPLE
     from bearing_ros.recording.synthetic import make_recording
 
-    maps = {name: build_map(preset(name)) for name in 'AC'}
+    maps = {name: build_map(preset(name)) for name in 'ABC'}
     results = {'compiled': COMPILED}
 
     def inputs_of(bearing, scenario, name):
@@ -78,6 +79,8 @@ def main(out_dir: Path, out_file: Path) -> None:
             replay(f'{name} {bearing}', bearing, settings, inputs_of(bearing, scenario, name))
         replay(f'bad inputs {bearing}', bearing, settings, bad_inputs(inputs_of(bearing, EXAMPLE, 'example')),
                slice_events=997)
+    replay('example B', 'B', NodeSettings().replace(rotor_radius=preset('B').rotor_radius_m),
+           inputs_of('B', EXAMPLE, 'example'))
     base = NodeSettings().replace(rotor_radius=preset('A').rotor_radius_m)
     inputs = bad_inputs(inputs_of('A', EXAMPLE, 'example'), seed=7)
     for k, changes in enumerate(({'publish_rate': 3.0, 'diagnostic_period': 0.05, 'step_rate': 2000.0},

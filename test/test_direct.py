@@ -214,3 +214,26 @@ def test_clearance_closure_agrees_with_direct(name, speed, force):
     assert np.count_nonzero(qs_point.contact_gap_rad > 0) >= 2          # several open contacts, not one
     assert direct.acceleration_rad_s2 == pytest.approx(qs_window, rel=0.05)
     assert direct.acceleration_rad_s2 == pytest.approx(qs_point.race_acceleration_rad_s2, rel=0.05)
+
+
+@pytest.mark.slow
+def test_locked_race_loss_agrees_with_direct(bearing_maps):
+    """Issue 11, heat after sync: bearing B at 4 kN held at sync, 3000 rad/s. The quasi-static locked solution (the
+    branch of the sliding state the race arrives in: every ball sliding) needs 0.72 mu W and makes 30.3 kW; the
+    direct model started from it and held by the regularised rotor-race friction dissipates 29.6 kW over three
+    orbits, as it does after its own spin-up from rest (validation.md): within 5 %, the agreement asked of B's
+    sliding states (measured -2.2 %). The map's locked heat at the point is the locked solution's (0.1 %)."""
+    from bearing_ros.validation import compare_locked
+    comparison = compare_locked(preset("B"), 3000.0, 4000.0)
+    sol = comparison.quasi_static
+    assert sol.converged and sol.locked and sol.race_acceleration_rad_s2 == 0.0 and sol.balls_sliding >= 30
+    assert abs(sol.energy_residual_w) <= 1e-6 * sol.input_power_w
+    assert comparison.direct_heat_rate_w == pytest.approx(sol.heat_rate_w, rel=0.05)
+    assert comparison.direct_heat_rate_w == pytest.approx(comparison.direct_input_power_w, rel=1e-3)   # steady
+    assert abs(comparison.direct_mean_speed_rad_s - 3000.0) < 2 * DirectOptions().sync_band_rad_s
+    assert comparison.pass_spread < 0.01
+    run = comparison.run
+    assert abs(run.energy_residual_j()) < 1e-4 * (run.states[run.model.i_quad, -1] - run.states[run.model.i_quad, 0])
+    ratio, heat, _ = bearing_maps["B"].locked_point(3000.0, 4000.0)
+    assert heat == pytest.approx(sol.heat_rate_w, rel=1e-3)
+    assert ratio == pytest.approx(sol.rotor_friction_n / (preset("B").rotor_race_friction * 4000.0), rel=1e-3)

@@ -44,7 +44,9 @@ def test_energy_bookkeeping_holds_on_every_solution(name, speed, force):
 
 @pytest.mark.parametrize("name", "AC")
 def test_at_constant_speed_the_rolling_bearing_is_lossless(name):
-    """Locked mode (Omega_dot = 0, rotor friction unknown): all balls roll, no friction is needed, no heat."""
+    """Locked mode (Omega_dot = 0, rotor friction unknown) from a cold start: the all-rolling state, an exact
+    solution at every speed: all balls roll, no friction is needed, no heat. (The map takes instead the locked
+    branch of the sliding state the race arrives in: test_locked_race_cells_balance_their_energy.)"""
     sol = QuasiStaticSolver(preset(name)).solve(3000.0, 2000.0, locked=True)
     assert sol.converged and sol.race_acceleration_rad_s2 == 0.0
     assert abs(sol.rotor_friction_n) < 1e-6 * preset(name).rotor_race_friction * 2000.0
@@ -269,3 +271,65 @@ def test_energy_identity_on_every_map_cell_with_a_solution():
     for row in rows:
         for sol in row.values():
             assert abs(sol.energy_residual_w) <= 1e-6 * abs(sol.input_power_w)
+
+
+@pytest.mark.parametrize("name", "ABCD")
+def test_locked_race_cells_balance_their_energy(model_maps, name):
+    """Issue 11, heat after sync: on every map cell with a locked solution (the race at constant speed, the rotor-race
+    friction f the unknown) the power put in, f (R - d) Omega, is the heat made inside the bearing (1e-6 of it, or of
+    mu W (R - d) Omega where the locked state is the lossless all-rolling one); the split adds up; B's locked race
+    at 3000 rad/s and 4 kN needs 0.5-1 mu W and makes > 20 kW with most balls sliding; the separator bearings roll
+    (no heat)."""
+    amap = model_maps[name]
+    p = amap.params
+    speeds, forces = np.meshgrid(amap.speeds, amap.forces)
+    found = np.isfinite(amap.locked_friction)
+    assert found.sum() > 0
+    power = amap.locked_friction * p.bore_radius_m * speeds
+    largest = p.rotor_race_friction * forces * p.bore_radius_m * speeds
+    assert np.all(np.abs(power - amap.locked_heat)[found] <= 1e-6 * np.maximum(power, 1e-3 * largest)[found])
+    assert np.all(amap.locked_ratio[found] >= -1e-9)
+    split = found & np.isfinite(amap.locked_inner_fraction)
+    assert np.all((amap.locked_inner_fraction >= 0)[split] & (amap.locked_balls_fraction >= 0)[split])
+    assert np.all((amap.locked_inner_fraction + amap.locked_balls_fraction <= 1 + 1e-12)[split])
+    filled = amap.locked_ratio_filled
+    assert np.all(np.isfinite(filled)) and np.all(filled >= 0)
+    assert np.all(filled[found] == np.maximum(amap.locked_ratio[found], 0.0))
+    if name == "B":
+        ratio, heat, _ = amap.locked_point(3000.0, 4000.0)
+        assert 0.5 < ratio < 1.0 and heat > 20e3
+        assert np.all(amap.locked_ratio_filled <= 1.0) and found.sum() >= 1800      # B can stay locked anywhere
+    if p.has_separator:
+        assert np.all(np.abs(amap.locked_ratio[found]) < 1e-6)
+
+
+def test_locked_transient_heat_and_slip_back(model_maps):
+    """While locked the transient's heat rate is the map's locked heat (friction needed x bore surface speed), with
+    no contact heat, and it is counted in the heat energy; where the bearing needs more than mu W the race slips back
+    out of sync and follows the map's (negative) acceleration."""
+    from bearing_ros.model.accel_map import AccelerationMap
+    from bearing_ros.model.transient import TRANSIENT_STATE
+    amap = model_maps["B"]
+    p = amap.params
+    sim = BearingTransient(amap)
+    for _ in range(150):
+        state = sim.advance(0.001, 4000.0, 3000.0)
+    assert state.locked and state.contact_heat_rate_w == 0.0
+    ratio, heat, _ = amap.locked_point(3000.0, 4000.0)
+    assert state.heat_rate_w == pytest.approx(ratio * p.rotor_race_friction * 4000.0 * p.bore_radius_m * 3000.0,
+                                              rel=1e-12)
+    energy, contact = state.heat_energy_j, state.contact_heat_energy_j
+    state = sim.advance(0.05, 4000.0, 3000.0)
+    assert state.locked and state.heat_energy_j - energy == pytest.approx(0.05 * state.heat_rate_w, rel=1e-12)
+    assert state.contact_heat_energy_j == contact
+    # a bearing that needs 1.5 mu W at sync and decelerates there: it cannot stay locked
+    arrays = amap.arrays()
+    arrays["locked_friction"] = np.where(amap.speeds > 2500.0, 1.5 * p.rotor_race_friction * amap.forces[:, None],
+                                         amap.locked_friction)
+    arrays["nu"] = np.where(amap.speeds > 2500.0, -0.1, amap.nu)
+    heavy = AccelerationMap(p, amap.speeds, amap.forces, arrays)
+    sim = BearingTransient(heavy, 3000.0)
+    TRANSIENT_STATE.set(sim.record, "locked", True)
+    state = sim.advance(0.001, 4000.0, 3000.0)
+    assert not state.locked and state.race_speed_rad_s < 3000.0 and state.race_acceleration_rad_s2 < 0.0
+    assert state.contact_heat_rate_w > 0.0

@@ -412,3 +412,40 @@ def test_measured_whirl_is_detected_within_a_tenth_of_a_second(bearing_maps, whi
         assert detected_at is not None and detected_at <= 100_000_000
     else:
         assert detected_at is None
+
+
+def test_monitor_publishes_the_locked_race_heat(bearing_maps):
+    """Issue 11, heat after sync: bearing B at 4 kN reaches sync (3000 rad/s) in about 0.11 s and stays locked; while
+    locked the monitor publishes heat_rate = the map's locked heat (the friction the bearing needs x the bore's
+    surface speed, > 20 kW), no contact heat, splits it into the network with the locked split, and counts it in
+    the heat energy and the touchdown's heat."""
+    from bearing_ros.monitor.loop import OUTPUT_ROW
+    amap = bearing_maps['B']
+    params = amap.params
+    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
+    monitor.restart_clock(0, 0)
+    rotor = 3000.0 * params.bore_radius_m / params.rotor_radius_m           # Omega_sync = 3000 rad/s
+    ratio, locked_heat, (inner, balls, outer) = amap.locked_point(3000.0, 4000.0)
+    assert 0.5 < ratio < 1.0 and locked_heat > 20e3
+    assert locked_heat == pytest.approx(ratio * params.rotor_race_friction * 4000.0 * params.bore_radius_m * 3000.0)
+    published, energies = [], []
+    for t in range(0, 600_000_000, 1_000_000):
+        monitor.on_force(t, 4000.0 if t < 400_000_000 else 0.0, 0.0, 0)
+        monitor.on_speed(t + 1000, rotor)
+        row = dict(zip(OUTPUT_ROW.names, monitor.output()))
+        if 150_000_000 <= t < 400_000_000:
+            assert monitor.model_value('locked') and row['race_speed_rad_s'] == pytest.approx(3000.0)
+            published.append(row['heat_rate_w'])
+            assert row['contact_heat_rate_w'] == 0.0
+            energies.append((t, monitor.model_value('heat_energy_j')))
+            internal = monitor.get('heat_inner_w') + monitor.get('heat_balls_w') + monitor.get('heat_outer_w')
+            assert monitor.get('heat_journal_w') == 0.0
+            assert internal == pytest.approx(locked_heat, rel=1e-9)
+            assert monitor.get('heat_balls_w') == pytest.approx(balls * locked_heat, rel=1e-9)
+            assert monitor.get('heat_inner_w') == pytest.approx(inner * locked_heat, rel=1e-9)
+    assert min(published) > 0.0
+    assert published == pytest.approx([locked_heat] * len(published), rel=1e-9)
+    (t0, e0), (t1, e1) = energies[0], energies[-1]
+    assert e1 - e0 == pytest.approx(locked_heat * (t1 - t0) * 1e-9, rel=1e-6)
+    assert monitor.get('touchdowns') == 1 and not monitor.get('touchdown_active')
+    assert monitor.get('touchdown_heat_j') > locked_heat * 0.25              # 0.29 s locked of the 0.4 s contact

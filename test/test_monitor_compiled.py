@@ -30,7 +30,7 @@ def test_compiled_and_interpreted_loops_agree_exactly(tmp_path, model_maps):
     compiled = _run(tmp_path, '1')
     interpreted = _run(tmp_path, '0')
     assert compiled.pop('compiled') is True and interpreted.pop('compiled') is False
-    assert compiled.keys() == interpreted.keys() and len(compiled) == 9
+    assert compiled.keys() == interpreted.keys() and len(compiled) == 10
     for key in compiled:
         rows_c, diag_c, model_c, state_c, reports_c = compiled[key]
         rows_i, diag_i, model_i, state_i, reports_i = interpreted[key]
@@ -52,5 +52,8 @@ def test_compiled_and_interpreted_loops_agree_exactly(tmp_path, model_maps):
     for code in ('contact_force:nonfinite', 'contact_force:absurd', 'contact_force:stamp_order',
                  'contact_force:timeout', 'rotor_speed:timeout', 'rotor_speed:negative'):
         assert code in messages, code
+    rows = compiled['example B'][0]                              # B locked at sync, with the locked race's heat
+    locked = np.abs(rows['race_speed_rad_s'] - rows['sync_speed_rad_s']) < 1e-6
+    assert np.count_nonzero(locked & (rows['heat_rate_w'] > 20e3)) > 100
     rows = compiled['settings 1'][0]                             # no publish on input: only the 100 Hz ticks
     assert set(np.diff(rows['time_ns'][:-1]).tolist()) == {10_000_000}

@@ -286,7 +286,8 @@ def test_map_heat_fractions(bearing_maps, letter):
 
 def touchdown(amap, force_n=4000.0, sync_rad_s=3000.0, contact_s=1.0, after_s=2.0, dt_s=1e-3):
     """Step the transient and the thermal network together: ``force_n`` held for ``contact_s`` then lifted off.
-    Each step's heat is the transient's exact energy over the step / dt, split at the mid-step race speed. Returns
+    Each step's heat is the transient's exact energy over the step / dt, split at the mid-step race speed (the
+    locked split once the race is locked). Returns
     (rows: time, race speed, 5 temperatures, internal clearance, time to zero clearance; heat in J; lost J; network)."""
     from bearing_ros.model.transient import BearingTransient
     net = th.ThermalNetwork(amap.params)
@@ -303,7 +304,10 @@ def touchdown(amap, force_n=4000.0, sync_rad_s=3000.0, contact_s=1.0, after_s=2.
         internal = (state.heat_energy_j - e0) / dt_s
         contact = (state.contact_heat_energy_j - c0) / dt_s
         mid = 0.5 * (w0 + state.race_speed_rad_s)
-        if force > 0:
+        if force > 0 and state.locked:       # the locked race's heat, split as the map's locked solution makes it
+            fi, fb, _ = amap.locked_point(state.race_speed_rad_s, force)[2]
+            fj = th.journal_heat_fraction(k, mid, sync_rad_s, force, 0.0)
+        elif force > 0:
             fi, fb, _ = amap.heat_fractions(mid, force)
             fj = th.journal_heat_fraction(k, mid, sync_rad_s, force, 0.0)
         else:
