@@ -244,7 +244,7 @@ def timed_compare_spinup(params, force_n: float, sync_speed_rad_s: float, durati
 
 def _value(value, unit: str) -> str:
     """``value`` (None: not reached) with its unit, for the text output."""
-    return "not reached" if value is None else f"{value:.0f} {unit}"
+    return "not reached" if value is None else f"{value:.4g} {unit}"
 
 
 def cmd_compare(params, args, parser):

@@ -558,11 +558,11 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
     """Spin the race up from ``initial_speed`` under constant ``force_n`` (N) towards ``sync_speed`` (rad/s).
 
     With constant inputs the piecewise-exact solution is found once: the times at which the race crosses the map's
-    speed cells (dOmega/dt = a + b Omega in each), up to sync (then locked) or to the cell where dOmega/dt reaches
-    zero (the stall). The ``samples + 1`` outputs are then evaluated in closed form, vectorised; the result equals
-    stepping :class:`BearingTransient` (tested). ``energy_dissipated_j`` is the heat generated inside the bearing over
-    ``duration_s`` (trapezoidal over a fine grid of the exact solution); the stall speed is reported when the race
-    settles below sync.
+    speed cells (dOmega/dt = a + b Omega in each), up to sync (then locked, making the map's locked heat) or to the
+    cell where dOmega/dt reaches zero (the stall). The ``samples + 1`` outputs are then evaluated in closed form,
+    vectorised; the result equals stepping :class:`BearingTransient` (tested). ``energy_dissipated_j`` is the heat
+    generated inside the bearing over ``duration_s`` (trapezoidal over a fine grid of the exact solution); the stall
+    speed is reported when the race settles below sync.
     """
     if not (force_n > 0 and sync_speed_rad_s > 0 and duration_s > 0 and samples >= 1):
         raise ValueError("spinup needs force_n > 0, sync_speed_rad_s > 0, duration_s > 0, samples >= 1")
