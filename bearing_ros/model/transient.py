@@ -179,8 +179,9 @@ def _blend(table, ng, k, fw, i):
 
 
 @jit(inline=True)
-def _value(grid, table, k, fw, omega):
-    i = _speed_index(grid, omega)
+def _value_in(grid, table, k, fw, i, omega):
+    """``table`` at speed ``omega`` in speed cell ``i`` (= :func:`_speed_index` of omega), between force rows k and
+    k + 1 (weight fw)."""
     lo, hi = _blend(table, len(grid), k, fw, i)
     f = (omega - grid[i]) / (grid[i + 1] - grid[i])
     if f > 1.0:
@@ -189,11 +190,17 @@ def _value(grid, table, k, fw, omega):
 
 
 @jit(inline=True)
-def _locked_values(tables, k, fw, omega, drive):
-    """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed ``omega`` (rad/s): the
-    map's locked ratio f / (mu W) interpolated like nu (force row k, weight fw), and the heat rate, all the power the
-    rotor puts in, ratio mu W (R - d) Omega (``drive`` = mu W (R - d), N m), with the ratio taken in [0, 1]."""
-    ratio = _value(tables[0], tables[10], k, fw, omega)
+def _value(grid, table, k, fw, omega):
+    return _value_in(grid, table, k, fw, _speed_index(grid, omega), omega)
+
+
+@jit(inline=True)
+def _locked_values(tables, k, fw, i, omega, drive):
+    """(friction needed / mu W, heat W) with the race turning with the rotor at constant speed ``omega`` (rad/s, in
+    speed cell ``i``): the map's locked ratio f / (mu W) interpolated like nu (force row k, weight fw), and the heat
+    rate, all the power the rotor puts in, ratio mu W (R - d) Omega (``drive`` = mu W (R - d), N m), with the ratio
+    taken in [0, 1]."""
+    ratio = _value_in(tables[0], tables[10], k, fw, i, omega)
     return ratio, fmin(fmax(ratio, 0.0), 1.0) * drive * omega
 
 
@@ -258,8 +265,10 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
     if locked:
         # keep turning with the rotor while the friction can supply what the bearing needs
         needed = (sync - omega) / remaining if remaining > 0 else 0.0
-        ratio, heat_locked = _locked_values(tables, k, fw, sync, drive)
-        available = scale * fmax(_value(grid, nu_t, k, fw, omega), 0.0)
+        i_sync = _speed_index(grid, sync)
+        ratio, heat_locked = _locked_values(tables, k, fw, i_sync, sync, drive)
+        i_omega = i_sync if omega == sync else _speed_index(grid, omega)
+        available = scale * fmax(_value_in(grid, nu_t, k, fw, i_omega, omega), 0.0)
         if ratio <= 1.0 and -scale <= needed and needed <= available:
             accel = needed
             heat_j = heat_locked * remaining
@@ -297,7 +306,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
             if step >= t_lock:
                 omega = sync
                 locked = True
-                heat_j += _locked_values(tables, k, fw, sync, drive)[1] * remaining
+                heat_j += _locked_values(tables, k, fw, _speed_index(grid, sync), sync, drive)[1] * remaining
                 accel = 0.0
                 remaining = 0.0
             continue
@@ -342,7 +351,7 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
             break
         if step >= t_cross and target == sync and rate > 0.0:
             locked = True
-            heat_j += _locked_values(tables, k, fw, sync, drive)[1] * remaining
+            heat_j += _locked_values(tables, k, fw, _speed_index(grid, sync), sync, drive)[1] * remaining
             accel = 0.0
             remaining = 0.0
     # --- outputs
@@ -355,8 +364,10 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
     s.net_torque_n_m = inertia * accel
     s.cage_speed_rad_s = omega * cage_ratio
     if force > 0.0:
+        i_end = -1                      # _speed_index(grid, omega) where it is known
         if not have_cell or not (c_lo <= omega and omega <= c_hi):
             i = _speed_index(grid, omega)
+            i_end = i
             nu_lo, nu_hi = _blend(nu_t, ng, k, fw, i)
             eta_lo, eta_hi = _blend(eta_t, ng, k, fw, i)
             c_lo, c_hi, c_i, c_nu_lo, c_nu_hi, c_eta_lo, c_eta_hi = (grid[i], grid[i + 1], i, nu_lo, nu_hi, eta_lo,
@@ -370,7 +381,9 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
         j = k * ng + i
         s.solution_exists = bool(valid[j] and valid[j + 1] and valid[j + ng] and valid[j + ng + 1])
         if locked:
-            s.heat_rate_w = _locked_values(tables, k, fw, omega, drive)[1]   # all the power the rotor puts in
+            if i_end < 0:
+                i_end = _speed_index(grid, omega)
+            s.heat_rate_w = _locked_values(tables, k, fw, i_end, omega, drive)[1]   # all the power put in
             s.contact_heat_rate_w = 0.0  # the rotor rolls on the bore
             s.stalled = False
         else:
@@ -396,7 +409,8 @@ def heat_split(tables, force_n, omega):
     if force_n <= 0.0:
         return IDLE_HEAT_SPLIT[0], IDLE_HEAT_SPLIT[1]
     k, fw = force_weights(tables[1], force_n)
-    return _value(tables[0], tables[8], k, fw, omega), _value(tables[0], tables[9], k, fw, omega)
+    i = _speed_index(tables[0], omega)
+    return _value_in(tables[0], tables[8], k, fw, i, omega), _value_in(tables[0], tables[9], k, fw, i, omega)
 
 
 @jit(inline=True)
@@ -405,7 +419,8 @@ def locked_heat_split(tables, force_n, omega):
     (rad/s) under W (N > 0): the map's locked split (:attr:`AccelerationMap.locked_inner_fraction_filled`,
     ``locked_balls_fraction_filled``), interpolated like nu."""
     k, fw = force_weights(tables[1], force_n)
-    return _value(tables[0], tables[11], k, fw, omega), _value(tables[0], tables[12], k, fw, omega)
+    i = _speed_index(tables[0], omega)
+    return _value_in(tables[0], tables[11], k, fw, i, omega), _value_in(tables[0], tables[12], k, fw, i, omega)
 
 
 @jit(inline=True)
@@ -579,7 +594,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
     scale = params.max_acceleration(force_n)
     drive = params.rotor_race_friction * params.bore_radius_m * force_n
     sync = float(sync_speed_rad_s)
-    locked_heat = _locked_values(tables, k, fw, sync, float(drive))[1]     # W, while locked at sync
+    locked_heat = _locked_values(tables, k, fw, _speed_index(grid, sync), sync, float(drive))[1]   # W, locked
     # --- segments of the exact solution: (start time, start speed, a, b) ---------------------------------------
     t_start, w_start, seg_a, seg_b, seg_locked = [], [], [], [], []
     t, omega = 0.0, float(initial_speed_rad_s)
