@@ -39,7 +39,7 @@ for p in (str(REPO), str(HERE)):
 from node_bench import Spinner, cpu_seconds, percentile  # noqa: E402
 
 
-def bench_offline(tmp: Path, repeats: int = 3) -> dict:
+def bench_offline(tmp: Path, repeats: int = 7) -> dict:
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import preset
     from bearing_ros.recording.offline import replay_offline
@@ -48,15 +48,20 @@ def bench_offline(tmp: Path, repeats: int = 3) -> dict:
 
     amap = build_map(preset('A'))
     path = make_recording(tmp / 'touchdown_10s_1khz.mcap', 'A', BENCH, rate_hz=1000.0)
+    # a first run, untimed, loads the compiled loop and draws the PNG (timed on its own)
+    plotted = replay_offline(path, tmp / 'offline_plot', plot_png=True, amap=amap)
     runs = []
     for k in range(repeats):
-        t = time.perf_counter()
-        result = replay_offline(path, tmp / f'offline{k}', plot_png=(k == 0), amap=amap)
-        wall = time.perf_counter() - t - result.get('plot_wall_time_s', 0.0)
-        runs.append((wall, result))
-    wall, result = sorted(runs, key=lambda r: r[0])[len(runs) // 2]        # the median run
+        result = replay_offline(path, tmp / f'offline{k}', plot_png=False, amap=amap)
+        runs.append((result['pipeline_wall_time_s'], result))
+    runs.sort(key=lambda r: r[0])
+    wall, result = runs[len(runs) // 2]        # the median run
+    factors = sorted(r['realtime_factor'] for _, r in runs)
     return {
         'offline_realtime_factor': result['realtime_factor'],
+        'offline_realtime_factor_min': factors[0],
+        'offline_realtime_factor_max': factors[-1],
+        'offline_repeats': repeats,
         'offline_pipeline_s': result['pipeline_wall_time_s'],
         'offline_simulation_realtime_factor': result['duration'] / result['simulation_wall_time_s'],
         'offline_recorded_s': result['duration'],
@@ -65,7 +70,7 @@ def bench_offline(tmp: Path, repeats: int = 3) -> dict:
         'offline_read_s': result['read_wall_time_s'],
         'offline_simulation_s': result['simulation_wall_time_s'],
         'offline_write_s': result['write_wall_time_s'],
-        'offline_plot_s': runs[0][1].get('plot_wall_time_s'),
+        'offline_plot_s': plotted.get('plot_wall_time_s'),
         'offline_file_bytes': path.stat().st_size,
     }
 

@@ -93,6 +93,8 @@ def bench_transient(simulated_s: float = 20.0, step_s: float = 0.001) -> float:
     """Simulated seconds per wall second: touchdowns (4 kN contact 0.5 s, lift-off 0.5 s) stepped at 1 kHz."""
     amap = build_map(preset("A"))
     sim = BearingTransient(amap)
+    sim.advance(step_s, 4000.0, 3000.0)                  # the compiled step loaded (or compiled) first, untimed
+    sim.reset()
     steps = int(simulated_s / step_s)
     t = time.perf_counter()
     for k in range(steps):
@@ -106,6 +108,7 @@ def bench_spinup(repeats: int = 20) -> float:
     """Simulated seconds per wall second of bearing_ros.model.transient.spinup (A, 4 kN, 0.5 s, 100 samples)."""
     from bearing_ros.model.transient import spinup
     amap = build_map(preset("A"))
+    spinup(amap, 4000.0, 3000.0, 0.5, samples=100)     # the compiled look-ups loaded (or compiled) first, untimed
     t = time.perf_counter()
     for _ in range(repeats):
         spinup(amap, 4000.0, 3000.0, 0.5, samples=100)
