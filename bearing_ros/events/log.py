@@ -22,6 +22,7 @@ that older readers ignore; a database made before it gets it when it is opened f
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import sqlite3
 import threading
@@ -156,6 +157,22 @@ class LifeLog:
         except sqlite3.Error as exc:
             raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
 
+    @contextlib.contextmanager
+    def _writing(self, what: str):
+        """A write transaction under the lock: committed when the block ends, rolled back when it raises; an
+        sqlite3 error becomes one :class:`LifeLogError` line, ``<path>: <what> not written: <error>``."""
+        with self._lock:
+            self._begin_write()
+            try:
+                yield
+                self._db.execute('COMMIT')
+            except sqlite3.Error as exc:
+                self._db.execute('ROLLBACK')
+                raise LifeLogError(f'{self.path}: {what} not written: {exc}') from None
+            except BaseException:
+                self._db.execute('ROLLBACK')
+                raise
+
     def _current_life(self, bearing: str) -> int | None:
         row = self._db.execute('SELECT MAX(life) FROM lives WHERE bearing = ?', (bearing,)).fetchone()
         return row[0]
@@ -169,27 +186,18 @@ class LifeLog:
         """
         if not isinstance(event, TouchdownEvent):
             raise TypeError(f'record() takes a TouchdownEvent, got {type(event).__name__}')
-        with self._lock:
-            self._begin_write()
+        with self._writing(f'event {event.event_id}'):
+            current = self._current_life(event.bearing)
+            if current is None:
+                self._db.execute(_INSERT_LIFE, (event.bearing, 1, event.start_time_ns))
+                current = 1
+            if event.life != current:
+                raise LifeLogError(f'event {event.event_id} of bearing {event.bearing!r} is for life {event.life}, '
+                                   f'but its current life is {current}')
             try:
-                current = self._current_life(event.bearing)
-                if current is None:
-                    self._db.execute(_INSERT_LIFE, (event.bearing, 1, event.start_time_ns))
-                    current = 1
-                if event.life != current:
-                    raise LifeLogError(f'event {event.event_id} of bearing {event.bearing!r} is for life {event.life}, '
-                                       f'but its current life is {current}')
                 self._db.execute(_INSERT, event.as_row())
-                self._db.execute('COMMIT')
             except sqlite3.IntegrityError as exc:
-                self._db.execute('ROLLBACK')
                 raise LifeLogError(f'event {event.event_id} of bearing {event.bearing!r} not written: {exc}') from None
-            except sqlite3.Error as exc:
-                self._db.execute('ROLLBACK')
-                raise LifeLogError(f'{self.path}: event {event.event_id} not written: {exc}') from None
-            except BaseException:
-                self._db.execute('ROLLBACK')
-                raise
 
     def bearing_replaced(self, bearing: str, now_ns: int) -> int:
         """The bearing was replaced at ``now_ns``: close its current life and start the next; returns the new life.
@@ -198,23 +206,14 @@ class LifeLog:
         unknown) that is closed at once, so the new bearing is life 2.
         """
         now_ns = int(now_ns)
-        with self._lock:
-            self._begin_write()
-            try:
-                current = self._current_life(bearing)
-                if current is None:
-                    self._db.execute(_INSERT_LIFE, (bearing, 1, None))
-                    current = 1
-                self._db.execute('UPDATE lives SET replaced_at = ? WHERE bearing = ? AND life = ?',
-                                 (now_ns, bearing, current))
-                self._db.execute(_INSERT_LIFE, (bearing, current + 1, now_ns))
-                self._db.execute('COMMIT')
-            except sqlite3.Error as exc:
-                self._db.execute('ROLLBACK')
-                raise LifeLogError(f'{self.path}: replacement of {bearing!r} not written: {exc}') from None
-            except BaseException:
-                self._db.execute('ROLLBACK')
-                raise
+        with self._writing(f'replacement of {bearing!r}'):
+            current = self._current_life(bearing)
+            if current is None:
+                self._db.execute(_INSERT_LIFE, (bearing, 1, None))
+                current = 1
+            self._db.execute('UPDATE lives SET replaced_at = ? WHERE bearing = ? AND life = ?',
+                             (now_ns, bearing, current))
+            self._db.execute(_INSERT_LIFE, (bearing, current + 1, now_ns))
         return current + 1
 
     def recording_deleted(self, part: str | os.PathLike, start_ns: int, end_ns: int, deleted_at_ns: int) -> int:
@@ -224,23 +223,14 @@ class LifeLog:
         The rows stay. The number of rows marked."""
         part = Path(part)
         names = {part.parent.name, part.name}
-        with self._lock:
-            self._begin_write()
-            try:
-                rows = self._db.execute(
-                    f'SELECT bearing, event_id, recording FROM events WHERE {DELETED_COLUMN} IS NULL AND '
-                    'recording_start_ns <= ? AND recording_end_ns >= ?', (int(end_ns), int(start_ns))).fetchall()
-                hits = [(r[0], r[1]) for r in rows if r[2] and Path(r[2]).name in names]
-                for bearing, event_id in hits:
-                    self._db.execute(f'UPDATE events SET {DELETED_COLUMN} = ? WHERE bearing = ? AND event_id = ?',
-                                     (int(deleted_at_ns), bearing, event_id))
-                self._db.execute('COMMIT')
-            except sqlite3.Error as exc:
-                self._db.execute('ROLLBACK')
-                raise LifeLogError(f'{self.path}: recording deletion not written: {exc}') from None
-            except BaseException:
-                self._db.execute('ROLLBACK')
-                raise
+        with self._writing('recording deletion'):
+            rows = self._db.execute(
+                f'SELECT bearing, event_id, recording FROM events WHERE {DELETED_COLUMN} IS NULL AND '
+                'recording_start_ns <= ? AND recording_end_ns >= ?', (int(end_ns), int(start_ns))).fetchall()
+            hits = [(r[0], r[1]) for r in rows if r[2] and Path(r[2]).name in names]
+            for bearing, event_id in hits:
+                self._db.execute(f'UPDATE events SET {DELETED_COLUMN} = ? WHERE bearing = ? AND event_id = ?',
+                                 (int(deleted_at_ns), bearing, event_id))
         return len(hits)
 
     def recording_deleted_at(self, event_id: int, bearing: str) -> int | None:

@@ -231,18 +231,6 @@ def finish_file(path: str | os.PathLike, ros_distro: str = ROS_DISTRO,
     return Finished(path, size, new_size, size - good, len(chunks), total, rebuilt)
 
 
-def _profiles(items) -> list[dict]:
-    """offered_qos_profiles as metadata.yaml (yaml.safe_load) holds them, durations as (sec, nsec)."""
-    out = []
-    for item in items or []:
-        p = dict(item)
-        for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
-            v = p.get(key) or {}
-            p[key] = (int(v.get('sec', 0)), int(v.get('nsec', 0)))
-        out.append(p)
-    return out
-
-
 def file_stats(path: str | os.PathLike) -> dict:
     """What a bag's metadata.yaml lists about the complete file at ``path`` (the ``part_stats`` of the writer:
     path (name), starting_time_ns, duration_ns, message_count, size, topics) and ``custom_data``, from its last
@@ -268,7 +256,7 @@ def file_stats(path: str | os.PathLike) -> dict:
     info = yaml.safe_load(meta['serialized_metadata'])
     topics = [{'name': t['topic_metadata']['name'], 'type': t['topic_metadata']['type'],
                'serialization_format': t['topic_metadata'].get('serialization_format', 'cdr'),
-               'offered_qos_profiles': _profiles(t['topic_metadata'].get('offered_qos_profiles')),
+               'offered_qos_profiles': qos_mod.profiles_from_items(t['topic_metadata'].get('offered_qos_profiles')),
                'type_description_hash': t['topic_metadata'].get('type_description_hash', ''),
                'message_count': int(t['message_count'])} for t in info.get('topics_with_message_count') or []]
     return {'path': path.name, 'starting_time_ns': int(info['starting_time']['nanoseconds_since_epoch']),

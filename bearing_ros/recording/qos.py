@@ -94,6 +94,11 @@ def parse_qos_yaml(text: str) -> list[dict[str, Any]]:
     """Profiles back from ``offered_qos_profiles`` (durations as (sec, nsec)); for replay and tests."""
     import yaml
     items = yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader)) if text else []   # libyaml: 8x
+    return profiles_from_items(items)
+
+
+def profiles_from_items(items) -> list[dict[str, Any]]:
+    """Profiles from parsed ``offered_qos_profiles`` items (YAML mappings), the durations as (sec, nsec)."""
     out = []
     for item in items or []:
         p = dict(item)
