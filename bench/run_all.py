@@ -154,8 +154,13 @@ def run_node_section() -> dict:
 
 
 def run_replay_section() -> dict:
+    """The replay bench, with the reference workload timed just before and after it (the machine's speed drifts:
+    ``offline_realtime_factor`` is absolute, ``reference_ms`` tells at which speed it was measured)."""
     from replay_bench import run as run_replay
-    return run_replay()["replay"]
+    before = reference_ms()
+    result = run_replay()["replay"]
+    result["reference_ms"] = [before, reference_ms()]
+    return result
 
 
 def run_thermal_section() -> dict:

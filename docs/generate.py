@@ -161,6 +161,7 @@ DESCRIPTIONS = {
     'replay.offline_realtime_factor_min': ('', 'the slowest of the runs'),
     'replay.offline_realtime_factor_max': ('', 'the fastest of the runs'),
     'replay.offline_repeats': ('', 'timed runs (after an untimed first one)'),
+    'replay.reference_ms': ('ms', 'the reference workload just before and after the replay bench'),
     'replay.offline_recorded_s': ('s', 'recorded duration of the bench file (10 s at 1 kHz)'),
     'replay.offline_simulation_realtime_factor': ('', 'offline_recorded_s over offline_simulation_s'),
     'replay.offline_simulation_s': ('s', 'the simulation alone (compiled event loop)'),
