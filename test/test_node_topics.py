@@ -259,8 +259,12 @@ def test_lift_off_coasts_down_and_clears_the_risk(start_node, probe):
     probe.wait(lambda: probe.since('whirl_risk', t_lift) and not probe.last('whirl_risk'), 5.0,
                'the risk to clear after lift-off')
     probe.wait(lambda: probe.diag_value('contact') == 'false', 5.0, 'diagnostics: contact ended')
-    probe.wait(lambda: len(probe.since('race_speed', t_lift + 0.05)) >= 30, 5.0, 'coast-down samples')
-    coast = probe.since('race_speed', t_lift + 0.05)
+    # the node reports the contact closed once W stayed at 0 for whirl_clear_time, so what it publishes from here
+    # on is coast-down (a margin in wall time after lift-off was too short on a loaded machine: samples with the
+    # 200 N still in them arrived after it)
+    t_clear = time.monotonic()
+    probe.wait(lambda: len(probe.since('race_speed', t_clear)) >= 30, 5.0, 'coast-down samples')
+    coast = probe.since('race_speed', t_clear)
     assert all(b <= a + 1e-9 for a, b in zip(coast, coast[1:])), 'race speed rose without contact'
     assert 0.0 < coast[-1] < coast[0], f'race did not coast down: {coast[0]} -> {coast[-1]}'
     assert probe.diag()[0] == 0
