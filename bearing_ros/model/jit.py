@@ -163,6 +163,11 @@ class RecordType:
         value = getattr(rec, name)
         return list(value) if isinstance(value, list) else value
 
+    def record(self, holder, index: int = 0):
+        """Record ``index`` itself, fields readable as attributes (``numpy.record`` viewing the holder when compiled:
+        a compiled function takes it by reference)."""
+        return holder.view(np.recarray)[index] if COMPILED else holder[index]
+
     def set(self, holder, name: str, value, index: int = 0) -> None:
         rec = holder[index]
         if COMPILED:

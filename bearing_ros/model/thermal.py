@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .jit import array, jit
+from .jit import RecordType, array, jit
 from .parameters import BearingParameters
 
 #: Node names, in the order of the temperature sequence.
@@ -141,7 +141,7 @@ class ThermalNetwork:
         with np.errstate(divide="ignore"):
             return np.sort(np.where(lam > 0, 1.0 / np.where(lam > 0, lam, 1.0), np.inf))[::-1]
 
-    def constants(self) -> tuple:
+    def constants(self):
         """The constants of the hot functions (:func:`thermal_constants`)."""
         p = self.params
         lam, vecs = self.eigen()
@@ -163,25 +163,53 @@ class ThermalNetwork:
         length = min(p.inner_race_width_m, p.journal_width_m)
         half_width_per_sqrt_n = math.sqrt(4.0 * r_eff / (math.pi * length * e_star))
         diffusivity = p.steel_conductivity_w_m_k / (p.steel_density_kg_m3 * p.steel_specific_heat_j_kg_k)
-        return (float(self.ambient_temperature_k), array(inv_sqrt_c), array(sqrt_c), array(vecs.ravel()), array(lam),
-                array(mode_loss), array(weights), array(mode_clearance), float(cl.cold_internal_m),
-                float(alpha), float(cl.cold_rotor_m), float(cl.bore_radius_m), float(cl.journal_radius_m),
-                1.0 if p.rotor_race_heat_partition == "blok" else 0.0, float(p.journal_heat_fraction),
-                float(half_width_per_sqrt_n / (2.0 * diffusivity)))
+        holder = THERMAL_CONSTANTS.new()
+        for name, value in (('ambient_k', float(self.ambient_temperature_k)), ('inv_sqrt_capacity', inv_sqrt_c),
+                            ('sqrt_capacity', sqrt_c), ('mode_vectors', vecs.ravel()), ('mode_rates_per_s', lam),
+                            ('mode_loss_w_per_k', mode_loss), ('clearance_weight_m_per_k', weights),
+                            ('mode_clearance_m_per_k', mode_clearance),
+                            ('cold_internal_clearance_m', float(cl.cold_internal_m)),
+                            ('expansion_per_k', float(alpha)), ('cold_rotor_clearance_m', float(cl.cold_rotor_m)),
+                            ('bore_radius_m', float(cl.bore_radius_m)),
+                            ('journal_radius_m', float(cl.journal_radius_m)),
+                            ('blok_partition', p.rotor_race_heat_partition == "blok"),
+                            ('fixed_journal_fraction', float(p.journal_heat_fraction)),
+                            ('peclet_per_m_s_sqrt_n', float(half_width_per_sqrt_n / (2.0 * diffusivity)))):
+            THERMAL_CONSTANTS.set(holder, name, value.tolist() if isinstance(value, np.ndarray) else value)
+        return THERMAL_CONSTANTS.record(holder)
 
 
-def thermal_constants(params: BearingParameters) -> tuple:
-    """The constants of the hot functions, built once per bearing: ``(T_amb K, C^-1/2 (5,), C^1/2 (5,), V (25,
-    row-major, V[i * 5 + k] = node i of mode k), lam (5,) 1/s, loss weight per mode (5,), clearance weight per node
-    (5,) m/K, clearance weight per mode (5,), cold internal clearance m, alpha 1/K, cold rotor-race clearance m,
-    R - d m, journal radius m, 1.0 for the Blok partition else 0.0, fixed journal fraction, Peclet number per (m/s
-    sqrt(N)))``. Arrays when compiled, lists otherwise (:func:`.jit.array`)."""
+#: the thermal network's constants as the hot functions read them (:func:`thermal_constants`); a record is passed by
+#: reference, so a compiled call does not copy 16 fields and 7 arrays as a tuple would
+THERMAL_CONSTANTS = RecordType('ThermalConstants', [
+    ('ambient_k', np.float64),
+    ('inv_sqrt_capacity', np.float64, NODE_COUNT),        # C^-1/2, K^1/2 J^-1/2 per node
+    ('sqrt_capacity', np.float64, NODE_COUNT),            # C^1/2
+    ('mode_vectors', np.float64, NODE_COUNT * NODE_COUNT),  # V row-major: node i of mode k at [i * 5 + k]
+    ('mode_rates_per_s', np.float64, NODE_COUNT),         # lam
+    ('mode_loss_w_per_k', np.float64, NODE_COUNT),        # sum_i g_amb_i C_i^-1/2 V_ik
+    ('clearance_weight_m_per_k', np.float64, NODE_COUNT),  # d(internal clearance) / dT_i
+    ('mode_clearance_m_per_k', np.float64, NODE_COUNT),   # the same per mode
+    ('cold_internal_clearance_m', np.float64),
+    ('expansion_per_k', np.float64),                      # alpha
+    ('cold_rotor_clearance_m', np.float64),
+    ('bore_radius_m', np.float64),                        # R - d
+    ('journal_radius_m', np.float64),
+    ('blok_partition', np.bool_),                         # rotor_race_heat_partition = blok (else fixed)
+    ('fixed_journal_fraction', np.float64),               # journal_heat_fraction, for the fixed partition
+    ('peclet_per_m_s_sqrt_n', np.float64),                # Pe / (V sqrt(W)) of the Blok partition
+])
+
+
+def thermal_constants(params: BearingParameters):
+    """The constants of the hot functions, built once per bearing: a :data:`THERMAL_CONSTANTS` record (the record of
+    a one-element holder, :class:`.jit.RecordType`)."""
     return ThermalNetwork(params).constants()
 
 
 def initial_temperatures(constants):
     """A temperature sequence for :func:`thermal_step`: every node at ambient (K)."""
-    return array([constants[0]] * NODE_COUNT)
+    return array([constants.ambient_k] * NODE_COUNT)
 
 
 @jit
@@ -206,7 +234,7 @@ def step_factors(constants, dt_s):
     """The per-mode factors of an exact step of ``dt_s`` (s): ((1 - exp(-lam_k dt)) / lam_k for k = 0..4, then the
     integrals of those over the step), a tuple of 10 floats; computed once for a step length used again and again
     (the monitor's sub-step)."""
-    lam = constants[4]
+    lam = constants.mode_rates_per_s
     return (_phi1(lam[0], dt_s), _phi1(lam[1], dt_s), _phi1(lam[2], dt_s), _phi1(lam[3], dt_s),
             _phi1(lam[4], dt_s), _phi2(lam[0], dt_s), _phi2(lam[1], dt_s), _phi2(lam[2], dt_s),
             _phi2(lam[3], dt_s), _phi2(lam[4], dt_s))
@@ -227,9 +255,9 @@ def thermal_step(temps, constants, dt_s, heat_journal_w, heat_inner_w, heat_ball
 def _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
     """The state and the heat in the symmetric form: y = C^1/2 (T - T_amb) (5) and r = C^-1/2 q (4; the housing
     has no heat input), as a tuple (y0..y4, r0..r3)."""
-    t_amb = constants[0]
-    isc = constants[1]
-    sc = constants[2]
+    t_amb = constants.ambient_k
+    isc = constants.inv_sqrt_capacity
+    sc = constants.sqrt_capacity
     return (sc[0] * (temps[0] - t_amb), sc[1] * (temps[1] - t_amb), sc[2] * (temps[2] - t_amb),
             sc[3] * (temps[3] - t_amb), sc[4] * (temps[4] - t_amb), isc[0] * heat_journal_w, isc[1] * heat_inner_w,
             isc[2] * heat_balls_w, isc[3] * heat_outer_w)
@@ -251,11 +279,11 @@ def _mode(vecs, k, y0, y1, y2, y3, y4, r0, r1, r2, r3):
 def thermal_step_factored(temps, constants, factors, heat_journal_w, heat_inner_w, heat_balls_w, heat_outer_w):
     """:func:`thermal_step` with the step's :func:`step_factors` given: in the modal coordinates y = V^T C^1/2
     (T - T_amb) each mode decays as z(dt) = exp(-lam dt) z + (1 - exp(-lam dt)) / lam p, p = V^T C^-1/2 q."""
-    t_amb = constants[0]
-    isc = constants[1]
-    vecs = constants[3]
-    lam = constants[4]
-    mode_loss = constants[5]
+    t_amb = constants.ambient_k
+    isc = constants.inv_sqrt_capacity
+    vecs = constants.mode_vectors
+    lam = constants.mode_rates_per_s
+    mode_loss = constants.mode_loss_w_per_k
     y0, y1, y2, y3, y4, r0, r1, r2, r3 = _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w,
                                                  heat_outer_w)
     a0 = 0.0
@@ -295,9 +323,9 @@ def internal_clearance_m(temps, constants):
     not constrained by its fit, the inner race not mounted on a shaft): G = G_cold + alpha [D_o dT_outer - D_i dT_inner
     - 2 D_w dT_balls], raceway diameters D_o = 2 (R + 2r), D_i = 2 R, ball diameter D_w = 2r (Harris & Kotzalas,
     Rolling Bearing Analysis, thermal change of clearance; recalled)."""
-    t_amb = constants[0]
-    w = constants[6]
-    g = constants[8]
+    t_amb = constants.ambient_k
+    w = constants.clearance_weight_m_per_k
+    g = constants.cold_internal_clearance_m
     for i in range(5):
         g += w[i] * (temps[i] - t_amb)
     return g
@@ -307,9 +335,10 @@ def internal_clearance_m(temps, constants):
 def rotor_clearance_m(temps, constants):
     """Rotor-race radial clearance after thermal growth, m: c + alpha [(R - d) dT_inner - r_journal dT_journal] (the
     bore grows with the inner race, the journal surface with the sleeve)."""
-    t_amb = constants[0]
-    alpha = constants[9]
-    return constants[10] + alpha * (constants[11] * (temps[1] - t_amb) - constants[12] * (temps[0] - t_amb))
+    t_amb = constants.ambient_k
+    alpha = constants.expansion_per_k
+    return constants.cold_rotor_clearance_m + alpha * (constants.bore_radius_m * (temps[1] - t_amb)
+                                                       - constants.journal_radius_m * (temps[0] - t_amb))
 
 
 @jit
@@ -326,9 +355,9 @@ def time_to_zero_clearance_s(temps, constants, heat_journal_w, heat_inner_w, hea
     The clearance along the solution is G(t) = G_const + G_lin t + sum_k c_k exp(-lam_k t) (G_lin from modes without
     loss). It is sampled at horizon (j / 64)^2, j = 1..64 (fine early, where a touchdown moves it fastest), and the
     first sign change is bisected to 1e-9 of the horizon (about 110 evaluations)."""
-    vecs = constants[3]
-    lam = constants[4]
-    hk = constants[7]
+    vecs = constants.mode_vectors
+    lam = constants.mode_rates_per_s
+    hk = constants.mode_clearance_m_per_k
     g_now = internal_clearance_m(temps, constants)
     if g_now <= 0.0:
         return 0.0
@@ -336,7 +365,7 @@ def time_to_zero_clearance_s(temps, constants, heat_journal_w, heat_inner_w, hea
         return math.inf
     y0, y1, y2, y3, y4, r0, r1, r2, r3 = _scaled(temps, constants, heat_journal_w, heat_inner_w, heat_balls_w,
                                                  heat_outer_w)
-    g_const = constants[8]
+    g_const = constants.cold_internal_clearance_m
     g_lin = 0.0
     c0 = 0.0
     c1 = 0.0
@@ -399,12 +428,12 @@ def journal_heat_fraction(constants, race_speed_rad_s, sync_speed_rad_s, force_n
     quasi-static model), the journal surface moves at V_j = |(R - d) Omega_sync - r_j w_w| and the race bore at
     V_r = (R - d)|Omega - w_w| (their difference is the sliding speed, whatever the whirl). ``fixed``: the parameter
     ``journal_heat_fraction``."""
-    if constants[13] == 0.0:
-        return constants[14]
-    bore = constants[11]
-    v_j = abs(bore * sync_speed_rad_s - constants[12] * whirl_speed_rad_s)
+    if not constants.blok_partition:
+        return constants.fixed_journal_fraction
+    bore = constants.bore_radius_m
+    v_j = abs(bore * sync_speed_rad_s - constants.journal_radius_m * whirl_speed_rad_s)
     v_r = abs(bore * (race_speed_rad_s - whirl_speed_rad_s))
-    scale = constants[15] * math.sqrt(force_n if force_n > 0.0 else 0.0)
+    scale = constants.peclet_per_m_s_sqrt_n * math.sqrt(force_n if force_n > 0.0 else 0.0)
     s_j = math.sqrt(1.273 + scale * v_j)
     s_r = math.sqrt(1.273 + scale * v_r)
     return s_j / (s_j + s_r)

@@ -109,29 +109,33 @@ def reset_state(s, speed_rad_s):
     s.cage_speed_rad_s = 0.0
 
 
+#: rows of the ``maps`` table of :func:`model_tables`, each a flat force x speed table laid out like ``nu``
+NU, ETA, SEP, HEAT_INNER, HEAT_BALLS, LOCKED_RATIO, LOCKED_INNER, LOCKED_BALLS = range(8)
+
+
 def model_tables(accel_map: AccelerationMap) -> tuple:
-    """The map as the hot functions read it, built once per map: ``(grid, forces, nu, eta, sep, valid, speeds,
-    nu_row, heat_inner, heat_balls)``. ``grid`` is the map's speeds with a leading 0 and
-    ``nu``/``eta``/``sep``/``valid`` have a leading column (values held below the first grid speed); ``speeds`` and
-    ``nu_row`` are the map's own speeds and ``nu_filled`` (for :func:`predict_row`); ``heat_inner``/``heat_balls``
-    the fractions of the heat inside the bearing that go to the inner race and the balls (:mod:`.thermal`). The 2-D
-    tables are flat, row-major (force row k, speed column i at ``k * len(grid) + i``). Arrays when compiled, lists
-    otherwise (:func:`jit.array`). Then ``locked_ratio, locked_inner, locked_balls``: the locked race's friction over
-    mu W and the split of its heat (:attr:`AccelerationMap.locked_ratio_filled` and the ``locked_*_fraction_filled``
-    tables), laid out like ``nu``."""
+    """The map as the hot functions read it, built once per map: ``(grid, forces, speeds, nu_row, valid, maps)``.
+
+    ``grid`` is the map's speeds with a leading 0; ``speeds`` and ``nu_row`` the map's own speeds and ``nu_filled``
+    (for :func:`predict_row`); ``valid`` (bool) and each row of ``maps`` are flat force x speed tables, row-major
+    (force row k, speed column i at ``k * len(grid) + i``) with a leading column (values held below the first grid
+    speed). The rows of ``maps`` (:data:`NU` ... :data:`LOCKED_BALLS`): ``nu``, ``eta``, ``sep``; the fractions of
+    the heat inside the bearing that go to the inner race and the balls (:mod:`.thermal`); the locked race's
+    friction over mu W and the split of its heat (:attr:`AccelerationMap.locked_ratio_filled` and the
+    ``locked_*_fraction_filled`` tables). One 2-D array instead of eight keeps a compiled call's arguments short.
+    Arrays when compiled, lists otherwise (:func:`jit.array`)."""
     cached = getattr(accel_map, "transient_tables", None)
     if cached is None:
         def extend(table):
             table = np.asarray(table)
             return np.hstack([table[:, :1], table]).ravel()
+        maps = np.vstack([extend(accel_map.nu_filled), extend(accel_map.eta_filled), extend(accel_map.sep_filled),
+                          extend(accel_map.heat_inner_fraction_filled), extend(accel_map.heat_balls_fraction_filled),
+                          extend(accel_map.locked_ratio_filled), extend(accel_map.locked_inner_fraction_filled),
+                          extend(accel_map.locked_balls_fraction_filled)])
         cached = (array(np.concatenate([[0.0], accel_map.speeds])), array(accel_map.forces),
-                  array(extend(accel_map.nu_filled)), array(extend(accel_map.eta_filled)),
-                  array(extend(accel_map.sep_filled)), array(extend(accel_map.valid), np.bool_),
                   array(accel_map.speeds), array(np.asarray(accel_map.nu_filled).ravel()),
-                  array(extend(accel_map.heat_inner_fraction_filled)),
-                  array(extend(accel_map.heat_balls_fraction_filled)), array(extend(accel_map.locked_ratio_filled)),
-                  array(extend(accel_map.locked_inner_fraction_filled)),
-                  array(extend(accel_map.locked_balls_fraction_filled)))
+                  array(extend(accel_map.valid), np.bool_), array(maps))
         accel_map.transient_tables = cached
     return cached
 
@@ -200,7 +204,7 @@ def _locked_values(tables, k, fw, i, omega, drive):
     speed cell ``i``): the map's locked ratio f / (mu W) interpolated like nu (force row k, weight fw), and the heat
     rate, all the power the rotor puts in, ratio mu W (R - d) Omega (``drive`` = mu W (R - d), N m), with the ratio
     taken in [0, 1]."""
-    ratio = _value_in(tables[0], tables[10], k, fw, i, omega)
+    ratio = _value_in(tables[0], tables[5][LOCKED_RATIO], k, fw, i, omega)
     return ratio, fmin(fmax(ratio, 0.0), 1.0) * drive * omega
 
 
@@ -238,7 +242,8 @@ def advance(s, tables, constants, dt_s, force_n, sync_speed_rad_s):
     inside the bearing is the trapezoid of eta mu W (R - d) Omega over each cell's piece, the contact heat the
     exact integral of mu W (R - d) (Omega_sync - Omega).
     """
-    grid, forces, nu_t, eta_t, sep_t, valid = tables[0], tables[1], tables[2], tables[3], tables[4], tables[5]
+    grid, forces, valid, maps = tables[0], tables[1], tables[4], tables[5]
+    nu_t, eta_t, sep_t = maps[NU], maps[ETA], maps[SEP]
     inertia, drive_per_newton, accel_per_newton, idle_a, idle_b, cage_ratio, _mu, _bore = constants
     ng = len(grid)
     force = force_n if force_n > 0.0 else 0.0
@@ -410,7 +415,8 @@ def heat_split(tables, force_n, omega):
         return IDLE_HEAT_SPLIT[0], IDLE_HEAT_SPLIT[1]
     k, fw = force_weights(tables[1], force_n)
     i = _speed_index(tables[0], omega)
-    return _value_in(tables[0], tables[8], k, fw, i, omega), _value_in(tables[0], tables[9], k, fw, i, omega)
+    return (_value_in(tables[0], tables[5][HEAT_INNER], k, fw, i, omega),
+            _value_in(tables[0], tables[5][HEAT_BALLS], k, fw, i, omega))
 
 
 @jit(inline=True)
@@ -420,7 +426,8 @@ def locked_heat_split(tables, force_n, omega):
     ``locked_balls_fraction_filled``), interpolated like nu."""
     k, fw = force_weights(tables[1], force_n)
     i = _speed_index(tables[0], omega)
-    return _value_in(tables[0], tables[11], k, fw, i, omega), _value_in(tables[0], tables[12], k, fw, i, omega)
+    return (_value_in(tables[0], tables[5][LOCKED_INNER], k, fw, i, omega),
+            _value_in(tables[0], tables[5][LOCKED_BALLS], k, fw, i, omega))
 
 
 @jit(inline=True)
@@ -465,8 +472,8 @@ def predict_row(tables, constants, force_n, speed_rad_s, sync_speed_rad_s):
     :meth:`AccelerationMap.stall_speed`); otherwise dt = dOmega / Omega_dot is integrated exactly along the row,
     piecewise linear in Omega on the grid [0, speeds..., max(sync, top) + 1].
     """
-    speeds = tables[6]
-    nu_row = tables[7]
+    speeds = tables[2]
+    nu_row = tables[3]
     forces = tables[1]
     mu = constants[6]
     bore = constants[7]
@@ -583,7 +590,7 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
         raise ValueError("spinup needs force_n > 0, sync_speed_rad_s > 0, duration_s > 0, samples >= 1")
     params = accel_map.params
     tables = model_tables(accel_map)
-    grid_t, forces_t, nu_t, eta_t = tables[:4]
+    grid_t, forces_t, nu_t, eta_t = tables[0], tables[1], tables[5][NU], tables[5][ETA]
     k, fw = force_weights(forces_t, float(force_n))
     grid = np.asarray(grid_t)
     ng = len(grid)
