@@ -270,17 +270,19 @@ def test_offline_events_to_a_life_log_of_their_own(tmp_path):
 
 
 def test_the_streamed_output_file_holds_what_one_batch_would_write(recording, tmp_path, model_maps, monkeypatch):
-    """replay_offline writes each slice of rows while the loop runs the next (ROWS_SLICE_EVENTS = 2000 of the
+    """replay_offline writes each slice of rows while the loop runs the next (ROWS_SLICE_EVENTS set to 2000 of the
     recording's 3000 events, so two slices here): per topic the same messages, in the same order, as writing the
     whole re-simulation at once (offline.write_outputs), read back by the mcap library with CRCs checked."""
     from mcap.reader import make_reader
 
+    from bearing_ros.monitor import monitor
     from bearing_ros.recording import offline
     from bearing_ros.recording.offline import recorded_inputs, recorded_setup, write_outputs
     from bearing_ros.recording.resim import Resimulator
 
     slices = []
     write_rows = offline._write_output_rows
+    monkeypatch.setattr(monitor, 'ROWS_SLICE_EVENTS', 2000)
     monkeypatch.setattr(offline, '_write_output_rows', lambda w, h, o: (slices.append(len(o.t)), write_rows(w, h, o)))
     result = replay_offline(recording, tmp_path / 'streamed', plot_png=False, amap=model_maps['A'])
     monkeypatch.undo()

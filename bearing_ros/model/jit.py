@@ -87,11 +87,15 @@ def jit(function: Callable | None = None, *, inline: bool = False) -> Callable:
     ``function`` itself. ``@jit(inline=True)``: numba inlines the function into its compiled callers (numba's
     ``inline='always'``), for the small functions called on every sub-step or event: a compiled call passes the
     model's table tuples with a reference-count increment and decrement per array in them, which costs more than
-    such a function's arithmetic. Inlining changes no operation or its order, so no number."""
+    such a function's arithmetic. Inlining changes no operation or its order, so no number.
+
+    The compiled functions allocate nothing (their arrays and records come from the caller), so they are compiled
+    without numba's reference counting (``_nrt=False``, decision 0026): each array passed to a compiled call cost an
+    atomic increment and decrement, a third of the loop's time. A function that allocated would fail to compile."""
     def compile_(f: Callable) -> Callable:
         if _numba is None:
             return f
-        return _numba.njit(cache=True, nogil=True, inline='always' if inline else 'never')(f)
+        return _numba.njit(cache=True, nogil=True, _nrt=False, inline='always' if inline else 'never')(f)
     return compile_ if function is None else compile_(function)
 
 

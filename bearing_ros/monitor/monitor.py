@@ -21,7 +21,7 @@ from .settings import NodeSettings
 PROGRESS_SLICE_EVENTS = 10_000
 #: the slice of events between two hand-overs of output rows (``on_rows``) of :meth:`Monitor.replay`: a consumer
 #: (the offline writer) works on one slice while the loop runs the next
-ROWS_SLICE_EVENTS = 2_000
+ROWS_SLICE_EVENTS = 5_000
 
 
 @dataclass

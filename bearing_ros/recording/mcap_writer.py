@@ -253,22 +253,21 @@ class McapWriter:
                 ok = self.write(topic, d, t, p) and ok
             return ok
         size = payloads.shape[1]
-        dt = np.dtype([('op', 'u1'), ('len', '<u8'), ('ch', '<u2'), ('seq', '<u4'), ('log', '<u8'), ('pub', '<u8'),
-                       ('data', 'u1', (size,))])
-        recs = np.empty(n, dtype=dt)
-        recs['op'] = OP_MESSAGE
-        recs['len'] = 22 + size
-        recs['ch'] = topic.channel_id
-        recs['log'] = log
-        recs['pub'] = pub
-        recs['data'] = payloads
+        # the Message records as rows of bytes: opcode, length, channel id, sequence, log time, publish time, data
+        width = 31 + size
+        recs = np.empty((n, width), np.uint8)
+        recs[:, :11] = np.frombuffer(struct.pack('<BQH', OP_MESSAGE, 22 + size, topic.channel_id), np.uint8)
+        recs[:, 15:23] = log.astype('<u8').view(np.uint8).reshape(n, 8)
+        recs[:, 23:31] = pub.astype('<u8').view(np.uint8).reshape(n, 8)
+        recs[:, 31:] = payloads
         with self._lock:
             if self.error is not None or self._closed:
                 self.dropped += n
                 return False
             if not topic.emitted:
                 self._emit_channel(topic)
-            recs['seq'] = np.arange(topic.message_count + 1, topic.message_count + 1 + n, dtype=np.uint32)
+            recs[:, 11:15] = np.arange(topic.message_count + 1, topic.message_count + 1 + n,
+                                       dtype='<u4').view(np.uint8).reshape(n, 4)
             topic.message_count += n
             index = self._index.get(topic.channel_id)
             if index is None:
@@ -277,14 +276,14 @@ class McapWriter:
             while start < n:
                 # without the flusher: pieces that fill the chunk up to chunk_size, which is then written here;
                 # with it: all at once (the flusher takes the chunk when it wakes)
-                room = max(self.chunk_size - len(self._buf), 0) // dt.itemsize
+                room = max(self.chunk_size - len(self._buf), 0) // width
                 stop = n if (room >= n - start or self._thread is not None) else start + max(room, 1)
                 piece = recs[start:stop]
                 base = len(self._buf)
-                self._buf += memoryview(piece.view(np.uint8))     # one copy (bytearray += ndarray would add)
+                self._buf += memoryview(piece.reshape(-1))        # one copy (bytearray += ndarray would add)
                 pairs = np.empty((stop - start, 2), dtype='<u8')
                 pairs[:, 0] = log[start:stop]
-                pairs[:, 1] = base + np.arange(stop - start, dtype=np.uint64) * dt.itemsize
+                pairs[:, 1] = base + np.arange(stop - start, dtype=np.uint64) * width
                 index.frombytes(pairs.tobytes())
                 self._cstart = min(self._cstart, int(log[start:stop].min()))
                 self._cend = max(self._cend, int(log[start:stop].max()))
