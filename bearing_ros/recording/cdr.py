@@ -19,6 +19,7 @@ from .topics import JOINT_NAMES
 LE = b'\x00\x01\x00\x00'
 _D = struct.Struct('<d')
 _I = struct.Struct('<I')
+_ZEROS = (b'', b'\x00', b'\x00\x00', b'\x00\x00\x00')
 _II = struct.Struct('<iI')
 _DDD = struct.Struct('<ddd')
 
@@ -164,9 +165,17 @@ def _status(o: '_Out', level, name, message, hardware_id, values) -> None:
     o.string(hardware_id)
     values = list(values)
     o.u32(len(values))
-    for k, v in values:
-        o.string(k)
-        o.string(v)
+    buf = o.buf
+    pack = _I.pack
+    for pair in values:                 # o.string(key), o.string(value), written out: the hot part of /diagnostics
+        for text in pair:
+            pad = (4 - len(buf)) % 4    # 4-byte alignment counted from the end of the 4-byte encapsulation header
+            if pad:
+                buf += _ZEROS[pad]
+            b = text.encode()
+            buf += pack(len(b) + 1)
+            buf += b
+            buf += b'\x00'
 
 
 def diagnostic_array(stamp_ns: int, statuses, frame_id: str = '') -> bytes:
