@@ -32,6 +32,17 @@ U16, U32, U64 = struct.Struct('<H'), struct.Struct('<I'), struct.Struct('<Q')
 MESSAGE_OVERHEAD = MESSAGE_HEAD.size
 
 
+def byte_fields(rows: np.ndarray, fields: Mapping[str, tuple[int, str]]) -> np.ndarray:
+    """A structured view of the rows of the 2-D uint8 array ``rows``: field ``name`` of numpy type ``fmt`` (e.g.
+    ``'<f8'``, ``('<f8', (2,))``) at byte ``offset`` of each row, for ``fields`` = {name: (offset, fmt)}. Assigning
+    a column through it copies whole values at unaligned offsets, which numpy does about twice as fast as the bytes
+    of a ``view(np.uint8)`` slice."""
+    names = list(fields)
+    dtype = np.dtype({'names': names, 'formats': [fields[k][1] for k in names],
+                      'offsets': [fields[k][0] for k in names], 'itemsize': rows.shape[1]})
+    return rows.view(dtype).reshape(len(rows))
+
+
 def encode_string(s: str) -> bytes:
     b = s.encode()
     return U32.pack(len(b)) + b

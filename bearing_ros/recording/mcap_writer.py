@@ -53,7 +53,10 @@ from .mcap_format import (LIBRARY, MAGIC, MESSAGE_OVERHEAD, OP_CHANNEL, OP_CHUNK
                           OP_METADATA_INDEX, OP_SCHEMA, OP_STATISTICS, OP_SUMMARY_OFFSET, PROFILE, ROS_DISTRO,
                           channel_record, metadata_record, record, schema_record)
 from .mcap_format import MESSAGE_HEAD as _MSG, RECORD_HEAD as _REC, U16 as _U16, U32 as _U32, U64 as _U64
-from .mcap_format import encode_string as _string
+from .mcap_format import byte_fields, encode_string as _string
+
+#: the variable fields of a Message record: sequence, log and publish time (after opcode, length, channel id)
+_MESSAGE_FIELDS = {'sequence': (11, '<u4'), 'log': (15, '<u8'), 'publish': (23, '<u8')}
 
 
 @dataclass
@@ -257,17 +260,17 @@ class McapWriter:
         width = 31 + size
         recs = np.empty((n, width), np.uint8)
         recs[:, :11] = np.frombuffer(struct.pack('<BQH', OP_MESSAGE, 22 + size, topic.channel_id), np.uint8)
-        recs[:, 15:23] = log.astype('<u8').view(np.uint8).reshape(n, 8)
-        recs[:, 23:31] = pub.astype('<u8').view(np.uint8).reshape(n, 8)
         recs[:, 31:] = payloads
+        head = byte_fields(recs, _MESSAGE_FIELDS)
+        head['log'] = log
+        head['publish'] = pub
         with self._lock:
             if self.error is not None or self._closed:
                 self.dropped += n
                 return False
             if not topic.emitted:
                 self._emit_channel(topic)
-            recs[:, 11:15] = np.arange(topic.message_count + 1, topic.message_count + 1 + n,
-                                       dtype='<u4').view(np.uint8).reshape(n, 4)
+            head['sequence'] = np.arange(topic.message_count + 1, topic.message_count + 1 + n)
             topic.message_count += n
             index = self._index.get(topic.channel_id)
             if index is None:

@@ -31,6 +31,7 @@ from bearing_ros.monitor import status_name
 from bearing_ros.monitor.touchdown import event_status
 
 from . import cdr, topics as T
+from .mcap_format import byte_fields
 from .mcap_reader import Recording, RecordingError, open_recording
 from .mcap_writer import McapWriter
 from .resim import Inputs, Outputs, Resimulator
@@ -41,16 +42,26 @@ def _stamped_rows(template: cdr.Template, t_ns: np.ndarray) -> np.ndarray:
     n = len(t_ns)
     block = np.tile(np.frombuffer(template.data, np.uint8), (n, 1))
     sec, nsec = np.divmod(t_ns, 1_000_000_000)
-    block[:, template.stamp:template.stamp + 4] = sec.astype('<i4').view(np.uint8).reshape(n, 4)
-    block[:, template.stamp + 4:template.stamp + 8] = nsec.astype('<u4').view(np.uint8).reshape(n, 4)
+    stamp = byte_fields(block, {'sec': (template.stamp, '<i4'), 'nsec': (template.stamp + 4, '<u4')})
+    stamp['sec'] = sec
+    stamp['nsec'] = nsec
     return block
 
 
 def _set_doubles(block: np.ndarray, template: cdr.Template, name: str, *columns: np.ndarray) -> None:
     """Field ``name`` of every row of ``block`` from ``columns`` (one per double of the field)."""
     offset, count = template.fields[name]
-    n = len(block)
-    block[:, offset:offset + 8 * count] = np.column_stack(columns).astype('<f8').view(np.uint8).reshape(n, 8 * count)
+    values = byte_fields(block, {f'v{k}': (offset + 8 * k, '<f8') for k in range(count)})
+    for k, column in enumerate(columns):
+        values[f'v{k}'] = column
+
+
+def _float64_rows(values: np.ndarray) -> np.ndarray:
+    """std_msgs/Float64 payloads (the non-finite values as 0, as the node publishes them)."""
+    block = np.empty((len(values), 12), np.uint8)
+    block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
+    byte_fields(block, {'data': (4, '<f8')})['data'] = np.nan_to_num(values)
+    return block
 
 
 def recorded_inputs(rec: Recording) -> tuple[Inputs, str]:
@@ -170,10 +181,7 @@ def _write_thermal_outputs(w: McapWriter, handles: dict, outputs: Outputs) -> No
         block = _stamped_rows(cdr.TEMPERATURE_TEMPLATE, t)
         _set_doubles(block, cdr.TEMPERATURE_TEMPLATE, 'temperature', kelvin[rows] - 273.15)
         w.write_batch(handles[rel], t, t, block)
-    block = np.empty((n, 12), np.uint8)
-    block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
-    block[:, 4:] = np.nan_to_num(outputs.internal_clearance[rows]).astype('<f8').view(np.uint8).reshape(n, 8)
-    w.write_batch(handles[T.INTERNAL_CLEARANCE], t, None, block)
+    w.write_batch(handles[T.INTERNAL_CLEARANCE], t, None, _float64_rows(outputs.internal_clearance[rows]))
     block = np.zeros((n, 8), np.uint8)
     block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
     block[:, 4] = outputs.whirl_detected[rows].astype(np.uint8)
@@ -201,10 +209,7 @@ def _write_output_rows(w: McapWriter, handles: dict, outputs: Outputs) -> None:
     w.write_batch(handles[T.STATE], t, t, js)
     for rel, values in ((T.RACE_SPEED, outputs.race_speed), (T.HEAT_RATE, outputs.heat_rate),
                         (T.CONTACT_HEAT_RATE, outputs.contact_heat_rate)):
-        block = np.empty((n, 12), np.uint8)
-        block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
-        block[:, 4:] = np.nan_to_num(values).astype('<f8').view(np.uint8).reshape(n, 8)
-        w.write_batch(handles[rel], t, None, block)
+        w.write_batch(handles[rel], t, None, _float64_rows(values))
     block = np.zeros((n, 8), np.uint8)
     block[:, :4] = np.frombuffer(cdr.LE, np.uint8)
     block[:, 4] = outputs.whirl_risk.astype(np.uint8)
