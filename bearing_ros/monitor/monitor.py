@@ -233,8 +233,9 @@ class Monitor:
 
 
 def _columns(rows, start: int, stop: int) -> dict[str, np.ndarray]:
-    """Output rows ``start`` to ``stop`` (exclusive) as column arrays."""
+    """Output rows ``start`` to ``stop`` (exclusive) as column arrays (compiled: views into ``rows``, which the
+    loop never writes again below its row counter)."""
     if COMPILED:
-        return {name: rows[name][start:stop].copy() for name in OUTPUT_ROW.names}
+        return {name: rows[name][start:stop] for name in OUTPUT_ROW.names}
     return {name: np.array([getattr(rows[i], name) for i in range(start, stop)],
                            dtype=OUTPUT_ROW.dtype[name]) for name in OUTPUT_ROW.names}
