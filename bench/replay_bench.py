@@ -7,7 +7,10 @@
    recorded seconds per wall second from opening the recording to the closed output MCAP (reading, then the
    re-simulation in a thread while the recorded inputs are written out, then the outputs; ``offline_pipeline_s``,
    ``offline_realtime_factor``; target >= 200), of the re-simulation alone, and the PNG's time on its own (the
-   map comes from the cache, built before the timing);
+   map comes from the cache, built before the timing). It runs in a child process of its own, as
+   ``bearing_replay --offline`` does: one untimed run loads the compiled loop, then ``--repeats`` timed runs (the
+   median is kept, min and max reported), then the PNG (drawing it first left matplotlib's objects to the garbage
+   collector of the timed runs: 6 ms more a run, measured);
 2. the recorder's cost on the node's latency: two bearing_node processes in the same run, one recording
    (``record:=true``) and one not (``record:=false``), pinged alternately in blocks (one WrenchStamped on
    ``rotor/contact_force``, to the first ``bearing/state`` it causes, as bench/node_bench.py does) so both see the
@@ -16,7 +19,7 @@
 Prints the result dict ``{'replay': {...}}`` (the keys of bench/results.json are ``replay.<key>``); ``--json PATH``
 also writes it. Nothing here asserts: it measures.
 
-    python bench/replay_bench.py [--samples 2000] [--repeats 3] [--json out.json]
+    python bench/replay_bench.py [--samples 2000] [--repeats 7] [--json out.json] [--offline-only]
 """
 from __future__ import annotations
 
@@ -40,6 +43,7 @@ from node_bench import Spinner, cpu_seconds, percentile  # noqa: E402
 
 
 def bench_offline(tmp: Path, repeats: int = 7) -> dict:
+    """The offline re-simulation bench (module docstring, 1), in this process."""
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import preset
     from bearing_ros.recording.offline import replay_offline
@@ -48,12 +52,12 @@ def bench_offline(tmp: Path, repeats: int = 7) -> dict:
 
     amap = build_map(preset('A'))
     path = make_recording(tmp / 'touchdown_10s_1khz.mcap', 'A', BENCH, rate_hz=1000.0)
-    # a first run, untimed, loads the compiled loop and draws the PNG (timed on its own)
-    plotted = replay_offline(path, tmp / 'offline_plot', plot_png=True, amap=amap)
+    replay_offline(path, tmp / 'offline_warm', plot_png=False, amap=amap)     # untimed: loads the compiled loop
     runs = []
     for k in range(repeats):
         result = replay_offline(path, tmp / f'offline{k}', plot_png=False, amap=amap)
         runs.append((result['pipeline_wall_time_s'], result))
+    plotted = replay_offline(path, tmp / 'offline_plot', plot_png=True, amap=amap)   # the PNG, timed on its own
     runs.sort(key=lambda r: r[0])
     wall, result = runs[len(runs) // 2]        # the median run
     factors = sorted(r['realtime_factor'] for _, r in runs)
@@ -196,10 +200,22 @@ def bench_recording_latency(tmp: Path, samples: int = 2000) -> dict:
     }
 
 
-def run(samples: int = 2000, repeats: int = 3) -> dict:
+def bench_offline_in_child(repeats: int = 7) -> dict:
+    """:func:`bench_offline` in a fresh Python process, as ``bearing_replay --offline`` runs (not in this process's
+    heap: the node bench's and the harness's objects would be traversed by every garbage collection)."""
+    with tempfile.TemporaryDirectory(prefix='replay_bench_offline_') as tmp:
+        out = Path(tmp) / 'offline.json'
+        env = dict(os.environ)
+        env['PYTHONPATH'] = os.pathsep.join(p for p in (str(REPO), env.get('PYTHONPATH', '')) if p)
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), '--offline-only', '--repeats', str(repeats),
+                        '--json', str(out)], check=True, env=env, stdout=subprocess.DEVNULL)
+        return json.loads(out.read_text())['replay']
+
+
+def run(samples: int = 2000, repeats: int = 7) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix='replay_bench_'))
     try:
-        result = bench_offline(tmp, repeats)
+        result = bench_offline_in_child(repeats)
         result.update(bench_recording_latency(tmp, samples))
         result['targets'] = {'offline_realtime_factor': '>= 200', 'recording_latency_ratio_p99': '<= 1.2'}
         return {'replay': result}
@@ -210,10 +226,15 @@ def run(samples: int = 2000, repeats: int = 3) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--samples', type=int, default=2000, help='latency pings per node (default 2000)')
-    parser.add_argument('--repeats', type=int, default=3, help='offline re-simulation runs (the median is kept)')
+    parser.add_argument('--repeats', type=int, default=7, help='offline re-simulation runs (the median is kept)')
     parser.add_argument('--json', help='also write the result dict to this file')
+    parser.add_argument('--offline-only', action='store_true', help='only the offline re-simulation, here')
     args = parser.parse_args(argv)
-    result = run(args.samples, args.repeats)
+    if args.offline_only:
+        with tempfile.TemporaryDirectory(prefix='replay_bench_') as tmp:
+            result = {'replay': bench_offline(Path(tmp), args.repeats)}
+    else:
+        result = run(args.samples, args.repeats)
     flat = {f'replay.{k}': v for k, v in result['replay'].items() if not isinstance(v, dict)}
     width = max(map(len, flat))
     for k, v in flat.items():
