@@ -6,7 +6,9 @@ quasi-static wall time; the quasi-static side is the acceleration map, loaded fr
 max_t Omega_direct), the two wall times, and the details of :func:`bearing_ros.validation.compare_spinup` (timed by
 :func:`bearing_ros.cli.bearing_model.timed_compare_spinup`).
 Targets: quasi-static >= 1000 x faster, Omega(t) within 5 %. The direct spin-up of bearing B at 4000 N to
-3000 rad/s over 0.2 s integrates about 1200 ball passes and takes about 2 minutes on one core.
+3000 rad/s over 0.2 s integrates about 1200 ball passes and takes about 2 minutes on one core. Then bearing A's
+stall at 4000 N (``stall_a``, :func:`stall_a`): the speed the direct model settles at against the quasi-static stall,
+``stall_a_relative_difference`` (target within 3 %).
 
     python bench/reference_bench.py [--bearing B] [--force 4000] [--sync-speed 3000] [--duration 0.2]
 """
@@ -50,7 +52,25 @@ def run_reference(bearing: str = "B", force_n: float = 4000.0, sync_speed_rad_s:
         "targets": {"direct_speedup": ">= 1000", "max_relative_difference": "<= 0.05"},
     }
     result.update({key: doc[key] for key in keep})
+    stall = stall_a()
+    result["stall_a"] = stall
+    result["stall_a_relative_difference"] = stall["relative_difference"]
+    result["targets"]["stall_a_relative_difference"] = "within +-0.03"
     return {"reference": result}
+
+
+def stall_a(force_n: float = 4000.0, sync_speed_rad_s: float = 3000.0) -> dict:
+    """Bearing A's stall under the default closure, both models (``validation.compare_stall``: the direct model
+    from the quasi-static state at 95 % of the quasi-static stall, 0.3 s, mean over the last 0.1 s), with its wall
+    time; issue 11 asks for the stall speed within 3 %."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.validation import compare_stall
+    params = preset("A")
+    amap = build_map(params)
+    t = time.perf_counter()
+    doc = compare_stall(params, force_n, sync_speed_rad_s, amap=amap).as_dict()
+    doc["wall_seconds"] = time.perf_counter() - t
+    return doc
 
 
 def main(argv=None) -> int:

@@ -237,3 +237,11 @@ def test_locked_race_loss_agrees_with_direct(bearing_maps):
     ratio, heat, _ = bearing_maps["B"].locked_point(3000.0, 4000.0)
     assert heat == pytest.approx(sol.heat_rate_w, rel=1e-3)
     assert ratio == pytest.approx(sol.rotor_friction_n / (preset("B").rotor_race_friction * 4000.0), rel=1e-3)
+
+
+def test_stall_comparison_needs_a_race_that_stalls(bearing_maps):
+    """validation.compare_stall (the stall difference ``make bench`` records for bearing A): a bearing whose race
+    reaches sync has no stall to compare, and says so before any direct integration starts."""
+    from bearing_ros.validation import compare_stall
+    with pytest.raises(ValueError, match="does not stall"):
+        compare_stall(preset("B"), 4000.0, 3000.0, amap=bearing_maps["B"])

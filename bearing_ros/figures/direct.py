@@ -1,10 +1,10 @@
 """Figure of the direct-integration reference (:mod:`bearing_ros.model.direct`; matplotlib, Agg backend).
 
-- ``fig_gap(path)``: bearing A at 2000 N in its gap (no quasi-static solution between the end of the low-speed
-  branch, about 1050 rad/s, and the high-speed branch, about 2450 rad/s). The direct model, started with every
-  ball rolling at 1200 rad/s: the spins of a few balls against time (they oscillate as the balls orbit through the
-  load zone, and the pattern differs from one pass to the next), and the race acceleration, instantaneous and
-  averaged over each ball pass, swinging about a mean near zero.
+- ``fig_gap(path)``: bearing A at 2000 N in its gap (no quasi-static solution under the default clearance closure
+  between the end of the low-speed branch, about 950 rad/s, and the high-speed branch, about 2350 rad/s). The
+  direct model, started with every ball rolling at 1200 rad/s: the spins of a few balls against time (they stop and
+  start as the balls orbit through the load zone, and the pattern differs from one pass to the next), the race
+  acceleration, instantaneous and averaged over each ball pass, and the race speed, which falls.
 """
 from __future__ import annotations
 

@@ -1,7 +1,8 @@
 """Validation of the quasi-static model against its references (imports :mod:`bearing_ros.model`, never the other
 way round): :mod:`.direct_comparison`, the direct time integration of every ball against the quasi-static model.
 """
-from .direct_comparison import (AFTER_SYNC_S, MAX_PASSES_FROM_REST, SETTLE_PASSES, WINDOW_PASSES,  # noqa: F401
-                                DirectAcceleration, LockedComparison, PointComparison, SpinupComparison,
-                                compare_locked, compare_point, compare_spinup, direct_acceleration,
+from .direct_comparison import (AFTER_SYNC_S, MAX_PASSES_FROM_REST, SETTLE_PASSES, STALL_START_FRACTION,  # noqa: F401
+                                WINDOW_PASSES, DirectAcceleration, LockedComparison, PointComparison,
+                                SpinupComparison, StallComparison, compare_locked, compare_point, compare_spinup,
+                                compare_stall, direct_acceleration,
                                 quasi_static_locked_point, quasi_static_point, quasi_static_window_acceleration)

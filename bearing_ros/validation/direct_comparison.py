@@ -509,3 +509,71 @@ def compare_locked(params: BearingParameters, speed_rad_s: float, force_n: float
                             direct_mean_speed_rad_s=float(np.trapezoid(q[model.i_omega], t) / span),
                             pass_heat_rates_w=np.diff(heat) / np.diff(t), window_passes=window_passes,
                             settle_passes=settle_passes, run=run)
+
+
+#: Where the stall comparison starts the direct model: this fraction of the quasi-static stall speed, on the
+#: quasi-static branch below it (the stall itself ends the branch, so no solution sits exactly there).
+STALL_START_FRACTION = 0.95
+
+
+@dataclass
+class StallComparison:
+    """A race that stalls below sync under constant W: the quasi-static stall speed (the map's spin-up) against
+    the speed the direct model settles at, started from the quasi-static state at ``start_speed_rad_s`` and
+    averaged over the last ``window_s`` of ``duration_s`` (SI units)."""
+
+    params: BearingParameters
+    force_n: float
+    sync_speed_rad_s: float
+    start_speed_rad_s: float
+    duration_s: float
+    window_s: float
+    quasi_static_stall_rad_s: float
+    direct_mean_rad_s: float
+    direct_min_rad_s: float
+    direct_max_rad_s: float
+    direct_passes: int
+
+    @property
+    def relative_difference(self) -> float:
+        """(direct mean - quasi-static stall) / quasi-static stall."""
+        return (self.direct_mean_rad_s - self.quasi_static_stall_rad_s) / self.quasi_static_stall_rad_s
+
+    def as_dict(self) -> dict:
+        return {"bearing": self.params.name, "ring_closure": self.params.ring_closure, "force_n": self.force_n,
+                "sync_speed_rad_s": self.sync_speed_rad_s, "start_speed_rad_s": self.start_speed_rad_s,
+                "duration_s": self.duration_s, "window_s": self.window_s,
+                "quasi_static_stall_rad_s": self.quasi_static_stall_rad_s,
+                "direct_mean_rad_s": self.direct_mean_rad_s, "direct_min_rad_s": self.direct_min_rad_s,
+                "direct_max_rad_s": self.direct_max_rad_s, "direct_passes": self.direct_passes,
+                "relative_difference": self.relative_difference}
+
+
+def compare_stall(params: BearingParameters, force_n: float, sync_speed_rad_s: float, duration_s: float = 0.3,
+                  window_s: float = 0.1, amap: AccelerationMap | None = None,
+                  options: DirectOptions = DirectOptions()) -> StallComparison:
+    """The stall speed of both models (:class:`StallComparison`): quasi-static from the map's spin-up over 2 s;
+    direct from the quasi-static state at :data:`STALL_START_FRACTION` of that speed (a spin-up from rest to the
+    stall would integrate about four times as long), ``duration_s`` with the rotor's friction driving the race.
+    ValueError when the quasi-static race does not stall."""
+    qs = spinup(amap if amap is not None else build_map(params), force_n, sync_speed_rad_s, 2.0, samples=200)
+    if qs.reached_sync or qs.stall_speed_rad_s is None:
+        raise ValueError(f"bearing {params.name} at {force_n:g} N does not stall below {sync_speed_rad_s:g} rad/s")
+    stall = float(qs.stall_speed_rad_s)
+    solver = QuasiStaticSolver(params)
+    start = STALL_START_FRACTION * stall
+    sol = solver.solve(start, force_n)
+    if not sol.converged:
+        raise ValueError(f"no quasi-static solution of bearing {params.name} at {start:.0f} rad/s, {force_n:g} N")
+    model = DirectModel(params, force_n, sync_speed_rad_s=sync_speed_rad_s, options=options)
+    run = model.run(model.state_from_quasi_static(sol), duration_s, samples=max(int(duration_s * 2000), 10),
+                    speed_scale=sync_speed_rad_s)
+    if not run.success:
+        raise RuntimeError(f"direct run failed: {run.message}")
+    last = run.time_s >= run.time_s[-1] - window_s
+    omega = run.race_speed_rad_s[last]
+    return StallComparison(params=params, force_n=float(force_n), sync_speed_rad_s=float(sync_speed_rad_s),
+                           start_speed_rad_s=float(start), duration_s=float(duration_s), window_s=float(window_s),
+                           quasi_static_stall_rad_s=stall, direct_mean_rad_s=float(np.mean(omega)),
+                           direct_min_rad_s=float(np.min(omega)), direct_max_rad_s=float(np.max(omega)),
+                           direct_passes=int(len(run.pass_times_s)))
