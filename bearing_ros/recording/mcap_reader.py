@@ -90,6 +90,13 @@ class Messages:
 
     @staticmethod
     def _field(u8, at, size: int, dtype: str) -> np.ndarray:
+        """The values of numpy type ``dtype`` (``size`` bytes) at the byte offsets ``at`` of ``u8``; equally spaced
+        offsets (the payloads of one size that :meth:`_FileReader._add` copies out) are read as one strided view."""
+        n = len(at)
+        if n > 1:
+            step = int(at[1] - at[0])
+            if step >= size and int(at[-1] - at[0]) == step * (n - 1) and np.all(np.diff(at) == step):
+                return np.ndarray((n,), dtype, u8, int(at[0]), (step,)).copy()
         return _rows(u8, at, size).view(dtype).ravel()
 
     def _check(self, min_size: int) -> None:
