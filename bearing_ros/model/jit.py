@@ -85,13 +85,13 @@ COMPILED: bool = _numba is not None
 def jit(function: Callable | None = None, *, inline: bool = False) -> Callable:
     """The ``function`` compiled by numba's ``njit`` with ``cache=True, nogil=True`` when compiling, else
     ``function`` itself. ``@jit(inline=True)``: numba inlines the function into its compiled callers (numba's
-    ``inline='always'``), for the small functions called on every sub-step or event: a compiled call passes the
-    model's table tuples with a reference-count increment and decrement per array in them, which costs more than
-    such a function's arithmetic. Inlining changes no operation or its order, so no number.
+    ``inline='always'``), for the small functions called on every sub-step or event: a compiled call copies its
+    arguments (a tuple of arrays as every field of every array), which costs more than such a function's arithmetic.
+    Inlining changes no operation or its order, so no number.
 
-    The compiled functions allocate nothing (their arrays and records come from the caller), so they are compiled
-    without numba's reference counting (``_nrt=False``, decision 0026): each array passed to a compiled call cost an
-    atomic increment and decrement, a third of the loop's time. A function that allocated would fail to compile."""
+    The compiled functions allocate nothing (their arrays and records come from the caller, who keeps them alive),
+    so they are compiled without numba's reference counting (``_nrt=False``, decision 0026), which would cost an
+    atomic increment and decrement for each array a call passes. A function that allocated would fail to compile."""
     def compile_(f: Callable) -> Callable:
         if _numba is None:
             return f
