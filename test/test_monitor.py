@@ -449,3 +449,22 @@ def test_monitor_publishes_the_locked_race_heat(bearing_maps):
     assert e1 - e0 == pytest.approx(locked_heat * (t1 - t0) * 1e-9, rel=1e-6)
     assert monitor.get('touchdowns') == 1 and not monitor.get('touchdown_active')
     assert monitor.get('touchdown_heat_j') > locked_heat * 0.25              # 0.29 s locked of the 0.4 s contact
+
+
+def test_loading_the_compiled_loop_changes_no_state(model_maps):
+    """Monitor.load_compiled (replay_offline calls it before its timed pipeline) runs the offline loop on no events:
+    the race and monitor records are what they were, and a replay after it gives the rows of one without it."""
+    import numpy as np
+
+    from bearing_ros.monitor.monitor import Events
+    settings = NodeSettings()
+    t = np.arange(1, 2001, dtype=np.int64) * 1_000_000
+    events = Events.merge(t, t, np.full(2000, 4000.0), np.zeros(2000), t, np.full(2000, 3065.7))
+    plain = Monitor(model_maps['A'], settings)
+    loaded = Monitor(model_maps['A'], settings)
+    before = repr((TRANSIENT_STATE.as_dict(loaded.model), MONITOR_STATE.as_dict(loaded.state)))   # NaN-aware
+    loaded.load_compiled()
+    assert repr((TRANSIENT_STATE.as_dict(loaded.model), MONITOR_STATE.as_dict(loaded.state))) == before
+    a, b = plain.replay(events), loaded.replay(events)
+    assert a.rows.keys() == b.rows.keys() and all(np.array_equal(a.rows[k], b.rows[k]) for k in a.rows)
+    assert len(a.rows['time_ns']) > 100

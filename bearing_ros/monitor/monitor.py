@@ -183,6 +183,15 @@ class Monitor:
         return level, message, values
 
     # --- offline ---------------------------------------------------------------------------------------------
+    def load_compiled(self) -> None:
+        """Load the compiled offline loop (numba reads a compiled function from its disk cache, or compiles it, at
+        its first call in a process): ``loop.replay_events`` on no events, which changes no state. Called before
+        a replay is timed, as the map is built before it."""
+        columns, buffers = _loop_arguments(NO_EVENTS, 1, 1, 1)
+        rows, diag_times, diag_models, diag_states, touchdown_states, counters = buffers
+        replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns, 0,
+                      self.out, rows, diag_times, diag_models, diag_states, touchdown_states, counters)
+
     def replay(self, events: Events, start_ns: int | None = None,
                progress: Callable[[int, int], None] | None = None,
                on_rows: Callable[[dict[str, np.ndarray]], None] | None = None) -> Replay:
@@ -200,14 +209,8 @@ class Monitor:
         diag_ns = max(MONITOR_CONFIG.get(self.config, 'diagnostics_ns'), 1)
         rows_cap = n + max(end - t0, 0) // tick_ns + 3
         diag_cap = max(end - t0, 0) // diag_ns + rows_cap + 3
-        rows = OUTPUT_ROW.new_list(rows_cap)
-        diag_times = array(np.zeros(diag_cap, np.int64), np.int64)
-        diag_models = TRANSIENT_STATE.new_list(diag_cap)
-        diag_states = MONITOR_STATE.new_list(diag_cap)
-        counters = array(np.zeros(5, np.int64), np.int64)
-        touchdown_states = MONITOR_STATE.new_list(events.contact_onsets(self.settings.whirl_contact_force) + 2)
-        columns = [array(events.time_ns, np.int64), array(events.kind, np.int64), array(events.fx),
-                   array(events.fy), array(events.stamp_ns, np.int64), array(events.speed)]
+        columns, (rows, diag_times, diag_models, diag_states, touchdown_states, counters) = _loop_arguments(
+            events, rows_cap, diag_cap, events.contact_onsets(self.settings.whirl_contact_force) + 2)
         piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
         if on_rows is not None:
             piece = min(piece, ROWS_SLICE_EVENTS)
@@ -230,6 +233,21 @@ class Monitor:
         touchdowns = [MONITOR_STATE.as_dict(touchdown_states, k) for k in range(int(counters[4]))]
         return Replay(_columns(rows, 0, n_rows), diagnostics, TRANSIENT_STATE.as_dict(self.model),
                       MONITOR_STATE.as_dict(self.state), touchdowns)
+
+
+#: no input events (:meth:`Monitor.load_compiled`)
+NO_EVENTS = Events(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
+                   np.zeros(0))
+
+
+def _loop_arguments(events: Events, rows_cap: int, diag_cap: int, touchdown_cap: int):
+    """The event columns and the output buffers ``loop.replay_events`` takes: ([time, kind, fx, fy, stamp, speed],
+    (rows, diagnostics times, models, states, touchdown states, counters))."""
+    columns = [array(events.time_ns, np.int64), array(events.kind, np.int64), array(events.fx), array(events.fy),
+               array(events.stamp_ns, np.int64), array(events.speed)]
+    return columns, (OUTPUT_ROW.new_list(rows_cap), array(np.zeros(diag_cap, np.int64), np.int64),
+                     TRANSIENT_STATE.new_list(diag_cap), MONITOR_STATE.new_list(diag_cap),
+                     MONITOR_STATE.new_list(touchdown_cap), array(np.zeros(5, np.int64), np.int64))
 
 
 def _columns(rows, start: int, stop: int) -> dict[str, np.ndarray]:

@@ -421,6 +421,7 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     t_map = time.perf_counter()
     amap = amap if amap is not None else build_map(params)
     sim = Resimulator(amap, settings, recording=str(path))
+    sim.load_compiled()                  # once per process, like the map: not part of the pipeline's time
     t_map = time.perf_counter() - t_map
     span = inputs.span_ns()
     starts = [span[0]]

@@ -124,6 +124,10 @@ class Resimulator:
         self.life = life or LifeSettings()
         self.recording = recording
 
+    def load_compiled(self) -> None:
+        """Load the compiled loop into this process before a run is timed (:meth:`Monitor.load_compiled`)."""
+        Monitor(self.amap, self.settings).load_compiled()
+
     def run(self, inputs: Inputs, start_ns: int | None = None, progress=None,
             on_outputs: Callable[[Outputs], None] | None = None) -> tuple[Outputs, Summary]:
         """Feed ``inputs``; the model clock starts at ``start_ns`` (default: the first input), the race at rest.
