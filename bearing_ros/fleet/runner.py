@@ -8,7 +8,9 @@ default, or any running scheduler (``scheduler='tcp://HOST:PORT'``, workers star
    ``scatter``\ s it to every worker (``broadcast=True``); the tasks get the map's future, so no task builds or
    ships a map;
 2. submits :func:`.tasks.run_pair` per pair (``retries=2, pure=False``): the scheduler reruns the tasks of a
-   worker that dies on the other workers (and a task that raised, up to twice);
+   worker that dies on the other workers (and a task that raised, up to twice); a pair the scheduler cancels
+   instead (the dying worker took an input with it) is submitted again, its map scattered again if it was lost,
+   up to :data:`LOST_PAIR_RESUBMITS` times;
 3. takes the results ``as_completed`` and appends each to the journal ``DIR/results.jsonl`` (flushed and synced
    per pair), with a progress bar (tqdm: pairs done / total, rate, time left);
 4. at the end, and on Ctrl-C (KeyboardInterrupt: the rest is cancelled), rewrites ``results.csv``,
@@ -35,6 +37,8 @@ from .tasks import run_pair, sigint_plugin, warm_up
 
 #: how often the scheduler retries a task that raised (a worker that dies is handled by the scheduler anyway)
 RETRIES = 2
+#: how often a pair the scheduler cancelled (a worker died with its input) is submitted again
+LOST_PAIR_RESUBMITS = 2
 
 
 @dataclasses.dataclass
@@ -160,20 +164,35 @@ def run_fleet(recordings: list[str | os.PathLike], bearings: list[str], out_dir:
 
             client.run(warm_up)
             shared = {b: client.scatter(maps[b], broadcast=True, hash=False) for b in needed}
-            for rec, spec in todo:
+
+            def submit(rec, spec, attempt: int = 0):
                 keep = str(out_dir / 'pairs' / dirs[(rec, spec)]) if keep_pairs else None
-                fut = client.submit(run_pair, rec, spec, shared[spec], keep, retries=RETRIES, pure=False,
-                                    key=f'pair-{Path(rec).name}-{bearing_label(spec)}-'
-                                        f'{hashlib.sha1(repr((rec, spec)).encode()).hexdigest()[:10]}')
+                key = (f'pair-{Path(rec).name}-{bearing_label(spec)}-'
+                       f'{hashlib.sha1(repr((rec, spec)).encode()).hexdigest()[:10]}'
+                       + (f'-{attempt}' if attempt else ''))
+                fut = client.submit(run_pair, rec, spec, shared[spec], keep, retries=RETRIES, pure=False, key=key)
                 futures.append((fut, rec, spec))
-            meta = {fut.key: (rec, spec) for fut, rec, spec in futures}
+                meta[fut.key] = (rec, spec, attempt)
+                return fut
+
+            meta: dict[str, tuple] = {}
+            for rec, spec in todo:
+                submit(rec, spec)
             bar = _progress_bar(len(todo), progress)
             try:
-                for fut in as_completed([f for f, _, _ in futures]):
-                    rec, spec = meta[fut.key]
+                pending = as_completed([f for f, _, _ in futures])
+                for fut in pending:
+                    rec, spec, attempt = meta[fut.key]
                     try:
                         record = fut.result()
                     except Exception as exc:  # noqa: BLE001 - the task was lost (KilledWorker, ...) or raised
+                        if fut.status == 'cancelled' and attempt < LOST_PAIR_RESUBMITS:
+                            # cancelled by the scheduler, not by us: a dying worker took the scattered map (or the
+                            # task) with it; scatter the map again if it is gone, and run the pair again
+                            if shared[spec].status != 'finished':
+                                shared[spec] = client.scatter(maps[spec], broadcast=True, hash=False)
+                            pending.add(submit(rec, spec, attempt + 1))
+                            continue
                         record = {'recording': rec, 'bearing': spec,
                                   'rows': [error_row(rec, spec, f'{type(exc).__name__}: {exc}')], 'notices': []}
                     journal.append(record)
