@@ -51,9 +51,14 @@ class _Out:
         self.buf += _II.pack(sec, nsec)
 
     def string(self, s: str) -> None:
+        buf = self.buf
+        pad = (4 - len(buf)) % 4        # the length's 4-byte alignment, counted after the encapsulation header
+        if pad:
+            buf += _ZEROS[pad]
         b = s.encode()
-        self.u32(len(b) + 1)
-        self.buf += b + b'\x00'
+        buf += _I.pack(len(b) + 1)
+        buf += b
+        buf += b'\x00'
 
     def doubles(self, values) -> None:
         values = list(values)
@@ -165,17 +170,10 @@ def _status(o: '_Out', level, name, message, hardware_id, values) -> None:
     o.string(hardware_id)
     values = list(values)
     o.u32(len(values))
-    buf = o.buf
-    pack = _I.pack
-    for pair in values:                 # o.string(key), o.string(value), written out: the hot part of /diagnostics
-        for text in pair:
-            pad = (4 - len(buf)) % 4    # 4-byte alignment counted from the end of the 4-byte encapsulation header
-            if pad:
-                buf += _ZEROS[pad]
-            b = text.encode()
-            buf += pack(len(b) + 1)
-            buf += b
-            buf += b'\x00'
+    string = o.string
+    for key, value in values:
+        string(key)
+        string(value)
 
 
 def diagnostic_array(stamp_ns: int, statuses, frame_id: str = '') -> bytes:
