@@ -188,9 +188,12 @@ class Monitor:
         its first call in a process): ``loop.replay_events`` on no events, which changes no state. Called before
         a replay is timed, as the map is built before it."""
         columns, buffers = _loop_arguments(NO_EVENTS, 1, 1, 1)
-        rows, diag_times, diag_models, diag_states, touchdown_states, counters = buffers
-        replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns, 0,
-                      self.out, rows, diag_times, diag_models, diag_states, touchdown_states, counters)
+        self._replay_events(columns, 0, buffers)
+
+    def _replay_events(self, columns, stop: int, buffers) -> None:
+        """``loop.replay_events`` on this monitor's records up to event ``stop`` (:func:`_loop_arguments`)."""
+        replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns, stop,
+                      self.out, *buffers)
 
     def replay(self, events: Events, start_ns: int | None = None,
                progress: Callable[[int, int], None] | None = None,
@@ -209,16 +212,15 @@ class Monitor:
         diag_ns = max(MONITOR_CONFIG.get(self.config, 'diagnostics_ns'), 1)
         rows_cap = n + max(end - t0, 0) // tick_ns + 3
         diag_cap = max(end - t0, 0) // diag_ns + rows_cap + 3
-        columns, (rows, diag_times, diag_models, diag_states, touchdown_states, counters) = _loop_arguments(
-            events, rows_cap, diag_cap, events.contact_onsets(self.settings.whirl_contact_force) + 2)
+        columns, buffers = _loop_arguments(events, rows_cap, diag_cap,
+                                           events.contact_onsets(self.settings.whirl_contact_force) + 2)
+        rows, diag_times, diag_models, diag_states, touchdown_states, counters = buffers
         piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
         if on_rows is not None:
             piece = min(piece, ROWS_SLICE_EVENTS)
         handed = 0
         while counters[3] == 0:
-            replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns,
-                          int(counters[0]) + piece, self.out, rows, diag_times, diag_models, diag_states,
-                          touchdown_states, counters)
+            self._replay_events(columns, int(counters[0]) + piece, buffers)
             if on_rows is not None and counters[1] > handed:
                 on_rows(_columns(rows, handed, int(counters[1])))
                 handed = int(counters[1])
@@ -241,8 +243,8 @@ NO_EVENTS = Events(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np
 
 
 def _loop_arguments(events: Events, rows_cap: int, diag_cap: int, touchdown_cap: int):
-    """The event columns and the output buffers ``loop.replay_events`` takes: ([time, kind, fx, fy, stamp, speed],
-    (rows, diagnostics times, models, states, touchdown states, counters))."""
+    """The event columns and the output buffers ``loop.replay_events`` takes, in its order: ([time, kind, fx, fy,
+    stamp, speed], (rows, diagnostics times, models, states, touchdown states, counters))."""
     columns = [array(events.time_ns, np.int64), array(events.kind, np.int64), array(events.fx), array(events.fy),
                array(events.stamp_ns, np.int64), array(events.speed)]
     return columns, (OUTPUT_ROW.new_list(rows_cap), array(np.zeros(diag_cap, np.int64), np.int64),

@@ -53,10 +53,11 @@ from .mcap_format import (LIBRARY, MAGIC, MESSAGE_OVERHEAD, OP_CHANNEL, OP_CHUNK
                           OP_METADATA_INDEX, OP_SCHEMA, OP_STATISTICS, OP_SUMMARY_OFFSET, PROFILE, ROS_DISTRO,
                           channel_record, metadata_record, record, schema_record)
 from .mcap_format import MESSAGE_HEAD as _MSG, RECORD_HEAD as _REC, U16 as _U16, U32 as _U32, U64 as _U64
-from .mcap_format import byte_fields, encode_string as _string
+from .mcap_format import MESSAGE_HEAD_DTYPE, byte_fields, encode_string as _string
 
-#: the variable fields of a Message record: sequence, log and publish time (after opcode, length, channel id)
-_MESSAGE_FIELDS = {'sequence': (11, '<u4'), 'log': (15, '<u8'), 'publish': (23, '<u8')}
+#: the per-message fields of a Message record's head (:data:`.mcap_format.MESSAGE_HEAD_DTYPE`), for :func:`byte_fields`
+_MESSAGE_FIELDS = {name: (MESSAGE_HEAD_DTYPE.fields[name][1], MESSAGE_HEAD_DTYPE.fields[name][0])
+                   for name in ('sequence', 'log', 'publish')}
 
 
 @dataclass
@@ -257,10 +258,11 @@ class McapWriter:
             return ok
         size = payloads.shape[1]
         # the Message records as rows of bytes: opcode, length, channel id, sequence, log time, publish time, data
-        width = 31 + size
+        width = MESSAGE_OVERHEAD + size
         recs = np.empty((n, width), np.uint8)
-        recs[:, :11] = np.frombuffer(struct.pack('<BQH', OP_MESSAGE, 22 + size, topic.channel_id), np.uint8)
-        recs[:, 31:] = payloads
+        recs[:, :MESSAGE_OVERHEAD] = np.frombuffer(_MSG.pack(OP_MESSAGE, width - _REC.size, topic.channel_id, 0, 0, 0),
+                                                   np.uint8)
+        recs[:, MESSAGE_OVERHEAD:] = payloads
         head = byte_fields(recs, _MESSAGE_FIELDS)
         head['log'] = log
         head['publish'] = pub

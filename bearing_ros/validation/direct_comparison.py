@@ -560,9 +560,8 @@ def compare_stall(params: BearingParameters, force_n: float, sync_speed_rad_s: f
     if qs.reached_sync or qs.stall_speed_rad_s is None:
         raise ValueError(f"bearing {params.name} at {force_n:g} N does not stall below {sync_speed_rad_s:g} rad/s")
     stall = float(qs.stall_speed_rad_s)
-    solver = QuasiStaticSolver(params)
     start = STALL_START_FRACTION * stall
-    sol = solver.solve(start, force_n)
+    sol = quasi_static_point(params, start, force_n)
     if not sol.converged:
         raise ValueError(f"no quasi-static solution of bearing {params.name} at {start:.0f} rad/s, {force_n:g} N")
     model = DirectModel(params, force_n, sync_speed_rad_s=sync_speed_rad_s, options=options)
