@@ -16,7 +16,7 @@ EDITABLE := $(VENV)/.editable.stamp
 export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
 export BEARING_ROS_CACHE_DIR ?= $(CURDIR)/.cache/bearing_ros
 
-.PHONY: .venv venv test run bench soak clean distclean configs
+.PHONY: .venv venv test validate run bench soak clean distclean configs
 
 .venv venv: $(EDITABLE)
 
@@ -33,7 +33,11 @@ $(EDITABLE): $(STAMP) setup.py setup.cfg
 	touch $@
 
 test: $(EDITABLE)
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -m "not validation" test
+
+# The long validation runs (docs/validation.md): bearing A over whole orbits of the balls, about 1.5 min a point.
+validate: $(EDITABLE)
+	$(PY) -m pytest -q -m validation test
 
 # The main job: a touchdown of bearing A through bearing_node over ROS 2 topics (own domain, localhost only):
 # live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.

@@ -93,8 +93,8 @@ AGREEMENT = [("C", 1000.0, 2000.0), ("C", 500.0, 4000.0), ("D", 1000.0, 2000.0),
              ("B", 300.0, 2000.0), ("B", 500.0, 2000.0),
              pytest.param("A", 300.0, 2000.0, marks=pytest.mark.xfail(
                  strict=True, reason="A at the default (clearance, ball-race friction 0.3): no cold quasi-static "
-                                     "solution at 300 rad/s, window 7.8 % below direct; the orbit study puts the "
-                                     "clearance closure 10-17 % from direct from 500 rad/s up (validation.md)"))]
+                                     "solution at 300 rad/s, window 7.8 % below direct; A's agreement is measured "
+                                     "over whole orbits instead (test_orbits.py, validation.md)"))]
 
 
 @pytest.mark.parametrize("name, speed, force", AGREEMENT)

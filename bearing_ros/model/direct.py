@@ -84,6 +84,7 @@ from scipy.interpolate import PchipInterpolator
 from .contact import ball_ball_stiffness, elliptic_contact  # noqa: F401 (ball_ball_stiffness: re-exported)
 from . import load_distribution
 from .parameters import BearingParameters
+from .solution import GROSS_SLIP_RATIO
 from .traction import element_friction, race_traction
 
 
@@ -595,6 +596,16 @@ class DirectModel:
 
     def ball_angles(self, y):
         return self.offsets + y[0:3 * self.n:3] + y[self.i_theta]
+
+    def balls_sliding(self, y) -> int:
+        """Balls with a loaded race contact slipping by more than GROSS_SLIP_RATIO of its rolling speed (the
+        quasi-static model's test of gross sliding)."""
+        q = self.evaluate(y)
+        rolling = np.maximum(np.abs(q["rolling"]), self.params.minimum_rolling_speed_m_s)
+        ratio = np.abs(q["slip"]) / rolling
+        sliding = (((ratio[0] > GROSS_SLIP_RATIO) & (q["P_I"] > 0)) |
+                   ((ratio[1] > GROSS_SLIP_RATIO) & (q["P_O"] > 0)))
+        return int(np.count_nonzero(sliding))
 
     # --- integration ----------------------------------------------------------------------------------------------
     def pass_time(self, speed_rad_s):
