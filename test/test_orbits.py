@@ -60,6 +60,9 @@ def _check_agreement(comparison, speed):
     work = work_in[-1] - work_in[0]
     assert abs(comparison.energy_residual_j) < 1e-4 * work
     assert comparison.agrees, doc
+    # by the 15 % floor, not by a spread a transient in the window inflated (A 900 rad/s at k 30: one decelerating
+    # orbit, then the quasi-static branch, spread 78 %)
+    assert doc["orbit_spread"] < AGREEMENT_FLOOR, doc
 
 
 def test_bearing_a_over_whole_orbits_at_3000_rad_s():
