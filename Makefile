@@ -33,9 +33,10 @@ $(EDITABLE): $(STAMP) setup.py setup.cfg
 	touch $@
 
 test: $(EDITABLE)
-	$(PY) -m pytest -q -m "not validation" test
+	$(PY) -m pytest -q test
 
-# The long validation runs (docs/validation.md): bearing A over whole orbits of the balls, about 1.5 min a point.
+# The long validation runs (docs/validation.md): bearing A over whole orbits of the balls (pytest marker
+# `validation`, left out of a plain pytest run by pytest.ini).
 validate: $(EDITABLE)
 	$(PY) -m pytest -q -m validation test
 

@@ -1,13 +1,14 @@
 """Orbit study (bearing A): direct vs quasi-static race acceleration over whole orbits of the balls, with the race
 inertia scaled in both models (:func:`bearing_ros.validation.compare_orbits`; the method and its caveats are in
-that module and in docs/validation.md, "Bearing A over several orbits").
+that module and in docs/validation.md, "Bearing A over whole orbits").
 
-Usage (one heavy process, 1-2 min a point; nice it):
+Usage (one heavy process a point; nice it):
 
     nice -n 19 .venv/bin/python bench/orbit_study_bearing_a.py A 700 --k 30 [--json]
 
 The study's runs are kept one JSON line per point (``--json`` output) in bench/orbit_study_bearing_a.jsonl (the
-lines without ``inertia_scale`` come from the study's first version, which settled 1.5 orbits and averaged 3):
+lines without ``inertia_scale`` come from the study's first version, which settled 1.5-2 orbits, averaged 3-6 and
+compared the whole window only):
 
     nice -n 19 .venv/bin/python bench/orbit_study_bearing_a.py A 700 --k 30 --json >> bench/orbit_study_bearing_a.jsonl
 """
@@ -19,7 +20,7 @@ import sys
 import time
 
 from bearing_ros.model.parameters import preset
-from bearing_ros.validation import SETTLE_ORBITS, WINDOW_ORBITS, compare_orbits
+from bearing_ros.validation import WINDOW_ORBITS, compare_orbits
 
 
 def main(argv=None):
@@ -30,7 +31,6 @@ def main(argv=None):
     ap.add_argument("--k", type=float, default=30.0, help="race inertia scale, both models")
     ap.add_argument("--closure", choices=("clearance", "rigid"), default=None,
                     help="the quasi-static ring closure (default: the preset's)")
-    ap.add_argument("--settle", type=float, default=SETTLE_ORBITS)
     ap.add_argument("--orbits", type=int, default=WINDOW_ORBITS)
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="a numeric bearing parameter changed in both models (e.g. ball_race_friction=0.25)")
@@ -41,8 +41,8 @@ def main(argv=None):
     if a.closure:
         params = params.replace(ring_closure=a.closure)
     clock = time.perf_counter()
-    doc = compare_orbits(params, a.speed, a.force, a.k, a.settle, a.orbits).as_dict()
-    doc.update(overrides=overrides, settle_orbits=a.settle, orbits=a.orbits,
+    doc = compare_orbits(params, a.speed, a.force, a.k, a.orbits).as_dict()
+    doc.update(overrides=overrides, orbits=a.orbits,
                wall_seconds=round(time.perf_counter() - clock, 1))
     if a.json:
         print(json.dumps(doc))

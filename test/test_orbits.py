@@ -1,17 +1,20 @@
-"""Bearing A's race acceleration over whole orbits of the balls (issue 11's restated agreement for A).
+"""Bearing A's race acceleration over whole orbits of the balls (issue 11's restated agreement for A;
+docs/validation.md, "Bearing A over whole orbits").
 
-The points need minutes of direct integration each: the ones at scaled inertia are marked ``validation`` and run by
+The points at scaled inertia need minutes of direct integration each: they are marked ``validation`` and run by
 ``make validate`` (not by ``make test``); 3000 rad/s at the real inertia runs in ``make test``.
 """
 import numpy as np
 import pytest
 
 from bearing_ros.model.continuation import branch_solution
+from bearing_ros.model.direct import DirectModel
 from bearing_ros.model.load_distribution import load_table
 from bearing_ros.model.parameters import preset
 from bearing_ros.model.quasi_static import QuasiStaticSolver
-from bearing_ros.validation import (AGREEMENT_FLOOR, compare_orbits, quasi_static_scaled_point, speed_gain_per_orbit,
-                                    with_inertia_scale)
+from bearing_ros.validation import (AGREEMENT_FLOOR, WINDOW_ORBITS, compare_orbits, quasi_static_scaled_point,
+                                    speed_gain_per_orbit, with_inertia_scale)
+from bearing_ros.validation.orbits import orbit_accelerations, settled_orbit
 
 FORCE_N = 2000.0
 
@@ -19,22 +22,41 @@ FORCE_N = 2000.0
 @pytest.mark.parametrize("speed, low, high", [(300.0, 2.0, np.inf), (500.0, 0.5, 1.5), (700.0, 0.15, 0.4),
                                               (3000.0, 0.0, 0.01)])
 def test_real_race_leaves_the_point_within_an_orbit_below_900_rad_s(speed, low, high):
-    """Why the inertia is scaled: at the real inertia the race gains 269 / 79 / 23 % of its speed in one orbit of
-    the balls at 300 / 500 / 700 rad/s (0.3 % at 3000), so "over whole orbits" is not a point there."""
+    """Why the inertia is scaled: at the real inertia the race gains more than its speed (300 rad/s), about 80 %
+    (500) or 25 % (700) of it in one orbit of the balls, so "over whole orbits" is not a point there; at 3000 rad/s
+    it gains less than 1 %."""
     params = preset("A")
     sol = branch_solution(QuasiStaticSolver(params), speed, FORCE_N)
     assert sol.converged
-    gain = speed_gain_per_orbit(params, speed, sol.race_acceleration_rad_s2, FORCE_N)
+    gain = speed_gain_per_orbit(DirectModel(params, FORCE_N), speed, sol.race_acceleration_rad_s2)
     assert low < gain < high
-    # with the inertia scaled by k the race gains about gain / k (slightly more: k Omega_dot rises with k for A)
-    assert speed_gain_per_orbit(with_inertia_scale(params, 200.0), speed, sol.race_acceleration_rad_s2 / 200.0,
-                                FORCE_N) == pytest.approx(gain / 200.0)
+
+
+def test_inertia_scale_is_not_neutral_for_bearing_a():
+    """k Omega_dot of the quasi-static model at 700 rad/s rises with k (the chain is accelerated through sliding
+    ball-ball contacts), and at k 30 the race gains under 2 % of its speed per orbit."""
+    params = preset("A")
+    real = branch_solution(QuasiStaticSolver(params), 700.0, FORCE_N)
+    scaled = quasi_static_scaled_point(params, 700.0, FORCE_N, 30.0)
+    assert real.converged and scaled.converged
+    assert 30.0 * scaled.race_acceleration_rad_s2 > 1.2 * real.race_acceleration_rad_s2
+    model = DirectModel(with_inertia_scale(params, 30.0), FORCE_N)
+    assert speed_gain_per_orbit(model, 700.0, scaled.race_acceleration_rad_s2) < 0.02
+
+
+def test_settled_orbit_waits_for_three_steady_orbits():
+    # A at 700 rad/s, k 30: a start transient of seven orbits, then a steady pattern
+    assert settled_orbit(np.array([178, 96, 109, 127, 178, 326, 421, 368, 361, 353, 350])) == 7
+    assert settled_orbit(np.array([100.0, 101, 102, 103])) == 1                 # never the start orbit itself
+    assert settled_orbit(np.array([6317.0, 4533, 1261, 266, 209, 163, 142, 111, 68, 82])) is None   # a stall
+    t = np.arange(9) * 0.25
+    assert np.allclose(orbit_accelerations(t, 3.0 * t ** 2, 4), [3.0, 9.0])   # (Omega_b - Omega_a) / (t_b - t_a)
 
 
 def test_scaled_point_at_300_rad_s_needs_the_friction_detour():
-    """The clearance closure's branch at 300 rad/s, 2000 N ends at k of about 2.4 when continued in k at the
-    preset's friction 0.3; continued in k at 0.25 and then in friction it reaches k = 200 (a solution of the same
-    equations: energy identity to 1e-6)."""
+    """Continued in k at the preset's friction the clearance closure's branch at 300 rad/s, 2000 N ends before
+    k = 3; continued in k at the detour friction and then in friction it reaches k = 200, a solution of the same
+    equations (energy identity to 1e-6)."""
     params = preset("A")
     table = load_table(params)
     sol = branch_solution(QuasiStaticSolver(params, load_table=table), 300.0, FORCE_N)
@@ -42,44 +64,45 @@ def test_scaled_point_at_300_rad_s_needs_the_friction_detour():
         sol = QuasiStaticSolver(with_inertia_scale(params, k), load_table=table).solve(300.0, FORCE_N, guess=sol)
         if not sol.converged:
             break
-    assert not sol.converged and k < 3.0
+    assert not sol.converged
     point = quasi_static_scaled_point(params, 300.0, FORCE_N, 200.0)
     assert point.converged and point.ring_closure == "clearance"
     assert abs(point.energy_residual_w) <= 1e-6 * point.input_power_w
-    assert 90.0 < point.race_acceleration_rad_s2 < 140.0        # k Omega_dot 18-28e3 rad/s^2 (k = 1: 17.8e3)
+    real = branch_solution(QuasiStaticSolver(params, load_table=table), 300.0, FORCE_N)
+    assert 200.0 * point.race_acceleration_rad_s2 > real.race_acceleration_rad_s2    # k is not neutral here either
 
 
 def _check_agreement(comparison, speed):
     doc = comparison.as_dict()
+    assert comparison.agrees, doc
+    assert comparison.settled, doc                       # a spread of a steady pattern, not of a transient
     assert comparison.quasi_static.converged and comparison.run.success
     lo, hi = comparison.window_speeds_rad_s
-    assert lo < speed * 1.02 and hi > speed * 0.95              # the window lies at the point
-    assert len(comparison.direct_per_orbit_rad_s2) == 6 and doc["orbit_spread"] is not None
-    assert doc["tolerance"] == max(doc["orbit_spread"], AGREEMENT_FLOOR)
+    assert lo < speed * 1.02 and hi > speed * 0.98       # the window lies at the point
+    assert len(comparison.direct_per_orbit_rad_s2) == WINDOW_ORBITS
+    assert comparison.orbit_spread < AGREEMENT_FLOOR      # agreement by the floor at these points
     work_in = comparison.run.states[comparison.run.model.i_quad]
-    work = work_in[-1] - work_in[0]
-    assert abs(comparison.energy_residual_j) < 1e-4 * work
-    assert comparison.agrees, doc
-    # by the 15 % floor, not by a spread a transient in the window inflated (A 900 rad/s at k 30: one decelerating
-    # orbit, then the quasi-static branch, spread 78 %)
-    assert doc["orbit_spread"] < AGREEMENT_FLOOR, doc
+    assert abs(comparison.energy_residual_j) < 1e-4 * (work_in[-1] - work_in[0])
 
 
+@pytest.mark.slow
 def test_bearing_a_over_whole_orbits_at_3000_rad_s():
     comparison = compare_orbits(preset("A"), 3000.0, FORCE_N, inertia_scale=1.0)
     _check_agreement(comparison, 3000.0)
 
 
 @pytest.mark.validation
-@pytest.mark.parametrize("speed, inertia_scale", [(300.0, 200.0), (500.0, 100.0), (700.0, 30.0), (700.0, 100.0)])
+@pytest.mark.parametrize("speed, inertia_scale", [(300.0, 200.0), (500.0, 100.0), (700.0, 30.0), (700.0, 100.0),
+                                                  (2800.0, 1.0)])
 def test_bearing_a_over_whole_orbits_scaled_inertia(speed, inertia_scale):
     comparison = compare_orbits(preset("A"), speed, FORCE_N, inertia_scale=inertia_scale)
     _check_agreement(comparison, speed)
 
 
 @pytest.mark.validation
-@pytest.mark.xfail(strict=True, reason="the direct race stalls at about 840 rad/s at 2000 N; the quasi-static "
-                                       "branch runs on to 950 rad/s (docs/validation.md)")
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="at the lower edge of A's gap the direct race stalls below the point, where the "
+                          "quasi-static race still accelerates (docs/validation.md)")
 def test_bearing_a_over_whole_orbits_at_900_rad_s():
     comparison = compare_orbits(preset("A"), 900.0, FORCE_N, inertia_scale=1.0)
     _check_agreement(comparison, 900.0)

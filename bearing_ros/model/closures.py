@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from .contact import ball_ball_stiffness
-from .solution import GROSS_SLIP_RATIO, QuasiStaticSolution, cyclic_coloring
+from .solution import QuasiStaticSolution, cyclic_coloring, gross_sliding, slip_ratio
 
 #: Clearance homotopy for cold starts of the clearance closure: fractions of the ring's clearance solved in turn
 #: from the rigid-ring solution.
@@ -586,11 +586,9 @@ class ClearanceRing(RingClosure):
         jo = o - o[s.behind]
         transition = 0.5 * q["wp"] / s.alpha * (s.Ib * float(jw @ jw) + s.mb * s.Rp ** 2 * float(jo @ jo))
         transition += s.Rp * float(np.sum(q["H"] * q["ch"] * (o - q["o_next"])))
-        rolling = np.maximum(np.abs(q["u_I"]), p.minimum_rolling_speed_m_s)
-        rolling_o = np.maximum(np.abs(q["u_O"]), p.minimum_rolling_speed_m_s)
-        loaded = P_I > 0
-        sliding = ((np.abs(q["dv_I"]) > GROSS_SLIP_RATIO * rolling) & loaded) | (
-            (np.abs(q["dv_O"]) > GROSS_SLIP_RATIO * rolling_o) & (q["P_O"] > 0))
+        ratio_inner = slip_ratio(q["dv_I"], q["u_I"], p.minimum_rolling_speed_m_s)
+        ratio_outer = slip_ratio(q["dv_O"], q["u_O"], p.minimum_rolling_speed_m_s)
+        sliding = gross_sliding(ratio_inner, P_I, ratio_outer, q["P_O"])
         gaps = q["gam"]
         solution = QuasiStaticSolution(
             race_speed_rad_s=speed, contact_force_n=force, converged=True, reason="converged",
@@ -598,8 +596,8 @@ class ClearanceRing(RingClosure):
             cage_speed_rad_s=q["wp"], theta_rad=s.theta.copy(), ball_spin_rad_s=w,
             element_force_n=q["H"], inner_load_n=P_I.copy(), outer_load_n=q["P_O"], inner_traction_n=q["T_I"],
             outer_traction_n=q["T_O"], element_friction_n=q["F"], inner_slip_m_s=q["dv_I"],
-            outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=q["dv_I"] / rolling,
-            outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
+            outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=ratio_inner,
+            outer_slip_ratio=ratio_outer, ball_sliding=sliding, heat_inner_w=heat_inner,
             heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=transition,
             input_power_w=input_power, kinetic_power_w=kinetic, separator_force_n=0.0, rotor_friction_n=q["drive"],
             locked=sc["locked"], residual_norm=norm, iterations=iterations,

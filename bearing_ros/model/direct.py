@@ -84,7 +84,7 @@ from scipy.interpolate import PchipInterpolator
 from .contact import ball_ball_stiffness, elliptic_contact  # noqa: F401 (ball_ball_stiffness: re-exported)
 from . import load_distribution
 from .parameters import BearingParameters
-from .solution import GROSS_SLIP_RATIO
+from .solution import gross_sliding, slip_ratio
 from .traction import element_friction, race_traction
 
 
@@ -598,19 +598,20 @@ class DirectModel:
         return self.offsets + y[0:3 * self.n:3] + y[self.i_theta]
 
     def balls_sliding(self, y) -> int:
-        """Balls with a loaded race contact slipping by more than GROSS_SLIP_RATIO of its rolling speed (the
-        quasi-static model's test of gross sliding)."""
+        """Balls sliding at state ``y`` by the quasi-static model's test of gross sliding
+        (:func:`.solution.gross_sliding`)."""
         q = self.evaluate(y)
-        rolling = np.maximum(np.abs(q["rolling"]), self.params.minimum_rolling_speed_m_s)
-        ratio = np.abs(q["slip"]) / rolling
-        sliding = (((ratio[0] > GROSS_SLIP_RATIO) & (q["P_I"] > 0)) |
-                   ((ratio[1] > GROSS_SLIP_RATIO) & (q["P_O"] > 0)))
-        return int(np.count_nonzero(sliding))
+        ratio = slip_ratio(q["slip"], q["rolling"], self.params.minimum_rolling_speed_m_s)
+        return int(np.count_nonzero(gross_sliding(ratio[0], q["P_I"], ratio[1], q["P_O"])))
 
     # --- integration ----------------------------------------------------------------------------------------------
     def pass_time(self, speed_rad_s):
         """Duration of one ball pass (the pattern advancing by one ball spacing) at race speed ``speed_rad_s``, s."""
         return self.alpha / (self.kappa * max(speed_rad_s, 1.0))
+
+    def orbit_time(self, speed_rad_s):
+        """Duration of one orbit of the balls (N passes), 2 pi / (kappa Omega), s."""
+        return self.n * self.pass_time(speed_rad_s)
 
     def integrate(self, y0, t_span, t_eval=None, speed_scale=None, first_step=None):
         """solve_ivp of the equations from ``y0`` over ``t_span``; ball passes are recorded as events (the mean

@@ -51,7 +51,8 @@ from scipy.linalg.lapack import dgbsv as _dgbsv, dgesv as _dgesv
 from . import load_distribution
 from .closures import CLEARANCE_STEPS, RING_CLOSURES, RingClosure, closure_class  # noqa: F401 (re-exported)
 from .parameters import BearingParameters
-from .solution import GROSS_SLIP_RATIO, NoSolution, QuasiStaticSolution, cyclic_coloring  # noqa: F401 (re-exported)
+from .solution import (GROSS_SLIP_RATIO, NoSolution, QuasiStaticSolution, cyclic_coloring,  # noqa: F401 (re-exported)
+                       gross_sliding, slip_ratio)
 from .traction import element_friction, race_traction
 
 #: Smallest race speed the solver accepts, rad/s (eq. 7 divides by Omega).
@@ -744,12 +745,9 @@ class QuasiStaticSolver:
         # heat of spin-ups and stops too abrupt for the ball spacing to resolve. It is booked as heat.
         jump = w - w[self.behind]
         heat_transition = 0.5 * self.Ib * q["wc"] / self.alpha * float(np.sum(jump * jump))
-        rolling = np.maximum(np.abs(q["u_I"]), p.minimum_rolling_speed_m_s)
-        rolling_o = np.maximum(np.abs(q["u_O"]), p.minimum_rolling_speed_m_s)
-        loaded = P_I > 0
-        # gross sliding: a loaded race contact slips by more than GROSS_SLIP_RATIO of its rolling speed
-        sliding = ((np.abs(q["dv_I"]) > GROSS_SLIP_RATIO * rolling) & loaded) | (
-            (np.abs(q["dv_O"]) > GROSS_SLIP_RATIO * rolling_o) & (q["P_O"] > 0))
+        ratio_inner = slip_ratio(q["dv_I"], q["u_I"], p.minimum_rolling_speed_m_s)
+        ratio_outer = slip_ratio(q["dv_O"], q["u_O"], p.minimum_rolling_speed_m_s)
+        sliding = gross_sliding(ratio_inner, P_I, ratio_outer, q["P_O"])
         if self.sep:
             separator_force = float(np.sum(np.abs(q["H"])) / 2)
         else:
@@ -760,8 +758,8 @@ class QuasiStaticSolver:
             cage_speed_rad_s=q["wc"], theta_rad=self.theta.copy(), ball_spin_rad_s=q["w"],
             element_force_n=q["H"], inner_load_n=P_I.copy(), outer_load_n=q["P_O"], inner_traction_n=q["T_I"],
             outer_traction_n=q["T_O"], element_friction_n=q["F"], inner_slip_m_s=q["dv_I"],
-            outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=q["dv_I"] / rolling,
-            outer_slip_ratio=q["dv_O"] / rolling_o, ball_sliding=sliding, heat_inner_w=heat_inner,
+            outer_slip_m_s=q["dv_O"], element_sliding_m_s=q["v_el"], inner_slip_ratio=ratio_inner,
+            outer_slip_ratio=ratio_outer, ball_sliding=sliding, heat_inner_w=heat_inner,
             heat_outer_w=heat_outer, heat_element_w=heat_el, heat_transition_w=heat_transition,
             input_power_w=input_power, kinetic_power_w=kinetic,
             separator_force_n=separator_force, rotor_friction_n=q["drive"], locked=sc["locked"], residual_norm=norm,

@@ -13,6 +13,18 @@ import numpy as np
 GROSS_SLIP_RATIO = 0.01
 
 
+def slip_ratio(slip_m_s, rolling_speed_m_s, minimum_rolling_speed_m_s: float):
+    """Slip of a contact over its rolling speed, the rolling speed floored at ``minimum_rolling_speed_m_s``."""
+    return slip_m_s / np.maximum(np.abs(rolling_speed_m_s), minimum_rolling_speed_m_s)
+
+
+def gross_sliding(inner_slip_ratio, inner_load_n, outer_slip_ratio, outer_load_n):
+    """Per ball: True where a loaded race contact (inner or outer) slips by more than GROSS_SLIP_RATIO of its
+    rolling speed (:func:`slip_ratio`): the ball slides rather than rolls."""
+    return (((np.abs(inner_slip_ratio) > GROSS_SLIP_RATIO) & (inner_load_n > 0)) |
+            ((np.abs(outer_slip_ratio) > GROSS_SLIP_RATIO) & (outer_load_n > 0)))
+
+
 @dataclass
 class QuasiStaticSolution:
     """The state of the bearing at one (Omega, W); arrays are per ball (ball 0 under the rotor contact)."""

@@ -72,11 +72,12 @@ def quasi_static_point(params: BearingParameters, speed_rad_s: float, force_n: f
     return branch_solution(QuasiStaticSolver(params, options=solver_options), speed_rad_s, force_n)
 
 
-def _back_march(model, speed, accel, passes):
-    """Race speed ``passes`` ball passes before reaching ``speed`` at a constant acceleration ``accel``."""
-    omega = speed
+def speed_passes_before(model: DirectModel, speed_rad_s: float, acceleration_rad_s2: float, passes: int) -> float:
+    """Race speed ``passes`` ball passes before reaching ``speed_rad_s`` at a constant ``acceleration_rad_s2``,
+    marched back pass by pass (:meth:`DirectModel.pass_time`); 0 if the race would have been at rest."""
+    omega = speed_rad_s
     for _ in range(passes):
-        omega -= accel * model.pass_time(omega)
+        omega -= acceleration_rad_s2 * model.pass_time(omega)
         if omega <= 0.0:
             return 0.0
     return omega
@@ -145,7 +146,7 @@ def _measure_run(model, solver, sol0, speed_rad_s, force_n, accel, window_passes
         floor = math.sqrt(2 * model.alpha * accel * 4 / model.kappa)    # sizes the first chunk (4 passes)
         first_window = 2
     elif sol0.converged:
-        omega0 = _back_march(model, speed_rad_s, accel, settle_passes + half)
+        omega0 = speed_passes_before(model, speed_rad_s, accel, settle_passes + half)
         sol = solver.solve(max(omega0, 1.0), force_n, guess=sol0) if omega0 > 1.0 else None
         if sol is not None and not sol.converged:
             sol = solver.solve(omega0, force_n)
