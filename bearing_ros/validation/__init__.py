@@ -7,6 +7,6 @@ from .direct_comparison import (AFTER_SYNC_S, MAX_PASSES_FROM_REST, SETTLE_PASSE
                                 SpinupComparison, StallComparison, compare_locked, compare_point, compare_spinup,
                                 compare_stall, direct_acceleration,
                                 quasi_static_locked_point, quasi_static_point, quasi_static_window_acceleration,
-                                speed_passes_before)
+                                rest_start_speed_floor, speed_passes_before)
 from .orbits import (AGREEMENT_FLOOR, SETTLE_ORBITS, WINDOW_ORBITS, OrbitComparison, compare_orbits,  # noqa: F401
                      quasi_static_scaled_point, speed_gain_per_orbit, with_inertia_scale)

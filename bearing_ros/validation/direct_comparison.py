@@ -83,6 +83,12 @@ def speed_passes_before(model: DirectModel, speed_rad_s: float, acceleration_rad
     return omega
 
 
+def rest_start_speed_floor(model: DirectModel, acceleration_rad_s2: float) -> float:
+    """The race speed that sizes the first chunk of a run from rest (:meth:`DirectModel.run_passes`'s
+    ``speed_floor``): the speed reached after about 4 ball passes at ``acceleration_rad_s2``, rad/s."""
+    return math.sqrt(2 * model.alpha * acceleration_rad_s2 * 4 / model.kappa)
+
+
 def direct_acceleration(params: BearingParameters, speed_rad_s: float, force_n: float,
                         window_passes: int = WINDOW_PASSES, settle_passes: int = SETTLE_PASSES,
                         options: DirectOptions = DirectOptions(), max_passes_from_rest: int = MAX_PASSES_FROM_REST,
@@ -143,7 +149,7 @@ def _measure_run(model, solver, sol0, speed_rad_s, force_n, accel, window_passes
             <= max_passes_from_rest:
         y0 = model.rest_state()
         start = "rest"
-        floor = math.sqrt(2 * model.alpha * accel * 4 / model.kappa)    # sizes the first chunk (4 passes)
+        floor = rest_start_speed_floor(model, accel)
         first_window = 2
     elif sol0.converged:
         omega0 = speed_passes_before(model, speed_rad_s, accel, settle_passes + half)

@@ -34,7 +34,7 @@ from bearing_ros.model.load_distribution import load_table
 from bearing_ros.model.parameters import BearingParameters
 from bearing_ros.model.quasi_static import QuasiStaticSolution, QuasiStaticSolver
 
-from .direct_comparison import quasi_static_window_acceleration, speed_passes_before
+from .direct_comparison import quasi_static_window_acceleration, rest_start_speed_floor, speed_passes_before
 
 #: Orbits of settling the start is placed for (the window is centred on the point when the direct run settles in
 #: this many orbits).
@@ -221,9 +221,10 @@ def compare_orbits(params: BearingParameters, speed_rad_s: float, force_n: float
     The direct run starts from the quasi-static state ``SETTLE_ORBITS + orbits / 2`` orbits (N passes each, N balls)
     before the point, marched back at the quasi-static acceleration (:func:`speed_passes_before`): the solution
     continued in speed from the point, else a fresh one (:func:`branch_solution`), else all balls rolling at that
-    speed. It runs orbit by orbit until it has settled (:func:`settled_orbit`) and ``orbits`` orbits from the
-    settled one are done; the window is those orbits (the last ``orbits`` of ``MAX_SETTLE_ORBITS + orbits`` when it
-    does not settle). RuntimeError if the integration fails before the window ends."""
+    speed; from rest when the march reaches rest. It runs orbit by orbit until it has settled
+    (:func:`settled_orbit`) and ``orbits`` orbits from the settled one are done; the window is those orbits (the
+    last ``orbits`` of ``MAX_SETTLE_ORBITS + orbits`` when it does not settle). RuntimeError if the integration
+    fails before the window ends."""
     scaled = with_inertia_scale(params, inertia_scale)
     table = load_table(params)
     point = quasi_static_scaled_point(params, speed_rad_s, force_n, inertia_scale)
@@ -232,13 +233,17 @@ def compare_orbits(params: BearingParameters, speed_rad_s: float, force_n: float
     n = model.n
     estimate = point.race_acceleration_rad_s2 if point.converged else 0.0
     omega0 = speed_passes_before(model, speed_rad_s, estimate, SETTLE_ORBITS * n + orbits * n // 2)
-    start = solver.solve(omega0, force_n, guess=point) if point.converged else None
-    if start is None or not start.converged:
-        start = branch_solution(solver, omega0, force_n)
-    if start.converged:
-        y0, origin = model.state_from_quasi_static(start), f"quasi-static at {omega0:.1f} rad/s"
+    floor = 1.0
+    if omega0 <= 0.0:
+        y0, origin, floor = model.rest_state(), "rest", rest_start_speed_floor(model, estimate)
     else:
-        y0, origin = model.rolling_state(omega0), f"rolling at {omega0:.1f} rad/s"
+        start = solver.solve(omega0, force_n, guess=point) if point.converged else None
+        if start is None or not start.converged:
+            start = branch_solution(solver, omega0, force_n)
+        if start.converged:
+            y0, origin = model.state_from_quasi_static(start), f"quasi-static at {omega0:.1f} rad/s"
+        else:
+            y0, origin = model.rolling_state(omega0), f"rolling at {omega0:.1f} rad/s"
     limit = (MAX_SETTLE_ORBITS + orbits) * n
 
     def done(run):
@@ -246,7 +251,8 @@ def compare_orbits(params: BearingParameters, speed_rad_s: float, force_n: float
         j = settled_orbit(orbit_accelerations(t, run.pass_states[model.i_omega], n))
         return j is not None and len(t) > (j + orbits) * n
 
-    run = model.run_passes(y0, done, chunk_passes=10, max_passes=limit + 1, speed_scale=max(speed_rad_s, 100.0))
+    run = model.run_passes(y0, done, chunk_passes=10, max_passes=limit + 1, speed_scale=max(speed_rad_s, 100.0),
+                           speed_floor=floor)
     t = run.pass_times_s
     om = run.pass_states[model.i_omega]
     found = settled_orbit(orbit_accelerations(t, om, n))
