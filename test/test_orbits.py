@@ -33,7 +33,7 @@ def test_real_race_leaves_the_point_within_an_orbit_below_900_rad_s(speed, low, 
 
 
 def test_inertia_scale_is_not_neutral_for_bearing_a():
-    """k Omega_dot of the quasi-static model at 700 rad/s rises with k (the chain is accelerated through sliding
+    """The quasi-static k Omega_dot at 700 rad/s rises with k (the chain is accelerated through sliding
     ball-ball contacts), and at k 30 the race gains under 2 % of its speed per orbit."""
     params = preset("A")
     real = branch_solution(QuasiStaticSolver(params), 700.0, FORCE_N)

@@ -9,18 +9,19 @@ race to stay near the point for several orbits, but the real race gains
     g = Omega_dot * T_orbit / Omega,   T_orbit = 2 pi / (kappa Omega)
 
 of its speed per orbit of the balls (:func:`speed_gain_per_orbit`; kappa the ratio of orbit speed to race speed,
-:meth:`DirectModel.orbit_time`).
-So both models take the inner-race inertia times ``inertia_scale`` k (``inner_race_inertia_kg_m2``; the load table
-does not depend on it): the race then gains about g / k per orbit. k is not neutral for A (its internal loss
-depends on Omega_dot itself: the chain of balls is accelerated through ball-ball contacts that slide at about
-Omega R), so a k > 1 point compares the two models at the same changed parameter.
+:meth:`DirectModel.orbit_time`). So both models take the inner-race inertia times ``inertia_scale`` k
+(``inner_race_inertia_kg_m2``; the load table does not depend on it): the race then gains about g / k per orbit. k
+is not neutral for A (its internal loss depends on Omega_dot itself: the chain of balls is accelerated through
+ball-ball contacts that slide at about Omega R), so a k > 1 point compares the two models at the same changed
+parameter.
 
-:func:`compare_orbits`: the direct model from a quasi-static state placed so that ``orbits`` whole orbits after
-``settle_orbits`` are centred on the point; per orbit, direct over quasi-static (the quasi-static mean over that
-orbit's speed window, :func:`quasi_static_window_acceleration`) minus 1, whose half range is the orbit-to-orbit
-spread; the agreement asked is the whole window's difference within the spread or ``AGREEMENT_FLOOR``, whichever is
-larger. :func:`quasi_static_scaled_point`: the quasi-static solution at k, continued in k (and, where that breaks
-off, in k at a neighbouring ball-race friction and then in friction), since fresh starts fail at large k.
+:func:`compare_orbits`: the direct model from a quasi-static state placed before the point, run orbit by orbit
+until it has settled (:func:`settled_orbit`), then ``orbits`` whole orbits; per orbit, direct over quasi-static (the
+quasi-static mean over that orbit's speed window, :func:`quasi_static_window_acceleration`) minus 1, whose half
+range is the orbit-to-orbit spread; the agreement asked is the whole window's difference within the spread or
+``AGREEMENT_FLOOR``, whichever is larger. :func:`quasi_static_scaled_point`: the quasi-static solution at k,
+continued in k (and, where that breaks off, in k at a neighbouring ball-race friction and then in friction), since
+fresh starts fail at large k.
 """
 from __future__ import annotations
 
