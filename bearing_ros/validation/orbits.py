@@ -247,25 +247,27 @@ def compare_orbits(params: BearingParameters, speed_rad_s: float, force_n: float
             y0, origin = model.rolling_state(omega0), f"rolling at {omega0:.1f} rad/s"
     limit = (MAX_SETTLE_ORBITS + orbits) * n
 
-    def done(run):
+    def settled_window(run):
+        """First pass of the settled window when its ``orbits`` orbits are complete, else None."""
         t = run.pass_times_s
         j = settled_orbit(orbit_accelerations(t, run.pass_states[model.i_omega], n))
-        return j is not None and len(t) > (j + orbits) * n
+        return j * n if j is not None and len(t) > (j + orbits) * n else None
 
-    run = model.run_passes(y0, done, chunk_passes=10, max_passes=limit + 1, speed_scale=max(speed_rad_s, 100.0),
-                           speed_floor=floor)
+    run = model.run_passes(y0, lambda r: settled_window(r) is not None, chunk_passes=10, max_passes=limit + 1,
+                           speed_scale=max(speed_rad_s, 100.0), speed_floor=floor)
     t = run.pass_times_s
     om = run.pass_states[model.i_omega]
-    found = settled_orbit(orbit_accelerations(t, om, n))
-    settled = found is not None and len(t) > (found + orbits) * n
-    first = found * n if settled else len(t) - 1 - orbits * n
+    first = settled_window(run)
+    settled = first is not None
+    if not settled:
+        first = len(t) - 1 - orbits * n
     if not run.success or first < 0:
         raise RuntimeError(f"direct run of bearing {params.name} at {speed_rad_s:g} rad/s, k {inertia_scale:g} "
                            f"ended after {len(t)} passes: {run.message or 'too few passes'}")
     edges = [first + i * n for i in range(orbits + 1)]
     per_orbit = orbit_accelerations(t[:edges[-1] + 1], om[:edges[-1] + 1], n, first)
     settling = orbit_accelerations(t[:first + 1], om[:first + 1], n)
-    mean = float((om[edges[-1]] - om[edges[0]]) / (t[edges[-1]] - t[edges[0]]))
+    mean = float(orbit_accelerations(t[:edges[-1] + 1], om[:edges[-1] + 1], orbits * n, first)[0])
     window = (float(om[edges[0]]), float(om[edges[-1]]))
     qs_window, qs_orbits = None, None
     if point.converged:
