@@ -63,7 +63,7 @@ def kink_distance(solver, x, speed, force, P_I, sc):
 def states(solver, speed, force, locked, seed):
     """The solution (when ``solve`` finds one) and two perturbed states, with their open contact."""
     P_I = solver.inner_loads(force)
-    sc = solver._scales(speed, force, locked)
+    sc = solver.scales(speed, force, locked)
     sol = solver.solve(speed, force, locked=locked)
     base = sol.state_vector if sol.converged else solver.initial_guesses(speed, force, P_I, sc)[0]
     open_contact = sol.open_contact if sol.open_contact >= 0 else solver.n // 2
@@ -112,7 +112,7 @@ def test_jacobian_at_zero_pocket_force_is_the_right_derivative():
     sol = solver.solve(1000.0, 2000.0, locked=True)
     assert sol.converged and np.all(sol.element_force_n == 0.0)
     P_I = solver.inner_loads(2000.0)
-    sc = solver._scales(1000.0, 2000.0, True)
+    sc = solver.scales(1000.0, 2000.0, True)
     args = (1000.0, 2000.0, P_I, sc, sol.open_contact)
     x = sol.state_vector
     assert rel_frobenius(solver.jacobian(x, *args), solver.jacobian_fd(x, *args)) < 1e-5
@@ -215,7 +215,7 @@ CLEARANCE_POINTS = [("A", 300.0, 2000.0), ("A", 3000.0, 2000.0), ("A", 500.0, 40
 
 def clearance_states(solver, speed, force, locked, seed):
     P_I = solver.inner_loads(force)
-    sc = solver._scales(speed, force, locked)
+    sc = solver.scales(speed, force, locked)
     sol = solver.solve(speed, force, locked=locked)
     if not sol.converged and not locked:
         # A at 300 rad/s, 2000 N with its default ball-race friction 0.3: no cold start, reached along the branch

@@ -4,6 +4,7 @@
     bearing-model spinup  --bearing A --force 4000 --sync-speed 3000 --duration 0.5 [--json]
     bearing-model loads   --bearing A --force 2000 [--json]
     bearing-model map     --bearing A [--ring-closure rigid] [--json]
+    bearing-model branch  --bearing A --force 2000 --speed 940 [--direction down] [--min-speed 880] [--json]
     bearing-model figures --out DIR
     bearing-model compare --bearing B --force 2000 --speed 500 [--json]
     bearing-model compare --spinup --bearing B --force 4000 --sync-speed 3000 --duration 0.2 [--json]
@@ -81,6 +82,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("map", help="the acceleration map: per force row, the speed ranges with and without a "
                                    "quasi-static solution")
     bearing_arg(p)
+    p = sub.add_parser("branch", help="follow the quasi-static branch through a point in race speed, through its "
+                                      "folds (pseudo-arclength continuation; clearance closure)")
+    bearing_arg(p)
+    p.add_argument("--force", type=_number("--force"), required=True, help="rotor contact force W, N")
+    p.add_argument("--speed", type=_number("--speed"), required=True, help="race speed Omega of the start, rad/s")
+    p.add_argument("--direction", choices=("up", "down"), default="up", help="start towards higher or lower speeds")
+    p.add_argument("--min-speed", type=_number("--min-speed"), default=100.0,
+                   help="stop when the branch goes below this speed, rad/s (default 100)")
+    p.add_argument("--max-speed", type=_number("--max-speed"), default=4000.0,
+                   help="stop when the branch goes above this speed, rad/s (default 4000)")
+    p.add_argument("--max-points", type=int, default=400, help="points on the branch at most (default 400)")
     p = sub.add_parser("figures", help="write the paper's figures as PNG files")
     p.add_argument("--out", required=True, help="output directory")
     return parser
@@ -183,6 +195,48 @@ def cmd_map(params, args):
     for r in rows:
         fmt = lambda ranges: ", ".join(f"{a:.0f}-{b:.0f}" for a, b in ranges) or "none"   # noqa: E731
         lines.append(f"{r['force']:10.1f} {r['valid_cells']:5d}  {fmt(r['solution'])} | {fmt(r['no_solution'])}")
+    return "\n".join(lines)
+
+
+def cmd_branch(params, args, parser):
+    from bearing_ros.model.arclength import arclength_branch
+    from bearing_ros.model.continuation import branch_solution
+    from bearing_ros.model.quasi_static import QuasiStaticSolver
+    if not args.min_speed < args.speed < args.max_speed:
+        parser.error(f"--speed {args.speed:g} rad/s must lie between --min-speed {args.min_speed:g} and "
+                     f"--max-speed {args.max_speed:g}")
+    if args.max_points < 2:
+        parser.error(f"--max-points {args.max_points}: allowed >= 2")
+    closure = "separator" if params.has_separator else params.ring_closure
+    if closure != "clearance":
+        parser.error(f"bearing {params.name} has the {closure} closure: branch follows the clearance closure only")
+    solver = QuasiStaticSolver(params)
+    start = branch_solution(solver, args.speed, args.force)
+    doc = {"bearing": params.name, "force": args.force, "speed": args.speed, "direction": args.direction,
+           "converged": start.converged}
+    if not start.converged:
+        doc["reason"] = start.reason
+        return doc if args.json else f"no quasi-static solution at {args.speed:g} rad/s, {args.force:g} N"
+    branch = arclength_branch(solver, start, 1 if args.direction == "up" else -1, (args.min_speed, args.max_speed),
+                              max_points=args.max_points)
+    doc.update(
+        folds=[{"speed": f.speed_rad_s, "acceleration": f.race_acceleration_rad_s2, "kind": f.kind,
+                "contact": list(f.contact) if f.contact else None} for f in branch.folds],
+        kinks_crossed=[{"speed": v, "contact": list(c)} for v, c in branch.kinks_crossed], end=branch.end,
+        points=[{"speed": s.race_speed_rad_s, "acceleration": s.race_acceleration_rad_s2,
+                 "normalized_acceleration": s.normalized_acceleration, "balls_sliding": s.balls_sliding,
+                 "heat_rate": s.heat_rate_w} for s in branch.solutions])
+    if args.json:
+        return doc
+    lines = [f"bearing {params.name}, W = {args.force:g} N, from {args.speed:g} rad/s {args.direction}: "
+             f"{len(branch.solutions)} points; {branch.end}"]
+    lines += [f"fold ({f.kind}{', race contact ' + str(f.contact) if f.contact else ''}) at {f.speed_rad_s:.2f} "
+              f"rad/s, {f.race_acceleration_rad_s2:.4g} rad/s^2" for f in branch.folds] or ["no fold"]
+    lines.append(f"{'speed rad/s':>12} {'accel rad/s^2':>14} {'normalised':>10} {'sliding':>7} {'heat W':>10}")
+    every = max(1, len(branch.solutions) // 20)
+    for s in branch.solutions[::every] + ([branch.solutions[-1]] if (len(branch.solutions) - 1) % every else []):
+        lines.append(f"{s.race_speed_rad_s:12.2f} {s.race_acceleration_rad_s2:14.4g} {s.normalized_acceleration:10.3f} "
+                     f"{s.balls_sliding:7d} {s.heat_rate_w:10.1f}")
     return "\n".join(lines)
 
 
@@ -333,9 +387,9 @@ def main(argv=None) -> int:
     try:
         if args.command == "figures":
             output = cmd_figures(args)
-        elif args.command == "compare":
+        elif args.command in ("compare", "branch"):
             params = bearing_params(args)
-            output = cmd_compare(params, args, parser)
+            output = {"compare": cmd_compare, "branch": cmd_branch}[args.command](params, args, parser)
         else:
             params = bearing_params(args)
             output = {"accel": cmd_accel, "spinup": cmd_spinup, "loads": cmd_loads,

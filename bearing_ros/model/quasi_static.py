@@ -153,7 +153,9 @@ class QuasiStaticSolver:
     def inner_loads(self, force_n: float) -> np.ndarray:
         return self.load_table.ball_loads(force_n)
 
-    def _scales(self, speed, force, locked=False):
+    def scales(self, speed, force, locked=False):
+        """Scales of the state vector's unknowns at (Omega, W): rolling spin, mu W, the largest acceleration, the
+        rolling cage speed (and whether the race is locked to the rotor)."""
         p = self.params
         force_scale = max(self.mu * force, 1e-6)
         return dict(w_roll=speed * self.R / (2 * self.r), f=force_scale,
@@ -660,7 +662,7 @@ class QuasiStaticSolver:
         if not (math.isfinite(force) and force > 0):
             raise ValueError(f"contact force {force!r} N: allowed > 0 N")
         P_I = self.inner_loads(force) if inner_loads_n is None else np.asarray(inner_loads_n, float)
-        sc = self._scales(speed, force, locked)
+        sc = self.scales(speed, force, locked)
         return self.closure.solve(speed, force, guess, P_I, sc, locked, fresh_starts, inner_loads_n)
 
     #: Regularisation homotopy for cold starts: the micro-slip band of ball-ball / pocket friction and the linear

@@ -97,10 +97,15 @@ class DryTraction:
         c, _ = self._cap.value_and_slope(np.abs(slip_m_s))
         return np.minimum(np.maximum(self.creep_coefficient * self.creep_ratio(slip_m_s, rolling_m_s), -c), c)
 
-    def is_sliding(self, slip_m_s, rolling_m_s):
-        """Gross sliding: the creep law has reached the Coulomb cap."""
+    def sliding_margin(self, slip_m_s, rolling_m_s):
+        """``k |xi| - mu_c(|slip|)``: positive on the Coulomb cap (gross sliding), negative in creep; its zero is the
+        law's kink."""
         c, _ = self._cap.value_and_slope(np.abs(slip_m_s))
-        return self.creep_coefficient * np.abs(self.creep_ratio(slip_m_s, rolling_m_s)) >= c
+        return self.creep_coefficient * np.abs(self.creep_ratio(slip_m_s, rolling_m_s)) - c
+
+    def is_sliding(self, slip_m_s, rolling_m_s):
+        """Gross sliding: the creep law has reached the Coulomb cap (:meth:`sliding_margin` >= 0)."""
+        return self.sliding_margin(slip_m_s, rolling_m_s) >= 0
 
     def derivatives(self, slip_m_s, rolling_m_s):
         """``(mu, d mu/d slip, d mu/d rolling)``; zero slopes on the Coulomb cap (``is_sliding``) and in
