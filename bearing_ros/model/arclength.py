@@ -33,7 +33,7 @@ from .quasi_static import QuasiStaticSolution, QuasiStaticSolver
 ARC_SPEED_SCALE_RAD_S = 100.0
 #: First, largest and smallest arc-length step (in the scaled unknowns).
 FIRST_STEP = 0.05
-MAX_STEP = 0.5
+MAX_STEP = 4.0
 MIN_STEP = 1e-5
 #: Corrector: max-norm of the augmented residual accepted, and its Newton iterations at most. A step that converged
 #: in fewer than GROW_BELOW iterations lets the next one grow by GROWTH.
@@ -41,6 +41,8 @@ CORRECTOR_TOLERANCE = 1e-9
 CORRECTOR_ITERATIONS = 30
 GROW_BELOW = 4
 GROWTH = 1.5
+#: A smooth fold is located to this arc length (scaled unknowns).
+FOLD_ARC_TOLERANCE = 1e-4
 #: A corrector failure is taken for a kink when a race contact's sliding margin is within this of zero.
 KINK_MARGIN = 0.05
 #: After crossing a kink, the points accepted are held on the far side of it until the contact's margin has moved
@@ -149,6 +151,26 @@ class _Arc:
             z = trial
         return z, norm, CORRECTOR_ITERATIONS
 
+    def acceleration(self, z) -> float:
+        x, speed = self.split(z)
+        return float(x[-2]) * self.solver.scales(speed, self.force)["a_max"]
+
+    def locate_fold(self, z, t, ds) -> Fold:
+        """The smooth fold between ``z`` and the point ``ds`` further along ``t``, by bisection in arc length on
+        the sign of the tangent's speed component (to FOLD_ARC_TOLERANCE)."""
+        low, high = 0.0, ds
+        found = z
+        while high - low > FOLD_ARC_TOLERANCE:
+            middle = 0.5 * (low + high)
+            point, norm, _ = self.correct(z + middle * t, t)
+            if norm >= CORRECTOR_TOLERANCE:
+                break
+            if self.tangent(point, t)[-1] * t[-1] > 0:
+                low, found = middle, point
+            else:
+                high = middle
+        return Fold(float(found[-1]) * ARC_SPEED_SCALE_RAD_S, self.acceleration(found), "smooth")
+
     def cross_kink(self, z, t):
         """At a corrector failure near a kink: (kink point, tangent into the far piece, contact, side) or None."""
         if self.margin_of is None:
@@ -220,16 +242,14 @@ def arclength_branch(solver: QuasiStaticSolver, start: QuasiStaticSolution, dire
             kink_speed = float(kink[-1]) * ARC_SPEED_SCALE_RAD_S
             branch.kinks_crossed.append((kink_speed, contact))
             if far[-1] * t[-1] < 0:
-                x, speed = arc.split(kink)
-                acc = float(x[-2]) * solver.scales(speed, arc.force)["a_max"]
-                branch.folds.append(Fold(kink_speed, acc, "kink", contact))
+                branch.folds.append(Fold(kink_speed, arc.acceleration(kink), "kink", contact))
             z, t, ds, hold = kink, far, MIN_STEP * 10, (contact, side)
             continue
         if hold is not None and abs(arc.margins(candidate)[hold[0]]) > KINK_CLEARANCE:
             hold = None
         new_t = arc.tangent(candidate, t)
         if new_t[-1] * t[-1] < 0:
-            branch.folds.append(Fold(solution.race_speed_rad_s, solution.race_acceleration_rad_s2, "smooth"))
+            branch.folds.append(arc.locate_fold(z, t, ds))
         z, t = np.append(solution.state_vector, candidate[-1]), new_t
         branch.solutions.append(solution)
         if not low <= solution.race_speed_rad_s <= high:
@@ -238,5 +258,5 @@ def arclength_branch(solver: QuasiStaticSolver, start: QuasiStaticSolution, dire
         if iterations < GROW_BELOW:
             ds = min(ds * GROWTH, MAX_STEP)
     else:
-        branch.end = f"{max_points} points"
+        branch.end = f"stopped at max_points = {max_points}"
     return branch
