@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 from bearing_ros.cli.bearing_model import main
-from bearing_ros.model.arclength import arclength_branch
+from bearing_ros.model.arclength import arclength_branch, race_sliding_margins
 from bearing_ros.model.continuation import branch_solution
 from bearing_ros.model.parameters import preset
-from bearing_ros.model.quasi_static import QuasiStaticSolver
-from bearing_ros.model.traction import race_traction
+from bearing_ros.model.quasi_static import QuasiStaticSolution, QuasiStaticSolver
 
 FORCE_N = 2000.0
 
@@ -33,7 +32,7 @@ def test_low_speed_branch_ends_in_a_kink_fold_and_a_second_branch_returns(solver
     start = branch_solution(solver, 940.0, FORCE_N)
     branch = arclength_branch(solver, start, 1, (880.0, 1200.0))
     assert_solutions(branch)
-    assert [f.kind for f in branch.folds] == ["kink"]
+    assert [f.kind for f in branch.folds] == ["kink"] and len(branch.kinks_crossed) == 1
     fold = branch.folds[0]
     assert 955.0 < fold.speed_rad_s < 968.0 and fold.contact == (1, 3)
     assert branch.speeds_rad_s.max() < fold.speed_rad_s + 0.01
@@ -44,22 +43,18 @@ def test_low_speed_branch_ends_in_a_kink_fold_and_a_second_branch_returns(solver
     assert first.converged
     assert second.race_acceleration_rad_s2 > 1.02 * first.race_acceleration_rad_s2 > 0
     assert not np.allclose(second.state_vector, first.state_vector, rtol=1e-4, atol=1e-4)
-    margin = race_traction(solver.params).sliding_margin
-
-    def outer_margin_of_ball_3(sol):
-        speed = sol.race_speed_rad_s
-        q = solver.closure.fields(sol.state_vector, speed, solver.inner_loads(FORCE_N), solver.scales(speed, FORCE_N))
-        return margin(q["slip"][1, 3], q["rolling"][1, 3])
-    ball_3 = [outer_margin_of_ball_3(s) for s in (first, second)]
+    ball_3 = [race_sliding_margins(solver, sol.state_vector, sol.race_speed_rad_s, FORCE_N)[1, 3]
+              for sol in (first, second)]
     assert ball_3[0] > 0 > ball_3[1]          # capped (sliding) on the first branch, in creep on the second
 
 
 def test_high_speed_branch_folds_smoothly_into_a_decelerating_branch(solver):
-    """A at 2000 N: followed down from 2400 rad/s the high-speed branch turns at a smooth fold near 2343 rad/s; the
+    """A at 2000 N: followed down from 2400 rad/s the high-speed branch turns near 2343 rad/s (a ball-ball contact
+    is about to open there); the
     branch it turns into decelerates from about 2570 rad/s on, while the point solve there accelerates."""
     branch = arclength_branch(solver, branch_solution(solver, 2400.0, FORCE_N), -1, (2300.0, 2650.0))
     assert_solutions(branch)
-    assert [f.kind for f in branch.folds] == ["smooth"]
+    assert len(branch.folds) == 1 and branch.folds[0].kind in ("smooth", "corner") and not branch.kinks_crossed
     assert 2335.0 < branch.folds[0].speed_rad_s < 2350.0
     assert branch.speeds_rad_s.min() > 2300.0 and branch.speeds_rad_s[-1] > 2650.0
     assert branch.accelerations_rad_s2[-1] < -1000.0
@@ -71,11 +66,39 @@ def test_bad_inputs_are_refused_with_the_field_named(solver):
     start = branch_solution(solver, 940.0, FORCE_N)
     with pytest.raises(ValueError, match="direction 0"):
         arclength_branch(solver, start, 0, (880.0, 1200.0))
+    with pytest.raises(ValueError, match="direction True"):
+        arclength_branch(solver, start, True, (880.0, 1200.0))
+    with pytest.raises(ValueError, match="max_points 1"):
+        arclength_branch(solver, start, 1, (880.0, 1200.0), max_points=1)
     with pytest.raises(ValueError, match="speed_range_rad_s"):
         arclength_branch(solver, start, 1, (1000.0, 1200.0))
+    with pytest.raises(ValueError, match="start: converged=False"):
+        arclength_branch(solver, QuasiStaticSolution(940.0, FORCE_N, False, "none"), 1, (880.0, 1200.0))
     rigid = QuasiStaticSolver(preset("A"), ring_closure="rigid")
     with pytest.raises(ValueError, match="ring_closure 'rigid'"):
         arclength_branch(rigid, rigid.solve(940.0, FORCE_N), 1, (880.0, 1200.0))
+
+
+def test_branch_stops_at_max_points(solver):
+    branch = arclength_branch(solver, branch_solution(solver, 940.0, FORCE_N), 1, (880.0, 1200.0), max_points=5)
+    assert len(branch.solutions) == 5 and branch.end == "stopped at max_points = 5"
+
+
+def test_a_kink_with_nothing_beyond_it_ends_the_branch_once(monkeypatch):
+    """When no point is accepted past a crossed kink (here: every solve on the creep side of ball 3's outer contact
+    is made to fail), the branch ends there with its reason instead of crossing the same kink again."""
+    solver = QuasiStaticSolver(preset("A"))
+    real_solve = solver.solve
+
+    def solve(speed, force, guess=None, **options):
+        if isinstance(guess, np.ndarray) and race_sliding_margins(solver, guess, speed, force)[1, 3] < 0:
+            return QuasiStaticSolution(speed, force, False, "refused by the test")
+        return real_solve(speed, force, guess=guess, **options)
+    monkeypatch.setattr(solver, "solve", solve)
+    branch = arclength_branch(solver, branch_solution(solver, 940.0, FORCE_N), 1, (880.0, 1200.0))
+    assert len(branch.kinks_crossed) == 1
+    assert branch.end.startswith("no point beyond the kink at 961.5")
+    assert branch.speeds_rad_s.min() >= 940.0
 
 
 def test_bearing_model_branch_cli(capsys):
@@ -87,10 +110,10 @@ def test_bearing_model_branch_cli(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["ring_closure"] == "clearance" and doc["converged"]
     assert [f["kind"] for f in doc["folds"]] == ["kink"] and doc["points"][0]["speed"] == 940.0
-    for bad in (["branch", "--bearing", "C", "--force", "2000", "--speed", "940"],
-                ["branch", "--bearing", "A", "--force", "2000", "--speed", "50"]):
+    for bad, says in ((["branch", "--bearing", "C", "--force", "2000", "--speed", "940"], "separator closure"),
+                      (["branch", "--bearing", "A", "--force", "2000", "--speed", "50"], "--speed 50 rad/s")):
         with pytest.raises(SystemExit) as stop:
             main(bad)
         assert stop.value.code == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and "error" in err[0]
+        assert len(err) == 1 and says in err[0], err

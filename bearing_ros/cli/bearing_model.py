@@ -89,9 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=_number("--speed"), required=True, help="race speed Omega of the start, rad/s")
     p.add_argument("--direction", choices=("up", "down"), default="up", help="start towards higher or lower speeds")
     p.add_argument("--min-speed", type=_number("--min-speed"), default=100.0,
-                   help="stop when the branch goes below this speed, rad/s (default 100)")
+                   help="stop at the first point below this speed (it is printed), rad/s (default 100)")
     p.add_argument("--max-speed", type=_number("--max-speed"), default=4000.0,
-                   help="stop when the branch goes above this speed, rad/s (default 4000)")
+                   help="stop at the first point above this speed (it is printed), rad/s (default 4000)")
     p.add_argument("--max-points", type=int, default=400, help="points on the branch at most (default 400)")
     p = sub.add_parser("figures", help="write the paper's figures as PNG files")
     p.add_argument("--out", required=True, help="output directory")
@@ -189,7 +189,7 @@ def cmd_map(params, args):
            "rows": rows}
     if args.json:
         return doc
-    lines = [f"bearing {params.name} ({'separator' if params.has_separator else params.ring_closure} closure): "
+    lines = [f"bearing {params.name} ({closure_used(params)} closure): "
              f"{doc['valid_cells']} of {doc['cells']} cells with a quasi-static solution",
              f"{'force N':>10} {'valid':>5}  speed ranges with a solution, rad/s | without"]
     for r in rows:
@@ -202,14 +202,15 @@ def cmd_branch(params, args, parser):
     from bearing_ros.model.arclength import arclength_branch
     from bearing_ros.model.continuation import branch_solution
     from bearing_ros.model.quasi_static import QuasiStaticSolver
+    # checked here, before the start's solve (seconds), with the options' names; arclength_branch checks them too
     if not args.min_speed < args.speed < args.max_speed:
         parser.error(f"--speed {args.speed:g} rad/s must lie between --min-speed {args.min_speed:g} and "
                      f"--max-speed {args.max_speed:g}")
     if args.max_points < 2:
         parser.error(f"--max-points {args.max_points}: allowed >= 2")
-    closure = "separator" if params.has_separator else params.ring_closure
-    if closure != "clearance":
-        parser.error(f"bearing {params.name} has the {closure} closure: branch follows the clearance closure only")
+    if closure_used(params) != "clearance":
+        parser.error(f"bearing {params.name} has the {closure_used(params)} closure: branch follows the clearance "
+                     "closure only")
     solver = QuasiStaticSolver(params)
     start = branch_solution(solver, args.speed, args.force)
     doc = {"bearing": params.name, "force": args.force, "speed": args.speed, "direction": args.direction,
@@ -217,8 +218,11 @@ def cmd_branch(params, args, parser):
     if not start.converged:
         doc["reason"] = start.reason
         return doc if args.json else f"no quasi-static solution at {args.speed:g} rad/s, {args.force:g} N"
-    branch = arclength_branch(solver, start, 1 if args.direction == "up" else -1, (args.min_speed, args.max_speed),
-                              max_points=args.max_points)
+    try:
+        branch = arclength_branch(solver, start, 1 if args.direction == "up" else -1,
+                                  (args.min_speed, args.max_speed), max_points=args.max_points)
+    except ValueError as error:
+        parser.error(str(error))
     doc.update(
         folds=[{"speed": f.speed_rad_s, "acceleration": f.race_acceleration_rad_s2, "kind": f.kind,
                 "contact": list(f.contact) if f.contact else None} for f in branch.folds],
@@ -357,6 +361,12 @@ def cmd_figures(args):
     return "\n".join(str(p) for p in paths)
 
 
+def closure_used(params) -> str:
+    """The closure the quasi-static model uses for ``params``: ``"separator"`` for a bearing with a separator, else
+    its ``ring_closure``."""
+    return "separator" if params.has_separator else params.ring_closure
+
+
 def bearing_params(args):
     """The bearing of ``--bearing`` with ``--ring-closure``, when given, in place of its ring closure."""
     params = resolve_bearing(args.bearing)
@@ -373,10 +383,9 @@ def with_ring_closure(doc: dict, params) -> dict:
         out[key] = value
         if key == "bearing":
             out["ring_closure"] = params.ring_closure
-            out["closure"] = "separator" if params.has_separator else params.ring_closure
+            out["closure"] = closure_used(params)
     if "ring_closure" not in out:
-        out = {"ring_closure": params.ring_closure,
-               "closure": "separator" if params.has_separator else params.ring_closure, **out}
+        out = {"ring_closure": params.ring_closure, "closure": closure_used(params), **out}
     return out
 
 

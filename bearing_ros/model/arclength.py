@@ -13,7 +13,8 @@ The dry race traction is piecewise smooth (creep capped by Coulomb friction, :cl
 branch can also end at a kink: a race contact reaches the cap, and on the far side of it the branch goes on in
 another direction, in speed possibly backwards (a nonsmooth fold). When the corrector fails at a kink, the kink
 point is solved for (F = 0 and the contact's sliding margin = 0, :meth:`.traction.DryTraction.sliding_margin`),
-and the continuation goes on along the other piece, the tangent there taken from the other side's Jacobian.
+and the continuation goes on along the other piece, the tangent there taken from the other side's Jacobian. (A law
+without a ``sliding_margin``, the smooth EHL one, has no kinks to cross.)
 
 Every point returned is polished and packaged by the solver's own Newton (:meth:`.QuasiStaticSolver.solve` from
 the point, its tolerance and checks), so a branch holds only solutions a solve accepts. The clearance ring
@@ -41,20 +42,25 @@ CORRECTOR_TOLERANCE = 1e-9
 CORRECTOR_ITERATIONS = 30
 GROW_BELOW = 4
 GROWTH = 1.5
-#: A smooth fold is located to this arc length (scaled unknowns).
+#: A smooth fold is located to this arc length (scaled unknowns); a step of the search whose tangent turns by more
+#: than acos(FOLD_TANGENT_COSINE) has gone over to another piece of the solution set.
 FOLD_ARC_TOLERANCE = 1e-4
-#: A corrector failure is taken for a kink when a race contact's sliding margin is within this of zero.
+FOLD_TANGENT_COSINE = 0.9
+#: A corrector failure is taken for a kink when a race contact's sliding margin (a friction coefficient,
+#: :func:`race_sliding_margins`) is within this of zero.
 KINK_MARGIN = 0.05
-#: After crossing a kink, the points accepted are held on the far side of it until the contact's margin has moved
-#: this far from zero (the corrector could otherwise slide back onto the piece it came from).
+#: After crossing a kink, the points accepted are held on the far side of it until the contact's margin (friction
+#: coefficient) has moved this far from zero (the corrector could otherwise slide back onto the piece it came from).
 KINK_CLEARANCE = 1e-3
 
 
 @dataclass
 class Fold:
-    """A turning point of a branch in race speed: ``kind`` "smooth" (the tangent's speed component changes sign)
-    or "kink" (the branch turns at a kink of the race traction, ``contact`` its (race row 0 inner / 1 outer,
-    ball))."""
+    """A turning point of a branch in race speed. ``kind``: "smooth" (the tangent's speed component changes sign
+    and the turning point is located to FOLD_ARC_TOLERANCE), "corner" (it changes sign but the curve cannot be
+    followed to the turning point in short steps: a non-smooth point other than the race traction's cap, such as a
+    ball-ball contact opening; ``speed_rad_s`` is then the last point reached), or "kink" (the branch turns at a
+    kink of the race traction, ``contact`` its (race row 0 inner / 1 outer, ball))."""
 
     speed_rad_s: float
     race_acceleration_rad_s2: float
@@ -80,6 +86,19 @@ class Branch:
         return np.array([s.race_acceleration_rad_s2 for s in self.solutions])
 
 
+def race_sliding_margins(solver: QuasiStaticSolver, state_vector: np.ndarray, speed_rad_s: float,
+                         force_n: float) -> np.ndarray:
+    """Sliding margins (:meth:`.traction.DryTraction.sliding_margin`, a friction coefficient: > 0 on the Coulomb cap,
+    < 0 in creep) of the race contacts of the clearance-closure state ``state_vector`` at (Omega, W), shape (2, N):
+    row 0 the inner race, row 1 the outer race."""
+    margin = getattr(solver.traction, "sliding_margin", None)
+    if margin is None:
+        raise ValueError(f"traction_model {solver.params.traction_model!r}: a smooth law has no sliding margin")
+    q = solver.closure.fields(state_vector, speed_rad_s, solver.inner_loads(force_n),
+                              solver.scales(speed_rad_s, force_n))
+    return margin(q["slip"], q["rolling"])
+
+
 class _Arc:
     """The augmented system of one (solver, force) and its derivatives."""
 
@@ -88,7 +107,7 @@ class _Arc:
         self.force = float(force_n)
         self.closure = solver.closure
         self.inner_loads = solver.inner_loads(self.force)
-        self.margin_of = getattr(solver.traction, "sliding_margin", None)
+        self.has_kinks = hasattr(solver.traction, "sliding_margin")
 
     def split(self, z):
         return z[:-1], float(z[-1]) * ARC_SPEED_SCALE_RAD_S
@@ -102,17 +121,15 @@ class _Arc:
         speed (the scales change with the speed)."""
         x, speed = self.split(z)
         jx = self.closure.jacobian(x, speed, self.inner_loads, self.solver.scales(speed, self.force), -1)
-        h = 1e-6 * ARC_SPEED_SCALE_RAD_S
+        h = 1e-6                       # in the scaled speed unknown
         up, down = z.copy(), z.copy()
-        up[-1] += h / ARC_SPEED_SCALE_RAD_S
-        down[-1] -= h / ARC_SPEED_SCALE_RAD_S
-        return np.column_stack([jx, (self.residual(up) - self.residual(down)) / (2 * h) * ARC_SPEED_SCALE_RAD_S])
+        up[-1] += h
+        down[-1] -= h
+        return np.column_stack([jx, (self.residual(up) - self.residual(down)) / (2 * h)])
 
     def margins(self, z) -> np.ndarray:
-        """Sliding margins of the race contacts, (2, N) (inner, outer): > 0 on the Coulomb cap."""
         x, speed = self.split(z)
-        q = self.closure.fields(x, speed, self.inner_loads, self.solver.scales(speed, self.force))
-        return self.margin_of(q["slip"], q["rolling"])
+        return race_sliding_margins(self.solver, x, speed, self.force)
 
     def margin_gradient(self, z, contact):
         h = 1e-8
@@ -153,44 +170,70 @@ class _Arc:
 
     def acceleration(self, z) -> float:
         x, speed = self.split(z)
-        return float(x[-2]) * self.solver.scales(speed, self.force)["a_max"]
+        return self.solver.race_unknowns(x, self.solver.scales(speed, self.force))[0]
 
     def locate_fold(self, z, t, ds) -> Fold:
-        """The smooth fold between ``z`` and the point ``ds`` further along ``t``, by bisection in arc length on
-        the sign of the tangent's speed component (to FOLD_ARC_TOLERANCE)."""
-        low, high = 0.0, ds
-        found = z
-        while high - low > FOLD_ARC_TOLERANCE:
-            middle = 0.5 * (low + high)
-            point, norm, _ = self.correct(z + middle * t, t)
-            if norm >= CORRECTOR_TOLERANCE:
-                break
-            if self.tangent(point, t)[-1] * t[-1] > 0:
-                low, found = middle, point
-            else:
-                high = middle
-        return Fold(float(found[-1]) * ARC_SPEED_SCALE_RAD_S, self.acceleration(found), "smooth")
+        """The smooth fold between ``z`` and the point ``ds`` further along ``t``: continued from ``z`` in steps of
+        ds / 4, the tangent renewed at every point, until its speed component changes sign or a step fails; then
+        from the last point before that in steps four times shorter, down to FOLD_ARC_TOLERANCE. A "corner" when
+        the shortest steps still fail."""
+        point, tangent, step = z, t, ds
+        located = True
+        while step > FOLD_ARC_TOLERANCE:
+            step /= 4
+            for _ in range(8):
+                ahead = self.tangent_ahead(point + step * tangent, tangent)
+                located = ahead is not None
+                if ahead is None or not ahead[0]:
+                    break
+                point = ahead[1]
+                tangent = self.tangent(point, tangent)
+        return Fold(float(point[-1]) * ARC_SPEED_SCALE_RAD_S, self.acceleration(point),
+                    "smooth" if located else "corner")
 
-    def cross_kink(self, z, t):
-        """At a corrector failure near a kink: (kink point, tangent into the far piece, contact, side) or None."""
-        if self.margin_of is None:
+    def tangent_ahead(self, predicted, t):
+        """(whether the tangent's speed component has the sign of ``t``'s, the point) at the point corrected from
+        ``predicted``; None if the corrector or the tangent fails or the tangent has turned away from ``t``."""
+        point, norm, _ = self.correct(predicted, t)
+        if norm >= CORRECTOR_TOLERANCE:
+            return None
+        try:
+            new = self.tangent(point, t)
+        except np.linalg.LinAlgError:
+            return None
+        if new @ t < FOLD_TANGENT_COSINE:
+            return None                 # the corrector went over to another piece of the solution set
+        return new[-1] * t[-1] > 0, point
+
+    def cross_kink(self, z, side=None):
+        """At a corrector failure near a kink: (kink point, tangent into the far piece, contact, side) or None.
+        ``side`` (+1 the creep side, -1 the cap side) when already known (a kink just crossed), else the far side of
+        the contact nearest its kink from ``z``."""
+        if not self.has_kinks:
             return None
         margins = self.margins(z)
         contact = np.unravel_index(int(np.argmin(np.abs(margins))), margins.shape)
         if abs(margins[contact]) > KINK_MARGIN:
             return None
-        side = -1.0 if margins[contact] > 0 else 1.0       # the far piece: the cap if in creep, creep if capped
+        if side is None:
+            side = -1.0 if margins[contact] > 0 else 1.0       # the far piece: the cap if in creep, creep if capped
         kink = z.copy()
-        for _ in range(CORRECTOR_ITERATIONS):
-            r = np.append(self.residual(kink), self.margins(kink)[contact])
-            if np.abs(r).max() < CORRECTOR_TOLERANCE:
-                break
-            kink = kink - np.linalg.solve(np.vstack([self.jacobian(kink), self.margin_gradient(kink, contact)]), r)
-        else:
+        try:
+            for _ in range(CORRECTOR_ITERATIONS):
+                r = np.append(self.residual(kink), self.margins(kink)[contact])
+                if np.abs(r).max() < CORRECTOR_TOLERANCE:
+                    break
+                bordered = np.vstack([self.jacobian(kink), self.margin_gradient(kink, contact)])
+                kink = kink - np.linalg.solve(bordered, r)
+            else:
+                return None
+            g = self.margin_gradient(kink, contact)
+            if not g @ g > 0:
+                return None
+            beyond = kink + side * 1e-7 * g / (g @ g)
+            far = np.linalg.svd(self.jacobian(beyond))[2][-1]
+        except np.linalg.LinAlgError:
             return None
-        g = self.margin_gradient(kink, contact)
-        beyond = kink + side * 1e-7 * g / (g @ g)
-        far = np.linalg.svd(self.jacobian(beyond))[2][-1]
         far = far if side * (g @ far) > 0 else -far
         return kink, far, tuple(int(i) for i in contact), side
 
@@ -199,16 +242,21 @@ def arclength_branch(solver: QuasiStaticSolver, start: QuasiStaticSolution, dire
                      speed_range_rad_s: tuple[float, float], max_points: int = 400) -> Branch:
     """The quasi-static branch through ``start`` (a converged solution of ``solver``, sliding race) followed from
     its speed upwards (``direction`` +1) or downwards (-1) by pseudo-arclength continuation, through smooth folds
-    and through kinks of the dry race traction, until the speed leaves ``speed_range_rad_s`` (rad/s), the
-    continuation finds no next point, or ``max_points`` points are on the branch."""
+    and through kinks of the dry race traction. It ends with the first point outside ``speed_range_rad_s`` (rad/s;
+    that point is the last one returned), when the continuation finds no next point, or at ``max_points`` points.
+    ValueError naming the argument for a closure other than the clearance one or a bad argument."""
     if solver.closure.name != "clearance":
         raise ValueError(f"ring_closure {solver.closure.label!r}: arclength_branch continues the clearance closure "
                          "only (allowed: 'clearance', full complement)")
-    if direction not in (1, -1):
+    if isinstance(direction, bool) or direction not in (1, -1):
         raise ValueError(f"direction {direction!r}: allowed +1 (speed upwards) or -1 (downwards)")
-    if not (start.converged and start.state_vector is not None and not start.locked
-            and start.ring_closure == "clearance"):
-        raise ValueError("start: a converged sliding solution of the clearance closure is needed")
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 2:
+        raise ValueError(f"max_points {max_points!r}: allowed an integer >= 2")
+    for name, bad in (("converged", not start.converged), ("locked", start.locked),
+                      ("ring_closure", start.ring_closure != "clearance"), ("state_vector", start.state_vector is None)):
+        if bad:
+            raise ValueError(f"start: {name}={getattr(start, name)!r}; allowed: a converged sliding solution of the "
+                             "clearance closure with its state_vector")
     low, high = (float(v) for v in speed_range_rad_s)
     if not low < start.race_speed_rad_s < high:
         raise ValueError(f"speed_range_rad_s {speed_range_rad_s!r}: must contain the start's speed "
@@ -217,37 +265,50 @@ def arclength_branch(solver: QuasiStaticSolver, start: QuasiStaticSolution, dire
     z = np.append(start.state_vector, start.race_speed_rad_s / ARC_SPEED_SCALE_RAD_S)
     along = np.zeros(len(z))
     along[-1] = float(direction)
-    t = arc.tangent(z, along)
     branch = Branch(solutions=[start])
+    try:
+        t = arc.tangent(z, along)
+    except np.linalg.LinAlgError:
+        branch.end = f"no tangent at the start ({start.race_speed_rad_s:.2f} rad/s: a singular point)"
+        return branch
     ds = FIRST_STEP
     hold = None                     # (contact, side) while the points must stay beyond a crossed kink
+    just_crossed = False            # a kink crossed and no point accepted since
     while len(branch.solutions) < max_points:
         candidate, norm, iterations = arc.correct(z + ds * t, t)
         solution = None
-        if norm < CORRECTOR_TOLERANCE:
-            if hold is not None and hold[1] * arc.margins(candidate)[hold[0]] <= 0:
-                norm = math.inf
-            else:
-                x, speed = arc.split(candidate)
-                solution = solver.solve(speed, arc.force, guess=x, fresh_starts=False)
+        if norm < CORRECTOR_TOLERANCE and (hold is None or hold[1] * arc.margins(candidate)[hold[0]] > 0):
+            x, speed = arc.split(candidate)
+            solution = solver.solve(speed, arc.force, guess=x, fresh_starts=False)
         if solution is None or not solution.converged:
             ds /= 2
             if ds >= MIN_STEP:
                 continue
-            crossing = arc.cross_kink(z, t)
+            here = f"{z[-1] * ARC_SPEED_SCALE_RAD_S:.2f} rad/s"
+            if just_crossed:
+                # no point accepted since the kink was crossed: crossing it again would give the same start
+                branch.end = f"no point beyond the kink at {here}"
+                break
+            crossing = arc.cross_kink(z)
             if crossing is None:
-                branch.end = f"no next point after {z[-1] * ARC_SPEED_SCALE_RAD_S:.2f} rad/s (corrector failed)"
+                branch.end = f"no next point after {here} (corrector failed)"
                 break
             kink, far, contact, side = crossing
             kink_speed = float(kink[-1]) * ARC_SPEED_SCALE_RAD_S
             branch.kinks_crossed.append((kink_speed, contact))
             if far[-1] * t[-1] < 0:
                 branch.folds.append(Fold(kink_speed, arc.acceleration(kink), "kink", contact))
-            z, t, ds, hold = kink, far, MIN_STEP * 10, (contact, side)
+            z, t, ds, hold, just_crossed = kink, far, MIN_STEP * 10, (contact, side), True
             continue
+        just_crossed = False
         if hold is not None and abs(arc.margins(candidate)[hold[0]]) > KINK_CLEARANCE:
             hold = None
-        new_t = arc.tangent(candidate, t)
+        try:
+            new_t = arc.tangent(candidate, t)
+        except np.linalg.LinAlgError:
+            branch.solutions.append(solution)
+            branch.end = f"no tangent at {solution.race_speed_rad_s:.2f} rad/s (a singular point)"
+            break
         if new_t[-1] * t[-1] < 0:
             branch.folds.append(arc.locate_fold(z, t, ds))
         z, t = np.append(solution.state_vector, candidate[-1]), new_t

@@ -116,7 +116,7 @@ class DryTraction:
         denominator = np.maximum(rolling_abs, self.minimum_rolling_m_s)
         creep = k * (slip_m_s / denominator)
         mu = np.minimum(np.maximum(creep, -c), c)
-        linear = np.abs(creep) < c
+        linear = self.sliding_margin(slip_m_s, rolling_m_s) < 0
         # on the cap mu = sign(s) mu_c(|s|), so d mu / d s = mu_c'(|s|)
         d_slip = np.where(linear, k / denominator, c_slope)
         # d(k s / |u|)/du = -(k s / |u|) / |u| * sign(u), where the floor is not active
