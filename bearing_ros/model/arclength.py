@@ -253,7 +253,8 @@ def arclength_branch(solver: QuasiStaticSolver, start: QuasiStaticSolution, dire
     if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 2:
         raise ValueError(f"max_points {max_points!r}: allowed an integer >= 2")
     for name, bad in (("converged", not start.converged), ("locked", start.locked),
-                      ("ring_closure", start.ring_closure != "clearance"), ("state_vector", start.state_vector is None)):
+                      ("ring_closure", start.ring_closure != "clearance"),
+                      ("state_vector", start.state_vector is None)):
         if bad:
             raise ValueError(f"start: {name}={getattr(start, name)!r}; allowed: a converged sliding solution of the "
                              "clearance closure with its state_vector")
