@@ -143,30 +143,32 @@ class _Arc:
         t = np.linalg.solve(np.vstack([self.jacobian(z), previous]), rhs)
         return t / np.linalg.norm(t)
 
-    def correct(self, predicted, t):
-        """Newton on [F; t . (z - predicted)] = 0 with a backtracking line search; (z, residual norm, iterations)."""
-        z = predicted.copy()
+    def bordered_newton(self, z, extra, extra_gradient):
+        """Newton on [F(z); extra(z)] = 0 (``extra_gradient(z)`` the gradient of the scalar ``extra``) from ``z``
+        with a backtracking line search; (z, residual max-norm, iterations), the norm inf on a singular step."""
         norm = math.inf
         for it in range(CORRECTOR_ITERATIONS):
-            r = np.append(self.residual(z), t @ (z - predicted))
+            r = np.append(self.residual(z), extra(z))
             norm = float(np.abs(r).max())
-            if not math.isfinite(norm):
-                return z, norm, it
-            if norm < CORRECTOR_TOLERANCE:
+            if not math.isfinite(norm) or norm < CORRECTOR_TOLERANCE:
                 return z, norm, it
             try:
-                dz = np.linalg.solve(np.vstack([self.jacobian(z), t]), -r)
+                dz = np.linalg.solve(np.vstack([self.jacobian(z), extra_gradient(z)]), -r)
             except np.linalg.LinAlgError:
                 return z, math.inf, it
             step = 1.0
             for _ in range(12):
                 trial = z + step * dz
-                rt = np.append(self.residual(trial), t @ (trial - predicted))
+                rt = np.append(self.residual(trial), extra(trial))
                 if np.isfinite(rt).all() and np.abs(rt).max() < (1 - 1e-4 * step) * norm:
                     break
                 step *= 0.5
             z = trial
         return z, norm, CORRECTOR_ITERATIONS
+
+    def correct(self, predicted, t):
+        """The corrector: :meth:`bordered_newton` with Keller's condition t . (z - predicted) = 0."""
+        return self.bordered_newton(predicted.copy(), lambda z: t @ (z - predicted), lambda z: t)
 
     def acceleration(self, z) -> float:
         x, speed = self.split(z)
@@ -205,28 +207,21 @@ class _Arc:
             return None                 # the corrector went over to another piece of the solution set
         return new[-1] * t[-1] > 0, point
 
-    def cross_kink(self, z, side=None):
-        """At a corrector failure near a kink: (kink point, tangent into the far piece, contact, side) or None.
-        ``side`` (+1 the creep side, -1 the cap side) when already known (a kink just crossed), else the far side of
-        the contact nearest its kink from ``z``."""
+    def cross_kink(self, z):
+        """At a corrector failure near a kink: (kink point, tangent into the far piece, contact, side: +1 the creep
+        side, -1 the cap side) for the race contact nearest its kink from ``z``, or None."""
         if not self.has_kinks:
             return None
         margins = self.margins(z)
         contact = np.unravel_index(int(np.argmin(np.abs(margins))), margins.shape)
         if abs(margins[contact]) > KINK_MARGIN:
             return None
-        if side is None:
-            side = -1.0 if margins[contact] > 0 else 1.0       # the far piece: the cap if in creep, creep if capped
-        kink = z.copy()
+        side = -1.0 if margins[contact] > 0 else 1.0       # the far piece: the cap if in creep, creep if capped
+        kink, norm, _ = self.bordered_newton(z.copy(), lambda y: self.margins(y)[contact],
+                                             lambda y: self.margin_gradient(y, contact))
+        if norm >= CORRECTOR_TOLERANCE:
+            return None
         try:
-            for _ in range(CORRECTOR_ITERATIONS):
-                r = np.append(self.residual(kink), self.margins(kink)[contact])
-                if np.abs(r).max() < CORRECTOR_TOLERANCE:
-                    break
-                bordered = np.vstack([self.jacobian(kink), self.margin_gradient(kink, contact)])
-                kink = kink - np.linalg.solve(bordered, r)
-            else:
-                return None
             g = self.margin_gradient(kink, contact)
             if not g @ g > 0:
                 return None
