@@ -558,8 +558,11 @@ def test_measured_whirl_direction(start_node, probe, whirl_speed, direction):
                and probe.diag_value('whirl_direction') == direction, 5.0, f'whirl_direction {direction}')
     if direction == 'backward':
         probe.wait(lambda: any(value for t, value in detected if t > t0), 5.0, 'bearing/whirl_detected true')
-        # the rate of the direction as the node took the samples: its sign and scale (the probe's timer jitters)
-        assert float(probe.diag_value('whirl_speed')) < -100.0
+        # the rate of the direction as the node took the samples: its sign and scale, waited for over the periodic
+        # diagnostics (a single reading fails when the probe's timer stalled > pi / 300 s just before it: the step
+        # between two samples then aliases, as the measurement's docstring says)
+        probe.wait(lambda: -600.0 < float(probe.diag_value('whirl_speed')) < -100.0, 5.0,
+                   'whirl_speed about -300 rad/s')
     else:
         probe.wait(lambda: len([v for t, v in detected if t > t0 + 0.1]) >= 5, 5.0, 'whirl_detected samples')
         assert not any(v for t, v in detected if t > t0 + 0.1)
