@@ -188,14 +188,14 @@ class _Arc:
                 located = ahead is not None
                 if ahead is None or not ahead[0]:
                     break
-                point = ahead[1]
-                tangent = self.tangent(point, tangent)
+                _, point, tangent = ahead
         return Fold(float(point[-1]) * ARC_SPEED_SCALE_RAD_S, self.acceleration(point),
                     "smooth" if located else "corner")
 
     def tangent_ahead(self, predicted, t):
-        """(whether the tangent's speed component has the sign of ``t``'s, the point) at the point corrected from
-        ``predicted``; None if the corrector or the tangent fails or the tangent has turned away from ``t``."""
+        """(whether the tangent's speed component has the sign of ``t``'s, the point, its tangent) at the point
+        corrected from ``predicted``; None if the corrector or the tangent fails or the tangent has turned away from
+        ``t``."""
         point, norm, _ = self.correct(predicted, t)
         if norm >= CORRECTOR_TOLERANCE:
             return None
@@ -205,7 +205,7 @@ class _Arc:
             return None
         if new @ t < FOLD_TANGENT_COSINE:
             return None                 # the corrector went over to another piece of the solution set
-        return new[-1] * t[-1] > 0, point
+        return new[-1] * t[-1] > 0, point, new
 
     def cross_kink(self, z):
         """At a corrector failure near a kink: (kink point, tangent into the far piece, contact, side: +1 the creep

@@ -68,6 +68,11 @@ class VelocityWeakening:
         return self.coulomb * self.fraction + drop * q, -drop * q * q / self.speed_m_s
 
 
+def _cap_margin(creep, cap):
+    """``|creep| - cap``: the dry law's creep value k xi against its Coulomb cap mu_c (> 0 on the cap)."""
+    return np.abs(creep) - cap
+
+
 @dataclass(frozen=True)
 class DryTraction:
     """Dry contact (paper Fig. 3a): linear creep capped by Coulomb friction.
@@ -101,7 +106,7 @@ class DryTraction:
         """``k |xi| - mu_c(|slip|)``: positive on the Coulomb cap (gross sliding), negative in creep; its zero is the
         law's kink."""
         c, _ = self._cap.value_and_slope(np.abs(slip_m_s))
-        return self.creep_coefficient * np.abs(self.creep_ratio(slip_m_s, rolling_m_s)) - c
+        return _cap_margin(self.creep_coefficient * self.creep_ratio(slip_m_s, rolling_m_s), c)
 
     def is_sliding(self, slip_m_s, rolling_m_s):
         """Gross sliding: the creep law has reached the Coulomb cap (:meth:`sliding_margin` >= 0)."""
@@ -116,7 +121,7 @@ class DryTraction:
         denominator = np.maximum(rolling_abs, self.minimum_rolling_m_s)
         creep = k * (slip_m_s / denominator)
         mu = np.minimum(np.maximum(creep, -c), c)
-        linear = self.sliding_margin(slip_m_s, rolling_m_s) < 0
+        linear = _cap_margin(creep, c) < 0
         # on the cap mu = sign(s) mu_c(|s|), so d mu / d s = mu_c'(|s|)
         d_slip = np.where(linear, k / denominator, c_slope)
         # d(k s / |u|)/du = -(k s / |u|) / |u| * sign(u), where the floor is not active
