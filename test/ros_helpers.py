@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import itertools
 import os
+import subprocess
+import sys
 import time
 from typing import Callable, Mapping, MutableMapping
 
@@ -91,3 +93,32 @@ def wait_for(predicate: Callable[[], object], timeout_s: float, executor=None, *
         return value
     label = what or getattr(predicate, '__name__', repr(predicate))
     raise AssertionError(f'timed out after {timeout_s:g} s waiting for {label}')
+
+
+_HOLD_LOCK = ('import sqlite3, sys\n'
+              'con = sqlite3.connect(sys.argv[1], isolation_level=None)\n'
+              'con.execute("BEGIN EXCLUSIVE")\n'
+              'print("locked", flush=True)\n'
+              'sys.stdin.readline()\n'
+              'con.execute("ROLLBACK")\n'
+              'print("released", flush=True)\n')
+
+
+class LockHolder:
+    """Another process holding an exclusive lock (``BEGIN EXCLUSIVE``) on a SQLite file until :meth:`release`."""
+
+    def __init__(self, path):
+        self.proc = subprocess.Popen([sys.executable, '-c', _HOLD_LOCK, str(path)], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True)
+        assert self.proc.stdout.readline().strip() == 'locked'
+
+    def release(self) -> None:
+        self.proc.stdin.write('\n')
+        self.proc.stdin.flush()
+        assert self.proc.stdout.readline().strip() == 'released'
+        self.proc.wait(timeout=10)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)

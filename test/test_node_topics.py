@@ -534,6 +534,77 @@ def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe,
         assert con.execute('SELECT COUNT(*) FROM events').fetchone()[0] == 2        # the old rows stay
 
 
+def _touch_down(probe, force_n=4000.0):
+    """One contact of bearing C: the force until the node reports the contact, then lift-off; returns the number
+    of touchdown events received before it ended."""
+    n = len(_touchdown_events(probe))
+    probe.force = (force_n, 0.0)
+    probe.wait(lambda: probe.diag_value('contact') == 'true', 5.0, 'the contact at the node')
+    probe.force = (0.0, 0.0)
+    return n
+
+
+def _rows(db):
+    import sqlite3
+    with sqlite3.connect(db) as con:
+        return con.execute('SELECT event_id, peak_contact_force_n FROM events ORDER BY rowid').fetchall()
+
+
+def test_life_log_locked_by_another_process_while_two_touchdowns_end(start_node, event_probe, tmp_path):
+    """Another process holds an exclusive lock on the life log while two touchdowns end, for longer than a write
+    waits for it: each event is published on bearing/touchdown_events at once (while the lock is still held), the
+    node WARNs (log and /diagnostics, 2 writes waiting); after the release both rows are committed, in order."""
+    from ros_helpers import LockHolder
+
+    probe = event_probe
+    db = tmp_path / 'runs' / 'bearing_events.sqlite'
+    start_node('C', log_dir=str(tmp_path / 'runs'))
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    holder = LockHolder(db)
+    try:
+        for k, force in enumerate((4000.0, 6000.0)):
+            n = _touch_down(probe, force)
+            # well within the 5 s another writer was once waited for (the event came only after that, or never)
+            probe.wait(lambda: len(_touchdown_events(probe)) > n, 3.0, f'touchdown event {k + 1} on the topic')
+        probe.wait(lambda: probe.diag()[0] >= 1 and 'locked by another connection' in probe.diag()[1]
+                   and probe.diag_value('life_log_pending') == '2', 10.0, 'the WARN while the lock is held')
+        assert _rows(db) == []                       # nothing committed behind the lock (a reader still reads)
+    finally:
+        holder.release()
+        holder.close()
+    probe.wait(lambda: len(_rows(db)) == 2, 10.0, 'both rows committed after the release')
+    assert _rows(db) == [(1, 4000.0), (2, 6000.0)]
+    assert [e[0] for e in _touchdown_events(probe)] == ['touchdown 1', 'touchdown 2']
+    probe.wait(lambda: probe.diag_value('life_log_pending') == '0' and 'locked' not in probe.diag()[1], 10.0,
+               'the WARN to clear')
+
+
+@pytest.mark.parametrize('damage', ['corrupt', 'unreadable'])
+def test_unusable_life_log_at_start(start_node, event_probe, tmp_path, damage):
+    """A corrupt life log (bytes that are no SQLite file) or an unreadable one (a directory in its place) at start:
+    the node starts, WARNs, leaves the file as it is, writes the events to a new log beside it and says where
+    (/diagnostics ``life_log``, the problem message); the event is published and committed there."""
+    probe = event_probe
+    db = tmp_path / 'bearing_events.sqlite'
+    if damage == 'corrupt':
+        db.write_bytes(b'SQLite format 3\x00' + b'\xff' * 4000)
+    else:
+        db.mkdir()
+    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'))
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    probe.wait(lambda: probe.diag()[0] >= 1 and 'cannot be used' in probe.diag()[1], 5.0, 'the WARN at start')
+    written = probe.diag_value('life_log')
+    assert written != str(db) and written.startswith(str(tmp_path / 'bearing_events.')) and written in probe.diag()[1]
+    n = _touch_down(probe)
+    probe.wait(lambda: len(_touchdown_events(probe)) > n, 5.0, 'the touchdown event')
+    probe.wait(lambda: _rows(written) and probe.diag_value('life_log_pending') == '0', 5.0,
+               'the event committed to the new log')
+    assert _rows(written) == [(1, 4000.0)]
+    assert db.is_dir() if damage == 'unreadable' else db.read_bytes()[16:] == b'\xff' * 4000
+
+
 @pytest.mark.parametrize('whirl_speed, direction', [(-300.0, 'backward'), (300.0, 'forward'), (0.0, 'none')])
 def test_measured_whirl_direction(start_node, probe, whirl_speed, direction):
     """A contact force turning at -300 rad/s (against the rotor's spin) is detected as backward whirl

@@ -7,8 +7,10 @@ the offline replay uses too, and are re-exported here. See docs/events.md.
 """
 from bearing_ros.monitor.touchdown import FIELD_NAMES, Totals, TouchdownEvent, finish_event, format_value
 
-from .errors import LifeLogError
+from .errors import LifeLogBusy, LifeLogError
+from .journal import EventJournal
 from .log import DEFAULT_FILENAME, SCHEMA_VERSION, Life, LifeLog, default_path
 
-__all__ = ['DEFAULT_FILENAME', 'FIELD_NAMES', 'SCHEMA_VERSION', 'Life', 'LifeLog', 'LifeLogError', 'Totals',
+__all__ = ['DEFAULT_FILENAME', 'EventJournal', 'FIELD_NAMES', 'SCHEMA_VERSION', 'Life', 'LifeLog', 'LifeLogBusy',
+           'LifeLogError', 'Totals',
            'TouchdownEvent', 'default_path', 'finish_event', 'format_value']

@@ -31,12 +31,24 @@ from typing import NamedTuple
 
 from bearing_ros.monitor.touchdown import FIELD_NAMES, OPTIONAL_FIELDS, SQL_TYPES, Totals, TouchdownEvent
 
-from .errors import LifeLogError
+from .errors import LifeLogBusy, LifeLogError
 
 SCHEMA_VERSION = 1
 DEFAULT_FILENAME = 'bearing_events.sqlite'
 #: the column (not a TouchdownEvent field) that says when the disk budget deleted a part of the event's recording
 DELETED_COLUMN = 'recording_deleted_ns'
+
+
+#: sqlite3 error codes of a database held by another connection
+_BUSY_CODES = frozenset({sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED})
+
+
+def _write_error(message: str, exc: sqlite3.Error) -> LifeLogError:
+    """``message: exc`` as :class:`LifeLogBusy` when the database was locked by another connection, else as
+    :class:`LifeLogError`."""
+    busy = (getattr(exc, 'sqlite_errorcode', None) in _BUSY_CODES
+            or getattr(exc, 'sqlite_errorcode', None) is None and 'locked' in str(exc))
+    return (LifeLogBusy if busy else LifeLogError)(f'{message}: {exc}')
 
 
 def default_path(log_dir: str | os.PathLike) -> Path:
@@ -105,6 +117,9 @@ class LifeLog:
         self._db.row_factory = sqlite3.Row
         try:
             self._db.execute(f'PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}')
+            tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if tables and 'schema_version' not in tables:      # another program's database: not touched
+                raise LifeLogError(f'{self.path} is not a bearing events database (no schema_version table)')
             if not self.readonly:
                 journal = self._db.execute('PRAGMA journal_mode = WAL').fetchone()[0]
                 if str(journal).lower() != 'wal':
@@ -114,13 +129,34 @@ class LifeLog:
             self._init_schema(create)
         except sqlite3.DatabaseError as exc:
             self._db.close()
+            error = _write_error(f'{self.path}: cannot open', exc)
+            if isinstance(error, LifeLogBusy):
+                raise error from None
             raise LifeLogError(f'{self.path} is not a bearing events database: {exc}') from None
         except LifeLogError:
             self._db.close()
             raise
 
     # --- schema -------------------------------------------------------------------------------------------------
+    def _schema_ready(self) -> bool:
+        """The file already holds this schema version with every column (a read: it never waits for a writer
+        of another process, so a node starts while another process holds the write lock)."""
+        with self._lock:
+            self._db.execute('BEGIN')
+            try:
+                tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+                if 'schema_version' not in tables:
+                    return False
+                version = self._db.execute('SELECT MAX(version) FROM schema_version').fetchone()[0]
+                columns = {r[1] for r in self._db.execute('PRAGMA table_info(events)')}
+            finally:
+                self._db.execute('COMMIT')
+        self._has_deleted_column = DELETED_COLUMN in columns
+        return version == SCHEMA_VERSION and (self._has_deleted_column or self.readonly)
+
     def _init_schema(self, create: bool) -> None:
+        if self._schema_ready():
+            return
         with self._lock:
             self._db.execute('BEGIN IMMEDIATE' if create else 'BEGIN')
             try:
@@ -155,7 +191,7 @@ class LifeLog:
         try:
             self._db.execute('BEGIN IMMEDIATE')
         except sqlite3.Error as exc:
-            raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
+            raise _write_error(f'{self.path}: cannot write', exc) from None
 
     @contextlib.contextmanager
     def _writing(self, what: str):
@@ -167,11 +203,16 @@ class LifeLog:
                 yield
                 self._db.execute('COMMIT')
             except sqlite3.Error as exc:
-                self._db.execute('ROLLBACK')
-                raise LifeLogError(f'{self.path}: {what} not written: {exc}') from None
+                self._rollback()
+                raise _write_error(f'{self.path}: {what} not written', exc) from None
             except BaseException:
-                self._db.execute('ROLLBACK')
+                self._rollback()
                 raise
+
+    def _rollback(self) -> None:
+        """Roll back the open write transaction, if SQLite has not already (a failed COMMIT may have)."""
+        if self._db.in_transaction:
+            self._db.execute('ROLLBACK')
 
     def _current_life(self, bearing: str) -> int | None:
         row = self._db.execute('SELECT MAX(life) FROM lives WHERE bearing = ?', (bearing,)).fetchone()

@@ -71,7 +71,7 @@ from std_srvs.srv import Trigger
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
 from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, TOUCHDOWN, Monitor, NodeSettings,
                                  bearing_overrides, fmt, status_name)
-from bearing_ros.events import LifeLog, default_path
+from bearing_ros.events import EventJournal, LifeLogError, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
 from bearing_ros.monitor.loop import MONITOR_STATE
 from bearing_ros.monitor.touchdown import Totals, event_status, finish_event, touchdown_fields
@@ -580,25 +580,37 @@ class BearingNode(Node):
 
     # --- touchdowns and the life log ---------------------------------------------------------------------------
     def _open_life_log(self) -> None:
-        """The life log at ``event_db`` (default ``<log_dir>/bearing_events.sqlite``) and the bearing's totals in it,
-        so that a restarted node continues the counts. A log that cannot be opened is a problem (WARN), never a
-        crash: the events are then still published."""
+        """The life log at ``event_db`` (default ``<log_dir>/bearing_events.sqlite``) behind its writer
+        (:class:`bearing_ros.events.EventJournal`) and the bearing's totals in it, so that a restarted node continues
+        the counts. A log that cannot be opened is a problem (WARN), never a crash: the journal writes to a new log
+        beside it (or keeps the events in memory) and says where."""
         path = str(self.get_parameter('event_db').value) or str(default_path(self.get_parameter('log_dir').value))
-        self._life_log = None
         self._life_log_error = None
-        self._totals = Totals(1, 0, 0.0, 0.0, 1, None)
+        self._journal = EventJournal(path, log=self._log_line)
         try:
-            self._life_log = LifeLog(path)
-            self._totals = self._life_log.totals(self._params.name)
-        except Exception as exc:  # noqa: BLE001 - the monitor runs on without a log
-            self._life_log_error = f'life log {path}: {exc}'
-            self.get_logger().error(self._life_log_error)
+            self._totals = self._journal.totals(self._params.name)
+        except LifeLogError as exc:  # the monitor runs on, counting from zero
+            self._totals = Totals(1, 0, 0.0, 0.0, 1, None)
+            self._life_log_error = f'life log {path}: totals not read: {exc}'
+            self.get_logger().warning(self._life_log_error)
         self._pressure_exceeded = bool(self._totals.last_event and self._totals.last_event.pressure_limit_exceeded)
+
+    def _log_line(self, level: str, message: str) -> None:
+        """A line of the life log's writer into this node's log (any thread)."""
+        logger = self.get_logger()          # one call site per severity (rclpy's logger requires it)
+        if level == 'error':
+            logger.error(message)
+        elif level == 'warn':
+            logger.warning(message)
+        else:
+            logger.info(message)
 
     def _finish_touchdown(self) -> None:
         """A touchdown ended: its record is finished (peak ball load and pressure from the load model, the damage
-        rule, the life totals), committed to the life log (an fsync) and published on bearing/touchdown_events by
-        the node's event thread, in order, so that the callback that saw it end takes no longer than any other."""
+        rule, the life totals) and published on bearing/touchdown_events by the node's event thread, in order, so
+        that the callback that saw it end takes no longer than any other; the life log's writer
+        (:class:`~bearing_ros.events.EventJournal`) then commits it (an fsync), waiting in memory while another
+        process holds the log's lock."""
         state = MONITOR_STATE.as_dict(self._monitor.state)
         recorder = self._recorder
         bag = str(recorder.path.parent) if recorder.path is not None and recorder.recording else ''
@@ -615,8 +627,6 @@ class BearingNode(Node):
                                        int(state['touchdown_start_ns']) if bag else None,
                                        int(state['touchdown_end_ns']) if bag else None)
             event = finish_event(partial, self._totals, self._life)
-            if self._life_log is not None:
-                self._life_log.record(event)
         except Exception as exc:  # noqa: BLE001 - never into the callback
             self._life_log_error = f'touchdown record failed: {exc}'
             self.get_logger().error(self._life_log_error)
@@ -628,12 +638,14 @@ class BearingNode(Node):
         status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
         status.values = [KeyValue(key=k, value=v) for k, v in values]
         try:
-            self._pub_touchdowns.publish(status)
-        except Exception:  # noqa: BLE001 - shut down meanwhile
+            self._pub_touchdowns.publish(status)       # at once: the commit (which may wait for a lock) follows
+        except Exception:  # noqa: BLE001 - shut down meanwhile: committed all the same
             if self.context.ok():
                 raise
-            return
-        self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
+        finally:
+            self._journal.append(event)                # the journal's writer commits it, in order
+        if self.context.ok():
+            self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
 
     def _recording_part_deleted(self, part) -> None:
         """The recording's disk budget deleted ``part`` (a LogPart that held touchdowns, or a killed one), from the
@@ -648,13 +660,7 @@ class BearingNode(Node):
         """The event thread's part of :meth:`_recording_part_deleted`: ``recording_deleted_ns`` of the events whose
         recording window the deleted parts held (the rows stay)."""
         while self._deleted_parts:
-            path, start_ns, end_ns, deleted_ns = self._deleted_parts.popleft()
-            if self._life_log is None:
-                continue
-            try:
-                self._life_log.recording_deleted(path, start_ns, end_ns, deleted_ns)
-            except Exception as exc:  # noqa: BLE001 - the monitor runs on
-                self.get_logger().error(f'life log: the deletion of {path} not marked: {exc}')
+            self._journal.recording_deleted(*self._deleted_parts.popleft())
 
     def _on_bearing_replaced(self, request, response):
         """``~/bearing_replaced`` (std_srvs/Trigger): a new life for the bearing; its old events stay in the log. On
@@ -663,10 +669,8 @@ class BearingNode(Node):
 
     def _replace_bearing(self, response):
         try:
-            if self._life_log is None:
-                raise RuntimeError(self._life_log_error or 'no life log')
-            life = self._life_log.bearing_replaced(self._params.name, time.time_ns())
-            self._totals = self._life_log.totals(self._params.name)
+            life = self._journal.bearing_replaced(self._params.name, time.time_ns())
+            self._totals = self._journal.totals(self._params.name)
         except Exception as exc:  # noqa: BLE001
             response.success = False
             response.message = f'bearing {self._params.name} not replaced: {exc}'
@@ -688,6 +692,9 @@ class BearingNode(Node):
         problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
         if self._life_log_error:
             problems.append(self._life_log_error)
+        journal_problem = self._journal.problem()
+        if journal_problem:
+            problems.append(journal_problem)
         life_level = damage_level(self._totals.cumulative_damage, self._life)
         if life_level == 'error':
             problems.append(f'life used up: cumulative damage {self._totals.cumulative_damage:.3g} (replace the '
@@ -725,6 +732,8 @@ class BearingNode(Node):
             'life': fmt(int(self._totals.life)),
             'last_touchdown': (fmt(int(self._totals.last_event.event_id)) if self._totals.last_event else 'none'),
             'bearing': self._map_params.name,
+            'life_log': str(self._journal.log_path or 'memory'),
+            'life_log_pending': fmt(int(self._journal.pending)),
             **self._recorder.diagnostic_values(),
         })
         return values
@@ -766,9 +775,9 @@ class BearingNode(Node):
         events = getattr(self, '_event_thread', None)
         if events is not None:
             events.shutdown(wait=True)          # every finished touchdown is committed before the log closes
-        life_log = getattr(self, '_life_log', None)
-        if life_log is not None:
-            life_log.close()
+        journal = getattr(self, '_journal', None)
+        if journal is not None:
+            journal.close()             # commits what waits (or writes it to an unsaved file, and says so)
         super().destroy_node()
 
 
