@@ -45,6 +45,28 @@ def _rss_mb() -> float:
         return int(f.read().split()[1]) * os.sysconf('SC_PAGE_SIZE') / 1e6
 
 
+def _mallinfo() -> dict:
+    """glibc's heap (mallinfo2, MB): ``heap_mb`` obtained from the system by malloc's arenas (not mmapped),
+    ``in_use_mb`` handed out by malloc (arenas + mmapped), ``free_mb`` held free in the arenas, ``mmap_mb``."""
+    import ctypes
+
+    class MallInfo2(ctypes.Structure):
+        _fields_ = [(name, ctypes.c_size_t) for name in ('arena', 'ordblks', 'smblks', 'hblks', 'hblkhd', 'usmblks',
+                                                         'fsmblks', 'uordblks', 'fordblks', 'keepcost')]
+    try:
+        libc = ctypes.CDLL(None)
+        libc.mallinfo2.restype = MallInfo2
+        info = libc.mallinfo2()
+    except (OSError, AttributeError):
+        return {}
+    return {'heap_mb': round(info.arena / 1e6, 3), 'in_use_mb': round((info.uordblks + info.hblkhd) / 1e6, 3),
+            'free_mb': round(info.fordblks / 1e6, 3), 'mmap_mb': round(info.hblkhd / 1e6, 3)}
+
+
+def _threads() -> int:
+    return threading.active_count()
+
+
 def _type_counts() -> Counter:
     return Counter(type(o).__name__ for o in gc.get_objects())
 
@@ -65,7 +87,9 @@ def node_main(argv: list[str]) -> int:
     period = float(os.environ.get('BENCH_MEMORY_PERIOD', '30'))
     warm = float(os.environ.get('BENCH_MEMORY_WARM', '120'))
     out = os.environ.get('BENCH_MEMORY_OUT')
-    tracemalloc.start(frames)
+    trace = os.environ.get('BENCH_MEMORY_TRACE', '1') != '0'
+    if trace:
+        tracemalloc.start(frames)
     from bearing_ros.nodes import bearing_node
 
     t0 = time.monotonic()
@@ -78,14 +102,14 @@ def node_main(argv: list[str]) -> int:
         gc_counts = _type_counts()
         samples.append({'t_s': round(time.monotonic() - t0, 1), 'rss_mb': round(_rss_mb(), 3),
                         'traced_mb': round(tracemalloc.get_traced_memory()[0] / 1e6, 3),
-                        'objects': sum(gc_counts.values())})
+                        'objects': sum(gc_counts.values()), 'threads': _threads(), **_mallinfo()})
         return gc_counts
 
     def watch() -> None:
         while not stop.wait(period):
             c = sample()
             if 'warm' not in snapshots and time.monotonic() - t0 >= warm:
-                snapshots['warm'] = tracemalloc.take_snapshot()
+                snapshots['warm'] = tracemalloc.take_snapshot() if trace else None
                 counts['warm'] = c
             counts['last'] = c
 
@@ -96,17 +120,18 @@ def node_main(argv: list[str]) -> int:
         stop.set()
         if out:
             c = sample()
-            last = tracemalloc.take_snapshot()
             first = snapshots.get('warm')
-            report = {'samples': samples, 'frames': frames, 'warm_s': warm}
+            report = {'samples': samples, 'frames': frames, 'warm_s': warm, 'traced': trace}
             if first is not None:
-                report['top_growth'] = _top_growth(first, last)
+                report['top_growth'] = _top_growth(first, tracemalloc.take_snapshot())
+            if 'warm' in counts:
                 grown = c - counts['warm']
                 report['object_growth'] = dict(grown.most_common(25))
             Path(out).write_text(json.dumps(report, indent=1))
 
 
-def drive(duration_s: float, warm_s: float, period_s: float, out: str | None, frames: int) -> dict:
+def drive(duration_s: float, warm_s: float, period_s: float, out: str | None, frames: int, trace: bool = True,
+          node_args: tuple[str, ...] = ()) -> dict:
     """The driver half (module docstring)."""
     import tempfile
 
@@ -117,11 +142,11 @@ def drive(duration_s: float, warm_s: float, period_s: float, out: str | None, fr
     log_dir = Path(tempfile.mkdtemp(prefix='bearing_memprobe_'))
     report_path = log_dir / 'memory.json'
     env.update(BENCH_MEMORY_OUT=str(report_path), BENCH_MEMORY_PERIOD=str(period_s),
-               BENCH_MEMORY_WARM=str(warm_s), BENCH_MEMORY_FRAMES=str(frames))
+               BENCH_MEMORY_WARM=str(warm_s), BENCH_MEMORY_FRAMES=str(frames), BENCH_MEMORY_TRACE='1' if trace else '0')
     driver = Driver(3.0)
     cmd = [sys.executable, str(Path(__file__).resolve()), '--node', '--ros-args', '-p', 'bearing:=A',
            '-p', f'log_dir:={log_dir}', '-p', 'max_log_bytes:=20000000', '-p', 'max_file_duration:=60.0',
-           '--log-level', 'warn']
+           *[a for arg in node_args for a in ('-p', arg)], '--log-level', 'warn']
     node = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120.0
@@ -157,12 +182,16 @@ def main(argv=None) -> int:
     parser.add_argument('--warm', type=float, default=120.0, help='s before the first snapshot (default 120)')
     parser.add_argument('--period', type=float, default=30.0, help='s between samples (default 30)')
     parser.add_argument('--frames', type=int, default=1, help='frames kept per allocation (default 1)')
+    parser.add_argument('--no-trace', action='store_true', help='no tracemalloc (RSS, malloc and objects only)')
+    parser.add_argument('-p', dest='params', action='append', default=[], help='a node parameter NAME:=VALUE')
     parser.add_argument('--out', help='write the report (JSON) here too')
     args = parser.parse_args(argv)
-    report = drive(args.duration, args.warm, args.period, args.out, args.frames)
+    report = drive(args.duration, args.warm, args.period, args.out, args.frames, not args.no_trace,
+                   tuple(args.params))
     for s in report['samples']:
         print(f"{s['t_s']:8.1f} s  rss {s['rss_mb']:8.2f} MB  traced {s['traced_mb']:8.3f} MB  "
-              f"objects {s['objects']}")
+              f"objects {s['objects']}  threads {s['threads']}  malloc heap {s.get('heap_mb', 0):8.2f} in use "
+              f"{s.get('in_use_mb', 0):8.2f} free {s.get('free_mb', 0):8.2f} MB")
     for g in report.get('top_growth', []):
         print(f"{g['size_diff_kb']:+10.1f} kB {g['count_diff']:+8d}  {' <- '.join(g['site'])}")
     print(json.dumps(report.get('object_growth', {})))

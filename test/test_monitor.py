@@ -468,3 +468,108 @@ def test_loading_the_compiled_loop_changes_no_state(model_maps):
     a, b = plain.replay(events), loaded.replay(events)
     assert a.rows.keys() == b.rows.keys() and all(np.array_equal(a.rows[k], b.rows[k]) for k in a.rows)
     assert len(a.rows['time_ns']) > 100
+
+
+# --- the model clock: backwards (a looped replay), leaps forward, system time jumps -----------------------------
+def _drive(monitor, source, t_from_ns, t_to_ns, force_n=0.0, rotor_rad_s=0.0, offset_ns=0, step_ns=1_000_000):
+    """1 kHz force and speed samples and a tick every 10 ms from ``t_from_ns`` to ``t_to_ns`` on clock ``source``;
+    returns the OR of every action and the output rows (time, race speed, heat rate, thermal, temperatures)."""
+    actions, rows = 0, []
+    for k, t in enumerate(range(t_from_ns, t_to_ns, step_ns)):
+        actions |= monitor.on_force(t, force_n, 0.0, 0, True, source, offset_ns)
+        actions |= monitor.on_speed(t + 1000, rotor_rad_s, True, source, offset_ns)
+        if k % 10 == 9:
+            actions |= monitor.on_tick(t + 2000, source, offset_ns)
+        row = monitor.output()
+        rows.append(row)
+    return actions, rows
+
+
+def _finite_rows(rows):
+    return all(math.isfinite(v) for row in rows for v in row if isinstance(v, float))
+
+
+def test_clock_going_backwards_starts_a_new_run_once(bearing_maps):
+    """ROS time at 1000 s with a touchdown in progress, then /clock back to 10 s (a looped replay): one NEW_RUN (and
+    the touchdown ended with the old run, start <= end), the heat energies and counters cleared as by reset_run, the
+    race and the temperatures kept; after it no negative step or duration (sub-steps and contact time only grow),
+    every output finite, the thermal outputs due again at once, and the next touchdown timed on the new clock."""
+    amap = bearing_maps['A']
+    params = amap.params
+    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
+    rotor = 3000.0 * params.bore_radius_m / params.rotor_radius_m
+    ros = loop.ROS_CLOCK
+    actions, rows = _drive(monitor, ros, 1000_000_000_000, 1000_500_000_000, 4000.0, rotor)
+    assert not actions & (loop.NEW_RUN | loop.CLOCK_RESTARTED)            # the first reading is no restart
+    assert monitor.get('touchdown_active') and monitor.model_value('heat_energy_j') > 1000.0
+    speed, temperatures = monitor.model_value('race_speed_rad_s'), list(monitor.get('temperature_k'))
+    steps = monitor.get('steps')
+    back = monitor.on_force(10_000_000_000, 4000.0, 0.0, 0, True, ros, 0)
+    assert back & loop.NEW_RUN and back & loop.TOUCHDOWN
+    assert 1000e9 <= monitor.get('touchdown_start_ns') <= monitor.get('touchdown_end_ns') <= 1000.5e9
+    assert monitor.get('touchdowns') == 1 and monitor.get('heat_into_network_j') > 1000.0
+    assert monitor.model_value('heat_energy_j') < 50.0 and monitor.get('inputs_received') == 1
+    assert monitor.model_value('race_speed_rad_s') == pytest.approx(speed, rel=0.01)
+    assert list(monitor.get('temperature_k')) == pytest.approx(temperatures, rel=1e-3)
+    assert monitor.get('steps') <= 2 and monitor.get('clock_ns') <= 10_000_000_000 + monitor.step_ns
+    assert monitor.get('catchups') == 0
+    # the new run: force off for 0.3 s, then a touchdown of 0.2 s, on the new clock
+    history, thermal_at = [], None
+    for t in range(10_001_000_000, 11_000_000_000, 1_000_000):
+        force = 4000.0 if 10_300_000_000 <= t < 10_500_000_000 else 0.0
+        a = monitor.on_force(t, force, 0.0, 0, True, ros, 0) | monitor.on_speed(t + 1000, rotor, True, ros, 0)
+        assert not a & loop.NEW_RUN, t
+        if thermal_at is None and a & loop.THERMAL:
+            thermal_at = t
+        history.append((monitor.get('steps'), monitor.get('contact_ns'), monitor.get('whirl_risk_ns'),
+                        monitor.get('clock_ns')))
+        rows.append(monitor.output())
+    for before, after in zip(history, history[1:]):
+        assert all(b <= a for b, a in zip(before, after)), (before, after)
+    assert thermal_at is not None and thermal_at < 10_000_000_000 + 2 * monitor.settings.publish_rate ** -1 * 1e9
+    assert monitor.get('touchdowns') == 2 and monitor.get('catchups') == 0
+    assert 10.3e9 <= monitor.get('touchdown_start_ns') <= monitor.get('touchdown_end_ns') < 10.5e9
+    assert _finite_rows(rows)
+
+
+def test_a_forward_leap_of_hours_is_one_bounded_catch_up(bearing_maps):
+    """/clock leaps 3 h ahead while the race spins down: one catch-up (the excess in one exact step: at most
+    max_steps + 2 sub-steps of work, whatever the leap), the clock at the new time, the race and the thermal
+    network where 3 h take them (coasted to rest, at ambient within 1 K), every output finite, no new run."""
+    amap = bearing_maps['A']
+    params = amap.params
+    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
+    rotor = 3000.0 * params.bore_radius_m / params.rotor_radius_m
+    ros = loop.ROS_CLOCK
+    _, rows = _drive(monitor, ros, 100_000_000_000, 101_000_000_000, 4000.0, rotor)
+    _, more = _drive(monitor, ros, 101_000_000_000, 101_200_000_000, 0.0, rotor)
+    assert max(monitor.get('temperature_k')) > params.ambient_temperature_k + 20.0
+    steps, leap = monitor.get('steps'), 3 * 3600 * 1_000_000_000
+    actions = monitor.on_tick(101_200_000_000 + leap, ros, 0)
+    assert not actions & loop.NEW_RUN and actions & loop.PUBLISH
+    assert monitor.get('catchups') == 1
+    assert monitor.get('steps') - steps <= MONITOR_CONFIG.get(monitor.config, 'max_steps') + 2
+    assert monitor.get('clock_ns') == pytest.approx(101_200_000_000 + leap, abs=monitor.step_ns)
+    assert abs(monitor.model_value('race_speed_rad_s')) < 1.0
+    assert max(monitor.get('temperature_k')) - params.ambient_temperature_k < 1.0
+    _, after = _drive(monitor, ros, 101_201_000_000 + leap, 101_300_000_000 + leap, 0.0, rotor)
+    assert monitor.get('catchups') == 1 and _finite_rows(rows + more + after)
+
+
+def test_system_time_jumps_do_not_move_the_steady_clock_stepping(bearing_maps):
+    """On the steady clock the grid offset (system minus steady time) is the one read at start: a node whose
+    system clock is stepped by NTP keeps passing it, and a changed offset later changes nothing either (it is read
+    only when the clock restarts): the same sub-steps, outputs and grid as a run without the jump."""
+    amap = bearing_maps['C']
+    settings = NodeSettings().replace(rotor_radius=amap.params.rotor_radius_m)
+    rotor = 3000.0 * amap.params.bore_radius_m / amap.params.rotor_radius_m
+    steady, offset = loop.STEADY_CLOCK, 1_797_000_000_123_456_789
+    runs = []
+    for jump_ns in (0, 3600 * 1_000_000_000):
+        monitor = Monitor(amap, settings)
+        _, rows = _drive(monitor, steady, 5_000_000_000, 5_500_000_000, 4000.0, rotor, offset)
+        _, more = _drive(monitor, steady, 5_500_000_000, 6_000_000_000, 0.0, rotor, offset + jump_ns)
+        runs.append((monitor.get('steps'), monitor.get('clock_ns'), monitor.get('catchups'), rows + more))
+    (steps0, clock0, catchups0, rows0), (steps1, clock1, catchups1, rows1) = runs
+    assert (steps1, clock1, catchups1) == (steps0, clock0, 0) and rows1 == rows0
+    assert (clock0 + offset) % monitor.step_ns == 0                  # the grid of the recordings' clock

@@ -405,6 +405,81 @@ def test_use_sim_time_advances_the_model_by_clock(start_node, probe):
     probe.assert_outputs_finite()
 
 
+def _node_log(probe, level=30):
+    """The /rosout lines of bearing_node at ``level`` (30 = WARN) or above, as they arrive."""
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+    lines = []
+    qos = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+    probe.node.create_subscription(Log, '/rosout', lambda m: lines.append(m.msg) if (
+        m.name == 'bearing_node' and m.level >= level) else None, qos)
+    return lines
+
+
+def test_sim_clock_going_backwards_starts_a_new_run_and_a_leap_is_one_catch_up(start_node, probe):
+    """use_sim_time, /clock at 1000 s and a stall of bearing A heating it; then /clock back to 10 s (a looped
+    replay): one WARN, a new run as ~/reset starts one (heat energies and counters cleared, model time on the new
+    clock, the race kept turning); then /clock 3 h ahead: one catch-up, no new run; every output finite."""
+    warnings = _node_log(probe)
+    start_node('A', use_sim_time=True)
+    probe.speed = ROTOR_FOR_SYNC
+    probe.sim_time = 1000.0
+    probe.sim_step = 0.005                        # 5 ms of sim time per 5 ms feed
+    probe.connect()
+    probe.force = (4000.0, 0.0)
+    probe.wait(lambda: float(probe.diag_value('heat_energy')) > 500.0, 10.0, 'the stall to heat the bearing')
+    received = int(probe.diag_value('inputs_received'))
+    probe.force = (0.0, 0.0)
+    probe.sim_time = 10.0                          # the replay loops
+    probe.wait(lambda: any('went backwards' in w for w in warnings), 5.0, 'the WARN of the clock going back')
+    probe.wait(lambda: 10.0 <= float(probe.diag_value('model_time')) < 100.0, 5.0, 'model time on the new clock')
+    values = probe.diag()[3]
+    assert float(values['heat_energy']) < 50.0 and float(values['contact_heat_energy']) < 50.0
+    assert int(values['inputs_received']) < received and values['catchups'] == '0'
+    assert float(values['race_speed']) > 500.0                        # kept turning: no restart from rest
+    n = probe.count('race_speed')
+    probe.wait(lambda: probe.count('race_speed') > n + 100, 5.0, 'outputs of the new run')
+    assert sum('went backwards' in w for w in warnings) == 1           # logged once
+    probe.sim_time += 3 * 3600.0                  # a leap of hours
+    probe.wait(lambda: float(probe.diag_value('model_time')) > 10000.0, 5.0, 'model time after the leap')
+    probe.wait(lambda: probe.diag_value('catchups') == '1', 5.0, 'one catch-up')
+    n = probe.count('race_speed')
+    probe.wait(lambda: probe.count('race_speed') > n + 100, 5.0, 'outputs after the leap')
+    assert probe.diag_value('catchups') == '1' and sum('went backwards' in w for w in warnings) == 1
+    assert abs(probe.last('race_speed')) < 1.0              # 3 h idle: coasted to rest in one exact step
+    probe.assert_outputs_finite()
+
+
+def test_system_clock_jump_does_not_move_the_steady_stepping(start_node, probe, monkeypatch):
+    """The system clock of the node's process jumps an hour ahead (NTP) mid-run: the model, on the steady clock,
+    keeps its sub-steps (no catch-up, no restart, the step rate measured as set), and says nothing about it."""
+    import types
+
+    from bearing_ros.nodes import bearing_node
+
+    warnings = _node_log(probe)
+    start_node('C')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    probe.force = (4000.0, 0.0)
+    probe.wait(lambda: probe.diag_value('contact') == 'true', 5.0, 'the contact')
+    model_time = float(probe.diag_value('model_time'))
+    shim = types.SimpleNamespace(**{name: getattr(time, name) for name in dir(time) if not name.startswith('_')})
+    shim.time_ns = lambda: time.time_ns() + 3600 * 1_000_000_000
+    shim.time = lambda: time.time() + 3600.0
+    monkeypatch.setattr(bearing_node, 'time', shim)
+    t_jump = time.monotonic()
+    probe.wait(lambda: first_diag(probe, lambda d: float(d[3]['model_time']) > model_time + 2.5, t_jump), 10.0,
+               'model time to go on')
+    values = probe.diag()[3]
+    assert values['catchups'] == '0' and values['model_resets'] == '0'
+    assert float(values['model_time']) < model_time + 60.0            # not an hour ahead
+    assert float(values['step_rate_measured']) == pytest.approx(float(values['step_rate']), rel=0.02)
+    assert not [w for w in warnings if 'clock' in w]
+    probe.assert_outputs_finite()
+
+
 def test_reset_service_clears_heat_whirl_latch_and_counters(start_node, probe):
     """~/reset (std_srvs/Trigger) after a stall of bearing A: heat energy, whirl latch and counters start again,
     without a restart (the node keeps its race speed and keeps publishing)."""

@@ -71,6 +71,11 @@ PUBLISH = 1          # publish the output row
 DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
 THERMAL = 4          # publish the temperatures, the internal clearance and whirl_detected too (thermal_rate)
 TOUCHDOWN = 8        # a touchdown ended: its record is in the monitor record (touchdown_*)
+CLOCK_RESTARTED = 16  # the model clock restarted on another source (steady <-> ROS time)
+NEW_RUN = 32         # the model clock went backwards (a looped replay): a new run began, as reset_run starts one
+
+# --- model clock sources (the clock the adapter reads "now" from; take_clock) --------------------------------------
+NO_CLOCK_CHECK, STEADY_CLOCK, ROS_CLOCK = -1, 0, 1
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
 FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
@@ -104,7 +109,8 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
-    ('clock_ns', np.int64), ('anchored', np.bool_), ('steps', np.int64), ('catchups', np.int64),
+    ('clock_ns', np.int64), ('anchored', np.bool_), ('clock_source', np.int64), ('steps', np.int64),
+    ('catchups', np.int64),
     ('model_resets', np.int64), ('race_angle_rad', np.float64), ('cage_angle_rad', np.float64),
     # input gate: the last good values (held), the newest stamp, faults (model time of the last occurrence, s)
     ('contact_force_n', np.float64), ('rotor_speed_rad_s', np.float64), ('last_force_s', np.float64),
@@ -206,7 +212,8 @@ def new_monitor_state(ambient_temperature_k: float):
              'peak_temperature_k': [ambient_temperature_k] * NODE_COUNT,
              'scratch_k': [ambient_temperature_k] * NODE_COUNT, 'min_internal_clearance_m': math.inf,
              'internal_clearance_m': math.nan, 'rotor_clearance_m': math.nan, 'time_to_zero_clearance_s': math.inf,
-             'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS}
+             'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS,
+             'clock_source': NO_CLOCK_CHECK}
     for name, value in start.items():
         if COMPILED:
             holder[0][name] = value
@@ -834,17 +841,88 @@ def reset_run(ms, m):
     m.min_internal_clearance_m = math.inf
 
 
+@jit(inline=True)
+def grid_origin(now_ns, grid_offset_ns, step_ns):
+    """The last sub-step boundary at or before ``now_ns`` on the grid of whole sub-steps of ``now_ns +
+    grid_offset_ns`` (the recordings' clock: 0 for ROS time, system minus steady time for the steady clock)."""
+    return now_ns - (now_ns + grid_offset_ns) % step_ns
+
+
+@jit
+def start_new_run(ms, m, now_ns, origin_ns):
+    """The model clock went backwards to ``now_ns`` (a looped replay on /clock, a restarted simulator): a new run
+    as :func:`reset_run` starts one, on the clock restarted at ``now_ns`` (:func:`restart_clock`), with nothing of
+    the old run's times left to be compared with the new ones: a touchdown in progress ends at its last touch (True:
+    its record is in ``touchdown_*``), the measured whirl, the force session, the thermal and the prediction timers
+    start again. The race keeps its speed and the thermal network its temperatures, as with ``~/reset``."""
+    ended = False
+    if m.touchdown_active:
+        m.touchdown_active = False
+        m.touchdown_end_ns = m.force_last_above_ns
+        m.touchdown_impulse_n_s = m.impulse_n_s - m.touchdown_impulse0_n_s
+        m.touchdown_heat_j = ms.heat_energy_j - m.touchdown_heat0_j
+        m.touchdown_contact_heat_j = ms.contact_heat_energy_j - m.touchdown_contact_heat0_j
+        m.touchdowns += 1
+        ended = True
+    reset_run(ms, m)
+    restart_clock(m, now_ns, origin_ns)
+    m.force_above = False
+    m.force_above_peak_n = 0.0
+    m.force_angle_known = False
+    m.whirl_speed_rad_s = 0.0
+    m.whirl_direction = 0
+    m.whirl_direction_since_ns = now_ns
+    m.whirl_detected = False
+    m.next_thermal_ns = NEVER_NS
+    m.thermal_prediction_s = -math.inf
+    m.last_evaluation_ns = now_ns
+    return ended
+
+
+@jit
+def take_clock(ms, m, cfg, source, now_ns, grid_offset_ns):
+    """The adapter's clock reads ``now_ns`` (``source``: STEADY_CLOCK or ROS_CLOCK; NO_CLOCK_CHECK: the caller keeps
+    the clock itself, as the offline replay does) before an event. Another source than the last one (or the first
+    reading) restarts the model clock on the sub-step grid of the recordings' clock (:func:`grid_origin`;
+    CLOCK_RESTARTED unless it is the first); a reading more than one sub-step behind the model clock starts a new
+    run (:func:`start_new_run`; NEW_RUN, and TOUCHDOWN when one in progress ended with the old run). A reading
+    ahead, by any amount, is stepped by :func:`advance_to` (more than ``max_steps`` sub-steps: one exact catch-up
+    step). Returns those actions (0: nothing to tell)."""
+    if source < 0:
+        return 0
+    if source != m.clock_source:
+        first = m.clock_source < 0
+        m.clock_source = source
+        restart_clock(m, now_ns, grid_origin(now_ns, grid_offset_ns, cfg.step_ns))
+        return 0 if first else CLOCK_RESTARTED
+    if now_ns < m.clock_ns - cfg.step_ns:
+        if start_new_run(ms, m, now_ns, grid_origin(now_ns, grid_offset_ns, cfg.step_ns)):
+            return NEW_RUN | TOUCHDOWN
+        return NEW_RUN
+    return 0
+
+
 # --- entry points from Python (holders in, actions out) ----------------------------------------------------------
 @jit
-def input_entry(model, state, tables, constants, thermal, config, t_ns, clock_running, kind, fx, fy, stamp_ns, speed,
-                out):
-    return on_input(model[0], state[0], tables, constants, thermal, config[0], t_ns, clock_running, kind, fx, fy,
-                    stamp_ns, speed, out[0])
+def input_entry(model, state, tables, constants, thermal, config, source, t_ns, grid_offset_ns, clock_running, kind,
+                fx, fy, stamp_ns, speed, out):
+    """:func:`on_input` after :func:`take_clock`. When the clock's new run ended a touchdown, this sample is only
+    validated (its value held), so that the old run's record is handed over before the next one can begin."""
+    actions = 0
+    if clock_running:
+        actions = take_clock(model[0], state[0], config[0], source, t_ns, grid_offset_ns)
+    running = clock_running and not actions & TOUCHDOWN
+    return actions | on_input(model[0], state[0], tables, constants, thermal, config[0], t_ns, running, kind, fx, fy,
+                              stamp_ns, speed, out[0])
 
 
 @jit
-def tick_entry(model, state, tables, constants, thermal, config, t_ns, out):
-    return on_tick(model[0], state[0], tables, constants, thermal, config[0], t_ns, out[0])
+def tick_entry(model, state, tables, constants, thermal, config, source, t_ns, grid_offset_ns, out):
+    """:func:`on_tick` after :func:`take_clock` (not when the clock's new run ended a touchdown: the next call)."""
+    actions = take_clock(model[0], state[0], config[0], source, t_ns, grid_offset_ns)
+    if actions & TOUCHDOWN:
+        return actions
+    return actions | on_tick(model[0], state[0], tables, constants, thermal, config[0], t_ns, out[0])
 
 
 @jit

@@ -12,8 +12,8 @@ from bearing_ros.model.thermal import step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
-from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, SPEED, SPEED_MALFORMED,
-                   config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry, restart_entry,
+from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, NO_CLOCK_CHECK, OUTPUT_ROW, SPEED,
+                   SPEED_MALFORMED, config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry, restart_entry,
                    tick_entry)
 from .settings import NodeSettings
 
@@ -136,23 +136,31 @@ class Monitor:
         """Clear the heat energies, the whirl latch, the faults, the counters and the run totals (``~/reset``)."""
         reset_entry(self.model, self.state)
 
-    def on_force(self, t_ns: int, fx: float, fy: float, stamp_ns: int, clock_running: bool = True) -> int:
-        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
-                           clock_running, FORCE, fx, fy, stamp_ns, 0.0, self.out)
+    def on_force(self, t_ns: int, fx: float, fy: float, stamp_ns: int, clock_running: bool = True,
+                 source: int = NO_CLOCK_CHECK, grid_offset_ns: int = 0) -> int:
+        """A contact force sample at model time ``t_ns`` (N, header stamp ns). ``source`` (STEADY_CLOCK, ROS_CLOCK)
+        and ``grid_offset_ns``: the clock ``t_ns`` was read from, for :func:`.loop.take_clock` (which restarts the
+        clock, or starts a new run when it went backwards); NO_CLOCK_CHECK: the caller restarts it. The actions."""
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
+                           t_ns, grid_offset_ns, clock_running, FORCE, fx, fy, stamp_ns, 0.0, self.out)
 
-    def on_speed(self, t_ns: int, speed: float, clock_running: bool = True) -> int:
-        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
-                           clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
+    def on_speed(self, t_ns: int, speed: float, clock_running: bool = True, source: int = NO_CLOCK_CHECK,
+                 grid_offset_ns: int = 0) -> int:
+        """A rotor speed sample (rad/s), as :meth:`on_force`."""
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
+                           t_ns, grid_offset_ns, clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
 
-    def on_malformed(self, t_ns: int, force: bool, clock_running: bool = True) -> int:
+    def on_malformed(self, t_ns: int, force: bool, clock_running: bool = True, source: int = NO_CLOCK_CHECK,
+                     grid_offset_ns: int = 0) -> int:
         """A sample whose bytes do not decode (``force``: on contact_force, else on rotor/speed)."""
         kind = FORCE_MALFORMED if force else SPEED_MALFORMED
-        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
-                           clock_running, kind, 0.0, 0.0, 0, 0.0, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
+                           t_ns, grid_offset_ns, clock_running, kind, 0.0, 0.0, 0, 0.0, self.out)
 
-    def on_tick(self, t_ns: int) -> int:
-        return tick_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
-                          self.out)
+    def on_tick(self, t_ns: int, source: int = NO_CLOCK_CHECK, grid_offset_ns: int = 0) -> int:
+        """The output timer at model time ``t_ns`` (the clock as :meth:`on_force`)."""
+        return tick_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
+                          t_ns, grid_offset_ns, self.out)
 
     # --- what to publish -------------------------------------------------------------------------------------
     def output(self) -> tuple:

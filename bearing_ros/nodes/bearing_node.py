@@ -69,8 +69,9 @@ from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, TOUCHDOWN, Monitor, NodeSettings,
-                                 bearing_overrides, fmt, status_name)
+from bearing_ros.monitor import (CLOCK_RESTARTED, DIAGNOSTICS, NEW_RUN, NODE_PARAMETERS, PUBLISH, ROS_CLOCK,
+                                 STEADY_CLOCK, THERMAL, TOUCHDOWN, Monitor, NodeSettings, bearing_overrides, fmt,
+                                 status_name)
 from bearing_ros.events import EventJournal, LifeLogError, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
 from bearing_ros.monitor.loop import MONITOR_STATE
@@ -164,8 +165,9 @@ class BearingNode(Node):
         self._monitor.warm_up()
         touchdown_fields(MONITOR_STATE.as_dict(self._monitor.state), self._params)   # the load model, built now
         self._ros_time_active = self.get_clock().ros_time_is_active
-        self._time_source = None
-        self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # updated at each anchor (_grid_origin)
+        self._time_source = STEADY_CLOCK
+        self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # once: the recordings' clock offset
+        self._grid_offset_ns = 0
 
         self._overruns = 0
         self._max_work_s = 0.0
@@ -410,31 +412,34 @@ class BearingNode(Node):
 
     # --- time ------------------------------------------------------------------------------------------------
     def _model_now_ns(self) -> int | None:
-        """Model clock: steady time, or ROS time under use_sim_time (None before the first /clock). A new clock
-        source or a clock that jumped back restarts the monitor's clock."""
+        """The model clock's reading: steady time, or ROS time under use_sim_time (None before the first /clock),
+        with its source and grid offset in ``_time_source`` / ``_grid_offset_ns`` for the monitor, which decides
+        on restarts and new runs (:func:`bearing_ros.monitor.loop.take_clock`). The steady clock's grid is whole
+        sub-steps of system time through the offset between the two clocks at start, so that the recordings (which
+        log steady time plus that offset) rebuild it, and a system clock that jumps (NTP) moves nothing."""
         if self._ros_time_active:
-            source, now = 'ros', self.get_clock().now().nanoseconds
+            now = self.get_clock().now().nanoseconds
             if now == 0:
                 return None
-        else:
-            source, now = 'steady', time.monotonic_ns()   # CLOCK_MONOTONIC, rclpy's STEADY_TIME
-        monitor = self._monitor
-        if source != self._time_source or now < monitor.get('clock_ns') - monitor.step_ns:
-            if self._time_source is not None:
-                self.get_logger().warning(f'model clock restarted ({self._time_source} -> {source})'
-                                          if source != self._time_source else 'model clock jumped backwards')
-            self._time_source = source
-            monitor.restart_clock(now, self._grid_origin(now, source))
-            self._diag_model_ns = None
-        return now
+            self._time_source, self._grid_offset_ns = ROS_CLOCK, 0
+            return now
+        self._time_source, self._grid_offset_ns = STEADY_CLOCK, self._steady_to_system_ns
+        return time.monotonic_ns()                     # CLOCK_MONOTONIC, rclpy's STEADY_TIME
 
-    def _grid_origin(self, now_ns: int, source: str) -> int:
-        """The last sub-step boundary at or before ``now_ns``, on a grid of whole multiples of the sub-step in ROS
-        time (steady time: in system time, through the offset between the two clocks now). Recordings log system or
-        ROS time, so a replay on /clock and the offline re-simulation step on the same grid as the live node."""
-        step = self._monitor.step_ns
-        offset = self._steady_to_system_ns = time.time_ns() - time.monotonic_ns() if source == 'steady' else 0
-        return now_ns - (now_ns + offset) % step
+    def _clock_changed(self, actions: int) -> None:
+        """The monitor restarted its clock on another source, or began a new run because the clock went backwards
+        (a looped replay): said once, and this node's run counters start again as with ``~/reset``."""
+        self._diag_model_ns = None
+        if actions & NEW_RUN:
+            self._overruns = self._late_ticks = 0
+            self._max_work_s = self._max_cpu_s = 0.0
+            self.get_logger().warning(
+                f'model clock went backwards (to {self._monitor.get("clock_ns") * 1e-9:.3f} s of '
+                f'{"ROS" if self._time_source == ROS_CLOCK else "steady"} time): a new run, as ~/reset starts one '
+                f'(heat energies, whirl latch, faults and counters cleared; the race and temperatures kept)')
+        else:
+            self.get_logger().warning(f'model clock restarted on '
+                                      f'{"ROS time" if self._time_source == ROS_CLOCK else "the steady clock"}')
 
     def _log_ns(self, now_ns: int | None) -> int | None:
         """The log time of an input taken at model time ``now_ns``: that time itself under use_sim_time, else the
@@ -443,7 +448,7 @@ class BearingNode(Node):
         (``_recording_clock_ns``)."""
         if now_ns is None:
             return None
-        return now_ns + self._steady_to_system_ns if self._time_source == 'steady' else now_ns
+        return now_ns + self._grid_offset_ns
 
     def _recording_clock_ns(self) -> int:
         """The log time of the outputs and diagnostics: ROS time under use_sim_time (once /clock runs), else the
@@ -468,7 +473,7 @@ class BearingNode(Node):
         self._last_output_steady_ns = steady_ns
         now = self._model_now_ns()
         if now is not None:
-            self._act(self._monitor.on_tick(now))
+            self._act(self._monitor.on_tick(now, self._time_source, self._grid_offset_ns))
         self._account(t0)
 
     @_quiet_on_shutdown
@@ -501,9 +506,10 @@ class BearingNode(Node):
             try:
                 stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
             except cdr.CdrError:
-                actions = self._monitor.on_malformed(t_ns, True, running)
+                actions = self._monitor.on_malformed(t_ns, True, running, self._time_source, self._grid_offset_ns)
             else:
-                actions = self._monitor.on_force(t_ns, fx, fy, stamp_ns, running)
+                actions = self._monitor.on_force(t_ns, fx, fy, stamp_ns, running, self._time_source,
+                                                 self._grid_offset_ns)
             self._act(actions, input_triggered=True)
             self._account(t0)
         finally:
@@ -519,9 +525,9 @@ class BearingNode(Node):
             try:
                 speed = cdr.read_float64(data)
             except cdr.CdrError:
-                actions = self._monitor.on_malformed(t_ns, False, running)
+                actions = self._monitor.on_malformed(t_ns, False, running, self._time_source, self._grid_offset_ns)
             else:
-                actions = self._monitor.on_speed(t_ns, speed, running)
+                actions = self._monitor.on_speed(t_ns, speed, running, self._time_source, self._grid_offset_ns)
             self._act(actions, input_triggered=True)
             self._account(t0)
         finally:
@@ -548,6 +554,8 @@ class BearingNode(Node):
                 self._last_output_steady_ns = time.monotonic_ns()
                 self._timer.reset()
             self._publish(actions & THERMAL)
+        if actions & (NEW_RUN | CLOCK_RESTARTED):
+            self._clock_changed(actions)
         if actions & TOUCHDOWN:
             self._finish_touchdown()
         if actions & DIAGNOSTICS:
@@ -615,9 +623,8 @@ class BearingNode(Node):
         recorder = self._recorder
         bag = str(recorder.path.parent) if recorder.path is not None and recorder.recording else ''
         # the event's times on the recordings' clock (system time, or ROS time under use_sim_time)
-        offset = self._steady_to_system_ns if self._time_source == 'steady' else 0
-        state['touchdown_start_ns'] += offset
-        state['touchdown_end_ns'] += offset
+        state['touchdown_start_ns'] += self._grid_offset_ns
+        state['touchdown_end_ns'] += self._grid_offset_ns
         self._event_thread.submit(self._record_touchdown, state, bag)
 
     def _record_touchdown(self, state: dict, bag: str) -> None:
