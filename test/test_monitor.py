@@ -503,7 +503,6 @@ def test_clock_going_backwards_starts_a_new_run_once(bearing_maps):
     assert not actions & (loop.NEW_RUN | loop.CLOCK_RESTARTED)            # the first reading is no restart
     assert monitor.get('touchdown_active') and monitor.model_value('heat_energy_j') > 1000.0
     speed, temperatures = monitor.model_value('race_speed_rad_s'), list(monitor.get('temperature_k'))
-    steps = monitor.get('steps')
     back = monitor.on_force(10_000_000_000, 4000.0, 0.0, 0, True, ros, 0)
     assert back & loop.NEW_RUN and back & loop.TOUCHDOWN
     assert 1000e9 <= monitor.get('touchdown_start_ns') <= monitor.get('touchdown_end_ns') <= 1000.5e9

@@ -98,6 +98,7 @@ class Probe:
         self.bad_left = 0
         self.sim_time: float | None = None          # published on /clock when set
         self.sim_step = 0.0
+        self.force_feeds: int | None = None         # feeds left with self.force before it goes to 0 (None: held)
         self.node.create_timer(self.FEED_PERIOD, self._feed)
 
     def _recorder(self, key, extract):
@@ -121,6 +122,11 @@ class Probe:
             sec = int(self.sim_time)
             self.pub_clock.publish(self._Clock(clock=Time(sec=sec, nanosec=int((self.sim_time - sec) * 1e9))))
         bad = self.bad_left > 0
+        if self.force_feeds is not None:
+            if self.force_feeds <= 0:
+                self.force, self.force_feeds = (0.0, 0.0), None
+            else:
+                self.force_feeds -= 1
         if self.feed_force:
             msg = self._WrenchStamped()
             fx, fy = self.force
@@ -525,8 +531,7 @@ def test_temperatures_of_a_one_second_touchdown(start_node, probe, bearing):
     assert 10.0 <= start['inner_race'] <= 30.0 and clearance0 > 1e-6       # ambient 20 C, cold clearance 20 um
     probe.force = (4000.0, 0.0)
     t_contact = time.monotonic()
-    probe.wait(lambda: float(probe.diag_value('contact_time', '0')) >= 1.0 or time.monotonic() - t_contact > 8.0,
-               10.0, 'one second of contact')
+    probe.wait(lambda: float(probe.diag_value('contact_time', '0')) >= 1.0, 10.0, 'one second of contact')
     probe.force = (0.0, 0.0)
     t_lift = time.monotonic()
     at_lift = {body: probe.last(body) for body in THERMAL_BODIES}
@@ -567,31 +572,34 @@ def event_probe(probe):
 
 
 def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe, tmp_path):
-    """Two contacts (4 kN for 0.3 s, then 6 kN for 0.15 s) of bearing C: two events on bearing/touchdown_events
-    with their durations and peak forces and cumulative_drops 1 and 2, committed to the SQLite life log (read here
-    with plain sqlite3); ~/bearing_replaced starts a new life with the old rows kept."""
+    """Two contacts (4 kN for 60 feeds, then 6 kN for 30) of bearing C on a simulated clock that the probe steps by 5
+    ms a feed (use_sim_time): two events on bearing/touchdown_events with their durations (0.3 s and 0.15 s of
+    model time, within a feed of the input timing) and peak forces and cumulative_drops 1 and 2, committed to the
+    SQLite life log (read here with plain sqlite3); ~/bearing_replaced starts a new life with the old rows kept."""
     import sqlite3
     from std_srvs.srv import Trigger
 
     probe = event_probe
     db = tmp_path / 'life.sqlite'
-    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'))
+    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'), use_sim_time=True)
     probe.speed = ROTOR_FOR_SYNC
+    probe.sim_time = 50.0
+    probe.sim_step = probe.FEED_PERIOD                # the model time of a feed, whatever the wall clock does
     probe.connect()
-    for force, hold in ((4000.0, 0.3), (6000.0, 0.15)):
+    for force, feeds in ((4000.0, 60), (6000.0, 30)):
         n = len(_touchdown_events(probe))
         probe.force = (force, 0.0)
-        t0 = time.monotonic()
-        probe.wait(lambda: time.monotonic() - t0 >= hold, hold + 5.0, 'the contact')
-        probe.force = (0.0, 0.0)
-        probe.wait(lambda: len(_touchdown_events(probe)) > n, 5.0, 'the touchdown event')
+        probe.force_feeds = feeds                     # the force for that many feeds, then 0
+        probe.wait(lambda: len(_touchdown_events(probe)) > n, 10.0, 'the touchdown event')
     events = _touchdown_events(probe)
     assert [e[0] for e in events] == ['touchdown 1', 'touchdown 2'] and {e[1] for e in events} == {'C'}
     first, second = (e[2] for e in events)
     assert (first['cumulative_drops'], second['cumulative_drops']) == ('1', '2')
     assert float(first['peak_contact_force_n']) == pytest.approx(4000.0)
     assert float(second['peak_contact_force_n']) == pytest.approx(6000.0)
-    assert 0.25 <= float(first['duration_s']) <= 0.45 and 0.1 <= float(second['duration_s']) <= 0.3
+    feed = probe.FEED_PERIOD
+    assert abs(float(first['duration_s']) - 59 * feed) <= 3 * feed      # first to last sample above, ±3 feeds
+    assert abs(float(second['duration_s']) - 29 * feed) <= 3 * feed
     assert first['reached_sync'] == 'true' and float(second['cumulative_damage']) > float(first['damage']) > 0.0
     probe.wait(lambda: probe.diag_value('cumulative_drops') == '2', 5.0, 'the totals in the diagnostics')
     assert probe.diag_value('last_touchdown') == '2'
@@ -614,7 +622,9 @@ def _touch_down(probe, force_n=4000.0):
     of touchdown events received before it ended."""
     n = len(_touchdown_events(probe))
     probe.force = (force_n, 0.0)
-    probe.wait(lambda: probe.diag_value('contact') == 'true', 5.0, 'the contact at the node')
+    t_on = time.monotonic()
+    probe.wait(lambda: first_diag(probe, lambda d: d[3].get('contact') == 'true', t_on), 5.0,
+               'the contact at the node')
     probe.force = (0.0, 0.0)
     return n
 

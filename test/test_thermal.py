@@ -284,63 +284,81 @@ def test_map_heat_fractions(bearing_maps, letter):
     assert i + b + o == pytest.approx(1.0) and min(i, b, o) >= -1e-12
 
 
-def touchdown(amap, force_n=4000.0, sync_rad_s=3000.0, contact_s=1.0, after_s=2.0, dt_s=1e-3):
-    """Step the transient and the thermal network together: ``force_n`` held for ``contact_s`` then lifted off.
-    Each step's heat is the transient's exact energy over the step / dt, split at the mid-step race speed (the
-    locked split once the race is locked). Returns
-    (rows: time, race speed, 5 temperatures, internal clearance, time to zero clearance; heat in J; lost J; network)."""
-    from bearing_ros.model.transient import BearingTransient
-    net = th.ThermalNetwork(amap.params)
-    k = net.constants()
-    temps = th.initial_temperatures(k)
-    race = BearingTransient(amap)
-    state = race.state
-    rows, heat_in, lost = [], 0.0, 0.0
-    n_contact = int(round(contact_s / dt_s))
-    for n in range(n_contact + int(round(after_s / dt_s))):
-        force = force_n if n < n_contact else 0.0
-        w0, e0, c0 = state.race_speed_rad_s, state.heat_energy_j, state.contact_heat_energy_j
-        state = race.advance(dt_s, force, sync_rad_s)
-        internal = (state.heat_energy_j - e0) / dt_s
-        contact = (state.contact_heat_energy_j - c0) / dt_s
-        mid = 0.5 * (w0 + state.race_speed_rad_s)
-        if force > 0 and state.locked:       # the locked race's heat, split as the map's locked solution makes it
-            fi, fb, _ = amap.locked_point(state.race_speed_rad_s, force)[2]
-            fj = th.journal_heat_fraction(k, mid, sync_rad_s, force, 0.0)
-        elif force > 0:
-            fi, fb, _ = amap.heat_fractions(mid, force)
-            fj = th.journal_heat_fraction(k, mid, sync_rad_s, force, 0.0)
-        else:
-            fi, fb, _ = th.IDLE_HEAT_SPLIT
-            fj = 0.0
-        q = th.heat_inputs(internal, contact, fi, fb, fj)
-        lost += th.thermal_step(temps, k, dt_s, *q)
-        heat_in += (internal + contact) * dt_s
-        rows.append([(n + 1) * dt_s, state.race_speed_rad_s] + list(temps) + [
-            th.internal_clearance_m(temps, k), th.time_to_zero_clearance_s(temps, k, *q, 10.0)])
-    return np.array(rows), heat_in, lost, net
+def touchdown(amap, force_n=4000.0, sync_rad_s=3000.0, contact_s=1.0, after_s=2.0):
+    """The product's own path: the monitor loop (as bearing_node and the offline replay run it) fed 1 kHz samples,
+    ``force_n`` held for ``contact_s`` then lifted off, the rotor at the speed that makes ``sync_rad_s``. Returns
+    (rows: time s, race speed, 5 temperatures, internal clearance, time to zero clearance, the heat inputs of the
+    last sub-step to journal, inner race, balls, outer race (W) and the heat rates inside / at the contact (W);
+    the heat the race model made, J; the heat lost to ambient, J; the network)."""
+    from bearing_ros.monitor import Monitor, NodeSettings
+    params = amap.params
+    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
+    monitor.restart_clock(0, 0)
+    rotor = sync_rad_s * params.bore_radius_m / params.rotor_radius_m
+    rows = []
+    n_contact = int(round(contact_s * 1000))
+    for n in range(1, n_contact + int(round(after_s * 1000)) + 1):
+        t = n * 1_000_000
+        monitor.on_force(t, force_n if n <= n_contact else 0.0, 0.0, 0)
+        monitor.on_speed(t + 1000, rotor)
+        get = monitor.get
+        rows.append([t * 1e-9, monitor.model_value('race_speed_rad_s'), *get('temperature_k'),
+                     get('internal_clearance_m'), get('time_to_zero_clearance_s'), get('heat_journal_w'),
+                     get('heat_inner_w'), get('heat_balls_w'), get('heat_outer_w'), monitor.model_value('heat_rate_w'),
+                     monitor.model_value('contact_heat_rate_w')])
+    made = monitor.model_value('heat_energy_j') + monitor.model_value('contact_heat_energy_j')
+    return np.array(rows), made, monitor.get('heat_to_ambient_j'), th.ThermalNetwork(params)
+
+
+def _held_inputs_solution(net, temps0, q, seconds):
+    """The closed form of C dT/dt = -G (T - T_amb) + q with q held: T = T_ss + expm(-C^-1 G t) (T0 - T_ss), T_ss the
+    steady state (scipy's matrix exponential of the network's own matrices, not the product's modal stepping)."""
+    from scipy.linalg import expm
+    q5 = np.append(np.asarray(q, float), 0.0)
+    steady = net.steady_state(q5)
+    a = net.conductance_w_k / net.capacity_j_k[:, None]
+    return steady + expm(-a * seconds) @ (np.asarray(temps0, float) - steady)
 
 
 def test_touchdown_temperatures_of_a_and_c(bearing_maps):
-    """A at 4 kN for 1 s (it stalls at ~1574 rad/s, 22 kW inside + 20 kW at the contact): inner race +30-500 K;
-    C (reaches sync in ~0.07 s, then rolls without heat): inner race < +15 K. After lift-off the hot bodies (balls,
-    journal) and the stored heat fall; A's inner race keeps warming from its hotter balls (docs/validation.md)."""
+    """A and C at 4 kN for 1 s through the monitor loop, then 2 s off. Every joule the race model made is stored in
+    the network or lost to ambient (1e-6); once the race runs steady (A stalled, C synchronised and locked) the heat
+    inside splits as the map's fractions at the race's speed say (balls, outer race: 1e-6), and the temperatures at
+    1 s are the closed-form solution of the network with those inputs held from 0.5 s (0.5 % of each rise): A's
+    inner race rises tens of K (the closed form gives the value), C's far less. After lift-off the hot bodies (balls,
+    journal) and the stored heat fall (docs/validation.md)."""
     results = {}
     for letter in "AC":
-        rows, heat_in, lost, net = touchdown(bearing_maps[letter])
+        amap = bearing_maps[letter]
+        rows, made, lost, net = touchdown(amap)
         temps = rows[:, 2:7]
         stored = np.asarray(temps - AMB) @ net.capacity_j_k
-        assert abs(heat_in - stored[-1] - lost) <= 1e-6 * heat_in
+        assert made > 100.0 and abs(made - stored[-1] - lost) <= 1e-6 * made
+        half, at_1s = 499, 999
+        speeds = rows[half:at_1s + 1, 1]
+        assert np.ptp(speeds) < 1e-3 * speeds.mean()                      # steady: stalled or locked
+        q = rows[half + 1:at_1s + 1, 9:13]
+        assert np.all(np.ptp(q, axis=0) <= 1e-3 * np.abs(q).sum(axis=1).max())   # inputs held, as the closed form
+        internal = rows[at_1s, 13]
+        speed = rows[at_1s, 1]
+        locked = speed >= 3000.0 * (1 - 1e-9)
+        fractions = amap.locked_point(speed, 4000.0)[2] if locked else amap.heat_fractions(speed, 4000.0)
+        if internal > 1.0:
+            assert rows[at_1s, 11] == pytest.approx(fractions[1] * internal, rel=1e-6)          # balls
+            assert rows[at_1s, 12] == pytest.approx(fractions[2] * internal, rel=1e-6, abs=1e-9)   # outer race
+        assert rows[at_1s, 9:13].sum() == pytest.approx(internal + rows[at_1s, 14], rel=1e-9)
+        expected = _held_inputs_solution(net, temps[half], q.mean(axis=0), rows[at_1s, 0] - rows[half, 0])
+        rise = temps[at_1s] - temps[half]
+        assert np.all(np.abs(temps[at_1s] - expected) <= 5e-3 * np.abs(rise) + 1e-6), (temps[at_1s], expected)
         results[letter] = (rows, temps, stored)
     rows_a, temps_a, stored_a = results["A"]
     rows_c, temps_c, stored_c = results["C"]
     at_1s = 999
     rise_a = temps_a[at_1s, th.INNER_RACE] - AMB
     rise_c = temps_c[at_1s, th.INNER_RACE] - AMB
-    assert 30.0 <= rise_a <= 500.0
-    assert rise_c < 15.0
+    assert rise_a > 3.0 * rise_c > 0.0
     for temps, stored in ((temps_a, stored_a), (temps_c, stored_c)):
-        after = slice(at_1s, None)
+        after = slice(at_1s + 1, None)
         assert np.all(np.diff(stored[after]) < 0)                            # heat leaves (only idle drag comes in)
         hottest = int(np.argmax(temps[at_1s]))
         assert hottest in (th.JOURNAL, th.BALLS)
@@ -350,9 +368,9 @@ def test_touchdown_temperatures_of_a_and_c(bearing_maps):
     clearance, ttz = rows_a[:, 7], rows_a[:, 8]
     zero = int(np.flatnonzero(clearance <= 0)[0])
     assert rows_a[zero, 0] < 0.5
-    assert np.all(np.isfinite(ttz[:zero]))
+    assert np.all(np.isfinite(ttz[10:zero]))             # from the first prediction (every 10 ms) on
     # once the race has stalled (heat nearly constant) the predicted time of zero clearance is the actual one
     late = slice(int(np.flatnonzero(rows_a[:, 0] >= 0.1)[0]), zero)
-    assert np.all(np.abs(rows_a[late, 0] + ttz[late] - rows_a[zero, 0]) < 0.01)
+    assert np.all(np.abs(rows_a[late, 0] + ttz[late] - rows_a[zero, 0]) < 0.02)    # predicted every 10 ms
     # C keeps a clearance
     assert np.all(rows_c[:, 7] > 0)

@@ -76,6 +76,7 @@ from bearing_ros.events import EventJournal, LifeLogError, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
 from bearing_ros.monitor.loop import MONITOR_STATE
 from bearing_ros.monitor.touchdown import Totals, event_status, finish_event, touchdown_fields
+from bearing_ros.nodes.malloc import limit_malloc_arenas
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import (PARAMETERS as RECORDER_PARAMETERS, NodeRecorder, RecorderParameterError,
                                         coerce_parameter)
@@ -859,6 +860,7 @@ def spin(node: Node, executor) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
+    limit_malloc_arenas(1)            # before any thread: freed C memory is reused, not left in other arenas
     argv = list(sys.argv if args is None else args)
     cli = _parse_cli(remove_ros_args(argv)[1:])
     if cli.list_parameters:
