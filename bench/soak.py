@@ -8,12 +8,21 @@ malformed bytes. Half way through, the node is SIGKILLed and restarted with the 
 stopped with SIGTERM and the results are read back: the touchdown events from the life log (plain sqlite3), the
 outputs (race speed, heat rates) from the node's recordings (every one finite), the disk used by the recordings.
 
+Memory: the node's resident size is sampled every ``--rss-period`` s (``rss_samples``: [s since the inputs
+started, MB, process 0 before the kill / 1 after]); ``rss_slope_mb_per_h`` is the least-squares slope over both
+processes (one intercept each, one slope), each without its first 2 minutes (``RSS_WARM_S``: start-up, the map,
+the first recorded parts). Then the offline fleet worker: one Dask worker process (a LocalCluster of 1 worker x 1
+thread, as bearing-fleet runs them) re-simulates ``--fleet-pairs`` pairs (a 10 s recording of bearing A, with A
+and C in turn), its RSS read every 20 pairs: ``fleet_rss_*`` and ``fleet_rss_slope_mb_per_h`` (after the first
+``FLEET_WARM_PAIRS``, over the worker's time) and ``fleet_rss_mb_per_1000_pairs``.
+
 Writes ``soak.*`` into bench/results.json (``--json``) or prints them: samples_sent, samples_bad_sent,
 inputs_rejected, touchdowns_sent, events_recorded (equal to touchdowns_sent: none lost across the kill),
-nonfinite_outputs (0), rss_start_mb / rss_end_mb, cpu_fraction, disk_used_bytes against max_log_bytes. It measures,
-it asserts nothing.
+nonfinite_outputs (0), rss_start_mb / rss_end_mb / rss_samples / rss_slope_mb_per_h, cpu_fraction,
+disk_used_bytes against max_log_bytes, and the fleet worker's. It measures, it asserts nothing.
 
-    python bench/soak.py [--duration 600] [--period 3] [--max-log-bytes 20000000] [--json bench/results.json]
+    python bench/soak.py [--duration 600] [--period 3] [--max-log-bytes 20000000] [--fleet-pairs 1000]
+                         [--json bench/results.json]
 """
 from __future__ import annotations
 
@@ -35,6 +44,10 @@ if str(REPO) not in sys.path:
 from node_bench import bench_env, cpu_seconds  # noqa: E402  (bench/ is on sys.path when run as a script)
 
 ROTOR_FOR_SYNC = 3000.0 * 0.035 / 0.03425
+#: the start of each node process left out of the RSS slope, s
+RSS_WARM_S = 120.0
+#: the first re-simulations of the fleet worker left out of its slope
+FLEET_WARM_PAIRS = 100
 BAD_FORCES = ((math.nan, 0.0), (math.inf, 0.0), (1e12, 0.0), (-1e12, 0.0))
 BAD_SPEEDS = (-10.0, math.nan, math.inf)
 
@@ -45,6 +58,26 @@ def rss_mb(pid: int) -> float:
         return psutil.Process(pid).memory_info().rss / 1e6
     except Exception:  # noqa: BLE001 - the process is gone
         return math.nan
+
+
+def rss_slope_mb_per_h(samples: list[tuple[float, float, int]], warm_s: float = RSS_WARM_S) -> float:
+    """Least-squares slope (MB/h) of RSS over time with one intercept per process: the samples (s, MB, process) of
+    each process from ``warm_s`` after its first sample on; nan with fewer than 3 such samples."""
+    groups: dict[int, list[tuple[float, float]]] = {}
+    first: dict[int, float] = {}
+    for t, mb, proc in samples:
+        first.setdefault(proc, t)
+        if t - first[proc] >= warm_s and math.isfinite(mb):
+            groups.setdefault(proc, []).append((t, mb))
+    sxy = sxx = 0.0
+    count = 0
+    for points in groups.values():
+        tm = sum(t for t, _ in points) / len(points)
+        mm = sum(m for _, m in points) / len(points)
+        sxy += sum((t - tm) * (m - mm) for t, m in points)
+        sxx += sum((t - tm) ** 2 for t, _ in points)
+        count += len(points)
+    return sxy / sxx * 3600.0 if count >= 3 and sxx > 0 else math.nan
 
 
 def start_node(env: dict, log_dir: Path, max_log_bytes: int) -> subprocess.Popen:
@@ -112,7 +145,7 @@ class Driver:
         rclpy.try_shutdown()
 
 
-def run(duration_s: float, period_s: float, max_log_bytes: int) -> dict:
+def run(duration_s: float, period_s: float, max_log_bytes: int, rss_period_s: float = 10.0) -> dict:
     _, env = bench_env()
     log_dir = Path(tempfile.mkdtemp(prefix='bearing_soak_'))
     driver = Driver(period_s)
@@ -125,11 +158,16 @@ def run(duration_s: float, period_s: float, max_log_bytes: int) -> dict:
         rss_start = rss_mb(node.pid)
         t0 = time.monotonic()
         next_t = 0.0
+        next_rss = 0.0
+        samples: list[tuple[float, float, int]] = []
         killed = False
         while True:
             t = time.monotonic() - t0
             if t >= duration_s:
                 break
+            if t >= next_rss:
+                samples.append((round(t, 1), round(rss_mb(node.pid), 3), int(killed)))
+                next_rss += rss_period_s
             if not killed and t >= duration_s / 2 and (t % period_s) > 0.6:   # between touchdowns
                 cpu += cpu_seconds(node.pid)
                 node.send_signal(signal.SIGKILL)
@@ -140,6 +178,7 @@ def run(duration_s: float, period_s: float, max_log_bytes: int) -> dict:
                     driver.spin(0.05)                  # inputs pause while the node restarts, as on a real machine
                 t0 += time.monotonic() - t0 - t         # the scenario's clock stood still meanwhile
                 killed = True
+                next_rss = t
                 continue
             if t >= next_t:
                 driver.publish(t)
@@ -148,6 +187,7 @@ def run(duration_s: float, period_s: float, max_log_bytes: int) -> dict:
                     next_t = t
             driver.executor.spin_once(timeout_sec=0.0)
         rss_end = rss_mb(node.pid)
+        samples.append((round(time.monotonic() - t0, 1), round(rss_end, 3), int(killed)))
         cpu += cpu_seconds(node.pid)
         node.send_signal(signal.SIGTERM)
         node.wait(timeout=30)
@@ -174,8 +214,55 @@ def run(duration_s: float, period_s: float, max_log_bytes: int) -> dict:
         # every touchdown that ended (0.3 s of contact + 0.1 s to clear) before the end
         'touchdowns_sent': int((duration_s - 0.5) // period_s) + 1, 'events_recorded': events,
         'nonfinite_outputs': nonfinite,
-        'rss_start_mb': rss_start, 'rss_end_mb': rss_end, 'cpu_fraction': cpu / wall,
+        'rss_start_mb': rss_start, 'rss_end_mb': rss_end, 'rss_slope_mb_per_h': rss_slope_mb_per_h(samples),
+        'rss_slope_warm_s': RSS_WARM_S, 'rss_samples': [list(s) for s in samples], 'cpu_fraction': cpu / wall,
         'disk_used_bytes': disk, 'max_log_bytes': max_log_bytes, 'log_dir': str(log_dir)}}
+
+
+def fleet_run(pairs: int, sample_every: int = 20) -> dict:
+    """The fleet worker's memory over ``pairs`` re-simulations in one Dask worker process (module docstring)."""
+    import os
+    import shutil
+
+    from distributed import Client, LocalCluster
+
+    from bearing_ros.fleet.results import record_failed
+    from bearing_ros.fleet.tasks import run_pair
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.parameters import preset
+    from bearing_ros.recording.scenario import BENCH
+    from bearing_ros.recording.synthetic import make_recording
+
+    scratch = Path(tempfile.mkdtemp(prefix='bearing_fleet_soak_'))
+    recording = str(make_recording(scratch / 'machine.mcap', 'A', BENCH))
+    maps = {b: build_map(preset(b)) for b in ('A', 'C')}
+
+    def worker_rss() -> float:
+        return rss_mb(os.getpid())
+
+    samples: list[tuple[int, float, float]] = []
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host='127.0.0.1',
+                      dashboard_address='127.0.0.1:0') as cluster, Client(cluster) as client:
+        client.wait_for_workers(1, timeout=120)
+        handles = {b: client.scatter(m, broadcast=True) for b, m in maps.items()}
+        t0 = time.monotonic()
+        failed = 0
+        for k in range(pairs):
+            bearing = 'AC'[k % 2]
+            record = client.submit(run_pair, recording, bearing, handles[bearing], pure=False).result()
+            failed += record_failed(record)
+            if k % sample_every == 0 or k == pairs - 1:
+                rss = next(iter(client.run(worker_rss).values()))
+                samples.append((k + 1, round(time.monotonic() - t0, 1), round(rss, 3)))
+    shutil.rmtree(scratch, ignore_errors=True)
+    warm = [(t, mb, 0) for k, t, mb in samples if k > FLEET_WARM_PAIRS]
+    slope_h = rss_slope_mb_per_h(warm, warm_s=0.0)
+    per_pair = [(float(k), mb, 0) for k, t, mb in samples if k > FLEET_WARM_PAIRS]
+    slope_pairs = rss_slope_mb_per_h(per_pair, warm_s=0.0) / 3600.0 * 1000.0
+    return {'fleet_pairs': pairs, 'fleet_failed_pairs': failed, 'fleet_wall_s': samples[-1][1],
+            'fleet_rss_start_mb': samples[0][2], 'fleet_rss_end_mb': samples[-1][2],
+            'fleet_rss_slope_mb_per_h': slope_h, 'fleet_rss_mb_per_1000_pairs': slope_pairs,
+            'fleet_rss_warm_pairs': FLEET_WARM_PAIRS, 'fleet_rss_samples': [list(s) for s in samples]}
 
 
 def main(argv=None) -> int:
@@ -184,9 +271,14 @@ def main(argv=None) -> int:
     parser.add_argument('--period', type=float, default=3.0, help='s between touchdowns (default 3)')
     parser.add_argument('--max-log-bytes', type=int, default=20_000_000,
                         help='the disk budget (default 20 MB)')
+    parser.add_argument('--rss-period', type=float, default=10.0, help='s between RSS samples (default 10)')
+    parser.add_argument('--fleet-pairs', type=int, default=1000,
+                        help='re-simulations of the fleet worker (default 1000; 0: none)')
     parser.add_argument('--json', help='merge soak.* into this results file')
     args = parser.parse_args(argv)
-    result = run(args.duration, args.period, args.max_log_bytes)
+    result = run(args.duration, args.period, args.max_log_bytes, args.rss_period)
+    if args.fleet_pairs:
+        result['soak'].update(fleet_run(args.fleet_pairs))
     print(json.dumps(result, indent=2))
     if args.json:
         path = Path(args.json)
