@@ -3,9 +3,9 @@
 
 Runs ``bearing_ros.nodes.bearing_node.main`` unchanged (same arguments, same start-up, its own ``gc.freeze()``),
 after wrapping the node's per-callback accounting (``BearingNode._account(t0)``, called at the end of every tick and
-input callback with the callback's start ``(thread_time, perf_counter, model ns)``) so that each callback's wall and
-CPU time are kept, and after adding a ``gc.callbacks`` hook that times every collection. Nothing of the node's own
-behaviour changes; the cost is two array appends per callback. When the node has no ``_account`` (it is being
+input callback, which returns the callback's wall and CPU time as the node measured them) so that they are kept,
+and after adding a ``gc.callbacks`` hook that times every collection. Nothing of the node's own behaviour changes;
+the cost is three array appends per callback (no clock read of its own). When the node has no ``_account`` (it is being
 rewritten) the callback record stays empty and only the GC record is written.
 
 Environment:
@@ -47,14 +47,14 @@ def main(argv=None) -> int:
     node_cls = getattr(bearing_node, 'BearingNode', None)
     original = getattr(node_cls, '_account', None)
     if original is not None:
-        perf, thread_time, monotonic = time.perf_counter, time.thread_time, time.monotonic
+        monotonic = time.monotonic
 
         def _account(self, t0, _original=original):
-            wall, cpu = perf() - t0[1], thread_time() - t0[0]
-            _original(self, t0)
+            wall, cpu = _original(self, t0)          # the node's own figures: no clock read of the probe's
             cb_end.append(monotonic())
             cb_wall.append(wall)
             cb_cpu.append(cpu)
+            return wall, cpu
 
         node_cls._account = _account
 

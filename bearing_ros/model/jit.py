@@ -153,9 +153,9 @@ class RecordType:
 
     def values(self, holder, index: int = 0) -> tuple:
         """The fields of record ``index`` as a tuple of Python values, in field order (scalar fields only)."""
-        rec = holder[index]
         if COMPILED:
-            return rec.item()
+            return holder.item(index)          # the tuple straight from the array (no numpy.void on the way)
+        rec = holder[index]
         return tuple(getattr(rec, name) for name in self.names)
 
     def get(self, holder, name: str, index: int = 0):
@@ -171,6 +171,15 @@ class RecordType:
         """Record ``index`` itself, fields readable as attributes (``numpy.record`` viewing the holder when compiled:
         a compiled function takes it by reference)."""
         return holder.view(np.recarray)[index] if COMPILED else holder[index]
+
+    def holder_of(self, record):
+        """A one-element holder with a copy of ``record`` (from :meth:`record`): what a compiled function takes
+        without the cost of typing a ``numpy.record`` at each call."""
+        if COMPILED:
+            holder = np.zeros(1, self.dtype)
+            holder[0] = record
+            return holder
+        return [copy.copy(record)]
 
     def set(self, holder, name: str, value, index: int = 0) -> None:
         rec = holder[index]

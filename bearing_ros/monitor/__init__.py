@@ -8,5 +8,6 @@ from .monitor import Events, Monitor, Replay
 from .settings import NODE_PARAMETERS, NodeSettings, bearing_overrides
 
 __all__ = ['CLOCK_RESTARTED', 'DIAGNOSTICS', 'ERROR', 'FAULT_CODES', 'LEVEL_NAMES', 'NEW_RUN', 'NODE_PARAMETERS', 'OK',
-           'PUBLISH', 'ROS_CLOCK', 'STEADY_CLOCK', 'THERMAL', 'TOUCHDOWN', 'WARN', 'Events', 'Monitor', 'NodeSettings', 'Replay', 'bearing_overrides',
+           'PUBLISH', 'ROS_CLOCK', 'STEADY_CLOCK', 'THERMAL', 'TOUCHDOWN', 'WARN', 'Events', 'Monitor', 'NodeSettings',
+           'Replay', 'bearing_overrides',
            'diagnostic_message', 'diagnostic_values', 'fault_codes', 'fault_text', 'finite', 'fmt', 'status_name']

@@ -906,14 +906,15 @@ def take_clock(ms, m, cfg, source, now_ns, grid_offset_ns):
 @jit
 def input_entry(model, state, tables, constants, thermal, config, source, t_ns, grid_offset_ns, clock_running, kind,
                 fx, fy, stamp_ns, speed, out):
-    """:func:`on_input` after :func:`take_clock`. When the clock's new run ended a touchdown, this sample is only
-    validated (its value held), so that the old run's record is handed over before the next one can begin."""
+    """:func:`on_input` after :func:`take_clock` (every record as a one-element holder, ``thermal`` too). When the
+    clock's new run ended a touchdown, this sample is only validated (its value held), so that the old run's record
+    is handed over before the next one can begin."""
     actions = 0
     if clock_running:
         actions = take_clock(model[0], state[0], config[0], source, t_ns, grid_offset_ns)
     running = clock_running and not actions & TOUCHDOWN
-    return actions | on_input(model[0], state[0], tables, constants, thermal, config[0], t_ns, running, kind, fx, fy,
-                              stamp_ns, speed, out[0])
+    return actions | on_input(model[0], state[0], tables, constants, thermal[0], config[0], t_ns, running, kind, fx,
+                              fy, stamp_ns, speed, out[0])
 
 
 @jit
@@ -922,7 +923,7 @@ def tick_entry(model, state, tables, constants, thermal, config, source, t_ns, g
     actions = take_clock(model[0], state[0], config[0], source, t_ns, grid_offset_ns)
     if actions & TOUCHDOWN:
         return actions
-    return actions | on_tick(model[0], state[0], tables, constants, thermal, config[0], t_ns, out[0])
+    return actions | on_tick(model[0], state[0], tables, constants, thermal[0], config[0], t_ns, out[0])
 
 
 @jit

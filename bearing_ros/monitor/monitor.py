@@ -8,13 +8,13 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, array
-from bearing_ros.model.thermal import step_factors, thermal_constants
+from bearing_ros.model.thermal import THERMAL_CONSTANTS, step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
 from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, NO_CLOCK_CHECK, OUTPUT_ROW, SPEED,
-                   SPEED_MALFORMED, config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry, restart_entry,
-                   tick_entry)
+                   SPEED_MALFORMED, config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry,
+                   restart_entry, tick_entry)
 from .settings import NodeSettings
 
 #: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
@@ -111,6 +111,9 @@ class Monitor:
         self.tables = model_tables(accel_map)
         self.constants = model_constants(accel_map.params)
         self.thermal = thermal_constants(accel_map.params)
+        # the entry points take it as a one-element holder: a numpy.record argument costs a compiled call some
+        # microseconds of typing in Python, an array none
+        self._thermal_holder = THERMAL_CONSTANTS.holder_of(self.thermal)
         self._refresh_step_factors()
         self.invalidate_prediction()
 
@@ -141,26 +144,26 @@ class Monitor:
         """A contact force sample at model time ``t_ns`` (N, header stamp ns). ``source`` (STEADY_CLOCK, ROS_CLOCK)
         and ``grid_offset_ns``: the clock ``t_ns`` was read from, for :func:`.loop.take_clock` (which restarts the
         clock, or starts a new run when it went backwards); NO_CLOCK_CHECK: the caller restarts it. The actions."""
-        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
-                           t_ns, grid_offset_ns, clock_running, FORCE, fx, fy, stamp_ns, 0.0, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self._thermal_holder, self.config,
+                           source, t_ns, grid_offset_ns, clock_running, FORCE, fx, fy, stamp_ns, 0.0, self.out)
 
     def on_speed(self, t_ns: int, speed: float, clock_running: bool = True, source: int = NO_CLOCK_CHECK,
                  grid_offset_ns: int = 0) -> int:
         """A rotor speed sample (rad/s), as :meth:`on_force`."""
-        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
-                           t_ns, grid_offset_ns, clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self._thermal_holder, self.config,
+                           source, t_ns, grid_offset_ns, clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
 
     def on_malformed(self, t_ns: int, force: bool, clock_running: bool = True, source: int = NO_CLOCK_CHECK,
                      grid_offset_ns: int = 0) -> int:
         """A sample whose bytes do not decode (``force``: on contact_force, else on rotor/speed)."""
         kind = FORCE_MALFORMED if force else SPEED_MALFORMED
-        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
-                           t_ns, grid_offset_ns, clock_running, kind, 0.0, 0.0, 0, 0.0, self.out)
+        return input_entry(self.model, self.state, self.tables, self.constants, self._thermal_holder, self.config,
+                           source, t_ns, grid_offset_ns, clock_running, kind, 0.0, 0.0, 0, 0.0, self.out)
 
     def on_tick(self, t_ns: int, source: int = NO_CLOCK_CHECK, grid_offset_ns: int = 0) -> int:
         """The output timer at model time ``t_ns`` (the clock as :meth:`on_force`)."""
-        return tick_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, source,
-                          t_ns, grid_offset_ns, self.out)
+        return tick_entry(self.model, self.state, self.tables, self.constants, self._thermal_holder, self.config,
+                          source, t_ns, grid_offset_ns, self.out)
 
     # --- what to publish -------------------------------------------------------------------------------------
     def output(self) -> tuple:
@@ -170,6 +173,14 @@ class Monitor:
     def get(self, name: str):
         """One field of the monitor record."""
         return MONITOR_STATE.get(self.state, name)
+
+    def reader(self, name: str) -> Callable[[], Any]:
+        """A function that returns one scalar field of the monitor record as it is now: for a hot path (a view of
+        the field bound once; :meth:`get` looks the field up on every call, some microseconds)."""
+        if COMPILED:
+            return self.state[name].item
+        record = self.state[0]
+        return lambda: getattr(record, name)
 
     def model_value(self, name: str):
         """One field of the race record."""

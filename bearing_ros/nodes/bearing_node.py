@@ -164,6 +164,10 @@ class BearingNode(Node):
         self._map_status = 'ok'
         self._monitor = Monitor(amap, self._settings)
         self._monitor.warm_up()
+        # the fields the callbacks read every time (bound views: a plain get() costs some microseconds)
+        self._model_clock_ns = self._monitor.reader('clock_ns')
+        self._contact_open = self._monitor.reader('contact_open')
+        self._model_resets_now = self._monitor.reader('model_resets')
         touchdown_fields(MONITOR_STATE.as_dict(self._monitor.state), self._params)   # the load model, built now
         self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = STEADY_CLOCK
@@ -171,6 +175,7 @@ class BearingNode(Node):
         self._grid_offset_ns = 0
 
         self._overruns = 0
+        self._cpu_mark_s = time.thread_time()     # the executor thread's CPU time at the end of its last callback
         self._max_work_s = 0.0
         self._max_cpu_s = 0.0
         self._late_ticks = 0
@@ -465,7 +470,7 @@ class BearingNode(Node):
     @_quiet_on_shutdown
     def _on_tick(self) -> None:
         """No publish for one period: the monitor's tick (advance to now, evaluate) and publish."""
-        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        t0 = (time.perf_counter(), self._model_clock_ns())
         steady_ns = time.monotonic_ns()
         self._ros_time_active = self.get_clock().ros_time_is_active
         if (self._last_output_steady_ns is not None
@@ -483,26 +488,36 @@ class BearingNode(Node):
         map rebuilt in the background."""
         self._poll_map()
         self._publish_diagnostics()
+        self._cpu_mark_s = time.thread_time()      # its CPU time is not the next callback's
 
-    def _account(self, t0: tuple[float, float, int]) -> None:
+    def _account(self, t0: tuple[float, int]) -> tuple[float, float]:
         """Overrun: the callback's own work (CPU time of this thread) exceeded one tick period and the model time
         it covered (catching up after the process was held up is not an overrun unless it is slower than real time).
-        """
-        cpu = time.thread_time() - t0[0]
-        wall = time.perf_counter() - t0[1]
-        if cpu > self._period_s and cpu > (self._monitor.get('clock_ns') - t0[2]) * 1e-9:
+        The thread's CPU clock is a system call (microseconds, and a point where the kernel may switch to another
+        process), so it is read once a callback, at its end: the callback's CPU time is taken as the thread's CPU
+        time since the end of the previous callback (the executor's own work between callbacks included: an upper
+        bound by tens of microseconds) and at most its wall time ``t0`` = (perf_counter, model clock ns) at its
+        start. Returns (wall s, CPU s)."""
+        end = time.thread_time()
+        wall = time.perf_counter() - t0[0]
+        cpu = end - self._cpu_mark_s
+        self._cpu_mark_s = end
+        if cpu > wall:
+            cpu = wall
+        if cpu > self._period_s and cpu > (self._model_clock_ns() - t0[1]) * 1e-9:
             self._overruns += 1
         if cpu > self._max_cpu_s:
             self._max_cpu_s = cpu
         if wall > self._max_work_s:
             self._max_work_s = wall
+        return wall, cpu
 
     @_quiet_on_shutdown
     def _on_force(self, data: bytes) -> None:
         """A serialised geometry_msgs/WrenchStamped on rotor/contact_force."""
-        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        t0 = (time.perf_counter(), self._model_clock_ns())
         now = self._model_now_ns()
-        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
+        t_ns, running = (now, True) if now is not None else (t0[1], False)
         try:
             try:
                 stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
@@ -519,9 +534,9 @@ class BearingNode(Node):
     @_quiet_on_shutdown
     def _on_speed(self, data: bytes) -> None:
         """A serialised std_msgs/Float64 on rotor/speed."""
-        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        t0 = (time.perf_counter(), self._model_clock_ns())
         now = self._model_now_ns()
-        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
+        t_ns, running = (now, True) if now is not None else (t0[1], False)
         try:
             try:
                 speed = cdr.read_float64(data)
@@ -561,8 +576,8 @@ class BearingNode(Node):
             self._finish_touchdown()
         if actions & DIAGNOSTICS:
             self._publish_diagnostics()
-        self._recorder.note_contact(self._monitor.get('contact_open'))
-        resets = self._monitor.get('model_resets')
+        self._recorder.note_contact(self._contact_open())
+        resets = self._model_resets_now()
         if resets != self._model_resets:
             self._model_resets = resets
             self.get_logger().error('model state became non-finite; restarting the race from rest')
@@ -574,7 +589,8 @@ class BearingNode(Node):
         whirl_detected when ``thermal``."""
         (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _,
          *temperatures_k, clearance, whirl_detected) = self._monitor.output()
-        stamp_ns = self.get_clock().now().nanoseconds
+        # the node's ROS time: /clock under use_sim_time, else the system clock (read directly: no rclpy Time object)
+        stamp_ns = self.get_clock().now().nanoseconds if self._ros_time_active else time.time_ns()
         self._pub_state.publish(cdr.STATE_TEMPLATE.pack(stamp_ns, (race_angle, cage_angle), (race_speed, cage_speed),
                                                         (torque, 0.0)))
         self._pub_speed.publish(cdr.float64(race_speed))
