@@ -205,10 +205,58 @@ DESCRIPTIONS = {
     'soak.samples_sent': ('', 'samples sent (force and speed)'),
     'soak.touchdown_period_s': ('s', 'time between touchdowns (4 kN for 0.3 s each)'),
     'soak.touchdowns_sent': ('', 'touchdowns that ended before the end of the input'),
+    'soak.rss_slope_mb_per_h': ('MB/h', 'least-squares RSS slope, one intercept per node process, each without '
+                                        'its first rss_slope_warm_s'),
+    'soak.rss_slope_warm_s': ('s', 'start of each node process left out of the slope'),
+    'soak.fleet_pairs': ('', 're-simulations by one Dask worker process'),
+    'soak.fleet_failed_pairs': ('', 'of them failed'),
+    'soak.fleet_wall_s': ('s', 'wall time of the re-simulations'),
+    'soak.fleet_rss_start_mb': ('MB', "the worker's resident memory after its first re-simulation"),
+    'soak.fleet_rss_end_mb': ('MB', "the worker's resident memory after the last"),
+    'soak.fleet_rss_slope_mb_per_h': ('MB/h', "least-squares slope of the worker's RSS over its time, after "
+                                              "fleet_rss_warm_pairs"),
+    'soak.fleet_rss_mb_per_1000_pairs': ('MB', 'the same slope per 1000 re-simulations'),
+    'soak.fleet_rss_warm_pairs': ('', 're-simulations left out of the slopes'),
 }
 
 # targets that bench/results.json does not carry (issue 3: the node)
-TARGETS = {'node.latency_ratio_p99': '<= 1.5', 'node.overruns': '0', 'node.cpu_fraction': '< 0.5'}
+TARGETS = {'node.latency_ratio_p99': '<= 1.5', 'node.overruns': '0', 'node.cpu_fraction': '< 0.5',
+           'node.cpu_ratio_to_io_floor': '<= 1.5', 'node.overruns_without_steal': '0',
+           'node.overruns_without_steal_with_neighbour': '0', 'soak.rss_slope_mb_per_h': '<= 5',
+           'soak.fleet_rss_slope_mb_per_h': '<= 5', 'soak.nonfinite_outputs': '0'}
+
+# prose after a section's heading: what the numbers of the section come from (measured once, not in the JSON)
+SECTION_NOTES = {'soak': '''\
+### Memory over hours (issue 26)
+
+Before: 33 MB/h in a 600 s soak (228 -> 233 MB), 237 -> 260 MB in the `soak` section then in this file. Where it
+came from, measured with `bench/memory_probe.py` (the node through its own `main`, the soak's 1 kHz feed with
+touchdowns, bad samples and recording, a sample every 15-20 s: RSS, Python's heap traced by `tracemalloc`, glibc's
+`mallinfo2`, object counts by type):
+
+| run (bearing A, the soak's feed) | RSS | Python heap (tracemalloc) | malloc in use | malloc heap free |
+|---|---|---|---|---|
+| tracemalloc, 60 s parts, 120 -> 404 s | 431 -> 460 MB | 74.5 -> 74.8 MB (top site +0.16 MB: `posixpath`) | - | - |
+| `record:=false`, 120 -> 360 s | 239.8 -> 240.0 MB | - | 44.9 MB flat | 1.8 MB flat |
+| 60 s parts, 15 -> 360 s | 243.4 -> 251.6 MB, steps at each new part | - | 46.5-47.0 MB flat | 3.2 -> 10.4 MB |
+| 15 s parts, 15 -> 240 s | 243.2 -> 259.1 MB | - | 46.9 -> 47.0 MB | 4.3 -> 21.0 MB |
+| 15 s parts, `MALLOC_ARENA_MAX=1`, 15 -> 240 s | 241.4 -> 243.7 MB | - | 46.9 -> 47.0 MB | 1.0 -> 1.8 MB |
+| 15 s parts, the node's own one-arena limit, 120 -> 240 s | 247.1 -> 246.3 MB | - | 47.0 -> 47.6 MB | 5.7 -> 4.3 MB |
+
+No Python object and no C allocation accumulates (the traced heap and malloc's in-use bytes are flat, no object
+type grows); what grows is memory malloc holds *free*, in steps at every new recorded part. Each part starts
+threads of its own (the writer's flusher, the closer of the last part; the budget runs in one too) and glibc gives
+threads their own arenas: the chunk buffers and compressed chunks freed there are not reused by the next part's
+threads, the heaps fragment and the process keeps them. The fix (`bearing_ros/nodes/malloc.py`, first thing in
+`bearing_node`'s `main`): one malloc arena for the whole process (`mallopt(M_ARENA_MAX, 1)`, unless the user set
+`MALLOC_ARENA_MAX`). The node's threads rarely allocate at the same time (the executor holds the GIL), so the one
+arena costs no measurable contention (`node` section: the bench runs the node through the same `main`).
+
+The hour: `make soak SOAK_DURATION=3600` (the same command on an export of the commit, so that edits to the tree
+during the hour could not reach the node restarted half way) gave the `rss_*` keys below: `rss_slope_mb_per_h`
+over both node processes (the kill at 1800 s), each without its first 2 minutes; and the fleet worker, one Dask
+worker process re-simulating 1000 pairs, `fleet_rss_*`. The samples are the lists at the end of the section.
+'''}
 
 PERFORMANCE_INTRO = """\
 # Performance
@@ -268,7 +316,10 @@ def performance_md(results):
     for section in sorted(results):
         data = results[section]
         targets = data.get('targets', {}) if isinstance(data, dict) else {}
-        lines += ['', f'## {section}', '', '| key | value | unit | meaning | target |', '|---|---|---|---|---|']
+        lines += ['', f'## {section}', '']
+        if section in SECTION_NOTES:
+            lines += [SECTION_NOTES[section].rstrip('\n'), '']
+        lines += ['| key | value | unit | meaning | target |', '|---|---|---|---|---|']
         lists = []
         for key, value in flatten({k: v for k, v in data.items() if k != 'targets'}):
             if isinstance(value, list):

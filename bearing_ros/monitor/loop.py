@@ -28,6 +28,12 @@ sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than
 (the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a
 catch-up. The race and cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
+The model clock (:func:`take_clock`, before each of the node's events): the first reading, or one from another
+source (steady clock, ROS time), restarts the clock on the grid (CLOCK_RESTARTED after the first); a reading more
+than one sub-step behind the clock (a looped replay on /clock) starts a new run (:func:`start_new_run`, NEW_RUN: as
+:func:`reset_run`, with a touchdown in progress ended with the old run and every timer restarted on the new clock);
+a reading ahead by any amount is stepped, the excess as one catch-up.
+
 Backward-whirl risk rule (docs/model.md "Backward whirl"): raised when all hold: (1) sustained contact: a contact
 session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same session) and
 began at least ``whirl_min_contact_time`` ago; (2) the race is not synchronised: Omega < (1 - ``sync_tolerance``)

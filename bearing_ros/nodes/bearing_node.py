@@ -24,7 +24,8 @@ restarts the output clock, so the outputs come at least every 1/``publish_rate``
 input has made the node publish for a period. A second steady timer every ``diagnostic_period`` publishes
 /diagnostics (which also go out at once on every change of level) and hands over a map rebuilt in the background.
 With ``use_sim_time`` the model clock is ROS time (/clock): the steady timer keeps polling and the model advances by
-the simulated time that has passed; a clock that jumps back restarts the model clock (the state is kept). The
+the simulated time that has passed; a clock that jumps back starts a new run as ``~/reset`` does (the monitor
+decides: :func:`bearing_ros.monitor.loop.take_clock`), a leap ahead is one catch-up. The
 sub-step grid is whole multiples of the sub-step in ROS time, or in system time on the steady clock, and inputs
 are recorded with the time the model took them at, so a replay and the offline re-simulation step like this node.
 
