@@ -46,8 +46,9 @@ def _rss_mb() -> float:
 
 
 def _mallinfo() -> dict:
-    """glibc's heap (mallinfo2, MB): ``heap_mb`` obtained from the system by malloc's arenas (not mmapped),
-    ``in_use_mb`` handed out by malloc (arenas + mmapped), ``free_mb`` held free in the arenas, ``mmap_mb``."""
+    """The C heap as glibc reports it (mallinfo2, MB): ``heap_mb`` obtained from the system by malloc's arenas
+    (not mmapped), ``in_use_mb`` handed out by malloc (arenas + mmapped), ``free_mb`` held free in the arenas,
+    ``mmap_mb``."""
     import ctypes
 
     class MallInfo2(ctypes.Structure):
