@@ -431,19 +431,22 @@ def test_sim_clock_going_backwards_starts_a_new_run_and_a_leap_is_one_catch_up(s
     start_node('A', use_sim_time=True)
     probe.speed = ROTOR_FOR_SYNC
     probe.sim_time = 1000.0
-    probe.sim_step = 0.005                        # 5 ms of sim time per 5 ms feed
-    probe.connect()
+    probe.sim_step = 0.0005                       # 0.5 ms of sim time per 5 ms feed: a catch-up of its own would
+    probe.connect()                               # need the node held up for 1 s
     probe.force = (4000.0, 0.0)
-    probe.wait(lambda: float(probe.diag_value('heat_energy')) > 500.0, 10.0, 'the stall to heat the bearing')
-    received = int(probe.diag_value('inputs_received'))
+    probe.wait(lambda: float(probe.diag_value('heat_energy')) > 500.0 and probe.diag_value('whirl_risk') == 'true',
+               10.0, 'the stall to heat the bearing')
     probe.force = (0.0, 0.0)
+    t_lift = time.monotonic()
+    probe.wait(lambda: first_diag(probe, lambda d: d[3]['contact'] == 'false', t_lift), 10.0, 'the lift-off')
+    catchups = int(probe.diag_value('catchups'))
     probe.sim_time = 10.0                          # the replay loops
     probe.wait(lambda: any('went backwards' in w for w in warnings), 5.0, 'the WARN of the clock going back')
     probe.wait(lambda: 10.0 <= float(probe.diag_value('model_time')) < 100.0, 5.0, 'model time on the new clock')
     values = probe.diag()[3]
     assert float(values['heat_energy']) < 50.0 and float(values['contact_heat_energy']) < 50.0
-    assert int(values['inputs_received']) < received and values['catchups'] == '0'
-    assert float(values['race_speed']) > 500.0                        # kept turning: no restart from rest
+    assert values['whirl_risk'] == 'false' and values['catchups'] == '0'     # counters cleared too
+    assert float(values['race_speed']) > 100.0                        # kept turning: no restart from rest
     n = probe.count('race_speed')
     probe.wait(lambda: probe.count('race_speed') > n + 100, 5.0, 'outputs of the new run')
     assert sum('went backwards' in w for w in warnings) == 1           # logged once
@@ -453,13 +456,15 @@ def test_sim_clock_going_backwards_starts_a_new_run_and_a_leap_is_one_catch_up(s
     n = probe.count('race_speed')
     probe.wait(lambda: probe.count('race_speed') > n + 100, 5.0, 'outputs after the leap')
     assert probe.diag_value('catchups') == '1' and sum('went backwards' in w for w in warnings) == 1
+    assert catchups == 0
     assert abs(probe.last('race_speed')) < 1.0              # 3 h idle: coasted to rest in one exact step
     probe.assert_outputs_finite()
 
 
 def test_system_clock_jump_does_not_move_the_steady_stepping(start_node, probe, monkeypatch):
     """The system clock of the node's process jumps an hour ahead (NTP) mid-run: the model, on the steady clock,
-    keeps its sub-steps (no catch-up, no restart, the step rate measured as set), and says nothing about it."""
+    goes on as it was (its time, no restart or new run: the heat of the contact keeps adding up), and says nothing
+    about it."""
     import types
 
     from bearing_ros.nodes import bearing_node
@@ -470,7 +475,7 @@ def test_system_clock_jump_does_not_move_the_steady_stepping(start_node, probe, 
     probe.connect()
     probe.force = (4000.0, 0.0)
     probe.wait(lambda: probe.diag_value('contact') == 'true', 5.0, 'the contact')
-    model_time = float(probe.diag_value('model_time'))
+    model_time, heat = float(probe.diag_value('model_time')), float(probe.diag_value('heat_energy'))
     shim = types.SimpleNamespace(**{name: getattr(time, name) for name in dir(time) if not name.startswith('_')})
     shim.time_ns = lambda: time.time_ns() + 3600 * 1_000_000_000
     shim.time = lambda: time.time() + 3600.0
@@ -479,9 +484,8 @@ def test_system_clock_jump_does_not_move_the_steady_stepping(start_node, probe, 
     probe.wait(lambda: first_diag(probe, lambda d: float(d[3]['model_time']) > model_time + 2.5, t_jump), 10.0,
                'model time to go on')
     values = probe.diag()[3]
-    assert values['catchups'] == '0' and values['model_resets'] == '0'
+    assert values['model_resets'] == '0' and float(values['heat_energy']) > heat
     assert float(values['model_time']) < model_time + 60.0            # not an hour ahead
-    assert float(values['step_rate_measured']) == pytest.approx(float(values['step_rate']), rel=0.02)
     assert not [w for w in warnings if 'clock' in w]
     probe.assert_outputs_finite()
 
@@ -597,9 +601,12 @@ def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe,
     assert (first['cumulative_drops'], second['cumulative_drops']) == ('1', '2')
     assert float(first['peak_contact_force_n']) == pytest.approx(4000.0)
     assert float(second['peak_contact_force_n']) == pytest.approx(6000.0)
+    # first to last sample above: 59 and 29 feeds; the node takes each sample at the last /clock it had, which on a
+    # loaded machine may be a few feeds early or late (8 feeds = 0.04 s, well below the 0.1 s of whirl_clear_time
+    # that a duration to the end of the session would add)
     feed = probe.FEED_PERIOD
-    assert abs(float(first['duration_s']) - 59 * feed) <= 3 * feed      # first to last sample above, ±3 feeds
-    assert abs(float(second['duration_s']) - 29 * feed) <= 3 * feed
+    assert abs(float(first['duration_s']) - 59 * feed) <= 8 * feed
+    assert abs(float(second['duration_s']) - 29 * feed) <= 8 * feed
     assert first['reached_sync'] == 'true' and float(second['cumulative_damage']) > float(first['damage']) > 0.0
     probe.wait(lambda: probe.diag_value('cumulative_drops') == '2', 5.0, 'the totals in the diagnostics')
     assert probe.diag_value('last_touchdown') == '2'

@@ -149,8 +149,13 @@ class EventJournal:
         done = threading.Event()
         self._put(('replace', (bearing, int(now_ns), result, done)))
         if not done.wait(timeout_s):
-            raise LifeLogBusy(f'{self.log_path}: the writes queued before the replacement did not finish within '
-                              f'{timeout_s:g} s')
+            with self._cond:
+                if not result.get('started'):
+                    result['cancelled'] = True      # the writer skips it: nothing is written later
+            if result.get('cancelled'):
+                raise LifeLogBusy(f'{self.log_path}: the writes queued before the replacement did not finish '
+                                  f'within {timeout_s:g} s')
+            done.wait()                             # begun: it ends within one attempt
         if 'error' in result:
             raise result['error']
         return result['life']
@@ -174,6 +179,11 @@ class EventJournal:
                 if not self._queue:
                     return
                 item = self._queue[0]
+                if item[0] == 'replace':
+                    if item[1][2].get('cancelled'):
+                        self._queue.popleft()
+                        continue
+                    item[1][2]['started'] = True
                 self._working = True
             done = self._write(item)
             with self._cond:

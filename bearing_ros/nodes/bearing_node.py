@@ -694,7 +694,8 @@ class BearingNode(Node):
 
     def _replace_bearing(self, response):
         try:
-            life = self._journal.bearing_replaced(self._params.name, time.time_ns())
+            # bounded: the service holds the executor (a locked log refuses it rather than stall the monitor)
+            life = self._journal.bearing_replaced(self._params.name, time.time_ns(), timeout_s=0.5)
             self._totals = self._journal.totals(self._params.name)
         except Exception as exc:  # noqa: BLE001
             response.success = False
