@@ -181,3 +181,15 @@ def test_no_life_log_at_all_keeps_the_events_in_memory(tmp_path, monkeypatch):
     assert [e.event_id for e in journal.kept] == [1, 2] and '2 event(s) kept in memory only' in journal.problem()
     journal.close()
     assert any('1' in m for m in lines.of('error'))          # not writable either: the rows go to the log itself
+
+
+def test_a_free_log_commits_in_the_callers_thread(tmp_path):
+    """Nothing waits and the log is free: append() commits there and then (an event published after it is in the
+    log, as a process killed right after the publish finds), without the writer thread."""
+    path = tmp_path / DEFAULT_FILENAME
+    journal = EventJournal(path)
+    first, second = events(2)
+    assert journal.append(first) is True and committed(path) == [(1, 4000.0)]
+    assert journal.append(second) is True and committed(path) == [(1, 4000.0), (2, 4001.0)]
+    assert journal.pending == 0 and journal.committed == 2
+    journal.close()

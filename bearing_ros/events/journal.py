@@ -1,8 +1,9 @@
 """The writing side of a life log for a running monitor: finished events committed in order, never lost (no ROS).
 
 :class:`EventJournal` owns one :class:`~bearing_ros.events.log.LifeLog` and a writer thread of its own. The node
-hands it each finished event (:meth:`EventJournal.append`, which never waits) after publishing it; the writer
-commits the queue in order, one transaction an event. What can go wrong:
+hands it each finished event before publishing it (:meth:`EventJournal.append`, which never waits for a lock): when
+nothing waits and the log is free the event is committed there and then, so a published event is a committed one;
+otherwise it is queued, and the writer commits the queue in order, one transaction an event. What can go wrong:
 
 - **The database is locked** by another process (a writer of its own, ``sqlite3`` with ``BEGIN EXCLUSIVE``, a backup
   tool): an attempt waits ``attempt_timeout_s`` for the lock, then the writer logs one WARN (how many events wait),
@@ -119,11 +120,33 @@ class EventJournal:
         return self._db.totals(bearing)
 
     # --- writing --------------------------------------------------------------------------------------------
-    def append(self, event: TouchdownEvent) -> None:
-        """Queue a finished event for its commit (never waits)."""
+    def append(self, event: TouchdownEvent) -> bool:
+        """A finished event: committed here and now when nothing waits and the log is free (an attempt that does
+        not wait for a lock, so an event the caller publishes next is a committed one), else queued behind what
+        waits for the writer. Never waits for another connection. True when it was committed here."""
         if not isinstance(event, TouchdownEvent):
             raise TypeError(f'append() takes a TouchdownEvent, got {type(event).__name__}')
-        self._put(('event', event))
+        with self._cond:
+            if self._closing:
+                raise LifeLogError('the life log is closed')
+            if not self._queue and not self._working and self._busy_since is None and self._db is not None:
+                self._working = True                # the writer stays off the log meanwhile
+            else:
+                self._queue.append(('event', event))
+                self._cond.notify()
+                return False
+        try:
+            self._db.record(event, wait_s=0.0)
+            self._committed += 1
+            return True
+        except Exception:  # noqa: BLE001 - locked, or another failure: the writer takes it (and reports it)
+            with self._cond:
+                self._queue.appendleft(('event', event))
+            return False
+        finally:
+            with self._cond:
+                self._working = False
+                self._cond.notify_all()
 
     def recording_deleted(self, part: str, start_ns: int, end_ns: int, deleted_at_ns: int) -> None:
         """Queue :meth:`LifeLog.recording_deleted` behind the events queued before (never waits)."""
@@ -174,7 +197,9 @@ class EventJournal:
     def _run(self) -> None:
         while True:
             with self._cond:
-                while not self._queue and not self._closing:
+                while (not self._queue or self._working) and not self._closing:
+                    self._cond.wait()           # (working: append() is committing an event in its caller's thread)
+                while self._working:
                     self._cond.wait()
                 if not self._queue:
                     return

@@ -102,6 +102,7 @@ class LifeLog:
                  busy_timeout_s: float = 5.0):
         self.path = Path(path)
         self.readonly = bool(readonly)
+        self._busy_timeout_ms = int(busy_timeout_s * 1000)
         create = bool(create) and not self.readonly
         self._lock = threading.RLock()
         if not create and not self.path.is_file():
@@ -116,7 +117,7 @@ class LifeLog:
             raise LifeLogError(f'cannot open {self.path}: {exc}') from None
         self._db.row_factory = sqlite3.Row
         try:
-            self._db.execute(f'PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}')
+            self._db.execute(f'PRAGMA busy_timeout = {self._busy_timeout_ms}')
             tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
             if tables and 'schema_version' not in tables:      # another program's database: not touched
                 raise LifeLogError(f'{self.path} is not a bearing events database (no schema_version table)')
@@ -184,21 +185,28 @@ class LifeLog:
                 raise
 
     # --- writing ------------------------------------------------------------------------------------------------
-    def _begin_write(self) -> None:
+    def _begin_write(self, wait_s: float | None = None) -> None:
         self._open_db()
         if self.readonly:
             raise LifeLogError(f'{self.path}: opened read-only')
         try:
-            self._db.execute('BEGIN IMMEDIATE')
+            if wait_s is None:
+                self._db.execute('BEGIN IMMEDIATE')
+            else:                     # this write waits wait_s for another writer's lock, not busy_timeout_s
+                self._db.execute(f'PRAGMA busy_timeout = {int(wait_s * 1000)}')
+                try:
+                    self._db.execute('BEGIN IMMEDIATE')
+                finally:
+                    self._db.execute(f'PRAGMA busy_timeout = {self._busy_timeout_ms}')
         except sqlite3.Error as exc:
             raise _write_error(f'{self.path}: cannot write', exc) from None
 
     @contextlib.contextmanager
-    def _writing(self, what: str):
+    def _writing(self, what: str, wait_s: float | None = None):
         """A write transaction under the lock: committed when the block ends, rolled back when it raises; an
         sqlite3 error becomes one :class:`LifeLogError` line, ``<path>: <what> not written: <error>``."""
         with self._lock:
-            self._begin_write()
+            self._begin_write(wait_s)
             try:
                 yield
                 self._db.execute('COMMIT')
@@ -218,8 +226,9 @@ class LifeLog:
         row = self._db.execute('SELECT MAX(life) FROM lives WHERE bearing = ?', (bearing,)).fetchone()
         return row[0]
 
-    def record(self, event: TouchdownEvent) -> None:
-        """Write one finished event, committed (durably) before this returns.
+    def record(self, event: TouchdownEvent, wait_s: float | None = None) -> None:
+        """Write one finished event, committed (durably) before this returns; waiting ``wait_s`` (default
+        ``busy_timeout_s``) for another connection's lock (then :class:`LifeLogBusy`).
 
         The event must belong to the bearing's current life (:meth:`totals`); the first event of a bearing opens
         its life 1. A second event with the same ``(bearing, event_id)`` or one for a life that is no longer current
@@ -227,7 +236,7 @@ class LifeLog:
         """
         if not isinstance(event, TouchdownEvent):
             raise TypeError(f'record() takes a TouchdownEvent, got {type(event).__name__}')
-        with self._writing(f'event {event.event_id}'):
+        with self._writing(f'event {event.event_id}', wait_s):
             current = self._current_life(event.bearing)
             if current is None:
                 self._db.execute(_INSERT_LIFE, (event.bearing, 1, event.start_time_ns))

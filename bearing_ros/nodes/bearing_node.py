@@ -633,10 +633,10 @@ class BearingNode(Node):
 
     def _finish_touchdown(self) -> None:
         """A touchdown ended: its record is finished (peak ball load and pressure from the load model, the damage
-        rule, the life totals) and published on bearing/touchdown_events by the node's event thread, in order, so
-        that the callback that saw it end takes no longer than any other; the life log's writer
-        (:class:`~bearing_ros.events.EventJournal`) then commits it (an fsync), waiting in memory while another
-        process holds the log's lock."""
+        rule, the life totals), committed to the life log (an fsync) and published on bearing/touchdown_events by
+        the node's event thread, in order, so that the callback that saw it end takes no longer than any other.
+        While another process holds the log's lock the event is published at once all the same and waits in memory
+        for the journal's writer (:class:`~bearing_ros.events.EventJournal`)."""
         state = MONITOR_STATE.as_dict(self._monitor.state)
         recorder = self._recorder
         bag = str(recorder.path.parent) if recorder.path is not None and recorder.recording else ''
@@ -662,13 +662,14 @@ class BearingNode(Node):
         level, name, message, hardware_id, values = event_status(event, self._life)
         status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
         status.values = [KeyValue(key=k, value=v) for k, v in values]
+        # committed now when the log is free (a published event is a committed one), else queued for the journal's
+        # writer: the publish never waits for another process's lock
+        self._journal.append(event)
         try:
-            self._pub_touchdowns.publish(status)       # at once: the commit (which may wait for a lock) follows
-        except Exception:  # noqa: BLE001 - shut down meanwhile: committed all the same
+            self._pub_touchdowns.publish(status)
+        except Exception:  # noqa: BLE001 - shut down meanwhile
             if self.context.ok():
                 raise
-        finally:
-            self._journal.append(event)                # the journal's writer commits it, in order
         if self.context.ok():
             self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
 
