@@ -274,6 +274,16 @@ class BearingParameters:
     journal_heat_fraction: float = _f(0.5, FieldSpec(
         "", 0.0, 1.0, description="journal share of the rotor-race heat when rotor_race_heat_partition = fixed",
         source="chosen: equal split"))
+    # --- the bearing's support (bearing_ros.model.rotor_contact: the rotor-race contact law of the rotor drop and
+    # of the node's position input; docs/drop.md "Contact law"). The quasi-static model never reads them.
+    support_stiffness_n_m: float = _f(5.0e7, FieldSpec(
+        "N/m", 1e5, 1e10, description="radial stiffness of the housing and its mount behind the outer race, in "
+        "series with the bearing's own load-deflection and the journal-bore line contact",
+        source="estimate: auxiliary bearing housings 1e7-1e8 N/m (ROTOR_DROP_NOTES); machine data"))
+    support_damping_n_s_m: float = _f(3.5e3, FieldSpec(
+        "N s/m", 0.0, 1e7, description="radial damping of the support, a dashpot beside support_stiffness_n_m",
+        source="estimate: damping ratio 5 % of 25 kg on 5e7 N/m, 2 x 0.05 x sqrt(5e7 x 25) (ROTOR_DROP_NOTES: "
+        "a few %); machine data"))
 
     # ------------------------------------------------------------------------------------------------------
     @classmethod
@@ -332,9 +342,11 @@ class BearingParameters:
         return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
 
     def mechanical_digest(self) -> str:
-        """SHA-256 of the parameters of the quasi-static model (:data:`THERMAL_FIELDS` and ``name`` excluded): the
-        acceleration map's key, so a change of a thermal parameter does not rebuild the map."""
-        values = {k: v for k, v in self.to_mapping().items() if k != "name" and k not in THERMAL_FIELDS}
+        """SHA-256 of the parameters of the quasi-static model (:data:`THERMAL_FIELDS`, :data:`SUPPORT_FIELDS` and
+        ``name`` excluded): the acceleration map's key, so a change of a thermal or support parameter does not
+        rebuild the map."""
+        values = {k: v for k, v in self.to_mapping().items()
+                  if k != "name" and k not in THERMAL_FIELDS and k not in SUPPORT_FIELDS}
         return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
 
     def replace(self, **changes: Any) -> "BearingParameters":
@@ -411,6 +423,10 @@ THERMAL_FIELDS = frozenset((
     "outer_race_fit_conductance_w_m2_k", "housing_mass_kg", "housing_specific_heat_j_kg_k", "housing_surface_area_m2",
     "housing_convection_w_m2_k", "housing_emissivity", "housing_mount_conductance_w_k", "machine_in_vacuum",
     "cold_internal_clearance_m", "rotor_race_heat_partition", "journal_heat_fraction"))
+
+#: Parameters of the bearing's support (the rotor-race contact law, :mod:`.rotor_contact`); the quasi-static model
+#: never reads them.
+SUPPORT_FIELDS = frozenset(("support_stiffness_n_m", "support_damping_n_s_m"))
 
 
 # The four bearings of the paper. config/bearing_[abcd].yaml hold the same values (checked by a test).
