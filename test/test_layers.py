@@ -3,7 +3,7 @@
 Every module of ``bearing_ros/`` is parsed with ``ast`` (nothing is imported); every ``import`` and ``from ...
 import`` counts, at module level or inside a function. Layers (arrows point down only)::
 
-    cli, nodes  ->  recording, figures  ->  monitor  ->  model
+    cli, nodes  ->  rotor, recording, figures  ->  monitor  ->  model
                     validation  ->  model
 
 Checks: (a) the import graph of ``bearing_ros`` has no cycle; (b) no module imports a layer above its own, and only
@@ -36,9 +36,10 @@ ALLOWED = {
     "validation": {"validation", "model"},
     "figures": {"figures", "monitor", "model", "validation"},
     "recording": {"recording", "monitor", "model"},
+    "rotor": {"rotor", "recording", "monitor", "model"},
 }
 #: Layers above ``model`` (model imports none of them).
-ABOVE_MODEL = {"monitor", "recording", "nodes", "cli", "figures", "validation", "events", "fleet"}
+ABOVE_MODEL = {"monitor", "recording", "nodes", "cli", "figures", "validation", "events", "fleet", "rotor"}
 #: rclpy and the ROS packages only ``nodes`` and ``cli`` may import.
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "rosgraph_msgs", "builtin_interfaces", "std_msgs", "sensor_msgs",
                 "geometry_msgs", "diagnostic_msgs", "rosidl_runtime_py", "rosbag2_py", "launch", "launch_ros"}
