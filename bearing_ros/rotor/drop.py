@@ -23,7 +23,7 @@ from bearing_ros.model.thermal import (NODE_COUNT, NODES, THERMAL_CONSTANTS, int
                                        step_factors, thermal_constants)
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
-from . import dynamics as D
+import bearing_ros.rotor.dynamics as D
 from .parameters import PLANES, RotorParameters
 from .whirl import WhirlCriterion, backward_whirl
 
@@ -36,9 +36,9 @@ INITIAL_KEYS = {'x_m': D.X, 'y_m': D.Y, 'alpha_rad': D.ALPHA, 'beta_rad': D.BETA
 class DropOptions:
     """Integration and output settings (docs/drop.md "Integrator")."""
 
-    step_s: float = 1e-5                 # rotor step h (RK4)
-    race_substeps: int = 5               # the races and thermal networks advance every race_substeps steps
-    sample_period_s: float = 1e-4        # output samples
+    step_s: float = 2e-5                 # rotor step h (RK4)
+    race_substeps: int = 2               # the races and thermal networks advance every race_substeps steps
+    sample_period_s: float = 2e-4        # output samples
     #: per plane, a race speed held fixed (rad/s; None: the race model steps it) — for kinematic checks
     held_race_speeds: tuple[float | None, float | None] = (None, None)
 
@@ -93,11 +93,12 @@ class DropResult:
         return max(len(self.plane_events(plane, D.CONTACT)) - 1, 0)
 
     def energy_balance(self) -> dict[str, float]:
-        """The energy balance over the whole drop, J: the rotor's loss of kinetic + potential + stored contact energy
-        (and the AMB and drive work put in) against the bearings' internal heat, the contact heat, the races' kinetic
+        """The energy balance over the whole drop, J: the loss of mechanical energy (the rotor's kinetic and potential
+        energy, the energy stored in contacts and supports, the housings' kinetic energy; plus the AMB and drive work
+        put in) against the bearings' internal heat, the contact heat, the races' kinetic
         energy and the support dampers' work; ``residual`` = loss - sinks, ``relative_residual`` over the loss."""
         s = self.samples
-        loss = float(s['rotor_energy_j'][0] - s['rotor_energy_j'][-1]
+        loss = float(s['mechanical_energy_j'][0] - s['mechanical_energy_j'][-1]
                      + s['amb_work_j'][-1] - s['amb_work_j'][0] + s['drive_work_j'][-1] - s['drive_work_j'][0])
         terms = {name: float(np.sum(s[key][-1] - s[key][0])) for name, key in (
             ('bearing_heat_j', 'bearing_heat_j'), ('contact_heat_j', 'contact_heat_j'),
@@ -111,9 +112,17 @@ class DropResult:
     def whirl(self, plane: int):
         """The backward whirl at this plane by :func:`.whirl.backward_whirl` (truth from the orbit)."""
         s = self.samples
+        b = self.bearings[plane]
         return backward_whirl(s['time_s'], s['whirl_speed_rad_s'][:, plane], s['contact_force_n'][:, plane],
-                              s['spin_speed_rad_s'], self.bearings[plane].rotor_radius_m,
-                              self.bearings[plane].rotor_race_clearance_m, self.whirl_criterion)
+                              s['spin_speed_rad_s'], b.rotor_radius_m, b.rotor_race_clearance_m,
+                              self.support_frequency_rad_s(plane), self.whirl_criterion)
+
+    def support_frequency_rad_s(self, plane: int) -> float:
+        """sqrt(k_s / m_plane): the rotor on its support at this plane, m_plane the rotor's mass share of the plane
+        (its static load share between the bearing planes), rad/s."""
+        z = self.rotor.plane_positions_m
+        share = abs(z[1 - plane]) / (abs(z[0]) + abs(z[1]))
+        return math.sqrt(self.bearings[plane].support_stiffness_n_m / (self.rotor.mass_kg * share))
 
     def summary(self) -> dict[str, Any]:
         """The drop in numbers (SI; temperatures K): per plane first contact, bounces, peak force, backward whirl
@@ -227,8 +236,9 @@ class DropSimulator:
         o = self.options
         b = self.bearings
         gx, gy = r.lateral_gravity_m_s2
+        lx, ly = r.static_load_xy_n
         z1, z2 = r.amb_drive_end_position_m, r.amb_non_drive_end_position_m
-        # the AMBs carry the weight at equilibrium: F1 + F2 = -M g, F1 z1 + F2 z2 = 0
+        # the AMBs carry the weight and the side load at equilibrium: F1 + F2 = -(M g + F_s), F1 z1 + F2 z2 = 0
         share = (-z2 / (z1 - z2), z1 / (z1 - z2))
         values = {
             'mass_kg': r.mass_kg, 'transverse_inertia_kg_m2': r.transverse_inertia_kg_m2,
@@ -236,10 +246,11 @@ class DropSimulator:
             'journal_radius_m': [x.rotor_radius_m for x in b], 'bore_radius_m': [x.bore_radius_m for x in b],
             'friction': [x.rotor_race_friction for x in b], 'race_inertia_kg_m2': [x.effective_inertia_kg_m2 for x in b],
             'amb_z_m': [z1, z2], 'amb_stiffness_n_m': r.amb_stiffness_n_m, 'amb_damping_n_s_m': r.amb_damping_n_s_m,
-            'amb_bias_x_n': [-r.mass_kg * gx * s for s in share], 'amb_bias_y_n': [-r.mass_kg * gy * s for s in share],
+            'amb_bias_x_n': [-(r.mass_kg * gx + lx) * s for s in share],
+            'amb_bias_y_n': [-(r.mass_kg * gy + ly) * s for s in share],
             'fail_time_s': round(r.amb_fail_time_s / o.step_s) * o.step_s,
             'residual_fraction': r.amb_residual_fraction, 'gravity_x_m_s2': gx, 'gravity_y_m_s2': gy,
-            'unbalance_kg_m': r.unbalance_kg_m, 'unbalance_z_m': r.unbalance_position_m,
+            'load_x_n': lx, 'load_y_n': ly, 'unbalance_kg_m': r.unbalance_kg_m, 'unbalance_z_m': r.unbalance_position_m,
             'drive_torque_n_m': r.drive_torque_n_m, 'regularisation_speed_m_s': r.friction_regularisation_speed_m_s,
             'step_s': o.step_s, 'race_substeps': o.race_substeps, 'sample_every': o.sample_every}
         for name, value in values.items():

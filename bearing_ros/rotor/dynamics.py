@@ -9,28 +9,37 @@ m_u -> 0 at radius e with U fixed), Lagrange's equations are
     I_p psi'' + sum_k b_k q_k'' = Q_psi
 
 with b = (-U sin psi, U cos psi, -z_u U cos psi, -z_u U sin psi), b' = db/dpsi; the arrow-shaped mass matrix is
-solved in closed form (:func:`accelerations`). The generalised forces Q hold gravity (M g; on the unbalance
+solved in closed form (:func:`accelerations`). The generalised forces Q hold gravity and a static side load F_s (M g + F_s; on the unbalance
 U g . (-sin psi, cos psi) on psi), the gyroscopic moments (Q_alpha -= I_p psi' beta', Q_beta += I_p psi' alpha': the
 linear rigid rotor's, which do no work), the AMBs (a PD force per AMB plane plus the weight share, until the failure,
-then the residual fraction), the drive torque, and at each bearing plane the rotor-race contact: the normal force
-W(delta, delta') of :mod:`bearing_ros.model.rotor_contact` inwards along n = r / |r| and the friction along
-t = (-n_y, n_x), with the moment r_j F_t on the spin. The kinetic energy is
-T = sum_k d_k q_k'^2 / 2 + psi' sum_k b_k q_k' + I_p psi'^2 / 2.
+then the residual fraction), the drive torque, and at each bearing plane the rotor-race contact: the force
+W(delta_b) of the line contact and the bearing (:func:`bearing_ros.model.rotor_contact.bearing_force_n`) inwards
+along n = (r - u) / |r - u| and the friction along t = (-n_y, n_x), with the moment r_j F_t on the spin. The kinetic
+energy is T = sum_k d_k q_k'^2 / 2 + psi' sum_k b_k q_k' + I_p psi'^2 / 2.
+
+Each bearing sits in a housing of mass m_h (``housing_mass_kg``) at u from its place, on the support's spring k_s and
+dashpot c_s to the frame: m_h u'' = W n - F_t t - k_s u - c_s u'. The bearing's deflection is
+delta_b = |r - u| - c, c the rotor clearance after thermal growth.
 
 Friction at bearing plane p: the slip velocity of the journal surface over the bore is
-v_slip = (w r_j + v . t) - Omega R_b. While the race slides, the race feels mu W clamp(v_slip / v_reg, -1, 1) along t
-(:func:`.rotor_contact.rotor_race_traction`) and the rotor its opposite; while the race model has the race locked to
-the journal (:func:`bearing_ros.model.transient.advance`), the rotor feels only the traction the locked race needs:
-the power the race takes, heat_rate + I_eff Omega' Omega, over Omega R_b, as a fraction of mu W (never above 1).
+v_slip = (w r_j + (v - u') . t) - Omega R_b. The race model (:func:`bearing_ros.model.transient.advance`) takes the
+race step's mean W and W-weighted sync speed and drives the race with Coulomb friction mu W while it is below sync,
+brakes it with mu W above, and holds it locked at sync with the traction the bearing needs. The rotor feels the
+opposite of that same friction, over each race step (:func:`race_step`): +-mu W while the race slides; while it is
+locked, the energy the race took over the last race step (its heat and kinetic energy) plus what the rotor's
+friction still owes it, shared over the next step in proportion to W and never above mu W. Where the race model
+does not step the race (a race held at a fixed speed; a race at rest under a journal surface running backwards) the
+friction is Coulomb against the instantaneous slip, regularised below ``regularisation_speed_m_s``
+(:func:`.rotor_contact.rotor_race_traction`).
 
 Stepping: classical Runge-Kutta 4 at a fixed step h for the rotor's 10 states and the integrals the energy balance and
 the races need (impulse, W-weighted contact surface speed, damper work, contact heat, work into each race, AMB and
-drive work); every ``race_substeps`` steps the races advance by the same functions as bearing_node's loop:
+drive work, housing damper work); every ``race_substeps`` steps the races advance by the same functions as bearing_node's loop:
 :func:`.transient.advance` with the macro step's mean W and W-weighted sync speed, then
 :func:`.transient.heat_network_step` with the heat the race made and the contact heat of the step, and the rotor
 clearance after thermal growth :func:`.thermal.rotor_clearance_m`. Within a macro step the race speed is taken as
 Omega_0 + Omega_0' t. The contact law is C^1 at first touch (W ~ delta^1.5), so the fixed step needs no restart
-there; contact and lift-off times are located in the step by cubic Hermite interpolation of |r| - c for the
+there; contact and lift-off times are located in the step by cubic Hermite interpolation of delta_b for the
 record. The step's error is measured (docs/drop.md "Integrator").
 """
 from __future__ import annotations
@@ -40,7 +49,7 @@ import math
 import numpy as np
 
 from bearing_ros.model.jit import RecordType, jit
-from bearing_ros.model.rotor_contact import contact_force_n, elastic_energy_j, rotor_race_traction
+from bearing_ros.model.rotor_contact import bearing_energy_j, bearing_force_n, rotor_race_traction
 from bearing_ros.model.thermal import NODE_COUNT, internal_clearance_m, rotor_clearance_m
 from bearing_ros.model.transient import advance, heat_network_step
 
@@ -48,14 +57,15 @@ PLANE_COUNT = 2
 # --- the integrated vector y ---------------------------------------------------------------------------------
 X, Y, ALPHA, BETA, PSI = range(5)
 VEL = 5                                     # y[VEL + k]: the rate of coordinate k
-IMPULSE = 10                                # y[IMPULSE + p]: integral of W at plane p, N s
-SURFACE_W = 12                              # integral of W (w r_j + v . t), N m
-DAMPING = 14                                # work of the support dampers, J
-CONTACT_HEAT = 16                           # heat at the rotor-race contact, J
-RACE_WORK = 18                              # work of the friction on the race (rotor side), J
-AMB_WORK = 20                               # work of the AMBs on the rotor, J
-DRIVE_WORK = 21                             # work of the drive torque, J
-NY = 22
+HOUSING = 10                                # y[HOUSING + 4 p ...]: u_x, u_y, u_x', u_y' of the housing at plane p
+IMPULSE = 18                                # y[IMPULSE + p]: integral of W at plane p, N s
+SURFACE_W = 20                              # integral of W (w r_j + (v - u') . t), N m
+DAMPING = 22                                # work of the support dampers, J
+CONTACT_HEAT = 24                           # heat at the rotor-race contact, J
+RACE_WORK = 26                              # work of the friction on the race (rotor side), J
+AMB_WORK = 28                               # work of the AMBs on the rotor, J
+DRIVE_WORK = 29                             # work of the drive torque, J
+NY = 30
 
 #: event kinds
 CONTACT, LIFT_OFF = 1, 0
@@ -68,7 +78,7 @@ DROP_CONFIG = RecordType('DropConfig', [
     ('amb_z_m', np.float64, PLANE_COUNT), ('amb_stiffness_n_m', np.float64), ('amb_damping_n_s_m', np.float64),
     ('amb_bias_x_n', np.float64, PLANE_COUNT), ('amb_bias_y_n', np.float64, PLANE_COUNT),
     ('fail_time_s', np.float64), ('residual_fraction', np.float64),
-    ('gravity_x_m_s2', np.float64), ('gravity_y_m_s2', np.float64),
+    ('gravity_x_m_s2', np.float64), ('gravity_y_m_s2', np.float64), ('load_x_n', np.float64), ('load_y_n', np.float64),
     ('unbalance_kg_m', np.float64), ('unbalance_z_m', np.float64), ('drive_torque_n_m', np.float64),
     ('regularisation_speed_m_s', np.float64), ('step_s', np.float64), ('race_substeps', np.int64),
     ('sample_every', np.int64)])
@@ -77,7 +87,7 @@ DROP_CONFIG = RecordType('DropConfig', [
 PLANE_STATE = RecordType('DropPlane', [
     ('race_held', np.bool_), ('held_speed_rad_s', np.float64),
     ('macro_start_s', np.float64), ('race_speed0_rad_s', np.float64), ('race_accel0_rad_s2', np.float64),
-    ('locked', np.bool_), ('lock_ratio', np.float64),
+    ('locked', np.bool_), ('stepped', np.bool_), ('traction_ratio', np.float64), ('race_energy_j', np.float64),
     ('impulse0_n_s', np.float64), ('surface_w0', np.float64), ('contact_heat0_j', np.float64),
     ('temperature_k', np.float64, NODE_COUNT), ('thermal_step_factors', np.float64, 10),
     ('clearance_m', np.float64), ('internal_clearance_m', np.float64), ('min_internal_clearance_m', np.float64),
@@ -93,6 +103,7 @@ DROP_SAMPLE = RecordType('DropSample', [
     ('time_s', np.float64), ('spin_speed_rad_s', np.float64), ('spin_angle_rad', np.float64),
     ('position_x_m', np.float64, PLANE_COUNT), ('position_y_m', np.float64, PLANE_COUNT),
     ('velocity_x_m_s', np.float64, PLANE_COUNT), ('velocity_y_m_s', np.float64, PLANE_COUNT),
+    ('housing_x_m', np.float64, PLANE_COUNT), ('housing_y_m', np.float64, PLANE_COUNT),
     ('penetration_m', np.float64, PLANE_COUNT), ('contact_force_n', np.float64, PLANE_COUNT),
     ('friction_force_n', np.float64, PLANE_COUNT), ('slip_speed_m_s', np.float64, PLANE_COUNT),
     ('whirl_speed_rad_s', np.float64, PLANE_COUNT), ('race_speed_rad_s', np.float64, PLANE_COUNT),
@@ -100,8 +111,9 @@ DROP_SAMPLE = RecordType('DropSample', [
     ('heat_rate_w', np.float64, PLANE_COUNT), ('contact_heat_rate_w', np.float64, PLANE_COUNT),
     ('temperature_k', np.float64, PLANE_COUNT * NODE_COUNT),
     ('internal_clearance_m', np.float64, PLANE_COUNT), ('rotor_clearance_m', np.float64, PLANE_COUNT),
-    ('rotor_energy_j', np.float64), ('damping_j', np.float64, PLANE_COUNT),
-    ('contact_heat_j', np.float64, PLANE_COUNT), ('bearing_heat_j', np.float64, PLANE_COUNT),
+    ('mechanical_energy_j', np.float64), ('damping_j', np.float64, PLANE_COUNT),
+    ('contact_heat_j', np.float64, PLANE_COUNT), ('race_work_j', np.float64, PLANE_COUNT),
+    ('bearing_heat_j', np.float64, PLANE_COUNT),
     ('race_kinetic_j', np.float64, PLANE_COUNT), ('amb_work_j', np.float64), ('drive_work_j', np.float64)])
 
 DROP_EVENT = RecordType('DropEvent', [('time_s', np.float64), ('plane', np.int64), ('kind', np.int64),
@@ -136,11 +148,12 @@ def race_speed_at(plane, t_s):
 
 @jit(inline=True)
 def contact_traction(cfg, plane, p, w, slip):
-    """The friction on the race along t at plane ``p`` (the rotor feels its opposite), N: the locked race's need
-    (``lock_ratio`` mu W) while the race model holds it locked, else regularised Coulomb."""
-    mu_w = cfg.friction[p] * w
-    if plane.locked and not plane.race_held:
-        return plane.lock_ratio * mu_w
+    """The friction on the race along t at plane ``p`` (the rotor feels its opposite), N: while the race model steps
+    the race, ``traction_ratio`` mu W (the race model's Coulomb drive, +-1, or the locked race's need, never above
+    1: :func:`race_step`); else (a held race, or a race at rest under a journal surface running backwards)
+    Coulomb against the instantaneous slip, regularised (:func:`.rotor_contact.rotor_race_traction`)."""
+    if plane.stepped:
+        return plane.traction_ratio * cfg.friction[p] * w
     return rotor_race_traction(w, cfg.friction[p], slip, cfg.regularisation_speed_m_s)
 
 
@@ -152,8 +165,8 @@ def rates(cfg, planes, laws, t_s, y, dy):
     mass = cfg.mass_kg
     it = cfg.transverse_inertia_kg_m2
     ip = cfg.polar_inertia_kg_m2
-    qx = mass * cfg.gravity_x_m_s2
-    qy = mass * cfg.gravity_y_m_s2
+    qx = mass * cfg.gravity_x_m_s2 + cfg.load_x_n
+    qy = mass * cfg.gravity_y_m_s2 + cfg.load_y_n
     qa = -ip * spin * y[VEL + BETA]
     qb = ip * spin * y[VEL + ALPHA]
     qpsi = cfg.drive_torque_n_m + cfg.unbalance_kg_m * (-cfg.gravity_x_m_s2 * math.sin(psi)
@@ -175,30 +188,33 @@ def rates(cfg, planes, laws, t_s, y, dy):
             qa -= z * fy
             qb += z * fx
             amb_power += fx * avx + fy * avy
-    # rotor-race contacts
+    # rotor-race contacts and the housings
     for p in range(PLANE_COUNT):
         plane = planes[p]
+        law = laws[p]
+        h = HOUSING + 4 * p
         px, py, vx, vy = plane_kinematics(cfg, y, p)
-        dist = math.sqrt(px * px + py * py)
+        rx = px - y[h]
+        ry = py - y[h + 1]
+        dist = math.sqrt(rx * rx + ry * ry)
         delta = dist - plane.clearance_m
         w = 0.0
-        w_el = 0.0
-        rate_n = 0.0
         surface = 0.0
         traction = 0.0
         slip = 0.0
         omega = 0.0
+        fx = 0.0
+        fy = 0.0
         if delta > 0.0:
-            nx = px / dist
-            ny = py / dist
-            rate_n = vx * nx + vy * ny
-            v_t = -vx * ny + vy * nx
-            w, w_el = contact_force_n(laws[p], delta, rate_n)
+            nx = rx / dist
+            ny = ry / dist
+            v_t = -(vx - y[h + 2]) * ny + (vy - y[h + 3]) * nx
+            w, _stiffness = bearing_force_n(law, delta)
             surface = spin * cfg.journal_radius_m[p] + v_t
             omega = race_speed_at(plane, t_s)
             slip = surface - omega * cfg.bore_radius_m[p]
             traction = contact_traction(cfg, plane, p, w, slip)
-            fx = -w * nx + traction * ny           # -W n - F t, t = (-n_y, n_x)
+            fx = -w * nx + traction * ny           # on the rotor: -W n - F t, t = (-n_y, n_x)
             fy = -w * ny - traction * nx
             z = cfg.plane_z_m[p]
             qx += fx
@@ -206,9 +222,16 @@ def rates(cfg, planes, laws, t_s, y, dy):
             qa -= z * fy
             qb += z * fx
             qpsi -= cfg.journal_radius_m[p] * traction
+        ks = law.support_stiffness_n_m
+        cs = law.support_damping_n_s_m
+        mh = law.housing_mass_kg
+        dy[h] = y[h + 2]
+        dy[h + 1] = y[h + 3]
+        dy[h + 2] = (-fx - ks * y[h] - cs * y[h + 2]) / mh
+        dy[h + 3] = (-fy - ks * y[h + 1] - cs * y[h + 3]) / mh
         dy[IMPULSE + p] = w
         dy[SURFACE_W + p] = w * surface
-        dy[DAMPING + p] = (w - w_el) * rate_n
+        dy[DAMPING + p] = cs * (y[h + 2] * y[h + 2] + y[h + 3] * y[h + 3])
         dy[CONTACT_HEAT + p] = traction * slip
         dy[RACE_WORK + p] = traction * omega * cfg.bore_radius_m[p]
     dy[AMB_WORK] = amb_power
@@ -230,10 +253,22 @@ def rates(cfg, planes, laws, t_s, y, dy):
     dy[VEL + PSI] = psi_acc
 
 
+@jit(inline=True)
+def bearing_deflection_m(cfg, planes, y, p):
+    """delta_b = |r - u| - c at plane ``p`` (m) and the rate of |r - u| (m/s)."""
+    px, py, vx, vy = plane_kinematics(cfg, y, p)
+    h = HOUSING + 4 * p
+    rx = px - y[h]
+    ry = py - y[h + 1]
+    dist = math.sqrt(rx * rx + ry * ry)
+    rate = (rx * (vx - y[h + 2]) + ry * (vy - y[h + 3])) / dist if dist > 0.0 else 0.0
+    return dist - planes[p].clearance_m, rate
+
+
 @jit
-def rotor_energy_j(cfg, planes, laws, y):
-    """Kinetic energy of the rotor, its potential energy in gravity (from the centre) and the energy stored in the
-    contacts, J."""
+def mechanical_energy_j(cfg, planes, laws, y):
+    """The rotor's kinetic energy and potential energy in gravity (from the centre), the energy stored in the
+    contacts and supports, and the housings' kinetic energy, J."""
     b, _ = unbalance_terms(cfg, y[PSI])
     spin = y[VEL + PSI]
     kinetic = 0.5 * (cfg.mass_kg * (y[VEL + X] ** 2 + y[VEL + Y] ** 2)
@@ -242,12 +277,16 @@ def rotor_energy_j(cfg, planes, laws, y):
     kinetic += spin * (b[0] * y[VEL + X] + b[1] * y[VEL + Y] + b[2] * y[VEL + ALPHA] + b[3] * y[VEL + BETA])
     gx = cfg.gravity_x_m_s2
     gy = cfg.gravity_y_m_s2
-    potential = -cfg.mass_kg * (gx * y[X] + gy * y[Y]) - cfg.unbalance_kg_m * (gx * math.cos(y[PSI])
+    potential = (-cfg.mass_kg * (gx * y[X] + gy * y[Y]) - cfg.load_x_n * y[X] - cfg.load_y_n * y[Y]) - cfg.unbalance_kg_m * (gx * math.cos(y[PSI])
                                                                                + gy * math.sin(y[PSI]))
     stored = 0.0
     for p in range(PLANE_COUNT):
-        px, py, _vx, _vy = plane_kinematics(cfg, y, p)
-        stored += elastic_energy_j(laws[p], math.sqrt(px * px + py * py) - planes[p].clearance_m)
+        law = laws[p]
+        h = HOUSING + 4 * p
+        delta, _rate = bearing_deflection_m(cfg, planes, y, p)
+        stored += bearing_energy_j(law, delta)
+        stored += 0.5 * law.support_stiffness_n_m * (y[h] * y[h] + y[h + 1] * y[h + 1])
+        stored += 0.5 * law.housing_mass_kg * (y[h + 2] * y[h + 2] + y[h + 3] * y[h + 3])
     return kinetic + potential + stored
 
 
@@ -297,8 +336,11 @@ def hermite_root(f0, d0, f1, d1, h):
 def race_step(cfg, plane, race, tables, constants, thermal, y, p, t_s, macro_s):
     """The race and thermal network of plane ``p`` over the macro step just integrated (``macro_s`` long, ending at
     ``t_s``): :func:`.transient.advance` with the step's mean W and W-weighted sync speed, then
-    :func:`.transient.heat_network_step` with the heat it made and the rotor-side contact heat; the lock traction
-    for the next step."""
+    :func:`.transient.heat_network_step` with the heat it made and the rotor-side contact heat; the friction for the
+    next step as a fraction of mu W: +1 below sync, -1 above, and for a locked race the energy it took over this
+    step (heat and kinetic energy) and what the rotor's friction still owes it (the race's energy less the work done
+    on it), over mu R_b Omega times the step's impulse (at most 1), so the work the rotor does on a locked race
+    follows the race's own energy to within a step."""
     impulse = y[IMPULSE + p] - plane.impulse0_n_s
     surface_w = y[SURFACE_W + p] - plane.surface_w0
     contact_heat = y[CONTACT_HEAT + p] - plane.contact_heat0_j
@@ -320,14 +362,21 @@ def race_step(cfg, plane, race, tables, constants, thermal, y, p, t_s, macro_s):
         if plane.internal_clearance_m < plane.min_internal_clearance_m:
             plane.min_internal_clearance_m = plane.internal_clearance_m
         omega = race.race_speed_rad_s
+        # the energy the race took (its heat and kinetic energy) against the work the rotor's friction did on it
+        energy = race.heat_energy_j + 0.5 * cfg.race_inertia_kg_m2[p] * omega * omega
+        taken = energy - plane.race_energy_j
+        plane.race_energy_j = energy
+        deficit = energy - y[RACE_WORK + p]
         plane.locked = race.locked and force > 0.0 and omega > 1.0
-        plane.lock_ratio = 0.0
+        plane.stepped = omega > 1.0
+        plane.traction_ratio = 0.0
         if plane.locked:
-            # the power the race takes, heat + d(I Omega^2 / 2)/dt, over Omega R_b: the traction it needs
-            need = (race.heat_rate_w + cfg.race_inertia_kg_m2[p] * race.race_acceleration_rad_s2 * omega) / (
-                omega * bore)
-            ratio = need / (cfg.friction[p] * force)
-            plane.lock_ratio = 1.0 if ratio > 1.0 else (-1.0 if ratio < -1.0 else ratio)
+            # the traction the race needs is what it took over the last step, plus what the rotor still owes it,
+            # shared over the next step in proportion to W
+            ratio = (taken + deficit) / (cfg.friction[p] * omega * bore * impulse)
+            plane.traction_ratio = 1.0 if ratio > 1.0 else (-1.0 if ratio < -1.0 else ratio)
+        elif plane.stepped:
+            plane.traction_ratio = 1.0 if omega < sync else -1.0      # the race model's drive, or its braking
         plane.race_speed0_rad_s = omega
         plane.race_accel0_rad_s2 = race.race_acceleration_rad_s2
     plane.macro_start_s = t_s
@@ -353,18 +402,20 @@ def write_sample(cfg, planes, races, laws, st, row):
         row.position_y_m[p] = py
         row.velocity_x_m_s[p] = vx
         row.velocity_y_m_s[p] = vy
-        row.penetration_m[p] = dist - plane.clearance_m
+        row.housing_x_m[p] = y[HOUSING + 4 * p]
+        row.housing_y_m[p] = y[HOUSING + 4 * p + 1]
+        delta, _rate = bearing_deflection_m(cfg, planes, y, p)
+        row.penetration_m[p] = delta
         w = st.k1[IMPULSE + p]
         row.contact_force_n[p] = w
         omega = race_speed_at(plane, st.time_s)
         row.whirl_speed_rad_s[p] = (px * vy - py * vx) / (dist * dist) if dist > 0.0 else 0.0
-        v_t = (-vx * py + vy * px) / dist if dist > 0.0 else 0.0
-        surface = y[VEL + PSI] * cfg.journal_radius_m[p] + v_t
-        slip = surface - omega * cfg.bore_radius_m[p]
+        slip = st.k1[SURFACE_W + p] / w - omega * cfg.bore_radius_m[p] if w > 0.0 else 0.0
         row.slip_speed_m_s[p] = slip
         row.friction_force_n[p] = contact_traction(cfg, plane, p, w, slip) if w > 0.0 else 0.0
         row.race_speed_rad_s[p] = omega
-        row.sync_speed_rad_s[p] = surface / cfg.bore_radius_m[p]
+        row.sync_speed_rad_s[p] = (slip + omega * cfg.bore_radius_m[p]) / cfg.bore_radius_m[p] if w > 0.0 else (
+            y[VEL + PSI] * cfg.journal_radius_m[p] / cfg.bore_radius_m[p])
         row.race_locked[p] = plane.locked
         row.heat_rate_w[p] = race.heat_rate_w
         row.contact_heat_rate_w[p] = st.k1[CONTACT_HEAT + p]
@@ -374,9 +425,10 @@ def write_sample(cfg, planes, races, laws, st, row):
         row.rotor_clearance_m[p] = plane.clearance_m
         row.damping_j[p] = y[DAMPING + p]
         row.contact_heat_j[p] = y[CONTACT_HEAT + p]
+        row.race_work_j[p] = y[RACE_WORK + p]
         row.bearing_heat_j[p] = race.heat_energy_j
         row.race_kinetic_j[p] = 0.5 * cfg.race_inertia_kg_m2[p] * race.race_speed_rad_s ** 2
-    row.rotor_energy_j = rotor_energy_j(cfg, planes, laws, y)
+    row.mechanical_energy_j = mechanical_energy_j(cfg, planes, laws, y)
     row.amb_work_j = y[AMB_WORK]
     row.drive_work_j = y[DRIVE_WORK]
 
@@ -395,11 +447,8 @@ def run_steps(cfg_h, st_h, planes, races, thermals, laws, tables, constants, ste
         rk4_step(cfg, planes, laws, st)
         for p in range(PLANE_COUNT):
             plane = planes[p]
-            px, py, vx, vy = plane_kinematics(cfg, y, p)
-            dist = math.sqrt(px * px + py * py)
-            delta = dist - plane.clearance_m
+            delta, rate = bearing_deflection_m(cfg, planes, y, p)
             touching = delta > 0.0
-            rate = (px * vx + py * vy) / dist if dist > 0.0 else 0.0
             if touching != plane.in_contact:
                 when = st.time_s - h + hermite_root(plane.penetration_m, plane.penetration_rate_m_s, delta, rate, h)
                 n = counters[1]

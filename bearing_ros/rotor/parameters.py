@@ -70,6 +70,13 @@ class RotorParameters:
         "rad", -2 * math.pi, 2 * math.pi, description="angle of the unbalance from +x at the start", source=EXAMPLE))
     unbalance_position_m: float = _f(0.0, FieldSpec(
         "m", -10.0, 10.0, description="axial position of the unbalance", source=EXAMPLE))
+    static_load_n: float = _f(0.0, FieldSpec(
+        "N", 0.0, 1e6, description="a static side load on the rotor at its centre of mass, beside gravity (process "
+        "or magnetic pull; a vertical machine's only radial load), carried by the AMBs until they fail",
+        source=EXAMPLE))
+    static_load_direction_rad: float = _f(-math.pi / 2, FieldSpec(
+        "rad", -2 * math.pi, 2 * math.pi, description="direction of the static side load in the bearing planes, from "
+        "+x counter-clockwise", source=EXAMPLE))
     drive_torque_n_m: float = _f(0.0, FieldSpec(
         "N m", -1e5, 1e5, description="motor torque on the spin during the drop (0: the drive is off and the rotor "
         "coasts on its bearings)", source=EXAMPLE))
@@ -148,6 +155,12 @@ class RotorParameters:
             return (0.0, 0.0)
         return (self.gravity_m_s2 * math.cos(self.gravity_direction_rad),
                 self.gravity_m_s2 * math.sin(self.gravity_direction_rad))
+
+    @property
+    def static_load_xy_n(self) -> tuple[float, float]:
+        """The static side load's components (F_x, F_y), N."""
+        return (self.static_load_n * math.cos(self.static_load_direction_rad),
+                self.static_load_n * math.sin(self.static_load_direction_rad))
 
     def plane_bearing(self, plane: int, bearing: BearingParameters) -> BearingParameters:
         """``bearing`` with this rotor's clearance at bearing plane ``plane`` (0 drive end, 1 non-drive end), checked

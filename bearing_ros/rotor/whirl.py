@@ -3,7 +3,12 @@ whirl").
 
 The whirl speed at a bearing plane is the angular rate of the journal centre about the bearing centre,
 w = (x y' - y x') / |r|^2 (counter-clockwise positive, the rotor's spin positive). Pure rolling of the journal round
-the bore at the clearance gives w = (Omega R_b - omega r_j) / c, so with the race still w = -omega r_j / c.
+the bore at the clearance gives w = (Omega R_b - omega r_j) / c, so with the race still w = -omega r_j / c: 46 omega
+for these bearings, 1.4e5 rad/s at 3066 rad/s. No drop gets there: rolling at that whirl speed needs a centripetal
+force m w^2 c of 3.7e8 N for 25 kg. Backward whirl in a drop is dry whip instead: the journal slides round the bore
+at about the natural frequency of the rotor on its supports, sqrt(k_s / m), 1414 rad/s for 25 kg on 5e7 N/m. So the
+reference speed of the criterion is the smaller of the two, w_ref = min(omega r_j / c, sqrt(k_s / m_plane))
+(docs/drop.md "Backward whirl").
 """
 from __future__ import annotations
 
@@ -15,8 +20,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class WhirlCriterion:
-    """Sustained backward whirl: the whirl speed below -``speed_fraction`` omega r_j / c with the journal in contact
-    (W > ``contact_force_n``), for at least ``min_duration_s`` (gaps in contact shorter than ``max_gap_s`` do not
+    """Sustained backward whirl: the whirl speed below -``speed_fraction`` w_ref (module docstring) with the journal
+    in contact (W > ``contact_force_n``), for at least ``min_duration_s`` (gaps shorter than ``max_gap_s`` do not
     interrupt it)."""
 
     speed_fraction: float = 0.3
@@ -42,13 +47,23 @@ def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2], edges[1::2]))
 
 
+def reference_whirl_speed_rad_s(spin_speed_rad_s, journal_radius_m: float, clearance_m: float,
+                                support_frequency_rad_s: float) -> np.ndarray:
+    """w_ref = min(omega r_j / c, sqrt(k_s / m_plane)), rad/s (module docstring)."""
+    rolling = np.abs(np.asarray(spin_speed_rad_s, float)) * journal_radius_m / clearance_m
+    return np.minimum(rolling, support_frequency_rad_s)
+
+
 def backward_whirl(time_s, whirl_speed_rad_s, contact_force_n, spin_speed_rad_s, journal_radius_m: float,
-                   clearance_m: float, criterion: WhirlCriterion = WhirlCriterion()) -> WhirlEvent:
-    """Sustained backward whirl in a sampled orbit by ``criterion`` (class docstring)."""
+                   clearance_m: float, support_frequency_rad_s: float = math.inf,
+                   criterion: WhirlCriterion = WhirlCriterion()) -> WhirlEvent:
+    """Sustained backward whirl in a sampled orbit by ``criterion`` (class docstring), with
+    ``support_frequency_rad_s`` = sqrt(k_s / m_plane)."""
     t = np.asarray(time_s, float)
     w = np.asarray(whirl_speed_rad_s, float)
     contact = np.asarray(contact_force_n, float) > criterion.contact_force_n
-    threshold = -criterion.speed_fraction * np.abs(np.asarray(spin_speed_rad_s, float)) * journal_radius_m / clearance_m
+    threshold = -criterion.speed_fraction * reference_whirl_speed_rad_s(spin_speed_rad_s, journal_radius_m,
+                                                                        clearance_m, support_frequency_rad_s)
     flags = contact & (w < threshold)
     runs = _runs(flags)
     merged: list[list[int]] = []
