@@ -43,7 +43,7 @@ validate: $(EDITABLE)
 # The main job: a touchdown of bearing A through bearing_node over ROS 2 topics (own domain, localhost only):
 # live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.
 run: $(EDITABLE)
-	$(PY) -m bearing_ros.cli.scenario --bearing A --force 4000 --sync-speed 3000 --out runs/touchdown.png
+	$(PY) -m bearing_ros.cli.scenario --rotor config/rotor_example.yaml --bearing A --nde-bearing C --out runs/drop.png
 
 bench: $(EDITABLE)
 	$(PY) bench/run_all.py

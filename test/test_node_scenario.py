@@ -14,7 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 def test_scenario_runs_and_writes_figure(ros_domain, bearing_maps, tmp_path):
     bearing_maps['C']
     out = tmp_path / 'touchdown.png'
-    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--bearing', 'C', '--contact', '0.3',
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--mode', 'step', '--bearing', 'C', '--contact', '0.3',
                            '--after', '0.2', '--out', str(out)], cwd=REPO, capture_output=True, text=True,
                           timeout=300, stdin=subprocess.DEVNULL)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -36,7 +36,7 @@ def test_stalled_race_stays_error_and_summary_energy_is_the_nodes(ros_domain, be
 
     bearing_maps['A']
     out = tmp_path / 'touchdown.png'
-    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--bearing', 'A', '--contact', '0.6',
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--mode', 'step', '--bearing', 'A', '--contact', '0.6',
                            '--after', '0.3', '--out', str(out), '--no-plot'], cwd=REPO, capture_output=True,
                           text=True, timeout=300, stdin=subprocess.DEVNULL)
     assert proc.returncode == 0, proc.stdout + proc.stderr

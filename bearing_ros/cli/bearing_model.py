@@ -8,6 +8,8 @@
     bearing-model figures --out DIR
     bearing-model compare --bearing B --force 2000 --speed 500 [--json]
     bearing-model compare --spinup --bearing B --force 4000 --sync-speed 3000 --duration 0.2 [--json]
+    bearing-model drop    --rotor config/rotor_example.yaml --bearing A [--nde-bearing B] --speed 3065.7
+                          [--fail-time 0.02] [--duration 1] [--friction 0.3] [--out runs/drop] [--rate 2000] [--json]
 
 ``--bearing`` takes A, B, C, D or the path of a ROS 2 params file; ``--ring-closure clearance|rigid`` replaces its
 ring closure. Every ``--json`` document names ``"ring_closure"`` (the bearing's parameter) and ``"closure"`` (the
@@ -93,6 +95,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-speed", type=_number("--max-speed"), default=4000.0,
                    help="stop at the first point above this speed (it is printed), rad/s (default 4000)")
     p.add_argument("--max-points", type=int, default=400, help="points on the branch at most (default 400)")
+    p = sub.add_parser("drop", help="a rotor drop onto its two auxiliary bearings: recording, figure, summary")
+    p.add_argument("--rotor", default=None, help="a rotor file (YAML, e.g. config/rotor_example.yaml; default: the "
+                   "example rotor)")
+    p.add_argument("--bearing", default="A", help="the drive-end bearing: A, B, C, D or a params file (default A)")
+    p.add_argument("--nde-bearing", default=None, help="the non-drive-end bearing (default: as --bearing)")
+    p.add_argument("--speed", type=_number("--speed", strictly_positive=False), required=True,
+                   help="rotor spin speed when the AMBs fail, rad/s (3065.7 asks 3000 rad/s of these races)")
+    p.add_argument("--fail-time", type=_number("--fail-time", strictly_positive=False), default=None,
+                   help="the AMBs fail at this time, s (default: the rotor file's amb_fail_time_s)")
+    p.add_argument("--duration", type=_number("--duration"), default=1.0, help="simulated time, s (default 1)")
+    p.add_argument("--friction", type=_number("--friction"), default=None,
+                   help="rotor-race friction coefficient of both bearings (default: each bearing's own)")
+    p.add_argument("--out", default="runs/drop", help="output directory: drop.png, summary.json and the "
+                   "recording drop/ (default runs/drop)")
+    p.add_argument("--rate", type=_number("--rate"), default=2000.0,
+                   help="publish rate of the recorded inputs, Hz (default 2000)")
+    p.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON document")
     p = sub.add_parser("figures", help="write the paper's figures as PNG files")
     p.add_argument("--out", required=True, help="output directory")
     return parser
@@ -355,6 +375,54 @@ def cmd_compare(params, args, parser):
     return "\n".join(lines)
 
 
+def cmd_drop(args, parser):
+    from pathlib import Path
+
+    from bearing_ros.figures.drop import fig_drop
+    from bearing_ros.rotor import RotorParameters, load_rotor_file, simulate_drop
+    from bearing_ros.rotor.recording import write_drop_bag
+    rotor = load_rotor_file(args.rotor) if args.rotor else RotorParameters()
+    if args.fail_time is not None:
+        rotor = rotor.replace(amb_fail_time_s=args.fail_time)
+    bearings = [resolve_bearing(args.bearing), resolve_bearing(args.nde_bearing or args.bearing)]
+    if args.friction is not None:
+        if args.friction > 1.0:
+            parser.error(f"--friction {args.friction:g}: allowed (0, 1]")
+        bearings = [b.replace(rotor_race_friction=args.friction) for b in bearings]
+    result = simulate_drop(rotor, bearings, args.speed, args.duration)
+    out = Path(args.out)
+    try:
+        bag = write_drop_bag(result, out / "drop", args.rate)
+    except ValueError as error:
+        parser.error(str(error))
+    summary = result.summary()
+    summary["recording"] = str(bag)
+    if not args.no_plot:
+        summary["figure"] = str(fig_drop(result, out / "drop.png"))
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if args.json:
+        return summary
+    lines = [f"rotor {rotor.name} from {args.speed:g} rad/s, AMBs off at {rotor.amb_fail_time_s * 1e3:.0f} ms, "
+             f"{args.duration:g} s simulated in {result.wall_time_s:.2f} s"]
+    for name, plane in summary["planes"].items():
+        whirl = (f"backward whirl from {plane['backward_whirl_onset_s'] * 1e3:.1f} ms at "
+                 f"{plane['backward_whirl_speed_rad_s']:.0f} rad/s" if plane["backward_whirl"] else
+                 "no sustained backward whirl")
+        sync = (f"reached sync at {plane['first_sync_s'] * 1e3:.1f} ms" if plane["reached_sync"] else
+                f"no sync (race {plane['final_race_speed_rad_s']:.0f} rad/s at the end)")
+        first = plane["first_contact_s"]
+        lines.append(f"  {name} (bearing {plane['bearing']}): first contact "
+                     f"{'none' if first is None else f'{first * 1e3:.2f} ms'}, {plane['bounces']} bounces, peak "
+                     f"{plane['peak_contact_force_n']:.0f} N; {sync}; {whirl}; inner race up to "
+                     f"{plane['peak_temperature_k']['inner_race'] - 273.15:.0f} C")
+    e = summary["energy"]
+    lines.append(f"  energy: rotor lost {e['rotor_loss_j']:.0f} J; bearing heat {e['bearing_heat_j']:.0f} J, contact "
+                 f"heat {e['contact_heat_j']:.0f} J, races {e['race_kinetic_j']:.0f} J, dampers {e['damping_j']:.1f} J;"
+                 f" balance {100 * e['relative_residual']:+.3f} %")
+    lines.append(f"  wrote {bag}/, {out / 'summary.json'}" + ("" if args.no_plot else f", {summary['figure']}"))
+    return "\n".join(lines)
+
+
 def cmd_figures(args):
     from bearing_ros.figures import write_all
     paths = write_all(args.out)
@@ -396,6 +464,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "figures":
             output = cmd_figures(args)
+        elif args.command == "drop":
+            output = cmd_drop(args, parser)
         elif args.command in ("compare", "branch"):
             params = bearing_params(args)
             output = {"compare": cmd_compare, "branch": cmd_branch}[args.command](params, args, parser)

@@ -1,19 +1,29 @@
-"""``make run``: a touchdown scenario driven through bearing_node over real ROS 2 topics.
+"""``make run``: a rotor drop onto its two auxiliary bearings, each watched by a bearing_node, over real ROS 2 topics.
 
-Starts ``bearing_node`` as a process (in its own namespace, default ``/touchdown``, on a private domain with
-localhost-only discovery unless ROS_DOMAIN_ID is set), publishes a built-in touchdown on its input topics at
-``--rate`` Hz, prints a live one-line status (time, W, race speed, sync speed, heat rate, whirl risk, level), then
-a summary, writes a PNG (and a CSV) of the run and exits by itself:
+``--mode drop`` (the default): the rotor drop simulator (:mod:`bearing_ros.rotor`) runs in real time and publishes
+each bearing plane's inputs (``rotor/position``, ``rotor/contact_force``, ``rotor/speed``) into a bearing_node in
+its namespace, ``/drive_end`` and ``/non_drive_end``. The rotor levitates for ``--levitated`` s, the AMBs fail, the
+rotor falls, bounces, rubs and may whirl backwards for ``--drop-duration`` s. A live status line shows both
+bearings; then a summary puts what each node said (race speed, whirl risk, heat, temperatures, levels) beside what
+the simulator knows (sync, backward whirl onset, energies); a PNG of the drop (orbits, forces, speeds with the
+nodes' race speeds and whirl risk, whirl speeds, temperatures), a CSV and the drop recording are written beside it.
+
+    python -m bearing_ros.cli.scenario [--rotor config/rotor_example.yaml] [--bearing A] [--nde-bearing C]
+        [--speed 3065.7] [--friction 0.1] [--drop-duration 1.0] [--out runs/drop.png]
+
+``--mode step``: the scripted touchdown of one bearing_node in ``--namespace`` (default ``/touchdown``): the force
+of the contact is typed in, not simulated:
 
     0 .. free           rotor spinning at the speed for Omega_sync, not touching (W = 0)
     free .. +impact     the drop: an impact spike (half sine, peak --impact N, --impact-duration s)
     .. + contact        sustained contact at --force N
     then --after s      lift-off (W = 0): the race coasts down
 
-    python -m bearing_ros.cli.scenario [--bearing A|B|C|D | --params-file config/bearing_c.yaml]
+    python -m bearing_ros.cli.scenario --mode step [--bearing A|B|C|D | --params-file config/bearing_c.yaml]
         [--force 4000] [--sync-speed 3000] [--out runs/touchdown.png]
 
-Exit status 0 when the run completed (whatever the bearing did), 1 when the node failed or an output was not finite.
+The nodes run on a private domain with localhost-only discovery unless ROS_DOMAIN_ID is set. Exit status 0 when the
+run completed (whatever the bearings did), 1 when a node failed or an output was not finite.
 """
 from __future__ import annotations
 
@@ -36,24 +46,47 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog='bearing_scenario', description=__doc__.split('\n\n')[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
                                 epilog=__doc__.split('\n\n', 1)[1])
-    p.add_argument('--bearing', default='A', help='preset A-D (default A); ignored with --params-file')
-    p.add_argument('--params-file', help='a bearing_node params file, e.g. config/bearing_c.yaml')
-    p.add_argument('--force', type=float, default=4000.0, help='sustained contact force W, N (default 4000)')
-    p.add_argument('--sync-speed', type=float, default=3000.0,
-                   help='Omega_sync, rad/s (default 3000): the rotor spins at sync * (R - d) / rotor_radius')
-    p.add_argument('--free', type=float, default=0.2, help='time before the impact, s (default 0.2)')
-    p.add_argument('--impact', type=float, default=12000.0, help='impact peak force, N (default 12000)')
-    p.add_argument('--impact-duration', type=float, default=0.005, help='impact duration, s (default 0.005)')
-    p.add_argument('--contact', type=float, default=0.6, help='sustained contact after the impact, s (default 0.6)')
-    p.add_argument('--after', type=float, default=0.5, help='time after lift-off, s (default 0.5)')
+    p.add_argument('--mode', choices=('drop', 'step'), default='drop',
+                   help='drop: the rotor drop simulator into two nodes (default); step: the scripted touchdown')
+    p.add_argument('--bearing', default='A', help='preset A-D (default A): the drive-end bearing of the drop, the '
+                   'bearing of the step; ignored with --params-file')
     p.add_argument('--rate', type=float, default=1000.0, help='input publish rate, Hz (default 1000)')
-    p.add_argument('--namespace', default='/touchdown', help='namespace of the node (default /touchdown)')
-    p.add_argument('--out', default='runs/touchdown.png', help='PNG of the run (default runs/touchdown.png)')
+    p.add_argument('--out', default=None, help='PNG of the run (default runs/drop.png, runs/touchdown.png for step)')
     p.add_argument('--csv', default=None, help='CSV of the run (default: the PNG path with .csv)')
     p.add_argument('--no-plot', action='store_true', help='skip the PNG')
     p.add_argument('--node-arg', action='append', default=[], metavar='ARG',
-                   help='extra --ros-args argument for the node, e.g. --node-arg=-p --node-arg=step_rate:=10000.0')
-    return p.parse_args(argv)
+                   help='extra --ros-args argument for the nodes, e.g. --node-arg=-p --node-arg=step_rate:=10000.0')
+    d = p.add_argument_group('drop (--mode drop)')
+    d.add_argument('--rotor', default=None, help='a rotor file (default: the example rotor, config/rotor_example.yaml)')
+    d.add_argument('--nde-bearing', default='C', help='preset A-D of the non-drive end (default C)')
+    d.add_argument('--speed', type=float, default=3065.7, help='rotor speed when the AMBs fail, rad/s (default '
+                   '3065.7: Omega_sync 3000 rad/s)')
+    d.add_argument('--friction', type=float, default=None, help='rotor-race friction of both bearings (default: '
+                   "each bearing's own, 0.1)")
+    d.add_argument('--levitated', type=float, default=0.3, help='time the AMBs hold the rotor before they fail, s '
+                   '(default 0.3)')
+    d.add_argument('--drop-duration', type=float, default=1.0, help='simulated time after the failure, s (default 1)')
+    t = p.add_argument_group('step (--mode step)')
+    t.add_argument('--params-file', help='a bearing_node params file, e.g. config/bearing_c.yaml')
+    t.add_argument('--force', type=float, default=4000.0, help='sustained contact force W, N (default 4000)')
+    t.add_argument('--sync-speed', type=float, default=3000.0,
+                   help='Omega_sync, rad/s (default 3000): the rotor spins at sync * (R - d) / rotor_radius')
+    t.add_argument('--free', type=float, default=0.2, help='time before the impact, s (default 0.2)')
+    t.add_argument('--impact', type=float, default=12000.0, help='impact peak force, N (default 12000)')
+    t.add_argument('--impact-duration', type=float, default=0.005, help='impact duration, s (default 0.005)')
+    t.add_argument('--contact', type=float, default=0.6, help='sustained contact after the impact, s (default 0.6)')
+    t.add_argument('--after', type=float, default=0.5, help='time after lift-off, s (default 0.5)')
+    t.add_argument('--namespace', default='/touchdown', help='namespace of the node (default /touchdown)')
+    a = p.parse_args(argv)
+    if a.out is None:
+        a.out = 'runs/drop.png' if a.mode == 'drop' else 'runs/touchdown.png'
+    for name in ('rate', 'speed', 'levitated', 'drop_duration'):
+        value = getattr(a, name)
+        if not (math.isfinite(value) and value >= 0.0 and (value > 0.0 or name in ('speed', 'levitated'))):
+            p.error(f"--{name.replace('_', '-')} {value:g}: allowed a finite number > 0")
+    if a.friction is not None and not 0.0 < a.friction <= 1.0:
+        p.error(f'--friction {a.friction:g}: allowed (0, 1]')
+    return a
 
 
 class Scenario:
@@ -96,6 +129,9 @@ def _ros_env() -> dict[str, str]:
 
 
 def run(a: argparse.Namespace) -> int:
+    if a.mode == 'drop':
+        from .drop_scenario import run_drop
+        return run_drop(a, _ros_env())
     env = _ros_env()
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     from bearing_ros.model.accel_map import build_map

@@ -5,9 +5,10 @@ endian) followed by the fields; every primitive is aligned to its size counted f
 string is a uint32 length (with the terminating NUL) and the bytes; a sequence is a uint32 count and the elements.
 Padding is written as zeros (rclpy leaves whatever was in memory). Decoders read both endiannesses.
 
-Encoders: ``float64``, ``bool_``, ``wrench_stamped``, ``temperature``, ``joint_state``, ``diagnostic_array``,
-and :class:`Template` (``joint_state_template``, ``temperature_template``) for messages of a fixed layout. Decoders:
-``read_float64``, ``read_bool``, ``read_wrench_stamped`` and ``read_header_stamp`` (the stamp of any type whose
+Encoders: ``float64``, ``bool_``, ``wrench_stamped``, ``point_stamped``, ``temperature``, ``joint_state``,
+``diagnostic_array``, and :class:`Template` (``joint_state_template``, ``temperature_template``) for messages of a
+fixed layout. Decoders: ``read_float64``, ``read_bool``, ``read_wrench_stamped``, ``read_point_stamped`` and
+``read_header_stamp`` (the stamp of any type whose
 first field is a std_msgs/Header). Byte-for-byte with rclpy apart from padding (checked by the tests).
 """
 from __future__ import annotations
@@ -88,6 +89,16 @@ def wrench_stamped(stamp_ns: int, fx: float, fy: float, fz: float = 0.0, tx: flo
     o.string(frame_id)
     o.align(8)
     o.buf += struct.pack('<6d', fx, fy, fz, tx, ty, tz)
+    return bytes(o.buf)
+
+
+def point_stamped(stamp_ns: int, x: float, y: float, z: float = 0.0, frame_id: str = '') -> bytes:
+    """A geometry_msgs/PointStamped: header, point (m)."""
+    o = _Out()
+    o.stamp(*_split_ns(stamp_ns))
+    o.string(frame_id)
+    o.align(8)
+    o.buf += _DDD.pack(x, y, z)
     return bytes(o.buf)
 
 
@@ -242,14 +253,25 @@ def read_header_stamp(data) -> int:
     return sec * 1_000_000_000 + nsec
 
 
-def read_wrench_stamped(data) -> tuple[int, float, float]:
-    """(header stamp ns, force.x, force.y) of a geometry_msgs/WrenchStamped."""
+def _stamped_xy(data, type_name: str) -> tuple[int, float, float]:
+    """(header stamp ns, and the first two float64 after the header) of a message of ``type_name``: a std_msgs/Header
+    then float64 fields (WrenchStamped: force.x, force.y; PointStamped: point.x, point.y)."""
     e = _endian(data)
     try:
         sec, nsec, n = struct.unpack_from(e + 'iII', data, 4)
         pos = 12 + n                     # relative to the CDR origin (after the header)
         pos += (-pos) % 8
-        fx, fy = struct.unpack_from(e + 'dd', data, 4 + pos)
+        x, y = struct.unpack_from(e + 'dd', data, 4 + pos)
     except struct.error as exc:
-        raise CdrError(f'not a geometry_msgs/WrenchStamped: {exc}') from None
-    return sec * 1_000_000_000 + nsec, fx, fy
+        raise CdrError(f'not a {type_name}: {exc}') from None
+    return sec * 1_000_000_000 + nsec, x, y
+
+
+def read_wrench_stamped(data) -> tuple[int, float, float]:
+    """(header stamp ns, force.x, force.y) of a geometry_msgs/WrenchStamped."""
+    return _stamped_xy(data, 'geometry_msgs/WrenchStamped')
+
+
+def read_point_stamped(data) -> tuple[int, float, float]:
+    """(header stamp ns, point.x, point.y) of a geometry_msgs/PointStamped."""
+    return _stamped_xy(data, 'geometry_msgs/PointStamped')

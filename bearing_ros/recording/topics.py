@@ -3,6 +3,9 @@ from __future__ import annotations
 
 CONTACT_FORCE = 'rotor/contact_force'
 ROTOR_SPEED = 'rotor/speed'
+#: the rotor centre in the bearing plane relative to the bearing centre, m (geometry_msgs/PointStamped; the
+#: node's input with contact_source = position)
+ROTOR_POSITION = 'rotor/position'
 STATE = 'bearing/state'
 RACE_SPEED = 'bearing/race_speed'
 HEAT_RATE = 'bearing/heat_rate'
@@ -18,6 +21,7 @@ TOUCHDOWN_EVENTS = 'bearing/touchdown_events'
 DIAGNOSTICS = '/diagnostics'
 
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+POINT_STAMPED = 'geometry_msgs/msg/PointStamped'
 FLOAT64 = 'std_msgs/msg/Float64'
 BOOL = 'std_msgs/msg/Bool'
 JOINT_STATE = 'sensor_msgs/msg/JointState'

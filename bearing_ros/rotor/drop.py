@@ -256,6 +256,12 @@ class DropSimulator:
         for name, value in values.items():
             D.DROP_CONFIG.set(self.config, name, np.asarray(value) if COMPILED and isinstance(value, list) else value)
 
+    def load_compiled(self) -> None:
+        """Load the compiled stepper now (numba loads it from its disk cache on the first call, a fraction of a
+        second): a call of no steps."""
+        D.run_steps(self.config, self.state, self.planes, self.races, self.thermals, self.laws, self.tables,
+                    self.constants, 0, self.rows, self.events, self.counters)
+
     @property
     def time_s(self) -> float:
         return D.ROTOR_STATE.get(self.state, 'time_s')
@@ -313,6 +319,7 @@ def simulate_drop(rotor: RotorParameters, bearings: Sequence[BearingParameters],
     if not (isinstance(duration_s, (int, float)) and 0.0 < duration_s <= 3600.0):
         raise ParameterError('duration', duration_s, '(0, 3600] s')
     sim = DropSimulator(rotor, bearings, spin_speed_rad_s, options, maps, initial)
+    sim.load_compiled()
     start = time.perf_counter()
     sim.run_until(duration_s)
     return sim.result(time.perf_counter() - start)
