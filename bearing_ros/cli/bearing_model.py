@@ -111,6 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "recording drop/ (default runs/drop)")
     p.add_argument("--rate", type=_number("--rate"), default=2000.0,
                    help="publish rate of the recorded inputs, Hz (default 2000)")
+    p.add_argument("--seed", type=int, default=None, help="draw the unbalance phase from this seed (default: the "
+                   "rotor file's unbalance_phase_rad)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON document")
     p = sub.add_parser("figures", help="write the paper's figures as PNG files")
@@ -375,6 +377,12 @@ def cmd_compare(params, args, parser):
     return "\n".join(lines)
 
 
+def seeded_phase_rad(seed: int) -> float:
+    """An unbalance phase in [0, 2 pi) drawn from ``seed`` (numpy's PCG64: the same seed, the same phase)."""
+    import numpy as np
+    return float(np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi))
+
+
 def cmd_drop(args, parser):
     from pathlib import Path
 
@@ -384,6 +392,8 @@ def cmd_drop(args, parser):
     rotor = load_rotor_file(args.rotor) if args.rotor else RotorParameters()
     if args.fail_time is not None:
         rotor = rotor.replace(amb_fail_time_s=args.fail_time)
+    if args.seed is not None:
+        rotor = rotor.replace(unbalance_phase_rad=seeded_phase_rad(args.seed))
     bearings = [resolve_bearing(args.bearing), resolve_bearing(args.nde_bearing or args.bearing)]
     if args.friction is not None:
         if args.friction > 1.0:

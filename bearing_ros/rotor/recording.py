@@ -9,7 +9,7 @@ plane from the bearing's place in the frame, frame ``<plane>_bearing``), ``rotor
 rate about the bearing centre), ``slip_speed`` (m/s), ``friction_force`` (N, on the race along the slip),
 ``heat_rate`` and ``contact_heat_rate`` (W), ``penetration`` (m), ``temperature_inner_race`` (K). One ``bearing_ros``
 metadata record per namespace (its bearing, node settings and the rotor, as a node records its own), and
-``bearing_ros_drop`` with the drop's summary.
+``bearing_ros_drop`` with the drop's summary (without its wall time: the same drop gives the same bytes).
 """
 from __future__ import annotations
 
@@ -113,7 +113,8 @@ def write_drop_bag(result: DropResult, bag_dir: str | Path, rate_hz: float = DEF
         topic = writer.add_topic(truth_topic(plane, 'temperature_inner_race'), T.FLOAT64, offered)
         writer.write_batch(topic, logs, None,
                            _rows([cdr.float64(float(v)) for v in s['temperature_k'][index, plane, 1]]))
-    writer.add_metadata('bearing_ros_drop', {'summary': json.dumps(result.summary(), default=_json_default)})
+    summary = {k: v for k, v in result.summary().items() if k not in ('wall_time_s', 'realtime_factor')}
+    writer.add_metadata('bearing_ros_drop', {'summary': json.dumps(summary, default=_json_default)})
     error = writer.close()
     if error:
         raise OSError(error)
