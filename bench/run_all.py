@@ -168,13 +168,19 @@ def run_thermal_section() -> dict:
     return run_thermal()["thermal"]
 
 
+def run_drop_section() -> dict:
+    from drop_bench import run as run_drop
+    return run_drop()["drop"]
+
+
 def run_fleet_section() -> dict:
     from fleet_bench import run as run_fleet
     return run_fleet()["fleet"]
 
 
 SECTIONS = {"model": run_model, "node": run_node_section, "replay": run_replay_section,
-            "reference": run_reference_section, "thermal": run_thermal_section, "fleet": run_fleet_section}
+            "reference": run_reference_section, "thermal": run_thermal_section, "fleet": run_fleet_section,
+            "drop": run_drop_section}
 
 
 def main(argv=None) -> int:

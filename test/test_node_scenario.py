@@ -1,5 +1,6 @@
 """The `make run` driver (bearing_ros.cli.scenario): a short touchdown through a real bearing_node process."""
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -14,9 +15,9 @@ REPO = Path(__file__).resolve().parents[1]
 def test_scenario_runs_and_writes_figure(ros_domain, bearing_maps, tmp_path):
     bearing_maps['C']
     out = tmp_path / 'touchdown.png'
-    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--mode', 'step', '--bearing', 'C', '--contact', '0.3',
-                           '--after', '0.2', '--out', str(out)], cwd=REPO, capture_output=True, text=True,
-                          timeout=300, stdin=subprocess.DEVNULL)
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--mode', 'step', '--bearing', 'C',
+                           '--contact', '0.3', '--after', '0.2', '--out', str(out)], cwd=REPO, capture_output=True,
+                          text=True, timeout=300, stdin=subprocess.DEVNULL)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert 'summary: touchdown of bearing C' in proc.stdout
     assert 'reached sync' in proc.stdout, proc.stdout
@@ -36,9 +37,9 @@ def test_stalled_race_stays_error_and_summary_energy_is_the_nodes(ros_domain, be
 
     bearing_maps['A']
     out = tmp_path / 'touchdown.png'
-    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--mode', 'step', '--bearing', 'A', '--contact', '0.6',
-                           '--after', '0.3', '--out', str(out), '--no-plot'], cwd=REPO, capture_output=True,
-                          text=True, timeout=300, stdin=subprocess.DEVNULL)
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--mode', 'step', '--bearing', 'A',
+                           '--contact', '0.6', '--after', '0.3', '--out', str(out), '--no-plot'], cwd=REPO,
+                          capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     status = [line for line in proc.stdout.splitlines() if line.startswith('t=')]
     # from 0.2 s after the impact until lift-off the race sits at its stall speed: ERROR, never WARN or OK
@@ -75,3 +76,27 @@ def test_stalled_race_stays_error_and_summary_energy_is_the_nodes(ros_domain, be
     names = {0: 'OK', 1: 'WARN', 2: 'ERROR'}
     assert f'worst level {names[max(levels)]}' in proc.stdout and max(levels) == 2
     assert f'last level       {names[levels[-1]]}' in proc.stdout
+
+
+def test_make_run_drop_feeds_two_nodes_and_reports_both(ros_domain, bearing_maps, tmp_path):
+    """The drop mode (the default, `make run`): the simulator publishes into a node in /drive_end (A) and one in
+    /non_drive_end (C); the status lines and the summary show both, beside the simulator's truth; the figure, the CSV
+    and the recording are written; both nodes received the inputs and ended cleanly."""
+    bearing_maps.build('AC')
+    out = tmp_path / 'drop.png'
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.scenario', '--levitated', '0.1', '--drop-duration',
+                           '0.4', '--out', str(out)], cwd=REPO, capture_output=True, text=True, timeout=300,
+                          stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    status = [line for line in proc.stdout.splitlines() if line.startswith('t=')]
+    assert status and all('/drive_end A:' in line and '/non_drive_end C:' in line for line in status)
+    for head in ('/drive_end (bearing A', '/non_drive_end (bearing C'):
+        assert head in proc.stdout, proc.stdout
+    assert proc.stdout.count('    simulator ') == 2 and proc.stdout.count('    bearing_node ') == 2
+    assert 'exit code 0' in proc.stdout and 'NON-FINITE' not in proc.stdout
+    assert out.is_file() and out.stat().st_size > 10_000
+    assert out.with_suffix('.csv').is_file()
+    bag = tmp_path / 'drop_recording'
+    assert (bag / 'metadata.yaml').is_file() and (bag / 'drop_recording_0.mcap').stat().st_size > 0
+    inputs = [int(m) for m in re.findall(r'inputs (\d+) \(0 rejected\)', proc.stdout)]
+    assert len(inputs) == 2 and min(inputs) > 100, proc.stdout

@@ -334,8 +334,9 @@ def _summary(result, planes, states, node_codes) -> tuple[str, bool]:
                   f'{plane.diag["message"]}; overruns {state.get("overruns")}, inputs {state.get("inputs_received")} '
                   f'({state.get("inputs_rejected")} rejected), exit code {node_code}'
                   + ('' if finite_ok else ', NON-FINITE OUTPUT')]
-    lines.append(f'  energy           rotor lost {e["rotor_loss_j"] / 1e3:.2f} kJ: bearings {e["bearing_heat_j"] / 1e3:.2f}'
-                 f' kJ, contacts {e["contact_heat_j"] / 1e3:.2f} kJ, races {e["race_kinetic_j"] / 1e3:.2f} kJ, '
+    lines.append(f'  energy           rotor lost {e["rotor_loss_j"] / 1e3:.2f} kJ: bearings '
+                 f'{e["bearing_heat_j"] / 1e3:.2f} kJ, contacts {e["contact_heat_j"] / 1e3:.2f} kJ, races '
+                 f'{e["race_kinetic_j"] / 1e3:.2f} kJ, '
                  f'dampers {e["damping_j"]:.1f} J (balance {100 * e["relative_residual"]:+.3f} %)')
     return '\n'.join(lines), finite_ok
 

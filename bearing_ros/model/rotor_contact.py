@@ -107,8 +107,9 @@ def contact_law(params: BearingParameters):
     delta_s = delta_b + forces / params.support_stiffness_n_m
     energy = np.concatenate([[0.0], np.cumsum(0.5 * (forces[1:] + forces[:-1]) * np.diff(delta_b))])
     holder = CONTACT_LAW.new()
-    for name, value in (('force_n', forces), ('bearing_delta_m', delta_b), ('bearing_slope_n_m', _slopes(forces, delta_b)),
-                        ('bearing_energy_j', energy), ('static_delta_m', delta_s),
+    for name, value in (('force_n', forces), ('bearing_delta_m', delta_b),
+                        ('bearing_slope_n_m', _slopes(forces, delta_b)), ('bearing_energy_j', energy),
+                        ('static_delta_m', delta_s),
                         ('static_slope_n_m', _slopes(forces, delta_s))):
         CONTACT_LAW.set(holder, name, value if COMPILED else value.tolist())
     for name in ('support_stiffness_n_m', 'support_damping_n_s_m', 'housing_mass_kg'):

@@ -37,7 +37,7 @@ class DropOptions:
     """Integration and output settings (docs/drop.md "Integrator")."""
 
     step_s: float = 2e-5                 # rotor step h (RK4)
-    race_substeps: int = 2               # the races and thermal networks advance every race_substeps steps
+    race_substeps: int = 4               # the races and thermal networks advance every race_substeps steps
     sample_period_s: float = 2e-4        # output samples
     #: per plane, a race speed held fixed (rad/s; None: the race model steps it) — for kinematic checks
     held_race_speeds: tuple[float | None, float | None] = (None, None)
@@ -244,7 +244,8 @@ class DropSimulator:
             'mass_kg': r.mass_kg, 'transverse_inertia_kg_m2': r.transverse_inertia_kg_m2,
             'polar_inertia_kg_m2': r.polar_inertia_kg_m2, 'plane_z_m': list(r.plane_positions_m),
             'journal_radius_m': [x.rotor_radius_m for x in b], 'bore_radius_m': [x.bore_radius_m for x in b],
-            'friction': [x.rotor_race_friction for x in b], 'race_inertia_kg_m2': [x.effective_inertia_kg_m2 for x in b],
+            'friction': [x.rotor_race_friction for x in b],
+            'race_inertia_kg_m2': [x.effective_inertia_kg_m2 for x in b],
             'amb_z_m': [z1, z2], 'amb_stiffness_n_m': r.amb_stiffness_n_m, 'amb_damping_n_s_m': r.amb_damping_n_s_m,
             'amb_bias_x_n': [-(r.mass_kg * gx + lx) * s for s in share],
             'amb_bias_y_n': [-(r.mass_kg * gy + ly) * s for s in share],

@@ -9,9 +9,9 @@ m_u -> 0 at radius e with U fixed), Lagrange's equations are
     I_p psi'' + sum_k b_k q_k'' = Q_psi
 
 with b = (-U sin psi, U cos psi, -z_u U cos psi, -z_u U sin psi), b' = db/dpsi; the arrow-shaped mass matrix is
-solved in closed form (:func:`accelerations`). The generalised forces Q hold gravity and a static side load F_s (M g + F_s; on the unbalance
-U g . (-sin psi, cos psi) on psi), the gyroscopic moments (Q_alpha -= I_p psi' beta', Q_beta += I_p psi' alpha': the
-linear rigid rotor's, which do no work), the AMBs (a PD force per AMB plane plus the weight share, until the failure,
+solved in closed form (in :func:`rates`). The generalised forces Q hold gravity and a static side load F_s
+(M g + F_s; on the unbalance U g . (-sin psi, cos psi) on psi), the gyroscopic moments
+(Q_alpha -= I_p psi' beta', Q_beta += I_p psi' alpha': the linear rigid rotor's, which do no work), the AMBs (a PD force per AMB plane plus the weight share, until the failure,
 then the residual fraction), the drive torque, and at each bearing plane the rotor-race contact: the force
 W(delta_b) of the line contact and the bearing (:func:`bearing_ros.model.rotor_contact.bearing_force_n`) inwards
 along n = (r - u) / |r - u| and the friction along t = (-n_y, n_x), with the moment r_j F_t on the spin. The kinetic
@@ -34,7 +34,7 @@ friction is Coulomb against the instantaneous slip, regularised below ``regulari
 
 Stepping: classical Runge-Kutta 4 at a fixed step h for the rotor's 10 states and the integrals the energy balance and
 the races need (impulse, W-weighted contact surface speed, damper work, contact heat, work into each race, AMB and
-drive work, housing damper work); every ``race_substeps`` steps the races advance by the same functions as bearing_node's loop:
+drive work); every ``race_substeps`` steps the races advance by the same functions as bearing_node's loop:
 :func:`.transient.advance` with the macro step's mean W and W-weighted sync speed, then
 :func:`.transient.heat_network_step` with the heat the race made and the contact heat of the step, and the rotor
 clearance after thermal growth :func:`.thermal.rotor_clearance_m`. Within a macro step the race speed is taken as
@@ -170,7 +170,7 @@ def rates(cfg, planes, laws, t_s, y, dy):
     qa = -ip * spin * y[VEL + BETA]
     qb = ip * spin * y[VEL + ALPHA]
     qpsi = cfg.drive_torque_n_m + cfg.unbalance_kg_m * (-cfg.gravity_x_m_s2 * math.sin(psi)
-                                                         + cfg.gravity_y_m_s2 * math.cos(psi))
+                                                        + cfg.gravity_y_m_s2 * math.cos(psi))
     # AMBs
     amb_power = 0.0
     scale = 1.0 if t_s < cfg.fail_time_s else cfg.residual_fraction
@@ -277,8 +277,8 @@ def mechanical_energy_j(cfg, planes, laws, y):
     kinetic += spin * (b[0] * y[VEL + X] + b[1] * y[VEL + Y] + b[2] * y[VEL + ALPHA] + b[3] * y[VEL + BETA])
     gx = cfg.gravity_x_m_s2
     gy = cfg.gravity_y_m_s2
-    potential = (-cfg.mass_kg * (gx * y[X] + gy * y[Y]) - cfg.load_x_n * y[X] - cfg.load_y_n * y[Y]) - cfg.unbalance_kg_m * (gx * math.cos(y[PSI])
-                                                                               + gy * math.sin(y[PSI]))
+    potential = (-cfg.mass_kg * (gx * y[X] + gy * y[Y]) - cfg.load_x_n * y[X] - cfg.load_y_n * y[Y]
+                 - cfg.unbalance_kg_m * (gx * math.cos(y[PSI]) + gy * math.sin(y[PSI])))
     stored = 0.0
     for p in range(PLANE_COUNT):
         law = laws[p]
