@@ -11,9 +11,9 @@ m_u -> 0 at radius e with U fixed), Lagrange's equations are
 with b = (-U sin psi, U cos psi, -z_u U cos psi, -z_u U sin psi), b' = db/dpsi; the arrow-shaped mass matrix is
 solved in closed form (in :func:`rates`). The generalised forces Q hold gravity and a static side load F_s
 (M g + F_s; on the unbalance U g . (-sin psi, cos psi) on psi), the gyroscopic moments
-(Q_alpha -= I_p psi' beta', Q_beta += I_p psi' alpha': the linear rigid rotor's, which do no work), the AMBs (a PD force per AMB plane plus the weight share, until the failure,
-then the residual fraction), the drive torque, and at each bearing plane the rotor-race contact: the force
-W(delta_b) of the line contact and the bearing (:func:`bearing_ros.model.rotor_contact.bearing_force_n`) inwards
+(Q_alpha -= I_p psi' beta', Q_beta += I_p psi' alpha': the linear rigid rotor's, which do no work), the AMBs (a PD
+force per AMB plane plus the weight share, until the failure, then the residual fraction), the drive torque, and at
+each bearing plane the rotor-race contact: the force W(delta_b) of the line contact and the bearing (:func:`bearing_ros.model.rotor_contact.bearing_force_n`) inwards
 along n = (r - u) / |r - u| and the friction along t = (-n_y, n_x), with the moment r_j F_t on the spin. The kinetic
 energy is T = sum_k d_k q_k'^2 / 2 + psi' sum_k b_k q_k' + I_p psi'^2 / 2.
 
