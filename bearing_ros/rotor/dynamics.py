@@ -15,7 +15,8 @@ solved in closed form (in :func:`rates`). The generalised forces Q hold gravity 
 force per AMB plane plus the weight share, until the failure, then the residual fraction), the drive torque, and at
 each bearing plane the rotor-race contact: the force W(delta_b) of the line contact and the bearing
 (:func:`bearing_ros.model.rotor_contact.bearing_force_n`) inwards along n = (r - u) / |r - u| and the friction along
-t = (-n_y, n_x), with the moment r_j F_t on the spin. The kinetic energy is T = sum_k d_k q_k'^2 / 2 + psi' sum_k b_k q_k' + I_p psi'^2 / 2.
+t = (-n_y, n_x), with the moment r_j F_t on the spin. The kinetic energy is
+T = sum_k d_k q_k'^2 / 2 + psi' sum_k b_k q_k' + I_p psi'^2 / 2.
 
 Each bearing sits in a housing of mass m_h (``housing_mass_kg``) at u from its place, on the support's spring k_s and
 dashpot c_s to the frame: m_h u'' = W n - F_t t - k_s u - c_s u'. The bearing's deflection is
