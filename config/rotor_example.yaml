@@ -5,8 +5,8 @@ rotor:
   mass_kg: 50.0  # rotor mass [kg]; estimate: the example machine (docs/drop.md "The example machine")
   transverse_inertia_kg_m2: 3.0  # moment of inertia about a transverse axis through the centre of mass [kg m^2]; estimate: the example machine (docs/drop.md "The example machine")
   polar_inertia_kg_m2: 0.25  # polar moment of inertia about the spin axis [kg m^2]; estimate: the example machine (docs/drop.md "The example machine")
-  drive_end_position_m: 0.35  # axial position of the drive-end auxiliary bearing plane [m]; estimate: the example machine (docs/drop.md "The example machine")
-  non_drive_end_position_m: -0.35  # axial position of the non-drive-end auxiliary bearing plane [m]; estimate: the example machine (docs/drop.md "The example machine")
+  drive_end_position_m: 0.25  # axial position of the drive-end auxiliary bearing plane (the example's centre of mass lies towards the drive end, its coupling and impeller: that bearing carries 64 % of the weight) [m]; estimate: the example machine (docs/drop.md "The example machine")
+  non_drive_end_position_m: -0.45  # axial position of the non-drive-end auxiliary bearing plane [m]; estimate: the example machine (docs/drop.md "The example machine")
   drive_end_clearance_m: 0.0  # rotor-race radial clearance at the drive end; 0 = the bearing's own rotor_race_clearance_m (the journal radius follows: bore radius - clearance) [m]; the bearing
   non_drive_end_clearance_m: 0.0  # rotor-race radial clearance at the non-drive end; 0 = the bearing's own [m]; the bearing
   machine_axis: horizontal  # horizontal: gravity loads the bearings; vertical: gravity acts along the axis (a thrust bearing carries it) and not in the bearing planes; estimate: the example machine (docs/drop.md "The example machine")
@@ -18,8 +18,8 @@ rotor:
   static_load_n: 0.0  # a static side load on the rotor at its centre of mass, beside gravity (process or magnetic pull; a vertical machine's only radial load), carried by the AMBs until they fail [N]; estimate: the example machine (docs/drop.md "The example machine")
   static_load_direction_rad: -1.5707963267948966  # direction of the static side load in the bearing planes, from +x counter-clockwise [rad]; estimate: the example machine (docs/drop.md "The example machine")
   drive_torque_n_m: 0.0  # motor torque on the spin during the drop (0: the drive is off and the rotor coasts on its bearings) [N m]; estimate: the example machine (docs/drop.md "The example machine")
-  amb_drive_end_position_m: 0.25  # axial position of the drive-end AMB [m]; estimate: the example machine (docs/drop.md "The example machine")
-  amb_non_drive_end_position_m: -0.25  # axial position of the non-drive-end AMB [m]; estimate: the example machine (docs/drop.md "The example machine")
+  amb_drive_end_position_m: 0.15  # axial position of the drive-end AMB [m]; estimate: the example machine (docs/drop.md "The example machine")
+  amb_non_drive_end_position_m: -0.35  # axial position of the non-drive-end AMB [m]; estimate: the example machine (docs/drop.md "The example machine")
   amb_stiffness_n_m: 2000000.0  # proportional gain of each AMB's PD control (net of the bearing's negative stiffness): the rigid-body modes at about 45 Hz [N/m]; estimate: the example machine (docs/drop.md "The example machine")
   amb_damping_n_s_m: 4000.0  # derivative gain of each AMB's PD control: damping ratio about 0.28 of the translational mode [N s/m]; estimate: the example machine (docs/drop.md "The example machine")
   amb_fail_time_s: 0.02  # the AMBs fail at this time; before it they hold the rotor centred and carry its weight (the integral action at equilibrium) [s]; estimate: the example machine (docs/drop.md "The example machine")

@@ -44,9 +44,11 @@ class RotorParameters:
     polar_inertia_kg_m2: float = _f(0.25, FieldSpec(
         "kg m^2", 0.0, 1e5, low_inclusive=False, description="polar moment of inertia about the spin axis",
         source=EXAMPLE))
-    drive_end_position_m: float = _f(0.35, FieldSpec(
-        "m", -10.0, 10.0, description="axial position of the drive-end auxiliary bearing plane", source=EXAMPLE))
-    non_drive_end_position_m: float = _f(-0.35, FieldSpec(
+    drive_end_position_m: float = _f(0.25, FieldSpec(
+        "m", -10.0, 10.0, description="axial position of the drive-end auxiliary bearing plane (the example's centre "
+        "of mass lies towards the drive end, its coupling and impeller: that bearing carries 64 % of the weight)",
+        source=EXAMPLE))
+    non_drive_end_position_m: float = _f(-0.45, FieldSpec(
         "m", -10.0, 10.0, description="axial position of the non-drive-end auxiliary bearing plane",
         source=EXAMPLE))
     drive_end_clearance_m: float = _f(0.0, FieldSpec(
@@ -80,9 +82,9 @@ class RotorParameters:
     drive_torque_n_m: float = _f(0.0, FieldSpec(
         "N m", -1e5, 1e5, description="motor torque on the spin during the drop (0: the drive is off and the rotor "
         "coasts on its bearings)", source=EXAMPLE))
-    amb_drive_end_position_m: float = _f(0.25, FieldSpec(
+    amb_drive_end_position_m: float = _f(0.15, FieldSpec(
         "m", -10.0, 10.0, description="axial position of the drive-end AMB", source=EXAMPLE))
-    amb_non_drive_end_position_m: float = _f(-0.25, FieldSpec(
+    amb_non_drive_end_position_m: float = _f(-0.35, FieldSpec(
         "m", -10.0, 10.0, description="axial position of the non-drive-end AMB", source=EXAMPLE))
     amb_stiffness_n_m: float = _f(2.0e6, FieldSpec(
         "N/m", 0.0, 1e10, description="proportional gain of each AMB's PD control (net of the bearing's negative "

@@ -63,6 +63,18 @@ def contact_force_xy(result: DropResult, plane: int, index: np.ndarray) -> tuple
     return w * rx / safe, w * ry / safe
 
 
+def drop_inputs(result: DropResult, plane: int, rate_hz: float = DEFAULT_RATE_HZ):
+    """The contact force and rotor speed samples of plane ``plane`` as its node takes them
+    (:class:`bearing_ros.recording.resim.Inputs`: receive times ns = header stamps + :data:`LATENCY_NS`), at
+    ``rate_hz``: what :func:`write_drop_bag` records, read back without the file."""
+    from bearing_ros.recording.resim import Inputs
+    index = publish_indices(result, rate_hz)
+    stamps = START_NS + np.round(result.samples['time_s'][index] * 1e9).astype(np.int64)
+    fx, fy = contact_force_xy(result, plane, index)
+    return Inputs(stamps + LATENCY_NS, stamps, fx, fy, stamps + LATENCY_NS,
+                  np.asarray(result.samples['spin_speed_rad_s'][index], float))
+
+
 def _rows(payloads: list[bytes]) -> np.ndarray:
     return np.frombuffer(b''.join(payloads), np.uint8).reshape(len(payloads), -1)
 
@@ -90,14 +102,13 @@ def write_drop_bag(result: DropResult, bag_dir: str | Path, rate_hz: float = DEF
     path = bag_dir / f'{bag_dir.name}_0.mcap'
     s = result.samples
     index = publish_indices(result, rate_hz)
-    stamps = START_NS + np.round(s['time_s'][index] * 1e9).astype(np.int64)
-    logs = stamps + LATENCY_NS
     writer = McapWriter(path, exclusive=False, background=False, fsync_on_close=False)
     offered = [qos.profile(reliability='reliable')]
     for plane, namespace in enumerate(PLANE_NAMESPACES):
         writer.add_metadata('bearing_ros', node_metadata(result, plane))
         frame = f'{PLANES[plane]}_bearing'
-        fx, fy = contact_force_xy(result, plane, index)
+        inputs = drop_inputs(result, plane, rate_hz)
+        stamps, logs, fx, fy = inputs.force_stamp, inputs.force_t, inputs.fx, inputs.fy
         px, py = s['position_x_m'][index, plane], s['position_y_m'][index, plane]
         topic = writer.add_topic(T.resolve(namespace, T.ROTOR_POSITION), T.POINT_STAMPED, offered)
         writer.write_batch(topic, logs, stamps, _rows([cdr.point_stamped(int(t), float(x), float(y), 0.0, frame)
@@ -106,7 +117,7 @@ def write_drop_bag(result: DropResult, bag_dir: str | Path, rate_hz: float = DEF
         writer.write_batch(topic, logs, stamps, _rows([cdr.wrench_stamped(int(t), float(x), float(y), frame_id=frame)
                                                        for t, x, y in zip(stamps, fx, fy)]))
         topic = writer.add_topic(T.resolve(namespace, T.ROTOR_SPEED), T.FLOAT64, offered)
-        writer.write_batch(topic, logs, None, _rows([cdr.float64(float(v)) for v in s['spin_speed_rad_s'][index]]))
+        writer.write_batch(topic, logs, None, _rows([cdr.float64(float(v)) for v in inputs.speed]))
         for name, column in TRUTH_TOPICS.items():
             topic = writer.add_topic(truth_topic(plane, name), T.FLOAT64, offered)
             writer.write_batch(topic, logs, None, _rows([cdr.float64(float(v)) for v in s[column][index, plane]]))
