@@ -153,16 +153,19 @@ def static_contact_force_n(law, delta_m):
 
 
 @jit(inline=True)
-def estimated_contact_force_n(law, delta_m, delta_rate_m_s):
+def estimated_contact_force_n(static_delta_m, static_slope_n_m, force_n, support_stiffness_n_m,
+                              support_damping_n_s_m, delta_m, delta_rate_m_s):
     """The contact force seen from the frame (the node's position input: r from the AMB's sensors, not the
-    housing's u), N: the static chain at the penetration ``delta_m`` = |r| - c plus the support's dashpot in the
-    series chain's first-order reduction, W = max(W_s(delta) + c_s (k / k_s)^2 delta', 0), k = dW_s/ddelta (the
-    dashpot moves at k / k_s of the chain's rate and dissipates c_s (k / k_s)^2 delta'^2); 0 out of contact."""
-    w, stiffness = static_contact_force_n(law, delta_m)
+    housing's u), N: the static chain (the law's ``static_delta_m``, ``static_slope_n_m`` and ``force_n`` tables) at
+    the penetration ``delta_m`` = |r| - c plus the support's dashpot in the series chain's first-order reduction,
+    W = max(W_s(delta) + c_s (k / k_s)^2 delta', 0), k = dW_s/ddelta (the dashpot moves at k / k_s of the chain's
+    rate and dissipates c_s (k / k_s)^2 delta'^2); 0 out of contact. The tables are passed as arrays so that the
+    monitor can hold them in its configuration record."""
+    w, stiffness = _interpolate(static_delta_m, static_slope_n_m, force_n, delta_m)
     if not w > 0.0:
         return 0.0
-    share = stiffness / law.support_stiffness_n_m
-    w += law.support_damping_n_s_m * share * share * delta_rate_m_s
+    share = stiffness / support_stiffness_n_m
+    w += support_damping_n_s_m * share * share * delta_rate_m_s
     return w if w > 0.0 else 0.0
 
 

@@ -49,6 +49,13 @@ Input gate: force components non-finite -> ``contact_force:nonfinite``; W = sqrt
 ``input_timeout`` mean a restarted publisher, whose sequence is then accepted); rotor speed non-finite, negative or
 above ``max_rotor_speed``; bytes that do not decode (``*:malformed``); no good sample for ``input_timeout``
 (``*:timeout``). A fault is reported for ``fault_hold_time`` after its last occurrence.
+
+Position input (``contact_source = position``): a rotor_position sample (the journal centre from the bearing
+centre, m) is gated like a force (``rotor_position:nonfinite``; |r| above ``max_position_ratio`` rotor clearances
+-> ``rotor_position:absurd``; ``:stamp_order``, ``:malformed``, ``:timeout``); an accepted one gives the penetration
+delta = |r| - c (c after thermal growth, :func:`bearing_ros.model.thermal.rotor_clearance_m`, as the drop model's),
+its filtered rate and W by the drop model's contact law (:func:`estimate_contact`); W along r / |r| then goes
+through the same whirl measurement (the orbit angle) and contact record as a force sample.
 """
 from __future__ import annotations
 
@@ -57,14 +64,15 @@ import math
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
+from bearing_ros.model.rotor_contact import LAW_POINTS, estimated_contact_force_n
 from bearing_ros.model.thermal import (NODE_COUNT, internal_clearance_m, rotor_clearance_m, step_factors,
                                        thermal_step, time_to_zero_clearance_s)
 from bearing_ros.model.transient import advance, heat_network_step, predict_row, reset_state
 
 from .settings import NodeSettings
 
-# --- event kinds (what on_input is given) --------------------------------------------------------------------------
-FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED = 0, 1, 2, 3
+# --- event kinds (what on_input is given; a POSITION event carries x, y in the fx, fy arguments) ----------------------
+FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED, POSITION, POSITION_MALFORMED = 0, 1, 2, 3, 4, 5
 
 # --- actions (bits of what on_input / on_tick return) ------------------------------------------------------------
 PUBLISH = 1          # publish the output row
@@ -74,9 +82,12 @@ TOUCHDOWN = 8        # a touchdown ended: its record is in the monitor record (t
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
 FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
-               'contact_force:stamp_order', 'contact_force:timeout', 'rotor_speed:absurd', 'rotor_speed:malformed',
-               'rotor_speed:negative', 'rotor_speed:nonfinite', 'rotor_speed:timeout')
-(FORCE_ABSURD, FORCE_MALFORMED_FAULT, FORCE_NONFINITE, FORCE_STAMP_ORDER, FORCE_TIMEOUT, SPEED_ABSURD,
+               'contact_force:stamp_order', 'contact_force:timeout', 'rotor_position:absurd',
+               'rotor_position:malformed', 'rotor_position:nonfinite', 'rotor_position:stamp_order',
+               'rotor_position:timeout', 'rotor_speed:absurd', 'rotor_speed:malformed', 'rotor_speed:negative',
+               'rotor_speed:nonfinite', 'rotor_speed:timeout')
+(FORCE_ABSURD, FORCE_MALFORMED_FAULT, FORCE_NONFINITE, FORCE_STAMP_ORDER, FORCE_TIMEOUT, POSITION_ABSURD,
+ POSITION_MALFORMED_FAULT, POSITION_NONFINITE, POSITION_STAMP_ORDER, POSITION_TIMEOUT, SPEED_ABSURD,
  SPEED_MALFORMED_FAULT, SPEED_NEGATIVE, SPEED_NONFINITE, SPEED_TIMEOUT) = range(len(FAULT_CODES))
 N_FAULTS = len(FAULT_CODES)
 
@@ -100,7 +111,13 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     ('temperature_error_k', np.float64), ('thermal_horizon_s', np.float64),
     ('thermal_prediction_period_s', np.float64), ('thermal_step_factors', np.float64, 10),
     ('whirl_detect_speed_rad_s', np.float64),
-    ('whirl_detect_time_s', np.float64), ('whirl_filter_time_s', np.float64)])
+    ('whirl_detect_time_s', np.float64), ('whirl_filter_time_s', np.float64),
+    # the position input: the contact source, the gate's bound on |r| over the clearance, the penetration-rate
+    # filter, and the bearing's contact law seen from the frame (model.rotor_contact, set with the map)
+    ('contact_source_position', np.bool_), ('max_position_ratio', np.float64), ('position_filter_time_s', np.float64),
+    ('contact_law_force_n', np.float64, LAW_POINTS), ('contact_law_delta_m', np.float64, LAW_POINTS),
+    ('contact_law_slope_n_m', np.float64, LAW_POINTS), ('support_stiffness_n_m', np.float64),
+    ('support_damping_n_s_m', np.float64)])
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
@@ -111,6 +128,10 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('last_speed_s', np.float64), ('newest_stamp_ns', np.int64), ('out_of_order', np.bool_),
     ('out_of_order_since_s', np.float64), ('inputs_received', np.int64), ('inputs_rejected', np.int64),
     ('fault_time_s', np.float64, N_FAULTS),
+    # position input: the last accepted sample, the penetration and its filtered rate, the force estimated from them
+    ('last_position_s', np.float64), ('position_known', np.bool_), ('position_ns', np.int64),
+    ('position_x_m', np.float64), ('position_y_m', np.float64), ('penetration_m', np.float64),
+    ('penetration_rate_m_s', np.float64),
     # whirl rule: the contact session and the latched risk
     ('contact_open', np.bool_), ('contact_since_s', np.float64), ('last_touch_s', np.float64),
     ('whirl_risk', np.bool_),
@@ -191,7 +212,9 @@ def config_from_settings(settings: NodeSettings):
         # the thermal predictions (time to zero clearance, to the temperature limit) are redone every 10 ms
         'thermal_prediction_period_s': 0.01,
         'whirl_detect_speed_rad_s': float(s.whirl_detect_speed), 'whirl_detect_time_s': float(s.whirl_detect_time),
-        'whirl_filter_time_s': float(s.whirl_filter_time)}
+        'whirl_filter_time_s': float(s.whirl_filter_time),
+        'contact_source_position': s.contact_source == 'position', 'max_position_ratio': float(s.max_position_ratio),
+        'position_filter_time_s': float(s.position_filter_time)}
     for name, value in values.items():
         MONITOR_CONFIG.set(holder, name, value)
     return holder
@@ -253,6 +276,58 @@ def gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s):
     m.contact_force_n = w
     m.last_force_s = now_s
     return True
+
+
+@jit(inline=True)
+def gate_offer_position(m, cfg, x, y, stamp_ns, now_s, clearance_m):
+    """One rotor_position sample (the journal centre from the bearing centre, m; header stamp ns, 0 = unstamped), the
+    rotor clearance ``clearance_m`` now. True if accepted: finite, |r| at most ``max_position_ratio`` clearances,
+    stamps in order (as the force gate's)."""
+    m.inputs_received += 1
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return _fault(m, POSITION_NONFINITE, now_s)
+    if math.sqrt(x * x + y * y) > cfg.max_position_ratio * clearance_m:
+        return _fault(m, POSITION_ABSURD, now_s)
+    if stamp_ns > 0:
+        if stamp_ns < m.newest_stamp_ns:
+            if not m.out_of_order:
+                m.out_of_order = True
+                m.out_of_order_since_s = now_s
+            if now_s - m.out_of_order_since_s <= cfg.input_timeout_s:
+                return _fault(m, POSITION_STAMP_ORDER, now_s)
+            m.fault_time_s[POSITION_STAMP_ORDER] = now_s
+        m.newest_stamp_ns = stamp_ns
+    m.out_of_order = False
+    m.last_position_s = now_s
+    return True
+
+
+@jit(inline=True)
+def estimate_contact(m, cfg, t_ns, x, y, clearance_m):
+    """The contact force from an accepted position sample at ``t_ns``: the penetration delta = |r| - c, its rate
+    (the difference quotient between samples, filtered first-order over ``position_filter_time``) and W from the
+    bearing's contact law seen from the frame (:func:`bearing_ros.model.rotor_contact.estimated_contact_force_n`,
+    the drop model's chain). Stores them; returns the equivalent force vector (W along r / |r|) for the whirl
+    measurement and the contact record."""
+    distance = math.sqrt(x * x + y * y)
+    delta = distance - clearance_m
+    if m.position_known and t_ns > m.position_ns:
+        dt = (t_ns - m.position_ns) * 1e-9
+        gain = dt / (cfg.position_filter_time_s + dt)
+        m.penetration_rate_m_s += gain * ((delta - m.penetration_m) / dt - m.penetration_rate_m_s)
+    m.position_known = True
+    m.position_ns = t_ns
+    m.position_x_m = x
+    m.position_y_m = y
+    m.penetration_m = delta
+    w = estimated_contact_force_n(cfg.contact_law_delta_m, cfg.contact_law_slope_n_m, cfg.contact_law_force_n,
+                                  cfg.support_stiffness_n_m, cfg.support_damping_n_s_m, delta,
+                                  m.penetration_rate_m_s)
+    m.contact_force_n = w
+    m.last_force_s = m.last_position_s
+    if w > 0.0 and distance > 0.0:
+        return w * x / distance, w * y / distance
+    return 0.0, 0.0
 
 
 @jit(inline=True)
@@ -328,7 +403,10 @@ def _note_force(m, cfg, t_ns):
 def gate_faults(m, cfg, now_s):
     """The active faults as a mask: timeouts while they last, bad samples within ``fault_hold_time``."""
     mask = 0
-    if now_s - m.last_force_s > cfg.input_timeout_s:
+    if cfg.contact_source_position:
+        if now_s - m.last_position_s > cfg.input_timeout_s:
+            mask |= 1 << POSITION_TIMEOUT
+    elif now_s - m.last_force_s > cfg.input_timeout_s:
         mask |= 1 << FORCE_TIMEOUT
     if now_s - m.last_speed_s > cfg.input_timeout_s:
         mask |= 1 << SPEED_TIMEOUT
@@ -745,10 +823,19 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
         if accepted and clock_running:
             measure_whirl(m, cfg, t_ns, fx, fy)
             _note_force(m, cfg, t_ns)
+    elif kind == POSITION:
+        clearance = rotor_clearance_m(m.temperature_k, thermal)
+        accepted = gate_offer_position(m, cfg, fx, fy, stamp_ns, now_s, clearance)
+        if accepted and clock_running:
+            wx, wy = estimate_contact(m, cfg, t_ns, fx, fy, clearance)
+            measure_whirl(m, cfg, t_ns, wx, wy)
+            _note_force(m, cfg, t_ns)
     elif kind == SPEED:
         accepted = gate_offer_speed(m, cfg, speed, now_s)
     elif kind == FORCE_MALFORMED:
         accepted = gate_reject(m, FORCE_MALFORMED_FAULT, now_s)
+    elif kind == POSITION_MALFORMED:
+        accepted = gate_reject(m, POSITION_MALFORMED_FAULT, now_s)
     else:
         accepted = gate_reject(m, SPEED_MALFORMED_FAULT, now_s)
     if not clock_running:
@@ -787,6 +874,7 @@ def restart_clock(m, now_ns, origin_ns):
     m.next_slot_ns = NEVER_NS
     now_s = now_ns * 1e-9
     m.last_force_s = now_s
+    m.last_position_s = now_s
     m.last_speed_s = now_s
     m.newest_stamp_ns = 0
     m.out_of_order = False

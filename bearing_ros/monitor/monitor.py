@@ -8,11 +8,13 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from bearing_ros.model.jit import COMPILED, array
+from bearing_ros.model.rotor_contact import CONTACT_LAW, contact_law
 from bearing_ros.model.thermal import step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
-from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, SPEED, SPEED_MALFORMED,
+from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, POSITION, POSITION_MALFORMED,
+                   SPEED, SPEED_MALFORMED,
                    config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry, restart_entry,
                    tick_entry)
 from .settings import NodeSettings
@@ -26,8 +28,9 @@ ROWS_SLICE_EVENTS = 5_000
 
 @dataclass
 class Events:
-    """Input events in the order the monitor takes them: time (ns of the model clock), kind (``loop.FORCE`` /
-    ``loop.SPEED``), and per event the force components (N), header stamp (ns) and rotor speed (rad/s)."""
+    """Input events in the order the monitor takes them: time (ns of the model clock), kind (``loop.FORCE``,
+    ``loop.SPEED``, ``loop.POSITION``), and per event the force components (N; for a position event the journal
+    centre x, y in m), header stamp (ns) and rotor speed (rad/s)."""
 
     time_ns: np.ndarray
     kind: np.ndarray
@@ -37,28 +40,40 @@ class Events:
     speed: np.ndarray
 
     @classmethod
-    def merge(cls, force_t, force_stamp, fx, fy, speed_t, speed) -> 'Events':
-        """Force and speed samples merged by time; at equal times the force first."""
-        nf, ns = len(force_t), len(speed_t)
-        times = np.concatenate([np.asarray(force_t, np.int64), np.asarray(speed_t, np.int64)])
-        kinds = np.concatenate([np.full(nf, FORCE, np.int64), np.full(ns, SPEED, np.int64)])
+    def merge(cls, force_t, force_stamp, fx, fy, speed_t, speed, position_t=(), position_stamp=(), px=(),
+              py=()) -> 'Events':
+        """Force, speed and position samples merged by time; at equal times the force first, then the speed, then
+        the position."""
+        nf, ns, npos = len(force_t), len(speed_t), len(position_t)
+        times = np.concatenate([np.asarray(force_t, np.int64), np.asarray(speed_t, np.int64),
+                                np.asarray(position_t, np.int64)])
+        kinds = np.concatenate([np.full(nf, FORCE, np.int64), np.full(ns, SPEED, np.int64),
+                                np.full(npos, POSITION, np.int64)])
         order = np.lexsort((kinds, times))
 
-        def column(force_values, speed_values, dtype):
-            return np.concatenate([np.asarray(force_values, dtype), np.asarray(speed_values, dtype)])[order]
-        return cls(times[order], kinds[order], column(fx, np.zeros(ns), np.float64),
-                   column(fy, np.zeros(ns), np.float64), column(force_stamp, np.zeros(ns), np.int64),
-                   column(np.zeros(nf), speed, np.float64))
+        def column(force_values, speed_values, position_values, dtype):
+            return np.concatenate([np.asarray(force_values, dtype), np.asarray(speed_values, dtype),
+                                   np.asarray(position_values, dtype)])[order]
+        return cls(times[order], kinds[order], column(fx, np.zeros(ns), px, np.float64),
+                   column(fy, np.zeros(ns), py, np.float64),
+                   column(force_stamp, np.zeros(ns), position_stamp, np.int64),
+                   column(np.zeros(nf), speed, np.zeros(npos), np.float64))
 
     def __len__(self) -> int:
         return len(self.time_ns)
 
-    def contact_onsets(self, contact_force_n: float) -> int:
-        """How many times W = |(fx, fy)| rises above ``contact_force_n`` (at most the number of touchdowns)."""
-        force = self.kind == FORCE
-        fx, fy = self.fx[force], self.fy[force]
-        touching = np.sqrt(fx * fx + fy * fy) > contact_force_n          # W as the input gate computes it
-        return int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (touching[:1].sum() if len(touching) else 0))
+    def contact_onsets(self, contact_force_n: float, contact_distance_m: float = 0.0) -> int:
+        """At most the number of touchdowns: how many times W = |(fx, fy)| of the force events rises above
+        ``contact_force_n``, plus how many times |r| of the position events rises above ``contact_distance_m``
+        (a distance below the least clearance the thermal growth leaves)."""
+        onsets = 0
+        for kind, threshold in ((FORCE, contact_force_n), (POSITION, contact_distance_m)):
+            chosen = self.kind == kind
+            x, y = self.fx[chosen], self.fy[chosen]
+            touching = np.sqrt(x * x + y * y) > threshold          # W (|r|) as the input gate computes it
+            onsets += int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (touching[:1].sum() if len(touching)
+                                                                                else 0))
+        return onsets
 
 
 @dataclass
@@ -111,14 +126,25 @@ class Monitor:
         self.tables = model_tables(accel_map)
         self.constants = model_constants(accel_map.params)
         self.thermal = thermal_constants(accel_map.params)
+        self.contact_law = contact_law(accel_map.params)
         self._refresh_step_factors()
         self.invalidate_prediction()
 
     def _refresh_step_factors(self) -> None:
-        """The thermal network's exact-step factors for the sub-step (config ``thermal_step_factors``)."""
+        """What the configuration record holds of the bearing: the thermal network's exact-step factors for the
+        sub-step (``thermal_step_factors``) and the contact law seen from the frame (the position input's)."""
         thermal = getattr(self, 'thermal', None)
         if thermal is not None:
             MONITOR_CONFIG.set(self.config, 'thermal_step_factors', list(step_factors(thermal, self.step_ns * 1e-9)))
+        law = getattr(self, 'contact_law', None)
+        if law is not None:
+            for name, field in (('contact_law_force_n', 'force_n'), ('contact_law_delta_m', 'static_delta_m'),
+                                ('contact_law_slope_n_m', 'static_slope_n_m'),
+                                ('support_stiffness_n_m', 'support_stiffness_n_m'),
+                                ('support_damping_n_s_m', 'support_damping_n_s_m')):
+                value = CONTACT_LAW.get(law, field)
+                MONITOR_CONFIG.set(self.config, name, np.asarray(value) if COMPILED and isinstance(value, list)
+                                   else value)
 
     def invalidate_prediction(self) -> None:
         MONITOR_STATE.set(self.state, 'cache_valid', False)
@@ -143,6 +169,16 @@ class Monitor:
     def on_speed(self, t_ns: int, speed: float, clock_running: bool = True) -> int:
         return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
                            clock_running, SPEED, 0.0, 0.0, 0, speed, self.out)
+
+    def on_position(self, t_ns: int, x: float, y: float, stamp_ns: int, clock_running: bool = True) -> int:
+        """A rotor/position sample: the journal centre (x, y) in m from the bearing centre."""
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
+                           clock_running, POSITION, x, y, stamp_ns, 0.0, self.out)
+
+    def on_malformed_position(self, t_ns: int, clock_running: bool = True) -> int:
+        """A rotor/position sample whose bytes do not decode."""
+        return input_entry(self.model, self.state, self.tables, self.constants, self.thermal, self.config, t_ns,
+                           clock_running, POSITION_MALFORMED, 0.0, 0.0, 0, 0.0, self.out)
 
     def on_malformed(self, t_ns: int, force: bool, clock_running: bool = True) -> int:
         """A sample whose bytes do not decode (``force``: on contact_force, else on rotor/speed)."""
@@ -212,8 +248,10 @@ class Monitor:
         diag_ns = max(MONITOR_CONFIG.get(self.config, 'diagnostics_ns'), 1)
         rows_cap = n + max(end - t0, 0) // tick_ns + 3
         diag_cap = max(end - t0, 0) // diag_ns + rows_cap + 3
+        # a position event touches once |r| passes the clearance; half of it bounds that from below under heat
         columns, buffers = _loop_arguments(events, rows_cap, diag_cap,
-                                           events.contact_onsets(self.settings.whirl_contact_force) + 2)
+                                           events.contact_onsets(self.settings.whirl_contact_force,
+                                                                 0.5 * self.params.rotor_race_clearance_m) + 2)
         rows, diag_times, diag_models, diag_states, touchdown_states, counters = buffers
         piece = n if progress is None else max(PROGRESS_SLICE_EVENTS, -(-n // 100))
         if on_rows is not None:

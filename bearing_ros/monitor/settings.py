@@ -78,6 +78,17 @@ NODE_PARAMETERS: dict[str, tuple[Any, FieldSpec]] = {
     'thermal_horizon': (10.0, FieldSpec(
         's', 0.01, 3600.0, description='thermal seizure risk when the internal clearance is predicted to reach '
         'zero within this time under the present heat input (also the horizon of time_to_temperature_limit)')),
+    'contact_source': ('force', FieldSpec(
+        '', choices=('force', 'position'), description='where the contact comes from: force = rotor/contact_force '
+        '(geometry_msgs/WrenchStamped, N); position = rotor/position (geometry_msgs/PointStamped, m: the journal '
+        'centre in the bearing plane from the bearing centre), W estimated by the contact law of the bearing and its '
+        'support (docs/node.md "Position input")')),
+    'max_position_ratio': (10.0, FieldSpec(
+        '', 1.0, 1000.0, description='position input: |r| above this many rotor clearances is rejected as absurd '
+        '(rotor_position:absurd)')),
+    'position_filter_time': (0.002, FieldSpec(
+        's', 0.0, 1.0, description='position input: time constant of the first-order filter on the penetration '
+        'rate (the difference quotient between samples)')),
 }
 
 
@@ -107,6 +118,9 @@ class NodeSettings:
     whirl_detect_time: float = 0.02
     whirl_filter_time: float = 0.01
     thermal_horizon: float = 10.0
+    contact_source: str = 'force'
+    max_position_ratio: float = 10.0
+    position_filter_time: float = 0.002
 
     @staticmethod
     def spec(name: str) -> FieldSpec:

@@ -4,8 +4,10 @@ Run it with ``ros2 run bearing_ros bearing_node [--ros-args --params-file config
 a file), or from the source tree with ``python -m bearing_ros.nodes.bearing_node``. Topics are relative to the node
 namespace (``--ros-args -r __ns:=/rotor1``) so several bearings can run side by side:
 
-- subscribes ``rotor/contact_force`` (geometry_msgs/WrenchStamped, W = sqrt(force.x^2 + force.y^2), N) and
-  ``rotor/speed`` (std_msgs/Float64, rad/s), best-effort QoS depth 100 (takes reliable and best-effort publishers);
+- subscribes ``rotor/contact_force`` (geometry_msgs/WrenchStamped, W = sqrt(force.x^2 + force.y^2), N) or, with
+  ``contact_source:=position``, ``rotor/position`` (geometry_msgs/PointStamped, the journal centre in the bearing
+  plane from the bearing centre, m; W from the contact law), and ``rotor/speed`` (std_msgs/Float64, rad/s),
+  best-effort QoS depth 100 (takes reliable and best-effort publishers);
 - publishes ``bearing/race_speed``, ``bearing/heat_rate``, ``bearing/contact_heat_rate`` (std_msgs/Float64),
   ``bearing/whirl_risk`` (std_msgs/Bool), ``bearing/state`` (sensor_msgs/JointState: joints inner_race and cage,
   position (rad, wrapped to [0, 2 pi)), velocity (rad/s), effort (N m: net torque on the race; 0 for the cage,
@@ -63,7 +65,7 @@ from rclpy.utilities import remove_ros_args
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
@@ -91,6 +93,8 @@ EVENT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability
 OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                         durability=QoSDurabilityPolicy.VOLATILE)
 BEARING_CHOICES = ('',) + tuple(PRESET_VALUES)
+#: node parameters fixed at start (``ros2 param set`` refuses them)
+READ_ONLY_PARAMETERS = frozenset(('contact_source',))
 BEARING_SPECS = BearingParameters.field_specs()
 
 
@@ -210,9 +214,14 @@ class BearingNode(Node):
         # raw: the inputs arrive as CDR bytes and are decoded here (bearing_ros.recording.cdr: a few struct reads
         # instead of building WrenchStamped/Header/Time/Vector3 objects). The callbacks record those bytes
         # themselves, with the time the model took them at as the log time (see _log_ns).
-        self._record_force = rec.input(WrenchStamped, 'rotor/contact_force')
+        # the contact comes from rotor/contact_force or, with contact_source = position, from rotor/position
+        if self._settings.contact_source == 'position':
+            self._record_position = rec.input(PointStamped, 'rotor/position')
+            self.create_subscription(PointStamped, 'rotor/position', self._on_position, INPUT_QOS, raw=True)
+        else:
+            self._record_force = rec.input(WrenchStamped, 'rotor/contact_force')
+            self.create_subscription(WrenchStamped, 'rotor/contact_force', self._on_force, INPUT_QOS, raw=True)
         self._record_speed = rec.input(Float64, 'rotor/speed')
-        self.create_subscription(WrenchStamped, 'rotor/contact_force', self._on_force, INPUT_QOS, raw=True)
         self.create_subscription(Float64, 'rotor/speed', self._on_speed, INPUT_QOS, raw=True)
         self._timer = None
         self._housekeeping_timer = None
@@ -295,7 +304,9 @@ class BearingNode(Node):
         for field, (default, spec) in NODE_PARAMETERS.items():
             if field == 'rotor_radius':
                 default = params.rotor_radius_m
-            node_values[field] = self._declare(field, default, _descriptor(field, spec), spec)
+            # the contact source picks the input subscription, made once at start
+            node_values[field] = self._declare(field, default, _descriptor(field, spec, read_only=field in
+                                                                           READ_ONLY_PARAMETERS), spec)
         try:
             settings = NodeSettings().replace(bore_radius_m=params.bore_radius_m, **node_values)
         except ParameterError as exc:
@@ -508,6 +519,24 @@ class BearingNode(Node):
             self._account(t0)
         finally:
             self._record_force(data, self._log_ns(now))
+
+    @_quiet_on_shutdown
+    def _on_position(self, data: bytes) -> None:
+        """A serialised geometry_msgs/PointStamped on rotor/position (contact_source = position)."""
+        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        now = self._model_now_ns()
+        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
+        try:
+            try:
+                stamp_ns, x, y = cdr.read_point_stamped(data)
+            except cdr.CdrError:
+                actions = self._monitor.on_malformed_position(t_ns, running)
+            else:
+                actions = self._monitor.on_position(t_ns, x, y, stamp_ns, running)
+            self._act(actions, input_triggered=True)
+            self._account(t0)
+        finally:
+            self._record_position(data, self._log_ns(now))
 
     @_quiet_on_shutdown
     def _on_speed(self, data: bytes) -> None:
