@@ -71,8 +71,8 @@ class Events:
             chosen = self.kind == kind
             x, y = self.fx[chosen], self.fy[chosen]
             touching = np.sqrt(x * x + y * y) > threshold          # W (|r|) as the input gate computes it
-            onsets += int(np.count_nonzero(touching[1:] & ~touching[:-1]) + (touching[:1].sum() if len(touching)
-                                                                                else 0))
+            first = int(touching[:1].sum()) if len(touching) else 0
+            onsets += int(np.count_nonzero(touching[1:] & ~touching[:-1])) + first
         return onsets
 
 

@@ -75,7 +75,8 @@ class PlaneScore:
 
 
 def whirl_matrix(bearings: Iterable[str] = 'ABCD', speeds: Sequence[float] = MATRIX_SPEEDS_RAD_S,
-                 frictions: Sequence[float] = MATRIX_FRICTIONS, loads: Iterable[str] = tuple(MATRIX_LOADS)) -> list[Drop]:
+                 frictions: Sequence[float] = MATRIX_FRICTIONS,
+                 loads: Iterable[str] = tuple(MATRIX_LOADS)) -> list[Drop]:
     """The drops of the matrix: every bearing x speed x friction x load case (48 by default)."""
     return [Drop(b, float(s), float(f), l) for b, s, f, l in itertools.product(bearings, speeds, frictions, loads)]
 
