@@ -20,8 +20,8 @@ E(delta_b) (exact for the piecewise linear W). With the journal centre at r and 
 displaced by u, both from the frame's bearing centre, delta_b = |r - u| - c (:func:`bearing_force_n`). The rotor
 drop integrates the housing's motion (:mod:`bearing_ros.rotor.dynamics`). Seen from the frame without the housing
 (the node's position input: the AMB's sensors measure r, not u), the static chain is
-delta(W) = delta_b(W) + W / k_s with delta = |r| - c (:func:`static_contact_force_n`), and with the support's
-dashpot in its first-order reduction the force :func:`estimated_contact_force_n`. Below 1 N, the load table's
+delta(W) = delta_b(W) + W / k_s with delta = |r| - c (:func:`static_contact_force_n`; the monitor's form,
+:func:`estimated_contact_force_n`). Below 1 N, the load table's
 lowest force, u_0 is continued as the Hertz power W^(2/3).
 
 Friction (:func:`rotor_race_traction`): Coulomb mu W against the slip velocity at the contact, regularised linearly
@@ -153,20 +153,15 @@ def static_contact_force_n(law, delta_m):
 
 
 @jit(inline=True)
-def estimated_contact_force_n(static_delta_m, static_slope_n_m, force_n, support_stiffness_n_m,
-                              support_damping_n_s_m, delta_m, delta_rate_m_s):
+def estimated_contact_force_n(static_delta_m, static_slope_n_m, force_n, delta_m):
     """The contact force seen from the frame (the node's position input: r from the AMB's sensors, not the
-    housing's u), N: the static chain (the law's ``static_delta_m``, ``static_slope_n_m`` and ``force_n`` tables) at
-    the penetration ``delta_m`` = |r| - c plus the support's dashpot in the series chain's first-order reduction,
-    W = max(W_s(delta) + c_s (k / k_s)^2 delta', 0), k = dW_s/ddelta (the dashpot moves at k / k_s of the chain's
-    rate and dissipates c_s (k / k_s)^2 delta'^2); 0 out of contact. The tables are passed as arrays so that the
-    monitor can hold them in its configuration record."""
-    w, stiffness = _interpolate(static_delta_m, static_slope_n_m, force_n, delta_m)
-    if not w > 0.0:
-        return 0.0
-    share = stiffness / support_stiffness_n_m
-    w += support_damping_n_s_m * share * share * delta_rate_m_s
-    return w if w > 0.0 else 0.0
+    housing's u), N: the static chain of the law (its ``static_delta_m``, ``static_slope_n_m`` and ``force_n``
+    tables: line contact, bearing and support spring in series) at the penetration ``delta_m`` = |r| - c; 0 out of
+    contact. The tables are passed as arrays so that the monitor can hold them in its configuration record. The
+    support's dashpot is left out: in a drop's impacts (about a millisecond) the housing's mass, not its dashpot,
+    carries the difference from the static chain, and the series reduction c_s (k / k_s)^2 delta' made the estimate
+    worse (docs/drop.md "Position input")."""
+    return _interpolate(static_delta_m, static_slope_n_m, force_n, delta_m)[0]
 
 
 @jit(inline=True)

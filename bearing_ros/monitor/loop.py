@@ -28,12 +28,13 @@ sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than
 (the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a
 catch-up. The race and cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
-Backward-whirl risk rule (docs/model.md "Backward whirl"): raised when all hold: (1) sustained contact: a contact
-session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same session) and
-began at least ``whirl_min_contact_time`` ago; (2) the race is not synchronised: Omega < (1 - ``sync_tolerance``)
-Omega_sync and not locked; (3) the map row at the present W predicts a stall below Omega_sync or a remaining time to
-sync above ``whirl_time_to_sync_threshold``. Once raised it stays latched while the session lasts and the race is not
-synchronised. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is stalled under
+Backward-whirl risk rule (docs/model.md "Backward whirl", decision 0030): raised under (1) sustained contact: a
+contact session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same
+session) and began at least ``whirl_min_contact_time`` ago, when either (2) the race is not synchronised
+(Omega < (1 - ``sync_tolerance``) Omega_sync and not locked) and the map row at the present W predicts a stall below
+Omega_sync or a remaining time to sync above ``whirl_time_to_sync_threshold``, or (3) a backward whirl is measured
+(``whirl_detected``). Once raised it stays latched while the session lasts, unless the race is synchronised and no
+backward whirl is measured. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is stalled under
 sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any input
 fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
 problems; else OK.
@@ -116,8 +117,7 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     # filter, and the bearing's contact law seen from the frame (model.rotor_contact, set with the map)
     ('contact_source_position', np.bool_), ('max_position_ratio', np.float64), ('position_filter_time_s', np.float64),
     ('contact_law_force_n', np.float64, LAW_POINTS), ('contact_law_delta_m', np.float64, LAW_POINTS),
-    ('contact_law_slope_n_m', np.float64, LAW_POINTS), ('support_stiffness_n_m', np.float64),
-    ('support_damping_n_s_m', np.float64)])
+    ('contact_law_slope_n_m', np.float64, LAW_POINTS)])
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
@@ -185,7 +185,10 @@ OUTPUT_ROW = RecordType('OutputRow', [
     ('heat_rate_w', np.float64), ('contact_heat_rate_w', np.float64), ('whirl_risk', np.bool_),
     ('sync_speed_rad_s', np.float64), ('thermal', np.bool_), ('temperature_journal_k', np.float64),
     ('temperature_inner_race_k', np.float64), ('temperature_balls_k', np.float64),
-    ('temperature_outer_race_k', np.float64), ('internal_clearance_m', np.float64), ('whirl_detected', np.bool_)])
+    ('temperature_outer_race_k', np.float64), ('internal_clearance_m', np.float64), ('whirl_detected', np.bool_),
+    # the contact force the loop works with (the gated W, or the one estimated from the position) and the measured
+    # whirl speed: in the rows for the offline re-simulation and the scoring, not published as topics of their own
+    ('contact_force_n', np.float64), ('whirl_speed_rad_s', np.float64)])
 
 
 def config_from_settings(settings: NodeSettings):
@@ -305,12 +308,11 @@ def gate_offer_position(m, cfg, x, y, stamp_ns, now_s, clearance_m):
 @jit(inline=True)
 def estimate_contact(m, cfg, t_ns, x, y, clearance_m):
     """The contact force from an accepted position sample at ``t_ns``: the penetration delta = |r| - c, its rate
-    (the difference quotient between samples, filtered first-order over ``position_filter_time``) and W from the
-    bearing's contact law seen from the frame (:func:`bearing_ros.model.rotor_contact.estimated_contact_force_n`,
-    the drop model's chain). Stores them; returns the equivalent force vector (W along r / |r|) for the whirl
-    measurement and the contact record."""
-    distance = math.sqrt(x * x + y * y)
-    delta = distance - clearance_m
+    (the difference quotient between samples, filtered first-order over ``position_filter_time``; reported) and W
+    from the bearing's contact law seen from the frame
+    (:func:`bearing_ros.model.rotor_contact.estimated_contact_force_n`, the drop model's chain at rest). Stores them
+    (``contact_force_n`` is then the W of the contact record and the whirl rule)."""
+    delta = math.sqrt(x * x + y * y) - clearance_m
     if m.position_known and t_ns > m.position_ns:
         dt = (t_ns - m.position_ns) * 1e-9
         gain = dt / (cfg.position_filter_time_s + dt)
@@ -320,14 +322,9 @@ def estimate_contact(m, cfg, t_ns, x, y, clearance_m):
     m.position_x_m = x
     m.position_y_m = y
     m.penetration_m = delta
-    w = estimated_contact_force_n(cfg.contact_law_delta_m, cfg.contact_law_slope_n_m, cfg.contact_law_force_n,
-                                  cfg.support_stiffness_n_m, cfg.support_damping_n_s_m, delta,
-                                  m.penetration_rate_m_s)
-    m.contact_force_n = w
+    m.contact_force_n = estimated_contact_force_n(cfg.contact_law_delta_m, cfg.contact_law_slope_n_m,
+                                                  cfg.contact_law_force_n, delta)
     m.last_force_s = m.last_position_s
-    if w > 0.0 and distance > 0.0:
-        return w * x / distance, w * y / distance
-    return 0.0, 0.0
 
 
 @jit(inline=True)
@@ -347,13 +344,20 @@ def gate_offer_speed(m, cfg, speed, now_s):
 
 @jit(inline=True)
 def measure_whirl(m, cfg, t_ns, fx, fy):
-    """The whirl of the contact point from an accepted force sample at ``t_ns``: the rate of the force direction
-    atan2(fy, fx) between touching samples (wrapped to (-pi, pi], so measurable up to pi times the sample rate),
-    filtered first-order over ``whirl_filter_time``. Forward (+1) or backward (-1, against the rotor's spin, which
-    is counter-clockwise positive about z as REP-103 and the non-negative rotor/speed say) beyond
-    ``whirl_detect_speed``; backward whirl is detected once it lasted ``whirl_detect_time``."""
-    if math.sqrt(fx * fx + fy * fy) > cfg.whirl_contact_force_n:
-        angle = math.atan2(fy, fx)
+    """The whirl of the contact point from an accepted force sample at ``t_ns`` (:func:`measure_whirl_angle`, the
+    direction atan2(fy, fx) while W is above ``whirl_contact_force``)."""
+    measure_whirl_angle(m, cfg, t_ns, math.sqrt(fx * fx + fy * fy) > cfg.whirl_contact_force_n, math.atan2(fy, fx))
+
+
+@jit(inline=True)
+def measure_whirl_angle(m, cfg, t_ns, on_wall, angle):
+    """The whirl at ``t_ns`` from the angle (rad) of the contact, of the force's direction or of the orbit, while the
+    journal is at the bearing's wall (``on_wall``): its rate between such samples (wrapped to (-pi, pi], so
+    measurable up to pi times the sample rate), filtered first-order over ``whirl_filter_time``; off the wall the
+    measurement restarts. Forward (+1) or backward (-1, against the rotor's spin, which is counter-clockwise
+    positive about z as REP-103 and the non-negative rotor/speed say) beyond ``whirl_detect_speed``; backward whirl
+    is detected once it lasted ``whirl_detect_time``."""
+    if on_wall:
         if m.force_angle_known and t_ns > m.force_angle_ns:
             dt = (t_ns - m.force_angle_ns) * 1e-9
             turn = angle - m.force_angle_rad
@@ -474,9 +478,12 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
         tts = m.cache_time_to_sync_s
     stall_predicted = touching and not synchronized and stall_known
     slow = touching and not synchronized and tts_known and tts > cfg.whirl_time_to_sync_threshold_s
-    if not in_contact or synchronized:
+    # a backward whirl already measured (the contact direction turning against the spin) keeps the risk up, even on
+    # a synchronised race: the rotor can roll backwards round a race at sync (docs/decisions/0030)
+    backward = m.whirl_detected
+    if not in_contact or (synchronized and not backward):
         m.whirl_risk = False
-    elif sustained and (stall_predicted or slow):
+    elif sustained and (stall_predicted or slow or backward):
         m.whirl_risk = True
     m.evaluated = True
     m.touching = touching
@@ -789,6 +796,8 @@ def write_output(ms, m, cfg, constants, t_ns, out):
     out.temperature_outer_race_k = _finite(m.temperature_k[3])
     out.internal_clearance_m = _finite(m.internal_clearance_m)
     out.whirl_detected = m.whirl_detected
+    out.contact_force_n = _finite(m.contact_force_n)
+    out.whirl_speed_rad_s = _finite(m.whirl_speed_rad_s)
 
 
 @jit
@@ -827,8 +836,10 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
         clearance = rotor_clearance_m(m.temperature_k, thermal)
         accepted = gate_offer_position(m, cfg, fx, fy, stamp_ns, now_s, clearance)
         if accepted and clock_running:
-            wx, wy = estimate_contact(m, cfg, t_ns, fx, fy, clearance)
-            measure_whirl(m, cfg, t_ns, wx, wy)
+            estimate_contact(m, cfg, t_ns, fx, fy, clearance)
+            # the orbit angle, measured while the journal is within half a clearance of the wall (in contact or
+            # between the bounces of a whirl)
+            measure_whirl_angle(m, cfg, t_ns, m.penetration_m > -0.5 * clearance, math.atan2(fy, fx))
             _note_force(m, cfg, t_ns)
     elif kind == SPEED:
         accepted = gate_offer_speed(m, cfg, speed, now_s)

@@ -42,14 +42,15 @@ class Events:
     @classmethod
     def merge(cls, force_t, force_stamp, fx, fy, speed_t, speed, position_t=(), position_stamp=(), px=(),
               py=()) -> 'Events':
-        """Force, speed and position samples merged by time; at equal times the force first, then the speed, then
-        the position."""
+        """Force, speed and position samples merged by time; at equal times the contact (force, position) before the
+        speed, so that an output row published at that time answers the contact sample of that time."""
         nf, ns, npos = len(force_t), len(speed_t), len(position_t)
         times = np.concatenate([np.asarray(force_t, np.int64), np.asarray(speed_t, np.int64),
                                 np.asarray(position_t, np.int64)])
         kinds = np.concatenate([np.full(nf, FORCE, np.int64), np.full(ns, SPEED, np.int64),
                                 np.full(npos, POSITION, np.int64)])
-        order = np.lexsort((kinds, times))
+        priority = np.concatenate([np.zeros(nf, np.int64), np.full(ns, 2, np.int64), np.ones(npos, np.int64)])
+        order = np.lexsort((priority, times))
 
         def column(force_values, speed_values, position_values, dtype):
             return np.concatenate([np.asarray(force_values, dtype), np.asarray(speed_values, dtype),
@@ -139,9 +140,7 @@ class Monitor:
         law = getattr(self, 'contact_law', None)
         if law is not None:
             for name, field in (('contact_law_force_n', 'force_n'), ('contact_law_delta_m', 'static_delta_m'),
-                                ('contact_law_slope_n_m', 'static_slope_n_m'),
-                                ('support_stiffness_n_m', 'support_stiffness_n_m'),
-                                ('support_damping_n_s_m', 'support_damping_n_s_m')):
+                                ('contact_law_slope_n_m', 'static_slope_n_m')):
                 value = CONTACT_LAW.get(law, field)
                 MONITOR_CONFIG.set(self.config, name, np.asarray(value) if COMPILED and isinstance(value, list)
                                    else value)

@@ -75,6 +75,20 @@ def drop_inputs(result: DropResult, plane: int, rate_hz: float = DEFAULT_RATE_HZ
                   np.asarray(result.samples['spin_speed_rad_s'][index], float))
 
 
+def drop_events(result: DropResult, plane: int, rate_hz: float = DEFAULT_RATE_HZ, contact_source: str = 'force'):
+    """The input events of plane ``plane``'s node (:class:`bearing_ros.monitor.Events`, on the receive times of
+    :func:`drop_inputs`): the rotor speed with the contact force, or with the rotor position for a node with
+    ``contact_source = position``."""
+    from bearing_ros.monitor import Events
+    inputs = drop_inputs(result, plane, rate_hz)
+    if contact_source == 'force':
+        return inputs.events()
+    index = publish_indices(result, rate_hz)
+    s = result.samples
+    return Events.merge((), (), (), (), inputs.speed_t, inputs.speed, inputs.force_t, inputs.force_stamp,
+                        s['position_x_m'][index, plane], s['position_y_m'][index, plane])
+
+
 def _rows(payloads: list[bytes]) -> np.ndarray:
     return np.frombuffer(b''.join(payloads), np.uint8).reshape(len(payloads), -1)
 

@@ -24,7 +24,7 @@ from bearing_ros.monitor import NodeSettings
 
 from .drop import DropResult, simulate_drop
 from .parameters import PLANES, RotorParameters
-from .recording import DEFAULT_RATE_HZ, START_NS, drop_inputs
+from .recording import DEFAULT_RATE_HZ, LATENCY_NS, START_NS, drop_events, publish_indices
 
 #: a race that has not reached sync and gained less than this fraction of its sync speed over the last
 #: :data:`STALL_WINDOW_S` of contact has stalled
@@ -69,9 +69,14 @@ class PlaneScore:
     whirl_speed_rad_s: float | None
     stalled: bool
     reached_sync: bool
-    first_risk_s: float | None
+    first_risk_s: float | None              # force input
     outcome: str
     lead_time_s: float | None
+    position_first_risk_s: float | None     # position input
+    position_outcome: str
+    position_lead_time_s: float | None
+    force_rms_fraction: float               # position input: RMS of W (node - simulator) over the true peak
+    whirl_speed_error: float | None         # position input: node's mean whirl speed over the simulator's - 1
 
 
 def whirl_matrix(bearings: Iterable[str] = 'ABCD', speeds: Sequence[float] = MATRIX_SPEEDS_RAD_S,
@@ -97,16 +102,48 @@ def race_stalled(result: DropResult, plane: int) -> bool:
     return bool(speed[-1] - speed[0] < STALL_GAIN_FRACTION * max(sync, 1.0))
 
 
-def first_risk_s(result: DropResult, plane: int, amap, rate_hz: float = DEFAULT_RATE_HZ,
-                 settings: NodeSettings | None = None) -> float | None:
-    """The time (s, on the drop's clock) of the node's first ``whirl_risk`` at this plane: the plane's inputs at
-    ``rate_hz`` re-simulated by the node's loop with its default settings (the rotor radius of the bearing)."""
-    from bearing_ros.recording.resim import Resimulator
+def node_rows(result: DropResult, plane: int, amap, contact_source: str = 'force', rate_hz: float = DEFAULT_RATE_HZ,
+              settings: NodeSettings | None = None) -> dict[str, np.ndarray]:
+    """What the node at this plane publishes (its loop, :meth:`bearing_ros.monitor.Monitor.replay`, over the plane's
+    inputs at ``rate_hz`` from ``contact_source``) with its default settings (the rotor radius of the bearing), as
+    the output rows, and their times on the drop's clock (``time_s``)."""
+    from bearing_ros.monitor import Monitor
     bearing = result.bearings[plane]
-    settings = settings or NodeSettings().replace(rotor_radius=bearing.rotor_radius_m)
-    outputs, _summary = Resimulator(amap, settings).run(drop_inputs(result, plane, rate_hz), start_ns=START_NS)
-    risky = np.flatnonzero(outputs.whirl_risk)
-    return float((outputs.t[risky[0]] - START_NS) * 1e-9) if len(risky) else None
+    settings = settings or NodeSettings().replace(rotor_radius=bearing.rotor_radius_m, contact_source=contact_source)
+    rows = dict(Monitor(amap, settings).replay(drop_events(result, plane, rate_hz, contact_source), START_NS).rows)
+    rows['time_s'] = (rows['time_ns'] - START_NS) * 1e-9
+    return rows
+
+
+def first_risk_s(rows: dict[str, np.ndarray]) -> float | None:
+    """The time (s, on the drop's clock) of the node's first ``whirl_risk`` in its output ``rows``."""
+    risky = np.flatnonzero(rows['whirl_risk'])
+    return float(rows['time_s'][risky[0]]) if len(risky) else None
+
+
+def estimate_errors(result: DropResult, plane: int, rows: dict[str, np.ndarray], whirl,
+                    rate_hz: float = DEFAULT_RATE_HZ, filter_time_s: float = NodeSettings().whirl_filter_time) -> dict:
+    """How a position-fed node's contact force and whirl speed compare with the simulator's: the RMS of W (node)
+    - W (true, in the last position sample the node had taken at each of its rows) over the drop as a fraction of
+    the true peak W; the node's mean whirl speed over the sustained backward whirl, after two time constants of its
+    filter (its output is filtered: the mean over a stretch many time constants long is the raw rate's), against
+    the simulator's mean over the same stretch (relative difference), None without whirl."""
+    s = result.samples
+    at = rows['time_s'] - LATENCY_NS * 1e-9                        # the stamps of the samples the rows answered
+    published = publish_indices(result, rate_hz)
+    last = np.clip(np.searchsorted(s['time_s'][published], at + 1e-9, side='right') - 1, 0, len(published) - 1)
+    truth = s['contact_force_n'][published[last], plane]
+    peak = float(s['contact_force_n'][:, plane].max())
+    rms = float(np.sqrt(np.mean((rows['contact_force_n'] - truth) ** 2))) / peak if peak > 0 else 0.0
+    whirl_error = None
+    if whirl.occurred:
+        start, stop = whirl.onset_s + 2.0 * filter_time_s, whirl.onset_s + whirl.duration_s
+        window = (at >= start) & (at <= stop)
+        true_window = (s['time_s'] >= start) & (s['time_s'] <= stop)
+        if window.any() and true_window.any():
+            whirl_error = float(np.mean(rows['whirl_speed_rad_s'][window])
+                                / np.mean(s['whirl_speed_rad_s'][true_window, plane]) - 1.0)
+    return {'force_rms_fraction': rms, 'whirl_speed_error': whirl_error}
 
 
 def outcome(whirl: bool, onset_s: float | None, stalled: bool, risk_s: float | None) -> tuple[str, float | None]:
@@ -131,20 +168,28 @@ def score_drop(drop: Drop, maps: dict, rotor: RotorParameters | None = None,
     for p, plane in enumerate(PLANES):
         whirl = result.whirl(p)
         stalled = race_stalled(result, p)
-        risk = first_risk_s(result, p, amap, rate_hz)
+        risk = first_risk_s(node_rows(result, p, amap, 'force', rate_hz))
+        position_rows = node_rows(result, p, amap, 'position', rate_hz)
+        position_risk = first_risk_s(position_rows)
         kind, lead = outcome(whirl.occurred, whirl.onset_s, stalled, risk)
+        position_kind, position_lead = outcome(whirl.occurred, whirl.onset_s, stalled, position_risk)
+        errors = estimate_errors(result, p, position_rows, whirl, rate_hz)
         scores.append(PlaneScore(drop.label, drop.bearing, drop.speed_rad_s, drop.friction, drop.load, plane,
                                  rotor.amb_fail_time_s, whirl.occurred, whirl.onset_s, whirl.speed_rad_s, stalled,
-                                 bool(result.samples['race_locked'][:, p].any()), risk, kind, lead))
+                                 bool(result.samples['race_locked'][:, p].any()), risk, kind, lead, position_risk,
+                                 position_kind, position_lead, errors['force_rms_fraction'],
+                                 errors['whirl_speed_error']))
     return scores
 
 
-def totals(scores: Sequence[PlaneScore]) -> dict:
-    """Counts and lead times over ``scores``: hits, misses, false alarms (and their share of the planes without
-    whirl), stall warnings, correct rejections, the median and minimum lead time (s)."""
-    count = {k: sum(1 for s in scores if s.outcome == k)
-             for k in ('hit', 'miss', 'false_alarm', 'stall_warned', 'correct_rejection')}
-    leads = sorted(s.lead_time_s for s in scores if s.lead_time_s is not None)
+def totals(scores: Sequence[PlaneScore], source: str = 'force') -> dict:
+    """Counts and lead times over ``scores`` for the node fed by ``source`` (force or position): hits, misses, false
+    alarms (and their share of the planes without whirl), stall warnings, correct rejections, the median and minimum
+    lead time (s)."""
+    kinds = [s.outcome if source == 'force' else s.position_outcome for s in scores]
+    leads = sorted(x for x in (s.lead_time_s if source == 'force' else s.position_lead_time_s for s in scores)
+                   if x is not None)
+    count = {k: kinds.count(k) for k in ('hit', 'miss', 'false_alarm', 'stall_warned', 'correct_rejection')}
     without = sum(1 for s in scores if not s.whirl)
     return {'planes': len(scores), 'drops': len({s.drop for s in scores}), 'whirl_planes': len(scores) - without,
             'hits': count['hit'], 'misses': count['miss'], 'false_alarms': count['false_alarm'],
@@ -152,6 +197,15 @@ def totals(scores: Sequence[PlaneScore]) -> dict:
             'stall_warnings': count['stall_warned'], 'correct_rejections': count['correct_rejection'],
             'lead_time_median_s': float(np.median(leads)) if leads else None,
             'lead_time_min_s': leads[0] if leads else None}
+
+
+def estimate_totals(scores: Sequence[PlaneScore]) -> dict:
+    """The position input's estimates over ``scores``: the largest and the median RMS force error (fraction of the
+    peak), the largest |whirl speed error| over the planes with sustained whirl."""
+    rms = [s.force_rms_fraction for s in scores]
+    whirl = [abs(s.whirl_speed_error) for s in scores if s.whirl_speed_error is not None]
+    return {'force_rms_fraction_max': max(rms), 'force_rms_fraction_median': float(np.median(rms)),
+            'whirl_speed_error_max': max(whirl) if whirl else None, 'whirl_planes': len(whirl)}
 
 
 def as_rows(scores: Sequence[PlaneScore]) -> list[dict]:
