@@ -173,6 +173,11 @@ def run_drop_section() -> dict:
     return run_drop()["drop"]
 
 
+def run_whirl_section() -> dict:
+    from whirl_bench import run as run_whirl
+    return run_whirl()["whirl"]
+
+
 def run_fleet_section() -> dict:
     from fleet_bench import run as run_fleet
     return run_fleet()["fleet"]
@@ -180,7 +185,7 @@ def run_fleet_section() -> dict:
 
 SECTIONS = {"model": run_model, "node": run_node_section, "replay": run_replay_section,
             "reference": run_reference_section, "thermal": run_thermal_section, "fleet": run_fleet_section,
-            "drop": run_drop_section}
+            "drop": run_drop_section, "whirl": run_whirl_section}
 
 
 def main(argv=None) -> int:

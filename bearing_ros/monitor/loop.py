@@ -28,7 +28,7 @@ sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than
 (the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a
 catch-up. The race and cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
-Backward-whirl risk rule (docs/model.md "Backward whirl", decision 0030): raised under (1) sustained contact: a
+Backward-whirl risk rule (docs/model.md "Backward whirl", decision 0035): raised under (1) sustained contact: a
 contact session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same
 session) and began at least ``whirl_min_contact_time`` ago, when either (2) the race is not synchronised
 (Omega < (1 - ``sync_tolerance``) Omega_sync and not locked) and the map row at the present W predicts a stall below
@@ -479,7 +479,7 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
     stall_predicted = touching and not synchronized and stall_known
     slow = touching and not synchronized and tts_known and tts > cfg.whirl_time_to_sync_threshold_s
     # a backward whirl already measured (the contact direction turning against the spin) keeps the risk up, even on
-    # a synchronised race: the rotor can roll backwards round a race at sync (docs/decisions/0030)
+    # a synchronised race: the rotor can roll backwards round a race at sync (docs/decisions/0035)
     backward = m.whirl_detected
     if not in_contact or (synchronized and not backward):
         m.whirl_risk = False
