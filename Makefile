@@ -43,7 +43,7 @@ validate: $(EDITABLE)
 # The main job: a touchdown of bearing A through bearing_node over ROS 2 topics (own domain, localhost only):
 # live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.
 run: $(EDITABLE)
-	$(PY) -m bearing_ros.cli.scenario --rotor config/rotor_example.yaml --bearing A --nde-bearing C --out runs/drop.png
+	$(PY) -m bearing_ros.cli.scenario --rotor config/rotor_example.yaml --bearing A --nde-bearing C --friction 0.3 --out runs/drop.png
 
 bench: $(EDITABLE)
 	$(PY) bench/run_all.py
