@@ -11,8 +11,8 @@ outputs (race speed, heat rates) from the node's recordings (every one finite), 
 Memory: the node's resident size is sampled every ``--rss-period`` s (``rss_samples``: [s since the inputs
 started, MB, process 0 before the kill / 1 after]); ``rss_slope_mb_per_h`` is the least-squares slope over both
 processes (one intercept each, one slope), each without its first 2 minutes (``RSS_WARM_S``: start-up, the map,
-the first recorded parts). Then the offline fleet worker: one Dask worker process (a LocalCluster of 1 worker x 1
-thread, as bearing-fleet runs them) re-simulates ``--fleet-pairs`` pairs (a 10 s recording of bearing A, with A
+the first recorded parts). Then the offline fleet worker: one Dask worker process (``fleet.runner.open_client(1)``, the
+cluster bearing-fleet makes) re-simulates ``--fleet-pairs`` pairs (a 10 s recording of bearing A, with A
 and C in turn), its RSS read every 20 pairs: ``fleet_rss_*`` and ``fleet_rss_slope_mb_per_h`` (after the first
 ``FLEET_WARM_PAIRS``, over the worker's time) and ``fleet_rss_mb_per_1000_pairs``.
 
@@ -224,9 +224,8 @@ def fleet_run(pairs: int, sample_every: int = 20) -> dict:
     import os
     import shutil
 
-    from distributed import Client, LocalCluster
-
     from bearing_ros.fleet.results import record_failed
+    from bearing_ros.fleet.runner import open_client
     from bearing_ros.fleet.tasks import run_pair
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import preset
@@ -241,8 +240,8 @@ def fleet_run(pairs: int, sample_every: int = 20) -> dict:
         return rss_mb(os.getpid())
 
     samples: list[tuple[int, float, float]] = []
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host='127.0.0.1',
-                      dashboard_address='127.0.0.1:0') as cluster, Client(cluster) as client:
+    client, cluster = open_client(workers=1)          # the cluster bearing-fleet makes
+    with cluster, client:
         client.wait_for_workers(1, timeout=120)
         handles = {b: client.scatter(m, broadcast=True) for b, m in maps.items()}
         t0 = time.monotonic()

@@ -208,6 +208,7 @@ DESCRIPTIONS = {
     'soak.rss_slope_mb_per_h': ('MB/h', 'least-squares RSS slope, one intercept per node process, each without '
                                         'its first rss_slope_warm_s'),
     'soak.rss_slope_warm_s': ('s', 'start of each node process left out of the slope'),
+    'soak.command': ('', 'how the section was measured'),
     'soak.fleet_pairs': ('', 're-simulations by one Dask worker process'),
     'soak.fleet_failed_pairs': ('', 'of them failed'),
     'soak.fleet_wall_s': ('s', 'wall time of the re-simulations'),
@@ -252,10 +253,21 @@ threads, the heaps fragment and the process keeps them. The fix (`bearing_ros/no
 `MALLOC_ARENA_MAX`). The node's threads rarely allocate at the same time (the executor holds the GIL), so the one
 arena costs no measurable contention (`node` section: the bench runs the node through the same `main`).
 
-The hour: `make soak SOAK_DURATION=3600` (the same command on an export of the commit, so that edits to the tree
-during the hour could not reach the node restarted half way) gave the `rss_*` keys below: `rss_slope_mb_per_h`
-over both node processes (the kill at 1800 s), each without its first 2 minutes; and the fleet worker, one Dask
-worker process re-simulating 1000 pairs, `fleet_rss_*`. The samples are the lists at the end of the section.
+The hour: `make soak SOAK_DURATION=3600` (the same command on an export of commit 8ea4ec5, so that edits to the
+tree during the hour could not reach the node restarted half way), on a machine whose load average was 7-10 on
+its 2 cores from other sessions the whole hour (the driver reached 2.27 M of the 7.2 M samples it aims at):
+`rss_slope_mb_per_h` 4.9 MB/h over both node processes, each without its first 2 minutes. The first process
+compiled the monitor loop at its start (its numba cache did not match; 313 MB at start against 244 MB for the
+second, which loaded it) and ran at 351.9 -> 355.7 MB from 120 s to the kill at 1800 s (8.4 MB/h on its own); the
+restarted one, as a node starts on a machine where it ran before, at 252.5 -> 253.1 MB from 1920 s to 3600 s (1.4
+MB/h). Before the fix the same soak grew 33 MB/h (600 s) to 38 MB/h (237 -> 260 MB). `events_recorded` (1169) is
+below `touchdowns_sent` (1200, counted from the schedule): the starved driver skipped whole 0.3 s contact windows
+(samples_sent); the node logged no failed write, no lock and no unsaved file, and every event it detected is in
+the log.
+
+The fleet worker (`fleet_*`): one Dask worker process re-simulating 1000 pairs grew 241 -> 286 MB, 43 MB per 1000
+pairs: the re-simulation starts a thread per pair (`resim-writer`), and the same fragmentation over per-thread
+arenas follows; see FLEET_NOTE below the fix.
 '''}
 
 PERFORMANCE_INTRO = """\

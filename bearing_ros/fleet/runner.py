@@ -107,9 +107,23 @@ def _progress_bar(total: int, progress: str, initial: int = 0):
                 file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
 
 
+#: Dask settings of the workers of the embedded cluster. Dask's statistical profiler samples every worker thread
+#: each 10 ms and keeps an hour of its profiles: over 1000 re-simulations in one worker it grew the worker by 43 MB
+#: (docs/performance.md, ``soak``); nothing here reads those profiles. One malloc arena (set before the worker
+#: process starts, where glibc reads it): each re-simulation's writer runs in a thread of its own, whose arena would
+#: keep what it freed (decision 0036).
+def worker_config() -> dict:
+    """The Dask settings of the embedded cluster's workers (above), over Dask's own pre-spawn environment."""
+    import dask
+    environ = dict(dask.config.get('distributed.nanny.pre-spawn-environ', {}) or {})
+    environ['MALLOC_ARENA_MAX'] = 1
+    return {'distributed.worker.profile.enabled': False, 'distributed.nanny.pre-spawn-environ': environ}
+
+
 def open_client(workers: int | None = None, scheduler: str | None = None):
     """(client, cluster or None): a client of ``scheduler``, or of a new LocalCluster of ``workers`` processes
-    (default: one per core) with one thread each, on 127.0.0.1."""
+    (default: one per core) with one thread each, on 127.0.0.1, with :func:`worker_config`."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -118,8 +132,9 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
         except (OSError, TimeoutError) as exc:
             raise FleetArgumentError(f'--scheduler {scheduler}: cannot connect ({exc})') from None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-                           dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
+    with dask.config.set(worker_config()):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
+                               dashboard_address='127.0.0.1:0', silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
