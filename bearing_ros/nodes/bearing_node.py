@@ -77,7 +77,7 @@ from bearing_ros.monitor import (CLOCK_RESTARTED, DIAGNOSTICS, NEW_RUN, NODE_PAR
                                  status_name)
 from bearing_ros.events import EventJournal, LifeLogError, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
-from bearing_ros.monitor.loop import MONITOR_STATE
+from bearing_ros.monitor.loop import MONITOR_STATE, OUTPUT_ROW
 from bearing_ros.monitor.touchdown import Totals, event_status, finish_event, touchdown_fields
 from bearing_ros.nodes.malloc import limit_malloc_arenas
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
@@ -96,6 +96,9 @@ EVENT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability
 OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                         durability=QoSDurabilityPolicy.VOLATILE)
 BEARING_CHOICES = ('',) + tuple(PRESET_VALUES)
+#: the fields of the monitor's output row that are published, from the start up to ``whirl_detected`` (the row's
+#: later fields are for the offline re-simulation and the scoring)
+OUTPUT_PUBLISHED = OUTPUT_ROW.names.index('whirl_detected') + 1
 #: node parameters fixed at start (``ros2 param set`` refuses them)
 READ_ONLY_PARAMETERS = frozenset(('contact_source',))
 BEARING_SPECS = BearingParameters.field_specs()
@@ -618,8 +621,8 @@ class BearingNode(Node):
         """The output row as CDR bytes (rclpy publishes them as they are, with no conversion of a Python message; a
         recording stores the same bytes): bearing/state and the rates, and the temperatures, the clearance and
         whirl_detected when ``thermal``."""
-        (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _,
-         *temperatures_k, clearance, whirl_detected) = self._monitor.output()
+        (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _, *temperatures_k,
+         clearance, whirl_detected) = self._monitor.output()[:OUTPUT_PUBLISHED]
         # the node's ROS time: /clock under use_sim_time, else the system clock (read directly: no rclpy Time object)
         stamp_ns = self.get_clock().now().nanoseconds if self._ros_time_active else time.time_ns()
         self._pub_state.publish(cdr.STATE_TEMPLATE.pack(stamp_ns, (race_angle, cage_angle), (race_speed, cage_speed),
