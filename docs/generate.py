@@ -218,6 +218,7 @@ DESCRIPTIONS = {
                                               "fleet_rss_warm_pairs"),
     'soak.fleet_rss_mb_per_1000_pairs': ('MB', 'the same slope per 1000 re-simulations'),
     'soak.fleet_rss_warm_pairs': ('', 're-simulations left out of the slopes'),
+    'soak.fleet_note': ('', 'when and how the fleet keys were measured'),
 }
 
 # targets that bench/results.json does not carry (issue 3: the node)
@@ -227,7 +228,24 @@ TARGETS = {'node.latency_ratio_p99': '<= 1.5', 'node.overruns': '0', 'node.cpu_f
            'soak.fleet_rss_slope_mb_per_h': '<= 5', 'soak.nonfinite_outputs': '0'}
 
 # prose after a section's heading: what the numbers of the section come from (measured once, not in the JSON)
-SECTION_NOTES = {'soak': '''\
+SECTION_NOTES = {'node': '''\
+### Issue 26: the Python work per input (not yet re-run as `make bench`)
+
+The section below is the last `make bench` (before issue 26). py-spy on the node under the step run's feed, and
+cProfile of the callbacks in-process (bearing A, 1 kHz force and speed, a tick every third pair, no subscriber), put
+the node's own Python work per callback in: the thread CPU clock (`time.thread_time`, read twice a callback: a
+system call of 5 us here, far more when the machine is loaded), four `Monitor.get` lookups (3.7 us each), and the
+typing of the `numpy.record` of the thermal constants at every compiled call (5 us). Issue 26 reads the CPU clock
+once a callback, the fields through bound views (`Monitor.reader`), and passes the constants as a holder; the
+compiled monitor pair (force + speed) went from 19.3 to 7.5 us of CPU. The callbacks in-process, 5 runs of each
+interleaved on a machine at load 7-10 (other sessions): 141.8 us (134.0-239.1) of CPU per force + speed + 1/3 tick
+before, 57.9 us (46.2-80.3) after, medians (min-max). `bench/node_bench.py --step-rates 5000` on the same loaded
+machine, interleaved: before 1 run of 3 completed (the others timed out waiting for the starved node's
+diagnostics): `cpu_ratio_to_io_floor` 1.27, 2 overruns outside steal; after 2 of 3: 1.92 and 1.23 (median 1.57),
+2 and 6 outside steal, 8 and 6 beside the neighbour. Those runs measured the load of the machine more than the
+node; the targets (`cpu_ratio_to_io_floor` <= 1.5, 0 overruns outside steal quiet and beside the neighbour) are to
+be checked by a `make bench` on a quiet machine.
+''', 'soak': '''\
 ### Memory over hours (issue 26)
 
 Before: 33 MB/h in a 600 s soak (228 -> 233 MB), 237 -> 260 MB in the `soak` section then in this file. Where it
@@ -265,9 +283,15 @@ below `touchdowns_sent` (1200, counted from the schedule): the starved driver sk
 (samples_sent); the node logged no failed write, no lock and no unsaved file, and every event it detected is in
 the log.
 
-The fleet worker (`fleet_*`): one Dask worker process re-simulating 1000 pairs grew 241 -> 286 MB, 43 MB per 1000
-pairs: the re-simulation starts a thread per pair (`resim-writer`), and the same fragmentation over per-thread
-arenas follows; see FLEET_NOTE below the fix.
+The fleet worker (`fleet_*`): one Dask worker process (`fleet.runner.open_client(1)`) re-simulating 1000 pairs.
+In the hour run, before its fix (`fleet_before_fix`): 241 -> 286 MB, 43 MB per 1000 pairs (390 MB/h of worker
+time). `tracemalloc` in the worker put the growth in Dask's own statistical profiler (`distributed/profile.py`,
+sampling the worker's threads every 10 ms and keeping an hour of profiles: +0.5 MB per site and 100 pairs); the
+re-simulation also starts a thread per pair (`resim-writer`). The embedded cluster's workers now run without the
+profiler and on one malloc arena (`fleet.runner.worker_config`): 300 pairs without the profiler 6.2 MB per 1000
+pairs (85 before), and the 1000 pairs with both (`fleet_*`, measured after the hour): 236.0 -> 240.4 MB, 2.6 MB per
+1000 pairs, falling (+0.55 MB in pairs 1-61, +0.10 MB in 901-961) but 22.8 MB/h over its 7 minutes: the 5 MB/h
+target is not met by this worker yet (what still grows after the fix was not traced in the time of issue 26).
 '''}
 
 PERFORMANCE_INTRO = """\
