@@ -19,7 +19,7 @@ The map stores, per grid cell, normalised quantities that vary smoothly with the
   force rows); :func:`locked_filled` gives every cell a value. The race can stay locked only where f <= mu W
   (``locked_valid``); beyond it, it slips back out of sync.
 
-Cells where no quasi-static solution exists are marked invalid (``valid`` False); for integration the race takes
+Cells where no quasi-static solution exists are marked unsolved (``valid`` False); for integration the race takes
 ``nu = 0`` and ``eta = 1`` there (it cannot accelerate into a state with no solution; energy balance then puts all
 of the rotor's frictional power into heat). The map is built by
 continuation: marching up in speed from rest (the branch a spin-up follows) and, where that branch ends,
@@ -27,6 +27,12 @@ down from the top speed (:func:`.continuation.map_row`). It is cached on disk ke
 :meth:`BearingParameters.mechanical_digest` (the thermal parameters do not change it), the grid,
 :data:`MAP_VERSION`, the model's source (:func:`model_source_digest`)
 and the solver's :class:`.quasi_static.SolverOptions`.
+
+Where the map can be trusted (:func:`cell_validity`, docs/model.md "Validity"): every cell gets a validity code per
+regime, the sliding race (``validity[0]``) and the locked race (``validity[1]``): :data:`VALID`, :data:`NEAR_FOLD`
+(a solution within :data:`NEAR_FOLD_SPEED_MARGIN` in speed of the end of its branch in that force row),
+:data:`FILLED` (no solution found; the fill rule's value) or :data:`NO_SOLUTION`, with its reason
+(``validity_reason``). It is computed when the map is built and cached with it.
 """
 from __future__ import annotations
 
@@ -48,7 +54,18 @@ from .load_distribution import default_cache_dir
 from .parameters import BearingParameters
 from .quasi_static import QuasiStaticSolution, QuasiStaticSolver, SolverOptions
 
-MAP_VERSION = "5"
+MAP_VERSION = "6"
+
+#: Cell validity codes (:func:`cell_validity`), in rising order of doubt; their names are :data:`CELL_VALIDITY_NAMES`.
+VALID, NEAR_FOLD, FILLED, NO_SOLUTION = range(4)
+CELL_VALIDITY_NAMES = ("valid", "near_fold", "filled", "no_solution")
+#: A solved cell is ``near_fold`` within this fraction of the speed of its branch's end in its force row (the last
+#: solved cell before an unsolved one, or before a cell of another branch). Set from bearing A at 2000 N (decision
+#: 0029, docs/model.md "Validity"): the direct race at the real inertia is not a steady pattern from about 850 to
+#: about 2700 rad/s (decision 0028); between the 1626 and 2149 N rows the map has cells without a solution from
+#: 816 to 2589 rad/s, so the band is covered from 4.3 % on (2700 / 2589.4), while the agreeing points 700 and 2800
+#: rad/s stay valid below 7.8 % (2790 / 2589.4 in the 2149 N row).
+NEAR_FOLD_SPEED_MARGIN = 0.05
 
 #: Default grid: 100 speeds from 10 to 4000 rad/s and 20 forces from 100 N to 20 kN (geometric).
 DEFAULT_SPEEDS_RAD_S = tuple(np.linspace(10.0, 4000.0, 100).round(6))
@@ -123,6 +140,14 @@ class AccelerationMap:
                                                      self.heat_inner_fraction_filled)
         self.locked_balls_fraction_filled = np.where(has_locked_split, self.locked_balls_fraction,
                                                      self.heat_balls_fraction_filled)
+        #: Validity codes per regime and cell, shape (2, forces, speeds): [0] the sliding race, [1] the locked race
+        #: (:func:`cell_validity`); ``validity_reason`` the reason of each, text.
+        if "validity" in arrays and "validity_reason" in arrays:
+            self.validity = np.asarray(arrays["validity"], np.int64)
+            self.validity_reason = np.asarray(arrays["validity_reason"], str)
+        else:
+            self.validity, self.validity_reason = cell_validity(self.speeds, self.valid, self.branch,
+                                                                np.isfinite(self.locked_friction))
         self._speed_list = self.speeds.tolist()
         self._force_list = self.forces.tolist()
         self._max_accel_per_newton = params.rotor_race_friction * params.bore_radius_m / params.effective_inertia_kg_m2
@@ -234,7 +259,74 @@ class AccelerationMap:
                     valid=self.valid, branch=self.branch, heat_inner_fraction=self.heat_inner_fraction,
                     heat_balls_fraction=self.heat_balls_fraction, locked_friction=self.locked_friction,
                     locked_heat=self.locked_heat, locked_inner_fraction=self.locked_inner_fraction,
-                    locked_balls_fraction=self.locked_balls_fraction)
+                    locked_balls_fraction=self.locked_balls_fraction, validity=self.validity,
+                    validity_reason=self.validity_reason)
+
+    def validity_counts(self) -> dict[str, dict[str, int]]:
+        """{regime ("sliding", "locked"): {validity name: cells}}."""
+        return {regime: {name: int(np.count_nonzero(self.validity[r] == code))
+                         for code, name in enumerate(CELL_VALIDITY_NAMES)}
+                for r, regime in enumerate(("sliding", "locked"))}
+
+
+def branch_ends(speeds, solved, branch) -> list[float]:
+    """The speeds (rad/s) of one map row's branch ends: every solved cell next to an unsolved cell or to a cell of
+    another branch (``branch`` labels), where the continuation in speed and in force lost its branch (a fold, a kink
+    of the friction laws or the end of every solution lies between the two cells). The grid's own ends are none."""
+    ends = []
+    n = len(speeds)
+    for i in range(n):
+        if not solved[i]:
+            continue
+        for j in (i - 1, i + 1):
+            if 0 <= j < n and (not solved[j] or branch[j] != branch[i]):
+                ends.append(float(speeds[i]))
+                break
+    return ends
+
+
+def cell_validity(speeds, solved, branch, locked_found,
+                  margin: float = NEAR_FOLD_SPEED_MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """The validity of every map cell and its reason: ``(codes, reasons)``, each of shape (2, forces, speeds), [0]
+    for the race sliding on the rotor, [1] for the race locked to it (the one rule, docs/model.md "Validity").
+
+    Sliding: a cell with a quasi-static solution (``solved``) is :data:`NEAR_FOLD` when its speed lies within
+    ``margin`` x the speed of one of its row's :func:`branch_ends` (towards the end from the solved side: a cell at
+    Omega is near the end at Omega_e when |Omega - Omega_e| <= margin Omega_e), else :data:`VALID`; a cell without
+    one is :data:`NO_SOLUTION` (the map takes nu = 0, eta = 1 there). Locked: a cell with a locked solution
+    (``locked_found``) is :data:`VALID`; one with a sliding solution but no locked one is :data:`FILLED`
+    (:func:`locked_filled` interpolates its friction ratio); one with neither is :data:`NO_SOLUTION` (ratio 1)."""
+    speeds = np.asarray(speeds, float)
+    solved = np.asarray(solved, bool)
+    branch = np.asarray(branch)
+    locked_found = np.asarray(locked_found, bool)
+    codes = np.zeros((2,) + solved.shape, np.int64)
+    reasons = np.empty((2,) + solved.shape, dtype=object)
+    for k in range(solved.shape[0]):
+        ends = np.asarray(branch_ends(speeds, solved[k], branch[k]))
+        for i, speed in enumerate(speeds):
+            if not solved[k, i]:
+                codes[0, k, i] = NO_SOLUTION
+                reasons[0, k, i] = "no quasi-static solution: the map's convention nu = 0, eta = 1"
+                continue
+            near = ends[np.abs(speed - ends) <= margin * ends] if len(ends) else ends
+            if len(near):
+                end = float(near[np.argmin(np.abs(speed - near))])
+                codes[0, k, i] = NEAR_FOLD
+                reasons[0, k, i] = (f"within {margin:.0%} of the branch end at {end:.1f} rad/s in this force row "
+                                    f"(fold, kink or end of the solutions)")
+            else:
+                reasons[0, k, i] = "quasi-static solution"
+        for i in range(len(speeds)):
+            if locked_found[k, i]:
+                reasons[1, k, i] = "locked quasi-static solution"
+            elif solved[k, i]:
+                codes[1, k, i] = FILLED
+                reasons[1, k, i] = "no locked solution found: the friction ratio interpolated (locked_filled)"
+            else:
+                codes[1, k, i] = NO_SOLUTION
+                reasons[1, k, i] = "no sliding or locked solution: friction ratio 1 (locked_filled)"
+    return codes, reasons.astype(str)
 
 
 def _bridge(speeds, values, ok, default=0.0):
@@ -421,6 +513,8 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
     arrays["valid"] = np.isfinite(arrays["nu"])
     for k, name in enumerate(("locked_friction", "locked_heat", "locked_inner_fraction", "locked_balls_fraction")):
         arrays[name] = np.vstack([row[k] for row in locked])
+    arrays["validity"], arrays["validity_reason"] = cell_validity(speeds, arrays["valid"], arrays["branch"],
+                                                                  np.isfinite(arrays["locked_friction"]))
     result = AccelerationMap(params, speeds, forces, arrays)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)

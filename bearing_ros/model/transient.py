@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .accel_map import AccelerationMap
+from .accel_map import CELL_VALIDITY_NAMES, VALID, AccelerationMap
 from .jit import RecordType, array, bisect_left, bisect_right, fmax, fmin, jit
 from .thermal import (IDLE_HEAT_SPLIT, heat_inputs, initial_temperatures, internal_clearance_m, journal_heat_fraction,
                       step_factors, thermal_constants, thermal_step_factored)
@@ -114,7 +114,8 @@ NU, ETA, SEP, HEAT_INNER, HEAT_BALLS, LOCKED_RATIO, LOCKED_INNER, LOCKED_BALLS =
 
 
 def model_tables(accel_map: AccelerationMap) -> tuple:
-    """The map as the hot functions read it, built once per map: ``(grid, forces, speeds, nu_row, valid, maps)``.
+    """The map as the hot functions read it, built once per map: ``(grid, forces, speeds, nu_row, valid, maps,
+    validity)``.
 
     ``grid`` is the map's speeds with a leading 0; ``speeds`` and ``nu_row`` the map's own speeds and ``nu_filled``
     (for :func:`predict_row`); ``valid`` (bool) and each row of ``maps`` are flat force x speed tables, row-major
@@ -123,7 +124,8 @@ def model_tables(accel_map: AccelerationMap) -> tuple:
     the heat inside the bearing that go to the inner race and the balls (:mod:`.thermal`); the locked race's
     friction over mu W and the split of its heat (:attr:`AccelerationMap.locked_ratio_filled` and the
     ``locked_*_fraction_filled`` tables). One 2-D array instead of eight keeps a compiled call's arguments short.
-    Arrays when compiled, lists otherwise (:func:`jit.array`)."""
+    ``validity``: the map's cell validity codes (:attr:`AccelerationMap.validity`), two flat tables laid out the same
+    way, [0] sliding, [1] locked (:func:`point_validity`). Arrays when compiled, lists otherwise (:func:`jit.array`)."""
     cached = getattr(accel_map, "transient_tables", None)
     if cached is None:
         def extend(table):
@@ -135,7 +137,8 @@ def model_tables(accel_map: AccelerationMap) -> tuple:
                           extend(accel_map.locked_balls_fraction_filled)])
         cached = (array(np.concatenate([[0.0], accel_map.speeds])), array(accel_map.forces),
                   array(accel_map.speeds), array(np.asarray(accel_map.nu_filled).ravel()),
-                  array(extend(accel_map.valid), np.bool_), array(maps))
+                  array(extend(accel_map.valid), np.bool_), array(maps),
+                  array(np.vstack([extend(accel_map.validity[0]), extend(accel_map.validity[1])]), np.int64))
         accel_map.transient_tables = cached
     return cached
 
@@ -206,6 +209,48 @@ def _locked_values(tables, k, fw, i, omega, drive):
     taken in [0, 1]."""
     ratio = _value_in(tables[0], tables[5][LOCKED_RATIO], k, fw, i, omega)
     return ratio, fmin(fmax(ratio, 0.0), 1.0) * drive * omega
+
+
+@jit
+def point_validity(tables, force_n, omega, locked):
+    """The map's validity at race speed ``omega`` (rad/s) and rotor force ``force_n`` (N) for the race sliding or
+    ``locked``: the least valid (highest code) of the cells the interpolation there takes with a weight above zero
+    (two force rows, two speeds; one of each at a grid line or beyond the grid's ends). Returns (code, force row,
+    speed column of that cell in the map, -1 below the first grid speed). No contact (W <= 0): VALID (the race
+    coasts on its idle drag, no map value is used)."""
+    if force_n <= 0.0:
+        return VALID, 0, 0
+    grid, forces, validity = tables[0], tables[1], tables[6][1 if locked else 0]
+    ng = len(grid)
+    k, fw = force_weights(forces, force_n)
+    i = _speed_index(grid, omega)
+    f = (omega - grid[i]) / (grid[i + 1] - grid[i])
+    code = -1
+    row = k
+    col = i
+    for dk in range(2):
+        wk = fw if dk == 1 else 1.0 - fw
+        if wk <= 0.0:
+            continue
+        for di in range(2):
+            wi = f if di == 1 else 1.0 - f
+            if wi <= 0.0:
+                continue
+            c = validity[(k + dk) * ng + i + di]
+            if c > code:
+                code = c
+                row = k + dk
+                col = i + di
+    return code, row, col - 1
+
+
+def validity_at(accel_map: AccelerationMap, speed_rad_s: float, force_n: float, locked: bool = False) -> tuple:
+    """:func:`point_validity` on a map: (name, reason) of the map's validity at race speed (rad/s) and rotor force
+    (N), sliding or ``locked`` (the reason of the cell that decides it)."""
+    code, row, col = point_validity(model_tables(accel_map), float(force_n), float(speed_rad_s), bool(locked))
+    if force_n <= 0.0:
+        return CELL_VALIDITY_NAMES[VALID], "no contact: the race coasts on its idle drag"
+    return CELL_VALIDITY_NAMES[code], str(accel_map.validity_reason[1 if locked else 0, row, max(col, 0)])
 
 
 @jit(inline=True)
