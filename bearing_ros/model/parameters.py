@@ -266,6 +266,12 @@ class BearingParameters:
         "growth and seizure prediction only (internal_clearance_m is the mechanical model's, zero by choice)",
         source="ISO 5753-1 Normal group (CN), deep-groove bearings, bore over 65 to 80 mm: 10-30 um (recalled; "
         "SKF catalogue table); mid value"))
+    material_limit_temperature_k: float = _f(473.15, FieldSpec(
+        "K", 300.0, 1800.0, low_inclusive=False, description="temperature of the journal, a race or the balls above "
+        "which the steel's properties no longer hold and the model's state is outside its validity "
+        "(material_limit): 52100 is tempered at about 160-180 C and softens for good above about 175-200 C",
+        source="THERMAL_AND_LIFE_NOTES \"Limits\" (recalled; '400 F can anneal the ring and ball materials', "
+        "read); the top of the softening range, 200 C"))
     rotor_race_heat_partition: str = _f("blok", FieldSpec(
         "", choices=("blok", "fixed"), description="split of the rotor-race sliding heat between journal and inner "
         "race: blok = equal-material Blok/Jaeger partition by the surface speeds relative to the contact (Tian-"
@@ -410,7 +416,8 @@ THERMAL_FIELDS = frozenset((
     "journal_width_m", "journal_rotor_conductance_w_k", "ball_race_conductance_speed_rad_s",
     "outer_race_fit_conductance_w_m2_k", "housing_mass_kg", "housing_specific_heat_j_kg_k", "housing_surface_area_m2",
     "housing_convection_w_m2_k", "housing_emissivity", "housing_mount_conductance_w_k", "machine_in_vacuum",
-    "cold_internal_clearance_m", "rotor_race_heat_partition", "journal_heat_fraction"))
+    "cold_internal_clearance_m", "material_limit_temperature_k", "rotor_race_heat_partition",
+    "journal_heat_fraction"))
 
 
 # The four bearings of the paper. config/bearing_[abcd].yaml hold the same values (checked by a test).

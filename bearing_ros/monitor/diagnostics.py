@@ -10,12 +10,18 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable
 
-from .loop import ERROR, FAULT_CODES, OK, WARN
+from .loop import (CLEARANCE_LOST, ERROR, FAULT_CODES, MATERIAL_LIMIT, OK, OUTSIDE_MAP, VALID, VALIDITY_NAMES,
+                   WARN)
 
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
 #: the bodies of the thermal network, in its order (the housing is not a limit)
 THERMAL_NAMES = ('journal', 'inner race', 'balls', 'outer race', 'housing')
 THERMAL_KEYS = ('temperature_journal', 'temperature_inner_race', 'temperature_balls', 'temperature_outer_race')
+#: the values that are the model's and outside its validity while ``model_validity`` is not ``valid``
+#: (``outside_validity``)
+MODEL_VALUE_KEYS = ('race_acceleration', 'heat_rate', 'contact_heat_rate', 'heat_energy', 'contact_heat_energy',
+                    'stall_speed', 'time_to_sync', *THERMAL_KEYS, 'temperature_housing', 'internal_clearance',
+                    'rotor_clearance', 'time_to_zero_clearance', 'time_to_temperature_limit')
 #: the task of the status, as diagnostic_updater names a status ``<node name>: <task>``
 DIAGNOSTIC_TASK = 'auxiliary bearing'
 
@@ -58,9 +64,36 @@ def fault_text(faults: list[str]) -> str:
     return ', '.join(faults) if faults else 'none'
 
 
-def diagnostic_message(state: dict[str, Any], problems: Iterable[str] = ()) -> str:
+def validity_text(model: dict[str, Any], state: dict[str, Any], accel_map) -> str:
+    """The short reason of the model's validity at the last evaluation (``model_validity_reason``): for a state
+    reason the value that crossed its limit, for a map reason the map cell's own reason
+    (:attr:`~bearing_ros.model.accel_map.AccelerationMap.validity_reason`) and the cell."""
+    code = int(state['validity'])
+    temps = state['temperature_k']
+    if code == MATERIAL_LIMIT:
+        hottest = max(range(4), key=lambda i: temps[i])
+        return (f"{THERMAL_NAMES[hottest]} at {temps[hottest]:.0f} K, above the material limit "
+                f"{accel_map.params.material_limit_temperature_k:.0f} K: the steel's properties no longer hold")
+    if code == CLEARANCE_LOST:
+        return (f"internal clearance {state['internal_clearance_m'] * 1e6:.1f} um <= 0: the loads are no longer the "
+                "model's")
+    if code == OUTSIDE_MAP:
+        return (f"W {finite(model['contact_force_n']):.0f} N, race speed {finite(model['race_speed_rad_s']):.0f} "
+                f"rad/s beyond the map's {accel_map.forces[-1]:.0f} N, {accel_map.speeds[-1]:.0f} rad/s")
+    if finite(model['contact_force_n']) <= 0.0:
+        return 'no contact'
+    row, col = int(state['validity_row']), max(int(state['validity_col']), 0)
+    regime = 1 if model['locked'] else 0
+    if not (0 <= row < len(accel_map.forces) and col < len(accel_map.speeds)):
+        return VALIDITY_NAMES[code]
+    return (f"{accel_map.validity_reason[regime, row, col]} ({'locked' if regime else 'sliding'}, map cell "
+            f"{accel_map.forces[row]:.0f} N, {accel_map.speeds[col]:.0f} rad/s)")
+
+
+def diagnostic_message(state: dict[str, Any], problems: Iterable[str] = (), validity: str = '') -> str:
     """The status message for the level :func:`~bearing_ros.monitor.loop.diagnostic_level` decided: what made it
-    ERROR or WARN, else the contact state."""
+    ERROR or WARN, else the contact state; then, while the model is outside its validity, ``outside the model's
+    validity (<name>): <validity>`` (not a level of its own)."""
     parts = []
     stalled = state['sustained'] and state['stalled']
     predicted = state['sustained'] and state['stall_predicted'] and not stalled
@@ -91,12 +124,17 @@ def diagnostic_message(state: dict[str, Any], problems: Iterable[str] = ()) -> s
             parts.append('contact, race synchronised' if state['synchronized'] else 'contact, race spinning up')
         else:
             parts.append('no contact')
+    code = int(state['validity'])
+    if code != VALID:
+        parts.append(f"outside the model's validity ({VALIDITY_NAMES[code]})" + (f': {validity}' if validity else ''))
     return '; '.join(parts)
 
 
 def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius_m: float,
-                      bore_radius_m: float, bearing_name: str) -> dict[str, str]:
-    """The key/value pairs of the bearing's DiagnosticStatus (strings) from a race record and a monitor record."""
+                      bore_radius_m: float, bearing_name: str, validity: str = '') -> dict[str, str]:
+    """The key/value pairs of the bearing's DiagnosticStatus (strings) from a race record and a monitor record;
+    ``validity`` the reason of the model's validity (:func:`validity_text`). While ``model_validity`` is not
+    ``valid``, ``outside_validity`` lists the keys of :data:`MODEL_VALUE_KEYS` (else 'none')."""
     sync = state['rotor_speed_rad_s'] * rotor_radius_m / bore_radius_m
     race = model['race_speed_rad_s']
     slip = (sync - race) / sync if sync > 0 else 0.0
@@ -142,6 +180,13 @@ def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius
         'whirl_speed': fmt(finite(state['whirl_speed_rad_s'])),
         'whirl_detected': fmt(bool(state['whirl_detected'])),
         'touchdown': fmt(bool(state['touchdown_active'])),
+        'model_validity': VALIDITY_NAMES[int(state['validity'])],
+        'model_validity_reason': validity or VALIDITY_NAMES[int(state['validity'])],
+        'model_validity_since': fmt(finite(state['validity_since_ns'] * 1e-9)),
+        'outside_validity': 'none' if int(state['validity']) == VALID else ', '.join(MODEL_VALUE_KEYS),
+        'outside_validity_time': fmt(finite(state['invalid_ns'] * 1e-9)),
+        'first_invalid_reason': (VALIDITY_NAMES[int(state['first_invalid_code'])] if state['first_invalid_known']
+                                 else 'none'),
         'bearing': bearing_name,
     }
 

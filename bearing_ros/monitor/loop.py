@@ -11,8 +11,15 @@ The live node and the offline re-simulation both drive this loop; neither keeps 
 - the diagnostics timer (every ``diagnostic_period``) and a change of level publish /diagnostics.
 
 Both return actions: PUBLISH (the row in ``out``), THERMAL (the temperatures, clearance and measured whirl too, at
-most every tick), DIAGNOSTICS (the level, or the reason for ERROR, changed), TOUCHDOWN (a touchdown ended; its
-record is in the ``touchdown_*`` fields).
+most every tick), DIAGNOSTICS (the level, or the reason for ERROR, or the model's validity changed), TOUCHDOWN (a
+touchdown ended; its record is in the ``touchdown_*`` fields), VALIDITY (the model's validity changed).
+
+Model validity (:func:`model_validity`, docs/model.md "Validity"), decided at every evaluation: ``material_limit``
+once the journal, a race or the balls is hotter than the bearing's ``material_limit_temperature_k``;
+``clearance_lost`` while the internal clearance is at or below zero; ``outside_map`` with W or the race speed beyond
+the map's grid; else the map's cell validity where the race is (``valid``, ``near_fold``, ``filled``,
+``no_solution``; :func:`bearing_ros.model.transient.point_validity`, a table look-up). Not a level: the time spent
+outside validity and the first reason are kept for the run and for each touchdown.
 
 The hot functions are written in the subset of Python that numba compiles (:mod:`bearing_ros.model.jit`) and work
 on named-field records: :data:`MONITOR_STATE` (model runner, input gate, whirl rule, prediction cache, publish
@@ -56,10 +63,11 @@ import math
 
 import numpy as np
 
+from bearing_ros.model.accel_map import CELL_VALIDITY_NAMES, VALID
 from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
 from bearing_ros.model.thermal import (NODE_COUNT, internal_clearance_m, rotor_clearance_m, step_factors,
                                        thermal_step, time_to_zero_clearance_s)
-from bearing_ros.model.transient import advance, heat_network_step, predict_row, reset_state
+from bearing_ros.model.transient import advance, heat_network_step, point_validity, predict_row, reset_state
 
 from .settings import NodeSettings
 
@@ -71,6 +79,11 @@ PUBLISH = 1          # publish the output row
 DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
 THERMAL = 4          # publish the temperatures, the internal clearance and whirl_detected too (thermal_rate)
 TOUCHDOWN = 8        # a touchdown ended: its record is in the monitor record (touchdown_*)
+VALIDITY = 16        # the model's validity changed (``validity``, ``validity_since_ns``)
+
+# --- model validity: the map's cell codes (model.accel_map: VALID, NEAR_FOLD, FILLED, NO_SOLUTION), then the state's
+OUTSIDE_MAP, CLEARANCE_LOST, MATERIAL_LIMIT = 4, 5, 6
+VALIDITY_NAMES = CELL_VALIDITY_NAMES + ('outside_map', 'clearance_lost', 'material_limit')
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
 FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
@@ -100,7 +113,8 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     ('temperature_error_k', np.float64), ('thermal_horizon_s', np.float64),
     ('thermal_prediction_period_s', np.float64), ('thermal_step_factors', np.float64, 10),
     ('whirl_detect_speed_rad_s', np.float64),
-    ('whirl_detect_time_s', np.float64), ('whirl_filter_time_s', np.float64)])
+    ('whirl_detect_time_s', np.float64), ('whirl_filter_time_s', np.float64),
+    ('material_limit_k', np.float64)])
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
@@ -144,6 +158,11 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('force_angle_known', np.bool_), ('force_angle_rad', np.float64), ('force_angle_ns', np.int64),
     ('whirl_speed_rad_s', np.float64), ('whirl_direction', np.int64), ('whirl_direction_since_ns', np.int64),
     ('whirl_detected', np.bool_),
+    # model validity (model_validity): the present code, the map cell that decided it (force row, speed column, -1
+    # below the first grid speed), since when, how often it changed; time outside validity and the first reason
+    ('validity', np.int64), ('validity_row', np.int64), ('validity_col', np.int64), ('validity_since_ns', np.int64),
+    ('validity_changes', np.int64), ('invalid_ns', np.int64), ('first_invalid_known', np.bool_),
+    ('first_invalid_code', np.int64), ('first_invalid_ns', np.int64),
     # the touchdown in progress (the contact session of the whirl rule) and the last one that ended
     ('impulse_n_s', np.float64), ('force_above', np.bool_), ('force_above_since_ns', np.int64),
     ('force_last_above_ns', np.int64), ('force_above_peak_n', np.float64),
@@ -156,7 +175,8 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('touchdown_reached_sync', np.bool_), ('touchdown_time_to_sync_ns', np.int64), ('touchdown_stall_known', np.bool_),
     ('touchdown_stall_speed_rad_s', np.float64), ('touchdown_whirl_risk_ns', np.int64),
     ('touchdown_backward_whirl_ns', np.int64), ('touchdown_peak_heat_rate_w', np.float64),
-    ('touchdown_peak_temperature_k', np.float64, NODE_COUNT), ('touchdown_min_clearance_m', np.float64)])
+    ('touchdown_peak_temperature_k', np.float64, NODE_COUNT), ('touchdown_min_clearance_m', np.float64),
+    ('touchdown_invalid_ns', np.int64), ('touchdown_first_invalid_code', np.int64)])
 
 OUTPUT_ROW = RecordType('OutputRow', [
     ('time_ns', np.int64), ('race_speed_rad_s', np.float64), ('cage_speed_rad_s', np.float64),
@@ -191,7 +211,9 @@ def config_from_settings(settings: NodeSettings):
         # the thermal predictions (time to zero clearance, to the temperature limit) are redone every 10 ms
         'thermal_prediction_period_s': 0.01,
         'whirl_detect_speed_rad_s': float(s.whirl_detect_speed), 'whirl_detect_time_s': float(s.whirl_detect_time),
-        'whirl_filter_time_s': float(s.whirl_filter_time)}
+        'whirl_filter_time_s': float(s.whirl_filter_time),
+        # the bearing's (Monitor.use_map sets it from the map's parameters)
+        'material_limit_k': math.inf}
     for name, value in values.items():
         MONITOR_CONFIG.set(holder, name, value)
     return holder
@@ -206,7 +228,8 @@ def new_monitor_state(ambient_temperature_k: float):
              'peak_temperature_k': [ambient_temperature_k] * NODE_COUNT,
              'scratch_k': [ambient_temperature_k] * NODE_COUNT, 'min_internal_clearance_m': math.inf,
              'internal_clearance_m': math.nan, 'rotor_clearance_m': math.nan, 'time_to_zero_clearance_s': math.inf,
-             'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS}
+             'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS,
+             'touchdown_first_invalid_code': -1}
     for name, value in start.items():
         if COMPILED:
             holder[0][name] = value
@@ -414,11 +437,12 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
 
 
 @jit(inline=True)
-def _touchdown(ms, m, t_ns, dt, was_at_risk):
+def _touchdown(ms, m, t_ns, dt, was_at_risk, was_valid):
     """The touchdown record: it starts when the contact session opens (W above ``whirl_contact_force``) and ends
     when the session closes (W stayed at or below it for ``whirl_clear_time``), the same contact rule as the whirl
-    risk; its start, end and peak force are those of the force samples (:func:`_note_force`). True when a touchdown
-    ended at this evaluation."""
+    risk; its start, end and peak force are those of the force samples (:func:`_note_force`); the time outside the
+    model's validity and the first reason (``touchdown_invalid_ns``, ``touchdown_first_invalid_code``, -1 none).
+    True when a touchdown ended at this evaluation."""
     if m.in_contact and not m.touchdown_active:
         m.touchdown_active = True
         m.touchdown_start_ns = m.force_above_since_ns
@@ -435,11 +459,17 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
         for i in range(NODE_COUNT):
             m.touchdown_peak_temperature_k[i] = m.temperature_k[i]
         m.touchdown_min_clearance_m = m.internal_clearance_m
+        m.touchdown_invalid_ns = 0
+        m.touchdown_first_invalid_code = -1
         dt = 0
     if not m.touchdown_active:
         return False
     if was_at_risk:
         m.touchdown_whirl_risk_ns += dt           # dt: since the last evaluation, ns
+    if not was_valid:
+        m.touchdown_invalid_ns += dt
+    if m.validity != VALID and m.touchdown_first_invalid_code < 0:
+        m.touchdown_first_invalid_code = m.validity
     if m.whirl_detected:
         m.touchdown_backward_whirl_ns += dt
     if m.force_above_peak_n > m.touchdown_peak_force_n:
@@ -580,11 +610,33 @@ def sync_speed(m, cfg, constants):
     return m.rotor_speed_rad_s * cfg.rotor_radius_m / constants[7]
 
 
+@jit(inline=True)
+def model_validity(ms, m, tables, cfg):
+    """The model's validity at the present state (module docstring; docs/model.md "Validity"): (code, map force row,
+    map speed column) with the code in :data:`VALIDITY_NAMES` order. In order: MATERIAL_LIMIT when the hottest of
+    the journal, races and balls is above ``material_limit_k``; CLEARANCE_LOST when the internal clearance is at or
+    below zero; OUTSIDE_MAP when the rotor force (N) is above the map's top force or the race speed above its top
+    speed; else the map's cell validity where the race is (:func:`.transient.point_validity`, sliding or locked).
+    Reads the thermal status of this evaluation (:func:`_thermal_status` first)."""
+    if _hottest_k(m.temperature_k) > cfg.material_limit_k:
+        return MATERIAL_LIMIT, 0, 0
+    if m.internal_clearance_m <= 0.0:
+        return CLEARANCE_LOST, 0, 0
+    force = ms.contact_force_n
+    if force > 0.0:
+        forces = tables[1]
+        grid = tables[0]
+        if force > forces[len(forces) - 1] or ms.race_speed_rad_s > grid[len(grid) - 1]:
+            return OUTSIDE_MAP, 0, 0
+    return point_validity(tables, force, ms.race_speed_rad_s, ms.locked)
+
+
 @jit
 def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
-    """Faults, the whirl rule, the thermal status, the touchdown record, the run totals and the level at model time
-    ``t_ns``. Returns (changed: the level changed, or a sustained contact's race stalled or got out of its stall, a
-    new reason for ERROR; ended: a touchdown ended)."""
+    """Faults, the whirl rule, the thermal status, the model's validity, the touchdown record, the run totals and
+    the level at model time ``t_ns``. Returns (changed: the level changed, or a sustained contact's race stalled or
+    got out of its stall, a new reason for ERROR, or the validity changed; ended: a touchdown ended; validity
+    changed)."""
     now_s = t_ns * 1e-9
     _thermal_status(m, thermal, cfg, now_s)
     m.faults = gate_faults(m, cfg, now_s)
@@ -598,6 +650,21 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
     m.stalled = m.touching and not m.synchronized and ms.stalled
     m.stalled_speed_rad_s = ms.race_speed_rad_s
     dt = t_ns - m.last_evaluation_ns if was_evaluated else 0
+    was_valid = m.validity == VALID
+    validity, row, col = model_validity(ms, m, tables, cfg)
+    m.validity_row = row
+    m.validity_col = col
+    validity_changed = validity != m.validity
+    if validity_changed:
+        m.validity = validity
+        m.validity_since_ns = t_ns
+        m.validity_changes += 1
+    if not was_valid:
+        m.invalid_ns += dt
+    if validity != VALID and not m.first_invalid_known:
+        m.first_invalid_known = True
+        m.first_invalid_code = validity
+        m.first_invalid_ns = t_ns
     if was_at_risk:
         m.whirl_risk_ns += dt
     if was_in_contact:
@@ -616,11 +683,11 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
         elif m.sustained and m.stalled and not m.stall_seen:
             m.stall_seen = True
             m.stall_seen_speed_rad_s = m.stalled_speed_rad_s
-    ended = _touchdown(ms, m, t_ns, dt, was_at_risk)
+    ended = _touchdown(ms, m, t_ns, dt, was_at_risk, was_valid)
     level = diagnostic_level(m)
     changed = level != m.level or (m.sustained and m.stalled != was_stalled)   # also: predicted -> stalled
     m.level = level
-    return changed, ended
+    return changed or validity_changed, ended, validity_changed
 
 
 # --- model runner ----------------------------------------------------------------------------------------------
@@ -716,13 +783,15 @@ def write_output(ms, m, cfg, constants, t_ns, out):
 @jit
 def _evaluate_and_publish(ms, m, tables, constants, thermal, cfg, t_ns, out):
     """Evaluate at ``t_ns``, write the output row and restart the output timer (an input's publish slot or a
-    tick). Returns the actions: PUBLISH, and DIAGNOSTICS, TOUCHDOWN, THERMAL when due."""
+    tick). Returns the actions: PUBLISH, and DIAGNOSTICS, TOUCHDOWN, THERMAL, VALIDITY when due."""
     actions = PUBLISH
-    changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
+    changed, ended, validity_changed = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
     if changed:
         actions |= DIAGNOSTICS
     if ended:
         actions |= TOUCHDOWN
+    if validity_changed:
+        actions |= VALIDITY
     write_output(ms, m, cfg, constants, t_ns, out)
     if out.thermal:
         actions |= THERMAL
@@ -829,6 +898,9 @@ def reset_run(ms, m):
     m.contact_ns = 0
     m.peak_heat_rate_w = 0.0
     m.peak_contact_heat_rate_w = 0.0
+    m.invalid_ns = 0
+    m.first_invalid_known = False
+    m.validity_changes = 0
     for i in range(NODE_COUNT):
         m.peak_temperature_k[i] = m.temperature_k[i]
     m.min_internal_clearance_m = math.inf
@@ -910,7 +982,7 @@ def replay_events(model, state, tables, constants, thermal, config, times, kinds
         i += 1
     if i >= n_events and counters[3] == 0 and n_events > 0:
         end = times[n_events - 1]
-        changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, end)
+        changed, ended, _ = evaluate(ms, m, tables, constants, thermal, cfg, end)
         if ended:
             touchdown_states[n_touchdowns] = m
             n_touchdowns += 1

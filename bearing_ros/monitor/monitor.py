@@ -11,10 +11,10 @@ from bearing_ros.model.jit import COMPILED, array
 from bearing_ros.model.thermal import step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
-from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
+from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values, validity_text
 from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, SPEED, SPEED_MALFORMED,
-                   config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry, restart_entry,
-                   tick_entry)
+                   VALIDITY_NAMES, config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry,
+                   restart_entry, tick_entry)
 from .settings import NodeSettings
 
 #: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
@@ -115,10 +115,12 @@ class Monitor:
         self.invalidate_prediction()
 
     def _refresh_step_factors(self) -> None:
-        """The thermal network's exact-step factors for the sub-step (config ``thermal_step_factors``)."""
+        """What the config takes from the map's bearing: the thermal network's exact-step factors for the sub-step
+        (``thermal_step_factors``) and the material limit (``material_limit_k``)."""
         thermal = getattr(self, 'thermal', None)
         if thermal is not None:
             MONITOR_CONFIG.set(self.config, 'thermal_step_factors', list(step_factors(thermal, self.step_ns * 1e-9)))
+            MONITOR_CONFIG.set(self.config, 'material_limit_k', float(self.params.material_limit_temperature_k))
 
     def invalidate_prediction(self) -> None:
         MONITOR_STATE.set(self.state, 'cache_valid', False)
@@ -177,10 +179,17 @@ class Monitor:
 
     def status(self, model: dict[str, Any], state: dict[str, Any], problems: Iterable[str] = ()):
         level = int(state['level'])
-        message = diagnostic_message(state, problems) or LEVEL_NAMES[level]
+        validity = validity_text(model, state, self.accel_map)
+        message = diagnostic_message(state, problems, validity) or LEVEL_NAMES[level]
         values = diagnostic_values(model, state, self.settings.rotor_radius, self.params.bore_radius_m,
-                                   self.params.name)
+                                   self.params.name, validity)
         return level, message, values
+
+    def validity(self) -> tuple[str, str]:
+        """(name, reason) of the model's validity at the last evaluation (:func:`.loop.model_validity`)."""
+        state = MONITOR_STATE.as_dict(self.state)
+        return VALIDITY_NAMES[int(state['validity'])], validity_text(TRANSIENT_STATE.as_dict(self.model), state,
+                                                                      self.accel_map)
 
     # --- offline ---------------------------------------------------------------------------------------------
     def load_compiled(self) -> None:
