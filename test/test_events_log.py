@@ -23,8 +23,8 @@ from pathlib import Path
 import pytest
 
 from bearing_ros.cli import bearing_events as cli
-from bearing_ros.events import (FIELD_NAMES, LifeLog, LifeLogError, Totals, TouchdownEvent, default_path,
-                                finish_event)
+from bearing_ros.events import (FIELD_NAMES, SCHEMA_VERSION, LifeLog, LifeLogError, Totals, TouchdownEvent,
+                                default_path, finish_event)
 from bearing_ros.model.parameters import ParameterError
 from bearing_ros.monitor.damage import (LIFE_PARAMETERS, LifeSettings, damage_level, event_damage, pressure_factor,
                                         pressure_limit_exceeded)
@@ -243,7 +243,7 @@ def test_log_counts_continue_over_reopen_and_sigkill(tmp_path):
     # plain SQL, no LifeLog
     with sqlite3.connect(db) as con:
         assert con.execute('PRAGMA journal_mode').fetchone()[0] == 'wal'
-        assert con.execute('SELECT version FROM schema_version').fetchall() == [(1,)]
+        assert con.execute('SELECT version FROM schema_version').fetchall() == [(SCHEMA_VERSION,)]
         rows = con.execute('SELECT bearing, life, event_id, cumulative_drops, start_time_ns, recording '
                            'FROM events ORDER BY event_id').fetchall()
         assert rows == [('AMB-1 NDE', 1, i, i, i * 10 * 10**9, 'runs/run_0001.mcap') for i in (1, 2, 3, 4)]
@@ -276,8 +276,42 @@ def test_a_deleted_recording_is_marked_and_the_rows_stay(tmp_path):
     log.close()
     with sqlite3.connect(db) as con:
         assert con.execute('SELECT event_id FROM events WHERE recording_deleted_ns IS NOT NULL').fetchall() == [(2,)]
-        assert con.execute('SELECT version FROM schema_version').fetchall() == [(1,)]
+        assert con.execute('SELECT version FROM schema_version').fetchall() == [(SCHEMA_VERSION,)]
     con.close()
+
+
+def test_a_version_1_log_is_migrated_to_the_validity_columns(tmp_path):
+    """A life log of schema version 1 (before the model's validity): read-only it reads as it is, the validity
+    fields None (not known); opened for writing it is migrated in place to version 2, the old rows kept with None,
+    and new events carry their time outside validity and first reason."""
+    db = tmp_path / 'v1.sqlite'
+    log = LifeLog(db)
+    add_event(log, start_s=10.0)
+    add_event(log, start_s=20.0, outside_validity_time_s=0.25, first_invalid_reason='clearance_lost')
+    log.close()
+    with sqlite3.connect(db) as con:           # as a version 1 database
+        for name in ('outside_validity_time_s', 'first_invalid_reason'):
+            con.execute(f'ALTER TABLE events DROP COLUMN {name}')
+        con.execute('UPDATE schema_version SET version = 1')
+    con.close()
+    with LifeLog(db, readonly=True) as reader:
+        old = reader.events()
+        assert [(e.outside_validity_time_s, e.first_invalid_reason) for e in old] == [(None, None), (None, None)]
+    log = LifeLog(db)
+    e = add_event(log, start_s=30.0, outside_validity_time_s=1.5, first_invalid_reason='near_fold')
+    assert e.event_id == 3
+    assert [(x.outside_validity_time_s, x.first_invalid_reason) for x in log.events()] == [
+        (None, None), (None, None), (1.5, 'near_fold')]
+    log.close()
+    with sqlite3.connect(db) as con:
+        assert con.execute('SELECT version FROM schema_version').fetchall() == [(2,)]
+    con.close()
+    db.with_name('v9.sqlite').write_bytes(db.read_bytes())
+    with sqlite3.connect(db.with_name('v9.sqlite')) as con:
+        con.execute('UPDATE schema_version SET version = 9')
+    con.close()
+    with pytest.raises(LifeLogError, match='schema version 9'):
+        LifeLog(db.with_name('v9.sqlite'))
 
 
 def test_synchronous_full_and_busy_timeout(tmp_path):

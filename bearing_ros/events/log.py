@@ -18,7 +18,10 @@ replaced_at)`` with times in ns, primary key ``(bearing, life)``; ``events`` wit
 :class:`~bearing_ros.monitor.touchdown.TouchdownEvent` field, primary key ``(bearing, event_id)``, ``(bearing, life)``
 referencing ``lives``, and ``recording_deleted_ns``: when the disk budget (``max_log_bytes``) deleted a recorded
 part that held the event (NULL while it is there, as far as the log knows). That column is an addition to version 1
-that older readers ignore; a database made before it gets it when it is opened for writing. See docs/events.md.
+that older readers ignore; a database made before it gets it when it is opened for writing. Version 2 adds the
+model's validity per event (``outside_validity_time_s``, ``first_invalid_reason``): a version 1 database is migrated
+in place when it is opened for writing (the columns added, NULL for the events recorded before: not known) and read
+as it is (those columns NULL) when opened read-only. See docs/events.md.
 """
 from __future__ import annotations
 
@@ -33,7 +36,9 @@ from bearing_ros.monitor.touchdown import FIELD_NAMES, OPTIONAL_FIELDS, SQL_TYPE
 
 from .errors import LifeLogError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: The event columns each schema version added (a database of an older version gets them by migration).
+ADDED_COLUMNS = {2: ('outside_validity_time_s', 'first_invalid_reason')}
 DEFAULT_FILENAME = 'bearing_events.sqlite'
 #: the column (not a TouchdownEvent field) that says when the disk budget deleted a part of the event's recording
 DELETED_COLUMN = 'recording_deleted_ns'
@@ -70,10 +75,16 @@ def _schema() -> list[str]:
     ]
 
 
-#: The CREATE statements of schema version 1 (docs/events.md shows them).
+#: The CREATE statements of the schema (version :data:`SCHEMA_VERSION`; docs/events.md shows them).
 SCHEMA_SQL: tuple[str, ...] = tuple(_schema())
 
-_SELECT = 'SELECT ' + ', '.join(FIELD_NAMES) + ' FROM events'
+
+def _select(columns) -> str:
+    """SELECT of every event field from a table with ``columns``; a field it lacks (a version 1 database opened
+    read-only) reads as NULL."""
+    return 'SELECT ' + ', '.join(n if n in columns else f'NULL AS {n}' for n in FIELD_NAMES) + ' FROM events'
+
+
 _INSERT_LIFE = 'INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, ?, ?, NULL)'
 _INSERT = ('INSERT INTO events (' + ', '.join(FIELD_NAMES) + ') VALUES (' + ', '.join('?' * len(FIELD_NAMES)) + ')')
 
@@ -133,10 +144,19 @@ class LifeLog:
                     self._db.execute('INSERT INTO schema_version (version) VALUES (?)', (SCHEMA_VERSION,))
                 row = self._db.execute('SELECT MAX(version) FROM schema_version').fetchone()
                 version = row[0]
-                if version != SCHEMA_VERSION:
-                    raise LifeLogError(f'{self.path}: schema version {version}, this bearing_ros reads version '
+                if not isinstance(version, int) or not 1 <= version <= SCHEMA_VERSION:
+                    raise LifeLogError(f'{self.path}: schema version {version}, this bearing_ros reads versions 1 to '
                                        f'{SCHEMA_VERSION}')
+                if version < SCHEMA_VERSION and not self.readonly:
+                    # migration in place: the columns of the later versions, NULL for the events already there
+                    columns = {r[1] for r in self._db.execute('PRAGMA table_info(events)')}
+                    for added in range(version + 1, SCHEMA_VERSION + 1):
+                        for name in ADDED_COLUMNS.get(added, ()):
+                            if name not in columns:
+                                self._db.execute(f'ALTER TABLE events ADD COLUMN {name} {SQL_TYPES[name]}')
+                    self._db.execute('UPDATE schema_version SET version = ?', (SCHEMA_VERSION,))
                 columns = {r[1] for r in self._db.execute('PRAGMA table_info(events)')}
+                self._select_events = _select(columns)
                 self._has_deleted_column = DELETED_COLUMN in columns
                 if not self._has_deleted_column and not self.readonly:
                     # a database made before the column: added in place (NULL for every row), still version 1
@@ -264,8 +284,8 @@ class LifeLog:
                 self._db.execute('BEGIN')          # one snapshot for the three reads
                 try:
                     life = self._current_life(bearing) or 1
-                    last = self._db.execute(_SELECT + ' WHERE bearing = ? AND life = ? ORDER BY event_id DESC LIMIT 1',
-                                            (bearing, life)).fetchone()
+                    last = self._db.execute(self._select_events + ' WHERE bearing = ? AND life = ? ORDER BY event_id '
+                                            'DESC LIMIT 1', (bearing, life)).fetchone()
                     top = self._db.execute('SELECT MAX(event_id) FROM events WHERE bearing = ?', (bearing,)).fetchone()
                 finally:
                     self._db.execute('COMMIT')
@@ -287,7 +307,7 @@ class LifeLog:
         if life is not None:
             where.append('life = ?')
             params.append(int(life))
-        sql = (_SELECT + (' WHERE ' + ' AND '.join(where) if where else '')
+        sql = (self._select_events + (' WHERE ' + ' AND '.join(where) if where else '')
                + ' ORDER BY start_time_ns, bearing, event_id')
         return [TouchdownEvent.from_row(r) for r in self._query(sql, tuple(params))]
 
@@ -295,9 +315,10 @@ class LifeLog:
         """One event, None if there is none; without ``bearing`` an id that several bearings have raises
         :class:`LifeLogError` naming them."""
         if bearing is None:
-            rows = self._query(_SELECT + ' WHERE event_id = ? ORDER BY bearing', (int(event_id),))
+            rows = self._query(self._select_events + ' WHERE event_id = ? ORDER BY bearing', (int(event_id),))
         else:
-            rows = self._query(_SELECT + ' WHERE event_id = ? AND bearing = ?', (int(event_id), bearing))
+            rows = self._query(self._select_events + ' WHERE event_id = ? AND bearing = ?',
+                               (int(event_id), bearing))
         if not rows:
             return None
         if len(rows) > 1:

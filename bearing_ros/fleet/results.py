@@ -24,7 +24,8 @@ from typing import Any, Iterable
 #: columns of every row, in this order
 KEY_FIELDS = ('recording', 'bearing')
 PAIR_FIELDS = ('reached_sync', 'time_to_sync', 'stall_speed', 'whirl_risk_seconds', 'heat_energy',
-               'contact_heat_energy', 'peak_heat_rate', 'duration', 'messages_replayed')
+               'contact_heat_energy', 'peak_heat_rate', 'duration', 'messages_replayed', 'outside_validity_seconds',
+               'first_invalid_reason')
 #: summary fields taken when present (prefix match): temperatures, clearance, damage
 EXTRA_PREFIXES = ('peak_temperature_', 'min_internal_clearance', 'damage')
 EVENT_PREFIX = 'event_'

@@ -188,8 +188,8 @@ class Monitor:
     def validity(self) -> tuple[str, str]:
         """(name, reason) of the model's validity at the last evaluation (:func:`.loop.model_validity`)."""
         state = MONITOR_STATE.as_dict(self.state)
-        return VALIDITY_NAMES[int(state['validity'])], validity_text(TRANSIENT_STATE.as_dict(self.model), state,
-                                                                      self.accel_map)
+        reason = validity_text(TRANSIENT_STATE.as_dict(self.model), state, self.accel_map)
+        return VALIDITY_NAMES[int(state['validity'])], reason
 
     # --- offline ---------------------------------------------------------------------------------------------
     def load_compiled(self) -> None:

@@ -5,8 +5,9 @@ offline replay both call :func:`finish_event`).
 SI units throughout (s, N, N s, rad/s, J, W, Pa, K, m); times are integer nanoseconds on the recordings' clock
 (system time, or ROS time under use_sim_time). Field names carry their unit. Optional fields (None):
 ``time_to_sync_s`` (the race never synchronised), ``stall_speed_rad_s`` (no stall), the four peak temperatures and
-``min_internal_clearance_m`` (a record made without the thermal model), ``recording_start_ns`` / ``recording_end_ns``
-(no recording; then ``recording`` is '').
+``min_internal_clearance_m`` (a record made without the thermal model), ``outside_validity_time_s`` and
+``first_invalid_reason`` (a record made before the model's validity: events of an older life log read None; '' is
+"never outside"), ``recording_start_ns`` / ``recording_end_ns`` (no recording; then ``recording`` is '').
 
 ``heat_energy_j`` is the heat generated inside the bearing during the event, ``contact_heat_energy_j`` the heat at
 the rotor-race contact; ``cumulative_heat_energy_j`` sums both over the events of this life (the energy the damage
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, NamedTuple
 
 from .damage import LifeSettings, event_damage, life_settings, pressure_limit_exceeded
+from .loop import VALIDITY_NAMES
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,8 @@ class TouchdownEvent:
     peak_temperature_balls_k: float | None
     peak_temperature_outer_race_k: float | None
     min_internal_clearance_m: float | None
+    outside_validity_time_s: float | None    # time outside the model's validity during the event; None: not known
+    first_invalid_reason: str | None         # the first validity other than 'valid' ('' none; None: not known)
     damage: float                      # fraction of a life this event consumed
     cumulative_drops: int              # events of this life, this one included
     cumulative_heat_energy_j: float    # heat_energy_j + contact_heat_energy_j summed over this life
@@ -174,7 +178,8 @@ PARTIAL_DEFAULTS: dict[str, Any] = {
     'time_to_sync_s': None, 'stall_speed_rad_s': None,
     'peak_temperature_journal_k': None, 'peak_temperature_inner_race_k': None, 'peak_temperature_balls_k': None,
     'peak_temperature_outer_race_k': None, 'min_internal_clearance_m': None,
-    'recording': '', 'recording_start_ns': None, 'recording_end_ns': None,
+    'outside_validity_time_s': None, 'first_invalid_reason': None, 'recording': '', 'recording_start_ns': None,
+    'recording_end_ns': None,
 }
 
 
@@ -255,6 +260,9 @@ def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', reco
         'peak_temperature_journal_k': float(temps[0]), 'peak_temperature_inner_race_k': float(temps[1]),
         'peak_temperature_balls_k': float(temps[2]), 'peak_temperature_outer_race_k': float(temps[3]),
         'min_internal_clearance_m': clearance if math.isfinite(clearance) else None,
+        'outside_validity_time_s': state['touchdown_invalid_ns'] * 1e-9,
+        'first_invalid_reason': (VALIDITY_NAMES[int(state['touchdown_first_invalid_code'])]
+                                 if state['touchdown_first_invalid_code'] >= 0 else ''),
         'recording': recording, 'recording_start_ns': recording_start_ns, 'recording_end_ns': recording_end_ns,
     }
 
@@ -269,4 +277,7 @@ def event_status(event: TouchdownEvent, life: LifeSettings | Mapping[str, Any] |
     message = (f'{event.duration_s:.3f} s, peak {event.peak_contact_force_n:.0f} N, '
                f'{"reached sync" if event.reached_sync else "did not reach sync"}, '
                f'damage {event.damage:.4g} (life total {event.cumulative_damage:.4g})')
+    if event.outside_validity_time_s:
+        message += (f", outside the model's validity for {event.outside_validity_time_s:.3f} s (first: "
+                    f'{event.first_invalid_reason})')
     return level, f'touchdown {event.event_id}', message, event.bearing, event.as_key_values()

@@ -12,7 +12,9 @@ namespace (``--ros-args -r __ns:=/rotor1``) so several bearings can run side by 
   whose torque is not modelled)); at most ``publish_rate`` a second ``bearing/temperature/{journal, inner_race,
   balls, outer_race}`` (sensor_msgs/Temperature, degrees Celsius), ``bearing/internal_clearance`` (Float64, m) and
   ``bearing/whirl_detected`` (Bool); ``bearing/touchdown_events`` (diagnostic_msgs/DiagnosticStatus, reliable,
-  transient local) at the end of each touchdown; and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray);
+  transient local) at the end of each touchdown; ``bearing/model_valid`` (Bool, reliable, transient local depth 1:
+  latched) at start and whenever the model's validity changes (``model_validity`` in /diagnostics says which and
+  why); and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray);
 - serves ``~/reset`` (a new run: heat energies, whirl latch, counters) and ``~/bearing_replaced`` (a new life of the
   bearing in its life log), both std_srvs/Trigger.
 
@@ -73,7 +75,7 @@ from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL,
                                  bearing_overrides, fmt, status_name)
 from bearing_ros.events import LifeLog, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
-from bearing_ros.monitor.loop import MONITOR_STATE
+from bearing_ros.monitor.loop import MONITOR_STATE, VALID, VALIDITY
 from bearing_ros.monitor.touchdown import Totals, event_status, finish_event, touchdown_fields
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import (PARAMETERS as RECORDER_PARAMETERS, NodeRecorder, RecorderParameterError,
@@ -90,6 +92,9 @@ EVENT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability
                        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliability=QoSReliabilityPolicy.RELIABLE,
                         durability=QoSDurabilityPolicy.VOLATILE)
+#: bearing/model_valid: latched (the last value for a dashboard that starts later)
+LATCHED_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+                         durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 BEARING_CHOICES = ('',) + tuple(PRESET_VALUES)
 BEARING_SPECS = BearingParameters.field_specs()
 
@@ -199,6 +204,8 @@ class BearingNode(Node):
         # touchdown events: a late subscriber gets the last ones (reliable, transient local)
         self._pub_touchdowns = rec.publisher(self.create_publisher(DiagnosticStatus, 'bearing/touchdown_events',
                                                                    EVENT_QOS))
+        # the model's validity (valid or not), latched; published at start and on every change
+        self._pub_model_valid = rec.publisher(self.create_publisher(Bool, 'bearing/model_valid', LATCHED_QOS))
         self._open_life_log()
         self._event_thread = ThreadPoolExecutor(1, thread_name_prefix='touchdown_events')
         self._event_thread.submit(self._mark_deleted_recordings)     # parts deleted while the life log opened
@@ -218,6 +225,7 @@ class BearingNode(Node):
         self._housekeeping_timer = None
         self._start_timer()
         self._start_housekeeping_timer()
+        self._pub_model_valid.publish(cdr.bool_(self._monitor.get('validity') == VALID))
         self.get_logger().info(
             f'bearing {self._params.name} ({self._params.ball_count} balls, '
             f'{"separator" if self._params.has_separator else "full complement"}, {self._params.traction_model}), '
@@ -550,6 +558,8 @@ class BearingNode(Node):
             self._publish(actions & THERMAL)
         if actions & TOUCHDOWN:
             self._finish_touchdown()
+        if actions & VALIDITY:
+            self._validity_changed()
         if actions & DIAGNOSTICS:
             self._publish_diagnostics()
         self._recorder.note_contact(self._monitor.get('contact_open'))
@@ -557,6 +567,14 @@ class BearingNode(Node):
         if resets != self._model_resets:
             self._model_resets = resets
             self.get_logger().error('model state became non-finite; restarting the race from rest')
+
+    def _validity_changed(self) -> None:
+        """The model's validity changed at this evaluation: bearing/model_valid, and one log line."""
+        name, reason = self._monitor.validity()
+        valid = self._monitor.get('validity') == VALID
+        self._pub_model_valid.publish(cdr.bool_(valid))
+        log = self.get_logger().info if valid else self.get_logger().warning
+        log(f'model validity: {name} at model time {self._monitor.get("validity_since_ns") * 1e-9:.6f} s ({reason})')
 
     # --- outputs -----------------------------------------------------------------------------------------------
     def _publish(self, thermal: bool) -> None:

@@ -9,7 +9,9 @@ something else), or the bearing from ``bearing`` (A-D or a params file), re-simu
 - ``<name>.mcap``: the recorded inputs and the re-simulated outputs on the node's topics, written by the same
   writer as the live recorder (so it replays, and opens in Foxglove, like a live recording);
 - ``summary.json``: messages_replayed, duration, final_race_speed, reached_sync, stall_speed, whirl_risk_seconds,
-  peak_heat_rate, heat_energy, and more (bearing, truncation, time to sync, the recorded values for comparison);
+  peak_heat_rate, heat_energy, the model's validity (``outside_validity_seconds``, ``first_invalid_reason``,
+  ``first_invalid_time`` s after the start, ``final_validity``), and more (bearing, truncation, time to sync, the
+  recorded values for comparison);
 - ``<name>.png``: recorded and re-simulated race speed, heat rate and whirl risk over time.
 """
 from __future__ import annotations
@@ -221,6 +223,12 @@ def _write_events_and_diagnostics(w: McapWriter, handles: dict, diag_topic, outp
     """The touchdown events (DiagnosticStatus) and /diagnostics of the re-simulation."""
     for t_event, event in outputs.touchdown_events:
         w.write(handles[T.TOUCHDOWN_EVENTS], cdr.diagnostic_status(*event_status(event)), t_event, t_event)
+    valid = None
+    for td, _, _, values in outputs.diagnostics:         # bearing/model_valid: at the first and every change
+        now = values.get('model_validity', 'valid') == 'valid'
+        if now != valid:
+            w.write(handles[T.MODEL_VALID], cdr.bool_(now), td, td)
+            valid = now
     name = status_name('bearing_node')
     for td, level, message, values in outputs.diagnostics:
         w.write(diag_topic, cdr.diagnostic_array(td, [(level, name, message, params.name, list(values.items()))]),
@@ -483,6 +491,10 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
         'inputs_rejected': summary.inputs_rejected,
         **{f'peak_{key}': value for key, value in summary.peak_temperatures_k.items()},
         'min_internal_clearance': summary.min_internal_clearance,
+        'outside_validity_seconds': summary.outside_validity_seconds,
+        'first_invalid_reason': summary.first_invalid_reason,
+        'first_invalid_time': summary.first_invalid_time,
+        'final_validity': summary.final_validity,
         'events': [event.as_dict() for event in summary.touchdowns],
         'damage': sum(event.damage for event in summary.touchdowns),
         'source': str(path),

@@ -16,6 +16,7 @@ import numpy as np
 from bearing_ros.monitor import Events, Monitor, NodeSettings
 from bearing_ros.monitor.damage import LifeSettings
 from bearing_ros.monitor.diagnostics import THERMAL_KEYS
+from bearing_ros.monitor.loop import VALIDITY_NAMES
 from bearing_ros.monitor.touchdown import Totals, finish_event, touchdown_fields
 
 
@@ -108,6 +109,10 @@ class Summary:
     touchdowns: list = field(default_factory=list)            # TouchdownEvent of each touchdown, in order
     peak_temperatures_k: dict = field(default_factory=dict)    # temperature_<body>: K
     min_internal_clearance: float | None = None                # m
+    outside_validity_seconds: float = 0.0                      # model time outside the model's validity, s
+    first_invalid_reason: str | None = None                    # the first validity other than 'valid', None: none
+    first_invalid_time: float | None = None                    # s after the start, when it began
+    final_validity: str = 'valid'
     wall_time_s: float = 0.0
     realtime_factor: float = 0.0
 
@@ -169,6 +174,11 @@ class Resimulator:
         summary.peak_temperatures_k = {key: float(state['peak_temperature_k'][i])
                                        for i, key in enumerate(THERMAL_KEYS)}
         summary.min_internal_clearance = float(state['min_internal_clearance_m'])
+        summary.outside_validity_seconds = state['invalid_ns'] * 1e-9
+        if state['first_invalid_known']:
+            summary.first_invalid_reason = VALIDITY_NAMES[int(state['first_invalid_code'])]
+            summary.first_invalid_time = (int(state['first_invalid_ns']) - t0) * 1e-9
+        summary.final_validity = VALIDITY_NAMES[int(state['validity'])]
         summary.heat_energy = model['heat_energy_j']
         summary.contact_heat_energy = model['contact_heat_energy_j']
         summary.wall_time_s = time.perf_counter() - wall0
