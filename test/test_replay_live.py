@@ -197,3 +197,81 @@ def test_live_replay_timing_window_rate_loop_and_remap(ros_context, tmp_path, mo
             proc.kill()
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
+
+
+def _diagnostics(path):
+    """(log time ns, {key: value}) of the bearing's status in each recorded /diagnostics message."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    from bearing_ros.recording.mcap_reader import open_recording
+    m = open_recording(path).messages('/diagnostics')
+    out = []
+    for t, payload in zip(m.log_ns.tolist(), m.payloads()):
+        status = deserialize_message(payload, DiagnosticArray).status[0]
+        out.append((t, {kv.key: kv.value for kv in status.values}))
+    return out
+
+
+def _first(diagnostics, validity):
+    """model_validity_since_ns of the first /diagnostics saying ``validity``."""
+    return next(int(v['model_validity_since_ns']) for _, v in diagnostics if v['model_validity'] == validity)
+
+
+def test_model_validity_goes_to_clearance_lost_at_the_same_model_time_live_and_offline(
+        ros_context, recorded_node, tmp_path):  # noqa: F811 (the fixture)
+    """Bearing A under the 4 kN step (the driver's touchdown: 6 kN impact, 0.6 s of contact at 4 kN) loses its
+    internal clearance: the node's /diagnostics say ``model_validity`` clearance_lost from the evaluation at which the
+    clearance is first at or below zero, and the offline replay of the node's own recording says so at the same model
+    time, to the nanosecond. bearing/model_valid is latched: a subscriber that joins after the run gets False; each
+    change of validity is one /diagnostics message at once and the node's record of it."""
+    import rclpy
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+    from std_msgs.msg import Bool
+
+    from bearing_ros.monitor.loop import VALIDITY_NAMES
+    from bearing_ros.recording.offline import replay_offline
+
+    node = recorded_node('A', log_dir=str(tmp_path / 'live'), input_timeout=30.0)
+    driver = Driver(ros_context, rate=200.0)
+    try:
+        wait_for(lambda: _inputs_connected(driver, node), 20.0, executor=driver.executor, what='discovery')
+        driver.run()
+        wait_for(lambda: node.monitor.get('inputs_received') >= 2 * driver.sent, 10.0, executor=driver.executor,
+                 what='inputs')
+        late = rclpy.create_node('dashboard', context=ros_context)
+        got = []
+        latched = QoSProfile(depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
+                             durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+        late.create_subscription(Bool, node.resolve_topic_name('bearing/model_valid'), lambda m: got.append(m.data),
+                                 latched)
+        driver.executor.add_node(late)
+        wait_for(lambda: got, 10.0, executor=driver.executor, what='the latched bearing/model_valid')
+        assert got == [False]
+        assert node.monitor.get('validity_changes') >= 2
+        wait_for(lambda: node.monitor.get('touchdowns') == 1, 10.0, executor=driver.executor, what='the touchdown')
+        touchdown_invalid_s = node.monitor.get('touchdown_invalid_ns') * 1e-9
+        touchdown_reason = VALIDITY_NAMES[node.monitor.get('touchdown_first_invalid_code')]
+    finally:
+        recorded_node.stop(node)
+        driver.close()
+    recording = node._recorder.path
+    live = _diagnostics(recording)
+    t_lost = _first(live, 'clearance_lost')
+    # the first evaluation with no internal clearance left: the clearance in the /diagnostics of that evaluation
+    lost = [v for _, v in live if v['model_validity'] == 'clearance_lost']
+    assert float(lost[0]['internal_clearance']) <= 0.0 and 'loads are no longer' in lost[0]['model_validity_reason']
+    # dated to the sub-step the clearance went in: after the last status with clearance left, not after the first
+    # without
+    before = [(t, v) for t, v in live if v['model_validity'] != 'clearance_lost' and t <= t_lost]
+    seen = next(t for t, v in live if v['model_validity'] == 'clearance_lost')
+    assert all(float(v['internal_clearance']) > 0.0 for _, v in before) and before[-1][0] < t_lost <= seen
+    assert lost[0]['outside_validity'] != 'none' and 'heat_rate' in lost[0]['outside_validity']
+    result = replay_offline(recording, tmp_path / 'offline', plot_png=False)
+    offline = _diagnostics(tmp_path / 'offline' / f'{recording.stem}.mcap')
+    assert _first(offline, 'clearance_lost') == t_lost
+    assert result['first_invalid_reason'] == live[-1][1]['first_invalid_reason'] != 'none'
+    # the touchdown's time outside validity: the same evaluations but for the ticks (live: when the timer fired)
+    event = result['events'][0]
+    assert event['outside_validity_time_s'] == pytest.approx(touchdown_invalid_s, abs=0.02)
+    assert event['outside_validity_time_s'] > 0.3 and event['first_invalid_reason'] == touchdown_reason

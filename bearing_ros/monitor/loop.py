@@ -16,7 +16,8 @@ touchdown ended; its record is in the ``touchdown_*`` fields), VALIDITY (the mod
 
 Model validity (:func:`model_validity`, docs/model.md "Validity"), decided at every evaluation: ``material_limit``
 once the journal, a race or the balls is hotter than the bearing's ``material_limit_temperature_k``;
-``clearance_lost`` while the internal clearance is at or below zero; ``outside_map`` with W or the race speed beyond
+``clearance_lost`` while the internal clearance is at or below zero (followed after every sub-step, so the change is
+dated to the sub-step the clearance went in, the same model time live and offline); ``outside_map`` with W or the race speed beyond
 the map's grid; else the map's cell validity where the race is (``valid``, ``near_fold``, ``filled``,
 ``no_solution``; :func:`bearing_ros.model.transient.point_validity`, a table look-up). Not a level: the time spent
 outside validity and the first reason are kept for the run and for each touchdown.
@@ -161,6 +162,8 @@ MONITOR_STATE = RecordType('MonitorState', [
     # model validity (model_validity): the present code, the map cell that decided it (force row, speed column, -1
     # below the first grid speed), since when, how often it changed; time outside validity and the first reason
     ('validity', np.int64), ('validity_row', np.int64), ('validity_col', np.int64), ('validity_since_ns', np.int64),
+    # the internal clearance at or below zero after the last sub-step, and since the end of which sub-step (model ns)
+    ('no_clearance', np.bool_), ('no_clearance_since_ns', np.int64),
     ('validity_changes', np.int64), ('invalid_ns', np.int64), ('first_invalid_known', np.bool_),
     ('first_invalid_code', np.int64), ('first_invalid_ns', np.int64),
     # the touchdown in progress (the contact session of the whirl rule) and the last one that ended
@@ -615,12 +618,12 @@ def model_validity(ms, m, tables, cfg):
     """The model's validity at the present state (module docstring; docs/model.md "Validity"): (code, map force row,
     map speed column) with the code in :data:`VALIDITY_NAMES` order. In order: MATERIAL_LIMIT when the hottest of
     the journal, races and balls is above ``material_limit_k``; CLEARANCE_LOST when the internal clearance is at or
-    below zero; OUTSIDE_MAP when the rotor force (N) is above the map's top force or the race speed above its top
+    below zero (after the last sub-step, :func:`_note_clearance`); OUTSIDE_MAP when the rotor force (N) is above the map's top force or the race speed above its top
     speed; else the map's cell validity where the race is (:func:`.transient.point_validity`, sliding or locked).
     Reads the thermal status of this evaluation (:func:`_thermal_status` first)."""
     if _hottest_k(m.temperature_k) > cfg.material_limit_k:
         return MATERIAL_LIMIT, 0, 0
-    if m.internal_clearance_m <= 0.0:
+    if m.no_clearance:
         return CLEARANCE_LOST, 0, 0
     force = ms.contact_force_n
     if force > 0.0:
@@ -657,7 +660,9 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
     validity_changed = validity != m.validity
     if validity_changed:
         m.validity = validity
-        m.validity_since_ns = t_ns
+        # since the evaluation that saw it; the loss of clearance since the sub-step it happened in (the same model
+        # time live and offline, whenever the evaluations fall)
+        m.validity_since_ns = m.no_clearance_since_ns if validity == CLEARANCE_LOST else t_ns
         m.validity_changes += 1
     if not was_valid:
         m.invalid_ns += dt
@@ -692,6 +697,18 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
 
 # --- model runner ----------------------------------------------------------------------------------------------
 @jit(inline=True)
+def _note_clearance(m, thermal, end_ns):
+    """After the sub-step that ended at ``end_ns`` (model ns): whether the internal clearance is at or below zero
+    and, when it just got there, since when (``no_clearance``, ``no_clearance_since_ns``)."""
+    if internal_clearance_m(m.temperature_k, thermal) <= 0.0:
+        if not m.no_clearance:
+            m.no_clearance = True
+            m.no_clearance_since_ns = end_ns
+    else:
+        m.no_clearance = False
+
+
+@jit(inline=True)
 def _turn(m, race_angle, cage_ratio):
     if math.isfinite(race_angle):
         m.race_angle_rad = (m.race_angle_rad + race_angle) % TWO_PI
@@ -723,6 +740,7 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
         advance(ms, tables, constants, extra * step_s, force_n, sync_rad_s)
         _heat_network(ms, m, tables, thermal, step_factors(thermal, extra * step_s), force_n, sync_rad_s,
                       extra * step_s, heat0, contact0)
+        _note_clearance(m, thermal, m.clock_ns + extra * step_ns)
         m.impulse_n_s += force_n * (extra * step_s)
         _turn(m, 0.5 * (omega0 + ms.race_speed_rad_s) * extra * step_s, cage_ratio)
         m.catchups += 1
@@ -732,11 +750,12 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
     omega = ms.race_speed_rad_s
     angle = 0.0
     factors = cfg.thermal_step_factors              # the sub-step's exponentials, computed once (Monitor.configure)
-    for _ in range(n):
+    for j in range(n):
         heat0 = ms.heat_energy_j
         contact0 = ms.contact_heat_energy_j
         advance(ms, tables, constants, step_s, force_n, sync_rad_s)
         _heat_network(ms, m, tables, thermal, factors, force_n, sync_rad_s, step_s, heat0, contact0)
+        _note_clearance(m, thermal, m.clock_ns + (j + 1) * step_ns)
         angle += 0.5 * (omega + ms.race_speed_rad_s) * step_s
         omega = ms.race_speed_rad_s
     _turn(m, angle, cage_ratio)

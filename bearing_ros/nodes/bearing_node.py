@@ -573,8 +573,12 @@ class BearingNode(Node):
         name, reason = self._monitor.validity()
         valid = self._monitor.get('validity') == VALID
         self._pub_model_valid.publish(cdr.bool_(valid))
-        log = self.get_logger().info if valid else self.get_logger().warning
-        log(f'model validity: {name} at model time {self._monitor.get("validity_since_ns") * 1e-9:.6f} s ({reason})')
+        since = self._log_ns(int(self._monitor.get('validity_since_ns')))
+        text = f'model validity: {name} at {since * 1e-9:.6f} s ({reason})'
+        if valid:           # one call site per severity (rclpy)
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
 
     # --- outputs -----------------------------------------------------------------------------------------------
     def _publish(self, thermal: bool) -> None:
@@ -743,6 +747,8 @@ class BearingNode(Node):
             'life': fmt(int(self._totals.life)),
             'last_touchdown': (fmt(int(self._totals.last_event.event_id)) if self._totals.last_event else 'none'),
             'bearing': self._map_params.name,
+            # on the recordings' clock, as the inputs' log times: the offline replay of the recording says the same
+            'model_validity_since_ns': fmt(self._log_ns(int(monitor.get('validity_since_ns')))),
             **self._recorder.diagnostic_values(),
         })
         return values
