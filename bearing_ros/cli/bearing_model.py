@@ -3,7 +3,7 @@
     bearing-model accel   --bearing A --force 2000 --speed 100 --speed 3000 [--json]
     bearing-model spinup  --bearing A --force 4000 --sync-speed 3000 --duration 0.5 [--json]
     bearing-model loads   --bearing A --force 2000 [--json]
-    bearing-model map     --bearing A [--ring-closure rigid] [--json]
+    bearing-model map     --bearing A [--ring-closure rigid] [--json] [--plot map_a.png]
     bearing-model branch  --bearing A --force 2000 --speed 940 [--direction down] [--min-speed 880] [--json]
     bearing-model figures --out DIR
     bearing-model compare --bearing B --force 2000 --speed 500 [--json]
@@ -80,8 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_number("--duration"), default=0.2, help="simulated time for --spinup, s")
     p.add_argument("--passes", type=int, default=None, help="whole ball passes averaged at the operating point")
     p = sub.add_parser("map", help="the acceleration map: per force row, the speed ranges with and without a "
-                                   "quasi-static solution")
+                                   "quasi-static solution, and the validity of its cells")
     bearing_arg(p)
+    p.add_argument("--plot", default=None, help="also write the map with its non-valid cells shaded (PNG)")
     p = sub.add_parser("branch", help="follow the quasi-static branch through a point in race speed, through its "
                                       "folds (pseudo-arclength continuation; clearance closure)")
     bearing_arg(p)
@@ -99,8 +100,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_accel(params, args):
+    from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.quasi_static import QuasiStaticSolver
+    from bearing_ros.model.transient import validity_at
     solver = QuasiStaticSolver(params)
+    amap = build_map(params)
     rows = []
     previous = None
     for speed in sorted(args.speed):
@@ -114,6 +118,8 @@ def cmd_accel(params, args):
             "heat_rate": sol.heat_rate_w if sol.converged else None,
             "separator_force": sol.separator_force_n if sol.converged else None,
             "reason": sol.reason,
+            # where the map can be trusted at this point (the race sliding)
+            **dict(zip(("validity", "validity_reason"), validity_at(amap, speed, args.force))),
         })
     order = {s: i for i, s in enumerate(args.speed)}
     rows.sort(key=lambda r: order.get(r["speed"], 0))
@@ -121,13 +127,13 @@ def cmd_accel(params, args):
         return {"bearing": params.name, "accel": rows}
     lines = [f"bearing {params.name}, W = {args.force:g} N, "
              f"Omega_dot_max = {params.max_acceleration(args.force):.4g} rad/s^2",
-             f"{'speed rad/s':>12} {'accel rad/s^2':>14} {'normalised':>10} {'sliding':>7} {'heat W':>10}"]
+             f"{'speed rad/s':>12} {'accel rad/s^2':>14} {'normalised':>10} {'sliding':>7} {'heat W':>10}  validity"]
     for r in rows:
         if r["converged"]:
             lines.append(f"{r['speed']:12.1f} {r['acceleration']:14.4g} {r['normalized_acceleration']:10.3f} "
-                         f"{r['balls_sliding']:7d} {r['heat_rate']:10.1f}")
+                         f"{r['balls_sliding']:7d} {r['heat_rate']:10.1f}  {r['validity']}")
         else:
-            lines.append(f"{r['speed']:12.1f} {'no quasi-static solution':>43}")
+            lines.append(f"{r['speed']:12.1f} {'no quasi-static solution':>43}  {r['validity']}")
     return "\n".join(lines)
 
 
@@ -144,7 +150,8 @@ def cmd_spinup(params, args):
            "peak_heat_rate": result.peak_heat_rate_w, "energy_dissipated": result.energy_dissipated_j,
            **{f"peak_temperature_{k}": v for k, v in thermal.peak_k.items()},
            **{f"final_temperature_{k}": v for k, v in thermal.final_k.items()},
-           "min_internal_clearance": thermal.min_internal_clearance_m}
+           "min_internal_clearance": thermal.min_internal_clearance_m,
+           **spinup_validity(amap, args.force, result)}
     if args.json:
         return doc
     stall = "none" if result.stall_speed_rad_s is None else f"{result.stall_speed_rad_s:.0f} rad/s"
@@ -157,7 +164,31 @@ def cmd_spinup(params, args):
             f"energy dissipated inside: {result.energy_dissipated_j:.0f} J\n"
             f"  peak temperatures: " + ", ".join(f"{k.replace('_', ' ')} {v - 273.15:.0f} C"
                                                  for k, v in thermal.peak_k.items())
-            + f"; internal clearance down to {thermal.min_internal_clearance_m * 1e6:.1f} um")
+            + f"; internal clearance down to {thermal.min_internal_clearance_m * 1e6:.1f} um\n"
+            f"  outside the map's validity: {doc['outside_validity_time']:.3f} s"
+            + "".join(f"\n    {s['start_time']:.4f}-{s['end_time']:.4f} s, {s['start_speed']:.0f}-{s['end_speed']:.0f} "
+                      f"rad/s: {s['validity']} ({s['reason']})" for s in doc["validity"] if s["validity"] != "valid"))
+
+
+def spinup_validity(amap, force_n: float, result) -> dict:
+    """The map's validity at each sample of a spin-up (:func:`.transient.validity_at`, locked from sync on), as
+    runs of samples: {"validity": [{start_time, end_time (s), start_speed, end_speed (rad/s), validity, reason}],
+    "outside_validity_time": s (the samples' spacing times the samples not valid)}."""
+    from bearing_ros.model.transient import validity_at
+    runs = []
+    times, speeds = result.time_s, result.race_speed_rad_s
+    sync_at = result.time_to_sync_s if result.reached_sync else float("inf")
+    outside = 0.0
+    for k, (t, w) in enumerate(zip(times.tolist(), speeds.tolist())):
+        name, reason = validity_at(amap, w, force_n, locked=t >= sync_at)
+        if k:
+            outside += (t - times[k - 1]) * (runs[-1]["validity"] != "valid")
+        if runs and runs[-1]["validity"] == name and runs[-1]["reason"] == reason:
+            runs[-1].update(end_time=t, end_speed=w)
+        else:
+            runs.append({"start_time": t, "end_time": t, "start_speed": w, "end_speed": w, "validity": name,
+                         "reason": reason})
+    return {"validity": runs, "outside_validity_time": float(outside)}
 
 
 def cmd_loads(params, args):
@@ -182,11 +213,16 @@ def cmd_loads(params, args):
 
 
 def cmd_map(params, args):
-    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.accel_map import NEAR_FOLD, build_map
     amap = build_map(params)
     rows = amap.row_ranges()
     doc = {"bearing": params.name, "valid_cells": int(amap.valid.sum()), "cells": int(amap.valid.size),
-           "rows": rows}
+           "rows": rows, "validity": amap.validity_counts()}
+    for row, codes in zip(rows, amap.validity[0]):
+        row["near_fold"] = _runs(amap.speeds, codes == NEAR_FOLD)
+    if args.plot:
+        from bearing_ros.figures import fig_map_validity
+        doc["plot"] = str(fig_map_validity(args.plot, amap))
     if args.json:
         return doc
     lines = [f"bearing {params.name} ({closure_used(params)} closure): "
@@ -194,8 +230,25 @@ def cmd_map(params, args):
              f"{'force N':>10} {'valid':>5}  speed ranges with a solution, rad/s | without"]
     for r in rows:
         fmt = lambda ranges: ", ".join(f"{a:.0f}-{b:.0f}" for a, b in ranges) or "none"   # noqa: E731
-        lines.append(f"{r['force']:10.1f} {r['valid_cells']:5d}  {fmt(r['solution'])} | {fmt(r['no_solution'])}")
+        lines.append(f"{r['force']:10.1f} {r['valid_cells']:5d}  {fmt(r['solution'])} | {fmt(r['no_solution'])}"
+                     + (f" | near a fold {fmt(r['near_fold'])}" if r["near_fold"] else ""))
+    lines.append("validity of the cells: " + "; ".join(
+        f"{regime} " + ", ".join(f"{n} {c}" for n, c in counts.items()) for regime, counts in doc["validity"].items()))
+    if args.plot:
+        lines.append(f"wrote {doc['plot']}")
     return "\n".join(lines)
+
+
+def _runs(speeds, mask) -> list[tuple[float, float]]:
+    """The runs of ``mask`` in a map row as speed ranges (rad/s, grid speeds [first, last])."""
+    out, start = [], None
+    for i, on in enumerate(list(mask) + [False]):
+        if on and start is None:
+            start = i
+        elif not on and start is not None:
+            out.append((float(speeds[start]), float(speeds[i - 1])))
+            start = None
+    return out
 
 
 def cmd_branch(params, args, parser):

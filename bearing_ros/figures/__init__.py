@@ -9,6 +9,7 @@
   - ``load_distribution.png``: ball loads, flexible against rigid race;
 
 - :mod:`.direct`: ``fig_gap_a_direct.png``, bearing A in its gap, integrated directly;
+- :mod:`.validity`: the acceleration map with its non-valid cells shaded (``bearing-model map --plot``);
 - :mod:`.common`: :func:`save_figure`, the one save helper.
 """
 from __future__ import annotations
@@ -19,6 +20,7 @@ from .common import save_figure  # noqa: F401
 from .direct import fig_gap, gap_run  # noqa: F401
 from .paper import (CURVE_SPEEDS_RAD_S, acceleration_curve, fig_accel, fig_balls, fig_loads,  # noqa: F401
                     fig_spinup, fig_traction)
+from .validity import fig_map_validity  # noqa: F401
 
 
 def write_all(out_dir) -> list[Path]:
