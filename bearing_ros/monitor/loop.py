@@ -17,10 +17,10 @@ touchdown ended; its record is in the ``touchdown_*`` fields), VALIDITY (the mod
 Model validity (:func:`model_validity`, docs/model.md "Validity"), decided at every evaluation: ``material_limit``
 once the journal, a race or the balls is hotter than the bearing's ``material_limit_temperature_k``;
 ``clearance_lost`` while the internal clearance is at or below zero (followed after every sub-step, so the change is
-dated to the sub-step the clearance went in, the same model time live and offline); ``outside_map`` with W or the race speed beyond
-the map's grid; else the map's cell validity where the race is (``valid``, ``near_fold``, ``filled``,
-``no_solution``; :func:`bearing_ros.model.transient.point_validity`, a table look-up). Not a level: the time spent
-outside validity and the first reason are kept for the run and for each touchdown.
+dated to the sub-step the clearance went in, the same model time live and offline); ``outside_map`` with W or the
+race speed beyond the map's grid; else the map's cell validity where the race is (``valid``, ``near_fold``,
+``filled``, ``no_solution``; :func:`bearing_ros.model.transient.point_validity`, a table look-up). Not a level: the
+time spent outside validity and the first reason are kept for the run and for each touchdown.
 
 The hot functions are written in the subset of Python that numba compiles (:mod:`bearing_ros.model.jit`) and work
 on named-field records: :data:`MONITOR_STATE` (model runner, input gate, whirl rule, prediction cache, publish
@@ -618,9 +618,10 @@ def model_validity(ms, m, tables, cfg):
     """The model's validity at the present state (module docstring; docs/model.md "Validity"): (code, map force row,
     map speed column) with the code in :data:`VALIDITY_NAMES` order. In order: MATERIAL_LIMIT when the hottest of
     the journal, races and balls is above ``material_limit_k``; CLEARANCE_LOST when the internal clearance is at or
-    below zero (after the last sub-step, :func:`_note_clearance`); OUTSIDE_MAP when the rotor force (N) is above the map's top force or the race speed above its top
-    speed; else the map's cell validity where the race is (:func:`.transient.point_validity`, sliding or locked).
-    Reads the thermal status of this evaluation (:func:`_thermal_status` first)."""
+    below zero (after the last sub-step, :func:`_note_clearance`); OUTSIDE_MAP when the rotor force (N) is above
+    the map's top force or the race speed above its top speed; else the map's cell validity where the race is
+    (:func:`.transient.point_validity`, sliding or locked). Reads the thermal status of this evaluation
+    (:func:`_thermal_status` first)."""
     if _hottest_k(m.temperature_k) > cfg.material_limit_k:
         return MATERIAL_LIMIT, 0, 0
     if m.no_clearance:
