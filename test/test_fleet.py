@@ -126,7 +126,7 @@ def _csv_rows(path: Path) -> list[dict]:
     return [{k: (value(v, _CSV_TYPES.get(k, '')) if k in PAIR_FIELDS else v) for k, v in r.items()} for r in rows]
 
 
-_CSV_TYPES = {'reached_sync': True, 'messages_replayed': 0}
+_CSV_TYPES = {'reached_sync': True, 'messages_replayed': 0, 'first_invalid_reason': ''}
 for _name in PAIR_FIELDS:
     _CSV_TYPES.setdefault(_name, 0.0)
 
@@ -144,15 +144,18 @@ def test_rows_take_later_fields_and_events_without_code_changes():
                'heat_energy': 10.0, 'contact_heat_energy': 20.0, 'peak_heat_rate': 5.0, 'duration': 3.0,
                'messages_replayed': 7, 'bearing': 'C', 'peak_temperature_journal': 80.0,
                'peak_temperature_balls': 95.5, 'min_internal_clearance': 1e-5, 'damage': 0.25,
-               'simulation_wall_time_s': 0.2}
+               'simulation_wall_time_s': 0.2, 'outside_validity_seconds': 0.75, 'first_invalid_reason': 'near_fold'}
     (row,) = rows_from_summary('/r.mcap', 'C', summary)
+    assert row['outside_validity_seconds'] == 0.75 and row['first_invalid_reason'] == 'near_fold'
     assert row['peak_temperature_balls'] == 95.5 and row['damage'] == 0.25 and row['min_internal_clearance'] == 1e-5
     assert 'simulation_wall_time_s' not in row and row['error'] == ''
-    events = [{'t': 1.0, 'reached_sync': True, 'peak_temperature_balls': 90.0, 'damage': 0.1},
+    events = [{'t': 1.0, 'reached_sync': True, 'peak_temperature_balls': 90.0, 'damage': 0.1,
+               'outside_validity_time_s': 0.5, 'first_invalid_reason': 'clearance_lost'},
               {'t': 5.0, 'reached_sync': False, 'stall_speed': 900.0, 'peak_temperature_balls': 99.0,
                'damage': 0.15}]
     rows = rows_from_summary('/r.mcap', 'C', {**summary, 'events': events})
     assert [r['event_index'] for r in rows] == [0, 1] and rows[1]['event_stall_speed'] == 900.0
+    assert rows[0]['event_outside_validity_time_s'] == 0.5 and rows[0]['event_first_invalid_reason'] == 'clearance_lost'
     assert all(r['heat_energy'] == 10.0 for r in rows)
     d = design_summary('C', [{'recording': '/r.mcap', 'bearing': 'C', 'rows': rows}])
     assert d['touchdowns'] == 2 and d['reached_sync_fraction'] == 0.5

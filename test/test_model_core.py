@@ -170,6 +170,16 @@ def test_cli_json_outputs(model_maps):
                          "energy_dissipated"}
     loads = run("loads", "--bearing", "A", "--force", "2000")
     assert len(loads["theta"]) == len(loads["ball_load"]) == 40
+    # the map's validity of each point and of each run of samples (issue 25)
+    a = run("accel", "--bearing", "A", "--force", "2000", "--speed", "700", "--speed", "900", "--speed", "2800")
+    assert [(r["validity"], bool(r["validity_reason"])) for r in a["accel"]] == [
+        ("valid", True), ("no_solution", True), ("valid", True)]
+    assert {r["validity"] for r in spin["validity"]} == {"valid"} and spin["outside_validity_time"] == 0.0
+    stall = run("spinup", "--bearing", "A", "--force", "4000", "--sync-speed", "3000", "--duration", "0.5")
+    runs = stall["validity"]
+    assert [r["validity"] for r in runs] == ["valid", "near_fold", "no_solution"]
+    assert runs[0]["start_time"] == 0.0 and runs[-1]["end_time"] == 0.5 and runs[1]["start_speed"] > 1300.0
+    assert 0.4 < stall["outside_validity_time"] < 0.5
     assert loads["max_contact_pressure"] > loads["rigid_max_contact_pressure"] > 0
 
 
@@ -333,3 +343,59 @@ def test_locked_transient_heat_and_slip_back(model_maps):
     state = sim.advance(0.001, 4000.0, 3000.0)
     assert not state.locked and state.race_speed_rad_s < 3000.0 and state.race_acceleration_rad_s2 < 0.0
     assert state.contact_heat_rate_w > 0.0
+
+
+# --- validity of the map's cells (issue 25) ----------------------------------------------------------------------
+def test_map_validity_at_a_gap_edges_and_inside(model_maps):
+    """A at 2000 N: the cells at 900 and 2500 rad/s are not valid, nor is any point of the gap's edges where the
+    direct race is not a steady pattern (850-962 and 2343-2700 rad/s, decision 0028), while the agreeing points 300,
+    700, 2800 and 3000 rad/s are; C at 2000 N, 1500 rad/s is valid, sliding and locked."""
+    from bearing_ros.model.transient import validity_at
+    a, c = model_maps['A'], model_maps['C']
+    assert validity_at(a, 900.0, 2000.0)[0] != 'valid' and validity_at(a, 2500.0, 2000.0)[0] != 'valid'
+    edges = np.concatenate([np.arange(850.0, 962.1, 2.0), np.arange(2343.0, 2700.1, 2.0)])
+    assert [w for w in edges if validity_at(a, w, 2000.0)[0] == 'valid'] == []
+    assert [validity_at(a, w, 2000.0)[0] for w in (300.0, 700.0, 2800.0, 3000.0)] == ['valid'] * 4
+    assert validity_at(c, 1500.0, 2000.0) == ('valid', 'quasi-static solution')
+    assert validity_at(c, 1500.0, 2000.0, locked=True)[0] == 'valid'
+    name, reason = validity_at(a, 2690.0, 2000.0)
+    assert name == 'near_fold' and 'branch end at 2589.4 rad/s' in reason
+    assert validity_at(a, 0.0, 0.0)[0] == 'valid'                      # no contact: no map value is used
+
+
+def test_cell_validity_rule():
+    """The one rule (accel_map.cell_validity): a solved cell within the margin of its row's branch end is near_fold,
+    unsolved cells are no_solution; locked cells without a locked solution are filled (sliding solution) or
+    no_solution; a change of branch between two solved cells is a branch end too."""
+    from bearing_ros.model.accel_map import FILLED, NEAR_FOLD, NO_SOLUTION, VALID, branch_ends, cell_validity
+    speeds = np.array([100.0, 200.0, 300.0, 400.0, 1000.0, 1040.0, 1100.0, 2000.0])
+    solved = np.array([[True, True, True, True, False, True, True, True]])
+    branch = np.array([[1, 1, 1, 1, 0, 2, 2, 2]])
+    locked = np.array([[True, True, False, False, False, False, True, True]])
+    assert branch_ends(speeds, solved[0], branch[0]) == [400.0, 1040.0]
+    codes, reasons = cell_validity(speeds, solved, branch, locked, margin=0.1)
+    assert codes[0, 0].tolist() == [VALID, VALID, VALID, NEAR_FOLD, NO_SOLUTION, NEAR_FOLD, NEAR_FOLD, VALID]
+    assert codes[1, 0].tolist() == [VALID, VALID, FILLED, FILLED, NO_SOLUTION, FILLED, VALID, VALID]
+    assert 'branch end at 1040.0 rad/s' in reasons[0, 0, 6] and reasons.shape == (2, 1, 8)
+    codes, _ = cell_validity(speeds, solved, np.array([[1, 1, 1, 1, 0, 2, 3, 3]]), locked, margin=0.01)
+    assert codes[0, 0, 5] == NEAR_FOLD and codes[0, 0, 6] == NEAR_FOLD and codes[0, 0, 7] == VALID
+
+
+def test_map_validity_is_cached_with_the_map(model_maps, tmp_path):
+    """The codes and reasons are in the map's cache file (MAP_VERSION 6) and read back as they were built; counts
+    of A under the default (sliding 1350 valid, 79 near a fold, 571 without a solution; locked 309 valid, 1120
+    filled)."""
+    from bearing_ros.model.accel_map import MAP_VERSION
+    built = build_map(preset('C'), directory=tmp_path, workers=1)
+    (path,) = tmp_path.glob('map-*.npz')
+    with np.load(path) as data:
+        assert {'validity', 'validity_reason'} <= set(data.files)
+        assert np.array_equal(data['validity'], built.validity) and data['validity_reason'].dtype.kind == 'U'
+    again = build_map(preset('C'), directory=tmp_path)
+    assert np.array_equal(again.validity_reason, built.validity_reason)
+    assert MAP_VERSION == '6'
+    counts = model_maps['A'].validity_counts()
+    assert counts['sliding'] == {'valid': 1350, 'near_fold': 79, 'filled': 0, 'no_solution': 571}
+    assert counts['locked']['valid'] == 309 and counts['locked']['filled'] == 1120
+    for name in 'BCD':
+        assert model_maps[name].validity_counts()['sliding']['valid'] == 2000

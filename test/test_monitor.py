@@ -468,3 +468,74 @@ def test_loading_the_compiled_loop_changes_no_state(model_maps):
     a, b = plain.replay(events), loaded.replay(events)
     assert a.rows.keys() == b.rows.keys() and all(np.array_equal(a.rows[k], b.rows[k]) for k in a.rows)
     assert len(a.rows['time_ns']) > 100
+
+
+# --- the model's validity (issue 25) ------------------------------------------------------------------------------
+def _touchdown(monitor, bearing_params, scenario, rate_hz=1000.0):
+    """Feed ``scenario`` (recording.scenario.Touchdown) at ``rate_hz``; the monitor record at every evaluation."""
+    import numpy as np
+    t = np.arange(0.0, scenario.duration, 1.0 / rate_hz)
+    fx, fy = scenario.force_xy(t)
+    rotor = 3000.0 * bearing_params.bore_radius_m / monitor.settings.rotor_radius
+    monitor.restart_clock(0, 0)
+    states = []
+    for tk, x, y in zip(t, fx, fy):
+        t_ns = int(round(tk * 1e9))
+        actions = monitor.on_speed(t_ns, rotor) | monitor.on_force(t_ns + 1000, float(x), float(y), 0)
+        if actions & loop.PUBLISH:
+            states.append(dict(MONITOR_STATE.as_dict(monitor.state), locked=monitor.model_value('locked')))
+    return states
+
+
+def test_a_bearing_c_touchdown_that_reaches_sync_stays_valid(bearing_maps):
+    """Bearing C, the 6 kN impact and 0.6 s at 4 kN: it reaches sync (locked) and every evaluation of the touchdown
+    is valid (sliding and locked cells with solutions, clearance left, below the material limit); the touchdown's
+    record says 0 s outside validity and no first reason."""
+    from bearing_ros.monitor.touchdown import touchdown_fields
+    from bearing_ros.recording.scenario import Touchdown
+    amap = bearing_maps['C']
+    monitor = Monitor(amap, settings(input_timeout=1.0))
+    states = _touchdown(monitor, amap.params, Touchdown(duration=1.2, drop_at=0.2, contact_s=0.6))
+    assert monitor.get('reached_sync') and sum(s['locked'] for s in states) > 100
+    assert len(states) > 1000 and {s['validity'] for s in states} == {loop.VALID}
+    assert monitor.get('invalid_ns') == 0 and not monitor.get('first_invalid_known')
+    assert monitor.get('touchdowns') == 1
+    fields = touchdown_fields(MONITOR_STATE.as_dict(monitor.state), amap.params)
+    assert fields['outside_validity_time_s'] == 0.0 and fields['first_invalid_reason'] == ''
+    level, message, values = monitor.diagnostics()
+    assert values['model_validity'] == 'valid' and values['outside_validity'] == 'none'
+    assert "outside the model's validity" not in message
+
+
+def test_state_validity_outside_map_and_material_limit(bearing_maps):
+    """Above the map's top force (20 kN) the state is outside_map; with a material limit of 310 K a touchdown's
+    heat takes the balls past it (material_limit, which outranks the map). The level is not changed by validity:
+    a stall under sustained contact is still ERROR, with the validity named in the message and a key."""
+    amap = bearing_maps['A']
+    monitor = Monitor(amap, settings(max_contact_force=1e5))
+    monitor.restart_clock(0, 0)
+    rotor = 3000.0 * amap.params.bore_radius_m / monitor.settings.rotor_radius
+    for k in range(1, 4):                     # 3 ms: the heat has not yet taken a body past the material limit
+        monitor.on_speed(k * 1_000_000, rotor)
+        monitor.on_force(k * 1_000_000 + 1000, 25000.0, 0.0, 0)
+    assert loop.VALIDITY_NAMES[monitor.get('validity')] == 'outside_map'
+    assert monitor.validity()[1].startswith('W 25000 N')
+    hot = amap.params.replace(material_limit_temperature_k=310.0)
+    from bearing_ros.model.accel_map import AccelerationMap
+    cool = AccelerationMap(hot, amap.speeds, amap.forces, amap.arrays())
+    monitor = Monitor(cool, settings())
+    monitor.restart_clock(0, 0)
+    names = set()
+    for k in range(1, 400):
+        if (monitor.on_speed(k * 1_000_000, rotor) | monitor.on_force(k * 1_000_000 + 1000, 4000.0, 0.0, 0)) & \
+                loop.VALIDITY:
+            names.add(monitor.validity()[0])
+    assert 'material_limit' in names and monitor.validity()[0] == 'material_limit'
+    assert 'above the material limit 310 K' in monitor.validity()[1]
+    level, message, values = monitor.diagnostics()
+    assert level == ERROR and (monitor.get('stalled') or monitor.get('stall_predicted'))
+    assert "outside the model's validity (material_limit)" in message
+    assert values['model_validity'] == 'material_limit' and 'heat_rate' in values['outside_validity']
+    assert float(values['outside_validity_time']) > 0.0 and values['first_invalid_reason'] != 'none'
+    monitor.reset_run()
+    assert monitor.get('invalid_ns') == 0 and not monitor.get('first_invalid_known')

@@ -319,3 +319,34 @@ def test_a_failing_writer_fails_the_replay_and_leaves_no_file(recording, tmp_pat
     with pytest.raises(OSError, match='No space left'):
         replay_offline(recording, tmp_path / 'out', plot_png=False, amap=model_maps['A'])
     assert not (tmp_path / 'out' / 'touchdown_a.mcap').exists()
+
+
+def test_the_example_recording_says_where_the_model_stops_holding(tmp_path):
+    """examples/touchdown_a.mcap (a real recording of the 4 kN step through the node, bearing A): the re-simulation
+    leaves validity near A's fold (near_fold, then no_solution), goes to clearance_lost dated to the sub-step the
+    internal clearance went through zero (between the last output row with clearance left and the first without)
+    and then to material_limit; summary.json and the touchdown event carry the time outside validity and the first
+    reason, and the output file has bearing/model_valid at each change."""
+    result = replay_offline(REPO / 'examples' / 'touchdown_a.mcap', tmp_path, plot_png=False)
+    summary = json.loads((tmp_path / 'summary.json').read_text())
+    assert summary['first_invalid_reason'] == 'near_fold' and summary['final_validity'] == 'material_limit'
+    assert 0.9 < summary['outside_validity_seconds'] < summary['duration']
+    event = result['events'][0]
+    assert event['first_invalid_reason'] == 'near_fold' and 0.5 < event['outside_validity_time_s'] < 0.7
+    rec = open_recording(tmp_path / 'touchdown_a.mcap')
+    valid = rec.messages(T.resolve('/touchdown', T.MODEL_VALID))
+    assert valid.bool_().tolist() == [True, False]
+    clearance = rec.messages(T.resolve('/touchdown', T.INTERNAL_CLEARANCE))
+    t, c = clearance.log_ns, clearance.float64()
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    diagnostics = rec.messages(T.DIAGNOSTICS)
+    lost = []
+    for payload in diagnostics.payloads():
+        values = {kv.key: kv.value for kv in deserialize_message(payload, DiagnosticArray).status[0].values}
+        if values['model_validity'] == 'clearance_lost':
+            lost.append(int(values['model_validity_since_ns']))
+    assert lost
+    first_without = int(t[np.flatnonzero(c <= 0.0)[0]])
+    last_with = int(t[t < first_without][-1])
+    assert last_with < lost[0] <= first_without
