@@ -245,3 +245,34 @@ def test_stall_comparison_needs_a_race_that_stalls(bearing_maps):
     from bearing_ros.validation import compare_stall
     with pytest.raises(ValueError, match="does not stall"):
         compare_stall(preset("B"), 4000.0, 3000.0, amap=bearing_maps["B"])
+
+
+# --- the agreement as issue 25 restates it (make validate) --------------------------------------------------------
+@pytest.mark.validation
+def test_b_spinup_agrees_inside_validity():
+    """B at 4 kN towards 3000 rad/s: every sample of the quasi-static spin-up is valid in the map (sliding, then
+    locked), and Omega(t) agrees with the direct model within 5 % (3.3 % measured, docs/validation.md)."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.transient import spinup_validity
+    from bearing_ros.validation import compare_spinup
+    amap = build_map(preset("B"))
+    comparison = compare_spinup(preset("B"), 4000.0, 3000.0, 0.2, amap=amap)
+    validity = spinup_validity(amap, 4000.0, comparison.quasi_static)
+    assert {run["validity"] for run in validity["validity"]} == {"valid"} and validity["outside_validity_time"] == 0
+    assert comparison.max_relative_difference < 0.05
+
+
+@pytest.mark.validation
+def test_a_stall_at_4_kn_lies_at_the_end_of_its_branch():
+    """A at 4 kN: the direct stall agrees with the map's within 3 % (-1.5 % measured), but the map's stall lies
+    where the race has run off the end of the 3753 N row's branch (no_solution from 1461 rad/s, the map's fill rule
+    nu = 0 between the rows), so the state there is not valid: reported as measured, outside validity
+    (docs/validation.md, the restated agreement)."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.transient import validity_at
+    from bearing_ros.validation import compare_stall
+    amap = build_map(preset("A"))
+    stall = compare_stall(preset("A"), 4000.0, 3000.0, amap=amap)
+    assert abs(stall.relative_difference) < 0.03
+    assert validity_at(amap, stall.quasi_static_stall_rad_s, 4000.0)[0] == "no_solution"
+    assert validity_at(amap, 1300.0, 4000.0)[0] == "valid"

@@ -1,5 +1,6 @@
-"""Bearing A's race acceleration over whole orbits of the balls (issue 11's restated agreement for A;
-docs/validation.md, "Bearing A over whole orbits").
+"""Bearing A's race acceleration over whole orbits of the balls (issue 11's agreement for A as issue 25 restates it:
+inside the model's validity within the direct spread or 15 %, and at the gap's edges, where the direct race is not a
+steady pattern, the map's cells not valid; docs/validation.md, "Bearing A over whole orbits").
 
 The points at scaled inertia need minutes of direct integration each: they are marked ``validation`` and run by
 ``make validate`` (not by ``make test``); 3000 rad/s at the real inertia runs in ``make test``.
@@ -72,7 +73,15 @@ def test_scaled_point_at_300_rad_s_needs_the_friction_detour():
     assert 200.0 * point.race_acceleration_rad_s2 > real.race_acceleration_rad_s2    # k is not neutral here either
 
 
+def _inside_validity(speed):
+    """The restated target is asked inside the model's validity: the map's cell at the point (2000 N) is valid."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.transient import validity_at
+    assert validity_at(build_map(preset("A")), speed, FORCE_N)[0] == "valid", speed
+
+
 def _check_agreement(comparison, speed):
+    _inside_validity(speed)
     doc = comparison.as_dict()
     assert comparison.agrees, doc
     assert comparison.settled, doc                       # a spread of a steady pattern, not of a transient
@@ -100,9 +109,14 @@ def test_bearing_a_over_whole_orbits_scaled_inertia(speed, inertia_scale):
 
 
 @pytest.mark.validation
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="at the lower edge of A's gap the direct race stalls below the point, where the "
-                          "quasi-static race still accelerates (docs/validation.md)")
-def test_bearing_a_over_whole_orbits_at_900_rad_s():
+def test_at_the_gap_edges_the_map_says_it_is_not_valid_where_the_models_disagree():
+    """Issue 25's restatement of the blocked target (decision 0028): at 900 rad/s, real inertia, the direct race
+    stalls (-99 % against the quasi-static race, outside 15 %) and the map's cell there is not valid; nor is any
+    point of the edges of A's gap at 2000 N (850-962 and 2343-2700 rad/s)."""
+    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.transient import validity_at
+    amap = build_map(preset("A"))
+    edges = np.concatenate([np.arange(850.0, 962.1, 1.0), np.arange(2343.0, 2700.1, 1.0)])
+    assert [w for w in edges if validity_at(amap, w, FORCE_N)[0] == "valid"] == []
     comparison = compare_orbits(preset("A"), 900.0, FORCE_N, inertia_scale=1.0)
-    _check_agreement(comparison, 900.0)
+    assert not comparison.agrees and abs(comparison.relative_difference) > 0.5, comparison.as_dict()

@@ -139,7 +139,7 @@ def cmd_accel(params, args):
 
 def cmd_spinup(params, args):
     from bearing_ros.model.accel_map import build_map
-    from bearing_ros.model.transient import spinup, spinup_temperatures
+    from bearing_ros.model.transient import spinup, spinup_temperatures, spinup_validity
     amap = build_map(params)
     result = spinup(amap, args.force, args.sync_speed, args.duration, initial_speed_rad_s=args.initial_speed)
     thermal = spinup_temperatures(amap, args.force, args.sync_speed, args.duration,
@@ -168,27 +168,6 @@ def cmd_spinup(params, args):
             f"  outside the map's validity: {doc['outside_validity_time']:.3f} s"
             + "".join(f"\n    {s['start_time']:.4f}-{s['end_time']:.4f} s, {s['start_speed']:.0f}-{s['end_speed']:.0f} "
                       f"rad/s: {s['validity']} ({s['reason']})" for s in doc["validity"] if s["validity"] != "valid"))
-
-
-def spinup_validity(amap, force_n: float, result) -> dict:
-    """The map's validity at each sample of a spin-up (:func:`.transient.validity_at`, locked from sync on), as
-    runs of samples: {"validity": [{start_time, end_time (s), start_speed, end_speed (rad/s), validity, reason}],
-    "outside_validity_time": s (the samples' spacing times the samples not valid)}."""
-    from bearing_ros.model.transient import validity_at
-    runs = []
-    times, speeds = result.time_s, result.race_speed_rad_s
-    sync_at = result.time_to_sync_s if result.reached_sync else float("inf")
-    outside = 0.0
-    for k, (t, w) in enumerate(zip(times.tolist(), speeds.tolist())):
-        name, reason = validity_at(amap, w, force_n, locked=t >= sync_at)
-        if k:
-            outside += (t - times[k - 1]) * (runs[-1]["validity"] != "valid")
-        if runs and runs[-1]["validity"] == name and runs[-1]["reason"] == reason:
-            runs[-1].update(end_time=t, end_speed=w)
-        else:
-            runs.append({"start_time": t, "end_time": t, "start_speed": w, "end_speed": w, "validity": name,
-                         "reason": reason})
-    return {"validity": runs, "outside_validity_time": float(outside)}
 
 
 def cmd_loads(params, args):

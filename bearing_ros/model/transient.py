@@ -717,6 +717,26 @@ def spinup(accel_map: AccelerationMap, force_n: float, sync_speed_rad_s: float, 
                         race_speed_rad_s=w, heat_rate_w=heat, contact_heat_rate_w=contact, acceleration_rad_s2=acc)
 
 
+def spinup_validity(amap: AccelerationMap, force_n: float, result: SpinupResult) -> dict:
+    """The map's validity at each sample of a spin-up (:func:`validity_at`, locked from sync on), as
+    runs of samples: {"validity": [{start_time, end_time (s), start_speed, end_speed (rad/s), validity, reason}],
+    "outside_validity_time": s (the samples' spacing times the samples not valid)}."""
+    runs = []
+    times, speeds = result.time_s, result.race_speed_rad_s
+    sync_at = result.time_to_sync_s if result.reached_sync else float("inf")
+    outside = 0.0
+    for k, (t, w) in enumerate(zip(times.tolist(), speeds.tolist())):
+        name, reason = validity_at(amap, w, force_n, locked=t >= sync_at)
+        if k:
+            outside += (t - times[k - 1]) * (runs[-1]["validity"] != "valid")
+        if runs and runs[-1]["validity"] == name and runs[-1]["reason"] == reason:
+            runs[-1].update(end_time=t, end_speed=w)
+        else:
+            runs.append({"start_time": t, "end_time": t, "start_speed": w, "end_speed": w, "validity": name,
+                         "reason": reason})
+    return {"validity": runs, "outside_validity_time": float(outside)}
+
+
 def _segment_heat_energy(t_start, w_start, seg_a, seg_b, seg_locked, grid, eta, drive, duration_s,
                          locked_heat_w=0.0) -> float:
     """Exact integral of the heat rate over [0, duration] along the segments of the solution: drive * eta(Omega) *
