@@ -399,3 +399,17 @@ def test_map_validity_is_cached_with_the_map(model_maps, tmp_path):
     assert counts['locked']['valid'] == 309 and counts['locked']['filled'] == 1120
     for name in 'BCD':
         assert model_maps[name].validity_counts()['sliding']['valid'] == 2000
+
+
+def test_cli_map_plot_shades_the_non_valid_cells(model_maps, tmp_path):
+    """``bearing-model map --plot``: the map with its non-valid cells shaded, and the validity counts and near-fold
+    ranges in the JSON document."""
+    import json
+    out = tmp_path / "map_a.png"
+    doc = json.loads(subprocess.run([sys.executable, "-m", "bearing_ros.cli.bearing_model", "map", "--bearing", "A",
+                                     "--plot", str(out), "--json"], capture_output=True, text=True,
+                                    check=True).stdout)
+    assert out.is_file() and out.stat().st_size > 20_000 and doc["plot"] == str(out)
+    assert doc["validity"]["sliding"]["near_fold"] == 79
+    row = next(r for r in doc["rows"] if round(r["force"]) == 2149)
+    assert [[round(a), round(b)] for a, b in row["near_fold"]] == [[937, 977], [2589, 2710]]
