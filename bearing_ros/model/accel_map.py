@@ -302,30 +302,27 @@ def cell_validity(speeds, solved, branch, locked_found,
     locked_found = np.asarray(locked_found, bool)
     codes = np.zeros((2,) + solved.shape, np.int64)
     reasons = np.empty((2,) + solved.shape, dtype=object)
+    reasons[0] = "quasi-static solution"
+    reasons[1] = "locked quasi-static solution"
     for k in range(solved.shape[0]):
         ends = np.asarray(branch_ends(speeds, solved[k], branch[k]))
-        for i, speed in enumerate(speeds):
-            if not solved[k, i]:
-                codes[0, k, i] = NO_SOLUTION
-                reasons[0, k, i] = "no quasi-static solution: the map's convention nu = 0, eta = 1"
-                continue
-            near = ends[np.abs(speed - ends) <= margin * ends] if len(ends) else ends
-            if len(near):
-                end = float(near[np.argmin(np.abs(speed - near))])
-                codes[0, k, i] = NEAR_FOLD
-                reasons[0, k, i] = (f"within {margin:.0%} of the branch end at {end:.1f} rad/s in this force row "
-                                    f"(fold, kink or end of the solutions)")
-            else:
-                reasons[0, k, i] = "quasi-static solution"
-        for i in range(len(speeds)):
-            if locked_found[k, i]:
-                reasons[1, k, i] = "locked quasi-static solution"
-            elif solved[k, i]:
-                codes[1, k, i] = FILLED
-                reasons[1, k, i] = "no locked solution found: the friction ratio interpolated (locked_filled)"
-            else:
-                codes[1, k, i] = NO_SOLUTION
-                reasons[1, k, i] = "no sliding or locked solution: friction ratio 1 (locked_filled)"
+        if not len(ends):
+            continue
+        distance = np.abs(speeds[:, None] - ends[None, :])              # (speeds, ends)
+        near = solved[k] & np.any(distance <= margin * ends[None, :], axis=1)
+        codes[0, k, near] = NEAR_FOLD
+        for i in np.flatnonzero(near):
+            end = float(ends[np.argmin(distance[i])])
+            reasons[0, k, i] = (f"within {margin:.0%} of the branch end at {end:.1f} rad/s in this force row "
+                                f"(fold, kink or end of the solutions)")
+    codes[0][~solved] = NO_SOLUTION
+    reasons[0][~solved] = "no quasi-static solution: the map's convention nu = 0, eta = 1"
+    filled = solved & ~locked_found
+    codes[1][filled] = FILLED
+    reasons[1][filled] = "no locked solution found: the friction ratio interpolated (locked_filled)"
+    neither = ~solved & ~locked_found
+    codes[1][neither] = NO_SOLUTION
+    reasons[1][neither] = "no sliding or locked solution: friction ratio 1 (locked_filled)"
     return codes, reasons.astype(str)
 
 
