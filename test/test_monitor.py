@@ -536,6 +536,6 @@ def test_state_validity_outside_map_and_material_limit(bearing_maps):
     assert level == ERROR and (monitor.get('stalled') or monitor.get('stall_predicted'))
     assert "outside the model's validity (material_limit)" in message
     assert values['model_validity'] == 'material_limit' and 'heat_rate' in values['outside_validity']
-    assert float(values['outside_validity_time']) > 0.0 and values['first_invalid_reason'] != 'none'
+    assert monitor.get('invalid_ns') > 0 and monitor.get('first_invalid_known')
     monitor.reset_run()
     assert monitor.get('invalid_ns') == 0 and not monitor.get('first_invalid_known')

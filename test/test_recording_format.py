@@ -41,6 +41,7 @@ def _write_sample(path, n=300, flush_period_s=0.5, background=True):
             w.write(handles[T.resolve(NS, rel)], cdr.temperature(t + 50, 20.0 + k * 0.1), t + 50, t + 50)
         w.write(handles[T.resolve(NS, T.INTERNAL_CLEARANCE)], cdr.float64(20e-6 - k * 1e-9), t + 50)
         w.write(handles[T.resolve(NS, T.WHIRL_DETECTED)], cdr.bool_(k % 3 == 0), t + 50)
+        w.write(handles[T.resolve(NS, T.MODEL_VALID)], cdr.bool_(k < 200), t + 55)
         w.write(handles[T.resolve(NS, T.TOUCHDOWN_EVENTS)], cdr.diagnostic_status(
             0, f'touchdown {k + 1}', 'm', 'A', [('event_id', str(k + 1))]), t + 60, t + 60)
     for k in range(3):
@@ -73,7 +74,7 @@ def test_rosbags_reads_every_topic_type_and_count(sample):
             (q,) = c.ext.offered_qos_profiles
             assert q.reliability.name == ('BEST_EFFORT' if 'rotor' in name else 'RELIABLE')
             assert q.deadline.sec == 9223372036 and q.deadline.nsec == 854775807
-        assert reader.message_count == 300 * 14 + 3
+        assert reader.message_count == 300 * 15 + 3
         seen = {}
         for c, timestamp, raw in reader.messages():
             msg = store.deserialize_cdr(raw, c.msgtype)
@@ -112,7 +113,7 @@ def test_mcap_reader_sees_the_rosbag2_layout(sample):
         summary = reader.get_summary()
         assert header.profile == 'ros2'
         stats = summary.statistics
-        assert stats.message_count == 300 * 14 + 3 and stats.channel_count == len(TYPES) == 15
+        assert stats.message_count == 300 * 15 + 3 and stats.channel_count == len(TYPES) == 16
         assert stats.chunk_count >= 1
         assert {s.name for s in summary.schemas.values()} == set(TYPES.values())
         for s in summary.schemas.values():
@@ -136,13 +137,13 @@ def test_mcap_reader_sees_the_rosbag2_layout(sample):
             elif not TYPES[channel.topic].startswith(('sensor_msgs', 'diagnostic_msgs')):
                 assert message.publish_time == message.log_time
             n += 1
-        assert n == 300 * 14 + 3
+        assert n == 300 * 15 + 3
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert set(meta) == {'bearing_ros', 'rosbag2'}
     assert meta['rosbag2']['ROS_DISTRO'] == 'jazzy'
     bag = yaml.safe_load(meta['rosbag2']['serialized_metadata'])
     assert bag['version'] == 9 and bag['storage_identifier'] == 'mcap' and bag['ros_distro'] == 'jazzy'
-    assert bag['message_count'] == 300 * 14 + 3
+    assert bag['message_count'] == 300 * 15 + 3
     assert bag['relative_file_paths'] == [sample.name]
     counts = {t['topic_metadata']['name']: t['message_count'] for t in bag['topics_with_message_count']}
     assert counts[T.resolve(NS, T.CONTACT_FORCE)] == 300 and counts[T.DIAGNOSTICS] == 3
@@ -226,7 +227,7 @@ def test_qos_yaml_is_yaml_cpp_block_style():
 
 def test_own_reader_reads_it_all(sample):
     rec = open_recording(sample)
-    assert not rec.truncated and rec.message_count == 300 * 14 + 3
+    assert not rec.truncated and rec.message_count == 300 * 15 + 3
     assert {n: t.type_name for n, t in rec.topics.items()} == TYPES
     stamps, fx, fy = rec.messages(T.resolve(NS, T.CONTACT_FORCE)).wrench_force()
     assert fx[:3].tolist() == [0.0, 100.0, 200.0] and np.all(fy == -50.0)

@@ -249,6 +249,7 @@ def test_model_validity_goes_to_clearance_lost_at_the_same_model_time_live_and_o
         wait_for(lambda: got, 10.0, executor=driver.executor, what='the latched bearing/model_valid')
         assert got == [False]
         assert node.monitor.get('validity_changes') >= 2
+        first_reason = VALIDITY_NAMES[node.monitor.get('first_invalid_code')]
         wait_for(lambda: node.monitor.get('touchdowns') == 1, 10.0, executor=driver.executor, what='the touchdown')
         touchdown_invalid_s = node.monitor.get('touchdown_invalid_ns') * 1e-9
         touchdown_reason = VALIDITY_NAMES[node.monitor.get('touchdown_first_invalid_code')]
@@ -270,7 +271,7 @@ def test_model_validity_goes_to_clearance_lost_at_the_same_model_time_live_and_o
     result = replay_offline(recording, tmp_path / 'offline', plot_png=False)
     offline = _diagnostics(tmp_path / 'offline' / f'{recording.stem}.mcap')
     assert _first(offline, 'clearance_lost') == t_lost
-    assert result['first_invalid_reason'] == live[-1][1]['first_invalid_reason'] != 'none'
+    assert result['first_invalid_reason'] == first_reason
     # the touchdown's time outside validity: the same evaluations but for the ticks (live: when the timer fired)
     event = result['events'][0]
     assert event['outside_validity_time_s'] == pytest.approx(touchdown_invalid_s, abs=0.02)

@@ -184,9 +184,6 @@ def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius
         'model_validity_reason': validity or VALIDITY_NAMES[int(state['validity'])],
         'model_validity_since_ns': fmt(int(state['validity_since_ns'])),
         'outside_validity': 'none' if int(state['validity']) == VALID else ', '.join(MODEL_VALUE_KEYS),
-        'outside_validity_time': fmt(finite(state['invalid_ns'] * 1e-9)),
-        'first_invalid_reason': (VALIDITY_NAMES[int(state['first_invalid_code'])] if state['first_invalid_known']
-                                 else 'none'),
         'bearing': bearing_name,
     }
 
