@@ -40,7 +40,8 @@ fault, above ``temperature_warn`` or on a predicted loss of clearance; at least 
 problems; else OK.
 
 Touchdown: it starts when the contact session opens and ends when it closes (the whirl rule's contact rule); the
-record (start, last touch, impulse, peaks, energies, sync, stall, whirl times) is kept in the ``touchdown_*`` fields.
+record (start, last touch, impulse, peaks, energies, sync, stall, whirl times: at risk, in backward whirl, in forward
+whirl; with the position input the orbit's peak penetration) is kept in the ``touchdown_*`` fields.
 Measured whirl (:func:`measure_whirl`): the rate of the contact force's direction, filtered; backward (against the
 rotor's spin) for longer than ``whirl_detect_time`` is ``whirl_detected``.
 
@@ -176,7 +177,8 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('touchdown_peak_force_n', np.float64), ('touchdown_max_race_speed_rad_s', np.float64),
     ('touchdown_reached_sync', np.bool_), ('touchdown_time_to_sync_ns', np.int64), ('touchdown_stall_known', np.bool_),
     ('touchdown_stall_speed_rad_s', np.float64), ('touchdown_whirl_risk_ns', np.int64),
-    ('touchdown_backward_whirl_ns', np.int64), ('touchdown_peak_heat_rate_w', np.float64),
+    ('touchdown_backward_whirl_ns', np.int64), ('touchdown_forward_whirl_ns', np.int64),
+    ('touchdown_peak_penetration_m', np.float64), ('touchdown_peak_heat_rate_w', np.float64),
     ('touchdown_peak_temperature_k', np.float64, NODE_COUNT), ('touchdown_min_clearance_m', np.float64)])
 
 OUTPUT_ROW = RecordType('OutputRow', [
@@ -516,6 +518,8 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
         m.touchdown_stall_known = False
         m.touchdown_whirl_risk_ns = 0
         m.touchdown_backward_whirl_ns = 0
+        m.touchdown_forward_whirl_ns = 0
+        m.touchdown_peak_penetration_m = m.penetration_m if m.position_known else -math.inf
         m.touchdown_peak_heat_rate_w = 0.0
         for i in range(NODE_COUNT):
             m.touchdown_peak_temperature_k[i] = m.temperature_k[i]
@@ -527,6 +531,10 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
         m.touchdown_whirl_risk_ns += dt           # dt: since the last evaluation, ns
     if m.whirl_detected:
         m.touchdown_backward_whirl_ns += dt
+    elif m.whirl_direction > 0:
+        m.touchdown_forward_whirl_ns += dt
+    if m.position_known and m.penetration_m > m.touchdown_peak_penetration_m:
+        m.touchdown_peak_penetration_m = m.penetration_m
     if m.force_above_peak_n > m.touchdown_peak_force_n:
         m.touchdown_peak_force_n = m.force_above_peak_n
     if ms.race_speed_rad_s > m.touchdown_max_race_speed_rad_s:
