@@ -36,18 +36,20 @@ sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than
 (the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a
 catch-up. The race and cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
-Backward-whirl risk rule (docs/model.md "Backward whirl"): raised when all hold: (1) sustained contact: a contact
-session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same session) and
-began at least ``whirl_min_contact_time`` ago; (2) the race is not synchronised: Omega < (1 - ``sync_tolerance``)
-Omega_sync and not locked; (3) the map row at the present W predicts a stall below Omega_sync or a remaining time to
-sync above ``whirl_time_to_sync_threshold``. Once raised it stays latched while the session lasts and the race is not
-synchronised. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is stalled under
+Backward-whirl risk rule (docs/model.md "Backward whirl", decision 0035): raised under (1) sustained contact: a
+contact session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same
+session) and began at least ``whirl_min_contact_time`` ago, when either (2) the race is not synchronised
+(Omega < (1 - ``sync_tolerance``) Omega_sync and not locked) and the map row at the present W predicts a stall below
+Omega_sync or a remaining time to sync above ``whirl_time_to_sync_threshold``, or (3) a backward whirl is measured
+(``whirl_detected``). Once raised it stays latched while the session lasts, unless the race is synchronised and no
+backward whirl is measured. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is stalled under
 sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any input
 fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
 problems; else OK.
 
 Touchdown: it starts when the contact session opens and ends when it closes (the whirl rule's contact rule); the
-record (start, last touch, impulse, peaks, energies, sync, stall, whirl times) is kept in the ``touchdown_*`` fields.
+record (start, last touch, impulse, peaks, energies, sync, stall, whirl times: at risk, in backward whirl, in forward
+whirl; with the position input the orbit's peak penetration) is kept in the ``touchdown_*`` fields.
 Measured whirl (:func:`measure_whirl`): the rate of the contact force's direction, filtered; backward (against the
 rotor's spin) for longer than ``whirl_detect_time`` is ``whirl_detected``.
 
@@ -57,6 +59,13 @@ Input gate: force components non-finite -> ``contact_force:nonfinite``; W = sqrt
 ``input_timeout`` mean a restarted publisher, whose sequence is then accepted); rotor speed non-finite, negative or
 above ``max_rotor_speed``; bytes that do not decode (``*:malformed``); no good sample for ``input_timeout``
 (``*:timeout``). A fault is reported for ``fault_hold_time`` after its last occurrence.
+
+Position input (``contact_source = position``): a rotor_position sample (the journal centre from the bearing
+centre, m) is gated like a force (``rotor_position:nonfinite``; |r| above ``max_position_ratio`` rotor clearances
+-> ``rotor_position:absurd``; ``:stamp_order``, ``:malformed``, ``:timeout``); an accepted one gives the penetration
+delta = |r| - c (c after thermal growth, :func:`bearing_ros.model.thermal.rotor_clearance_m`, as the drop model's),
+its filtered rate and W by the drop model's contact law (:func:`estimate_contact`); W along r / |r| then goes
+through the same whirl measurement (the orbit angle) and contact record as a force sample.
 """
 from __future__ import annotations
 
@@ -66,14 +75,15 @@ import numpy as np
 
 from bearing_ros.model.accel_map import CELL_VALIDITY_NAMES, VALID
 from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
+from bearing_ros.model.rotor_contact import LAW_POINTS, estimated_contact_force_n
 from bearing_ros.model.thermal import (NODE_COUNT, internal_clearance_m, rotor_clearance_m, step_factors,
                                        thermal_step, time_to_zero_clearance_s)
 from bearing_ros.model.transient import advance, heat_network_step, point_validity, predict_row, reset_state
 
 from .settings import NodeSettings
 
-# --- event kinds (what on_input is given) --------------------------------------------------------------------------
-FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED = 0, 1, 2, 3
+# --- event kinds (what on_input is given; a POSITION event carries x, y in the fx, fy arguments) ----------------------
+FORCE, SPEED, FORCE_MALFORMED, SPEED_MALFORMED, POSITION, POSITION_MALFORMED = 0, 1, 2, 3, 4, 5
 
 # --- actions (bits of what on_input / on_tick return) ------------------------------------------------------------
 PUBLISH = 1          # publish the output row
@@ -88,9 +98,12 @@ VALIDITY_NAMES = CELL_VALIDITY_NAMES + ('outside_map', 'clearance_lost', 'materi
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
 FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
-               'contact_force:stamp_order', 'contact_force:timeout', 'rotor_speed:absurd', 'rotor_speed:malformed',
-               'rotor_speed:negative', 'rotor_speed:nonfinite', 'rotor_speed:timeout')
-(FORCE_ABSURD, FORCE_MALFORMED_FAULT, FORCE_NONFINITE, FORCE_STAMP_ORDER, FORCE_TIMEOUT, SPEED_ABSURD,
+               'contact_force:stamp_order', 'contact_force:timeout', 'rotor_position:absurd',
+               'rotor_position:malformed', 'rotor_position:nonfinite', 'rotor_position:stamp_order',
+               'rotor_position:timeout', 'rotor_speed:absurd', 'rotor_speed:malformed', 'rotor_speed:negative',
+               'rotor_speed:nonfinite', 'rotor_speed:timeout')
+(FORCE_ABSURD, FORCE_MALFORMED_FAULT, FORCE_NONFINITE, FORCE_STAMP_ORDER, FORCE_TIMEOUT, POSITION_ABSURD,
+ POSITION_MALFORMED_FAULT, POSITION_NONFINITE, POSITION_STAMP_ORDER, POSITION_TIMEOUT, SPEED_ABSURD,
  SPEED_MALFORMED_FAULT, SPEED_NEGATIVE, SPEED_NONFINITE, SPEED_TIMEOUT) = range(len(FAULT_CODES))
 N_FAULTS = len(FAULT_CODES)
 
@@ -115,6 +128,12 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     ('thermal_prediction_period_s', np.float64), ('thermal_step_factors', np.float64, 10),
     ('whirl_detect_speed_rad_s', np.float64),
     ('whirl_detect_time_s', np.float64), ('whirl_filter_time_s', np.float64),
+    # the position input: the contact source, the gate's bound on |r| over the clearance, the penetration-rate
+    # filter, and the bearing's contact law seen from the frame (model.rotor_contact, set with the map)
+    ('contact_source_position', np.bool_), ('max_position_ratio', np.float64), ('position_filter_time_s', np.float64),
+    ('contact_law_force_n', np.float64, LAW_POINTS), ('contact_law_delta_m', np.float64, LAW_POINTS),
+    ('contact_law_slope_n_m', np.float64, LAW_POINTS),
+    # the model's validity: the bearing's material limit, K (set with the map)
     ('material_limit_k', np.float64)])
 
 MONITOR_STATE = RecordType('MonitorState', [
@@ -126,6 +145,10 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('last_speed_s', np.float64), ('newest_stamp_ns', np.int64), ('out_of_order', np.bool_),
     ('out_of_order_since_s', np.float64), ('inputs_received', np.int64), ('inputs_rejected', np.int64),
     ('fault_time_s', np.float64, N_FAULTS),
+    # position input: the last accepted sample, the penetration and its filtered rate, the force estimated from them
+    ('last_position_s', np.float64), ('position_known', np.bool_), ('position_ns', np.int64),
+    ('position_x_m', np.float64), ('position_y_m', np.float64), ('penetration_m', np.float64),
+    ('penetration_rate_m_s', np.float64),
     # whirl rule: the contact session and the latched risk
     ('contact_open', np.bool_), ('contact_since_s', np.float64), ('last_touch_s', np.float64),
     ('whirl_risk', np.bool_),
@@ -177,7 +200,8 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('touchdown_peak_force_n', np.float64), ('touchdown_max_race_speed_rad_s', np.float64),
     ('touchdown_reached_sync', np.bool_), ('touchdown_time_to_sync_ns', np.int64), ('touchdown_stall_known', np.bool_),
     ('touchdown_stall_speed_rad_s', np.float64), ('touchdown_whirl_risk_ns', np.int64),
-    ('touchdown_backward_whirl_ns', np.int64), ('touchdown_peak_heat_rate_w', np.float64),
+    ('touchdown_backward_whirl_ns', np.int64), ('touchdown_forward_whirl_ns', np.int64),
+    ('touchdown_peak_penetration_m', np.float64), ('touchdown_peak_heat_rate_w', np.float64),
     ('touchdown_peak_temperature_k', np.float64, NODE_COUNT), ('touchdown_min_clearance_m', np.float64),
     ('touchdown_invalid_ns', np.int64), ('touchdown_first_invalid_code', np.int64)])
 
@@ -187,7 +211,10 @@ OUTPUT_ROW = RecordType('OutputRow', [
     ('heat_rate_w', np.float64), ('contact_heat_rate_w', np.float64), ('whirl_risk', np.bool_),
     ('sync_speed_rad_s', np.float64), ('thermal', np.bool_), ('temperature_journal_k', np.float64),
     ('temperature_inner_race_k', np.float64), ('temperature_balls_k', np.float64),
-    ('temperature_outer_race_k', np.float64), ('internal_clearance_m', np.float64), ('whirl_detected', np.bool_)])
+    ('temperature_outer_race_k', np.float64), ('internal_clearance_m', np.float64), ('whirl_detected', np.bool_),
+    # the contact force the loop works with (the gated W, or the one estimated from the position) and the measured
+    # whirl speed: in the rows for the offline re-simulation and the scoring, not published as topics of their own
+    ('contact_force_n', np.float64), ('whirl_speed_rad_s', np.float64)])
 
 
 def config_from_settings(settings: NodeSettings):
@@ -215,6 +242,8 @@ def config_from_settings(settings: NodeSettings):
         'thermal_prediction_period_s': 0.01,
         'whirl_detect_speed_rad_s': float(s.whirl_detect_speed), 'whirl_detect_time_s': float(s.whirl_detect_time),
         'whirl_filter_time_s': float(s.whirl_filter_time),
+        'contact_source_position': s.contact_source == 'position', 'max_position_ratio': float(s.max_position_ratio),
+        'position_filter_time_s': float(s.position_filter_time),
         # the bearing's (Monitor.use_map sets it from the map's parameters)
         'material_limit_k': math.inf}
     for name, value in values.items():
@@ -282,6 +311,52 @@ def gate_offer_force(m, cfg, fx, fy, stamp_ns, now_s):
 
 
 @jit(inline=True)
+def gate_offer_position(m, cfg, x, y, stamp_ns, now_s, clearance_m):
+    """One rotor_position sample (the journal centre from the bearing centre, m; header stamp ns, 0 = unstamped), the
+    rotor clearance ``clearance_m`` now. True if accepted: finite, |r| at most ``max_position_ratio`` clearances,
+    stamps in order (as the force gate's)."""
+    m.inputs_received += 1
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return _fault(m, POSITION_NONFINITE, now_s)
+    if math.sqrt(x * x + y * y) > cfg.max_position_ratio * clearance_m:
+        return _fault(m, POSITION_ABSURD, now_s)
+    if stamp_ns > 0:
+        if stamp_ns < m.newest_stamp_ns:
+            if not m.out_of_order:
+                m.out_of_order = True
+                m.out_of_order_since_s = now_s
+            if now_s - m.out_of_order_since_s <= cfg.input_timeout_s:
+                return _fault(m, POSITION_STAMP_ORDER, now_s)
+            m.fault_time_s[POSITION_STAMP_ORDER] = now_s
+        m.newest_stamp_ns = stamp_ns
+    m.out_of_order = False
+    m.last_position_s = now_s
+    return True
+
+
+@jit(inline=True)
+def estimate_contact(m, cfg, t_ns, x, y, clearance_m):
+    """The contact force from an accepted position sample at ``t_ns``: the penetration delta = |r| - c, its rate
+    (the difference quotient between samples, filtered first-order over ``position_filter_time``; reported) and W
+    from the bearing's contact law seen from the frame
+    (:func:`bearing_ros.model.rotor_contact.estimated_contact_force_n`, the drop model's chain at rest). Stores them
+    (``contact_force_n`` is then the W of the contact record and the whirl rule)."""
+    delta = math.sqrt(x * x + y * y) - clearance_m
+    if m.position_known and t_ns > m.position_ns:
+        dt = (t_ns - m.position_ns) * 1e-9
+        gain = dt / (cfg.position_filter_time_s + dt)
+        m.penetration_rate_m_s += gain * ((delta - m.penetration_m) / dt - m.penetration_rate_m_s)
+    m.position_known = True
+    m.position_ns = t_ns
+    m.position_x_m = x
+    m.position_y_m = y
+    m.penetration_m = delta
+    m.contact_force_n = estimated_contact_force_n(cfg.contact_law_delta_m, cfg.contact_law_slope_n_m,
+                                                  cfg.contact_law_force_n, delta)
+    m.last_force_s = m.last_position_s
+
+
+@jit(inline=True)
 def gate_offer_speed(m, cfg, speed, now_s):
     """One rotor_speed sample, rad/s. True if accepted."""
     m.inputs_received += 1
@@ -298,13 +373,20 @@ def gate_offer_speed(m, cfg, speed, now_s):
 
 @jit(inline=True)
 def measure_whirl(m, cfg, t_ns, fx, fy):
-    """The whirl of the contact point from an accepted force sample at ``t_ns``: the rate of the force direction
-    atan2(fy, fx) between touching samples (wrapped to (-pi, pi], so measurable up to pi times the sample rate),
-    filtered first-order over ``whirl_filter_time``. Forward (+1) or backward (-1, against the rotor's spin, which
-    is counter-clockwise positive about z as REP-103 and the non-negative rotor/speed say) beyond
-    ``whirl_detect_speed``; backward whirl is detected once it lasted ``whirl_detect_time``."""
-    if math.sqrt(fx * fx + fy * fy) > cfg.whirl_contact_force_n:
-        angle = math.atan2(fy, fx)
+    """The whirl of the contact point from an accepted force sample at ``t_ns`` (:func:`measure_whirl_angle`, the
+    direction atan2(fy, fx) while W is above ``whirl_contact_force``)."""
+    measure_whirl_angle(m, cfg, t_ns, math.sqrt(fx * fx + fy * fy) > cfg.whirl_contact_force_n, math.atan2(fy, fx))
+
+
+@jit(inline=True)
+def measure_whirl_angle(m, cfg, t_ns, on_wall, angle):
+    """The whirl at ``t_ns`` from the angle (rad) of the contact, of the force's direction or of the orbit, while the
+    journal is at the bearing's wall (``on_wall``): its rate between such samples (wrapped to (-pi, pi], so
+    measurable up to pi times the sample rate), filtered first-order over ``whirl_filter_time``; off the wall the
+    measurement restarts. Forward (+1) or backward (-1, against the rotor's spin, which is counter-clockwise
+    positive about z as REP-103 and the non-negative rotor/speed say) beyond ``whirl_detect_speed``; backward whirl
+    is detected once it lasted ``whirl_detect_time``."""
+    if on_wall:
         if m.force_angle_known and t_ns > m.force_angle_ns:
             dt = (t_ns - m.force_angle_ns) * 1e-9
             turn = angle - m.force_angle_rad
@@ -354,7 +436,10 @@ def _note_force(m, cfg, t_ns):
 def gate_faults(m, cfg, now_s):
     """The active faults as a mask: timeouts while they last, bad samples within ``fault_hold_time``."""
     mask = 0
-    if now_s - m.last_force_s > cfg.input_timeout_s:
+    if cfg.contact_source_position:
+        if now_s - m.last_position_s > cfg.input_timeout_s:
+            mask |= 1 << POSITION_TIMEOUT
+    elif now_s - m.last_force_s > cfg.input_timeout_s:
         mask |= 1 << FORCE_TIMEOUT
     if now_s - m.last_speed_s > cfg.input_timeout_s:
         mask |= 1 << SPEED_TIMEOUT
@@ -422,9 +507,12 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
         tts = m.cache_time_to_sync_s
     stall_predicted = touching and not synchronized and stall_known
     slow = touching and not synchronized and tts_known and tts > cfg.whirl_time_to_sync_threshold_s
-    if not in_contact or synchronized:
+    # a backward whirl already measured (the contact direction turning against the spin) keeps the risk up, even on
+    # a synchronised race: the rotor can roll backwards round a race at sync (docs/decisions/0035)
+    backward = m.whirl_detected
+    if not in_contact or (synchronized and not backward):
         m.whirl_risk = False
-    elif sustained and (stall_predicted or slow):
+    elif sustained and (stall_predicted or slow or backward):
         m.whirl_risk = True
     m.evaluated = True
     m.touching = touching
@@ -458,6 +546,8 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk, was_valid):
         m.touchdown_stall_known = False
         m.touchdown_whirl_risk_ns = 0
         m.touchdown_backward_whirl_ns = 0
+        m.touchdown_forward_whirl_ns = 0
+        m.touchdown_peak_penetration_m = m.penetration_m if m.position_known else -math.inf
         m.touchdown_peak_heat_rate_w = 0.0
         for i in range(NODE_COUNT):
             m.touchdown_peak_temperature_k[i] = m.temperature_k[i]
@@ -475,6 +565,10 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk, was_valid):
         m.touchdown_first_invalid_code = m.validity
     if m.whirl_detected:
         m.touchdown_backward_whirl_ns += dt
+    elif m.whirl_direction > 0:
+        m.touchdown_forward_whirl_ns += dt
+    if m.position_known and m.penetration_m > m.touchdown_peak_penetration_m:
+        m.touchdown_peak_penetration_m = m.penetration_m
     if m.force_above_peak_n > m.touchdown_peak_force_n:
         m.touchdown_peak_force_n = m.force_above_peak_n
     if ms.race_speed_rad_s > m.touchdown_max_race_speed_rad_s:
@@ -798,6 +892,8 @@ def write_output(ms, m, cfg, constants, t_ns, out):
     out.temperature_outer_race_k = _finite(m.temperature_k[3])
     out.internal_clearance_m = _finite(m.internal_clearance_m)
     out.whirl_detected = m.whirl_detected
+    out.contact_force_n = _finite(m.contact_force_n)
+    out.whirl_speed_rad_s = _finite(m.whirl_speed_rad_s)
 
 
 @jit
@@ -834,10 +930,21 @@ def on_input(ms, m, tables, constants, thermal, cfg, t_ns, clock_running, kind, 
         if accepted and clock_running:
             measure_whirl(m, cfg, t_ns, fx, fy)
             _note_force(m, cfg, t_ns)
+    elif kind == POSITION:
+        clearance = rotor_clearance_m(m.temperature_k, thermal)
+        accepted = gate_offer_position(m, cfg, fx, fy, stamp_ns, now_s, clearance)
+        if accepted and clock_running:
+            estimate_contact(m, cfg, t_ns, fx, fy, clearance)
+            # the orbit angle, measured while the journal is within half a clearance of the wall (in contact or
+            # between the bounces of a whirl)
+            measure_whirl_angle(m, cfg, t_ns, m.penetration_m > -0.5 * clearance, math.atan2(fy, fx))
+            _note_force(m, cfg, t_ns)
     elif kind == SPEED:
         accepted = gate_offer_speed(m, cfg, speed, now_s)
     elif kind == FORCE_MALFORMED:
         accepted = gate_reject(m, FORCE_MALFORMED_FAULT, now_s)
+    elif kind == POSITION_MALFORMED:
+        accepted = gate_reject(m, POSITION_MALFORMED_FAULT, now_s)
     else:
         accepted = gate_reject(m, SPEED_MALFORMED_FAULT, now_s)
     if not clock_running:
@@ -876,6 +983,7 @@ def restart_clock(m, now_ns, origin_ns):
     m.next_slot_ns = NEVER_NS
     now_s = now_ns * 1e-9
     m.last_force_s = now_s
+    m.last_position_s = now_s
     m.last_speed_s = now_s
     m.newest_stamp_ns = 0
     m.out_of_order = False
