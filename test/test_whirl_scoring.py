@@ -58,8 +58,8 @@ def test_the_whole_matrix():
     assert len(scores) == 96
     assert max(s.force_rms_fraction for s in scores) <= 0.05
     assert all(abs(s.whirl_speed_error) <= 0.05 for s in scores if s.whirl)
-    for source, outcome, lead in (('force', 'outcome', 'lead_time_s'), ('position', 'position_outcome',
-                                                                          'position_lead_time_s')):
+    for source, outcome, lead in (('force', 'outcome', 'lead_time_s'),
+                                  ('position', 'position_outcome', 'position_lead_time_s')):
         summary = totals(scores, source)
         assert summary['lead_time_median_s'] >= 0.05, summary
         assert all(getattr(s, lead) > 0.0 for s in scores if getattr(s, outcome) == 'hit')

@@ -42,9 +42,9 @@ session) and began at least ``whirl_min_contact_time`` ago, when either (2) the 
 (Omega < (1 - ``sync_tolerance``) Omega_sync and not locked) and the map row at the present W predicts a stall below
 Omega_sync or a remaining time to sync above ``whirl_time_to_sync_threshold``, or (3) a backward whirl is measured
 (``whirl_detected``). Once raised it stays latched while the session lasts, unless the race is synchronised and no
-backward whirl is measured. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is stalled under
-sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any input
-fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
+backward whirl is measured. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is
+stalled under sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any
+input fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
 problems; else OK.
 
 Touchdown: it starts when the contact session opens and ends when it closes (the whirl rule's contact rule); the
