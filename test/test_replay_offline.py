@@ -48,7 +48,9 @@ def test_offline_replay_writes_mcap_summary_and_figure(recording, tmp_path):
         assert key in summary
     assert summary['messages_replayed'] == 3000 and abs(summary['duration'] - 1.5) < 0.01
     assert summary['bearing'] == 'D' and summary['recorded_bearing'] == 'A'
-    assert summary['reached_sync'] is True and summary['whirl_risk_seconds'] == 0.0     # D spins up
+    # D spins up; the scripted contact point whirls backwards at 15 Hz (94 rad/s) for the whole contact, a measured
+    # backward whirl that keeps the risk up on the synchronised race (decision 0035): about the 0.8 s of contact
+    assert summary['reached_sync'] is True and 0.7 < summary['whirl_risk_seconds'] < 0.85
     assert summary['recorded_whirl_risk_seconds'] > 0.3                                  # A did not
     png = out / 'touchdown_a.png'
     assert png.is_file() and png.stat().st_size > 20_000 and png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
