@@ -3,7 +3,7 @@
     bearing-model accel   --bearing A --force 2000 --speed 100 --speed 3000 [--json]
     bearing-model spinup  --bearing A --force 4000 --sync-speed 3000 --duration 0.5 [--json]
     bearing-model loads   --bearing A --force 2000 [--json]
-    bearing-model map     --bearing A [--ring-closure rigid] [--json]
+    bearing-model map     --bearing A [--ring-closure rigid] [--json] [--plot map_a.png]
     bearing-model branch  --bearing A --force 2000 --speed 940 [--direction down] [--min-speed 880] [--json]
     bearing-model figures --out DIR
     bearing-model compare --bearing B --force 2000 --speed 500 [--json]
@@ -82,8 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_number("--duration"), default=0.2, help="simulated time for --spinup, s")
     p.add_argument("--passes", type=int, default=None, help="whole ball passes averaged at the operating point")
     p = sub.add_parser("map", help="the acceleration map: per force row, the speed ranges with and without a "
-                                   "quasi-static solution")
+                                   "quasi-static solution, and the validity of its cells")
     bearing_arg(p)
+    p.add_argument("--plot", default=None, help="also write the map with its non-valid cells shaded (PNG)")
     p = sub.add_parser("branch", help="follow the quasi-static branch through a point in race speed, through its "
                                       "folds (pseudo-arclength continuation; clearance closure)")
     bearing_arg(p)
@@ -121,8 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_accel(params, args):
+    from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.quasi_static import QuasiStaticSolver
+    from bearing_ros.model.transient import validity_at
     solver = QuasiStaticSolver(params)
+    amap = build_map(params)
     rows = []
     previous = None
     for speed in sorted(args.speed):
@@ -136,6 +140,8 @@ def cmd_accel(params, args):
             "heat_rate": sol.heat_rate_w if sol.converged else None,
             "separator_force": sol.separator_force_n if sol.converged else None,
             "reason": sol.reason,
+            # where the map can be trusted at this point (the race sliding)
+            **dict(zip(("validity", "validity_reason"), validity_at(amap, speed, args.force))),
         })
     order = {s: i for i, s in enumerate(args.speed)}
     rows.sort(key=lambda r: order.get(r["speed"], 0))
@@ -143,19 +149,19 @@ def cmd_accel(params, args):
         return {"bearing": params.name, "accel": rows}
     lines = [f"bearing {params.name}, W = {args.force:g} N, "
              f"Omega_dot_max = {params.max_acceleration(args.force):.4g} rad/s^2",
-             f"{'speed rad/s':>12} {'accel rad/s^2':>14} {'normalised':>10} {'sliding':>7} {'heat W':>10}"]
+             f"{'speed rad/s':>12} {'accel rad/s^2':>14} {'normalised':>10} {'sliding':>7} {'heat W':>10}  validity"]
     for r in rows:
         if r["converged"]:
             lines.append(f"{r['speed']:12.1f} {r['acceleration']:14.4g} {r['normalized_acceleration']:10.3f} "
-                         f"{r['balls_sliding']:7d} {r['heat_rate']:10.1f}")
+                         f"{r['balls_sliding']:7d} {r['heat_rate']:10.1f}  {r['validity']}")
         else:
-            lines.append(f"{r['speed']:12.1f} {'no quasi-static solution':>43}")
+            lines.append(f"{r['speed']:12.1f} {'no quasi-static solution':>43}  {r['validity']}")
     return "\n".join(lines)
 
 
 def cmd_spinup(params, args):
     from bearing_ros.model.accel_map import build_map
-    from bearing_ros.model.transient import spinup, spinup_temperatures
+    from bearing_ros.model.transient import spinup, spinup_temperatures, spinup_validity
     amap = build_map(params)
     result = spinup(amap, args.force, args.sync_speed, args.duration, initial_speed_rad_s=args.initial_speed)
     thermal = spinup_temperatures(amap, args.force, args.sync_speed, args.duration,
@@ -166,7 +172,8 @@ def cmd_spinup(params, args):
            "peak_heat_rate": result.peak_heat_rate_w, "energy_dissipated": result.energy_dissipated_j,
            **{f"peak_temperature_{k}": v for k, v in thermal.peak_k.items()},
            **{f"final_temperature_{k}": v for k, v in thermal.final_k.items()},
-           "min_internal_clearance": thermal.min_internal_clearance_m}
+           "min_internal_clearance": thermal.min_internal_clearance_m,
+           **spinup_validity(amap, args.force, result)}
     if args.json:
         return doc
     stall = "none" if result.stall_speed_rad_s is None else f"{result.stall_speed_rad_s:.0f} rad/s"
@@ -179,7 +186,10 @@ def cmd_spinup(params, args):
             f"energy dissipated inside: {result.energy_dissipated_j:.0f} J\n"
             f"  peak temperatures: " + ", ".join(f"{k.replace('_', ' ')} {v - 273.15:.0f} C"
                                                  for k, v in thermal.peak_k.items())
-            + f"; internal clearance down to {thermal.min_internal_clearance_m * 1e6:.1f} um")
+            + f"; internal clearance down to {thermal.min_internal_clearance_m * 1e6:.1f} um\n"
+            f"  outside the map's validity: {doc['outside_validity_time']:.3f} s"
+            + "".join(f"\n    {s['start_time']:.4f}-{s['end_time']:.4f} s, {s['start_speed']:.0f}-{s['end_speed']:.0f} "
+                      f"rad/s: {s['validity']} ({s['reason']})" for s in doc["validity"] if s["validity"] != "valid"))
 
 
 def cmd_loads(params, args):
@@ -204,11 +214,16 @@ def cmd_loads(params, args):
 
 
 def cmd_map(params, args):
-    from bearing_ros.model.accel_map import build_map
+    from bearing_ros.model.accel_map import NEAR_FOLD, build_map
     amap = build_map(params)
     rows = amap.row_ranges()
     doc = {"bearing": params.name, "valid_cells": int(amap.valid.sum()), "cells": int(amap.valid.size),
-           "rows": rows}
+           "rows": rows, "validity": amap.validity_counts()}
+    for row, codes in zip(rows, amap.validity[0]):
+        row["near_fold"] = _runs(amap.speeds, codes == NEAR_FOLD)
+    if args.plot:
+        from bearing_ros.figures import fig_map_validity
+        doc["plot"] = str(fig_map_validity(args.plot, amap))
     if args.json:
         return doc
     lines = [f"bearing {params.name} ({closure_used(params)} closure): "
@@ -216,8 +231,25 @@ def cmd_map(params, args):
              f"{'force N':>10} {'valid':>5}  speed ranges with a solution, rad/s | without"]
     for r in rows:
         fmt = lambda ranges: ", ".join(f"{a:.0f}-{b:.0f}" for a, b in ranges) or "none"   # noqa: E731
-        lines.append(f"{r['force']:10.1f} {r['valid_cells']:5d}  {fmt(r['solution'])} | {fmt(r['no_solution'])}")
+        lines.append(f"{r['force']:10.1f} {r['valid_cells']:5d}  {fmt(r['solution'])} | {fmt(r['no_solution'])}"
+                     + (f" | near a fold {fmt(r['near_fold'])}" if r["near_fold"] else ""))
+    lines.append("validity of the cells: " + "; ".join(
+        f"{regime} " + ", ".join(f"{n} {c}" for n, c in counts.items()) for regime, counts in doc["validity"].items()))
+    if args.plot:
+        lines.append(f"wrote {doc['plot']}")
     return "\n".join(lines)
+
+
+def _runs(speeds, mask) -> list[tuple[float, float]]:
+    """The runs of ``mask`` in a map row as speed ranges (rad/s, grid speeds [first, last])."""
+    out, start = [], None
+    for i, on in enumerate(list(mask) + [False]):
+        if on and start is None:
+            start = i
+        elif not on and start is not None:
+            out.append((float(speeds[start]), float(speeds[i - 1])))
+            start = None
+    return out
 
 
 def cmd_branch(params, args, parser):
