@@ -164,6 +164,7 @@ class LifeLog:
             finally:
                 self._db.execute('COMMIT')
         self._has_deleted_column = DELETED_COLUMN in columns
+        self._select_events = _select(columns)
         return version == SCHEMA_VERSION and (self._has_deleted_column or self.readonly)
 
     def _init_schema(self, create: bool) -> None:
