@@ -40,7 +40,8 @@ setup(
         'PyYAML',
         'matplotlib',
         'zstandard',
-        # bearing-fleet: the Dask engine, Parquet results, its progress bar
+        # bearing-fleet: the Dask engine (its config for the workers: dask), Parquet results, its progress bar
+        'dask',
         'distributed',
         'pyarrow',
         'tqdm',
