@@ -66,7 +66,7 @@ def resting_position_m(bearing: str, force_n: float) -> float:
     return params.rotor_race_clearance_m + penetration_m(params, force_n)
 
 
-def test_a_position_node_takes_its_contact_force_from_the_orbit(start_node, position_probe):
+def test_a_position_node_takes_its_contact_force_from_the_orbit(start_node, position_probe):  # noqa: F811
     """The journal held 4 kN deep into C's bore, at the bottom: the node's contact force is 4 kN (the contact law;
     within the thermal growth of the clearance over the test), C reaches sync, no fault; rotor/contact_force is not
     subscribed."""
@@ -94,7 +94,7 @@ BAD_POSITIONS = {
 
 
 @pytest.mark.parametrize('kind', sorted(BAD_POSITIONS))
-def test_bad_position_is_rejected_held_and_reported(start_node, position_probe, kind):
+def test_bad_position_is_rejected_held_and_reported(start_node, position_probe, kind):  # noqa: F811
     changes, code = BAD_POSITIONS[kind]
     probe = position_probe
     node = start_node('C', contact_source='position', input_timeout=0.3, fault_hold_time=0.5)
