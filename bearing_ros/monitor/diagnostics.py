@@ -103,7 +103,8 @@ def diagnostic_message(state: dict[str, Any], problems: Iterable[str] = (), vali
     if predicted:
         parts.append(f"stall predicted at {state['stall_speed_rad_s']:.0f} rad/s below sync under sustained contact")
     if state['whirl_risk'] and not stall_error:
-        parts.append('backward-whirl risk: slow spin-up under sustained contact')
+        parts.append('backward-whirl risk: ' + ('backward whirl measured' if state['whirl_detected']
+                                                else 'slow spin-up under sustained contact'))
     temps = state['temperature_k']
     hottest = max(range(4), key=lambda i: temps[i])
     if state['temperature_error'] or state['temperature_warning']:
@@ -146,6 +147,9 @@ def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius
         'rotor_speed': fmt(finite(state['rotor_speed_rad_s'])),
         'slip_ratio': fmt(finite(slip)),
         'contact_force': fmt(finite(state['contact_force_n'])),
+        # the position input's penetration |r| - c (m) and its filtered rate (m/s); none with the force input
+        'penetration': fmt(finite(state['penetration_m']) if state['position_known'] else None),
+        'penetration_rate': fmt(finite(state['penetration_rate_m_s']) if state['position_known'] else None),
         'heat_rate': fmt(finite(model['heat_rate_w'])),
         'contact_heat_rate': fmt(finite(model['contact_heat_rate_w'])),
         'heat_energy': fmt(finite(model['heat_energy_j'])),
