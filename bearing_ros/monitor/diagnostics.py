@@ -147,9 +147,9 @@ def diagnostic_values(model: dict[str, Any], state: dict[str, Any], rotor_radius
         'rotor_speed': fmt(finite(state['rotor_speed_rad_s'])),
         'slip_ratio': fmt(finite(slip)),
         'contact_force': fmt(finite(state['contact_force_n'])),
-        # the position input's penetration |r| - c (m) and its filtered rate (m/s); none with the force input
-        'penetration': fmt(finite(state['penetration_m']) if state['position_known'] else None),
-        'penetration_rate': fmt(finite(state['penetration_rate_m_s']) if state['position_known'] else None),
+        # the position input's penetration |r| - c (m) and its filtered rate (m/s), once a position was taken
+        **({'penetration': fmt(finite(state['penetration_m'])),
+            'penetration_rate': fmt(finite(state['penetration_rate_m_s']))} if state['position_known'] else {}),
         'heat_rate': fmt(finite(model['heat_rate_w'])),
         'contact_heat_rate': fmt(finite(model['contact_heat_rate_w'])),
         'heat_energy': fmt(finite(model['heat_energy_j'])),
