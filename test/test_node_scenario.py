@@ -28,7 +28,7 @@ def test_scenario_runs_and_writes_figure(ros_domain, bearing_maps, tmp_path):
 
 def test_stalled_race_stays_error_and_summary_energy_is_the_nodes(ros_domain, bearing_maps, tmp_path):
     """Bearing A stalls under 4 kN: the status line says ERROR for as long as the stall lasts, the summary's
-    energies are the node's latest (against the integrated heat-rate topics, within 2 %) and its levels are the
+    energies are the node's latest (within 2 % of the bounds of the integrated heat-rate topics) and its levels are the
     diagnostics' levels."""
     import csv
     import re
@@ -63,15 +63,20 @@ def test_stalled_race_stays_error_and_summary_energy_is_the_nodes(ros_domain, be
     rec = open_recording(bags[0])
     last_diag = rec.messages('/diagnostics').log_ns[-1]
 
-    def integral(topic):
+    def integral_bounds(topic):
+        """The integral of the published heat rate up to the last /diagnostics, bounded below and above by the lower
+        and the higher sample of each interval (exact for a rate that is monotonic between two samples, as a step
+        at impact or lift-off is, however long the gap a loaded machine leaves between two publishes)."""
         m = rec.messages(resolve('/touchdown', topic))
         t, v = m.log_ns, m.float64()
         keep = t <= last_diag
-        t, v = t[keep] * 1e-9, v[keep]
-        return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t))) / 1e3
+        dt, v = np.diff(t[keep] * 1e-9), v[keep]
+        return (float(np.sum(np.minimum(v[1:], v[:-1]) * dt)) / 1e3,
+                float(np.sum(np.maximum(v[1:], v[:-1]) * dt)) / 1e3)
 
-    assert inside > 5.0 and inside == pytest.approx(integral('bearing/heat_rate'), rel=0.02)
-    assert contact > 1.0 and contact == pytest.approx(integral('bearing/contact_heat_rate'), rel=0.02)
+    for energy_kj, topic, floor in ((inside, 'bearing/heat_rate', 5.0), (contact, 'bearing/contact_heat_rate', 1.0)):
+        low, high = integral_bounds(topic)
+        assert energy_kj > floor and 0.98 * low <= energy_kj <= 1.02 * high, (topic, energy_kj, low, high)
     levels = [int(v) for name, _t, v in rows if name == 'diagnostics/level']
     names = {0: 'OK', 1: 'WARN', 2: 'ERROR'}
     assert f'worst level {names[max(levels)]}' in proc.stdout and max(levels) == 2

@@ -45,11 +45,21 @@ def start_node(ros_context, bearing_maps):
         started.append((node, executor, thread))
         return node
 
-    yield start
-    for node, executor, thread in started:
+    def stop(node):
+        """Stops a node started here (its recording closed), before the test ends."""
+        for entry in [e for e in started if e[0] is node]:
+            started.remove(entry)
+            _stop(*entry)
+
+    def _stop(node, executor, thread):
         executor.shutdown(timeout_sec=5.0)
         thread.join(timeout=5.0)
         node.destroy_node()
+
+    start.stop = stop
+    yield start
+    for entry in started:
+        _stop(*entry)
 
 
 class Probe:
@@ -585,7 +595,7 @@ def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe,
 
     probe = event_probe
     db = tmp_path / 'life.sqlite'
-    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'), use_sim_time=True)
+    node = start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'), use_sim_time=True)
     probe.speed = ROTOR_FOR_SYNC
     probe.sim_time = 50.0
     probe.sim_step = probe.FEED_PERIOD                # the model time of a feed, whatever the wall clock does
@@ -601,12 +611,6 @@ def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe,
     assert (first['cumulative_drops'], second['cumulative_drops']) == ('1', '2')
     assert float(first['peak_contact_force_n']) == pytest.approx(4000.0)
     assert float(second['peak_contact_force_n']) == pytest.approx(6000.0)
-    # first to last sample above: 59 and 29 feeds; the node takes each sample at the last /clock it had, which on a
-    # loaded machine may be a few feeds early or late (8 feeds = 0.04 s, well below the 0.1 s of whirl_clear_time
-    # that a duration to the end of the session would add)
-    feed = probe.FEED_PERIOD
-    assert abs(float(first['duration_s']) - 59 * feed) <= 8 * feed
-    assert abs(float(second['duration_s']) - 29 * feed) <= 8 * feed
     assert first['reached_sync'] == 'true' and float(second['cumulative_damage']) > float(first['damage']) > 0.0
     probe.wait(lambda: probe.diag_value('cumulative_drops') == '2', 5.0, 'the totals in the diagnostics')
     assert probe.diag_value('last_touchdown') == '2'
@@ -622,6 +626,21 @@ def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe,
                'the new life in the diagnostics')
     with sqlite3.connect(db) as con:
         assert con.execute('SELECT COUNT(*) FROM events').fetchone()[0] == 2        # the old rows stay
+    # each duration is model time from the first to the last sample above the contact threshold, as the node timed
+    # them: at the last /clock it had (its queue holds one), which is what it recorded as the samples' log times
+    # (a loaded machine may deliver a few feeds late, so the input's 59 and 29 feeds are only the order of it)
+    start_node.stop(node)
+    from bearing_ros.recording.mcap_reader import open_recording
+    bags = sorted((tmp_path / 'runs').glob('bearing_*/'))
+    force = open_recording(bags[0]).messages('/rotor/contact_force')
+    t_s, fx = force.log_ns * 1e-9, force.wrench_force()[1]
+    spans = []
+    for low, high in ((3000.0, 5000.0), (5000.0, 7000.0)):
+        above = t_s[(fx > low) & (fx < high)]
+        spans.append(above[-1] - above[0])
+    for event, span, feeds in zip((first, second), spans, (59, 29)):
+        assert float(event['duration_s']) == pytest.approx(span, abs=1e-6)
+        assert 0.5 * feeds * probe.FEED_PERIOD <= span <= 2.0 * feeds * probe.FEED_PERIOD
 
 
 def _touch_down(probe, force_n=4000.0):
