@@ -197,11 +197,14 @@ def test_bad_recordings_exit_2_with_one_line(tmp_path, recording):
     topic = w.add_topic('/chatter', 'std_msgs/msg/String', [qos.profile()])
     w.write(topic, cdr.LE + b'\x06\x00\x00\x00hello\x00', 1)
     w.close()
-    sqlite_bag = _rosbags_bag(tmp_path / 'sqlite_bag', storage='sqlite3')
+    other_storage = tmp_path / 'other_bag'            # a storage plugin bearing_ros does not read
+    other_storage.mkdir()
+    (other_storage / 'metadata.yaml').write_text('rosbag2_bagfile_information:\n  version: 9\n'
+                                                 '  storage_identifier: fancy\n')
     cut = tmp_path / 'header_only.mcap'
     cut.write_bytes(recording.read_bytes()[:300])
     cases = [(empty, 'is empty'), (text, 'is not an MCAP file'), (wrong, 'has none of the input topics'),
-             (sqlite_bag, "storage 'sqlite3'"), (tmp_path / 'nothing_here.mcap', 'does not exist'),
+             (other_storage, "storage 'fancy'; bearing_ros reads mcap and sqlite3 bags"), (tmp_path / 'nothing_here.mcap', 'does not exist'),
              (cut, 'truncated before its first complete chunk')]
     for path, words in cases:
         live_too = path in (text, wrong)          # the live mode reads the same way: two cases are enough

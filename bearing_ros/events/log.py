@@ -37,6 +37,9 @@ SCHEMA_VERSION = 1
 DEFAULT_FILENAME = 'bearing_events.sqlite'
 #: the column (not a TouchdownEvent field) that says when the disk budget deleted a part of the event's recording
 DELETED_COLUMN = 'recording_deleted_ns'
+#: TouchdownEvent fields added to the ``events`` table after version 1 was released, with the SQL that adds each
+#: to an older database opened for writing and the value an older database read-only reads for it
+ADDED_COLUMNS = {'namespace': ("TEXT NOT NULL DEFAULT ''", "''")}
 
 
 def default_path(log_dir: str | os.PathLike) -> Path:
@@ -73,7 +76,13 @@ def _schema() -> list[str]:
 #: The CREATE statements of schema version 1 (docs/events.md shows them).
 SCHEMA_SQL: tuple[str, ...] = tuple(_schema())
 
-_SELECT = 'SELECT ' + ', '.join(FIELD_NAMES) + ' FROM events'
+
+def _select(columns: set[str] | None = None) -> str:
+    """SELECT of every TouchdownEvent field from ``events``; a field added since (:data:`ADDED_COLUMNS`) that the
+    table's ``columns`` lack is read as its default."""
+    return 'SELECT ' + ', '.join(name if columns is None or name in columns or name not in ADDED_COLUMNS
+                                 else f'{ADDED_COLUMNS[name][1]} AS {name}' for name in FIELD_NAMES) + ' FROM events'
+
 _INSERT_LIFE = 'INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, ?, ?, NULL)'
 _INSERT = ('INSERT INTO events (' + ', '.join(FIELD_NAMES) + ') VALUES (' + ', '.join('?' * len(FIELD_NAMES)) + ')')
 
@@ -142,6 +151,11 @@ class LifeLog:
                     # a database made before the column: added in place (NULL for every row), still version 1
                     self._db.execute(f'ALTER TABLE events ADD COLUMN {DELETED_COLUMN} INTEGER')
                     self._has_deleted_column = True
+                for name, (sql_type, _) in ADDED_COLUMNS.items():
+                    if name not in columns and not self.readonly:
+                        self._db.execute(f'ALTER TABLE events ADD COLUMN {name} {sql_type}')
+                        columns.add(name)
+                self._select_sql = _select(columns)
                 self._db.execute('COMMIT')
             except BaseException:
                 self._db.execute('ROLLBACK')
@@ -264,7 +278,7 @@ class LifeLog:
                 self._db.execute('BEGIN')          # one snapshot for the three reads
                 try:
                     life = self._current_life(bearing) or 1
-                    last = self._db.execute(_SELECT + ' WHERE bearing = ? AND life = ? ORDER BY event_id DESC LIMIT 1',
+                    last = self._db.execute(self._select_sql + ' WHERE bearing = ? AND life = ? ORDER BY event_id DESC LIMIT 1',
                                             (bearing, life)).fetchone()
                     top = self._db.execute('SELECT MAX(event_id) FROM events WHERE bearing = ?', (bearing,)).fetchone()
                 finally:
@@ -287,7 +301,7 @@ class LifeLog:
         if life is not None:
             where.append('life = ?')
             params.append(int(life))
-        sql = (_SELECT + (' WHERE ' + ' AND '.join(where) if where else '')
+        sql = (self._select_sql + (' WHERE ' + ' AND '.join(where) if where else '')
                + ' ORDER BY start_time_ns, bearing, event_id')
         return [TouchdownEvent.from_row(r) for r in self._query(sql, tuple(params))]
 
@@ -295,9 +309,9 @@ class LifeLog:
         """One event, None if there is none; without ``bearing`` an id that several bearings have raises
         :class:`LifeLogError` naming them."""
         if bearing is None:
-            rows = self._query(_SELECT + ' WHERE event_id = ? ORDER BY bearing', (int(event_id),))
+            rows = self._query(self._select_sql + ' WHERE event_id = ? ORDER BY bearing', (int(event_id),))
         else:
-            rows = self._query(_SELECT + ' WHERE event_id = ? AND bearing = ?', (int(event_id), bearing))
+            rows = self._query(self._select_sql + ' WHERE event_id = ? AND bearing = ?', (int(event_id), bearing))
         if not rows:
             return None
         if len(rows) > 1:

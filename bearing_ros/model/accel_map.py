@@ -74,8 +74,11 @@ class MapPoint:
 class AccelerationMap:
     """Gridded quasi-static solutions with bilinear interpolation in (speed, force)."""
 
-    def __init__(self, params: BearingParameters, speeds, forces, arrays: dict[str, np.ndarray]):
+    def __init__(self, params: BearingParameters, speeds, forces, arrays: dict[str, np.ndarray],
+                 source: str = "built"):
         self.params = params
+        #: where the map came from: 'cache' (read from the disk cache by :func:`build_map`) or 'built' (solved)
+        self.source = source
         self.speeds = np.asarray(speeds, float)
         self.forces = np.asarray(forces, float)
         self.nu = arrays["nu"]
@@ -388,7 +391,7 @@ def build_map(params: BearingParameters, speeds=DEFAULT_SPEEDS_RAD_S, forces=DEF
     path = _cache_path(params, speeds, forces, directory or cache_dir(), options)
     if use_cache and path.is_file():
         with np.load(path) as data:
-            return AccelerationMap(params, speeds, forces, {k: data[k] for k in data.files})
+            return AccelerationMap(params, speeds, forces, {k: data[k] for k in data.files}, source="cache")
     workers = workers if workers is not None else min(len(forces), os.cpu_count() or 1)
     jobs = [(params, speeds, float(f), options) for f in forces]
     pool = ProcessPoolExecutor(max_workers=workers) if workers > 1 else None

@@ -99,6 +99,17 @@ def jit(function: Callable | None = None, *, inline: bool = False) -> Callable:
     return compile_ if function is None else compile_(function)
 
 
+def compile_source(function: Callable) -> str:
+    """How the compiled ``function`` came into this process: 'cache' (every signature loaded from numba's disk
+    cache), 'compiled' (at least one compiled here), 'not loaded' (not called yet), or 'interpreted' (no numba)."""
+    stats = getattr(function, 'stats', None)
+    if not COMPILED or stats is None:
+        return 'interpreted'
+    if sum(stats.cache_misses.values()):
+        return 'compiled'
+    return 'cache' if sum(stats.cache_hits.values()) else 'not loaded'
+
+
 class RecordType:
     """A named-field record: a numpy structured dtype and the equivalent plain-Python class.
 

@@ -7,7 +7,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from bearing_ros.model.jit import COMPILED, array
+from bearing_ros.model.jit import COMPILED, array, compile_source
 from bearing_ros.model.thermal import step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
@@ -183,12 +183,14 @@ class Monitor:
         return level, message, values
 
     # --- offline ---------------------------------------------------------------------------------------------
-    def load_compiled(self) -> None:
+    def load_compiled(self) -> str:
         """Load the compiled offline loop (numba reads a compiled function from its disk cache, or compiles it, at
         its first call in a process): ``loop.replay_events`` on no events, which changes no state. Called before
-        a replay is timed, as the map is built before it."""
+        a replay is timed, as the map is built before it. Returns where the loop came from
+        (:func:`~bearing_ros.model.jit.compile_source`: 'cache', 'compiled' or 'interpreted')."""
         columns, buffers = _loop_arguments(NO_EVENTS, 1, 1, 1)
         self._replay_events(columns, 0, buffers)
+        return compile_source(replay_events)
 
     def _replay_events(self, columns, stop: int, buffers) -> None:
         """``loop.replay_events`` on this monitor's records up to event ``stop`` (:func:`_loop_arguments`)."""

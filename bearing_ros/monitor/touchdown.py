@@ -6,7 +6,8 @@ SI units throughout (s, N, N s, rad/s, J, W, Pa, K, m); times are integer nanose
 (system time, or ROS time under use_sim_time). Field names carry their unit. Optional fields (None):
 ``time_to_sync_s`` (the race never synchronised), ``stall_speed_rad_s`` (no stall), the four peak temperatures and
 ``min_internal_clearance_m`` (a record made without the thermal model), ``recording_start_ns`` / ``recording_end_ns``
-(no recording; then ``recording`` is '').
+(no recording; then ``recording`` is ''). ``namespace`` is the node's namespace, under which the recording holds the
+bearing's topics ('' in a record made before the field existed).
 
 ``heat_energy_j`` is the heat generated inside the bearing during the event, ``contact_heat_energy_j`` the heat at
 the rotor-race contact; ``cumulative_heat_energy_j`` sums both over the events of this life (the energy the damage
@@ -60,6 +61,7 @@ class TouchdownEvent:
     recording: str                     # path of the recording that holds the event, or ''
     recording_start_ns: int | None
     recording_end_ns: int | None
+    namespace: str                     # the node's namespace ('/drive_end'; its topics there), or '' if not known
 
     def __post_init__(self):
         # normalise numpy scalars and check kinds once, here: the database and the diagnostics see plain Python
@@ -174,7 +176,7 @@ PARTIAL_DEFAULTS: dict[str, Any] = {
     'time_to_sync_s': None, 'stall_speed_rad_s': None,
     'peak_temperature_journal_k': None, 'peak_temperature_inner_race_k': None, 'peak_temperature_balls_k': None,
     'peak_temperature_outer_race_k': None, 'min_internal_clearance_m': None,
-    'recording': '', 'recording_start_ns': None, 'recording_end_ns': None,
+    'recording': '', 'recording_start_ns': None, 'recording_end_ns': None, 'namespace': '',
 }
 
 
@@ -221,7 +223,7 @@ def finish_event(partial_fields: Mapping[str, Any], totals: Totals,
 
 
 def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', recording_start_ns: int | None = None,
-                     recording_end_ns: int | None = None) -> dict[str, Any]:
+                     recording_end_ns: int | None = None, namespace: str = '') -> dict[str, Any]:
     """What the monitor measured of the touchdown that just ended (a monitor record as a dict, its ``touchdown_*``
     fields), as the partial fields of :func:`finish_event`. The peak ball load is the largest inner-race ball load
     of the load distribution (flexible ring) at the peak contact force, and the peak contact pressure its Hertz
@@ -256,6 +258,7 @@ def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', reco
         'peak_temperature_balls_k': float(temps[2]), 'peak_temperature_outer_race_k': float(temps[3]),
         'min_internal_clearance_m': clearance if math.isfinite(clearance) else None,
         'recording': recording, 'recording_start_ns': recording_start_ns, 'recording_end_ns': recording_end_ns,
+        'namespace': namespace,
     }
 
 

@@ -613,7 +613,7 @@ class BearingNode(Node):
         try:
             partial = touchdown_fields(state, self._map_params, bag,
                                        int(state['touchdown_start_ns']) if bag else None,
-                                       int(state['touchdown_end_ns']) if bag else None)
+                                       int(state['touchdown_end_ns']) if bag else None, self.get_namespace())
             event = finish_event(partial, self._totals, self._life)
             if self._life_log is not None:
                 self._life_log.record(event)

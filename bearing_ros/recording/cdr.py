@@ -242,8 +242,9 @@ def read_header_stamp(data) -> int:
     return sec * 1_000_000_000 + nsec
 
 
-def read_wrench_stamped(data) -> tuple[int, float, float]:
-    """(header stamp ns, force.x, force.y) of a geometry_msgs/WrenchStamped."""
+def read_stamped_xy(data, type_name: str = 'geometry_msgs/WrenchStamped') -> tuple[int, float, float]:
+    """(header stamp ns, x, y) of a stamped message whose first field after its header is a vector of doubles
+    (``wrench.force`` of geometry_msgs/WrenchStamped, ``point`` of geometry_msgs/PointStamped)."""
     e = _endian(data)
     try:
         sec, nsec, n = struct.unpack_from(e + 'iII', data, 4)
@@ -251,5 +252,10 @@ def read_wrench_stamped(data) -> tuple[int, float, float]:
         pos += (-pos) % 8
         fx, fy = struct.unpack_from(e + 'dd', data, 4 + pos)
     except struct.error as exc:
-        raise CdrError(f'not a geometry_msgs/WrenchStamped: {exc}') from None
+        raise CdrError(f'not a {type_name}: {exc}') from None
     return sec * 1_000_000_000 + nsec, fx, fy
+
+
+def read_wrench_stamped(data) -> tuple[int, float, float]:
+    """(header stamp ns, force.x, force.y) of a geometry_msgs/WrenchStamped."""
+    return read_stamped_xy(data)

@@ -1,11 +1,15 @@
-"""Read ROS 2 MCAP recordings without rclpy: a single ``.mcap`` file or a rosbag2 bag directory (metadata.yaml with
+"""Read ROS 2 recordings without rclpy: a single ``.mcap`` file or a rosbag2 bag directory (metadata.yaml with
 ``.mcap`` files), whoever wrote it; complete files through their summary and message indexes (numpy, no Python
-loop per message), truncated files (a recorder killed mid-run) by scanning up to the last complete record.
+loop per message), files without indexes or statistics by scanning their chunks, truncated files (a recorder
+killed mid-run) by scanning up to the last complete record. rosbag2 bags in sqlite3 storage (a bag directory of
+``.db3`` files, or one ``.db3``) are read through ``rosbags`` (:mod:`.sqlite_bag`) into the same :class:`Recording`.
 
 ``open_recording(path)`` raises :class:`RecordingError` with a one-line reason for what cannot be read: an empty
 file, a file that is not MCAP, a directory that is not a bag. ``Recording.messages(topic)`` returns the messages of
 one topic sorted by log time as :class:`Messages` (log and publish times as int64 arrays and the CDR payloads,
-with vectorised decoders for the fixed layouts bearing_ros needs).
+with vectorised decoders for the fixed layouts bearing_ros needs). ``Recording.bearings()`` lists the bearings a
+recording holds (:class:`RecordedBearing`: a namespace with a contact force or a rotor position, and a rotor speed)
+and ``Recording.bearing_metadata(ns)`` the ``bearing_ros`` metadata record of one of them.
 """
 from __future__ import annotations
 
@@ -20,6 +24,9 @@ from typing import Iterable
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from . import topics as T
+from .errors import RecordingError
+from .sqlite_bag import is_sqlite_bag, read_sqlite_bag
 from .mcap_format import (MAGIC, MESSAGE_HEAD_DTYPE, OP_CHANNEL, OP_CHUNK, OP_CHUNK_INDEX, OP_DATA_END, OP_FOOTER,
                           OP_HEADER, OP_MESSAGE, OP_MESSAGE_INDEX, OP_METADATA, OP_SCHEMA, OP_STATISTICS, RECORD_HEAD,
                           decode_map, decode_string)
@@ -36,8 +43,8 @@ def _rows(u8: np.ndarray, starts: np.ndarray, size: int) -> np.ndarray:
     return sliding_window_view(u8, size)[starts]
 
 
-class RecordingError(Exception):
-    """A recording that cannot be used; ``str()`` is one line for the user."""
+__all__ = ['Messages', 'RecordedBearing', 'Recording', 'RecordingError', 'TopicInfo', 'bag_files', 'decompress',
+           'open_recording']
 
 
 @dataclass
@@ -140,30 +147,60 @@ class Messages:
         self._check(5)
         return self._gather(lambda u8, a, b: u8[a + 4] != 0, bool)
 
-    def wrench_force(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(header stamp ns, force.x, force.y) of geometry_msgs/WrenchStamped payloads."""
-        from .cdr import CdrError, read_wrench_stamped
+    def stamped_xy(self, type_name: str = T.WRENCH_STAMPED) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(header stamp ns, x, y) of stamped messages whose first field after the header is a vector of doubles:
+        ``wrench.force`` of geometry_msgs/WrenchStamped, ``point`` of geometry_msgs/PointStamped."""
+        from .cdr import CdrError, read_stamped_xy
         self._check(16)
         if not self._little():
-            rows = [read_wrench_stamped(p) for p in self.payloads()]
+            rows = [read_stamped_xy(p) for p in self.payloads()]
             if not rows:
                 return np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
             st, fx, fy = zip(*rows)
             return np.array(st, np.int64), np.array(fx, float), np.array(fy, float)
 
-        def force_at(u8, a, b):
+        def vector_at(u8, a, b):
             n = self._field(u8, a + 12, 4, '<u4').astype(np.int64)
             pos = 12 + n
             pos += (-pos) % 8
             if np.any(a + 4 + pos + 16 > b):
-                raise CdrError('not a geometry_msgs/WrenchStamped (too short)')
+                raise CdrError(f'not a {type_name} (too short)')
             return a + 4 + pos
 
         sec = self._gather(lambda u8, a, b: self._field(u8, a + 4, 4, '<i4').astype(np.int64), np.int64)
         nsec = self._gather(lambda u8, a, b: self._field(u8, a + 8, 4, '<u4').astype(np.int64), np.int64)
-        fx = self._gather(lambda u8, a, b: self._field(u8, force_at(u8, a, b), 8, '<f8'), float)
-        fy = self._gather(lambda u8, a, b: self._field(u8, force_at(u8, a, b) + 8, 8, '<f8'), float)
+        fx = self._gather(lambda u8, a, b: self._field(u8, vector_at(u8, a, b), 8, '<f8'), float)
+        fy = self._gather(lambda u8, a, b: self._field(u8, vector_at(u8, a, b) + 8, 8, '<f8'), float)
         return sec * 1_000_000_000 + nsec, fx, fy
+
+    def wrench_force(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(header stamp ns, force.x, force.y) of geometry_msgs/WrenchStamped payloads."""
+        return self.stamped_xy(T.WRENCH_STAMPED)
+
+    def point_xy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(header stamp ns, point.x, point.y) of geometry_msgs/PointStamped payloads (m)."""
+        return self.stamped_xy(T.POINT_STAMPED)
+
+
+@dataclass(frozen=True)
+class RecordedBearing:
+    """A bearing of a recording: its namespace ('/' for the root) and its input topics (resolved names). A namespace
+    is a bearing when it has ``rotor/speed`` (std_msgs/Float64) and ``rotor/contact_force``
+    (geometry_msgs/WrenchStamped) or ``rotor/position`` (geometry_msgs/PointStamped, m), of those types."""
+
+    namespace: str
+    speed_topic: str
+    force_topic: str | None = None
+    position_topic: str | None = None
+
+    @property
+    def input_topics(self) -> list[str]:
+        """Its recorded input topics: force, position, speed (those it has)."""
+        return [t for t in (self.force_topic, self.position_topic, self.speed_topic) if t]
+
+    def topic(self, relative: str) -> str:
+        """A topic of this bearing's node (``bearing/race_speed``, ...) resolved in its namespace."""
+        return T.resolve(self.namespace, relative)
 
 
 @dataclass
@@ -182,8 +219,11 @@ class Recording:
     files: list[_File] = field(default_factory=list)
     topics: dict[str, TopicInfo] = field(default_factory=dict)
     metadata: dict[str, dict] = field(default_factory=dict)     # name -> last record of that name
+    #: every metadata record, in file order (a bag of several nodes holds a ``bearing_ros`` record per node)
+    metadata_records: list[tuple[str, dict]] = field(default_factory=list)
     _data: dict[str, list] = field(default_factory=dict)        # topic -> [(buffer, starts, ends, log, pub)]
     total_messages: int = 0           # every complete message in the file(s), of all topics (read or not)
+    storage: str = 'mcap'             # 'mcap', or 'sqlite3' (read through rosbags)
 
     @property
     def truncated(self) -> bool:
@@ -204,6 +244,66 @@ class Recording:
                    and (type_name is None or t.type_name == type_name)]
         matches.sort(key=len)
         return matches[0] if matches else None
+
+    def _typed(self, name: str, type_name: str) -> str | None:
+        info = self.topics.get(name)
+        return name if info is not None and info.type_name == type_name else None
+
+    def bearings(self) -> list[RecordedBearing]:
+        """The bearings of the recording (:class:`RecordedBearing`), by namespace. Topics of other names or types
+        (another node's, a simulator's truth under its own namespace) are not bearings."""
+        out = []
+        for name, info in self.topics.items():
+            if info.type_name != T.FLOAT64 or not (name.strip('/') == T.ROTOR_SPEED
+                                                    or name.endswith('/' + T.ROTOR_SPEED)):
+                continue
+            ns = T.namespace_of(name, T.ROTOR_SPEED)
+            force = self._typed(T.resolve(ns, T.CONTACT_FORCE), T.WRENCH_STAMPED)
+            position = self._typed(T.resolve(ns, T.ROTOR_POSITION), T.POINT_STAMPED)
+            if force or position:
+                out.append(RecordedBearing(ns, name, force, position))
+        return sorted(out, key=lambda b: b.namespace)
+
+    def bearing(self, namespace: str | None = None) -> RecordedBearing:
+        """The bearing in ``namespace`` ('/drive_end', 'drive_end' or '/'), or the only one when None.
+        RecordingError naming the bearings there are when there is none, several (and no choice) or no such one."""
+        found = self.bearings()
+        names = ', '.join(b.namespace for b in found)
+        if namespace is None:
+            if len(found) == 1:
+                return found[0]
+            if found:
+                raise RecordingError(f'{self.path} holds {len(found)} bearings ({names}): choose one with '
+                                     f'--namespace NS, or --namespace all')
+            if self.truncated and self.total_messages == 0:
+                raise RecordingError(f'{self.path} is truncated before its first complete chunk (no message '
+                                     f'recovered)')
+            have = ', '.join(sorted(self.topics)) or 'no topics'
+            raise RecordingError(f'{self.path} has none of the input topics {T.CONTACT_FORCE} ({T.WRENCH_STAMPED}) '
+                                 f'or {T.ROTOR_POSITION} ({T.POINT_STAMPED}) with {T.ROTOR_SPEED} ({T.FLOAT64}) '
+                                 f'in one namespace; it has {have}')
+        wanted = '/' + namespace.strip('/')
+        for b in found:
+            if b.namespace == wanted:
+                return b
+        raise RecordingError(f'{self.path} has no bearing in namespace {wanted}; it has {names or "none"}')
+
+    def bearing_metadata(self, namespace: str, name: str = 'bearing_ros') -> dict:
+        """The last metadata record ``name`` of the bearing in ``namespace``: the one whose ``namespace`` key is
+        that namespace; for the only bearing of a recording, the last record without a ``namespace`` key, else
+        the last record of that name whatever its namespace (a recording made under a remap); {} if none."""
+        records = [meta for n, meta in self.metadata_records if n == name]
+        ns = '/' + namespace.strip('/')
+        mine = [m for m in records if '/' + str(m.get('namespace', '')).strip('/') == ns and 'namespace' in m]
+        if mine:
+            return mine[-1]
+        if len(self.bearings()) <= 1:
+            plain = [m for m in records if 'namespace' not in m]
+            if plain:
+                return plain[-1]
+            if records:
+                return records[-1]
+        return {}
 
     def time_range_ns(self, topics: Iterable[str] | None = None) -> tuple[int, int] | None:
         """(first, last) log time over ``topics`` (default all read), None without messages."""
@@ -237,7 +337,9 @@ class _FileReader:
         self.schemas: dict[int, tuple[str, str, str]] = {}
         self.channels: dict[int, Channel] = {}
         self.counts: dict[int, int] = {}
-        self.seen = 0                  # message records scanned (truncated files)
+        self.seen = 0                  # message records scanned (truncated files, chunks without indexes)
+        self.indexed = 0               # messages counted through the message indexes (of every channel)
+        self.seen_unindexed = False    # a chunk without message indexes was scanned
         self.stats_count: int | None = None
 
     # --- records -------------------------------------------------------------------------------------------------
@@ -261,6 +363,7 @@ class _FileReader:
         name, pos = decode_string(buf, pos)
         meta, _ = decode_map(buf, pos)
         self.rec.metadata[name] = meta
+        self.rec.metadata_records.append((name, meta))
 
     def _want(self, cid: int) -> bool:
         ch = self.channels.get(cid)
@@ -351,8 +454,10 @@ class _FileReader:
         return decompress(comp, memoryview(buf)[pos:pos + clen], usize)
 
     def _chunk_records(self, data: bytes, index_offsets: dict[int, np.ndarray] | None) -> None:
-        if index_offsets is not None and self._indexed(data, index_offsets):
-            return
+        if index_offsets is not None:
+            if self._indexed(data, index_offsets):
+                return
+            self.indexed -= sum(len(o) for o in index_offsets.values())     # counted again by the scan
         self._scan_records(data, 0, len(data), in_chunk=True)
 
     def _chunk(self, buf, body: int, n: int, index_offsets: dict[int, np.ndarray] | None) -> None:
@@ -373,9 +478,19 @@ class _FileReader:
             f.complete = True
             self._read_indexed(buf, summary)
         else:
-            f.complete = False
+            # a valid footer without a summary section (a writer that writes none) is a complete file too
+            f.complete = self._footer_without_summary(buf)
             self._read_linear(buf)
         f.messages = sum(self.counts.values())
+
+    @staticmethod
+    def _footer_without_summary(buf) -> bool:
+        """The file ends in a valid footer whose summary start is 0 (no summary section)."""
+        size = len(buf)
+        if size < 8 + 9 + 37 or bytes(buf[size - 8:]) != MAGIC:
+            return False
+        op, n = RECORD_HEAD.unpack_from(buf, size - 8 - 29)
+        return op == OP_FOOTER and n == 20 and struct.unpack_from('<Q', buf, size - 8 - 20)[0] == 0
 
     def _summary(self, buf):
         """(summary start, chunk indexes) from a valid footer, else None (a truncated or unindexed file)."""
@@ -408,6 +523,27 @@ class _FileReader:
             pos = body + n
         return summary_start, chunks
 
+    @staticmethod
+    def _index_offsets(buf, idx: dict | None) -> dict[int, np.ndarray] | None:
+        """{channel: message offsets in the decompressed chunk} from a chunk's message index records (``idx``:
+        channel -> file offset of its record, from the chunk index); None when the chunk has no usable indexes
+        (a writer that writes none, or an index that is not a message index record): then the chunk is scanned."""
+        if not idx:
+            return None
+        offsets = {}
+        for cid, ioff in idx.items():
+            if ioff + 15 > len(buf):
+                return None
+            iop, _ = RECORD_HEAD.unpack_from(buf, ioff)
+            if iop != OP_MESSAGE_INDEX:
+                return None
+            (m,) = struct.unpack_from('<I', buf, ioff + 9 + 2)
+            if ioff + 15 + m > len(buf):
+                return None
+            pairs = np.frombuffer(buf, dtype='<u8', count=m // 8, offset=ioff + 15).reshape(-1, 2)
+            offsets[cid] = pairs[:, 1]
+        return offsets
+
     def _read_indexed(self, buf, summary) -> None:
         summary_start, chunks = summary
         # metadata records and unchunked messages live between the chunks: walk the data section record by
@@ -431,18 +567,14 @@ class _FileReader:
                 if body + n > len(buf):
                     break
                 if op == OP_CHUNK:
-                    length, idx = chunk_at.get(pos, (None, None))
-                    offsets = None
-                    if idx is not None:
-                        offsets = {}
-                        for cid, ioff in idx.items():
-                            iop, il = RECORD_HEAD.unpack_from(buf, ioff)
-                            if iop != OP_MESSAGE_INDEX:
-                                offsets = None
-                                break
-                            (m,) = struct.unpack_from('<I', buf, ioff + 9 + 2)
-                            pairs = np.frombuffer(buf, dtype='<u8', count=m // 8, offset=ioff + 15).reshape(-1, 2)
-                            offsets[cid] = pairs[:, 1]
+                    offsets = self._index_offsets(buf, chunk_at.get(pos, (None, None))[1])
+                    if offsets is not None:
+                        self.indexed += sum(len(o) for o in offsets.values())
+                        if not any(self._want(cid) for cid in offsets):
+                            pos = body + n             # none of the wanted topics in it: not decompressed
+                            continue
+                    else:
+                        self.seen_unindexed = True
                     if pool is None:
                         self._chunk(buf, body, n, offsets)
                     else:
@@ -501,7 +633,8 @@ def bag_files(path: Path) -> list[Path]:
             raise RecordingError(f'{meta} is not rosbag2 metadata ({exc.__class__.__name__})') from None
         storage = info.get('storage_identifier', '')
         if storage != 'mcap':
-            raise RecordingError(f'{path} is a rosbag2 bag with storage {storage!r}; only mcap bags can be read')
+            raise RecordingError(f'{path} is a rosbag2 bag with storage {storage!r}; bearing_ros reads mcap and '
+                                 f'sqlite3 bags')
         files = [path / Path(p).name for p in info.get('relative_file_paths', [])]
         missing = [p for p in files if not p.is_file()]
         if missing:
@@ -520,10 +653,12 @@ def open_recording(path: str | os.PathLike, topics: Iterable[str] | None = None,
     path = Path(path)
     if not path.exists():
         raise RecordingError(f'{path} does not exist')
-    files = bag_files(path) if path.is_dir() else [path]
-    rec = Recording(path)
     wanted: set[str] | None = set(topics) if topics is not None else None
     suffixes = [s.strip('/') for s in topic_suffixes] if topic_suffixes is not None else None
+    if is_sqlite_bag(path):
+        return _sqlite_recording(path, _SuffixSet(suffixes, wanted) if suffixes is not None else wanted)
+    files = bag_files(path) if path.is_dir() else [path]
+    rec = Recording(path)
     for fpath in files:
         f = _File(fpath, fpath.stat().st_size)
         rec.files.append(f)
@@ -535,7 +670,10 @@ def open_recording(path: str | os.PathLike, topics: Iterable[str] | None = None,
                 raise RecordingError(f'{fpath} is empty')
             buf = fh.read()
         reader.read(f, buf)
-        rec.total_messages += reader.stats_count if (f.complete and reader.stats_count is not None) else reader.seen
+        if f.complete and reader.stats_count is not None:
+            rec.total_messages += reader.stats_count
+        else:                       # truncated, or written without statistics: what the indexes and scans counted
+            rec.total_messages += reader.seen + reader.indexed
         for ch in reader.channels.values():
             info = rec.topics.get(ch.topic)
             count = reader.counts.get(ch.id, 0)
@@ -546,6 +684,22 @@ def open_recording(path: str | os.PathLike, topics: Iterable[str] | None = None,
                                                  ch.message_encoding)
             else:
                 info.message_count += count
+    return rec
+
+
+def _sqlite_recording(path: Path, wanted) -> Recording:
+    """A :class:`Recording` of a sqlite3 bag (:func:`.sqlite_bag.read_sqlite_bag`): the payloads of each topic read
+    as one segment, the log time as the publish time (sqlite3 storage has none)."""
+    bag = read_sqlite_bag(path, None if wanted is None else (lambda name: name in wanted))
+    rec = Recording(path, storage='sqlite3', total_messages=bag.message_count)
+    rec.files = [_File(f, f.stat().st_size, complete=True) for f in bag.files]
+    for name, t in bag.topics.items():
+        rec.topics[name] = TopicInfo(name, t.type_name, len(t.payloads), t.offered_qos_profiles, t.type_hash, '',
+                                     'cdr')
+        if t.payloads:
+            sizes = np.fromiter((len(p) for p in t.payloads), np.int64, len(t.payloads))
+            ends = np.cumsum(sizes)
+            rec._data[name] = [(b''.join(t.payloads), ends - sizes, ends, t.log_ns, t.log_ns.copy())]
     return rec
 
 

@@ -64,41 +64,38 @@ def _float64_rows(values: np.ndarray) -> np.ndarray:
     return block
 
 
-def recorded_inputs(rec: Recording) -> tuple[Inputs, str]:
-    """The inputs of a recording and the namespace they were under; RecordingError if it has none."""
-    force_topic = rec.find_topic(T.CONTACT_FORCE, T.WRENCH_STAMPED)
-    speed_topic = rec.find_topic(T.ROTOR_SPEED, T.FLOAT64)
-    if force_topic is None and speed_topic is None:
-        if rec.truncated and rec.total_messages == 0:
-            raise RecordingError(f'{rec.path} is truncated before its first complete chunk (no message recovered)')
-        found = ', '.join(sorted(rec.topics)) or 'no topics'
-        raise RecordingError(f'{rec.path} has none of the input topics {T.CONTACT_FORCE} '
-                             f'({T.WRENCH_STAMPED}) or {T.ROTOR_SPEED} ({T.FLOAT64}); it has {found}')
-    if force_topic is not None:
-        m = rec.messages(force_topic)
+def recorded_inputs(rec: Recording, namespace: str | None = None) -> tuple[Inputs, str]:
+    """The inputs of the bearing in ``namespace`` (the only one when None, :meth:`Recording.bearing`) and that
+    namespace; RecordingError if the recording has no such bearing, several and no choice, or no input message."""
+    b = rec.bearing(namespace)
+    empty_t, empty = np.zeros(0, np.int64), np.zeros(0)
+    force = (empty_t, empty_t, empty, empty)
+    if b.force_topic is not None:
+        m = rec.messages(b.force_topic)
         stamp, fx, fy = m.wrench_force()
         force = (m.log_ns, stamp, fx, fy)
-    else:
-        force = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
-    if speed_topic is not None:
-        m = rec.messages(speed_topic)
-        speed = (m.log_ns, m.float64())
-    else:
-        speed = (np.zeros(0, np.int64), np.zeros(0))
-    inputs = Inputs(force[0], force[1], force[2], force[3], speed[0], speed[1])
+    position = (empty_t, empty_t, empty, empty)
+    if b.position_topic is not None:
+        m = rec.messages(b.position_topic)
+        stamp, px, py = m.point_xy()
+        position = (m.log_ns, stamp, px, py)
+    m = rec.messages(b.speed_topic)
+    inputs = Inputs(*force, m.log_ns, m.float64(), *position)
     if inputs.count == 0:
         what = 'is truncated before its first complete chunk' if rec.truncated else 'has no input messages'
-        raise RecordingError(f'{rec.path} {what} (topics {", ".join(t for t in (force_topic, speed_topic) if t)})')
-    ns = T.namespace_of(force_topic or speed_topic, T.CONTACT_FORCE if force_topic else T.ROTOR_SPEED)
-    return inputs, ns
+        raise RecordingError(f'{rec.path} {what} (topics {", ".join(b.input_topics)})')
+    return inputs, b.namespace
 
 
-def recorded_setup(rec: Recording, bearing: str | None = None):
-    """(BearingParameters, NodeSettings, recorded bearing name) for the re-simulation."""
+def recorded_setup(rec: Recording, bearing: str | None = None, namespace: str | None = None):
+    """(BearingParameters, NodeSettings, recorded bearing name) for the re-simulation of the bearing in
+    ``namespace`` (the only one when None): from its ``bearing_ros`` record (:meth:`Recording.bearing_metadata`),
+    the bearing replaced by ``bearing`` (A-D or a params file) when given; bearing A and the node defaults without
+    a record."""
     from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, preset, resolve_bearing
     from bearing_ros.monitor import NodeSettings
 
-    meta = rec.metadata.get('bearing_ros', {})
+    meta = rec.bearing_metadata(rec.bearing(namespace).namespace)
     recorded = None
     if 'bearing' in meta:
         try:
@@ -124,13 +121,19 @@ def recorded_setup(rec: Recording, bearing: str | None = None):
     return params, settings, (recorded.name if recorded is not None else None)
 
 
-def recorded_outputs(rec: Recording) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Recorded race speed, heat rate and whirl risk (time ns, values) where the recording has them."""
+#: the node's outputs that the summary compares with the re-simulation: (summary key, topic, type)
+COMPARED_OUTPUTS = (('race_speed', T.RACE_SPEED, T.FLOAT64), ('heat_rate', T.HEAT_RATE, T.FLOAT64),
+                    ('whirl_risk', T.WHIRL_RISK, T.BOOL))
+
+
+def recorded_outputs(rec: Recording, namespace: str | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Recorded race speed, heat rate and whirl risk (time ns, values) of the bearing in ``namespace`` (the only
+    one when None), where the recording has them."""
+    b = rec.bearing(namespace)
     out = {}
-    for key, topic, type_name in (('race_speed', T.RACE_SPEED, T.FLOAT64), ('heat_rate', T.HEAT_RATE, T.FLOAT64),
-                                  ('whirl_risk', T.WHIRL_RISK, T.BOOL)):
-        name = rec.find_topic(topic, type_name)
-        if name is None:
+    for key, topic, type_name in COMPARED_OUTPUTS:
+        name = b.topic(topic)
+        if name not in rec.topics or rec.topics[name].type_name != type_name:
             continue
         m = rec.messages(name)
         if len(m):
@@ -151,19 +154,17 @@ def _output_writer(path: Path, ns: str, params, settings, source_meta: dict[str,
     return w
 
 
-def _write_recorded_inputs(w: McapWriter, rec: Recording) -> None:
-    """The recorded input topics, as recorded (their QoS, type hash, times and CDR bytes)."""
+def _write_recorded_inputs(w: McapWriter, rec: Recording, ns: str) -> None:
+    """The recorded input topics of the bearing in ``ns``, as recorded (their QoS, type hash, times and CDR
+    bytes)."""
     from .qos import parse_qos_yaml
-    for rel, type_name in T.INPUTS.items():
-        name = rec.find_topic(rel, type_name)
-        if name is None:
-            continue
+    for name in rec.bearing(ns).input_topics:
         info = rec.topics[name]
         try:
             profiles = parse_qos_yaml(info.offered_qos_profiles)
         except Exception:  # noqa: BLE001
             profiles = []
-        topic = w.add_topic(name, type_name, profiles, info.type_hash or None)
+        topic = w.add_topic(name, info.type_name, profiles, info.type_hash or None)
         m = rec.messages(name)
         block = m.payload_block()
         w.write_batch(topic, m.log_ns, m.publish_ns, block if block is not None else m.payloads())
@@ -241,6 +242,7 @@ class _StreamWriter:
 
     def __init__(self, w: McapWriter, rec: Recording, ns: str):
         self.w = w
+        self.namespace = ns
         self.handles, self.diag_topic = _add_output_topics(w, ns)
         self.inputs_wall_time_s = 0.0
         self.rows_wall_time_s = 0.0
@@ -255,7 +257,7 @@ class _StreamWriter:
     def _run(self, rec: Recording) -> None:
         try:
             t = time.perf_counter()
-            _write_recorded_inputs(self.w, rec)
+            _write_recorded_inputs(self.w, rec, self.namespace)
             self.inputs_wall_time_s = time.perf_counter() - t
             while (outputs := self._queue.get()) is not None:
                 t = time.perf_counter()
@@ -292,7 +294,7 @@ def write_outputs(path: Path, rec: Recording, ns: str, outputs: Outputs, params,
     Returns the number of messages written."""
     w = _output_writer(path, ns, params, settings, source_meta)
     try:
-        _write_recorded_inputs(w, rec)
+        _write_recorded_inputs(w, rec, ns)
         _write_model_outputs(w, ns, outputs, params)
     finally:
         count = _close(w)
@@ -398,35 +400,49 @@ def _finite(x):
     return x if math.isfinite(x) else None
 
 
+#: the bearing_ros input suffixes and outputs the offline replay reads (of every namespace)
+READ_SUFFIXES = tuple(T.BEARING_INPUTS) + tuple(topic for _, topic, _ in COMPARED_OUTPUTS)
+
+
 def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = None, progress: str = 'auto',
                    plot_png: bool = True, log=None, amap=None,
-                   compress_workers: int = COMPRESS_WORKERS) -> dict[str, Any]:
-    """Re-simulate ``path`` into ``out_dir`` (module docstring). Returns the summary dict (also summary.json).
-    Raises RecordingError for a recording that cannot be replayed. ``log(line)`` gets the notices.
-    ``compress_workers``: threads compressing the output chunks (0: the writing thread itself; the same bytes)."""
+                   compress_workers: int = COMPRESS_WORKERS, namespace: str | None = None,
+                   recording: Recording | None = None) -> dict[str, Any]:
+    """Re-simulate the bearing in ``namespace`` of ``path`` (the only one when None) into ``out_dir`` (module
+    docstring). Returns the summary dict (also summary.json). Raises RecordingError for a recording that cannot be
+    replayed (none or several bearings without a choice among them). ``log(line)`` gets the notices.
+    ``compress_workers``: threads compressing the output chunks (0: the writing thread itself; the same bytes).
+    ``recording``: ``path`` already open (:func:`replay_all` reads a recording once for all its bearings)."""
     from bearing_ros.model.accel_map import build_map
 
     log = log or (lambda line: print(line, file=sys.stderr))
     wall0 = time.perf_counter()
     path = Path(path)
-    suffixes = list(T.INPUTS) + [T.RACE_SPEED, T.HEAT_RATE, T.WHIRL_RISK]
-    rec = open_recording(path, topic_suffixes=suffixes)
-    inputs, ns = recorded_inputs(rec)
+    rec = recording if recording is not None else open_recording(path, topic_suffixes=READ_SUFFIXES)
+    inputs, ns = recorded_inputs(rec, namespace)
+    if not len(inputs.force_t) and len(inputs.position_t):
+        raise RecordingError(f'{path}: the bearing in {ns} has a rotor position ({T.ROTOR_POSITION}) and no '
+                             f'contact force; the offline re-simulation takes the contact force only (the position '
+                             f'samples are read: Inputs.position_*)')
     if rec.truncated:
         span = inputs.span_ns()
         log(f'bearing_replay: {path} is truncated (recorder killed?): recovered {rec.total_messages} complete '
             f'messages, {inputs.count} of them inputs ({(span[1] - span[0]) * 1e-9:.2f} s)')
-    params, settings, recorded_bearing = recorded_setup(rec, bearing)
+    params, settings, recorded_bearing = recorded_setup(rec, bearing, ns)
+    meta = rec.bearing_metadata(ns)
     t_read = time.perf_counter() - wall0
     t_map = time.perf_counter()
+    map_source = 'given' if amap is not None else None
     amap = amap if amap is not None else build_map(params)
-    sim = Resimulator(amap, settings, recording=str(path))
-    sim.load_compiled()                  # once per process, like the map: not part of the pipeline's time
+    map_source = map_source or amap.source
+    sim = Resimulator(amap, settings, recording=str(path), namespace=ns)
+    compiled = sim.load_compiled()       # once per process, like the map: not part of the pipeline's time
     t_map = time.perf_counter() - t_map
     span = inputs.span_ns()
     starts = [span[0]]
-    rng = rec.time_range_ns()
-    if rng is not None and rec.metadata.get('bearing_ros', {}).get('node', '(offline)') != '(offline)':
+    own = rec.bearing(ns)
+    rng = rec.time_range_ns(own.input_topics + [own.topic(topic) for _, topic, _ in COMPARED_OUTPUTS])
+    if rng is not None and meta.get('node', '(offline)') != '(offline)':
         starts.append(rng[0])     # a live recording: the node was already running at its first message
     t0 = min(starts)
     bar = None
@@ -462,8 +478,9 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     t_end = time.perf_counter()
     t_write = writer.inputs_wall_time_s + writer.rows_wall_time_s + (t_end - t2)
     t_pipeline = t_read + (t_end - t1)
-    recorded = recorded_outputs(rec)
+    recorded = recorded_outputs(rec, ns)
     result: dict[str, Any] = {
+        'namespace': ns,
         'messages_replayed': summary.messages_replayed,
         'duration': summary.duration,
         'final_race_speed': summary.final_race_speed,
@@ -495,6 +512,8 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
         'simulation_wall_time_s': summary.wall_time_s,
         'read_wall_time_s': t_read,
         'map_wall_time_s': t_map,
+        'map_source': map_source,
+        'compiled_loop': compiled,
         'write_wall_time_s': t_write,
         'pipeline_wall_time_s': t_pipeline,
     }
@@ -512,7 +531,8 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
         t2 = time.perf_counter()
         png = out_dir / f'{name}.png'
         rec_label = f'recorded (bearing {recorded_bearing})' if recorded_bearing else 'recorded'
-        plot(png, outputs, recorded, t0, f'{path.name}: recorded vs re-simulated (bearing {params.name})',
+        where = f' {ns}' if len(rec.bearings()) > 1 else ''
+        plot(png, outputs, recorded, t0, f'{path.name}{where}: recorded vs re-simulated (bearing {params.name})',
              (rec_label, f're-simulated (bearing {params.name})'))
         result['plot'] = str(png)
         result['plot_wall_time_s'] = time.perf_counter() - t2
@@ -520,3 +540,32 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     result['realtime_factor'] = summary.duration / t_pipeline if t_pipeline > 0 else None
     (out_dir / 'summary.json').write_text(json.dumps(result, indent=2, sort_keys=True) + '\n')
     return result
+
+
+#: the summary fields :func:`replay_all`'s index repeats for each bearing
+INDEX_FIELDS = ('bearing', 'recorded_bearing', 'messages_replayed', 'duration', 'final_race_speed', 'reached_sync',
+                'stall_speed', 'whirl_risk_seconds', 'peak_heat_rate', 'heat_energy', 'damage', 'truncated')
+
+
+def replay_all(path: str | Path, out_dir: str | Path, log=None, **options) -> dict[str, Any]:
+    """Re-simulate every bearing of ``path`` (:meth:`Recording.bearings`), each into ``out_dir/<namespace>/``
+    (:func:`~.topics.namespace_dir`) with its own summary.json, outputs and PNG, as :func:`replay_offline` (with
+    ``options``) does one; the recording is read once. Writes and returns the index ``out_dir/index.json``:
+    ``source`` and ``bearings``, one entry per bearing (``namespace``, ``dir``, ``summary``: the path of its
+    summary.json relative to ``out_dir``, and the :data:`INDEX_FIELDS` of its summary). RecordingError for a
+    recording without a bearing."""
+    path, out_dir = Path(path), Path(out_dir)
+    rec = open_recording(path, topic_suffixes=READ_SUFFIXES)
+    found = rec.bearings()
+    if not found:
+        rec.bearing(None)                  # raises the one-line reason
+    entries = []
+    for b in found:
+        sub = T.namespace_dir(b.namespace)
+        summary = replay_offline(path, out_dir / sub, log=log, namespace=b.namespace, recording=rec, **options)
+        entries.append({'namespace': b.namespace, 'dir': sub, 'summary': f'{sub}/summary.json',
+                        **{k: summary.get(k) for k in INDEX_FIELDS}})
+    index = {'source': str(path), 'bearings': entries}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / 'index.json').write_text(json.dumps(index, indent=2, sort_keys=True) + '\n')
+    return index

@@ -19,10 +19,15 @@ from bearing_ros.monitor.diagnostics import THERMAL_KEYS
 from bearing_ros.monitor.touchdown import Totals, finish_event, touchdown_fields
 
 
+def _empty(dtype=float) -> np.ndarray:
+    return np.zeros(0, dtype)
+
+
 @dataclass
 class Inputs:
-    """Recorded inputs: contact force samples (receive time ns, header stamp ns, fx, fy) and rotor speed samples
-    (receive time ns, rad/s)."""
+    """Recorded inputs: contact force samples (receive time ns, header stamp ns, fx, fy in N), rotor speed samples
+    (receive time ns, rad/s) and rotor position samples (receive time ns, header stamp ns, x, y in m; carried for
+    the node's position input, not fed to the loop by :meth:`events`)."""
 
     force_t: np.ndarray
     force_stamp: np.ndarray
@@ -30,6 +35,10 @@ class Inputs:
     fy: np.ndarray
     speed_t: np.ndarray
     speed: np.ndarray
+    position_t: np.ndarray = field(default_factory=lambda: _empty(np.int64))
+    position_stamp: np.ndarray = field(default_factory=lambda: _empty(np.int64))
+    px: np.ndarray = field(default_factory=_empty)
+    py: np.ndarray = field(default_factory=_empty)
 
     @property
     def count(self) -> int:
@@ -49,10 +58,13 @@ class Inputs:
             if end_ns is not None:
                 m &= t <= end_ns
             return m
-        a, b = sel(self.force_t), sel(self.speed_t)
-        return Inputs(self.force_t[a], self.force_stamp[a], self.fx[a], self.fy[a], self.speed_t[b], self.speed[b])
+        a, b, c = sel(self.force_t), sel(self.speed_t), sel(self.position_t)
+        return Inputs(self.force_t[a], self.force_stamp[a], self.fx[a], self.fy[a], self.speed_t[b], self.speed[b],
+                      self.position_t[c], self.position_stamp[c], self.px[c], self.py[c])
 
     def events(self) -> Events:
+        """The force and speed samples as the loop's events, in time order (the position samples are not an event
+        kind of the loop)."""
         return Events.merge(self.force_t, self.force_stamp, self.fx, self.fy, self.speed_t, self.speed)
 
 
@@ -115,18 +127,22 @@ class Summary:
 class Resimulator:
     """Re-simulates recorded inputs for one bearing map and node settings (module docstring)."""
 
-    def __init__(self, amap, settings: NodeSettings, life: LifeSettings | None = None, recording: str = ''):
+    def __init__(self, amap, settings: NodeSettings, life: LifeSettings | None = None, recording: str = '',
+                 namespace: str = ''):
         """``life``: the damage rule's parameters (default :data:`~bearing_ros.monitor.damage.LIFE_PARAMETERS`);
-        ``recording``: the path the touchdowns are recorded in (their ``recording`` field)."""
+        ``recording``: the path the touchdowns are recorded in, ``namespace`` the bearing's namespace there (their
+        ``recording`` and ``namespace`` fields)."""
         self.amap = amap
         self.params = amap.params
         self.settings = settings
         self.life = life or LifeSettings()
         self.recording = recording
+        self.namespace = namespace
 
-    def load_compiled(self) -> None:
-        """Load the compiled loop into this process before a run is timed (:meth:`Monitor.load_compiled`)."""
-        Monitor(self.amap, self.settings).load_compiled()
+    def load_compiled(self) -> str:
+        """Load the compiled loop into this process before a run is timed (:meth:`Monitor.load_compiled`); where it
+        came from ('cache', 'compiled' or 'interpreted')."""
+        return Monitor(self.amap, self.settings).load_compiled()
 
     def run(self, inputs: Inputs, start_ns: int | None = None, progress=None,
             on_outputs: Callable[[Outputs], None] | None = None) -> tuple[Outputs, Summary]:
@@ -160,7 +176,7 @@ class Resimulator:
         totals = Totals(1, 0, 0.0, 0.0, 1, None)           # a life of its own: the first touchdown is drop 1
         for touchdown in replay.touchdowns:
             partial = touchdown_fields(touchdown, self.params, self.recording, int(touchdown['touchdown_start_ns']),
-                                       int(touchdown['touchdown_end_ns']))
+                                       int(touchdown['touchdown_end_ns']), self.namespace)
             event = finish_event(partial, totals, self.life)
             totals = Totals(event.life, event.cumulative_drops, event.cumulative_heat_energy_j,
                             event.cumulative_damage, event.event_id + 1, event)

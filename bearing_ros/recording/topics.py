@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 CONTACT_FORCE = 'rotor/contact_force'
+ROTOR_POSITION = 'rotor/position'
 ROTOR_SPEED = 'rotor/speed'
 STATE = 'bearing/state'
 RACE_SPEED = 'bearing/race_speed'
@@ -18,6 +19,7 @@ TOUCHDOWN_EVENTS = 'bearing/touchdown_events'
 DIAGNOSTICS = '/diagnostics'
 
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+POINT_STAMPED = 'geometry_msgs/msg/PointStamped'
 FLOAT64 = 'std_msgs/msg/Float64'
 BOOL = 'std_msgs/msg/Bool'
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -27,6 +29,9 @@ DIAGNOSTIC_STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 
 INPUTS = {CONTACT_FORCE: WRENCH_STAMPED, ROTOR_SPEED: FLOAT64}
+#: the inputs a bearing may have in a recording: the contact force or the rotor position (geometry_msgs/PointStamped,
+#: m, the node's position input), and the rotor speed
+BEARING_INPUTS = {CONTACT_FORCE: WRENCH_STAMPED, ROTOR_POSITION: POINT_STAMPED, ROTOR_SPEED: FLOAT64}
 #: the temperature topics (sensor_msgs/Temperature, degrees Celsius as the message defines) in the order of the
 #: thermal network's bodies
 TEMPERATURES = (TEMPERATURE_JOURNAL, TEMPERATURE_INNER_RACE, TEMPERATURE_BALLS, TEMPERATURE_OUTER_RACE)
@@ -44,6 +49,12 @@ def resolve(namespace: str, topic: str) -> str:
         return topic
     ns = namespace.rstrip('/')
     return f'{ns}/{topic}' if ns else f'/{topic}'
+
+
+def namespace_dir(namespace: str) -> str:
+    """The folder of a namespace's results below an output directory: ``drive_end`` for '/drive_end',
+    ``machine/drive_end`` for '/machine/drive_end', ``__root`` for '/' (a ROS name never holds '__')."""
+    return namespace.strip('/') or '__root'
 
 
 def namespace_of(resolved: str, relative: str) -> str:
