@@ -80,7 +80,8 @@ def reference(recordings, tmp_path_factory) -> dict[tuple[str, str], dict]:
                                    '--out', str(d), '--bearing', b, '--no-plot', '--progress', 'never'],
                                   env=_env(), capture_output=True, text=True, timeout=120)
             assert proc.returncode == 0, proc.stderr
-            out[pair_key(rec, b)] = json.loads((d / 'summary.json').read_text())
+            summary = json.loads((d / 'summary.json').read_text())
+            out[pair_key(rec, summary['namespace'], b)] = summary
     return out
 
 
@@ -97,7 +98,7 @@ def cluster():
 
 def assert_rows_equal_reference(rows: list[dict], reference: dict, pairs: set | None = None):
     """One row per pair, no pair twice, each equal field by field (==) to bearing_replay --offline's summary."""
-    keys = [pair_key(r['recording'], r['bearing']) for r in rows]
+    keys = [pair_key(r['recording'], r['namespace'], r['bearing']) for r in rows]
     assert len(keys) == len(set(keys)), 'a pair appears twice'
     assert set(keys) == (pairs if pairs is not None else set(reference))
     for row, key in zip(rows, keys):
@@ -133,7 +134,7 @@ for _name in PAIR_FIELDS:
 
 def _csv_equal(path: Path, reference: dict):
     for row in _csv_rows(path):
-        ref = reference[pair_key(row['recording'], row['bearing'])]
+        ref = reference[pair_key(row['recording'], row['namespace'], row['bearing'])]
         for name in PAIR_FIELDS:
             assert row[name] == ref[name], (row['recording'], row['bearing'], name)
 
@@ -270,7 +271,7 @@ def test_corrupt_recording_gives_one_error_row_and_exit_3(recordings, reference,
     errors = [r for r in rows if r['error']]
     assert len(errors) == 1 and errors[0]['recording'] == str(corrupt) and errors[0]['reached_sync'] is None
     good = [r for r in rows if not r['error']]
-    assert_rows_equal_reference(good, reference, {pair_key(recordings[0], 'A'), pair_key(recordings[1], 'A')})
+    assert_rows_equal_reference(good, reference, {pair_key(r, '/touchdown', 'A') for r in recordings[:2]})
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['failed_pairs'] == 1 and summary['designs']['A']['touchdowns'] == 2
     # --resume tries the failed pair again and keeps the others (the file is fixed meanwhile)
@@ -315,7 +316,8 @@ def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, clu
     done = read_journal(out / 'results.jsonl')
     assert 1 <= len(done) < 60
     rows = read_parquet_rows(out / 'results.parquet')
-    assert {pair_key(r['recording'], r['bearing']) for r in rows} == set(done) and len(rows) == len(done)
+    assert {pair_key(r['recording'], r['namespace'], r['bearing']) for r in rows} == set(done)
+    assert len(rows) == len(done)
     with open(out / 'results.csv', newline='') as fh:
         assert len(list(csv.DictReader(fh))) == len(done)
     assert json.loads((out / 'summary.json').read_text())['pairs'] == len(done)
@@ -324,7 +326,7 @@ def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, clu
     assert rc == 0, captured.err
     assert f'{60 - len(done)} of {60 - len(done)} pairs run now ({len(done)} already done)' in captured.out
     rows = read_parquet_rows(out / 'results.parquet')
-    keys = [pair_key(r['recording'], r['bearing']) for r in rows]
+    keys = [pair_key(r['recording'], r['namespace'], r['bearing']) for r in rows]
     assert len(keys) == 60 == len(set(keys))
 
 

@@ -204,7 +204,8 @@ def test_bad_recordings_exit_2_with_one_line(tmp_path, recording):
     cut = tmp_path / 'header_only.mcap'
     cut.write_bytes(recording.read_bytes()[:300])
     cases = [(empty, 'is empty'), (text, 'is not an MCAP file'), (wrong, 'has none of the input topics'),
-             (other_storage, "storage 'fancy'; bearing_ros reads mcap and sqlite3 bags"), (tmp_path / 'nothing_here.mcap', 'does not exist'),
+             (other_storage, "storage 'fancy'; bearing_ros reads mcap and sqlite3 bags"),
+             (tmp_path / 'nothing_here.mcap', 'does not exist'),
              (cut, 'truncated before its first complete chunk')]
     for path, words in cases:
         live_too = path in (text, wrong)          # the live mode reads the same way: two cases are enough
@@ -293,7 +294,7 @@ def test_the_streamed_output_file_holds_what_one_batch_would_write(recording, tm
     rec = open_recording(recording)
     inputs, ns = recorded_inputs(rec)
     params, settings, _ = recorded_setup(rec)
-    outputs, _ = Resimulator(model_maps['A'], settings, recording=str(recording)).run(inputs)
+    outputs, _ = Resimulator(model_maps['A'], settings, recording=str(recording), namespace=ns).run(inputs)
     batch = tmp_path / 'batch.mcap'
     write_outputs(batch, rec, ns, outputs, params, settings, {})
 

@@ -3,9 +3,10 @@
     bearing-fleet RECORDINGS... --bearing A --bearing C [--bearing path/to/params.yaml]
                   [--workers N | --scheduler tcp://HOST:PORT] --out DIR [--resume] [--keep-pairs]
 
-RECORDINGS: .mcap files, rosbag2 bag directories, directories (searched recursively) or globs. Every
-(recording, bearing) pair is one Dask task doing what ``bearing_replay --offline REC --bearing X`` does (the same
-numbers). Writes DIR/results.csv, DIR/results.parquet (one row per pair), DIR/summary.json (per design),
+RECORDINGS: .mcap or .db3 files, rosbag2 bag directories, directories (searched recursively) or globs. A recording
+may hold several bearings (one per namespace): every (recording, namespace, bearing design) is one pair, one Dask task
+doing what ``bearing_replay --offline REC --namespace NS --bearing X`` does (the same numbers). Writes
+DIR/results.csv, DIR/results.parquet (one row per pair, with its ``namespace``), DIR/summary.json (per design),
 DIR/fleet.png and the journal DIR/results.jsonl. Without --scheduler a local cluster of --workers processes
 (default: one per core) runs the tasks; with it, the workers of that scheduler (``dask scheduler``, then
 ``dask worker ADDRESS`` on each machine; the recordings must be at the same paths there). See docs/fleet.md.

@@ -25,14 +25,21 @@ output, or in a temporary directory for a live replay) and replayed live or ``--
 
     bearing_replay --event 3 --db runs/bearing_events.sqlite [--event-bearing A] [--pre 2] [--post 1] [--offline]
 
-RUN.mcap may also be a rosbag2 bag directory (metadata.yaml with .mcap files). A truncated recording (the recorder
-was killed) is replayed up to its last complete message. Exit status 2, with one line on stderr, for a file that
-is empty, is not MCAP, or has none of the input topics.
+A recording may hold several bearings (``/drive_end/rotor/contact_force`` and ``/non_drive_end/...``): choose one
+with ``--namespace /drive_end``, or ``--namespace all`` (offline: each into ``DIR/<namespace>/`` with its own
+summary.json, and ``DIR/index.json``; live: every bearing's inputs at once). Without a choice such a recording exits
+with status 2, naming its bearings. ``--event`` takes the event's namespace from the life log.
+
+RUN.mcap may also be a rosbag2 bag directory (metadata.yaml with .mcap files, or sqlite3 storage: .db3 files, read
+through rosbags) or one .db3 file. A truncated recording (the recorder was killed) is replayed up to its last
+complete message. Exit status 2, with one line on stderr, for a file that is empty, is not a recording, or has no
+bearing (a namespace with rotor/contact_force or rotor/position and rotor/speed).
 """
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import math
 import signal
 import sys
@@ -61,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--pre', type=float, default=2.0,
                    help='--event: seconds before the touchdown (default 2, the recorder\'s pre_trigger_time)')
     p.add_argument('--post', type=float, default=1.0, help='--event: seconds after the touchdown (default 1)')
+    p.add_argument('--namespace', default=None, metavar='NS',
+                   help='the bearing of a recording that holds several (its namespace, e.g. /drive_end), or "all"; '
+                        'default: the only one (with --event: the event\'s)')
     p.add_argument('--offline', action='store_true', help='re-simulate without DDS (writes into --out)')
     p.add_argument('--out', help='output directory of --offline (default: replay_<name>/ beside the recording)')
     p.add_argument('--bearing', help='--offline: bearing A-D or a params file (default: the recorded bearing)')
@@ -101,29 +111,39 @@ def _fail(message: str) -> int:
 def offline(args) -> int:
     from bearing_ros.model.parameters import ParameterError
     from bearing_ros.recording.mcap_reader import RecordingError
-    from bearing_ros.recording.offline import replay_offline
+    from bearing_ros.recording.offline import replay_all, replay_offline
 
     src = Path(args.recording)
     out = Path(args.out) if args.out else src.parent / f'replay_{src.stem if src.is_file() else src.name}'
+    options = dict(bearing=args.bearing, progress=args.progress, plot_png=not args.no_plot)
     try:
-        result = replay_offline(src, out, bearing=args.bearing, progress=args.progress, plot_png=not args.no_plot)
+        if args.namespace == 'all':
+            index = replay_all(src, out, **options)
+            results = [(json.loads((out / e['summary']).read_text()), out / e['summary']) for e in index['bearings']]
+        else:
+            result = replay_offline(src, out, namespace=args.namespace, **options)
+            results = [(result, out / 'summary.json')]
     except (RecordingError, ParameterError) as exc:
         return _fail(str(exc))
-    risk = result['whirl_risk_seconds']
-    sync = 'reached sync' if result['reached_sync'] else (
-        f"stalled at {result['stall_speed']:.0f} rad/s" if result['stall_speed'] else 'did not reach sync')
-    print(f"bearing {result['bearing']}: {result['messages_replayed']} inputs, {result['duration']:.2f} s "
-          f"re-simulated in {result['simulation_wall_time_s']:.2f} s; race {result['final_race_speed']:.0f} rad/s "
-          f"at the end, {sync}, whirl risk {risk:.2f} s, peak heat {result['peak_heat_rate']:.0f} W, "
-          f"heat {result['heat_energy']:.0f} J")
-    print(f"wrote {result['output_mcap']}, {out / 'summary.json'}" + (f", {result['plot']}" if 'plot' in result
-                                                                      else ''))
+    for result, summary_path in results:
+        risk = result['whirl_risk_seconds']
+        sync = 'reached sync' if result['reached_sync'] else (
+            f"stalled at {result['stall_speed']:.0f} rad/s" if result['stall_speed'] else 'did not reach sync')
+        where = f" in {result['namespace']}" if len(results) > 1 else ''
+        print(f"bearing {result['bearing']}{where}: {result['messages_replayed']} inputs, {result['duration']:.2f} s "
+              f"re-simulated in {result['simulation_wall_time_s']:.2f} s; race {result['final_race_speed']:.0f} "
+              f"rad/s at the end, {sync}, whirl risk {risk:.2f} s, peak heat {result['peak_heat_rate']:.0f} W, "
+              f"heat {result['heat_energy']:.0f} J")
+        print(f"wrote {result['output_mcap']}, {summary_path}" + (f", {result['plot']}" if 'plot' in result else ''))
+    if len(results) > 1 or args.namespace == 'all':
+        print(f'wrote {out / "index.json"} ({len(results)} bearings)')
     if args.events_db:
+        events = [e for result, _ in results for e in result['events']]
         try:
-            committed = _commit_events(Path(args.events_db), result['events'])
+            committed = _commit_events(Path(args.events_db), events)
         except Exception as exc:  # noqa: BLE001 - sqlite3 / LifeLogError: one line
             return _fail(f'cannot write the events to {args.events_db}: {exc}')
-        print(f"{len(result['events'])} touchdown event(s) to {args.events_db}: " + (', '.join(
+        print(f"{len(events)} touchdown event(s) to {args.events_db}: " + (', '.join(
             f'{e.bearing} #{e.event_id} (damage {e.damage:.3g})' for e in committed) or 'none'))
     return 0
 
@@ -191,13 +211,13 @@ def extract_window(files: list[Path], lo: int, hi: int, out: Path, where: str | 
     from bearing_ros.recording.mcap_writer import McapWriter
     from bearing_ros.recording.qos import parse_qos_yaml
 
-    meta: dict[str, dict] = {}
+    meta: list[tuple[str, dict]] = []
     pieces = []
     for f in files:
         rec = open_recording(f)
-        for name in ('bearing_ros', 'bearing_ros_parameters'):
-            if name in rec.metadata and name not in meta:
-                meta[name] = dict(rec.metadata[name])
+        for name, values in rec.metadata_records:        # every node's record (one per namespace), once each
+            if name in ('bearing_ros', 'bearing_ros_parameters') and (name, values) not in meta:
+                meta.append((name, dict(values)))
         for name, info in rec.topics.items():
             m = rec.messages(name)
             keep = [i for i, t in enumerate(m.log_ns.tolist()) if lo <= t <= hi]
@@ -261,8 +281,12 @@ def event_recording(args, out_dir: Path | None) -> tuple[Path, str]:
         when = datetime.datetime.fromtimestamp(deleted_ns / 1e9).astimezone().isoformat(timespec='seconds')
         raise RecordingError(f'event {event.event_id} of bearing {event.bearing}: its recording in {event.recording} '
                              f'was deleted by the disk budget (max_log_bytes) at {when} ({exc})') from None
-    line = (f'event {event.event_id} of bearing {event.bearing}: {event.duration_s:.2f} s touchdown, {n} messages '
-            f'from {", ".join(f.name for f in files)} of {source} ({args.pre:g} s before to {args.post:g} s after)')
+    if args.namespace is None and event.namespace:
+        args.namespace = event.namespace           # the event's bearing among those the recording holds
+    where = f' in {event.namespace}' if event.namespace else ''
+    line = (f'event {event.event_id} of bearing {event.bearing}{where}: {event.duration_s:.2f} s touchdown, {n} '
+            f'messages from {", ".join(f.name for f in files)} of {source} ({args.pre:g} s before to {args.post:g} s '
+            f'after)')
     return out, line
 
 
@@ -289,8 +313,10 @@ def _load_live(args):
     from bearing_ros.recording.mcap_reader import RecordingError, open_recording
     from bearing_ros.recording.offline import recorded_inputs
 
-    rec = open_recording(args.recording, topic_suffixes=list(T.INPUTS))
-    recorded_inputs(rec)                               # the same checks as offline (exit 2 without inputs)
+    rec = open_recording(args.recording, topic_suffixes=list(T.BEARING_INPUTS))
+    chosen = rec.bearings() if args.namespace == 'all' else [rec.bearing(args.namespace)]
+    for b in chosen or [rec.bearing(None)]:           # none: the one-line reason
+        recorded_inputs(rec, b.namespace)              # the same checks as offline (exit 2 without inputs)
     if rec.truncated:
         print(f'bearing_replay: {args.recording} is truncated (recorder killed?): recovered {rec.message_count} '
               f'complete input messages of {rec.total_messages} complete messages', file=sys.stderr)
@@ -302,13 +328,11 @@ def _load_live(args):
         remaps[a] = b
     events = []
     channels = []
-    for rel, type_name in T.INPUTS.items():
-        name = rec.find_topic(rel, type_name)
-        if name is None:
-            continue
+    for name in (name for b in chosen for name in b.input_topics):
         m = rec.messages(name)
         k = len(channels)
-        channels.append((remaps.get(name, name), type_name, rec.topics[name].offered_qos_profiles))
+        info = rec.topics[name]
+        channels.append((remaps.get(name, name), info.type_name, info.offered_qos_profiles))
         events.extend(zip(m.log_ns.tolist(), [k] * len(m), m.payloads()))
     events.sort(key=lambda e: (e[0], e[1]))
     first = events[0][0]
@@ -321,7 +345,8 @@ def _load_live(args):
 
 
 def _shift_stamp(payload: bytes, shift_ns: int) -> bytes:
-    """A WrenchStamped payload with its header stamp moved by shift_ns (for --loop: stamps keep increasing)."""
+    """A WrenchStamped or PointStamped payload with its header stamp moved by shift_ns (for --loop: stamps keep
+    increasing)."""
     import struct
     e = '<' if payload[1] == 1 else '>'
     sec, nsec = struct.unpack_from(e + 'iI', payload, 4)
@@ -345,11 +370,11 @@ def live(args) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
-    from geometry_msgs.msg import WrenchStamped
+    from geometry_msgs.msg import PointStamped, WrenchStamped
     from std_msgs.msg import Float64
     from bearing_ros.recording import topics as T
 
-    classes = {T.WRENCH_STAMPED: WrenchStamped, T.FLOAT64: Float64}
+    classes = {T.WRENCH_STAMPED: WrenchStamped, T.POINT_STAMPED: PointStamped, T.FLOAT64: Float64}
     rclpy.init(args=[sys.argv[0]])
     node = rclpy.create_node('bearing_replay')
     executor = SingleThreadedExecutor()
@@ -376,7 +401,7 @@ def live(args) -> int:
         settle = time.monotonic() + SETTLE_S
         while not stop['now'] and time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.02)
-    is_stamped = [t == T.WRENCH_STAMPED for _, t, _ in channels]
+    is_stamped = [t in (T.WRENCH_STAMPED, T.POINT_STAMPED) for _, t, _ in channels]
     first, last = events[0][0], events[-1][0]
     span = last - first
     clock_period = 1.0 / args.clock_rate if args.clock and args.clock_rate > 0 else None

@@ -83,6 +83,7 @@ def _select(columns: set[str] | None = None) -> str:
     return 'SELECT ' + ', '.join(name if columns is None or name in columns or name not in ADDED_COLUMNS
                                  else f'{ADDED_COLUMNS[name][1]} AS {name}' for name in FIELD_NAMES) + ' FROM events'
 
+
 _INSERT_LIFE = 'INSERT INTO lives (bearing, life, started_at, replaced_at) VALUES (?, ?, ?, NULL)'
 _INSERT = ('INSERT INTO events (' + ', '.join(FIELD_NAMES) + ') VALUES (' + ', '.join('?' * len(FIELD_NAMES)) + ')')
 
@@ -278,8 +279,8 @@ class LifeLog:
                 self._db.execute('BEGIN')          # one snapshot for the three reads
                 try:
                     life = self._current_life(bearing) or 1
-                    last = self._db.execute(self._select_sql + ' WHERE bearing = ? AND life = ? ORDER BY event_id DESC LIMIT 1',
-                                            (bearing, life)).fetchone()
+                    last = self._db.execute(self._select_sql + ' WHERE bearing = ? AND life = ? ORDER BY event_id '
+                                            'DESC LIMIT 1', (bearing, life)).fetchone()
                     top = self._db.execute('SELECT MAX(event_id) FROM events WHERE bearing = ?', (bearing,)).fetchone()
                 finally:
                     self._db.execute('COMMIT')

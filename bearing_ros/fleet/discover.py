@@ -1,8 +1,9 @@
 """Which recordings and which bearing designs a fleet run covers (ROS-free).
 
-RECORDINGS are ``.mcap`` files (any name when given one by one), rosbag2 bag directories (a folder with
-``metadata.yaml``), directories searched recursively for both, or globs (``fleet/**/*.mcap``; quoted, so the shell
-leaves them alone, or expanded by the shell: either works). A bearing is a preset letter (A-D) or a params file.
+RECORDINGS are ``.mcap`` or ``.db3`` files (any name when given one by one), rosbag2 bag directories (a folder
+with ``metadata.yaml``: MCAP or sqlite3 storage), directories searched recursively for both, or globs
+(``fleet/**/*.mcap``; quoted, so the shell leaves them alone, or expanded by the shell: either works). A bearing
+is a preset letter (A-D) or a params file.
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ def _is_bag(path: Path) -> bool:
 
 
 def _search(directory: Path) -> list[Path]:
-    """The recordings under ``directory``: bag directories (not descended into) and .mcap files, sorted."""
+    """The recordings under ``directory``: bag directories (not descended into), .mcap and .db3 files, sorted."""
     found: list[Path] = []
     for root, dirs, files in os.walk(directory, followlinks=False):
         here = Path(root)
@@ -31,7 +32,7 @@ def _search(directory: Path) -> list[Path]:
             dirs[:] = []
             continue
         dirs.sort()
-        found.extend(here / f for f in sorted(files) if f.endswith('.mcap'))
+        found.extend(here / f for f in sorted(files) if f.endswith(('.mcap', '.db3')))
     return found
 
 
@@ -63,7 +64,7 @@ def find_recordings(items: list[str]) -> list[Path]:
                 add(r)
                 produced += 1
         if not produced:
-            raise FleetArgumentError(f'{item}: no recording (.mcap file or rosbag2 bag directory) found')
+            raise FleetArgumentError(f'{item}: no recording (.mcap or .db3 file, or rosbag2 bag directory) found')
     if not out:
         raise FleetArgumentError('no recording given')
     return out

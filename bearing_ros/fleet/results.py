@@ -1,7 +1,8 @@
 """The fleet's results: rows from the offline summaries, the journal they are appended to, the tables (ROS-free).
 
-A *pair* is one (recording, bearing) re-simulation; its key is (absolute recording path, bearing spec). The
-journal ``DIR/results.jsonl`` gets one JSON line per finished pair (``{"recording", "bearing", "rows": [...]}``),
+A *pair* is one re-simulation: one bearing of a recording (a recording may hold several, one per namespace) under one
+bearing design; its key is (absolute recording path, namespace, bearing spec). The journal ``DIR/results.jsonl``
+gets one JSON line per finished pair (``{"recording", "namespace", "bearing", "rows": [...]}``),
 flushed and synced as each task completes, so an interrupted run leaves everything finished so far on disk.
 ``results.csv`` and ``results.parquet`` are rewritten from it (deduplicated by pair key) at the end of a run and
 on Ctrl-C.
@@ -22,7 +23,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 #: columns of every row, in this order
-KEY_FIELDS = ('recording', 'bearing')
+KEY_FIELDS = ('recording', 'namespace', 'bearing')
 PAIR_FIELDS = ('reached_sync', 'time_to_sync', 'stall_speed', 'whirl_risk_seconds', 'heat_energy',
                'contact_heat_energy', 'peak_heat_rate', 'duration', 'messages_replayed')
 #: summary fields taken when present (prefix match): temperatures, clearance, damage
@@ -31,8 +32,11 @@ EVENT_PREFIX = 'event_'
 JOURNAL = 'results.jsonl'
 
 
-def pair_key(recording: str | os.PathLike, bearing: str) -> tuple[str, str]:
-    return (os.path.abspath(recording), str(bearing))
+def pair_key(recording: str | os.PathLike, namespace: str | None, bearing: str) -> tuple[str, str, str]:
+    """(absolute recording path, namespace ('/drive_end'; '' for a recording whose bearings are not known: one that
+    cannot be read), bearing spec)."""
+    ns = '/' + str(namespace).strip('/') if namespace else ''
+    return (os.path.abspath(recording), ns, str(bearing))
 
 
 def _cell(value: Any) -> Any:
@@ -47,9 +51,12 @@ def _cell(value: Any) -> Any:
     return json.dumps(value, sort_keys=True, default=str)
 
 
-def rows_from_summary(recording: str, bearing: str, summary: dict[str, Any]) -> list[dict[str, Any]]:
-    """The result rows of one pair from the summary dict of :func:`bearing_ros.recording.offline.replay_offline`."""
-    base: dict[str, Any] = {'recording': str(recording), 'bearing': str(bearing)}
+def rows_from_summary(recording: str, bearing: str, summary: dict[str, Any],
+                      namespace: str | None = None) -> list[dict[str, Any]]:
+    """The result rows of one pair from the summary dict of :func:`bearing_ros.recording.offline.replay_offline`
+    (the namespace is the summary's, else ``namespace``)."""
+    base: dict[str, Any] = {'recording': str(recording), 'namespace': str(summary.get('namespace') or namespace or ''),
+                            'bearing': str(bearing)}
     for name in PAIR_FIELDS:
         base[name] = _cell(summary.get(name))
     for name, value in summary.items():
@@ -71,8 +78,8 @@ def rows_from_summary(recording: str, bearing: str, summary: dict[str, Any]) -> 
     return rows
 
 
-def error_row(recording: str, bearing: str, error: str) -> dict[str, Any]:
-    row: dict[str, Any] = {'recording': str(recording), 'bearing': str(bearing)}
+def error_row(recording: str, bearing: str, error: str, namespace: str | None = None) -> dict[str, Any]:
+    row: dict[str, Any] = {'recording': str(recording), 'namespace': str(namespace or ''), 'bearing': str(bearing)}
     row.update({name: None for name in PAIR_FIELDS})
     row['bearing_name'] = None
     row['error'] = error or 'failed'
@@ -107,10 +114,16 @@ class Journal:
         self.close()
 
 
-def read_journal(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
+def record_key(record: dict[str, Any]) -> tuple[str, str, str]:
+    """The pair key of a journal record (a record of a journal written before namespaces: namespace '')."""
+    return pair_key(record['recording'], record.get('namespace'), record['bearing'])
+
+
+def read_journal(path: Path) -> dict[tuple[str, str, str], dict[str, Any]]:
     """Pair key -> record, in the order the pairs first finished. A pair written twice (a retried task, a resumed
-    run) counts once: a successful record wins over a failed one, else the later one. Lines that do not parse
-    (the last line of a run killed while it wrote) are skipped."""
+    run) counts once: a successful record wins over a failed one, else the later one; a failed record of a
+    recording whose bearings were not known (namespace '') goes once the recording has records of its bearings.
+    Lines that do not parse (the last line of a run killed while it wrote) are skipped."""
     records: dict[tuple[str, str], dict[str, Any]] = {}
     path = Path(path)
     if not path.is_file():
@@ -122,7 +135,7 @@ def read_journal(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
                 continue
             try:
                 record = json.loads(line)
-                key = pair_key(record['recording'], record['bearing'])
+                key = record_key(record)
                 rows = record['rows']
             except (ValueError, KeyError, TypeError):
                 continue
@@ -132,10 +145,13 @@ def read_journal(path: Path) -> dict[tuple[str, str], dict[str, Any]]:
             if old is not None and not record_failed(old) and record_failed(record):
                 continue
             records[key] = record
-    return records
+    # a recording that could not be read has one failed pair without a namespace; once it has been read (a resumed
+    # run), the pairs of its bearings replace it
+    named = {(r, b) for r, ns, b in records if ns}
+    return {k: v for k, v in records.items() if k[1] or not record_failed(v) or (k[0], k[2]) not in named}
 
 
-def table_rows(records: dict[tuple[str, str], dict[str, Any]]) -> list[dict[str, Any]]:
+def table_rows(records: dict[tuple[str, str, str], dict[str, Any]]) -> list[dict[str, Any]]:
     return [row for record in records.values() for row in record['rows']]
 
 

@@ -1,9 +1,11 @@
-r"""A fleet run on Dask: every (recording, bearing) pair re-simulated as one task (ROS-free).
+r"""A fleet run on Dask: every pair of a recorded bearing and a design re-simulated as one task (ROS-free).
 
 The engine is Dask's ``distributed``: an embedded :class:`distributed.LocalCluster` of worker processes by
 default, or any running scheduler (``scheduler='tcp://HOST:PORT'``, workers started there with
 ``dask worker ADDRESS``). The client (this process):
 
+0. lists the bearings of each recording (:func:`recorded_bearings`: its namespaces with bearing inputs), so a
+   recording of a machine's two bearings makes two pairs per design, each a row with its ``namespace``;
 1. builds each bearing's acceleration map once (:func:`bearing_ros.model.accel_map.build_map`, disk cache) and
    ``scatter``\ s it to every worker (``broadcast=True``); the tasks get the map's future, so no task builds or
    ships a map;
@@ -29,6 +31,8 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
+from bearing_ros.recording.topics import namespace_dir
+
 from .discover import FleetArgumentError, bearing_label, normalize_bearing
 from .results import (JOURNAL, Journal, columns, error_row, pair_key, read_journal, record_failed, table_rows,
                       write_csv, write_parquet)
@@ -44,7 +48,7 @@ LOST_PAIR_RESUBMITS = 2
 @dataclasses.dataclass
 class FleetRun:
     out_dir: Path
-    pairs: int                 # pairs of this fleet (recordings x bearings)
+    pairs: int                 # pairs of this fleet (recorded bearings x designs)
     submitted: int             # pairs run now (the others were in the journal already, --resume)
     completed: int             # of those, finished (with a result or an error row)
     failed: int                # pairs of the whole table with an error
@@ -52,20 +56,36 @@ class FleetRun:
     summary: dict[str, Any]
 
 
-def pair_dirs(recordings: list[str], bearings: list[str]) -> dict[tuple[str, str], str]:
-    """``<recording-stem>__<bearing>`` per pair; a stem shared by two recordings gets a hash of its path."""
+def pair_dirs(pairs: list[tuple[str, str, str]], several: set[str]) -> dict[tuple[str, str, str], str]:
+    """``<recording-stem>__<bearing>`` per pair, ``<recording-stem>_<namespace>__<bearing>`` for the recordings in
+    ``several`` (those that hold several bearings); a stem shared by two recordings gets a hash of its path."""
+    def stem_of(r):
+        return Path(r).stem if Path(r).suffix in ('.mcap', '.db3') else Path(r).name
+    recordings = list(dict.fromkeys(r for r, _, _ in pairs))
     stems: dict[str, int] = {}
     for r in recordings:
-        stem = Path(r).stem if Path(r).suffix == '.mcap' else Path(r).name
-        stems[stem] = stems.get(stem, 0) + 1
+        stems[stem_of(r)] = stems.get(stem_of(r), 0) + 1
     out = {}
-    for r in recordings:
-        stem = Path(r).stem if Path(r).suffix == '.mcap' else Path(r).name
+    for r, ns, b in pairs:
+        stem = stem_of(r)
         if stems[stem] > 1:
             stem += '-' + hashlib.sha1(r.encode()).hexdigest()[:8]
-        for b in bearings:
-            out[pair_key(r, b)] = f'{stem}__{bearing_label(b)}'
+        if r in several and ns:
+            stem += '_' + namespace_dir(ns).replace('/', '_')
+        out[(r, ns, b)] = f'{stem}__{bearing_label(b)}'
     return out
+
+
+def recorded_bearings(recording: str) -> list[str]:
+    """The namespaces of the bearings of ``recording`` (:meth:`~bearing_ros.recording.mcap_reader.Recording.bearings`;
+    its topic list only: no message is read where the file has indexes); [''] when it cannot be read or holds
+    none, so that its one pair's task reports why."""
+    from bearing_ros.recording.mcap_reader import RecordingError, open_recording
+    try:
+        found = [b.namespace for b in open_recording(recording, topics=()).bearings()]
+    except (RecordingError, OSError, ValueError):
+        return ['']
+    return found or ['']
 
 
 def build_maps(bearings: list[str]) -> dict[str, Any]:
@@ -83,7 +103,8 @@ def build_maps(bearings: list[str]) -> dict[str, Any]:
     return maps
 
 
-def write_results(out_dir: Path, bearings: list[str], order: list[tuple[str, str]] | None = None) -> dict[str, Any]:
+def write_results(out_dir: Path, bearings: list[str],
+                  order: list[tuple[str, str, str]] | None = None) -> dict[str, Any]:
     """results.csv, results.parquet, summary.json, fleet.png from the journal; returns the summary."""
     out_dir = Path(out_dir)
     records = read_journal(out_dir / JOURNAL)
@@ -137,16 +158,17 @@ def run_fleet(recordings: list[str | os.PathLike], bearings: list[str], out_dir:
     specs = list(dict.fromkeys(normalize_bearing(b) for b in bearings))
     if not recs or not specs:
         raise FleetArgumentError('no recording or no bearing given')
-    order = [pair_key(r, b) for r in recs for b in specs]
+    held = {r: recorded_bearings(r) for r in recs}
+    order = [pair_key(r, ns, b) for r in recs for ns in held[r] for b in specs]
     out_dir.mkdir(parents=True, exist_ok=True)
     journal_path = out_dir / JOURNAL
     done = {k for k, rec in read_journal(journal_path).items() if not record_failed(rec)} if resume else set()
     if not resume and journal_path.exists():
         log(f'bearing-fleet: {journal_path} exists; starting it anew (use --resume to keep it)')
     todo = [k for k in order if k not in done]
-    needed = list(dict.fromkeys(b for _, b in todo))
+    needed = list(dict.fromkeys(b for _, _, b in todo))
     maps = build_maps(needed)
-    dirs = pair_dirs(recs, specs) if keep_pairs else {}
+    dirs = pair_dirs(order, {r for r, names in held.items() if len(names) > 1}) if keep_pairs else {}
 
     own = client is None
     cluster = None
@@ -165,24 +187,25 @@ def run_fleet(recordings: list[str | os.PathLike], bearings: list[str], out_dir:
             client.run(warm_up)
             shared = {b: client.scatter(maps[b], broadcast=True, hash=False) for b in needed}
 
-            def submit(rec, spec, attempt: int = 0):
-                keep = str(out_dir / 'pairs' / dirs[(rec, spec)]) if keep_pairs else None
+            def submit(rec, ns, spec, attempt: int = 0):
+                keep = str(out_dir / 'pairs' / dirs[(rec, ns, spec)]) if keep_pairs else None
                 key = (f'pair-{Path(rec).name}-{bearing_label(spec)}-'
-                       f'{hashlib.sha1(repr((rec, spec)).encode()).hexdigest()[:10]}'
+                       f'{hashlib.sha1(repr((rec, ns, spec)).encode()).hexdigest()[:10]}'
                        + (f'-{attempt}' if attempt else ''))
-                fut = client.submit(run_pair, rec, spec, shared[spec], keep, retries=RETRIES, pure=False, key=key)
+                fut = client.submit(run_pair, rec, spec, shared[spec], keep, ns or None, retries=RETRIES, pure=False,
+                                    key=key)
                 futures.append((fut, rec, spec))
-                meta[fut.key] = (rec, spec, attempt)
+                meta[fut.key] = (rec, ns, spec, attempt)
                 return fut
 
             meta: dict[str, tuple] = {}
-            for rec, spec in todo:
-                submit(rec, spec)
+            for rec, ns, spec in todo:
+                submit(rec, ns, spec)
             bar = _progress_bar(len(todo), progress)
             try:
                 pending = as_completed([f for f, _, _ in futures])
                 for fut in pending:
-                    rec, spec, attempt = meta[fut.key]
+                    rec, ns, spec, attempt = meta[fut.key]
                     try:
                         record = fut.result()
                     except Exception as exc:  # noqa: BLE001 - the task was lost (KilledWorker, ...) or raised
@@ -191,10 +214,10 @@ def run_fleet(recordings: list[str | os.PathLike], bearings: list[str], out_dir:
                             # task) with it; scatter the map again if it is gone, and run the pair again
                             if shared[spec].status != 'finished':
                                 shared[spec] = client.scatter(maps[spec], broadcast=True, hash=False)
-                            pending.add(submit(rec, spec, attempt + 1))
+                            pending.add(submit(rec, ns, spec, attempt + 1))
                             continue
-                        record = {'recording': rec, 'bearing': spec,
-                                  'rows': [error_row(rec, spec, f'{type(exc).__name__}: {exc}')], 'notices': []}
+                        record = {'recording': rec, 'namespace': ns, 'bearing': spec,
+                                  'rows': [error_row(rec, spec, f'{type(exc).__name__}: {exc}', ns)], 'notices': []}
                     journal.append(record)
                     completed += 1
                     for line in record.get('notices', []):

@@ -5,10 +5,11 @@ A *touchdown* is a result row: one per pair, or one per event once the summaries
 
 - ``pairs``, ``failed_pairs``, ``touchdowns`` (rows of the pairs that worked);
 - ``reached_sync_fraction``: touchdowns that reached sync / touchdowns;
-- ``stalls`` and ``worst_stall``: the stall with the lowest race speed (rad/s, and its recording), null if none;
+- ``stalls`` and ``worst_stall``: the stall with the lowest race speed (rad/s, its recording and namespace), null
+  if none;
 - ``total_heat_energy`` / ``total_contact_heat_energy`` (J, over all the pairs), ``max_peak_heat_rate`` (W),
   ``total_whirl_risk_seconds``, ``max_time_to_sync`` (s);
-- ``worst_temperature``: the highest ``peak_temperature_*`` of any row and which one (null until the thermal
+- ``worst_temperature``: the highest ``peak_temperature_*`` of any row (K) and which one (null until the thermal
   model writes them); ``total_damage``: the sum of ``damage`` (null until the damage model writes it).
 
 An event field (``event_<name>``) is used where a row has it, the pair's field otherwise; a pair-level total
@@ -58,10 +59,11 @@ def design_summary(spec: str, records: list[dict[str, Any]]) -> dict[str, Any]:
     rows = [row for r in ok for row in r['rows']]
     touchdowns = len(rows)
     synced = sum(1 for row in rows if _value(row, 'reached_sync') is True)
-    stalls = [(float(_value(row, 'stall_speed')), row['recording']) for row in rows
+    stalls = [(float(_value(row, 'stall_speed')), row['recording'], row.get('namespace') or '') for row in rows
               if _number(_value(row, 'stall_speed')) is not None]
     worst_stall = min(stalls) if stalls else None
-    temps = [(float(v), name, row['recording']) for row in rows for name, v in row.items()
+    temps = [(float(v), name, row['recording'], row.get('namespace') or '') for row in rows
+             for name, v in row.items()
              if (name.startswith(TEMPERATURE_PREFIX) or name.startswith(EVENT_PREFIX + TEMPERATURE_PREFIX))
              and _number(v) is not None]
     worst_temp = max(temps) if temps else None
@@ -80,23 +82,25 @@ def design_summary(spec: str, records: list[dict[str, Any]]) -> dict[str, Any]:
         'reached_sync': synced,
         'reached_sync_fraction': synced / touchdowns if touchdowns else None,
         'stalls': len(stalls),
-        'worst_stall': ({'stall_speed': worst_stall[0], 'recording': worst_stall[1]} if worst_stall else None),
+        'worst_stall': ({'stall_speed': worst_stall[0], 'recording': worst_stall[1], 'namespace': worst_stall[2]}
+                        if worst_stall else None),
         'total_heat_energy': _pair_total(ok, 'heat_energy'),
         'total_contact_heat_energy': _pair_total(ok, 'contact_heat_energy'),
         'max_peak_heat_rate': extreme('peak_heat_rate', max),
         'total_whirl_risk_seconds': _pair_total(ok, 'whirl_risk_seconds'),
         'max_time_to_sync': extreme('time_to_sync', max),
-        'worst_temperature': ({'temperature': worst_temp[0], 'field': worst_temp[1], 'recording': worst_temp[2]}
-                              if worst_temp else None),
+        'worst_temperature': ({'temperature': worst_temp[0], 'field': worst_temp[1], 'recording': worst_temp[2],
+                               'namespace': worst_temp[3]} if worst_temp else None),
         'total_damage': _pair_total(ok, 'damage'),
     }
 
 
-def fleet_summary(records: dict[tuple[str, str], dict[str, Any]], bearings: list[str]) -> dict[str, Any]:
-    """{'designs': {spec: design summary}, 'pairs', 'failed_pairs', 'recordings'} over the journal's records;
-    designs in the order of ``bearings`` (then any other design found in the records)."""
+def fleet_summary(records: dict[tuple[str, str, str], dict[str, Any]], bearings: list[str]) -> dict[str, Any]:
+    """{'designs': {spec: design summary}, 'pairs', 'failed_pairs', 'recordings', 'bearings' (recorded bearings:
+    distinct (recording, namespace))} over the journal's records; designs in the order of ``bearings`` (then any
+    other design found in the records)."""
     by_design: dict[str, list[dict[str, Any]]] = {b: [] for b in bearings}
-    for (_, spec), record in records.items():
+    for (_, _, spec), record in records.items():
         by_design.setdefault(spec, []).append(record)
     designs = {spec: design_summary(spec, recs) for spec, recs in by_design.items()}
     return {
@@ -104,8 +108,9 @@ def fleet_summary(records: dict[tuple[str, str], dict[str, Any]], bearings: list
         'pairs': len(records),
         'failed_pairs': sum(1 for r in records.values() if record_failed(r)),
         'recordings': len({k[0] for k in records}),
-        'errors': [{'recording': r['recording'], 'bearing': r['bearing'], 'error': r['rows'][0].get('error')}
-                   for r in records.values() if record_failed(r)],
+        'bearings': len({k[:2] for k in records}),
+        'errors': [{'recording': r['recording'], 'namespace': r.get('namespace') or '', 'bearing': r['bearing'],
+                    'error': r['rows'][0].get('error')} for r in records.values() if record_failed(r)],
     }
 
 
@@ -124,7 +129,7 @@ PANELS = (
     ('max_peak_heat_rate', 'highest peak heat rate [W]', lambda d: d['max_peak_heat_rate']),
     ('total_whirl_risk_seconds', 'total time at whirl risk [s]', lambda d: d['total_whirl_risk_seconds']),
     ('max_time_to_sync', 'longest time to sync [s]', lambda d: d['max_time_to_sync']),
-    ('worst_temperature', 'worst peak temperature',
+    ('worst_temperature', 'worst peak temperature [K]',
      lambda d: d['worst_temperature']['temperature'] if d['worst_temperature'] else None),
     ('total_damage', 'total damage', lambda d: d['total_damage']),
 )
@@ -161,7 +166,9 @@ def plot_fleet(path: Path, summary: dict[str, Any]) -> None:
     counts = ', '.join(f"{d['label']}: {d['touchdowns']} touchdowns" + (f", {d['failed_pairs']} failed"
                                                                         if d['failed_pairs'] else '')
                        for d in designs)
-    fig.suptitle(f"bearing-fleet: {summary['recordings']} recordings x {len(designs)} designs ({counts})",
+    recorded = summary.get('bearings', summary['recordings'])
+    held = f" ({recorded} recorded bearings)" if recorded != summary['recordings'] else ''
+    fig.suptitle(f"bearing-fleet: {summary['recordings']} recordings{held} x {len(designs)} designs ({counts})",
                  fontsize=10)
     fig.tight_layout()
     tmp = Path(str(path) + '.tmp.png')

@@ -254,8 +254,8 @@ class Recording:
         (another node's, a simulator's truth under its own namespace) are not bearings."""
         out = []
         for name, info in self.topics.items():
-            if info.type_name != T.FLOAT64 or not (name.strip('/') == T.ROTOR_SPEED
-                                                    or name.endswith('/' + T.ROTOR_SPEED)):
+            speed = name.strip('/') == T.ROTOR_SPEED or name.endswith('/' + T.ROTOR_SPEED)
+            if info.type_name != T.FLOAT64 or not speed:
                 continue
             ns = T.namespace_of(name, T.ROTOR_SPEED)
             force = self._typed(T.resolve(ns, T.CONTACT_FORCE), T.WRENCH_STAMPED)

@@ -1,7 +1,9 @@
 """A ROS-free MCAP writer that writes what rosbag2's MCAP storage plugin (Jazzy) writes, for a live recorder.
 
 File layout (MCAP v0, https://mcap.dev/spec): header (profile ``ros2``); optional metadata records given at open
-(bearing_ros puts its own ``bearing_ros`` record there: bearing, node settings, start time); chunks compressed with
+(``metadata``: {name: values}, or (name, values) pairs for several records of one name; bearing_ros puts its own
+``bearing_ros`` record there: namespace, bearing, node settings, start time; one per node in a bag of several);
+chunks compressed with
 zstd, each followed by its message index records; at close a ``rosbag2`` metadata record (``serialized_metadata``:
 the rosbag2 BagMetadata YAML, and ``ROS_DISTRO``), the data-end record and a summary section (schemas, channels,
 statistics, chunk indexes, metadata indexes, summary offsets) and the footer.
@@ -43,7 +45,7 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -110,7 +112,8 @@ class McapWriter:
 
     def __init__(self, path: str | os.PathLike, *, chunk_size: int = 1 << 20, compression: str = 'zstd',
                  compression_level: int = 3, flush_period_s: float = 0.5, ros_distro: str = ROS_DISTRO,
-                 exclusive: bool = True, metadata: Mapping[str, Mapping[str, str]] | None = None,
+                 exclusive: bool = True,
+                 metadata: Mapping[str, Mapping[str, str]] | Iterable[tuple[str, Mapping[str, str]]] | None = None,
                  on_error: Callable[[str], None] | None = None, background: bool = True, fsync_on_close=True,
                  compress_workers: int = 0):
         if compression not in ('zstd', ''):
@@ -162,7 +165,7 @@ class McapWriter:
             self._file = open(self.path, 'xb' if exclusive else 'wb')
             _lock(self._file)
             self._raw_write(MAGIC + record(OP_HEADER, _string(PROFILE) + _string(LIBRARY)))
-            for name, values in (metadata or {}).items():
+            for name, values in (metadata.items() if isinstance(metadata, Mapping) else metadata or ()):
                 self._write_metadata(name, values)
             # rosbag2 writes its metadata record at open as well as at close, so a killed bag still carries it
             self._write_metadata('rosbag2', self.rosbag2_metadata())
