@@ -157,7 +157,7 @@ def test_rows_take_later_fields_and_events_without_code_changes():
     assert all(r['heat_energy'] == 10.0 for r in rows)
     d = design_summary('C', [{'recording': '/r.mcap', 'bearing': 'C', 'rows': rows}])
     assert d['touchdowns'] == 2 and d['reached_sync_fraction'] == 0.5
-    assert d['worst_stall'] == {'stall_speed': 900.0, 'recording': '/r.mcap'}
+    assert d['worst_stall'] == {'stall_speed': 900.0, 'recording': '/r.mcap', 'namespace': ''}
     assert d['total_damage'] == 0.1 + 0.15 and d['total_heat_energy'] == 10.0   # pair total counted once
     assert d['worst_temperature']['temperature'] == 99.0
 
@@ -198,7 +198,7 @@ def test_local_cluster_of_2_workers_equals_bearing_replay_offline(recordings, re
     summary = json.loads((out / 'summary.json').read_text())
     assert list(summary['designs']) == ['A', 'C'] and summary['failed_pairs'] == 0
     for spec, d in summary['designs'].items():
-        refs = [v for (_, b), v in reference.items() if b == spec]
+        refs = [v for (_, _, b), v in reference.items() if b == spec]
         assert d['touchdowns'] == 3
         assert d['reached_sync_fraction'] == sum(r['reached_sync'] for r in refs) / 3
         assert d['total_heat_energy'] == pytest.approx(sum(r['heat_energy'] for r in refs), rel=1e-12)
@@ -370,3 +370,32 @@ def test_worker_killed_mid_run_results_complete_no_duplicates(recordings, refere
             except Exception:  # noqa: BLE001 - a worker still starting
                 return False
         _wait(restarted, 90, 'the killed worker to be restarted', interval=0.2)
+
+
+def test_a_recording_of_two_bearings_makes_a_row_per_namespace_and_design(cluster, tmp_path, model_maps):
+    """One row per (recording, namespace, design), each equal to ``bearing_replay --offline --namespace NS``; the
+    fleet chart's temperature panel says its unit."""
+    from test_recording_sources import DRIVE_END, NON_DRIVE_END, bearing_messages, truth_messages, write_ours
+    machine = write_ours(tmp_path / 'machine.mcap', bearing_messages('/drive_end', DRIVE_END)
+                         + bearing_messages('/non_drive_end', NON_DRIVE_END) + truth_messages())
+    out = tmp_path / 'fleet'
+    run = run_fleet([machine, EXAMPLE], ['A', 'C'], out, scheduler=cluster.scheduler_address, progress='never')
+    assert run.pairs == 6 and run.failed == 0
+    rows = read_parquet_rows(out / 'results.parquet')
+    keys = {(Path(r['recording']).name, r['namespace'], r['bearing']) for r in rows if r.get('event_index') in (0, None)}
+    assert keys == {(name, ns, b) for name, ns in (('machine.mcap', '/drive_end'), ('machine.mcap', '/non_drive_end'),
+                                                   ('touchdown_a.mcap', '/touchdown')) for b in ('A', 'C')}
+    for ns in ('/drive_end', '/non_drive_end'):
+        d = tmp_path / ns.strip('/')
+        proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_replay', '--offline', str(machine),
+                               '--namespace', ns, '--bearing', 'C', '--out', str(d), '--no-plot'], env=_env(),
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        ref = json.loads((d / 'summary.json').read_text())
+        (row,) = [r for r in rows if r['namespace'] == ns and r['bearing'] == 'C' and r.get('event_index') in (0, None)]
+        for name in PAIR_FIELDS:
+            assert row[name] == ref[name], (ns, name)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['bearings'] == 3 and summary['recordings'] == 2
+    from bearing_ros.fleet.summary import PANELS
+    assert dict((key, title) for key, title, _ in PANELS)['worst_temperature'].endswith('[K]')

@@ -91,6 +91,16 @@ def wrench_stamped(stamp_ns: int, fx: float, fy: float, fz: float = 0.0, tx: flo
     return bytes(o.buf)
 
 
+def point_stamped(stamp_ns: int, x: float, y: float, z: float = 0.0, frame_id: str = '') -> bytes:
+    """A geometry_msgs/PointStamped: header, point (m)."""
+    o = _Out()
+    o.stamp(*_split_ns(stamp_ns))
+    o.string(frame_id)
+    o.align(8)
+    o.buf += _DDD.pack(x, y, z)
+    return bytes(o.buf)
+
+
 def temperature(stamp_ns: int, celsius: float, variance: float = 0.0, frame_id: str = '') -> bytes:
     """A sensor_msgs/Temperature: header, temperature in degrees Celsius, variance (0: unknown)."""
     o = _Out()
