@@ -382,7 +382,8 @@ def test_a_recording_of_two_bearings_makes_a_row_per_namespace_and_design(cluste
     run = run_fleet([machine, EXAMPLE], ['A', 'C'], out, scheduler=cluster.scheduler_address, progress='never')
     assert run.pairs == 6 and run.failed == 0
     rows = read_parquet_rows(out / 'results.parquet')
-    keys = {(Path(r['recording']).name, r['namespace'], r['bearing']) for r in rows if r.get('event_index') in (0, None)}
+    firsts = [r for r in rows if r.get('event_index') in (0, None)]
+    keys = {(Path(r['recording']).name, r['namespace'], r['bearing']) for r in firsts}
     assert keys == {(name, ns, b) for name, ns in (('machine.mcap', '/drive_end'), ('machine.mcap', '/non_drive_end'),
                                                    ('touchdown_a.mcap', '/touchdown')) for b in ('A', 'C')}
     for ns in ('/drive_end', '/non_drive_end'):

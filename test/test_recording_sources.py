@@ -265,8 +265,8 @@ def _writers():
         'mcap-unchunked': lambda p, m: _mcap_lib(p, m, use_chunking=False),
         'mcap-no-indexes': lambda p, m: _mcap_lib(p, m, index_types=IndexType.NONE, **chunked),
         'mcap-chunk-indexes-only': lambda p, m: _mcap_lib(p, m, index_types=IndexType.CHUNK, **chunked),
-        'mcap-no-summary-offsets-no-statistics': lambda p, m: _mcap_lib(p, m, use_summary_offsets=False,
-                                                                          use_statistics=False, **chunked),
+        'mcap-no-summary-offsets-no-statistics': lambda p, m: _mcap_lib(
+            p, m, use_summary_offsets=False, use_statistics=False, **chunked),
         'mcap-bare': lambda p, m: _mcap_lib(p, m, index_types=IndexType.NONE, use_summary_offsets=False,
                                             use_statistics=False, repeat_channels=False, repeat_schemas=False,
                                             **chunked),
