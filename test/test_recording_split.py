@@ -1,19 +1,23 @@
 """Recordings split into parts, a disk budget that deletes touchdown parts last, the bags of killed recorders made
-readable, and the idle modes (issue 13 item 7).
+readable, and the idle modes (issue 13 item 7); the part size window, the budget end to end and a full disk
+(issue 26).
 
-Most tests drive the recorder (bearing_ros.nodes.recorder.NodeRecorder) on a plain rclpy node with its own
-recording clock (``clock_ns``): the recorded time runs as the test says, so a 35 s run takes well under a second and
-nothing depends on wall-clock time. The ratio of decimated to full-rate recording is measured on bearing_node over
-real DDS, two nodes (one per setting) taking the same input at once.
+Most tests drive the recorder's policy (bearing_ros.recording.recorder.Recorder) without ROS, on a recording clock
+the test sets (``clock_ns``): the recorded time runs as the test says, so a 35 s run takes well under a second and
+nothing depends on wall-clock time. Over real DDS: the parameters of bearing_node's recorder, the ratio of decimated
+to full-rate recording (two nodes, one per setting, taking the same input at once), the budget deleting touchdown
+parts by itself with the life log marking their events, and a full disk (a small tmpfs of the node's own).
 """
 from __future__ import annotations
 
 import json
 import os
 import shutil
+import sqlite3
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -21,47 +25,47 @@ import yaml
 
 from ros_helpers import wait_for
 
-pytestmark = pytest.mark.ros
-
 REPO = Path(__file__).resolve().parents[1]
 S = 1_000_000_000
 T0 = 1_797_000_000 * S
 
 
 class Fake:
-    """A plain node with a NodeRecorder on a clock the test sets; inputs and outputs recorded as the node does."""
+    """A recorder fed as the node feeds it (inputs and an output per sample, /diagnostics, the contact state), on a
+    clock the test sets; no ROS."""
 
-    def __init__(self, context, log_dir: Path, name='rec', **parameters):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import WrenchStamped
-        from rclpy.parameter import Parameter
-        from std_msgs.msg import Float64
-        from bearing_ros.nodes.recorder import NodeRecorder
-        from bearing_ros.recording import cdr
+    def __init__(self, log_dir: Path, name='rec', flush_period_s: float = 0.5, **settings):
+        from bearing_ros.recording import cdr, topics as T
+        from bearing_ros.recording.recorder import Recorder
 
         self.now = T0
-        overrides = [Parameter('log_dir', value=str(log_dir))] + [Parameter(k, value=v) for k, v in parameters.items()]
-        self.node = rclpy.create_node(name, context=context, parameter_overrides=overrides)
-        self.rec = NodeRecorder(self.node, clock_ns=lambda: self.now)
-        self.out = self.rec.publisher(self.node.create_publisher(Float64, 'bearing/race_speed', 10))
-        self.diag = self.rec.publisher(self.node.create_publisher(DiagnosticArray, '/diagnostics', 10))
-        self.force = self.rec.input(WrenchStamped, 'rotor/contact_force')
-        self.speed = self.rec.input(Float64, 'rotor/speed')
-        self.Float64, self.DiagnosticArray, self.cdr = Float64, DiagnosticArray, cdr
+        self.logged: list[tuple[str, str]] = []
+        self.rec = Recorder({'log_dir': str(log_dir), **settings}, metadata=lambda: {
+            'format': 'bearing_ros recording 1', 'node': f'/{name}', 'namespace': '/'}, clock_ns=lambda: self.now,
+            log=lambda message, level: self.logged.append((level, message)), flush_period_s=flush_period_s)
+        if self.rec.setting('record'):
+            self.rec.start()
+        self.out = self.rec.add_topic('/bearing/race_speed', T.FLOAT64)
+        self.diag = self.rec.add_topic(T.DIAGNOSTICS, T.DIAGNOSTIC_ARRAY, has_header=True)
+        self.force = self.rec.add_topic('/rotor/contact_force', T.WRENCH_STAMPED, has_header=True)
+        self.speed = self.rec.add_topic('/rotor/speed', T.FLOAT64)
+        self.cdr = cdr
         self.sent = 0
 
     def step(self, dt_ns: int, contact: bool = False, diagnostics: bool = False) -> None:
         """One input sample (force and speed), one output, the contact state; at the recorder's clock."""
         self.now += dt_ns
-        self.force(self.cdr.wrench_stamped(self.now, 1000.0 if contact else 0.0, 0.0), self.now)
-        self.speed(self.cdr.float64(3000.0), self.now)
-        self.out.publish(self.Float64(data=float(self.sent)))
-        self.sent += 3
+        rec, cdr = self.rec, self.cdr
+        recording = rec.recording
+        rec.record(self.force, cdr.wrench_stamped(self.now, 1000.0 if contact else 0.0, 0.0), self.now, self.now)
+        rec.record(self.speed, cdr.float64(3000.0), self.now, self.now)
+        rec.record(self.out, cdr.float64(float(self.sent)))
+        n = 3
         if diagnostics:
-            self.diag.publish(self.DiagnosticArray())
-            self.sent += 1
-        self.rec.note_contact(contact)
+            rec.record(self.diag, cdr.diagnostic_array(self.now, []), None, self.now)
+            n += 1
+        self.sent += n if recording else 0
+        rec.note_contact(contact)
 
     def run(self, seconds: float, rate_hz: float = 100.0, contact=lambda t: False, diag_hz: float = 1.0) -> None:
         n = int(round(seconds * rate_hz))
@@ -72,7 +76,6 @@ class Fake:
 
     def close(self) -> None:
         self.rec.close()
-        self.node.destroy_node()
 
 
 def _check_part(path: Path) -> int:
@@ -92,13 +95,13 @@ def _check_part(path: Path) -> int:
     return count
 
 
-def test_a_35_s_run_split_every_10_s_gives_4_readable_parts(ros_context, tmp_path):
+def test_a_35_s_run_split_every_10_s_gives_4_readable_parts(tmp_path):
     """max_file_duration 10 s, 35 s recorded: parts _0 to _3 (10, 10, 10, 5 s), each a complete MCAP with its own
     metadata, metadata.yaml lists all four; the bag reads in order with bearing_ros's reader and with rosbags."""
     from rosbags.rosbag2 import Reader
     from bearing_ros.recording.mcap_reader import open_recording
 
-    fake = Fake(ros_context, tmp_path / 'runs', max_file_duration=10)      # an integer for a double: accepted
+    fake = Fake(tmp_path / 'runs', max_file_duration=10.0)
     try:
         fake.run(35.0)
     finally:
@@ -127,30 +130,45 @@ def test_a_35_s_run_split_every_10_s_gives_4_readable_parts(ros_context, tmp_pat
         assert sum(c.msgcount for c in reader.connections if c.topic == '/rotor/speed') == 3500
 
 
-def test_parts_sort_by_number_and_split_by_size(ros_context, tmp_path):
-    """max_file_size: a new part once the file has that many bytes; a bag of 11+ parts reads _10 after _9."""
+def test_parts_sort_by_number_and_split_by_size(tmp_path):
+    """max_file_size: a new part once the file has that many bytes on disk, so a part exceeds it by one chunk at
+    most (docs/recording.md): no chunk of a part starts at or past max_file_size, and each part but the last has
+    reached it by the end of its last chunk (its message indexes); a bag of 11+ parts reads _10 after _9. The
+    chunks here are the test's (a flush every 0.1 s of recording, about 7.5 KB; the writer's own period an
+    hour)."""
+    from bearing_ros.recording.mcap_format import OP_CHUNK, OP_MESSAGE_INDEX
     from bearing_ros.recording.mcap_reader import bag_files, open_recording
 
-    fake = Fake(ros_context, tmp_path / 'runs', max_file_size=65536)
+    limit = 65536
+    fake = Fake(tmp_path / 'runs', flush_period_s=3600.0, max_file_size=limit)
     try:
-        for _ in range(60):
-            fake.run(1.0, rate_hz=1000.0)
-            # the flusher writes the chunk in memory every flush period; the size counts what is on disk
-            fake.rec._writer.flush()
+        for _ in range(600):
+            fake.run(0.1, rate_hz=1000.0)
+            fake.rec.flush()                  # a chunk of 0.1 s: the size counts what is on disk
     finally:
         fake.close()
     bag = fake.rec.bag_dir
-    parts = sorted(bag.glob('*.mcap'))
+    parts = bag_files(bag)
     assert len(parts) >= 11
     (bag / 'metadata.yaml').rename(bag / 'metadata.saved')          # without metadata.yaml: by part number
     assert [int(p.stem.rsplit('_', 1)[1]) for p in bag_files(bag)] == list(range(len(parts)))
     (bag / 'metadata.saved').rename(bag / 'metadata.yaml')
-    sizes = [p.stat().st_size for p in parts]
-    assert max(sizes) < 2 * 65536 + 200_000
+    chunk_sizes = []
+    for k, part in enumerate(parts):
+        records = _records(part)
+        chunks = [(off, n) for op, off, n in records if op == OP_CHUNK]
+        last = chunks[-1][0]
+        indexes_end = max(off + n for op, off, n in records if op == OP_MESSAGE_INDEX and off > last)
+        assert all(off < limit for off, _ in chunks), (part.name, chunks)       # never written past the limit
+        if k < len(parts) - 1:
+            assert indexes_end >= limit, part.name                             # split once it got there
+        assert len(chunks) >= 5, part.name
+        chunk_sizes.append(indexes_end - last)         # the one chunk that crossed the limit, with its indexes
+    assert max(chunk_sizes) < limit // 4
     assert sum(_check_part(p) for p in parts) == fake.sent == open_recording(bag).total_messages
 
 
-def test_idle_modes_and_the_pre_trigger_ring(ros_context, tmp_path):
+def test_idle_modes_and_the_pre_trigger_ring(tmp_path):
     """record_idle none: only /diagnostics while idle, then the pre_trigger_time before the touchdown at full rate
     (written in time order when the contact starts) and the touchdown itself; decimated: one message in
     idle_decimation of each topic while idle."""
@@ -161,7 +179,7 @@ def test_idle_modes_and_the_pre_trigger_ring(ros_context, tmp_path):
 
     runs = {}
     for mode in ('full', 'decimated', 'none'):
-        fake = Fake(ros_context, tmp_path / mode, name=f'rec_{mode}', record_idle=mode, idle_decimation=10,
+        fake = Fake(tmp_path / mode, name=f'rec_{mode}', record_idle=mode, idle_decimation=10,
                     pre_trigger_time=1.5)
         try:
             fake.run(10.0, contact=contact)
@@ -207,35 +225,32 @@ def _check_bag(bag: Path) -> None:
         assert sum(c.msgcount for c in reader.connections) == total
 
 
-def test_idle_chunks_are_closed_every_5_s_and_a_touchdown_every_flush_period(ros_context, tmp_path):
+def test_idle_chunks_are_closed_every_5_s_and_a_touchdown_every_flush_period(tmp_path):
     """record_idle decimated: the writer closes a chunk every IDLE_FLUSH_PERIOD_S while idle, every flush period (the
     node's 0.5 s) from the moment a contact starts, and again every 5 s once it has ended; 'full' never waits."""
-    from rclpy.parameter import Parameter
-    from bearing_ros.nodes.recorder import IDLE_FLUSH_PERIOD_S
+    from bearing_ros.recording.recorder_settings import IDLE_FLUSH_PERIOD_S
 
-    fake = Fake(ros_context, tmp_path / 'runs', record_idle='decimated')
+    fake = Fake(tmp_path / 'runs', record_idle='decimated')
     try:
-        periods = [fake.rec._writer.flush_period_s]
+        periods = [fake.rec.writer.flush_period_s]
         fake.step(S // 100, contact=True)
-        periods.append(fake.rec._writer.flush_period_s)
+        periods.append(fake.rec.writer.flush_period_s)
         fake.step(S // 100, contact=False)
-        periods.append(fake.rec._writer.flush_period_s)
-        assert fake.node.set_parameters([Parameter('record_idle', value='full')])[0].successful
-        periods.append(fake.rec._writer.flush_period_s)
+        periods.append(fake.rec.writer.flush_period_s)
+        fake.rec.apply({'record_idle': 'full'})
+        periods.append(fake.rec.writer.flush_period_s)
     finally:
         fake.close()
     assert IDLE_FLUSH_PERIOD_S == 5.0 and periods == [5.0, 0.5, 5.0, 0.5]
 
 
-def test_budget_deletes_idle_parts_first_then_the_oldest_touchdown_part(ros_context, tmp_path):
+def test_budget_deletes_idle_parts_first_then_the_oldest_touchdown_part(tmp_path):
     """max_log_bytes, across the runs in log_dir: the oldest closed parts with no touchdown go first; when none is
     left and log_dir is still over, the oldest closed part with a touchdown (a WARN, counted in /diagnostics);
     the part being written never. metadata.yaml is rewritten for a bag that lost a part."""
-    from rclpy.parameter import Parameter
-
     log_dir = tmp_path / 'runs'
     # an earlier run: 4 parts of 2 s, touchdowns in the second and the third
-    old = Fake(ros_context, log_dir, name='old', max_file_duration=2.0)
+    old = Fake(log_dir, name='old', max_file_duration=2.0)
     try:
         old.run(8.0, contact=lambda t: 2.5 <= t < 3.0 or 4.5 <= t < 5.0)
     finally:
@@ -245,25 +260,23 @@ def test_budget_deletes_idle_parts_first_then_the_oldest_touchdown_part(ros_cont
     assert [p['contact'] for p in json.loads(old_info['custom_data']['bearing_ros.parts'])] == [False, True, True,
                                                                                                 False]
     # this run: parts of 2 s, a touchdown in the third, the fourth being written
-    new = Fake(ros_context, log_dir, name='new', max_file_duration=2.0)
+    new = Fake(log_dir, name='new', max_file_duration=2.0)
     new.now += 100 * S                                               # recorded after the earlier run
-    logged = []
-    log = new.rec._log
-    new.rec._log = lambda message, level='info': (logged.append((level, message)), log(message, level))
+    logged = new.logged
     try:
         new.run(7.0, contact=lambda t: 4.5 <= t < 5.0)
-        new.rec._join_closers()
-        new.rec._writer.flush()               # nothing more is written: the part being written keeps its size
+        new.rec.join_closers()
+        new.rec.flush()                       # nothing more is written: the part being written keeps its size
         nb = new.rec.bag_dir
 
         def part(bag, k):
             return bag / f'{bag.name}_{k}.mcap'
         size = {p: p.stat().st_size for p in log_dir.glob('bearing_*/*.mcap')}
-        assert part(nb, 3) in size and new.rec._writer.file_size == size[part(nb, 3)]
+        assert part(nb, 3) in size and new.rec.writer.file_size == size[part(nb, 3)]
         idle = [part(ob, 0), part(ob, 3), part(nb, 0), part(nb, 1)]
         # a budget that the idle parts and the oldest touchdown part just make
         budget = sum(size.values()) - sum(size[p] for p in idle) - size[part(ob, 1)]
-        assert new.node.set_parameters([Parameter('max_log_bytes', value=budget)])[0].successful
+        new.rec.apply({'max_log_bytes': budget})
         new.rec.enforce_budget()         # (the change started one in the background too: either does the work)
         assert new.rec.deleted == idle + [part(ob, 1)]
         assert [level for level, m in logged if 'recording budget: deleted' in m] == ['info'] * 4 + ['warn']
@@ -275,13 +288,13 @@ def test_budget_deletes_idle_parts_first_then_the_oldest_touchdown_part(ros_cont
         assert sorted(ob.glob('*.mcap')) == [part(ob, 2)]
         _check_bag(ob)
         # everything over the budget: the touchdown parts, oldest first; never the part being written
-        assert new.node.set_parameters([Parameter('max_log_bytes', value=1)])[0].successful
+        new.rec.apply({'max_log_bytes': 1})
         new.rec.enforce_budget()
         assert new.rec.deleted[len(idle) + 1:] == [part(ob, 2), part(nb, 2)]
         assert not ob.exists() and sorted(nb.glob('*.mcap')) == [part(nb, 3)]
         assert new.rec.diagnostic_values()['recording_touchdown_parts_deleted'] == '2'
         assert 'over max_log_bytes 1 in the part being written' in new.rec.problems()[0]
-        assert new.node.set_parameters([Parameter('max_log_bytes', value=0)])[0].successful
+        new.rec.apply({'max_log_bytes': 0})
     finally:
         new.close()
     _check_bag(nb)                       # closed: metadata.yaml of the part that is left
@@ -299,22 +312,23 @@ def _records(path: Path) -> list[tuple[int, int, int]]:
     return out
 
 
-def test_bags_of_a_killed_recorder_are_finished_and_reindexed(ros_context, tmp_path):
+def test_bags_of_a_killed_recorder_are_finished_and_reindexed(tmp_path):
     """A bag without metadata.yaml whose parts end where a kill leaves them (cleanly after a chunk's indexes, in a
     chunk, in a chunk's message indexes): recover_killed_bags keeps every complete chunk, says which tails were
     truncated, and writes metadata.yaml; rosbags and mcap (CRCs validated) read every message our reader recovers
     from the killed files. A bag being written (its writer's lock) is left alone."""
     from rosbags.rosbag2 import Reader
-    from bearing_ros.nodes.recorder import LogPart, enforce_log_budget, log_parts, recover_killed_bags
+    from bearing_ros.recording.bag_recovery import recover_killed_bags
+    from bearing_ros.recording.retention import LogPart, enforce_log_budget, log_parts
     from bearing_ros.recording.mcap_format import OP_CHUNK, OP_DATA_END, OP_MESSAGE_INDEX
     from bearing_ros.recording.mcap_reader import open_recording
     from bearing_ros.recording.mcap_writer import McapWriter
 
-    fake = Fake(ros_context, tmp_path / 'made', max_file_duration=2.0)
+    fake = Fake(tmp_path / 'made', max_file_duration=2.0)
     try:
         for _ in range(8):
             fake.run(0.75, rate_hz=1000.0)
-            fake.rec._writer.flush()                     # several chunks per part, as the flusher makes them
+            fake.rec.flush()                             # several chunks per part, as the flusher makes them
     finally:
         fake.close()
     parts = sorted(fake.rec.bag_dir.glob('*.mcap'))[:3]
@@ -370,24 +384,43 @@ def test_bags_of_a_killed_recorder_are_finished_and_reindexed(ros_context, tmp_p
     assert deleted == [idle.path, bag / parts[0].name]
 
 
+def _node_recorder(context, log_dir: Path, name='rec', **parameters):
+    """A plain rclpy node with bearing_ros's NodeRecorder (its parameters declared on the node)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from bearing_ros.nodes.recorder import NodeRecorder
+    overrides = [Parameter('log_dir', value=str(log_dir))] + [Parameter(k, value=v) for k, v in parameters.items()]
+    node = rclpy.create_node(name, context=context, parameter_overrides=overrides)
+    try:
+        return node, NodeRecorder(node)
+    except Exception:
+        node.destroy_node()
+        raise
+
+
+@pytest.mark.ros
 def test_bad_values_are_refused_at_run_time_and_at_start(ros_context, tmp_path, bearing_maps):
     from rclpy.parameter import Parameter
     from bearing_ros.nodes.recorder import RecorderParameterError
 
-    fake = Fake(ros_context, tmp_path / 'runs')
+    node, rec = _node_recorder(ros_context, tmp_path / 'runs', max_file_duration=10)   # an integer for a double
     try:
+        assert rec.recorder.setting('max_file_duration') == 10.0
         for name, value in (('record_idle', 'sometimes'), ('max_file_duration', 0.5), ('max_file_size', 1000),
                             ('max_log_bytes', -1), ('pre_trigger_time', 61.0), ('idle_decimation', 0)):
-            result = fake.node.set_parameters([Parameter(name, value=value)])[0]
+            result = node.set_parameters([Parameter(name, value=value)])[0]
             assert not result.successful and f"parameter '{name}' = {value!r} is invalid: allowed" in result.reason
-        assert fake.node.set_parameters([Parameter('record_idle', value='none')])[0].successful
-        assert fake.rec.diagnostic_values()['recording_idle'] == 'none'
+        assert node.set_parameters([Parameter('record_idle', value='none')])[0].successful
+        assert rec.diagnostic_values()['recording_idle'] == 'none'
     finally:
-        fake.close()
+        rec.close()
+        node.destroy_node()
     # RecorderParameterError, or bearing_node's StartupError once that module is loaded (so the node exits 2)
     with pytest.raises(Exception, match=r"parameter 'record_idle' = 'x' is invalid: allowed one of") as caught:
-        Fake(ros_context, tmp_path / 'x', name='bad', record_idle='x')
+        _node_recorder(ros_context, tmp_path / 'x', name='bad', record_idle='x')
     assert isinstance(caught.value, RecorderParameterError) or type(caught.value).__name__ == 'StartupError'
+    with pytest.raises(RecorderParameterError, match=r"parameter 'record_idle' = 'x' is invalid"):
+        Fake(tmp_path / 'y', record_idle='x')                     # the policy checks on its own too
 
     bearing_maps['A']
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH', '')) if p))
@@ -427,6 +460,7 @@ def _payload_bytes(bag: Path) -> tuple[int, int]:
     return n, size
 
 
+@pytest.mark.ros
 def test_decimated_idle_writes_at_most_a_twentieth_of_full_rate(ros_context, tmp_path, bearing_maps):
     """Issue 13: "a 60 s idle run at 1 kHz input with record_idle: decimated writes at most a twentieth of what
     full-rate recording writes". 60 s of idle input at (nominally) 1 kHz over real DDS (the driver's Python timer

@@ -126,6 +126,8 @@ class McapWriter:
         self.flush_period_s = float(flush_period_s)
         self.ros_distro = ros_distro
         self.error: str | None = None
+        #: the errno of the failure in ``error`` (ENOSPC: the disk is full), None without one
+        self.error_errno: int | None = None
         #: rosbag2 ``custom_data`` of the 'rosbag2' record written at close (and of metadata.yaml); settable
         self.custom_data: dict[str, str] | None = None
         self.dropped = 0
@@ -468,6 +470,7 @@ class McapWriter:
         if self.error is not None:
             return
         reason = getattr(exc, 'strerror', None) or str(exc)
+        self.error_errno = getattr(exc, 'errno', None)
         self.error = f'cannot write {self.path}: {reason}'
         try:
             if self._file is not None:
