@@ -25,7 +25,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- pyarrow (the fleet's Parquet results) has no rosdep key: pip install pyarrow (pinned in requirements.txt) -->
+  <!-- pyarrow (the fleet's Parquet results) and rosbags (sqlite3 bags) have no rosdep key: pip install pyarrow
+       rosbags (pinned in requirements.txt) -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>

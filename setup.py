@@ -40,6 +40,8 @@ setup(
         'PyYAML',
         'matplotlib',
         'zstandard',
+        # rosbag2 bags in sqlite3 storage (.db3), read by the offline and live replay and the fleet
+        'rosbags',
         # bearing-fleet: the Dask engine, Parquet results, its progress bar
         'distributed',
         'pyarrow',

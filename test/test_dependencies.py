@@ -14,7 +14,7 @@ PYTHON_PACKAGES = {'numpy': ('numpy', 'python3-numpy'), 'scipy': ('scipy', 'pyth
                    'zstandard': ('zstandard', 'python3-zstandard'), 'numba': ('numba', None),
                    'lz4': ('lz4', None), 'dask': ('dask', 'python3-dask'),
                    'distributed': ('distributed', 'python3-distributed'), 'pyarrow': ('pyarrow', None),
-                   'tqdm': ('tqdm', 'python3-tqdm')}
+                   'tqdm': ('tqdm', 'python3-tqdm'), 'rosbags': ('rosbags', None)}
 #: imported only where they are optional (a fallback exists): declared as extras, not as requirements
 OPTIONAL = {'numba', 'lz4'}
 

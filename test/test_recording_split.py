@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -520,3 +521,204 @@ def test_decimated_idle_writes_at_most_a_twentieth_of_full_rate(ros_context, tmp
     assert file_ratio <= 1 / 20
     assert payload_ratio <= 1 / 20
     assert dec_n / full_n * per_input[0] ** -1 <= 1 / 20
+
+
+def _events(db: Path) -> list[tuple]:
+    """(event_id, recording, recording_start_ns, recording_end_ns, recording_deleted_ns) of the life log, read-only
+    (the node writes it meanwhile); [] before it exists."""
+    if not db.is_file():
+        return []
+    with sqlite3.connect(f'file:{db}?mode=ro', uri=True, timeout=5.0) as con:
+        return con.execute('SELECT event_id, recording, recording_start_ns, recording_end_ns, recording_deleted_ns '
+                           'FROM events ORDER BY event_id').fetchall()
+
+
+@pytest.mark.ros
+def test_the_budget_deletes_touchdown_parts_by_itself_and_the_life_log_says_when(ros_context, tmp_path, bearing_maps):
+    """End to end (issue 26.6): bearing_node with parts of 1 s and a budget of one byte deletes every closed part by
+    itself, those that held a touchdown too (a WARN, counted in /diagnostics), and its life log gives the touchdown's
+    row the time its recording went (``recording_deleted_ns``); ``bearing_replay --event`` says so. Nothing is
+    called by hand: the test drives inputs and waits on the life log."""
+    from test_recording_topics import Driver
+    from bearing_ros.recording.scenario import Touchdown
+
+    bearing_maps['A']
+    log_dir = tmp_path / 'runs'
+    node, executor, thread = _start_node(ros_context, 'bearing_budget', log_dir=str(log_dir), max_file_duration=1.0,
+                                         max_log_bytes=1, input_timeout=30.0)
+    driver = Driver(ros_context, rate=200.0)
+    db = log_dir / 'bearing_events.sqlite'
+    try:
+        wait_for(lambda: driver.pub_force.get_subscription_count() and driver.pub_speed.get_subscription_count(),
+                 30.0, executor=driver.executor, what='the node subscribed')
+        t_sent = time.time_ns()
+        for scenario in [Touchdown(duration=1.5, drop_at=0.3, contact_s=0.3)] * 4 + [Touchdown(3.0, drop_at=1e3)]:
+            driver.scenario = scenario            # four short touchdowns, then idle input: their parts close
+            driver.done = False
+            driver.run(timeout=60.0)
+        wait_for(lambda: len(_events(db)) == 4, 30.0, executor=driver.executor, what='four touchdowns committed')
+        rows = wait_for(lambda: (rows := _events(db)) and all(r[4] is not None for r in rows) and rows, 60.0,
+                        executor=driver.executor, what='the life log to mark every touchdown whose recording the '
+                                                       'budget deleted')
+        values = node._recorder.diagnostic_values()
+        assert int(values['recording_touchdown_parts_deleted']) >= 1
+        assert any('holding touchdowns deleted' in p for p in node._recorder.problems())
+        bag = node._recorder.bag_dir
+    finally:
+        executor.shutdown(timeout_sec=5.0)
+        thread.join(timeout=5.0)
+        node.destroy_node()
+        driver.close()
+    from bearing_ros.recording.mcap_reader import open_recording
+    for (event_id, recording, start_ns, end_ns, deleted_ns) in rows:
+        assert Path(recording) == bag and t_sent < start_ns < end_ns and t_sent < deleted_ns < time.time_ns()
+        # no part that held the touchdown's window is left (the bag itself goes with its last part)
+        for part in bag.glob('*.mcap'):
+            first, last = open_recording(part).time_range_ns()
+            assert last < start_ns or first > end_ns, part
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH', '')) if p))
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_replay', '--event', str(event_id), '--db',
+                           str(db), '--offline', '--out', str(tmp_path / 'event')], env=env, capture_output=True,
+                          text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2 and 'was deleted by the disk budget (max_log_bytes)' in proc.stderr, proc.stderr
+
+
+# --- a full disk ------------------------------------------------------------------------------------------------
+def _private_tmpfs_command(mount_point: Path, size: str, copy_to: Path) -> list[str] | None:
+    """The command prefix that runs a program in a mount namespace of its own with a tmpfs of ``size`` at
+    ``mount_point`` and, when the program has ended, copies the tmpfs's contents to ``copy_to`` (root: ``unshare
+    --mount``; otherwise a user namespace too, where the kernel allows one); None where neither works on this
+    machine. The tmpfs goes with the namespace; while it runs, the test reaches it through ``/proc/<pid>/root``."""
+    unshare = shutil.which('unshare')
+    if unshare is None or not sys.platform.startswith('linux'):
+        return None
+    mount_point.mkdir(parents=True, exist_ok=True)
+    copy_to.mkdir(parents=True, exist_ok=True)
+    script = ('mount -t tmpfs -o size="$1" tmpfs "$2" || exit 97; d="$2"; c="$3"; shift 3; "$@"; rc=$?; '
+              'cp -a "$d"/. "$c"/; exit $rc')
+    for flags in (['--mount', '--propagation', 'private'], ['--mount', '--map-root-user', '--propagation', 'private']):
+        if '--map-root-user' not in flags and os.geteuid() != 0:
+            continue
+        cmd = [unshare, *flags, 'sh', '-c', script, 'sh', size, str(mount_point), str(copy_to)]
+        probe = subprocess.run(cmd + ['true'], capture_output=True, timeout=30)
+        if probe.returncode == 0:
+            return cmd
+    return None
+
+
+def _diagnostic(status) -> dict:
+    return {'level': status.level[0] if isinstance(status.level, bytes) else int(status.level),
+            'message': status.message, **{kv.key: kv.value for kv in status.values}}
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_a_full_disk_suspends_recording_and_it_resumes_in_a_new_part(ros_context, tmp_path, bearing_maps):
+    """Issue 26.3. bearing_node records into a tmpfs of 4 MiB of its own (a mount namespace: nothing on the host is
+    mounted); the test fills it up to a few KB. The recording stops ('No space left on device') while monitoring goes
+    on: the outputs keep coming, a touchdown meanwhile is committed to the life log (on another disk), and
+    /diagnostics says why recording stopped (WARN, recording 'suspended'). The test frees the space: the recording
+    resumes by itself in a new part of the same bag and the part the disk cut is finished. Full again, and freed to
+    less than RESUME_FREE_BYTES: it stays suspended until record:=true resumes it at once, in another part. At the
+    end metadata.yaml lists the three parts and each is a complete MCAP (CRCs checked by the mcap library)."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from test_recording_topics import Driver
+    from bearing_ros.recording.mcap_reader import bag_files
+    from bearing_ros.recording.recorder import RESUME_FREE_BYTES
+    from bearing_ros.recording.scenario import Touchdown
+
+    mount = tmp_path / 'disk'
+    kept = tmp_path / 'kept'
+    prefix = _private_tmpfs_command(mount, '4m', kept)
+    if prefix is None:
+        pytest.skip('no mount namespace with a tmpfs on this machine (needs root, or unprivileged user namespaces)')
+    bearing_maps['A']
+    db = tmp_path / 'life' / 'bearing_events.sqlite'
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH', '')) if p))
+    log = open(tmp_path / 'node.log', 'w')
+    proc = subprocess.Popen(prefix + [sys.executable, '-m', 'bearing_ros.nodes.bearing_node', '--ros-args', '-r',
+                                      '__ns:=/full', '-p', 'bearing:=A', '-p', f'log_dir:={mount / "runs"}', '-p',
+                                      f'event_db:={db}', '-p', 'input_timeout:=60.0'],
+                            env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    disk = Path(f'/proc/{proc.pid}/root') / mount.relative_to('/')          # the node's tmpfs, seen from here
+    driver = Driver(ros_context, ns='/full', rate=200.0)
+    seen: list[dict] = []
+    driver.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                    lambda m: seen.extend(_diagnostic(s) for s in m.status), 100)
+    set_params = driver.node.create_client(SetParameters, '/full/bearing_node/set_parameters')
+
+    def diag(pred):
+        return next((d for d in reversed(seen) if 'recording' in d and pred(d)), None)
+
+    def feed(seconds: float, drop_at: float = 1000.0):
+        driver.scenario = Touchdown(duration=seconds, drop_at=drop_at, contact_s=0.5)
+        driver.done = False
+        driver.run(timeout=seconds + 30.0)
+
+    def fill(leave: int):
+        free = shutil.disk_usage(disk).free
+        with open(disk / 'filler', 'ab') as f:
+            f.write(b'\0' * max(free - leave, 0))
+    try:
+        wait_for(lambda: driver.pub_force.get_subscription_count() and driver.pub_speed.get_subscription_count(),
+                 60.0, executor=driver.executor, what='the node subscribed')
+        feed(1.0)
+        on = wait_for(lambda: diag(lambda d: d['recording'] == 'on'), 20.0, executor=driver.executor,
+                      what='recording on')
+        bag = Path(on['recording_file']).parent
+        fill(8192)
+        outputs_before = len(driver.race_speed)
+        feed(3.0, drop_at=1.0)                                  # a touchdown while the disk is full
+        full = wait_for(lambda: diag(lambda d: d['recording'] == 'suspended'), 30.0, executor=driver.executor,
+                        what='/diagnostics to say recording is suspended')
+        assert 'No space left on device' in full['recording_error'] and full['level'] >= 1
+        assert 'recording suspended' in full['message'] and full['recording_gaps'] == '1'
+        assert len(driver.race_speed) > outputs_before + 100                       # monitoring went on
+        (event,) = wait_for(lambda: _events(db), 30.0, executor=driver.executor, what='the touchdown in the life log')
+        assert event[1] == ''                                   # its recording was suspended then
+        (disk / 'filler').unlink()                              # space returns
+        assert shutil.disk_usage(disk).free >= RESUME_FREE_BYTES
+        feed(2.0)
+        resumed = wait_for(lambda: diag(lambda d: d['recording'] == 'on' and d['recording_part'] == '1'), 30.0,
+                           executor=driver.executor, what='recording resumed in part 1')
+        assert Path(resumed['recording_file']) == bag / f'{bag.name}_1.mcap' and resumed['recording_error'] == 'none'
+        # full again, then less than RESUME_FREE_BYTES free: suspended over several checks, until record:=true
+        fill(8192)
+        feed(2.0)
+        wait_for(lambda: diag(lambda d: d['recording'] == 'suspended' and d['recording_gaps'] == '2'), 30.0,
+                 executor=driver.executor, what='suspended a second time')
+        os.truncate(disk / 'filler', (disk / 'filler').stat().st_size - RESUME_FREE_BYTES // 2)
+        count = len(seen)
+        feed(3.0)
+        wait_for(lambda: len(seen) >= count + 3, 30.0, executor=driver.executor, what='three more diagnostics')
+        assert all(d['recording'] == 'suspended' for d in seen[count:] if 'recording' in d)
+        assert set_params.wait_for_service(timeout_sec=10.0)
+        future = set_params.call_async(SetParameters.Request(
+            parameters=[Parameter('record', value=True).to_parameter_msg()]))
+        rclpy.spin_until_future_complete(driver.node, future, executor=driver.executor, timeout_sec=10.0)
+        assert future.result() is not None and future.result().results[0].successful
+        feed(0.5)
+        wait_for(lambda: diag(lambda d: d['recording'] == 'on' and d['recording_part'] == '2'), 30.0,
+                 executor=driver.executor, what='recording resumed in part 2 on record:=true')
+        # Ctrl-C to the node (the shell's child): the bag is closed, then the shell copies the tmpfs out
+        (node_pid,) = map(int, Path(f'/proc/{proc.pid}/task/{proc.pid}/children').read_text().split())
+        os.kill(node_pid, signal.SIGINT)
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        log.close()
+        driver.close()
+    text = (tmp_path / 'node.log').read_text()
+    assert text.count('recording resumed in') == 2 and text.count('recording suspended: ') == 2, text
+    copied = kept / bag.relative_to(mount)
+    parts = bag_files(copied)
+    assert [p.name for p in parts] == [f'{bag.name}_{k}.mcap' for k in range(3)]
+    assert all(_check_part(p) > 0 for p in parts)
+    info = yaml.safe_load((copied / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == sum(f['message_count'] for f in info['files']) > 0
+    assert [p['contact'] for p in json.loads(info['custom_data']['bearing_ros.parts'])] == [False, False, False]

@@ -48,6 +48,7 @@ import gc
 import signal
 import sys
 import time
+from pathlib import Path
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -82,6 +83,8 @@ from bearing_ros.recording import cdr
 from bearing_ros.recording.topics import TEMPERATURES as TEMPERATURE_TOPICS
 
 NODE_NAME = 'bearing_node'
+#: deletions of recorded parts remembered to mark the touchdowns committed after them (a few seconds' worth at most)
+DELETIONS_KEPT = 1000
 #: Best effort takes reliable and best-effort publishers. Depth 100 rides out 0.1 s of the executor being
 #: held up (another process on the CPU) at 1 kHz input without dropping samples.
 INPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=100, reliability=QoSReliabilityPolicy.BEST_EFFORT,
@@ -180,6 +183,9 @@ class BearingNode(Node):
         # recording (parameters `record`, `log_dir`): every output is recorded after it is published, every input
         # after its callback ran (bearing_ros.nodes.recorder)
         self._deleted_parts: deque = deque()   # recorded parts with touchdowns the disk budget deleted, to mark
+        #: the deletions marked so far (the last DELETIONS_KEPT): a touchdown committed after the budget deleted a
+        #: part of its window (its end is known seconds after the part closed) is marked when it is committed
+        self._deletions: deque = deque(maxlen=DELETIONS_KEPT)
         try:
             self._recorder = rec = NodeRecorder(self, clock_ns=self._recording_clock_ns,
                                                 on_part_deleted=self._recording_part_deleted)
@@ -617,6 +623,7 @@ class BearingNode(Node):
             event = finish_event(partial, self._totals, self._life)
             if self._life_log is not None:
                 self._life_log.record(event)
+                self._mark_if_deleted(event)
         except Exception as exc:  # noqa: BLE001 - never into the callback
             self._life_log_error = f'touchdown record failed: {exc}'
             self.get_logger().error(self._life_log_error)
@@ -648,13 +655,28 @@ class BearingNode(Node):
         """The event thread's part of :meth:`_recording_part_deleted`: ``recording_deleted_ns`` of the events whose
         recording window the deleted parts held (the rows stay)."""
         while self._deleted_parts:
-            path, start_ns, end_ns, deleted_ns = self._deleted_parts.popleft()
+            path, start_ns, end_ns, deleted_ns = deletion = self._deleted_parts.popleft()
+            self._deletions.append(deletion)
             if self._life_log is None:
                 continue
             try:
                 self._life_log.recording_deleted(path, start_ns, end_ns, deleted_ns)
             except Exception as exc:  # noqa: BLE001 - the monitor runs on
                 self.get_logger().error(f'life log: the deletion of {path} not marked: {exc}')
+
+    def _mark_if_deleted(self, event) -> None:
+        """On the event thread, after ``event`` was committed: the deletions of parts of its bag that held its
+        window, marked before its row existed, mark it too (``recording_deleted_ns``: the first of them)."""
+        if not event.recording:
+            return
+        for path, start_ns, end_ns, deleted_ns in sorted(self._deletions, key=lambda d: d[3]):
+            if (Path(path).parent.name == Path(event.recording).name and start_ns <= event.recording_end_ns
+                    and end_ns >= event.recording_start_ns):
+                try:
+                    self._life_log.recording_deleted(path, start_ns, end_ns, deleted_ns)
+                except Exception as exc:  # noqa: BLE001 - the monitor runs on
+                    self.get_logger().error(f'life log: the deletion of {path} not marked: {exc}')
+                return
 
     def _on_bearing_replaced(self, request, response):
         """``~/bearing_replaced`` (std_srvs/Trigger): a new life for the bearing; its old events stay in the log. On
