@@ -14,7 +14,9 @@ STAMP  := $(VENV)/.requirements.stamp
 EDITABLE := $(VENV)/.editable.stamp
 
 export PYTHONPATH := $(CURDIR)$(if $(PYTHONPATH),:$(PYTHONPATH))
-export BEARING_ROS_CACHE_DIR ?= $(CURDIR)/.cache/bearing_ros
+# The model cache (acceleration maps, load tables, the compiled loops) is the console scripts' own:
+# $BEARING_ROS_CACHE_DIR if set, else $XDG_CACHE_HOME/bearing_ros (~/.cache/bearing_ros). make sets none of
+# its own, so `make run`, `make test` and `bearing_replay` share what the first of them built.
 
 .PHONY: .venv venv test validate run bench soak clean distclean configs
 
@@ -42,8 +44,9 @@ validate: $(EDITABLE)
 
 # The main job: a touchdown of bearing A through bearing_node over ROS 2 topics (own domain, localhost only):
 # live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.
+RUN_OUT ?= runs/touchdown.png
 run: $(EDITABLE)
-	$(PY) -m bearing_ros.cli.scenario --bearing A --force 4000 --sync-speed 3000 --out runs/touchdown.png
+	$(PY) -m bearing_ros.cli.scenario --bearing A --force 4000 --sync-speed 3000 --out $(RUN_OUT)
 
 bench: $(EDITABLE)
 	$(PY) bench/run_all.py
@@ -54,8 +57,8 @@ SOAK_DURATION ?= 600
 soak: $(EDITABLE)
 	$(PY) bench/soak.py --duration $(SOAK_DURATION) --json bench/results.json
 
-# Build/test leftovers. Keeps .venv, the model cache (.cache/) and runs/; `distclean` also removes
-# .venv and .cache (never runs/).
+# Build/test leftovers. Keeps .venv, runs/ and the model cache (~/.cache/bearing_ros, outside the checkout);
+# `distclean` also removes .venv and a .cache/ an older Makefile left in the checkout (never runs/).
 clean:
 	rm -rf build install log .pytest_cache *.egg-info bench/*.tmp
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -100,12 +100,18 @@ def run(a: argparse.Namespace) -> int:
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import load_params_file, preset
+    from bearing_ros.monitor import Monitor, NodeSettings
 
     params = load_params_file(a.params_file) if a.params_file else preset(a.bearing)
     t_build = time.monotonic()
     print(f'bearing {params.name}: loading the acceleration map (the first run builds it, 10-60 s) ...', flush=True)
-    build_map(params)
+    amap = build_map(params)
     print(f'  map ready in {time.monotonic() - t_build:.1f} s', flush=True)
+    t_build = time.monotonic()
+    print('loading the compiled loops of the node and of bearing_replay --offline (the first run compiles them, '
+          'about a minute) ...', flush=True)
+    Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m)).load_compiled_loops()
+    print(f'  loops ready in {time.monotonic() - t_build:.1f} s', flush=True)
     rotor_speed = a.sync_speed * params.bore_radius_m / params.rotor_radius_m
     scenario = Scenario(a)
 

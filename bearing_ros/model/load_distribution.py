@@ -762,12 +762,14 @@ def table_key(params: BearingParameters, mounting: str | None = None, *, min_for
 
 def default_cache_dir() -> Path:
     """Directory of the model's disk caches (load tables, acceleration maps): ``$BEARING_ROS_CACHE_DIR`` if set,
-    else ``$XDG_CACHE_HOME/bearing_ros`` (default ``~/.cache/bearing_ros``). ``make`` sets the variable to the
-    checkout's ``.cache/bearing_ros``."""
+    else ``$XDG_CACHE_HOME/bearing_ros`` (default ``~/.cache/bearing_ros``): one cache for ``make``, the tests and
+    the console scripts."""
     env = os.environ.get(CACHE_ENV_VAR)
     if env:
         return Path(env).expanduser()
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")).expanduser() / "bearing_ros"
+    xdg = os.environ.get("XDG_CACHE_HOME")            # the XDG base directory spec: unset, empty or relative: ignored
+    base = Path(xdg).expanduser() if xdg and Path(xdg).expanduser().is_absolute() else Path.home() / ".cache"
+    return base / "bearing_ros"
 
 
 _TABLES: dict[str, LoadTable] = {}

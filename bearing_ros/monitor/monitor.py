@@ -192,6 +192,13 @@ class Monitor:
         self._replay_events(columns, 0, buffers)
         return compile_source(replay_events)
 
+    def load_compiled_loops(self) -> str:
+        """Load (or compile, into the disk cache) both compiled loops, the node's (:meth:`warm_up`) and the offline
+        one (:meth:`load_compiled`): after it, a node and a ``bearing_replay --offline`` in other processes load
+        them from the cache. Returns where the offline loop came from."""
+        self.warm_up()
+        return self.load_compiled()
+
     def _replay_events(self, columns, stop: int, buffers) -> None:
         """``loop.replay_events`` on this monitor's records up to event ``stop`` (:func:`_loop_arguments`)."""
         replay_events(self.model, self.state, self.tables, self.constants, self.thermal, self.config, *columns, stop,
