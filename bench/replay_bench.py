@@ -15,9 +15,12 @@
    (``record:=true``) and one not (``record:=false``), pinged alternately in blocks (one WrenchStamped on
    ``rotor/contact_force``, to the first ``bearing/state`` it causes, as bench/node_bench.py does) so both see the
    same machine load: p50/p99 of each and ``recording_latency_ratio_p99`` = p99 recording / p99 not (target <= 1.2).
+   The recording node must have written its bag (:func:`recorded_bag`: a bag directory with metadata.yaml and more
+   than zero messages), else the bench fails: a ratio "with recording" of a node that recorded nothing means
+   nothing. The bag's parts, bytes and messages go into the results.
 
 Prints the result dict ``{'replay': {...}}`` (the keys of bench/results.json are ``replay.<key>``); ``--json PATH``
-also writes it. Nothing here asserts: it measures.
+also writes it. Nothing here asserts a speed: it measures (and checks that what it measures happened).
 
     python bench/replay_bench.py [--samples 2000] [--repeats 7] [--json out.json] [--offline-only]
 """
@@ -77,6 +80,38 @@ def bench_offline(tmp: Path, repeats: int = 7) -> dict:
         'offline_plot_s': plotted.get('plot_wall_time_s'),
         'offline_file_bytes': path.stat().st_size,
     }
+
+
+class BenchError(RuntimeError):
+    """What the bench measured did not happen (no recording by the recording node)."""
+
+
+def recorded_bag(log_dir: Path) -> dict:
+    """The bag the recording node wrote in ``log_dir``: {'recording_bag', 'recording_parts', 'recording_bytes',
+    'recording_messages', 'recording_complete'} from its metadata.yaml and its parts (each read back). BenchError,
+    naming what is missing, unless there is exactly one bag directory ``bearing_*`` with a metadata.yaml that counts
+    more than zero messages."""
+    import yaml
+    from bearing_ros.recording.bag_layout import FILE_PREFIX
+    from bearing_ros.recording.mcap_reader import bag_files, open_recording
+
+    bags = sorted(p for p in Path(log_dir).glob(f'{FILE_PREFIX}*') if p.is_dir())
+    if len(bags) != 1:
+        raise BenchError(f'the recording node wrote {len(bags)} bag directories in {log_dir} (expected 1): '
+                         f'{[b.name for b in bags] or "none"}')
+    bag = bags[0]
+    meta = bag / 'metadata.yaml'
+    if not meta.is_file():
+        raise BenchError(f'{bag} has no metadata.yaml: the recording node did not close its bag')
+    info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+    count = int(info.get('message_count') or 0)
+    if count <= 0:
+        raise BenchError(f'{meta} counts {count} messages: the recording node recorded nothing')
+    parts = bag_files(bag)
+    rec = open_recording(bag)
+    return {'recording_bag': bag.name, 'recording_parts': len(parts),
+            'recording_bytes': sum(p.stat().st_size for p in parts), 'recording_messages': count,
+            'recording_complete': not rec.truncated and rec.total_messages == count}
 
 
 class Pinger(Spinner):
@@ -182,10 +217,8 @@ def bench_recording_latency(tmp: Path, samples: int = 2000) -> dict:
                     p.wait(timeout=15)
                 except subprocess.TimeoutExpired:
                     p.kill()
-    files = sorted(log_dir.glob('bearing_*.mcap'))
+    bag = recorded_bag(log_dir)            # raises BenchError if the recording node wrote no bag
     rec, norec = lat['/bench_rec'], lat['/bench_norec']
-    from bearing_ros.recording.mcap_reader import open_recording
-    recorded = open_recording(files[0]) if files else None
     return {
         'recording_latency_p50_ms': percentile(rec, 50), 'recording_latency_p99_ms': percentile(rec, 99),
         'no_recording_latency_p50_ms': percentile(norec, 50), 'no_recording_latency_p99_ms': percentile(norec, 99),
@@ -193,9 +226,7 @@ def bench_recording_latency(tmp: Path, samples: int = 2000) -> dict:
         'recording_latency_ratio_p50': percentile(rec, 50) / percentile(norec, 50),
         'recording_node_cpu_fraction': round(cpu['/bench_rec'], 3),
         'no_recording_node_cpu_fraction': round(cpu['/bench_norec'], 3),
-        'recording_files': len(files), 'recording_complete': bool(recorded and not recorded.truncated),
-        'recording_messages': recorded.total_messages if recorded else 0,
-        'recording_bytes': files[0].stat().st_size if files else 0,
+        **bag,
         'latency_samples': len(rec),
     }
 
