@@ -25,7 +25,8 @@ PROBE = 'from bearing_ros.model.load_distribution import default_cache_dir; prin
 
 def _shell_env(**extra) -> dict[str, str]:
     """os.environ as a user's shell has it: without BEARING_ROS_CACHE_DIR and make's own variables."""
-    env = {k: v for k, v in os.environ.items() if k not in ('BEARING_ROS_CACHE_DIR', 'MAKEFLAGS', 'MAKELEVEL', 'MFLAGS')}
+    dropped = ('BEARING_ROS_CACHE_DIR', 'MAKEFLAGS', 'MAKELEVEL', 'MFLAGS')
+    env = {k: v for k, v in os.environ.items() if k not in dropped}
     env['PYTHONPATH'] = str(REPO)
     env.update(extra)
     return env
