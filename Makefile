@@ -44,9 +44,9 @@ validate: $(EDITABLE)
 
 # The main job: a touchdown of bearing A through bearing_node over ROS 2 topics (own domain, localhost only):
 # live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.
-RUN_OUT ?= runs/touchdown.png
+RUN_OUT ?= runs/drop.png
 run: $(EDITABLE)
-	$(PY) -m bearing_ros.cli.scenario --bearing A --force 4000 --sync-speed 3000 --out $(RUN_OUT)
+	$(PY) -m bearing_ros.cli.scenario --rotor config/rotor_example.yaml --bearing A --nde-bearing C --out $(RUN_OUT)
 
 bench: $(EDITABLE)
 	$(PY) bench/run_all.py

@@ -5,9 +5,10 @@ endian) followed by the fields; every primitive is aligned to its size counted f
 string is a uint32 length (with the terminating NUL) and the bytes; a sequence is a uint32 count and the elements.
 Padding is written as zeros (rclpy leaves whatever was in memory). Decoders read both endiannesses.
 
-Encoders: ``float64``, ``bool_``, ``wrench_stamped``, ``temperature``, ``joint_state``, ``diagnostic_array``,
-and :class:`Template` (``joint_state_template``, ``temperature_template``) for messages of a fixed layout. Decoders:
-``read_float64``, ``read_bool``, ``read_wrench_stamped`` and ``read_header_stamp`` (the stamp of any type whose
+Encoders: ``float64``, ``bool_``, ``wrench_stamped``, ``point_stamped``, ``temperature``, ``joint_state``,
+``diagnostic_array``, and :class:`Template` (``joint_state_template``, ``temperature_template``) for messages of a
+fixed layout. Decoders: ``read_float64``, ``read_bool``, ``read_wrench_stamped``, ``read_point_stamped`` and
+``read_header_stamp`` (the stamp of any type whose
 first field is a std_msgs/Header). Byte-for-byte with rclpy apart from padding (checked by the tests).
 """
 from __future__ import annotations
@@ -253,19 +254,24 @@ def read_header_stamp(data) -> int:
 
 
 def read_stamped_xy(data, type_name: str = 'geometry_msgs/WrenchStamped') -> tuple[int, float, float]:
-    """(header stamp ns, x, y) of a stamped message whose first field after its header is a vector of doubles
-    (``wrench.force`` of geometry_msgs/WrenchStamped, ``point`` of geometry_msgs/PointStamped)."""
+    """(header stamp ns, and the first two float64 after the header) of a message of ``type_name``: a std_msgs/Header
+    then float64 fields (WrenchStamped: force.x, force.y; PointStamped: point.x, point.y)."""
     e = _endian(data)
     try:
         sec, nsec, n = struct.unpack_from(e + 'iII', data, 4)
         pos = 12 + n                     # relative to the CDR origin (after the header)
         pos += (-pos) % 8
-        fx, fy = struct.unpack_from(e + 'dd', data, 4 + pos)
+        x, y = struct.unpack_from(e + 'dd', data, 4 + pos)
     except struct.error as exc:
         raise CdrError(f'not a {type_name}: {exc}') from None
-    return sec * 1_000_000_000 + nsec, fx, fy
+    return sec * 1_000_000_000 + nsec, x, y
 
 
 def read_wrench_stamped(data) -> tuple[int, float, float]:
     """(header stamp ns, force.x, force.y) of a geometry_msgs/WrenchStamped."""
-    return read_stamped_xy(data)
+    return read_stamped_xy(data, 'geometry_msgs/WrenchStamped')
+
+
+def read_point_stamped(data) -> tuple[int, float, float]:
+    """(header stamp ns, point.x, point.y) of a geometry_msgs/PointStamped."""
+    return read_stamped_xy(data, 'geometry_msgs/PointStamped')

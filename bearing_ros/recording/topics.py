@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 CONTACT_FORCE = 'rotor/contact_force'
-ROTOR_POSITION = 'rotor/position'
 ROTOR_SPEED = 'rotor/speed'
+#: the rotor centre in the bearing plane relative to the bearing centre, m (geometry_msgs/PointStamped; the
+#: node's input with contact_source = position)
+ROTOR_POSITION = 'rotor/position'
 STATE = 'bearing/state'
 RACE_SPEED = 'bearing/race_speed'
 HEAT_RATE = 'bearing/heat_rate'
