@@ -344,3 +344,50 @@ def test_a_file_of_every_writer_cut_in_the_middle_replays_what_was_complete(tmp_
                                  log=lines.append)
         assert summary['truncated'] is True and summary['messages_replayed'] == expected, name
         assert len(lines) == 1 and 'is truncated' in lines[0] and f'{expected} of them inputs' in lines[0], name
+
+
+@pytest.mark.ros
+def test_the_live_replay_plays_the_chosen_bearing_or_all(machine, tmp_path, ros_context):
+    """``bearing_replay REC --namespace NS`` publishes that bearing's inputs only; ``--namespace all`` every
+    bearing's; the same from a sqlite3 bag (rosbags' writer)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+    from ros_helpers import wait_for
+
+    both, _ = machine
+    sqlite = _rosbags(tmp_path / 'machine_sqlite', sorted(
+        bearing_messages('/drive_end', DRIVE_END) + bearing_messages('/non_drive_end', NON_DRIVE_END),
+        key=lambda m: m[2]), 'sqlite3')
+    node = rclpy.create_node('listener', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    got = {'/drive_end': 0, '/non_drive_end': 0}
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    for ns in got:
+        node.create_subscription(Float64, f'{ns}/rotor/speed', lambda m, ns=ns: got.__setitem__(ns, got[ns] + 1), qos)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH', '')) if p))
+    try:
+        for source, choice, expected in ((both, '/non_drive_end', {'/non_drive_end'}),
+                                         (sqlite, 'all', {'/drive_end', '/non_drive_end'})):
+            for ns in got:
+                got[ns] = 0
+            proc = subprocess.Popen([sys.executable, '-m', 'bearing_ros.cli.bearing_replay', str(source),
+                                     '--namespace', choice, '--rate', '2', '--wait', '20'], env=env,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    stdin=subprocess.DEVNULL)
+            try:
+                wait_for(lambda: proc.poll() is not None, 120.0, executor=executor, what='the replay to end')
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+            err = proc.stderr.read()
+            assert proc.returncode == 0, err
+            sent = len(expected) * 750 * 2
+            assert f'published {sent} messages' in err
+            wait_for(lambda: all(got[ns] > 0 for ns in expected), 10.0, executor=executor, what='speeds received')
+            assert {ns for ns, n in got.items() if n} == expected, got
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
