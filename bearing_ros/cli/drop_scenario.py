@@ -57,7 +57,6 @@ def run_drop(a, env) -> int:
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     from bearing_ros.model.accel_map import build_map, is_cached
     from bearing_ros.model.parameters import preset
-    from bearing_ros.monitor import Monitor, NodeSettings
     from bearing_ros.rotor import PLANE_NAMESPACES, PLANES, DropSimulator, RotorParameters, load_rotor_file
 
     rotor = load_rotor_file(a.rotor) if a.rotor else RotorParameters()
@@ -73,13 +72,11 @@ def run_drop(a, env) -> int:
         maps.append(build_map(b))
         if time.monotonic() - t0 > 1.0:
             print(f'  map of bearing {b.name} ready in {time.monotonic() - t0:.1f} s', flush=True)
-    print('loading the compiled drop model and monitor loops (the first run after a change compiles them, a minute or '
-          'two) ...', flush=True)
+    print('loading the compiled drop model (the first run after a change compiles it, about a minute) ...',
+          flush=True)
     t0 = time.monotonic()
     sim = DropSimulator(rotor, bearings, a.speed, maps=maps)
     sim.load_compiled()
-    # the nodes' loop and bearing_replay --offline's into the cache too: after make run neither compiles
-    Monitor(maps[0], NodeSettings().replace(rotor_radius=bearings[0].rotor_radius_m)).load_compiled_loops()
     print(f'  ready in {time.monotonic() - t0:.1f} s', flush=True)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)

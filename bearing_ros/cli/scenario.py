@@ -130,24 +130,21 @@ def _ros_env() -> dict[str, str]:
 
 def run(a: argparse.Namespace) -> int:
     if a.mode == 'drop':
+        from bearing_ros.model.parameters import preset
         from .drop_scenario import run_drop
-        return run_drop(a, _ros_env())
+        code = run_drop(a, _ros_env())
+        cache_offline_loop(preset(a.bearing))
+        return code
     env = _ros_env()
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import load_params_file, preset
-    from bearing_ros.monitor import Monitor, NodeSettings
 
     params = load_params_file(a.params_file) if a.params_file else preset(a.bearing)
     t_build = time.monotonic()
     print(f'bearing {params.name}: loading the acceleration map (the first run builds it, 10-60 s) ...', flush=True)
-    amap = build_map(params)
+    build_map(params)
     print(f'  map ready in {time.monotonic() - t_build:.1f} s', flush=True)
-    t_build = time.monotonic()
-    print('loading the compiled loops of the node and of bearing_replay --offline (the first run compiles them, '
-          'about a minute) ...', flush=True)
-    Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m)).load_compiled_loops()
-    print(f'  loops ready in {time.monotonic() - t_build:.1f} s', flush=True)
     rotor_speed = a.sync_speed * params.bore_radius_m / params.rotor_radius_m
     scenario = Scenario(a)
 
@@ -162,12 +159,25 @@ def run(a: argparse.Namespace) -> int:
     log = open(log_path, 'w')
     node_proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     try:
-        return _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out)
+        code = _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out)
     finally:
         if node_proc.poll() is None:
             node_proc.kill()
             node_proc.wait(timeout=10)
         log.close()
+    cache_offline_loop(params)
+    return code
+
+
+def cache_offline_loop(params) -> None:
+    """After the run: the offline replay's compiled loop into the disk cache too (the node compiled its own), so
+    that the first ``bearing_replay --offline`` compiles nothing. Not before the run: loading it in a process
+    beside the starting node left the node's first outputs of a touchdown 0.3 s late (3 runs in 4)."""
+    from bearing_ros.monitor.monitor import cache_compiled_loops
+    t0 = time.monotonic()
+    print('caching the compiled loop of bearing_replay --offline (the first run compiles it) ...', flush=True)
+    cache_compiled_loops(params)
+    print(f'  done in {time.monotonic() - t0:.1f} s', flush=True)
 
 
 def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> int:
@@ -243,8 +253,11 @@ def _drive(a, params, scenario, rotor_speed, ns, node_proc, log_path, out) -> in
     try:
         wait_until(lambda: pub_force.get_subscription_count() and pub_speed.get_subscription_count()
                    and diag['level'] is not None, 120.0, 'bearing_node to come up')
+        # and its per-input outputs to reach us: each topic matches on its own, and /diagnostics matching first
+        # left the race speed of the first 0.3 s of a run unseen (1 run in 6 on a busy machine)
         wait_until(lambda: diag['values'].get('input_fault') == 'none'
-                   and int(diag['values'].get('inputs_received', 0)) > 0, 10.0, 'the inputs to reach the node')
+                   and int(diag['values'].get('inputs_received', 0)) > 0 and rec['race_speed'] and rec['heat_rate'],
+                   10.0, 'the inputs to reach the node and its outputs to reach us')
         tty = sys.stdout.isatty()
         print(f'touchdown of bearing {params.name}: W = {a.force:g} N after a {a.impact:g} N impact at '
               f't = {scenario.free:g} s, lift-off at {scenario.lift_off:g} s; Omega_sync = {a.sync_speed:g} rad/s '

@@ -268,3 +268,19 @@ def _columns(rows, start: int, stop: int) -> dict[str, np.ndarray]:
         return {name: rows[name][start:stop] for name in OUTPUT_ROW.names}
     return {name: np.array([getattr(rows[i], name) for i in range(start, stop)],
                            dtype=OUTPUT_ROW.dtype[name]) for name in OUTPUT_ROW.names}
+
+
+def cache_compiled_loops(params, in_child: bool = True) -> str:
+    """Fill the disk cache with both compiled loops for ``params`` (its map from the cache, or built): what a node
+    and ``bearing_replay --offline`` load at their start. ``in_child``: in a spawned process of its own, so that the
+    caller holds none of it (``make run`` drives the topics of its nodes: with the loops loaded in its own process,
+    its subscriptions missed the first half second of outputs). Returns where the offline loop came from."""
+    if in_child:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as pool:
+            return pool.submit(cache_compiled_loops, params, False).result()
+    from bearing_ros.model.accel_map import build_map
+
+    from .settings import NodeSettings
+    return Monitor(build_map(params), NodeSettings().replace(rotor_radius=params.rotor_radius_m)).load_compiled_loops()
