@@ -46,7 +46,7 @@ validate: $(EDITABLE)
 # live status line, summary, runs/touchdown.png (+ .csv, node log). Exits by itself.
 RUN_OUT ?= runs/drop.png
 run: $(EDITABLE)
-	$(PY) -m bearing_ros.cli.scenario --rotor config/rotor_example.yaml --bearing A --nde-bearing C --out $(RUN_OUT)
+	$(PY) -m bearing_ros.cli.scenario --rotor config/rotor_example.yaml --bearing A --nde-bearing C --friction 0.3 --out $(RUN_OUT)
 
 bench: $(EDITABLE)
 	$(PY) bench/run_all.py
