@@ -200,8 +200,7 @@ def test_an_event_is_replayed_from_its_namespace_of_the_life_log(machine, tmp_pa
     assert summary['heat_energy'] == ref['heat_energy']
 
 
-def test_a_bearing_with_a_rotor_position_is_listed_and_its_samples_read(tmp_path):
-    from bearing_ros.recording.mcap_reader import RecordingError
+def test_a_bearing_with_a_rotor_position_is_listed_and_its_samples_read(tmp_path, model_maps):
     from bearing_ros.recording.offline import recorded_inputs
     from rosbags.typesys import Stores, get_typestore
 
@@ -217,8 +216,10 @@ def test_a_bearing_with_a_rotor_position_is_listed_and_its_samples_read(tmp_path
     assert len(inputs.position_t) == len(sent) == len(inputs.speed_t) and len(inputs.force_t) == 0
     assert inputs.px[10] == first.point.x and inputs.py[10] == first.point.y
     assert inputs.position_stamp[10] == first.header.stamp.sec * 10**9 + first.header.stamp.nanosec
-    with pytest.raises(RecordingError, match='rotor position .* no contact force'):
-        replay_offline(path, tmp_path / 'out', plot_png=False)
+    # re-simulated from the positions (the node's contact_source 'position'), as a recording without settings
+    summary = replay_offline(path, tmp_path / 'out', plot_png=False)
+    assert summary['namespace'] == '/rig' and summary['messages_replayed'] == len(messages)
+    assert summary['inputs_rejected'] == 0
 
 
 # --- the same inputs from every writer ------------------------------------------------------------------------------

@@ -420,16 +420,15 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     path = Path(path)
     rec = recording if recording is not None else open_recording(path, topic_suffixes=READ_SUFFIXES)
     inputs, ns = recorded_inputs(rec, namespace)
-    if not len(inputs.force_t) and len(inputs.position_t):
-        raise RecordingError(f'{path}: the bearing in {ns} has a rotor position ({T.ROTOR_POSITION}) and no '
-                             f'contact force; the offline re-simulation takes the contact force only (the position '
-                             f'samples are read: Inputs.position_*)')
     if rec.truncated:
         span = inputs.span_ns()
         log(f'bearing_replay: {path} is truncated (recorder killed?): recovered {rec.total_messages} complete '
             f'messages, {inputs.count} of them inputs ({(span[1] - span[0]) * 1e-9:.2f} s)')
     params, settings, recorded_bearing = recorded_setup(rec, bearing, ns)
     meta = rec.bearing_metadata(ns)
+    if 'settings' not in meta and not len(inputs.force_t) and len(inputs.position_t):
+        settings = settings.replace(contact_source='position')    # a recording of positions only, by anyone
+    inputs = inputs.for_contact_source(settings.contact_source)
     t_read = time.perf_counter() - wall0
     t_map = time.perf_counter()
     map_source = 'given' if amap is not None else None

@@ -26,8 +26,8 @@ def _empty(dtype=float) -> np.ndarray:
 @dataclass
 class Inputs:
     """Recorded inputs: contact force samples (receive time ns, header stamp ns, fx, fy in N), rotor speed samples
-    (receive time ns, rad/s) and rotor position samples (receive time ns, header stamp ns, x, y in m; carried for
-    the node's position input, not fed to the loop by :meth:`events`)."""
+    (receive time ns, rad/s) and rotor position samples (receive time ns, header stamp ns, x, y in m: the node's
+    input with contact_source 'position')."""
 
     force_t: np.ndarray
     force_stamp: np.ndarray
@@ -42,10 +42,10 @@ class Inputs:
 
     @property
     def count(self) -> int:
-        return len(self.force_t) + len(self.speed_t)
+        return len(self.force_t) + len(self.speed_t) + len(self.position_t)
 
     def span_ns(self) -> tuple[int, int] | None:
-        ts = [a for a in (self.force_t, self.speed_t) if len(a)]
+        ts = [a for a in (self.force_t, self.speed_t, self.position_t) if len(a)]
         if not ts:
             return None
         return int(min(a[0] for a in ts)), int(max(a[-1] for a in ts))
@@ -62,10 +62,19 @@ class Inputs:
         return Inputs(self.force_t[a], self.force_stamp[a], self.fx[a], self.fy[a], self.speed_t[b], self.speed[b],
                       self.position_t[c], self.position_stamp[c], self.px[c], self.py[c])
 
+    def for_contact_source(self, contact_source: str) -> 'Inputs':
+        """The inputs a node with ``contact_source`` ('force' or 'position') takes: that contact input and the
+        speed (a recording of a rotor drop holds both contact inputs)."""
+        empty_t, empty = np.zeros(0, np.int64), np.zeros(0)
+        if contact_source == 'position':
+            return Inputs(empty_t, empty_t, empty, empty, self.speed_t, self.speed, self.position_t,
+                          self.position_stamp, self.px, self.py)
+        return Inputs(self.force_t, self.force_stamp, self.fx, self.fy, self.speed_t, self.speed)
+
     def events(self) -> Events:
-        """The force and speed samples as the loop's events, in time order (the position samples are not an event
-        kind of the loop)."""
-        return Events.merge(self.force_t, self.force_stamp, self.fx, self.fy, self.speed_t, self.speed)
+        """The samples as the loop's events, in time order."""
+        return Events.merge(self.force_t, self.force_stamp, self.fx, self.fy, self.speed_t, self.speed,
+                            self.position_t, self.position_stamp, self.px, self.py)
 
 
 @dataclass
