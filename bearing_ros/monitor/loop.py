@@ -11,8 +11,16 @@ The live node and the offline re-simulation both drive this loop; neither keeps 
 - the diagnostics timer (every ``diagnostic_period``) and a change of level publish /diagnostics.
 
 Both return actions: PUBLISH (the row in ``out``), THERMAL (the temperatures, clearance and measured whirl too, at
-most every tick), DIAGNOSTICS (the level, or the reason for ERROR, changed), TOUCHDOWN (a touchdown ended; its
-record is in the ``touchdown_*`` fields).
+most every tick), DIAGNOSTICS (the level, or the reason for ERROR, or the model's validity changed), TOUCHDOWN (a
+touchdown ended; its record is in the ``touchdown_*`` fields), VALIDITY (the model's validity changed).
+
+Model validity (:func:`model_validity`, docs/model.md "Validity"), decided at every evaluation: ``material_limit``
+once the journal, a race or the balls is hotter than the bearing's ``material_limit_temperature_k``;
+``clearance_lost`` while the internal clearance is at or below zero (followed after every sub-step, so the change is
+dated to the sub-step the clearance went in, the same model time live and offline); ``outside_map`` with W or the
+race speed beyond the map's grid; else the map's cell validity where the race is (``valid``, ``near_fold``,
+``filled``, ``no_solution``; :func:`bearing_ros.model.transient.point_validity`, a table look-up). Not a level: the
+time spent outside validity and the first reason are kept for the run and for each touchdown.
 
 The hot functions are written in the subset of Python that numba compiles (:mod:`bearing_ros.model.jit`) and work
 on named-field records: :data:`MONITOR_STATE` (model runner, input gate, whirl rule, prediction cache, publish
@@ -34,9 +42,9 @@ session) and began at least ``whirl_min_contact_time`` ago, when either (2) the 
 (Omega < (1 - ``sync_tolerance``) Omega_sync and not locked) and the map row at the present W predicts a stall below
 Omega_sync or a remaining time to sync above ``whirl_time_to_sync_threshold``, or (3) a backward whirl is measured
 (``whirl_detected``). Once raised it stays latched while the session lasts, unless the race is synchronised and no
-backward whirl is measured. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is stalled under
-sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any input
-fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
+backward whirl is measured. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is
+stalled under sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any
+input fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
 problems; else OK.
 
 Touchdown: it starts when the contact session opens and ends when it closes (the whirl rule's contact rule); the
@@ -65,11 +73,12 @@ import math
 
 import numpy as np
 
+from bearing_ros.model.accel_map import CELL_VALIDITY_NAMES, VALID
 from bearing_ros.model.jit import COMPILED, RecordType, fmax, jit
 from bearing_ros.model.rotor_contact import LAW_POINTS, estimated_contact_force_n
 from bearing_ros.model.thermal import (NODE_COUNT, internal_clearance_m, rotor_clearance_m, step_factors,
                                        thermal_step, time_to_zero_clearance_s)
-from bearing_ros.model.transient import advance, heat_network_step, predict_row, reset_state
+from bearing_ros.model.transient import advance, heat_network_step, point_validity, predict_row, reset_state
 
 from .settings import NodeSettings
 
@@ -81,6 +90,11 @@ PUBLISH = 1          # publish the output row
 DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
 THERMAL = 4          # publish the temperatures, the internal clearance and whirl_detected too (thermal_rate)
 TOUCHDOWN = 8        # a touchdown ended: its record is in the monitor record (touchdown_*)
+VALIDITY = 16        # the model's validity changed (``validity``, ``validity_since_ns``)
+
+# --- model validity: the map's cell codes (model.accel_map: VALID, NEAR_FOLD, FILLED, NO_SOLUTION), then the state's
+OUTSIDE_MAP, CLEARANCE_LOST, MATERIAL_LIMIT = 4, 5, 6
+VALIDITY_NAMES = CELL_VALIDITY_NAMES + ('outside_map', 'clearance_lost', 'material_limit')
 
 # --- input faults: bit numbers in the sorted order of their codes (a mask lists them sorted) -----------------------
 FAULT_CODES = ('contact_force:absurd', 'contact_force:malformed', 'contact_force:nonfinite',
@@ -118,7 +132,9 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
     # filter, and the bearing's contact law seen from the frame (model.rotor_contact, set with the map)
     ('contact_source_position', np.bool_), ('max_position_ratio', np.float64), ('position_filter_time_s', np.float64),
     ('contact_law_force_n', np.float64, LAW_POINTS), ('contact_law_delta_m', np.float64, LAW_POINTS),
-    ('contact_law_slope_n_m', np.float64, LAW_POINTS)])
+    ('contact_law_slope_n_m', np.float64, LAW_POINTS),
+    # the model's validity: the bearing's material limit, K (set with the map)
+    ('material_limit_k', np.float64)])
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
@@ -166,6 +182,13 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('force_angle_known', np.bool_), ('force_angle_rad', np.float64), ('force_angle_ns', np.int64),
     ('whirl_speed_rad_s', np.float64), ('whirl_direction', np.int64), ('whirl_direction_since_ns', np.int64),
     ('whirl_detected', np.bool_),
+    # model validity (model_validity): the present code, the map cell that decided it (force row, speed column, -1
+    # below the first grid speed), since when, how often it changed; time outside validity and the first reason
+    ('validity', np.int64), ('validity_row', np.int64), ('validity_col', np.int64), ('validity_since_ns', np.int64),
+    # the internal clearance at or below zero after the last sub-step, and since the end of which sub-step (model ns)
+    ('no_clearance', np.bool_), ('no_clearance_since_ns', np.int64),
+    ('validity_changes', np.int64), ('invalid_ns', np.int64), ('first_invalid_known', np.bool_),
+    ('first_invalid_code', np.int64), ('first_invalid_ns', np.int64),
     # the touchdown in progress (the contact session of the whirl rule) and the last one that ended
     ('impulse_n_s', np.float64), ('force_above', np.bool_), ('force_above_since_ns', np.int64),
     ('force_last_above_ns', np.int64), ('force_above_peak_n', np.float64),
@@ -179,7 +202,8 @@ MONITOR_STATE = RecordType('MonitorState', [
     ('touchdown_stall_speed_rad_s', np.float64), ('touchdown_whirl_risk_ns', np.int64),
     ('touchdown_backward_whirl_ns', np.int64), ('touchdown_forward_whirl_ns', np.int64),
     ('touchdown_peak_penetration_m', np.float64), ('touchdown_peak_heat_rate_w', np.float64),
-    ('touchdown_peak_temperature_k', np.float64, NODE_COUNT), ('touchdown_min_clearance_m', np.float64)])
+    ('touchdown_peak_temperature_k', np.float64, NODE_COUNT), ('touchdown_min_clearance_m', np.float64),
+    ('touchdown_invalid_ns', np.int64), ('touchdown_first_invalid_code', np.int64)])
 
 OUTPUT_ROW = RecordType('OutputRow', [
     ('time_ns', np.int64), ('race_speed_rad_s', np.float64), ('cage_speed_rad_s', np.float64),
@@ -219,7 +243,9 @@ def config_from_settings(settings: NodeSettings):
         'whirl_detect_speed_rad_s': float(s.whirl_detect_speed), 'whirl_detect_time_s': float(s.whirl_detect_time),
         'whirl_filter_time_s': float(s.whirl_filter_time),
         'contact_source_position': s.contact_source == 'position', 'max_position_ratio': float(s.max_position_ratio),
-        'position_filter_time_s': float(s.position_filter_time)}
+        'position_filter_time_s': float(s.position_filter_time),
+        # the bearing's (Monitor.use_map sets it from the map's parameters)
+        'material_limit_k': math.inf}
     for name, value in values.items():
         MONITOR_CONFIG.set(holder, name, value)
     return holder
@@ -234,7 +260,8 @@ def new_monitor_state(ambient_temperature_k: float):
              'peak_temperature_k': [ambient_temperature_k] * NODE_COUNT,
              'scratch_k': [ambient_temperature_k] * NODE_COUNT, 'min_internal_clearance_m': math.inf,
              'internal_clearance_m': math.nan, 'rotor_clearance_m': math.nan, 'time_to_zero_clearance_s': math.inf,
-             'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS}
+             'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS,
+             'touchdown_first_invalid_code': -1}
     for name, value in start.items():
         if COMPILED:
             holder[0][name] = value
@@ -501,11 +528,12 @@ def _whirl_update(m, tables, constants, cfg, now_s, force_n, race_speed_rad_s, s
 
 
 @jit(inline=True)
-def _touchdown(ms, m, t_ns, dt, was_at_risk):
+def _touchdown(ms, m, t_ns, dt, was_at_risk, was_valid):
     """The touchdown record: it starts when the contact session opens (W above ``whirl_contact_force``) and ends
     when the session closes (W stayed at or below it for ``whirl_clear_time``), the same contact rule as the whirl
-    risk; its start, end and peak force are those of the force samples (:func:`_note_force`). True when a touchdown
-    ended at this evaluation."""
+    risk; its start, end and peak force are those of the force samples (:func:`_note_force`); the time outside the
+    model's validity and the first reason (``touchdown_invalid_ns``, ``touchdown_first_invalid_code``, -1 none).
+    True when a touchdown ended at this evaluation."""
     if m.in_contact and not m.touchdown_active:
         m.touchdown_active = True
         m.touchdown_start_ns = m.force_above_since_ns
@@ -524,11 +552,17 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk):
         for i in range(NODE_COUNT):
             m.touchdown_peak_temperature_k[i] = m.temperature_k[i]
         m.touchdown_min_clearance_m = m.internal_clearance_m
+        m.touchdown_invalid_ns = 0
+        m.touchdown_first_invalid_code = -1
         dt = 0
     if not m.touchdown_active:
         return False
     if was_at_risk:
         m.touchdown_whirl_risk_ns += dt           # dt: since the last evaluation, ns
+    if not was_valid:
+        m.touchdown_invalid_ns += dt
+    if m.validity != VALID and m.touchdown_first_invalid_code < 0:
+        m.touchdown_first_invalid_code = m.validity
     if m.whirl_detected:
         m.touchdown_backward_whirl_ns += dt
     elif m.whirl_direction > 0:
@@ -673,11 +707,34 @@ def sync_speed(m, cfg, constants):
     return m.rotor_speed_rad_s * cfg.rotor_radius_m / constants[7]
 
 
+@jit(inline=True)
+def model_validity(ms, m, tables, cfg):
+    """The model's validity at the present state (module docstring; docs/model.md "Validity"): (code, map force row,
+    map speed column) with the code in :data:`VALIDITY_NAMES` order. In order: MATERIAL_LIMIT when the hottest of
+    the journal, races and balls is above ``material_limit_k``; CLEARANCE_LOST when the internal clearance is at or
+    below zero (after the last sub-step, :func:`_note_clearance`); OUTSIDE_MAP when the rotor force (N) is above
+    the map's top force or the race speed above its top speed; else the map's cell validity where the race is
+    (:func:`.transient.point_validity`, sliding or locked). Reads the thermal status of this evaluation
+    (:func:`_thermal_status` first)."""
+    if _hottest_k(m.temperature_k) > cfg.material_limit_k:
+        return MATERIAL_LIMIT, 0, 0
+    if m.no_clearance:
+        return CLEARANCE_LOST, 0, 0
+    force = ms.contact_force_n
+    if force > 0.0:
+        forces = tables[1]
+        grid = tables[0]
+        if force > forces[len(forces) - 1] or ms.race_speed_rad_s > grid[len(grid) - 1]:
+            return OUTSIDE_MAP, 0, 0
+    return point_validity(tables, force, ms.race_speed_rad_s, ms.locked)
+
+
 @jit
 def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
-    """Faults, the whirl rule, the thermal status, the touchdown record, the run totals and the level at model time
-    ``t_ns``. Returns (changed: the level changed, or a sustained contact's race stalled or got out of its stall, a
-    new reason for ERROR; ended: a touchdown ended)."""
+    """Faults, the whirl rule, the thermal status, the model's validity, the touchdown record, the run totals and
+    the level at model time ``t_ns``. Returns (changed: the level changed, or a sustained contact's race stalled or
+    got out of its stall, a new reason for ERROR, or the validity changed; ended: a touchdown ended; validity
+    changed)."""
     now_s = t_ns * 1e-9
     _thermal_status(m, thermal, cfg, now_s)
     m.faults = gate_faults(m, cfg, now_s)
@@ -691,6 +748,23 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
     m.stalled = m.touching and not m.synchronized and ms.stalled
     m.stalled_speed_rad_s = ms.race_speed_rad_s
     dt = t_ns - m.last_evaluation_ns if was_evaluated else 0
+    was_valid = m.validity == VALID
+    validity, row, col = model_validity(ms, m, tables, cfg)
+    m.validity_row = row
+    m.validity_col = col
+    validity_changed = validity != m.validity
+    if validity_changed:
+        m.validity = validity
+        # since the evaluation that saw it; the loss of clearance since the sub-step it happened in (the same model
+        # time live and offline, whenever the evaluations fall)
+        m.validity_since_ns = m.no_clearance_since_ns if validity == CLEARANCE_LOST else t_ns
+        m.validity_changes += 1
+    if not was_valid:
+        m.invalid_ns += dt
+    if validity != VALID and not m.first_invalid_known:
+        m.first_invalid_known = True
+        m.first_invalid_code = validity
+        m.first_invalid_ns = t_ns
     if was_at_risk:
         m.whirl_risk_ns += dt
     if was_in_contact:
@@ -709,14 +783,26 @@ def evaluate(ms, m, tables, constants, thermal, cfg, t_ns):
         elif m.sustained and m.stalled and not m.stall_seen:
             m.stall_seen = True
             m.stall_seen_speed_rad_s = m.stalled_speed_rad_s
-    ended = _touchdown(ms, m, t_ns, dt, was_at_risk)
+    ended = _touchdown(ms, m, t_ns, dt, was_at_risk, was_valid)
     level = diagnostic_level(m)
     changed = level != m.level or (m.sustained and m.stalled != was_stalled)   # also: predicted -> stalled
     m.level = level
-    return changed, ended
+    return changed or validity_changed, ended, validity_changed
 
 
 # --- model runner ----------------------------------------------------------------------------------------------
+@jit(inline=True)
+def _note_clearance(m, thermal, end_ns):
+    """After the sub-step that ended at ``end_ns`` (model ns): whether the internal clearance is at or below zero
+    and, when it just got there, since when (``no_clearance``, ``no_clearance_since_ns``)."""
+    if internal_clearance_m(m.temperature_k, thermal) <= 0.0:
+        if not m.no_clearance:
+            m.no_clearance = True
+            m.no_clearance_since_ns = end_ns
+    else:
+        m.no_clearance = False
+
+
 @jit(inline=True)
 def _turn(m, race_angle, cage_ratio):
     if math.isfinite(race_angle):
@@ -749,6 +835,7 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
         advance(ms, tables, constants, extra * step_s, force_n, sync_rad_s)
         _heat_network(ms, m, tables, thermal, step_factors(thermal, extra * step_s), force_n, sync_rad_s,
                       extra * step_s, heat0, contact0)
+        _note_clearance(m, thermal, m.clock_ns + extra * step_ns)
         m.impulse_n_s += force_n * (extra * step_s)
         _turn(m, 0.5 * (omega0 + ms.race_speed_rad_s) * extra * step_s, cage_ratio)
         m.catchups += 1
@@ -758,11 +845,12 @@ def advance_to(ms, m, tables, constants, thermal, cfg, t_ns, max_steps):
     omega = ms.race_speed_rad_s
     angle = 0.0
     factors = cfg.thermal_step_factors              # the sub-step's exponentials, computed once (Monitor.configure)
-    for _ in range(n):
+    for j in range(n):
         heat0 = ms.heat_energy_j
         contact0 = ms.contact_heat_energy_j
         advance(ms, tables, constants, step_s, force_n, sync_rad_s)
         _heat_network(ms, m, tables, thermal, factors, force_n, sync_rad_s, step_s, heat0, contact0)
+        _note_clearance(m, thermal, m.clock_ns + (j + 1) * step_ns)
         angle += 0.5 * (omega + ms.race_speed_rad_s) * step_s
         omega = ms.race_speed_rad_s
     _turn(m, angle, cage_ratio)
@@ -811,13 +899,15 @@ def write_output(ms, m, cfg, constants, t_ns, out):
 @jit
 def _evaluate_and_publish(ms, m, tables, constants, thermal, cfg, t_ns, out):
     """Evaluate at ``t_ns``, write the output row and restart the output timer (an input's publish slot or a
-    tick). Returns the actions: PUBLISH, and DIAGNOSTICS, TOUCHDOWN, THERMAL when due."""
+    tick). Returns the actions: PUBLISH, and DIAGNOSTICS, TOUCHDOWN, THERMAL, VALIDITY when due."""
     actions = PUBLISH
-    changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
+    changed, ended, validity_changed = evaluate(ms, m, tables, constants, thermal, cfg, t_ns)
     if changed:
         actions |= DIAGNOSTICS
     if ended:
         actions |= TOUCHDOWN
+    if validity_changed:
+        actions |= VALIDITY
     write_output(ms, m, cfg, constants, t_ns, out)
     if out.thermal:
         actions |= THERMAL
@@ -936,6 +1026,9 @@ def reset_run(ms, m):
     m.contact_ns = 0
     m.peak_heat_rate_w = 0.0
     m.peak_contact_heat_rate_w = 0.0
+    m.invalid_ns = 0
+    m.first_invalid_known = False
+    m.validity_changes = 0
     for i in range(NODE_COUNT):
         m.peak_temperature_k[i] = m.temperature_k[i]
     m.min_internal_clearance_m = math.inf
@@ -1017,7 +1110,7 @@ def replay_events(model, state, tables, constants, thermal, config, times, kinds
         i += 1
     if i >= n_events and counters[3] == 0 and n_events > 0:
         end = times[n_events - 1]
-        changed, ended = evaluate(ms, m, tables, constants, thermal, cfg, end)
+        changed, ended, _ = evaluate(ms, m, tables, constants, thermal, cfg, end)
         if ended:
             touchdown_states[n_touchdowns] = m
             n_touchdowns += 1

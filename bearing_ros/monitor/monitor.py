@@ -12,11 +12,10 @@ from bearing_ros.model.rotor_contact import CONTACT_LAW, contact_law
 from bearing_ros.model.thermal import step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
 
-from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values
+from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values, validity_text
 from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, OUTPUT_ROW, POSITION, POSITION_MALFORMED,
-                   SPEED, SPEED_MALFORMED,
-                   config_from_settings, input_entry, new_monitor_state, replay_events, reset_entry, restart_entry,
-                   tick_entry)
+                   SPEED, SPEED_MALFORMED, VALIDITY_NAMES, config_from_settings, input_entry, new_monitor_state,
+                   replay_events, reset_entry, restart_entry, tick_entry)
 from .settings import NodeSettings
 
 #: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
@@ -133,10 +132,12 @@ class Monitor:
 
     def _refresh_step_factors(self) -> None:
         """What the configuration record holds of the bearing: the thermal network's exact-step factors for the
-        sub-step (``thermal_step_factors``) and the contact law seen from the frame (the position input's)."""
+        sub-step (``thermal_step_factors``), the material limit (``material_limit_k``) and the contact law seen from
+        the frame (the position input's)."""
         thermal = getattr(self, 'thermal', None)
         if thermal is not None:
             MONITOR_CONFIG.set(self.config, 'thermal_step_factors', list(step_factors(thermal, self.step_ns * 1e-9)))
+            MONITOR_CONFIG.set(self.config, 'material_limit_k', float(self.params.material_limit_temperature_k))
         law = getattr(self, 'contact_law', None)
         if law is not None:
             for name, field in (('contact_law_force_n', 'force_n'), ('contact_law_delta_m', 'static_delta_m'),
@@ -212,10 +213,17 @@ class Monitor:
 
     def status(self, model: dict[str, Any], state: dict[str, Any], problems: Iterable[str] = ()):
         level = int(state['level'])
-        message = diagnostic_message(state, problems) or LEVEL_NAMES[level]
+        validity = validity_text(model, state, self.accel_map)
+        message = diagnostic_message(state, problems, validity) or LEVEL_NAMES[level]
         values = diagnostic_values(model, state, self.settings.rotor_radius, self.params.bore_radius_m,
-                                   self.params.name)
+                                   self.params.name, validity)
         return level, message, values
+
+    def validity(self) -> tuple[str, str]:
+        """(name, reason) of the model's validity at the last evaluation (:func:`.loop.model_validity`)."""
+        state = MONITOR_STATE.as_dict(self.state)
+        reason = validity_text(TRANSIENT_STATE.as_dict(self.model), state, self.accel_map)
+        return VALIDITY_NAMES[int(state['validity'])], reason
 
     # --- offline ---------------------------------------------------------------------------------------------
     def load_compiled(self) -> str:
