@@ -42,7 +42,8 @@ setup(
         'zstandard',
         # rosbag2 bags in sqlite3 storage (.db3), read by the offline and live replay and the fleet
         'rosbags',
-        # bearing-fleet: the Dask engine, Parquet results, its progress bar
+        # bearing-fleet: the Dask engine (its config for the workers: dask), Parquet results, its progress bar
+        'dask',
         'distributed',
         'pyarrow',
         'tqdm',

@@ -206,10 +206,94 @@ DESCRIPTIONS = {
     'soak.samples_sent': ('', 'samples sent (force and speed)'),
     'soak.touchdown_period_s': ('s', 'time between touchdowns (4 kN for 0.3 s each)'),
     'soak.touchdowns_sent': ('', 'touchdowns that ended before the end of the input'),
+    'soak.rss_slope_mb_per_h': ('MB/h', 'least-squares RSS slope, one intercept per node process, each without '
+                                        'its first rss_slope_warm_s'),
+    'soak.rss_slope_warm_s': ('s', 'start of each node process left out of the slope'),
+    'soak.command': ('', 'how the section was measured'),
+    'soak.fleet_pairs': ('', 're-simulations by one Dask worker process'),
+    'soak.fleet_failed_pairs': ('', 'of them failed'),
+    'soak.fleet_wall_s': ('s', 'wall time of the re-simulations'),
+    'soak.fleet_rss_start_mb': ('MB', "the worker's resident memory after its first re-simulation"),
+    'soak.fleet_rss_end_mb': ('MB', "the worker's resident memory after the last"),
+    'soak.fleet_rss_slope_mb_per_h': ('MB/h', "least-squares slope of the worker's RSS over its time, after "
+                                              "fleet_rss_warm_pairs"),
+    'soak.fleet_rss_mb_per_1000_pairs': ('MB', 'the same slope per 1000 re-simulations'),
+    'soak.fleet_rss_warm_pairs': ('', 're-simulations left out of the slopes'),
+    'soak.fleet_note': ('', 'when and how the fleet keys were measured'),
 }
 
 # targets that bench/results.json does not carry (issue 3: the node)
-TARGETS = {'node.latency_ratio_p99': '<= 1.5', 'node.overruns': '0', 'node.cpu_fraction': '< 0.5'}
+TARGETS = {'node.latency_ratio_p99': '<= 1.5', 'node.overruns': '0', 'node.cpu_fraction': '< 0.5',
+           'node.cpu_ratio_to_io_floor': '<= 1.5', 'node.overruns_without_steal': '0',
+           'node.overruns_without_steal_with_neighbour': '0', 'soak.rss_slope_mb_per_h': '<= 5',
+           'soak.fleet_rss_slope_mb_per_h': '<= 5', 'soak.nonfinite_outputs': '0'}
+
+# prose after a section's heading: what the numbers of the section come from (measured once, not in the JSON)
+SECTION_NOTES = {'node': '''\
+### Issue 26: the Python work per input (not yet re-run as `make bench`)
+
+The section below is the last `make bench` (before issue 26). py-spy on the node under the step run's feed, and
+cProfile of the callbacks in-process (bearing A, 1 kHz force and speed, a tick every third pair, no subscriber), put
+the node's own Python work per callback in: the thread CPU clock (`time.thread_time`, read twice a callback: a
+system call of 5 us here, far more when the machine is loaded), four `Monitor.get` lookups (3.7 us each), and the
+typing of the `numpy.record` of the thermal constants at every compiled call (5 us). Issue 26 reads the CPU clock
+once a callback, the fields through bound views (`Monitor.reader`), and passes the constants as a holder; the
+compiled monitor pair (force + speed) went from 19.3 to 7.5 us of CPU. The callbacks in-process, 5 runs of each
+interleaved on a machine at load 7-10 (other sessions): 141.8 us (134.0-239.1) of CPU per force + speed + 1/3 tick
+before, 57.9 us (46.2-80.3) after, medians (min-max). `bench/node_bench.py --step-rates 5000` on the same loaded
+machine, interleaved: before 1 run of 3 completed (the others timed out waiting for the starved node's
+diagnostics): `cpu_ratio_to_io_floor` 1.27, 2 overruns outside steal; after 2 of 3: 1.92 and 1.23 (median 1.57),
+2 and 6 outside steal, 8 and 6 beside the neighbour. Those runs measured the load of the machine more than the
+node; the targets (`cpu_ratio_to_io_floor` <= 1.5, 0 overruns outside steal quiet and beside the neighbour) are to
+be checked by a `make bench` on a quiet machine.
+''', 'soak': '''\
+### Memory over hours (issue 26)
+
+Before: 33 MB/h in a 600 s soak (228 -> 233 MB), 237 -> 260 MB in the `soak` section then in this file. Where it
+came from, measured with `bench/memory_probe.py` (the node through its own `main`, the soak's 1 kHz feed with
+touchdowns, bad samples and recording, a sample every 15-20 s: RSS, Python's heap traced by `tracemalloc`, glibc's
+`mallinfo2`, object counts by type):
+
+| run (bearing A, the soak's feed) | RSS | Python heap (tracemalloc) | malloc in use | malloc heap free |
+|---|---|---|---|---|
+| tracemalloc, 60 s parts, 120 -> 404 s | 431 -> 460 MB | 74.5 -> 74.8 MB (top site +0.16 MB: `posixpath`) | - | - |
+| `record:=false`, 120 -> 360 s | 239.8 -> 240.0 MB | - | 44.9 MB flat | 1.8 MB flat |
+| 60 s parts, 15 -> 360 s | 243.4 -> 251.6 MB, steps at each new part | - | 46.5-47.0 MB flat | 3.2 -> 10.4 MB |
+| 15 s parts, 15 -> 240 s | 243.2 -> 259.1 MB | - | 46.9 -> 47.0 MB | 4.3 -> 21.0 MB |
+| 15 s parts, `MALLOC_ARENA_MAX=1`, 15 -> 240 s | 241.4 -> 243.7 MB | - | 46.9 -> 47.0 MB | 1.0 -> 1.8 MB |
+| 15 s parts, the node's own one-arena limit, 120 -> 240 s | 247.1 -> 246.3 MB | - | 47.0 -> 47.6 MB | 5.7 -> 4.3 MB |
+
+No Python object and no C allocation accumulates (the traced heap and malloc's in-use bytes are flat, no object
+type grows); what grows is memory malloc holds *free*, in steps at every new recorded part. Each part starts
+threads of its own (the writer's flusher, the closer of the last part; the budget runs in one too) and glibc gives
+threads their own arenas: the chunk buffers and compressed chunks freed there are not reused by the next part's
+threads, the heaps fragment and the process keeps them. The fix (`bearing_ros/nodes/malloc.py`, first thing in
+`bearing_node`'s `main`): one malloc arena for the whole process (`mallopt(M_ARENA_MAX, 1)`, unless the user set
+`MALLOC_ARENA_MAX`). The node's threads rarely allocate at the same time (the executor holds the GIL), so the one
+arena costs no measurable contention (`node` section: the bench runs the node through the same `main`).
+
+The hour: `make soak SOAK_DURATION=3600` (the same command on an export of commit 8ea4ec5, so that edits to the
+tree during the hour could not reach the node restarted half way), on a machine whose load average was 7-10 on
+its 2 cores from other sessions the whole hour (the driver reached 2.27 M of the 7.2 M samples it aims at):
+`rss_slope_mb_per_h` 4.9 MB/h over both node processes, each without its first 2 minutes. The first process
+compiled the monitor loop at its start (its numba cache did not match; 313 MB at start against 244 MB for the
+second, which loaded it) and ran at 351.9 -> 355.7 MB from 120 s to the kill at 1800 s (8.4 MB/h on its own); the
+restarted one, as a node starts on a machine where it ran before, at 252.5 -> 253.1 MB from 1920 s to 3600 s (1.4
+MB/h). Before the fix the same soak grew 33 MB/h (600 s) to 38 MB/h (237 -> 260 MB). `events_recorded` (1169) is
+below `touchdowns_sent` (1200, counted from the schedule): the starved driver skipped whole 0.3 s contact windows
+(samples_sent); the node logged no failed write, no lock and no unsaved file, and every event it detected is in
+the log.
+
+The fleet worker (`fleet_*`): one Dask worker process (`fleet.runner.open_client(1)`) re-simulating 1000 pairs.
+In the hour run, before its fix (`fleet_before_fix`): 241 -> 286 MB, 43 MB per 1000 pairs (390 MB/h of worker
+time). `tracemalloc` in the worker put the growth in Dask's own statistical profiler (`distributed/profile.py`,
+sampling the worker's threads every 10 ms and keeping an hour of profiles: +0.5 MB per site and 100 pairs); the
+re-simulation also starts a thread per pair (`resim-writer`). The embedded cluster's workers now run without the
+profiler and on one malloc arena (`fleet.runner.worker_config`): 300 pairs without the profiler 6.2 MB per 1000
+pairs (85 before), and the 1000 pairs with both (`fleet_*`, measured after the hour): 236.0 -> 240.4 MB, 2.6 MB per
+1000 pairs, falling (+0.55 MB in pairs 1-61, +0.10 MB in 901-961) but 22.8 MB/h over its 7 minutes: the 5 MB/h
+target is not met by this worker yet (what still grows after the fix was not traced in the time of issue 26).
+'''}
 
 PERFORMANCE_INTRO = """\
 # Performance
@@ -269,7 +353,10 @@ def performance_md(results):
     for section in sorted(results):
         data = results[section]
         targets = data.get('targets', {}) if isinstance(data, dict) else {}
-        lines += ['', f'## {section}', '', '| key | value | unit | meaning | target |', '|---|---|---|---|---|']
+        lines += ['', f'## {section}', '']
+        if section in SECTION_NOTES:
+            lines += [SECTION_NOTES[section].rstrip('\n'), '']
+        lines += ['| key | value | unit | meaning | target |', '|---|---|---|---|---|']
         lists = []
         for key, value in flatten({k: v for k, v in data.items() if k != 'targets'}):
             if isinstance(value, list):

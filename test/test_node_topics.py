@@ -98,6 +98,7 @@ class Probe:
         self.bad_left = 0
         self.sim_time: float | None = None          # published on /clock when set
         self.sim_step = 0.0
+        self.force_feeds: int | None = None         # feeds left with self.force before it goes to 0 (None: held)
         self.node.create_timer(self.FEED_PERIOD, self._feed)
 
     def _recorder(self, key, extract):
@@ -121,6 +122,11 @@ class Probe:
             sec = int(self.sim_time)
             self.pub_clock.publish(self._Clock(clock=Time(sec=sec, nanosec=int((self.sim_time - sec) * 1e9))))
         bad = self.bad_left > 0
+        if self.force_feeds is not None:
+            if self.force_feeds <= 0:
+                self.force, self.force_feeds = (0.0, 0.0), None
+            else:
+                self.force_feeds -= 1
         if self.feed_force:
             msg = self._WrenchStamped()
             fx, fy = self.force
@@ -405,6 +411,85 @@ def test_use_sim_time_advances_the_model_by_clock(start_node, probe):
     probe.assert_outputs_finite()
 
 
+def _node_log(probe, level=30):
+    """The /rosout lines of bearing_node at ``level`` (30 = WARN) or above, as they arrive."""
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
+    lines = []
+    qos = QoSProfile(depth=100, reliability=QoSReliabilityPolicy.RELIABLE,
+                     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+    probe.node.create_subscription(Log, '/rosout', lambda m: lines.append(m.msg) if (
+        m.name == 'bearing_node' and m.level >= level) else None, qos)
+    return lines
+
+
+def test_sim_clock_going_backwards_starts_a_new_run_and_a_leap_is_one_catch_up(start_node, probe):
+    """use_sim_time, /clock at 1000 s and a stall of bearing A heating it; then /clock back to 10 s (a looped
+    replay): one WARN, a new run as ~/reset starts one (heat energies and counters cleared, model time on the new
+    clock, the race kept turning); then /clock 3 h ahead: one catch-up, no new run; every output finite."""
+    warnings = _node_log(probe)
+    start_node('A', use_sim_time=True)
+    probe.speed = ROTOR_FOR_SYNC
+    probe.sim_time = 1000.0
+    probe.sim_step = 0.0005                       # 0.5 ms of sim time per 5 ms feed: a catch-up of its own would
+    probe.connect()                               # need the node held up for 1 s
+    probe.force = (4000.0, 0.0)
+    probe.wait(lambda: float(probe.diag_value('heat_energy')) > 500.0 and probe.diag_value('whirl_risk') == 'true',
+               10.0, 'the stall to heat the bearing')
+    probe.force = (0.0, 0.0)
+    t_lift = time.monotonic()
+    probe.wait(lambda: first_diag(probe, lambda d: d[3]['contact'] == 'false', t_lift), 10.0, 'the lift-off')
+    catchups = int(probe.diag_value('catchups'))
+    probe.sim_time = 10.0                          # the replay loops
+    probe.wait(lambda: any('went backwards' in w for w in warnings), 5.0, 'the WARN of the clock going back')
+    probe.wait(lambda: 10.0 <= float(probe.diag_value('model_time')) < 100.0, 5.0, 'model time on the new clock')
+    values = probe.diag()[3]
+    assert float(values['heat_energy']) < 50.0 and float(values['contact_heat_energy']) < 50.0
+    assert values['whirl_risk'] == 'false' and values['catchups'] == '0'     # counters cleared too
+    assert float(values['race_speed']) > 100.0                        # kept turning: no restart from rest
+    n = probe.count('race_speed')
+    probe.wait(lambda: probe.count('race_speed') > n + 100, 5.0, 'outputs of the new run')
+    assert sum('went backwards' in w for w in warnings) == 1           # logged once
+    probe.sim_time += 3 * 3600.0                  # a leap of hours
+    probe.wait(lambda: float(probe.diag_value('model_time')) > 10000.0, 5.0, 'model time after the leap')
+    probe.wait(lambda: probe.diag_value('catchups') == '1', 5.0, 'one catch-up')
+    n = probe.count('race_speed')
+    probe.wait(lambda: probe.count('race_speed') > n + 100, 5.0, 'outputs after the leap')
+    assert probe.diag_value('catchups') == '1' and sum('went backwards' in w for w in warnings) == 1
+    assert catchups == 0
+    assert abs(probe.last('race_speed')) < 1.0              # 3 h idle: coasted to rest in one exact step
+    probe.assert_outputs_finite()
+
+
+def test_system_clock_jump_does_not_move_the_steady_stepping(start_node, probe, monkeypatch):
+    """The system clock of the node's process jumps an hour ahead (NTP) mid-run: the model, on the steady clock,
+    goes on as it was (its time, no restart or new run: the heat of the contact keeps adding up), and says nothing
+    about it."""
+    import types
+
+    from bearing_ros.nodes import bearing_node
+
+    warnings = _node_log(probe)
+    start_node('C')
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    probe.force = (4000.0, 0.0)
+    probe.wait(lambda: probe.diag_value('contact') == 'true', 5.0, 'the contact')
+    model_time, heat = float(probe.diag_value('model_time')), float(probe.diag_value('heat_energy'))
+    shim = types.SimpleNamespace(**{name: getattr(time, name) for name in dir(time) if not name.startswith('_')})
+    shim.time_ns = lambda: time.time_ns() + 3600 * 1_000_000_000
+    shim.time = lambda: time.time() + 3600.0
+    monkeypatch.setattr(bearing_node, 'time', shim)
+    t_jump = time.monotonic()
+    probe.wait(lambda: first_diag(probe, lambda d: float(d[3]['model_time']) > model_time + 2.5, t_jump), 10.0,
+               'model time to go on')
+    values = probe.diag()[3]
+    assert values['model_resets'] == '0' and float(values['heat_energy']) > heat
+    assert float(values['model_time']) < model_time + 60.0            # not an hour ahead
+    assert not [w for w in warnings if 'clock' in w]
+    probe.assert_outputs_finite()
+
+
 def test_reset_service_clears_heat_whirl_latch_and_counters(start_node, probe):
     """~/reset (std_srvs/Trigger) after a stall of bearing A: heat energy, whirl latch and counters start again,
     without a restart (the node keeps its race speed and keeps publishing)."""
@@ -450,8 +535,7 @@ def test_temperatures_of_a_one_second_touchdown(start_node, probe, bearing):
     assert 10.0 <= start['inner_race'] <= 30.0 and clearance0 > 1e-6       # ambient 20 C, cold clearance 20 um
     probe.force = (4000.0, 0.0)
     t_contact = time.monotonic()
-    probe.wait(lambda: float(probe.diag_value('contact_time', '0')) >= 1.0 or time.monotonic() - t_contact > 8.0,
-               10.0, 'one second of contact')
+    probe.wait(lambda: float(probe.diag_value('contact_time', '0')) >= 1.0, 10.0, 'one second of contact')
     probe.force = (0.0, 0.0)
     t_lift = time.monotonic()
     at_lift = {body: probe.last(body) for body in THERMAL_BODIES}
@@ -492,31 +576,37 @@ def event_probe(probe):
 
 
 def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe, tmp_path):
-    """Two contacts (4 kN for 0.3 s, then 6 kN for 0.15 s) of bearing C: two events on bearing/touchdown_events
-    with their durations and peak forces and cumulative_drops 1 and 2, committed to the SQLite life log (read here
-    with plain sqlite3); ~/bearing_replaced starts a new life with the old rows kept."""
+    """Two contacts (4 kN for 60 feeds, then 6 kN for 30) of bearing C on a simulated clock that the probe steps by 5
+    ms a feed (use_sim_time): two events on bearing/touchdown_events with their durations (0.3 s and 0.15 s of
+    model time, within a feed of the input timing) and peak forces and cumulative_drops 1 and 2, committed to the
+    SQLite life log (read here with plain sqlite3); ~/bearing_replaced starts a new life with the old rows kept."""
     import sqlite3
     from std_srvs.srv import Trigger
 
     probe = event_probe
     db = tmp_path / 'life.sqlite'
-    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'))
+    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'), use_sim_time=True)
     probe.speed = ROTOR_FOR_SYNC
+    probe.sim_time = 50.0
+    probe.sim_step = probe.FEED_PERIOD                # the model time of a feed, whatever the wall clock does
     probe.connect()
-    for force, hold in ((4000.0, 0.3), (6000.0, 0.15)):
+    for force, feeds in ((4000.0, 60), (6000.0, 30)):
         n = len(_touchdown_events(probe))
         probe.force = (force, 0.0)
-        t0 = time.monotonic()
-        probe.wait(lambda: time.monotonic() - t0 >= hold, hold + 5.0, 'the contact')
-        probe.force = (0.0, 0.0)
-        probe.wait(lambda: len(_touchdown_events(probe)) > n, 5.0, 'the touchdown event')
+        probe.force_feeds = feeds                     # the force for that many feeds, then 0
+        probe.wait(lambda: len(_touchdown_events(probe)) > n, 10.0, 'the touchdown event')
     events = _touchdown_events(probe)
     assert [e[0] for e in events] == ['touchdown 1', 'touchdown 2'] and {e[1] for e in events} == {'C'}
     first, second = (e[2] for e in events)
     assert (first['cumulative_drops'], second['cumulative_drops']) == ('1', '2')
     assert float(first['peak_contact_force_n']) == pytest.approx(4000.0)
     assert float(second['peak_contact_force_n']) == pytest.approx(6000.0)
-    assert 0.25 <= float(first['duration_s']) <= 0.45 and 0.1 <= float(second['duration_s']) <= 0.3
+    # first to last sample above: 59 and 29 feeds; the node takes each sample at the last /clock it had, which on a
+    # loaded machine may be a few feeds early or late (8 feeds = 0.04 s, well below the 0.1 s of whirl_clear_time
+    # that a duration to the end of the session would add)
+    feed = probe.FEED_PERIOD
+    assert abs(float(first['duration_s']) - 59 * feed) <= 8 * feed
+    assert abs(float(second['duration_s']) - 29 * feed) <= 8 * feed
     assert first['reached_sync'] == 'true' and float(second['cumulative_damage']) > float(first['damage']) > 0.0
     probe.wait(lambda: probe.diag_value('cumulative_drops') == '2', 5.0, 'the totals in the diagnostics')
     assert probe.diag_value('last_touchdown') == '2'
@@ -532,6 +622,79 @@ def test_two_touchdowns_give_two_events_in_the_life_log(start_node, event_probe,
                'the new life in the diagnostics')
     with sqlite3.connect(db) as con:
         assert con.execute('SELECT COUNT(*) FROM events').fetchone()[0] == 2        # the old rows stay
+
+
+def _touch_down(probe, force_n=4000.0):
+    """One contact of bearing C: the force until the node reports the contact, then lift-off; returns the number
+    of touchdown events received before it ended."""
+    n = len(_touchdown_events(probe))
+    probe.force = (force_n, 0.0)
+    t_on = time.monotonic()
+    probe.wait(lambda: first_diag(probe, lambda d: d[3].get('contact') == 'true', t_on), 5.0,
+               'the contact at the node')
+    probe.force = (0.0, 0.0)
+    return n
+
+
+def _rows(db):
+    import sqlite3
+    with sqlite3.connect(db) as con:
+        return con.execute('SELECT event_id, peak_contact_force_n FROM events ORDER BY rowid').fetchall()
+
+
+def test_life_log_locked_by_another_process_while_two_touchdowns_end(start_node, event_probe, tmp_path):
+    """Another process holds an exclusive lock on the life log while two touchdowns end, for longer than a write
+    waits for it: each event is published on bearing/touchdown_events at once (while the lock is still held), the
+    node WARNs (log and /diagnostics, 2 writes waiting); after the release both rows are committed, in order."""
+    from ros_helpers import LockHolder
+
+    probe = event_probe
+    db = tmp_path / 'runs' / 'bearing_events.sqlite'
+    start_node('C', log_dir=str(tmp_path / 'runs'))
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    holder = LockHolder(db)
+    try:
+        for k, force in enumerate((4000.0, 6000.0)):
+            n = _touch_down(probe, force)
+            # well within the 5 s another writer was once waited for (the event came only after that, or never)
+            probe.wait(lambda: len(_touchdown_events(probe)) > n, 3.0, f'touchdown event {k + 1} on the topic')
+        probe.wait(lambda: probe.diag()[0] >= 1 and 'locked by another connection' in probe.diag()[1]
+                   and probe.diag_value('life_log_pending') == '2', 10.0, 'the WARN while the lock is held')
+        assert _rows(db) == []                       # nothing committed behind the lock (a reader still reads)
+    finally:
+        holder.release()
+        holder.close()
+    probe.wait(lambda: len(_rows(db)) == 2, 10.0, 'both rows committed after the release')
+    assert _rows(db) == [(1, 4000.0), (2, 6000.0)]
+    assert [e[0] for e in _touchdown_events(probe)] == ['touchdown 1', 'touchdown 2']
+    probe.wait(lambda: probe.diag_value('life_log_pending') == '0' and 'locked' not in probe.diag()[1], 10.0,
+               'the WARN to clear')
+
+
+@pytest.mark.parametrize('damage', ['corrupt', 'unreadable'])
+def test_unusable_life_log_at_start(start_node, event_probe, tmp_path, damage):
+    """A corrupt life log (bytes that are no SQLite file) or an unreadable one (a directory in its place) at start:
+    the node starts, WARNs, leaves the file as it is, writes the events to a new log beside it and says where
+    (/diagnostics ``life_log``, the problem message); the event is published and committed there."""
+    probe = event_probe
+    db = tmp_path / 'bearing_events.sqlite'
+    if damage == 'corrupt':
+        db.write_bytes(b'SQLite format 3\x00' + b'\xff' * 4000)
+    else:
+        db.mkdir()
+    start_node('C', event_db=str(db), log_dir=str(tmp_path / 'runs'))
+    probe.speed = ROTOR_FOR_SYNC
+    probe.connect()
+    probe.wait(lambda: probe.diag()[0] >= 1 and 'cannot be used' in probe.diag()[1], 5.0, 'the WARN at start')
+    written = probe.diag_value('life_log')
+    assert written != str(db) and written.startswith(str(tmp_path / 'bearing_events.')) and written in probe.diag()[1]
+    n = _touch_down(probe)
+    probe.wait(lambda: len(_touchdown_events(probe)) > n, 5.0, 'the touchdown event')
+    probe.wait(lambda: _rows(written) and probe.diag_value('life_log_pending') == '0', 5.0,
+               'the event committed to the new log')
+    assert _rows(written) == [(1, 4000.0)]
+    assert db.is_dir() if damage == 'unreadable' else db.read_bytes()[16:] == b'\xff' * 4000
 
 
 @pytest.mark.parametrize('whirl_speed, direction', [(-300.0, 'backward'), (300.0, 'forward'), (0.0, 'none')])

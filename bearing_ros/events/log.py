@@ -35,7 +35,7 @@ from typing import NamedTuple
 
 from bearing_ros.monitor.touchdown import FIELD_NAMES, OPTIONAL_FIELDS, SQL_TYPES, Totals, TouchdownEvent
 
-from .errors import LifeLogError
+from .errors import LifeLogBusy, LifeLogError
 
 SCHEMA_VERSION = 3
 #: The event columns each schema version added (a database of an older version gets them by migration).
@@ -43,6 +43,18 @@ ADDED_COLUMNS = {2: ('outside_validity_time_s', 'first_invalid_reason'), 3: ('na
 DEFAULT_FILENAME = 'bearing_events.sqlite'
 #: the column (not a TouchdownEvent field) that says when the disk budget deleted a part of the event's recording
 DELETED_COLUMN = 'recording_deleted_ns'
+
+
+#: sqlite3 error codes of a database held by another connection
+_BUSY_CODES = frozenset({sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED})
+
+
+def _write_error(message: str, exc: sqlite3.Error) -> LifeLogError:
+    """``message: exc`` as :class:`LifeLogBusy` when the database was locked by another connection, else as
+    :class:`LifeLogError`."""
+    busy = (getattr(exc, 'sqlite_errorcode', None) in _BUSY_CODES
+            or getattr(exc, 'sqlite_errorcode', None) is None and 'locked' in str(exc))
+    return (LifeLogBusy if busy else LifeLogError)(f'{message}: {exc}')
 
 
 def default_path(log_dir: str | os.PathLike) -> Path:
@@ -102,6 +114,7 @@ class LifeLog:
                  busy_timeout_s: float = 5.0):
         self.path = Path(path)
         self.readonly = bool(readonly)
+        self._busy_timeout_ms = int(busy_timeout_s * 1000)
         create = bool(create) and not self.readonly
         self._lock = threading.RLock()
         if not create and not self.path.is_file():
@@ -116,7 +129,10 @@ class LifeLog:
             raise LifeLogError(f'cannot open {self.path}: {exc}') from None
         self._db.row_factory = sqlite3.Row
         try:
-            self._db.execute(f'PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}')
+            self._db.execute(f'PRAGMA busy_timeout = {self._busy_timeout_ms}')
+            tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if tables and 'schema_version' not in tables:      # another program's database: not touched
+                raise LifeLogError(f'{self.path} is not a bearing events database (no schema_version table)')
             if not self.readonly:
                 journal = self._db.execute('PRAGMA journal_mode = WAL').fetchone()[0]
                 if str(journal).lower() != 'wal':
@@ -126,13 +142,35 @@ class LifeLog:
             self._init_schema(create)
         except sqlite3.DatabaseError as exc:
             self._db.close()
+            error = _write_error(f'{self.path}: cannot open', exc)
+            if isinstance(error, LifeLogBusy):
+                raise error from None
             raise LifeLogError(f'{self.path} is not a bearing events database: {exc}') from None
         except LifeLogError:
             self._db.close()
             raise
 
     # --- schema -------------------------------------------------------------------------------------------------
+    def _schema_ready(self) -> bool:
+        """The file already holds this schema version with every column (a read: it never waits for a writer
+        of another process, so a node starts while another process holds the write lock)."""
+        with self._lock:
+            self._db.execute('BEGIN')
+            try:
+                tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+                if 'schema_version' not in tables:
+                    return False
+                version = self._db.execute('SELECT MAX(version) FROM schema_version').fetchone()[0]
+                columns = {r[1] for r in self._db.execute('PRAGMA table_info(events)')}
+            finally:
+                self._db.execute('COMMIT')
+        self._has_deleted_column = DELETED_COLUMN in columns
+        self._select_events = _select(columns)
+        return version == SCHEMA_VERSION and (self._has_deleted_column or self.readonly)
+
     def _init_schema(self, create: bool) -> None:
+        if self._schema_ready():
+            return
         with self._lock:
             self._db.execute('BEGIN IMMEDIATE' if create else 'BEGIN')
             try:
@@ -169,37 +207,50 @@ class LifeLog:
                 raise
 
     # --- writing ------------------------------------------------------------------------------------------------
-    def _begin_write(self) -> None:
+    def _begin_write(self, wait_s: float | None = None) -> None:
         self._open_db()
         if self.readonly:
             raise LifeLogError(f'{self.path}: opened read-only')
         try:
-            self._db.execute('BEGIN IMMEDIATE')
+            if wait_s is None:
+                self._db.execute('BEGIN IMMEDIATE')
+            else:                     # this write waits wait_s for another writer's lock, not busy_timeout_s
+                self._db.execute(f'PRAGMA busy_timeout = {int(wait_s * 1000)}')
+                try:
+                    self._db.execute('BEGIN IMMEDIATE')
+                finally:
+                    self._db.execute(f'PRAGMA busy_timeout = {self._busy_timeout_ms}')
         except sqlite3.Error as exc:
-            raise LifeLogError(f'{self.path}: cannot write: {exc}') from None
+            raise _write_error(f'{self.path}: cannot write', exc) from None
 
     @contextlib.contextmanager
-    def _writing(self, what: str):
+    def _writing(self, what: str, wait_s: float | None = None):
         """A write transaction under the lock: committed when the block ends, rolled back when it raises; an
         sqlite3 error becomes one :class:`LifeLogError` line, ``<path>: <what> not written: <error>``."""
         with self._lock:
-            self._begin_write()
+            self._begin_write(wait_s)
             try:
                 yield
                 self._db.execute('COMMIT')
             except sqlite3.Error as exc:
-                self._db.execute('ROLLBACK')
-                raise LifeLogError(f'{self.path}: {what} not written: {exc}') from None
+                self._rollback()
+                raise _write_error(f'{self.path}: {what} not written', exc) from None
             except BaseException:
-                self._db.execute('ROLLBACK')
+                self._rollback()
                 raise
+
+    def _rollback(self) -> None:
+        """Roll back the open write transaction, if SQLite has not already (a failed COMMIT may have)."""
+        if self._db.in_transaction:
+            self._db.execute('ROLLBACK')
 
     def _current_life(self, bearing: str) -> int | None:
         row = self._db.execute('SELECT MAX(life) FROM lives WHERE bearing = ?', (bearing,)).fetchone()
         return row[0]
 
-    def record(self, event: TouchdownEvent) -> None:
-        """Write one finished event, committed (durably) before this returns.
+    def record(self, event: TouchdownEvent, wait_s: float | None = None) -> None:
+        """Write one finished event, committed (durably) before this returns; waiting ``wait_s`` (default
+        ``busy_timeout_s``) for another connection's lock (then :class:`LifeLogBusy`).
 
         The event must belong to the bearing's current life (:meth:`totals`); the first event of a bearing opens
         its life 1. A second event with the same ``(bearing, event_id)`` or one for a life that is no longer current
@@ -207,7 +258,7 @@ class LifeLog:
         """
         if not isinstance(event, TouchdownEvent):
             raise TypeError(f'record() takes a TouchdownEvent, got {type(event).__name__}')
-        with self._writing(f'event {event.event_id}'):
+        with self._writing(f'event {event.event_id}', wait_s):
             current = self._current_life(event.bearing)
             if current is None:
                 self._db.execute(_INSERT_LIFE, (event.bearing, 1, event.start_time_ns))

@@ -36,6 +36,12 @@ sub-step (:func:`bearing_ros.model.transient.heat_network_step`); when more than
 (the process was held up, or a sim clock leapt) the excess is integrated in one exact step first and counted as a
 catch-up. The race and cage angles are integrated trapezoidally per sub-step and wrapped to [0, 2 pi).
 
+The model clock (:func:`take_clock`, before each of the node's events): the first reading, or one from another
+source (steady clock, ROS time), restarts the clock on the grid (CLOCK_RESTARTED after the first); a reading more
+than one sub-step behind the clock (a looped replay on /clock) starts a new run (:func:`start_new_run`, NEW_RUN: as
+:func:`reset_run`, with a touchdown in progress ended with the old run and every timer restarted on the new clock);
+a reading ahead by any amount is stepped, the excess as one catch-up.
+
 Backward-whirl risk rule (docs/model.md "Backward whirl", decision 0035): raised under (1) sustained contact: a
 contact session is open (W > ``whirl_contact_force``; gaps shorter than ``whirl_clear_time`` belong to the same
 session) and began at least ``whirl_min_contact_time`` ago, when either (2) the race is not synchronised
@@ -43,9 +49,9 @@ session) and began at least ``whirl_min_contact_time`` ago, when either (2) the 
 Omega_sync or a remaining time to sync above ``whirl_time_to_sync_threshold``, or (3) a backward whirl is measured
 (``whirl_detected``). Once raised it stays latched while the session lasts, unless the race is synchronised and no
 backward whirl is measured. Levels (:func:`diagnostic_level`): ERROR while a stall is predicted or the race is
-stalled under sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on any
-input fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for its own
-problems; else OK.
+stalled under sustained contact, above ``temperature_error`` or with no internal clearance; WARN on whirl risk, on
+any input fault, above ``temperature_warn`` or on a predicted loss of clearance; at least the adapter's level for
+its own problems; else OK.
 
 Touchdown: it starts when the contact session opens and ends when it closes (the whirl rule's contact rule); the
 record (start, last touch, impulse, peaks, energies, sync, stall, whirl times: at risk, in backward whirl, in forward
@@ -91,6 +97,11 @@ DIAGNOSTICS = 2      # the diagnostics level changed: publish /diagnostics now
 THERMAL = 4          # publish the temperatures, the internal clearance and whirl_detected too (thermal_rate)
 TOUCHDOWN = 8        # a touchdown ended: its record is in the monitor record (touchdown_*)
 VALIDITY = 16        # the model's validity changed (``validity``, ``validity_since_ns``)
+CLOCK_RESTARTED = 32  # the model clock restarted on another source (steady <-> ROS time)
+NEW_RUN = 64         # the model clock went backwards (a looped replay): a new run began, as reset_run starts one
+
+# --- model clock sources (the clock the adapter reads "now" from; take_clock) --------------------------------------
+NO_CLOCK_CHECK, STEADY_CLOCK, ROS_CLOCK = -1, 0, 1
 
 # --- model validity: the map's cell codes (model.accel_map: VALID, NEAR_FOLD, FILLED, NO_SOLUTION), then the state's
 OUTSIDE_MAP, CLEARANCE_LOST, MATERIAL_LIMIT = 4, 5, 6
@@ -138,7 +149,8 @@ MONITOR_CONFIG = RecordType('MonitorConfig', [
 
 MONITOR_STATE = RecordType('MonitorState', [
     # model runner: the sub-step grid in ns of the model clock
-    ('clock_ns', np.int64), ('anchored', np.bool_), ('steps', np.int64), ('catchups', np.int64),
+    ('clock_ns', np.int64), ('anchored', np.bool_), ('clock_source', np.int64), ('steps', np.int64),
+    ('catchups', np.int64),
     ('model_resets', np.int64), ('race_angle_rad', np.float64), ('cage_angle_rad', np.float64),
     # input gate: the last good values (held), the newest stamp, faults (model time of the last occurrence, s)
     ('contact_force_n', np.float64), ('rotor_speed_rad_s', np.float64), ('last_force_s', np.float64),
@@ -261,7 +273,8 @@ def new_monitor_state(ambient_temperature_k: float):
              'scratch_k': [ambient_temperature_k] * NODE_COUNT, 'min_internal_clearance_m': math.inf,
              'internal_clearance_m': math.nan, 'rotor_clearance_m': math.nan, 'time_to_zero_clearance_s': math.inf,
              'time_to_temperature_limit_s': math.inf, 'thermal_prediction_s': -math.inf, 'next_thermal_ns': NEVER_NS,
-             'touchdown_first_invalid_code': -1}
+             'touchdown_first_invalid_code': -1,
+             'clock_source': NO_CLOCK_CHECK}
     for name, value in start.items():
         if COMPILED:
             holder[0][name] = value
@@ -1034,17 +1047,89 @@ def reset_run(ms, m):
     m.min_internal_clearance_m = math.inf
 
 
+@jit(inline=True)
+def grid_origin(now_ns, grid_offset_ns, step_ns):
+    """The last sub-step boundary at or before ``now_ns`` on the grid of whole sub-steps of ``now_ns +
+    grid_offset_ns`` (the recordings' clock: 0 for ROS time, system minus steady time for the steady clock)."""
+    return now_ns - (now_ns + grid_offset_ns) % step_ns
+
+
+@jit
+def start_new_run(ms, m, now_ns, origin_ns):
+    """The model clock went backwards to ``now_ns`` (a looped replay on /clock, a restarted simulator): a new run
+    as :func:`reset_run` starts one, on the clock restarted at ``now_ns`` (:func:`restart_clock`), with nothing of
+    the old run's times left to be compared with the new ones: a touchdown in progress ends at its last touch (True:
+    its record is in ``touchdown_*``), the measured whirl, the force session, the thermal and the prediction timers
+    start again. The race keeps its speed and the thermal network its temperatures, as with ``~/reset``."""
+    ended = False
+    if m.touchdown_active:
+        m.touchdown_active = False
+        m.touchdown_end_ns = m.force_last_above_ns
+        m.touchdown_impulse_n_s = m.impulse_n_s - m.touchdown_impulse0_n_s
+        m.touchdown_heat_j = ms.heat_energy_j - m.touchdown_heat0_j
+        m.touchdown_contact_heat_j = ms.contact_heat_energy_j - m.touchdown_contact_heat0_j
+        m.touchdowns += 1
+        ended = True
+    reset_run(ms, m)
+    restart_clock(m, now_ns, origin_ns)
+    m.force_above = False
+    m.force_above_peak_n = 0.0
+    m.force_angle_known = False
+    m.whirl_speed_rad_s = 0.0
+    m.whirl_direction = 0
+    m.whirl_direction_since_ns = now_ns
+    m.whirl_detected = False
+    m.next_thermal_ns = NEVER_NS
+    m.thermal_prediction_s = -math.inf
+    m.last_evaluation_ns = now_ns
+    return ended
+
+
+@jit
+def take_clock(ms, m, cfg, source, now_ns, grid_offset_ns):
+    """The adapter's clock reads ``now_ns`` (``source``: STEADY_CLOCK or ROS_CLOCK; NO_CLOCK_CHECK: the caller keeps
+    the clock itself, as the offline replay does) before an event. Another source than the last one (or the first
+    reading) restarts the model clock on the sub-step grid of the recordings' clock (:func:`grid_origin`;
+    CLOCK_RESTARTED unless it is the first); a reading more than one sub-step behind the model clock starts a new
+    run (:func:`start_new_run`; NEW_RUN, and TOUCHDOWN when one in progress ended with the old run). A reading
+    ahead, by any amount, is stepped by :func:`advance_to` (more than ``max_steps`` sub-steps: one exact catch-up
+    step). Returns those actions (0: nothing to tell)."""
+    if source < 0:
+        return 0
+    if source != m.clock_source:
+        first = m.clock_source < 0
+        m.clock_source = source
+        restart_clock(m, now_ns, grid_origin(now_ns, grid_offset_ns, cfg.step_ns))
+        return 0 if first else CLOCK_RESTARTED
+    if now_ns < m.clock_ns - cfg.step_ns:
+        if start_new_run(ms, m, now_ns, grid_origin(now_ns, grid_offset_ns, cfg.step_ns)):
+            return NEW_RUN | TOUCHDOWN
+        return NEW_RUN
+    return 0
+
+
 # --- entry points from Python (holders in, actions out) ----------------------------------------------------------
 @jit
-def input_entry(model, state, tables, constants, thermal, config, t_ns, clock_running, kind, fx, fy, stamp_ns, speed,
-                out):
-    return on_input(model[0], state[0], tables, constants, thermal, config[0], t_ns, clock_running, kind, fx, fy,
-                    stamp_ns, speed, out[0])
+def input_entry(model, state, tables, constants, thermal, config, source, t_ns, grid_offset_ns, clock_running, kind,
+                fx, fy, stamp_ns, speed, out):
+    """:func:`on_input` after :func:`take_clock` (every record as a one-element holder, ``thermal`` too). When the
+    clock's new run ended a touchdown, this sample is only validated (its value held), so that the old run's record
+    is handed over before the next one can begin."""
+    actions = 0
+    if clock_running:
+        actions = take_clock(model[0], state[0], config[0], source, t_ns, grid_offset_ns)
+    running = clock_running and not actions & TOUCHDOWN
+    return actions | on_input(model[0], state[0], tables, constants, thermal[0], config[0], t_ns, running, kind, fx,
+                              fy, stamp_ns, speed, out[0])
 
 
 @jit
-def tick_entry(model, state, tables, constants, thermal, config, t_ns, out):
-    return on_tick(model[0], state[0], tables, constants, thermal, config[0], t_ns, out[0])
+def tick_entry(model, state, tables, constants, thermal, config, source, t_ns, grid_offset_ns, out):
+    """:func:`on_tick` after :func:`take_clock` (not when the clock's new run ended a touchdown: the next call)."""
+    actions = take_clock(model[0], state[0], config[0], source, t_ns, grid_offset_ns)
+    if actions & TOUCHDOWN:
+        return actions
+    return actions | on_tick(model[0], state[0], tables, constants, thermal[0], config[0], t_ns, out[0])
 
 
 @jit

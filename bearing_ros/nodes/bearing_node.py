@@ -28,7 +28,8 @@ restarts the output clock, so the outputs come at least every 1/``publish_rate``
 input has made the node publish for a period. A second steady timer every ``diagnostic_period`` publishes
 /diagnostics (which also go out at once on every change of level) and hands over a map rebuilt in the background.
 With ``use_sim_time`` the model clock is ROS time (/clock): the steady timer keeps polling and the model advances by
-the simulated time that has passed; a clock that jumps back restarts the model clock (the state is kept). The
+the simulated time that has passed; a clock that jumps back starts a new run as ``~/reset`` does (the monitor
+decides: :func:`bearing_ros.monitor.loop.take_clock`), a leap ahead is one catch-up. The
 sub-step grid is whole multiples of the sub-step in ROS time, or in system time on the steady clock, and inputs
 are recorded with the time the model took them at, so a replay and the offline re-simulation step like this node.
 
@@ -74,12 +75,14 @@ from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 
 from bearing_ros.model.parameters import PRESET_VALUES, BearingParameters, ParameterError, preset
-from bearing_ros.monitor import (DIAGNOSTICS, NODE_PARAMETERS, PUBLISH, THERMAL, TOUCHDOWN, Monitor, NodeSettings,
-                                 bearing_overrides, fmt, status_name)
-from bearing_ros.events import LifeLog, default_path
+from bearing_ros.monitor import (CLOCK_RESTARTED, DIAGNOSTICS, NEW_RUN, NODE_PARAMETERS, PUBLISH, ROS_CLOCK,
+                                 STEADY_CLOCK, THERMAL, TOUCHDOWN, Monitor, NodeSettings, bearing_overrides, fmt,
+                                 status_name)
+from bearing_ros.events import EventJournal, LifeLogError, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
-from bearing_ros.monitor.loop import MONITOR_STATE, VALID, VALIDITY
+from bearing_ros.monitor.loop import MONITOR_STATE, OUTPUT_ROW, VALID, VALIDITY
 from bearing_ros.monitor.touchdown import Totals, event_status, finish_event, touchdown_fields
+from bearing_ros.nodes.malloc import limit_malloc_arenas
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import (PARAMETERS as RECORDER_PARAMETERS, NodeRecorder, RecorderParameterError,
                                         coerce_parameter)
@@ -101,6 +104,9 @@ OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10, reliabilit
 LATCHED_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1, reliability=QoSReliabilityPolicy.RELIABLE,
                          durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 BEARING_CHOICES = ('',) + tuple(PRESET_VALUES)
+#: the fields of the monitor's output row that are published, from the start up to ``whirl_detected`` (the row's
+#: later fields are for the offline re-simulation and the scoring)
+OUTPUT_PUBLISHED = OUTPUT_ROW.names.index('whirl_detected') + 1
 #: node parameters fixed at start (``ros2 param set`` refuses them)
 READ_ONLY_PARAMETERS = frozenset(('contact_source',))
 BEARING_SPECS = BearingParameters.field_specs()
@@ -174,12 +180,18 @@ class BearingNode(Node):
         self._map_status = 'ok'
         self._monitor = Monitor(amap, self._settings)
         self._monitor.warm_up()
+        # the fields the callbacks read every time (bound views: a plain get() costs some microseconds)
+        self._model_clock_ns = self._monitor.reader('clock_ns')
+        self._contact_open = self._monitor.reader('contact_open')
+        self._model_resets_now = self._monitor.reader('model_resets')
         touchdown_fields(MONITOR_STATE.as_dict(self._monitor.state), self._params)   # the load model, built now
         self._ros_time_active = self.get_clock().ros_time_is_active
-        self._time_source = None
-        self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # updated at each anchor (_grid_origin)
+        self._time_source = STEADY_CLOCK
+        self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # once: the recordings' clock offset
+        self._grid_offset_ns = 0
 
         self._overruns = 0
+        self._cpu_mark_s = time.thread_time()     # the executor thread's CPU time at the end of its last callback
         self._max_work_s = 0.0
         self._max_cpu_s = 0.0
         self._late_ticks = 0
@@ -435,31 +447,34 @@ class BearingNode(Node):
 
     # --- time ------------------------------------------------------------------------------------------------
     def _model_now_ns(self) -> int | None:
-        """Model clock: steady time, or ROS time under use_sim_time (None before the first /clock). A new clock
-        source or a clock that jumped back restarts the monitor's clock."""
+        """The model clock's reading: steady time, or ROS time under use_sim_time (None before the first /clock),
+        with its source and grid offset in ``_time_source`` / ``_grid_offset_ns`` for the monitor, which decides
+        on restarts and new runs (:func:`bearing_ros.monitor.loop.take_clock`). The steady clock's grid is whole
+        sub-steps of system time through the offset between the two clocks at start, so that the recordings (which
+        log steady time plus that offset) rebuild it, and a system clock that jumps (NTP) moves nothing."""
         if self._ros_time_active:
-            source, now = 'ros', self.get_clock().now().nanoseconds
+            now = self.get_clock().now().nanoseconds
             if now == 0:
                 return None
-        else:
-            source, now = 'steady', time.monotonic_ns()   # CLOCK_MONOTONIC, rclpy's STEADY_TIME
-        monitor = self._monitor
-        if source != self._time_source or now < monitor.get('clock_ns') - monitor.step_ns:
-            if self._time_source is not None:
-                self.get_logger().warning(f'model clock restarted ({self._time_source} -> {source})'
-                                          if source != self._time_source else 'model clock jumped backwards')
-            self._time_source = source
-            monitor.restart_clock(now, self._grid_origin(now, source))
-            self._diag_model_ns = None
-        return now
+            self._time_source, self._grid_offset_ns = ROS_CLOCK, 0
+            return now
+        self._time_source, self._grid_offset_ns = STEADY_CLOCK, self._steady_to_system_ns
+        return time.monotonic_ns()                     # CLOCK_MONOTONIC, rclpy's STEADY_TIME
 
-    def _grid_origin(self, now_ns: int, source: str) -> int:
-        """The last sub-step boundary at or before ``now_ns``, on a grid of whole multiples of the sub-step in ROS
-        time (steady time: in system time, through the offset between the two clocks now). Recordings log system or
-        ROS time, so a replay on /clock and the offline re-simulation step on the same grid as the live node."""
-        step = self._monitor.step_ns
-        offset = self._steady_to_system_ns = time.time_ns() - time.monotonic_ns() if source == 'steady' else 0
-        return now_ns - (now_ns + offset) % step
+    def _clock_changed(self, actions: int) -> None:
+        """The monitor restarted its clock on another source, or began a new run because the clock went backwards
+        (a looped replay): said once, and this node's run counters start again as with ``~/reset``."""
+        self._diag_model_ns = None
+        if actions & NEW_RUN:
+            self._overruns = self._late_ticks = 0
+            self._max_work_s = self._max_cpu_s = 0.0
+            self.get_logger().warning(
+                f'model clock went backwards (to {self._monitor.get("clock_ns") * 1e-9:.3f} s of '
+                f'{"ROS" if self._time_source == ROS_CLOCK else "steady"} time): a new run, as ~/reset starts one '
+                f'(heat energies, whirl latch, faults and counters cleared; the race and temperatures kept)')
+        else:
+            self.get_logger().warning(f'model clock restarted on '
+                                      f'{"ROS time" if self._time_source == ROS_CLOCK else "the steady clock"}')
 
     def _log_ns(self, now_ns: int | None) -> int | None:
         """The log time of an input taken at model time ``now_ns``: that time itself under use_sim_time, else the
@@ -468,7 +483,7 @@ class BearingNode(Node):
         (``_recording_clock_ns``)."""
         if now_ns is None:
             return None
-        return now_ns + self._steady_to_system_ns if self._time_source == 'steady' else now_ns
+        return now_ns + self._grid_offset_ns
 
     def _recording_clock_ns(self) -> int:
         """The log time of the outputs and diagnostics: ROS time under use_sim_time (once /clock runs), else the
@@ -484,7 +499,7 @@ class BearingNode(Node):
     @_quiet_on_shutdown
     def _on_tick(self) -> None:
         """No publish for one period: the monitor's tick (advance to now, evaluate) and publish."""
-        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        t0 = (time.perf_counter(), self._model_clock_ns())
         steady_ns = time.monotonic_ns()
         self._ros_time_active = self.get_clock().ros_time_is_active
         if (self._last_output_steady_ns is not None
@@ -493,7 +508,7 @@ class BearingNode(Node):
         self._last_output_steady_ns = steady_ns
         now = self._model_now_ns()
         if now is not None:
-            self._act(self._monitor.on_tick(now))
+            self._act(self._monitor.on_tick(now, self._time_source, self._grid_offset_ns))
         self._account(t0)
 
     @_quiet_on_shutdown
@@ -502,33 +517,44 @@ class BearingNode(Node):
         map rebuilt in the background."""
         self._poll_map()
         self._publish_diagnostics()
+        self._cpu_mark_s = time.thread_time()      # its CPU time is not the next callback's
 
-    def _account(self, t0: tuple[float, float, int]) -> None:
+    def _account(self, t0: tuple[float, int]) -> tuple[float, float]:
         """Overrun: the callback's own work (CPU time of this thread) exceeded one tick period and the model time
         it covered (catching up after the process was held up is not an overrun unless it is slower than real time).
-        """
-        cpu = time.thread_time() - t0[0]
-        wall = time.perf_counter() - t0[1]
-        if cpu > self._period_s and cpu > (self._monitor.get('clock_ns') - t0[2]) * 1e-9:
+        The thread's CPU clock is a system call (microseconds, and a point where the kernel may switch to another
+        process), so it is read once a callback, at its end: the callback's CPU time is taken as the thread's CPU
+        time since the end of the previous callback (the executor's own work between callbacks included: an upper
+        bound by tens of microseconds) and at most its wall time ``t0`` = (perf_counter, model clock ns) at its
+        start. Returns (wall s, CPU s)."""
+        end = time.thread_time()
+        wall = time.perf_counter() - t0[0]
+        cpu = end - self._cpu_mark_s
+        self._cpu_mark_s = end
+        if cpu > wall:
+            cpu = wall
+        if cpu > self._period_s and cpu > (self._model_clock_ns() - t0[1]) * 1e-9:
             self._overruns += 1
         if cpu > self._max_cpu_s:
             self._max_cpu_s = cpu
         if wall > self._max_work_s:
             self._max_work_s = wall
+        return wall, cpu
 
     @_quiet_on_shutdown
     def _on_force(self, data: bytes) -> None:
         """A serialised geometry_msgs/WrenchStamped on rotor/contact_force."""
-        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        t0 = (time.perf_counter(), self._model_clock_ns())
         now = self._model_now_ns()
-        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
+        t_ns, running = (now, True) if now is not None else (t0[1], False)
         try:
             try:
                 stamp_ns, fx, fy = cdr.read_wrench_stamped(data)
             except cdr.CdrError:
-                actions = self._monitor.on_malformed(t_ns, True, running)
+                actions = self._monitor.on_malformed(t_ns, True, running, self._time_source, self._grid_offset_ns)
             else:
-                actions = self._monitor.on_force(t_ns, fx, fy, stamp_ns, running)
+                actions = self._monitor.on_force(t_ns, fx, fy, stamp_ns, running, self._time_source,
+                                                 self._grid_offset_ns)
             self._act(actions, input_triggered=True)
             self._account(t0)
         finally:
@@ -537,16 +563,17 @@ class BearingNode(Node):
     @_quiet_on_shutdown
     def _on_position(self, data: bytes) -> None:
         """A serialised geometry_msgs/PointStamped on rotor/position (contact_source = position)."""
-        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        t0 = (time.perf_counter(), self._model_clock_ns())
         now = self._model_now_ns()
-        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
+        t_ns, running = (now, True) if now is not None else (t0[1], False)
         try:
             try:
                 stamp_ns, x, y = cdr.read_point_stamped(data)
             except cdr.CdrError:
-                actions = self._monitor.on_malformed_position(t_ns, running)
+                actions = self._monitor.on_malformed_position(t_ns, running, self._time_source, self._grid_offset_ns)
             else:
-                actions = self._monitor.on_position(t_ns, x, y, stamp_ns, running)
+                actions = self._monitor.on_position(t_ns, x, y, stamp_ns, running, self._time_source,
+                                                    self._grid_offset_ns)
             self._act(actions, input_triggered=True)
             self._account(t0)
         finally:
@@ -555,16 +582,16 @@ class BearingNode(Node):
     @_quiet_on_shutdown
     def _on_speed(self, data: bytes) -> None:
         """A serialised std_msgs/Float64 on rotor/speed."""
-        t0 = (time.thread_time(), time.perf_counter(), self._monitor.get('clock_ns'))
+        t0 = (time.perf_counter(), self._model_clock_ns())
         now = self._model_now_ns()
-        t_ns, running = (now, True) if now is not None else (self._monitor.get('clock_ns'), False)
+        t_ns, running = (now, True) if now is not None else (t0[1], False)
         try:
             try:
                 speed = cdr.read_float64(data)
             except cdr.CdrError:
-                actions = self._monitor.on_malformed(t_ns, False, running)
+                actions = self._monitor.on_malformed(t_ns, False, running, self._time_source, self._grid_offset_ns)
             else:
-                actions = self._monitor.on_speed(t_ns, speed, running)
+                actions = self._monitor.on_speed(t_ns, speed, running, self._time_source, self._grid_offset_ns)
             self._act(actions, input_triggered=True)
             self._account(t0)
         finally:
@@ -591,14 +618,16 @@ class BearingNode(Node):
                 self._last_output_steady_ns = time.monotonic_ns()
                 self._timer.reset()
             self._publish(actions & THERMAL)
+        if actions & (NEW_RUN | CLOCK_RESTARTED):
+            self._clock_changed(actions)
         if actions & TOUCHDOWN:
             self._finish_touchdown()
         if actions & VALIDITY:
             self._validity_changed()
         if actions & DIAGNOSTICS:
             self._publish_diagnostics()
-        self._recorder.note_contact(self._monitor.get('contact_open'))
-        resets = self._monitor.get('model_resets')
+        self._recorder.note_contact(self._contact_open())
+        resets = self._model_resets_now()
         if resets != self._model_resets:
             self._model_resets = resets
             self.get_logger().error('model state became non-finite; restarting the race from rest')
@@ -620,9 +649,10 @@ class BearingNode(Node):
         """The output row as CDR bytes (rclpy publishes them as they are, with no conversion of a Python message; a
         recording stores the same bytes): bearing/state and the rates, and the temperatures, the clearance and
         whirl_detected when ``thermal``."""
-        (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _,
-         *temperatures_k, clearance, whirl_detected) = self._monitor.output()
-        stamp_ns = self.get_clock().now().nanoseconds
+        (_, race_speed, cage_speed, race_angle, cage_angle, torque, heat, contact_heat, risk, _, _, *temperatures_k,
+         clearance, whirl_detected) = self._monitor.output()[:OUTPUT_PUBLISHED]
+        # the node's ROS time: /clock under use_sim_time, else the system clock (read directly: no rclpy Time object)
+        stamp_ns = self.get_clock().now().nanoseconds if self._ros_time_active else time.time_ns()
         self._pub_state.publish(cdr.STATE_TEMPLATE.pack(stamp_ns, (race_angle, cage_angle), (race_speed, cage_speed),
                                                         (torque, 0.0)))
         self._pub_speed.publish(cdr.float64(race_speed))
@@ -637,32 +667,43 @@ class BearingNode(Node):
 
     # --- touchdowns and the life log ---------------------------------------------------------------------------
     def _open_life_log(self) -> None:
-        """The life log at ``event_db`` (default ``<log_dir>/bearing_events.sqlite``) and the bearing's totals in it,
-        so that a restarted node continues the counts. A log that cannot be opened is a problem (WARN), never a
-        crash: the events are then still published."""
+        """The life log at ``event_db`` (default ``<log_dir>/bearing_events.sqlite``) behind its writer
+        (:class:`bearing_ros.events.EventJournal`) and the bearing's totals in it, so that a restarted node continues
+        the counts. A log that cannot be opened is a problem (WARN), never a crash: the journal writes to a new log
+        beside it (or keeps the events in memory) and says where."""
         path = str(self.get_parameter('event_db').value) or str(default_path(self.get_parameter('log_dir').value))
-        self._life_log = None
         self._life_log_error = None
-        self._totals = Totals(1, 0, 0.0, 0.0, 1, None)
+        self._journal = EventJournal(path, log=self._log_line)
         try:
-            self._life_log = LifeLog(path)
-            self._totals = self._life_log.totals(self._params.name)
-        except Exception as exc:  # noqa: BLE001 - the monitor runs on without a log
-            self._life_log_error = f'life log {path}: {exc}'
-            self.get_logger().error(self._life_log_error)
+            self._totals = self._journal.totals(self._params.name)
+        except LifeLogError as exc:  # the monitor runs on, counting from zero
+            self._totals = Totals(1, 0, 0.0, 0.0, 1, None)
+            self._life_log_error = f'life log {path}: totals not read: {exc}'
+            self.get_logger().warning(self._life_log_error)
         self._pressure_exceeded = bool(self._totals.last_event and self._totals.last_event.pressure_limit_exceeded)
+
+    def _log_line(self, level: str, message: str) -> None:
+        """A line of the life log's writer into this node's log (any thread)."""
+        logger = self.get_logger()          # one call site per severity (rclpy's logger requires it)
+        if level == 'error':
+            logger.error(message)
+        elif level == 'warn':
+            logger.warning(message)
+        else:
+            logger.info(message)
 
     def _finish_touchdown(self) -> None:
         """A touchdown ended: its record is finished (peak ball load and pressure from the load model, the damage
         rule, the life totals), committed to the life log (an fsync) and published on bearing/touchdown_events by
-        the node's event thread, in order, so that the callback that saw it end takes no longer than any other."""
+        the node's event thread, in order, so that the callback that saw it end takes no longer than any other.
+        While another process holds the log's lock the event is published at once all the same and waits in memory
+        for the journal's writer (:class:`~bearing_ros.events.EventJournal`)."""
         state = MONITOR_STATE.as_dict(self._monitor.state)
         recorder = self._recorder
         bag = str(recorder.path.parent) if recorder.path is not None and recorder.recording else ''
         # the event's times on the recordings' clock (system time, or ROS time under use_sim_time)
-        offset = self._steady_to_system_ns if self._time_source == 'steady' else 0
-        state['touchdown_start_ns'] += offset
-        state['touchdown_end_ns'] += offset
+        state['touchdown_start_ns'] += self._grid_offset_ns
+        state['touchdown_end_ns'] += self._grid_offset_ns
         self._event_thread.submit(self._record_touchdown, state, bag)
 
     def _record_touchdown(self, state: dict, bag: str) -> None:
@@ -672,9 +713,6 @@ class BearingNode(Node):
                                        int(state['touchdown_start_ns']) if bag else None,
                                        int(state['touchdown_end_ns']) if bag else None, self.get_namespace())
             event = finish_event(partial, self._totals, self._life)
-            if self._life_log is not None:
-                self._life_log.record(event)
-                self._mark_if_deleted(event)
         except Exception as exc:  # noqa: BLE001 - never into the callback
             self._life_log_error = f'touchdown record failed: {exc}'
             self.get_logger().error(self._life_log_error)
@@ -685,13 +723,17 @@ class BearingNode(Node):
         level, name, message, hardware_id, values = event_status(event, self._life)
         status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id)
         status.values = [KeyValue(key=k, value=v) for k, v in values]
+        # committed now when the log is free (a published event is a committed one), else queued for the journal's
+        # writer: the publish never waits for another process's lock
+        self._journal.append(event)
+        self._mark_if_deleted(event)
         try:
             self._pub_touchdowns.publish(status)
         except Exception:  # noqa: BLE001 - shut down meanwhile
             if self.context.ok():
                 raise
-            return
-        self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
+        if self.context.ok():
+            self.get_logger().info(f'touchdown {event.event_id}: {status.message}')
 
     def _recording_part_deleted(self, part) -> None:
         """The recording's disk budget deleted ``part`` (a LogPart that held touchdowns, or a killed one), from the
@@ -706,27 +748,20 @@ class BearingNode(Node):
         """The event thread's part of :meth:`_recording_part_deleted`: ``recording_deleted_ns`` of the events whose
         recording window the deleted parts held (the rows stay)."""
         while self._deleted_parts:
-            path, start_ns, end_ns, deleted_ns = deletion = self._deleted_parts.popleft()
+            deletion = self._deleted_parts.popleft()
             self._deletions.append(deletion)
-            if self._life_log is None:
-                continue
-            try:
-                self._life_log.recording_deleted(path, start_ns, end_ns, deleted_ns)
-            except Exception as exc:  # noqa: BLE001 - the monitor runs on
-                self.get_logger().error(f'life log: the deletion of {path} not marked: {exc}')
+            self._journal.recording_deleted(*deletion)
 
     def _mark_if_deleted(self, event) -> None:
-        """On the event thread, after ``event`` was committed: the deletions of parts of its bag that held its
-        window, marked before its row existed, mark it too (``recording_deleted_ns``: the first of them)."""
+        """On the event thread, after ``event`` was queued: the deletions of parts of its bag that held its window,
+        marked before its row existed (its end is known after the part closed), are queued for it too (the journal
+        writes in order: the row first; ``recording_deleted_ns`` keeps the first deletion)."""
         if not event.recording:
             return
         for path, start_ns, end_ns, deleted_ns in sorted(self._deletions, key=lambda d: d[3]):
             if (Path(path).parent.name == Path(event.recording).name and start_ns <= event.recording_end_ns
                     and end_ns >= event.recording_start_ns):
-                try:
-                    self._life_log.recording_deleted(path, start_ns, end_ns, deleted_ns)
-                except Exception as exc:  # noqa: BLE001 - the monitor runs on
-                    self.get_logger().error(f'life log: the deletion of {path} not marked: {exc}')
+                self._journal.recording_deleted(path, start_ns, end_ns, deleted_ns)
                 return
 
     def _on_bearing_replaced(self, request, response):
@@ -736,10 +771,9 @@ class BearingNode(Node):
 
     def _replace_bearing(self, response):
         try:
-            if self._life_log is None:
-                raise RuntimeError(self._life_log_error or 'no life log')
-            life = self._life_log.bearing_replaced(self._params.name, time.time_ns())
-            self._totals = self._life_log.totals(self._params.name)
+            # bounded: the service holds the executor (a locked log refuses it rather than stall the monitor)
+            life = self._journal.bearing_replaced(self._params.name, time.time_ns(), timeout_s=0.5)
+            self._totals = self._journal.totals(self._params.name)
         except Exception as exc:  # noqa: BLE001
             response.success = False
             response.message = f'bearing {self._params.name} not replaced: {exc}'
@@ -761,6 +795,9 @@ class BearingNode(Node):
         problems = [f'map {self._map_status}'] if self._map_status.startswith('rebuild failed') else []
         if self._life_log_error:
             problems.append(self._life_log_error)
+        journal_problem = self._journal.problem()
+        if journal_problem:
+            problems.append(journal_problem)
         life_level = damage_level(self._totals.cumulative_damage, self._life)
         if life_level == 'error':
             problems.append(f'life used up: cumulative damage {self._totals.cumulative_damage:.3g} (replace the '
@@ -800,6 +837,8 @@ class BearingNode(Node):
             'bearing': self._map_params.name,
             # on the recordings' clock, as the inputs' log times: the offline replay of the recording says the same
             'model_validity_since_ns': fmt(self._log_ns(int(monitor.get('validity_since_ns')))),
+            'life_log': str(self._journal.log_path or 'memory'),
+            'life_log_pending': fmt(int(self._journal.pending)),
             **self._recorder.diagnostic_values(),
         })
         return values
@@ -841,9 +880,9 @@ class BearingNode(Node):
         events = getattr(self, '_event_thread', None)
         if events is not None:
             events.shutdown(wait=True)          # every finished touchdown is committed before the log closes
-        life_log = getattr(self, '_life_log', None)
-        if life_log is not None:
-            life_log.close()
+        journal = getattr(self, '_journal', None)
+        if journal is not None:
+            journal.close()             # commits what waits (or writes it to an unsaved file, and says so)
         super().destroy_node()
 
 
@@ -918,6 +957,7 @@ def spin(node: Node, executor) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
+    limit_malloc_arenas(1)            # before any thread: freed C memory is reused, not left in other arenas
     argv = list(sys.argv if args is None else args)
     cli = _parse_cli(remove_ros_args(argv)[1:])
     if cli.list_parameters:
