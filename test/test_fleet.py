@@ -80,7 +80,8 @@ def reference(recordings, tmp_path_factory) -> dict[tuple[str, str], dict]:
                                    '--out', str(d), '--bearing', b, '--no-plot', '--progress', 'never'],
                                   env=_env(), capture_output=True, text=True, timeout=120)
             assert proc.returncode == 0, proc.stderr
-            out[pair_key(rec, b)] = json.loads((d / 'summary.json').read_text())
+            summary = json.loads((d / 'summary.json').read_text())
+            out[pair_key(rec, summary['namespace'], b)] = summary
     return out
 
 
@@ -97,7 +98,7 @@ def cluster():
 
 def assert_rows_equal_reference(rows: list[dict], reference: dict, pairs: set | None = None):
     """One row per pair, no pair twice, each equal field by field (==) to bearing_replay --offline's summary."""
-    keys = [pair_key(r['recording'], r['bearing']) for r in rows]
+    keys = [pair_key(r['recording'], r['namespace'], r['bearing']) for r in rows]
     assert len(keys) == len(set(keys)), 'a pair appears twice'
     assert set(keys) == (pairs if pairs is not None else set(reference))
     for row, key in zip(rows, keys):
@@ -133,7 +134,7 @@ for _name in PAIR_FIELDS:
 
 def _csv_equal(path: Path, reference: dict):
     for row in _csv_rows(path):
-        ref = reference[pair_key(row['recording'], row['bearing'])]
+        ref = reference[pair_key(row['recording'], row['namespace'], row['bearing'])]
         for name in PAIR_FIELDS:
             assert row[name] == ref[name], (row['recording'], row['bearing'], name)
 
@@ -159,7 +160,7 @@ def test_rows_take_later_fields_and_events_without_code_changes():
     assert all(r['heat_energy'] == 10.0 for r in rows)
     d = design_summary('C', [{'recording': '/r.mcap', 'bearing': 'C', 'rows': rows}])
     assert d['touchdowns'] == 2 and d['reached_sync_fraction'] == 0.5
-    assert d['worst_stall'] == {'stall_speed': 900.0, 'recording': '/r.mcap'}
+    assert d['worst_stall'] == {'stall_speed': 900.0, 'recording': '/r.mcap', 'namespace': ''}
     assert d['total_damage'] == 0.1 + 0.15 and d['total_heat_energy'] == 10.0   # pair total counted once
     assert d['worst_temperature']['temperature'] == 99.0
 
@@ -200,7 +201,7 @@ def test_local_cluster_of_2_workers_equals_bearing_replay_offline(recordings, re
     summary = json.loads((out / 'summary.json').read_text())
     assert list(summary['designs']) == ['A', 'C'] and summary['failed_pairs'] == 0
     for spec, d in summary['designs'].items():
-        refs = [v for (_, b), v in reference.items() if b == spec]
+        refs = [v for (_, _, b), v in reference.items() if b == spec]
         assert d['touchdowns'] == 3
         assert d['reached_sync_fraction'] == sum(r['reached_sync'] for r in refs) / 3
         assert d['total_heat_energy'] == pytest.approx(sum(r['heat_energy'] for r in refs), rel=1e-12)
@@ -273,7 +274,7 @@ def test_corrupt_recording_gives_one_error_row_and_exit_3(recordings, reference,
     errors = [r for r in rows if r['error']]
     assert len(errors) == 1 and errors[0]['recording'] == str(corrupt) and errors[0]['reached_sync'] is None
     good = [r for r in rows if not r['error']]
-    assert_rows_equal_reference(good, reference, {pair_key(recordings[0], 'A'), pair_key(recordings[1], 'A')})
+    assert_rows_equal_reference(good, reference, {pair_key(r, '/touchdown', 'A') for r in recordings[:2]})
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['failed_pairs'] == 1 and summary['designs']['A']['touchdowns'] == 2
     # --resume tries the failed pair again and keeps the others (the file is fixed meanwhile)
@@ -318,7 +319,8 @@ def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, clu
     done = read_journal(out / 'results.jsonl')
     assert 1 <= len(done) < 60
     rows = read_parquet_rows(out / 'results.parquet')
-    assert {pair_key(r['recording'], r['bearing']) for r in rows} == set(done) and len(rows) == len(done)
+    assert {pair_key(r['recording'], r['namespace'], r['bearing']) for r in rows} == set(done)
+    assert len(rows) == len(done)
     with open(out / 'results.csv', newline='') as fh:
         assert len(list(csv.DictReader(fh))) == len(done)
     assert json.loads((out / 'summary.json').read_text())['pairs'] == len(done)
@@ -327,7 +329,7 @@ def test_interrupted_run_is_readable_and_resume_skips_done_pairs(recordings, clu
     assert rc == 0, captured.err
     assert f'{60 - len(done)} of {60 - len(done)} pairs run now ({len(done)} already done)' in captured.out
     rows = read_parquet_rows(out / 'results.parquet')
-    keys = [pair_key(r['recording'], r['bearing']) for r in rows]
+    keys = [pair_key(r['recording'], r['namespace'], r['bearing']) for r in rows]
     assert len(keys) == 60 == len(set(keys))
 
 
@@ -371,3 +373,33 @@ def test_worker_killed_mid_run_results_complete_no_duplicates(recordings, refere
             except Exception:  # noqa: BLE001 - a worker still starting
                 return False
         _wait(restarted, 90, 'the killed worker to be restarted', interval=0.2)
+
+
+def test_a_recording_of_two_bearings_makes_a_row_per_namespace_and_design(cluster, tmp_path, model_maps):
+    """One row per (recording, namespace, design), each equal to ``bearing_replay --offline --namespace NS``; the
+    fleet chart's temperature panel says its unit."""
+    from test_recording_sources import DRIVE_END, NON_DRIVE_END, bearing_messages, truth_messages, write_ours
+    machine = write_ours(tmp_path / 'machine.mcap', bearing_messages('/drive_end', DRIVE_END)
+                         + bearing_messages('/non_drive_end', NON_DRIVE_END) + truth_messages())
+    out = tmp_path / 'fleet'
+    run = run_fleet([machine, EXAMPLE], ['A', 'C'], out, scheduler=cluster.scheduler_address, progress='never')
+    assert run.pairs == 6 and run.failed == 0
+    rows = read_parquet_rows(out / 'results.parquet')
+    firsts = [r for r in rows if r.get('event_index') in (0, None)]
+    keys = {(Path(r['recording']).name, r['namespace'], r['bearing']) for r in firsts}
+    assert keys == {(name, ns, b) for name, ns in (('machine.mcap', '/drive_end'), ('machine.mcap', '/non_drive_end'),
+                                                   ('touchdown_a.mcap', '/touchdown')) for b in ('A', 'C')}
+    for ns in ('/drive_end', '/non_drive_end'):
+        d = tmp_path / ns.strip('/')
+        proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_replay', '--offline', str(machine),
+                               '--namespace', ns, '--bearing', 'C', '--out', str(d), '--no-plot'], env=_env(),
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        ref = json.loads((d / 'summary.json').read_text())
+        (row,) = [r for r in rows if r['namespace'] == ns and r['bearing'] == 'C' and r.get('event_index') in (0, None)]
+        for name in PAIR_FIELDS:
+            assert row[name] == ref[name], (ns, name)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['bearings'] == 3 and summary['recordings'] == 2
+    from bearing_ros.fleet.summary import PANELS
+    assert dict((key, title) for key, title, _ in PANELS)['worst_temperature'].endswith('[K]')

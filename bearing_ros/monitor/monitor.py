@@ -7,7 +7,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from bearing_ros.model.jit import COMPILED, array
+from bearing_ros.model.jit import COMPILED, array, compile_source
 from bearing_ros.model.rotor_contact import CONTACT_LAW, contact_law
 from bearing_ros.model.thermal import THERMAL_CONSTANTS, step_factors, thermal_constants
 from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_tables, new_state
@@ -248,12 +248,21 @@ class Monitor:
         return VALIDITY_NAMES[int(state['validity'])], reason
 
     # --- offline ---------------------------------------------------------------------------------------------
-    def load_compiled(self) -> None:
+    def load_compiled(self) -> str:
         """Load the compiled offline loop (numba reads a compiled function from its disk cache, or compiles it, at
         its first call in a process): ``loop.replay_events`` on no events, which changes no state. Called before
-        a replay is timed, as the map is built before it."""
+        a replay is timed, as the map is built before it. Returns where the loop came from
+        (:func:`~bearing_ros.model.jit.compile_source`: 'cache', 'compiled' or 'interpreted')."""
         columns, buffers = _loop_arguments(NO_EVENTS, 1, 1, 1)
         self._replay_events(columns, 0, buffers)
+        return compile_source(replay_events)
+
+    def load_compiled_loops(self) -> str:
+        """Load (or compile, into the disk cache) both compiled loops, the node's (:meth:`warm_up`) and the offline
+        one (:meth:`load_compiled`): after it, a node and a ``bearing_replay --offline`` in other processes load
+        them from the cache. Returns where the offline loop came from."""
+        self.warm_up()
+        return self.load_compiled()
 
     def _replay_events(self, columns, stop: int, buffers) -> None:
         """``loop.replay_events`` on this monitor's records up to event ``stop`` (:func:`_loop_arguments`)."""
@@ -326,3 +335,19 @@ def _columns(rows, start: int, stop: int) -> dict[str, np.ndarray]:
         return {name: rows[name][start:stop] for name in OUTPUT_ROW.names}
     return {name: np.array([getattr(rows[i], name) for i in range(start, stop)],
                            dtype=OUTPUT_ROW.dtype[name]) for name in OUTPUT_ROW.names}
+
+
+def cache_compiled_loops(params, in_child: bool = True) -> str:
+    """Fill the disk cache with both compiled loops for ``params`` (its map from the cache, or built): what a node
+    and ``bearing_replay --offline`` load at their start. ``in_child``: in a spawned process of its own, so that the
+    caller holds none of it (``make run`` drives the topics of its nodes: with the loops loaded in its own process,
+    its subscriptions missed the first half second of outputs). Returns where the offline loop came from."""
+    if in_child:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn')) as pool:
+            return pool.submit(cache_compiled_loops, params, False).result()
+    from bearing_ros.model.accel_map import build_map
+
+    from .settings import NodeSettings
+    return Monitor(build_map(params), NodeSettings().replace(rotor_radius=params.rotor_radius_m)).load_compiled_loops()

@@ -7,7 +7,9 @@ SI units throughout (s, N, N s, rad/s, J, W, Pa, K, m); times are integer nanose
 ``time_to_sync_s`` (the race never synchronised), ``stall_speed_rad_s`` (no stall), the four peak temperatures and
 ``min_internal_clearance_m`` (a record made without the thermal model), ``outside_validity_time_s`` and
 ``first_invalid_reason`` (a record made before the model's validity: events of an older life log read None; '' is
-"never outside"), ``recording_start_ns`` / ``recording_end_ns`` (no recording; then ``recording`` is '').
+"never outside"), ``recording_start_ns`` / ``recording_end_ns`` (no recording; then ``recording`` is ''),
+``namespace`` (the node's namespace, under which the recording holds the bearing's topics; None in a record made
+before it).
 
 ``heat_energy_j`` is the heat generated inside the bearing during the event, ``contact_heat_energy_j`` the heat at
 the rotor-race contact; ``cumulative_heat_energy_j`` sums both over the events of this life (the energy the damage
@@ -64,6 +66,7 @@ class TouchdownEvent:
     recording: str                     # path of the recording that holds the event, or ''
     recording_start_ns: int | None
     recording_end_ns: int | None
+    namespace: str | None              # the node's namespace ('/drive_end'); None in a record made before it
 
     def __post_init__(self):
         # normalise numpy scalars and check kinds once, here: the database and the diagnostics see plain Python
@@ -179,7 +182,7 @@ PARTIAL_DEFAULTS: dict[str, Any] = {
     'peak_temperature_journal_k': None, 'peak_temperature_inner_race_k': None, 'peak_temperature_balls_k': None,
     'peak_temperature_outer_race_k': None, 'min_internal_clearance_m': None,
     'outside_validity_time_s': None, 'first_invalid_reason': None, 'recording': '', 'recording_start_ns': None,
-    'recording_end_ns': None,
+    'recording_end_ns': None, 'namespace': None,
 }
 
 
@@ -226,7 +229,7 @@ def finish_event(partial_fields: Mapping[str, Any], totals: Totals,
 
 
 def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', recording_start_ns: int | None = None,
-                     recording_end_ns: int | None = None) -> dict[str, Any]:
+                     recording_end_ns: int | None = None, namespace: str | None = None) -> dict[str, Any]:
     """What the monitor measured of the touchdown that just ended (a monitor record as a dict, its ``touchdown_*``
     fields), as the partial fields of :func:`finish_event`. The peak ball load is the largest inner-race ball load
     of the load distribution (flexible ring) at the peak contact force, and the peak contact pressure its Hertz
@@ -264,6 +267,7 @@ def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', reco
         'first_invalid_reason': (VALIDITY_NAMES[int(state['touchdown_first_invalid_code'])]
                                  if state['touchdown_first_invalid_code'] >= 0 else ''),
         'recording': recording, 'recording_start_ns': recording_start_ns, 'recording_end_ns': recording_end_ns,
+        'namespace': namespace,
     }
 
 

@@ -253,7 +253,7 @@ def read_header_stamp(data) -> int:
     return sec * 1_000_000_000 + nsec
 
 
-def _stamped_xy(data, type_name: str) -> tuple[int, float, float]:
+def read_stamped_xy(data, type_name: str = 'geometry_msgs/WrenchStamped') -> tuple[int, float, float]:
     """(header stamp ns, and the first two float64 after the header) of a message of ``type_name``: a std_msgs/Header
     then float64 fields (WrenchStamped: force.x, force.y; PointStamped: point.x, point.y)."""
     e = _endian(data)
@@ -269,9 +269,9 @@ def _stamped_xy(data, type_name: str) -> tuple[int, float, float]:
 
 def read_wrench_stamped(data) -> tuple[int, float, float]:
     """(header stamp ns, force.x, force.y) of a geometry_msgs/WrenchStamped."""
-    return _stamped_xy(data, 'geometry_msgs/WrenchStamped')
+    return read_stamped_xy(data, 'geometry_msgs/WrenchStamped')
 
 
 def read_point_stamped(data) -> tuple[int, float, float]:
     """(header stamp ns, point.x, point.y) of a geometry_msgs/PointStamped."""
-    return _stamped_xy(data, 'geometry_msgs/PointStamped')
+    return read_stamped_xy(data, 'geometry_msgs/PointStamped')
