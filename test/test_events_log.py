@@ -283,14 +283,16 @@ def test_a_deleted_recording_is_marked_and_the_rows_stay(tmp_path):
 def test_a_version_1_log_is_migrated_to_the_validity_columns(tmp_path):
     """A life log of schema version 1 (before the model's validity): read-only it reads as it is, the validity
     fields None (not known); opened for writing it is migrated in place to the current version (2: validity, 3: the
-    namespace), the old rows kept with None, and new events carry their time outside validity and first reason."""
+    namespace, 4: the orbit's figures), the old rows kept with None, and new events carry their time outside validity
+    and first reason."""
     db = tmp_path / 'v1.sqlite'
     log = LifeLog(db)
     add_event(log, start_s=10.0)
     add_event(log, start_s=20.0, outside_validity_time_s=0.25, first_invalid_reason='clearance_lost')
     log.close()
     with sqlite3.connect(db) as con:           # as a version 1 database
-        for name in ('outside_validity_time_s', 'first_invalid_reason', 'namespace'):
+        for name in ('outside_validity_time_s', 'first_invalid_reason', 'namespace', 'forward_whirl_time_s',
+                     'whirl_direction', 'peak_penetration_m'):
             con.execute(f'ALTER TABLE events DROP COLUMN {name}')
         con.execute('UPDATE schema_version SET version = 1')
     con.close()
@@ -298,6 +300,7 @@ def test_a_version_1_log_is_migrated_to_the_validity_columns(tmp_path):
         old = reader.events()
         assert [(e.outside_validity_time_s, e.first_invalid_reason) for e in old] == [(None, None), (None, None)]
         assert [e.namespace for e in old] == [None, None]             # version 3's column, not known either
+        assert {(e.forward_whirl_time_s, e.whirl_direction, e.peak_penetration_m) for e in old} == {(None,) * 3}
     log = LifeLog(db)
     e = add_event(log, start_s=30.0, outside_validity_time_s=1.5, first_invalid_reason='near_fold')
     assert e.event_id == 3
@@ -305,8 +308,9 @@ def test_a_version_1_log_is_migrated_to_the_validity_columns(tmp_path):
         (None, None), (None, None), (1.5, 'near_fold')]
     log.close()
     with sqlite3.connect(db) as con:
-        assert con.execute('SELECT version FROM schema_version').fetchall() == [(SCHEMA_VERSION,)] == [(3,)]
+        assert con.execute('SELECT version FROM schema_version').fetchall() == [(SCHEMA_VERSION,)] == [(4,)]
         assert con.execute('SELECT namespace FROM events ORDER BY event_id').fetchall() == [(None,)] * 3
+        assert con.execute('SELECT whirl_direction, peak_penetration_m FROM events').fetchall() == [(None, None)] * 3
     con.close()
     db.with_name('v9.sqlite').write_bytes(db.read_bytes())
     with sqlite3.connect(db.with_name('v9.sqlite')) as con:

@@ -22,11 +22,11 @@ pytestmark = pytest.mark.ros
 R_BORE, ROTOR_RADIUS = 0.035, 0.03425
 
 
-def make_recorded_node(context, bearing='A', **parameters):
+def make_recorded_node(context, bearing='A', namespace=None, **parameters):
     from rclpy.parameter import Parameter
     from bearing_ros.nodes.bearing_node import BearingNode
     overrides = [Parameter('bearing', value=bearing)] + [Parameter(k, value=v) for k, v in parameters.items()]
-    node = BearingNode(context=context, parameter_overrides=overrides)
+    node = BearingNode(context=context, parameter_overrides=overrides, **({'namespace': namespace} if namespace else {}))
     if parameters.get('use_sim_time'):
         node.set_parameters([Parameter('use_sim_time', value=True)])     # rclpy reads it at init; make sure
     return node
@@ -39,9 +39,9 @@ def recorded_node(ros_context, bearing_maps):
     from rclpy.executors import SingleThreadedExecutor
     started = []
 
-    def start(bearing='A', **parameters):
+    def start(bearing='A', namespace=None, **parameters):
         bearing_maps[bearing]
-        node = make_recorded_node(ros_context, bearing, **parameters)
+        node = make_recorded_node(ros_context, bearing, namespace, **parameters)
         executor = SingleThreadedExecutor(context=ros_context)
         executor.add_node(node)
         thread = threading.Thread(target=executor.spin, daemon=True)

@@ -276,3 +276,76 @@ def test_model_validity_goes_to_clearance_lost_at_the_same_model_time_live_and_o
     event = result['events'][0]
     assert event['outside_validity_time_s'] == pytest.approx(touchdown_invalid_s, abs=0.02)
     assert event['outside_validity_time_s'] > 0.3 and event['first_invalid_reason'] == touchdown_reason
+
+
+def _per_position_input(path, ns, output='bearing/race_speed'):
+    """An output published in response to each rotor/position input of namespace ``ns``: {input header stamp:
+    value} (the first output at or after the input answers it)."""
+    from bearing_ros.recording.mcap_reader import open_recording
+    rec = open_recording(path)
+    position = rec.messages(f'{ns}/rotor/position')
+    t_in, stamps = position.log_ns, position.point_xy()[0]
+    m = rec.messages(f'{ns}/{output}')
+    values = m.bool_().astype(float) if output.endswith('whirl_risk') else m.float64()
+    idx = np.searchsorted(t_in, m.log_ns, side='right') - 1
+    out = {}
+    for k, v in zip(idx.tolist(), values.tolist()):
+        if k >= 0 and int(stamps[k]) not in out:
+            out[int(stamps[k])] = v
+    return out
+
+
+def test_a_position_fed_node_in_its_namespace_gives_the_offline_replay_of_a_drop(ros_context,
+                                                                                 recorded_node,  # noqa: F811
+                                                                                 tmp_path):
+    """A drop recording (``bearing-model drop``, the example rotor at mu 0.3, 0.4 s at 1 kHz) played live on /clock
+    (at a tenth of its speed: 10 ms of wall time between two samples, the clock 4 ms ahead of each; the drive end's
+    inputs) into a bearing_node in /drive_end with contact_source position, use_sim_time and the drop's friction: the race speed it answers each position with is within 1 % of the peak of the
+    offline re-simulation of the same recording from the same positions, its whirl risk the same at 99 % of the
+    inputs, and its own recording re-simulates to its own numbers."""
+    from bearing_ros.recording.mcap_reader import open_recording
+    from bearing_ros.recording.offline import replay_offline
+
+    ns = '/drive_end'
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_model', 'drop', '--rotor',
+                           str(REPO / 'config' / 'rotor_example.yaml'), '--bearing', 'A', '--nde-bearing', 'C',
+                           '--speed', '3065.7', '--friction', '0.3', '--duration', '0.4', '--rate', '1000',
+                           '--out', str(tmp_path / 'drop'), '--no-plot'], cwd=REPO, capture_output=True, text=True,
+                          timeout=300, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr
+    drop = tmp_path / 'drop' / 'drop'
+    offline = replay_offline(drop, tmp_path / 'offline', namespace=ns, contact_source='position', plot_png=False)
+    offline_path = tmp_path / 'offline' / 'drop.mcap'
+    assert offline['whirl_risk_seconds'] > 0.0                 # the drive end whirls backward in this drop
+
+    node = recorded_node('A', namespace=ns, log_dir=str(tmp_path / 'live'), input_timeout=30.0,
+                         use_sim_time=True, contact_source='position', rotor_race_friction=0.3)   # the drop's mu
+    player = _replay(drop, '--namespace', ns, '--clock', '--rate', '0.1', '--clock-lead', '0.004', '--wait', '30')
+    try:
+        out, err = player.communicate(timeout=180)
+        assert player.returncode == 0, err
+        last_stamp = int(open_recording(drop).messages(f'{ns}/rotor/position').point_xy()[0][-1])
+        wait_for(lambda: node.monitor.get('newest_stamp_ns') == last_stamp, 10.0,
+                 what='the last replayed position at the node')
+    finally:
+        if player.poll() is None:
+            player.kill()
+        recorded_node.stop(node)
+    live_path = node._recorder.path
+    assert open_recording(live_path).topics.get(f'{ns}/rotor/contact_force') is None   # it took the positions
+
+    live, off = _per_position_input(live_path, ns), _per_position_input(offline_path, ns)
+    peak = max(off.values())
+    assert peak > 1000.0
+    assert _max_difference_per_input(live, off) <= 0.01 * peak
+    risk_live = _per_position_input(live_path, ns, 'bearing/whirl_risk')
+    risk_off = _per_position_input(offline_path, ns, 'bearing/whirl_risk')
+    common = sorted(set(risk_live) & set(risk_off))
+    assert np.mean([risk_live[k] == risk_off[k] for k in common]) >= 0.99
+    assert max(risk_live.values()) == 1.0
+    # the node's own recording (its positions at the times it took them) re-simulates to its numbers: to 2e-6 of
+    # the peak here (asserted 1e-4), not to the bit as from the force (the estimated W depends on the clearance after thermal growth,
+    # and the re-simulation's thermal steps start at the recording's first message, not at the node's first /clock)
+    replay_offline(live_path, tmp_path / 'own', namespace=ns, plot_png=False)
+    own = _per_position_input(next((tmp_path / 'own').glob('*.mcap')), ns)
+    assert _max_difference_per_input(live, own) <= 1e-4 * peak

@@ -172,3 +172,59 @@ def test_bad_rotor_parameters_exit_2_with_one_line(tmp_path, line, field):
 
 def test_the_example_rotor_file_is_the_default_rotor():
     assert load_rotor_file(REPO / 'config' / 'rotor_example.yaml') == RotorParameters()
+
+
+@pytest.fixture(scope='module')
+def example_drop_bag(tmp_path_factory, maps):
+    """The example drop (``make run``'s: A at the drive end, C at the other, mu 0.3) of 0.6 s, recorded by
+    ``bearing-model drop``: its bag and its JSON summary (the simulator's truth)."""
+    out = tmp_path_factory.mktemp('example_drop')
+    proc = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_model', 'drop', '--rotor',
+                           str(REPO / 'config' / 'rotor_example.yaml'), '--bearing', 'A', '--nde-bearing', 'C',
+                           '--speed', str(SYNC_3000), '--friction', '0.3', '--duration', '0.6', '--out', str(out),
+                           '--no-plot', '--json'], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    return Path(summary['recording']), summary
+
+
+def _replay_cli(*args):
+    return subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_replay', *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_the_drop_recording_replays_offline_as_a_node_of_each_input_would(example_drop_bag, tmp_path):
+    """``bearing_replay --offline DROP --namespace /drive_end``, from the force and from the position (a drop
+    recording holds both): the drive end's touchdown as one event of the life log, still in progress at the end of
+    the recording, so ended at its last touch; its whirl named backward, as the simulator's orbit whirls, for most
+    of the time the simulator whirled; the orbit's peak penetration (position input only: |r| - c, the chain of
+    contact, balls and support) within 10 % of the deepest of the recorded orbit (c cold: the journal's growth is
+    microns). ``bearing-events show`` prints those fields."""
+    bag, truth = example_drop_bag
+    plane = truth['planes']['drive_end']
+    assert plane['backward_whirl'] and plane['backward_whirl_time_s'] > 0.2
+    from bearing_ros.recording.mcap_reader import open_recording
+    _stamps, px, py = open_recording(bag).messages('/drive_end/rotor/position').point_xy()
+    # what the position sensors see beyond the clearance circle: the whole chain's deflection (contact, balls and
+    # support), not the rotor-race contact's alone (/drop/drive_end/penetration, a fifth of it at the peak here)
+    true_depth = np.hypot(px, py) - preset('A').rotor_race_clearance_m
+    events = {}
+    for source in ('force', 'position'):
+        db = tmp_path / f'{source}.sqlite'
+        proc = _replay_cli('--offline', bag, '--namespace', '/drive_end', '--contact-source', source,
+                           '--out', tmp_path / source, '--no-plot', '--events-db', db)
+        assert proc.returncode == 0, proc.stderr
+        summary = json.loads((tmp_path / source / 'summary.json').read_text())
+        assert summary['namespace'] == '/drive_end' and summary['bearing'] == 'A'
+        assert len(summary['events']) == 1, summary['events']
+        show = subprocess.run([sys.executable, '-m', 'bearing_ros.cli.bearing_events', 'show', '1', '--db', str(db),
+                               '--json'], cwd=REPO, capture_output=True, text=True, timeout=120)
+        assert show.returncode == 0, show.stderr
+        events[source] = json.loads(show.stdout)
+    for source, event in events.items():
+        assert event['namespace'] == '/drive_end' and event['whirl_direction'] == 'backward', (source, event)
+        assert 0.5 * plane['backward_whirl_time_s'] <= event['backward_whirl_time_s'] <= event['duration_s']
+        assert event['end_time_ns'] > event['start_time_ns']
+    assert events['force']['peak_penetration_m'] is None
+    depth = events['position']['peak_penetration_m']
+    assert depth == pytest.approx(float(np.max(true_depth)), rel=0.10), (depth, float(np.max(true_depth)))

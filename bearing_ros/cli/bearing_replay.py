@@ -77,6 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--progress', choices=('auto', 'always', 'never'), default='auto',
                    help='--offline progress bar on stderr (auto: on a terminal, for recordings of a minute or more)')
     p.add_argument('--no-plot', action='store_true', help='--offline: skip the PNG')
+    p.add_argument('--contact-source', choices=('force', 'position'), default=None,
+                   help='--offline: the contact input the re-simulated node takes (default: the recorded node\'s); '
+                        'a drop recording holds both')
     p.add_argument('--events-db', metavar='PATH',
                    help='--offline: also commit the re-simulated touchdown events to this life log (SQLite, created '
                         'if missing; numbered after the events already there for the bearing)')
@@ -115,7 +118,8 @@ def offline(args) -> int:
 
     src = Path(args.recording)
     out = Path(args.out) if args.out else src.parent / f'replay_{src.stem if src.is_file() else src.name}'
-    options = dict(bearing=args.bearing, progress=args.progress, plot_png=not args.no_plot)
+    options = dict(bearing=args.bearing, progress=args.progress, plot_png=not args.no_plot,
+                   contact_source=args.contact_source)
     try:
         if args.namespace == 'all':
             index = replay_all(src, out, **options)

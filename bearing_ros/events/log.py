@@ -22,7 +22,8 @@ that older readers ignore; a database made before it gets it when it is opened f
 model's validity per event (``outside_validity_time_s``, ``first_invalid_reason``): a version 1 database is migrated
 in place when it is opened for writing (the columns added, NULL for the events recorded before: not known) and read
 as it is (those columns NULL) when opened read-only. Version 3 adds the node's ``namespace`` per event (the bearing's
-topics in a recording of several), migrated the same way. See docs/events.md.
+topics in a recording of several), version 4 the orbit's figures (``forward_whirl_time_s``, ``whirl_direction``,
+``peak_penetration_m``), each migrated the same way. See docs/events.md.
 """
 from __future__ import annotations
 
@@ -37,9 +38,10 @@ from bearing_ros.monitor.touchdown import FIELD_NAMES, OPTIONAL_FIELDS, SQL_TYPE
 
 from .errors import LifeLogBusy, LifeLogError
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 #: The event columns each schema version added (a database of an older version gets them by migration).
-ADDED_COLUMNS = {2: ('outside_validity_time_s', 'first_invalid_reason'), 3: ('namespace',)}
+ADDED_COLUMNS = {2: ('outside_validity_time_s', 'first_invalid_reason'), 3: ('namespace',),
+                 4: ('forward_whirl_time_s', 'whirl_direction', 'peak_penetration_m')}
 DEFAULT_FILENAME = 'bearing_events.sqlite'
 #: the column (not a TouchdownEvent field) that says when the disk budget deleted a part of the event's recording
 DELETED_COLUMN = 'recording_deleted_ns'

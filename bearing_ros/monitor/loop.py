@@ -604,13 +604,20 @@ def _touchdown(ms, m, t_ns, dt, was_at_risk, was_valid):
         m.touchdown_stall_speed_rad_s = m.stalled_speed_rad_s
     if m.in_contact:
         return False
+    _end_touchdown(ms, m)
+    return True
+
+
+@jit(inline=True)
+def _end_touchdown(ms, m):
+    """The touchdown in progress ends at its last touch (the last force sample above ``whirl_contact_force``): its
+    impulse and heats are those since it began; its record is in the ``touchdown_*`` fields."""
     m.touchdown_active = False
     m.touchdown_end_ns = m.force_last_above_ns
     m.touchdown_impulse_n_s = m.impulse_n_s - m.touchdown_impulse0_n_s
     m.touchdown_heat_j = ms.heat_energy_j - m.touchdown_heat0_j
     m.touchdown_contact_heat_j = ms.contact_heat_energy_j - m.touchdown_contact_heat0_j
     m.touchdowns += 1
-    return True
 
 
 @jit(inline=True)
@@ -1061,15 +1068,9 @@ def start_new_run(ms, m, now_ns, origin_ns):
     the old run's times left to be compared with the new ones: a touchdown in progress ends at its last touch (True:
     its record is in ``touchdown_*``), the measured whirl, the force session, the thermal and the prediction timers
     start again. The race keeps its speed and the thermal network its temperatures, as with ``~/reset``."""
-    ended = False
-    if m.touchdown_active:
-        m.touchdown_active = False
-        m.touchdown_end_ns = m.force_last_above_ns
-        m.touchdown_impulse_n_s = m.impulse_n_s - m.touchdown_impulse0_n_s
-        m.touchdown_heat_j = ms.heat_energy_j - m.touchdown_heat0_j
-        m.touchdown_contact_heat_j = ms.contact_heat_energy_j - m.touchdown_contact_heat0_j
-        m.touchdowns += 1
-        ended = True
+    ended = m.touchdown_active
+    if ended:
+        _end_touchdown(ms, m)
     reset_run(ms, m)
     restart_clock(m, now_ns, origin_ns)
     m.force_above = False
@@ -1135,6 +1136,16 @@ def tick_entry(model, state, tables, constants, thermal, config, source, t_ns, g
 @jit
 def reset_entry(model, state):
     reset_run(model[0], state[0])
+
+
+@jit
+def end_input_entry(model, state):
+    """The input ended (the end of a recording, the node shutting down): a touchdown still in progress ends at its
+    last touch, as a new run ends one (True: its record is in the ``touchdown_*`` fields)."""
+    if not state[0].touchdown_active:
+        return False
+    _end_touchdown(model[0], state[0])
+    return True
 
 
 @jit

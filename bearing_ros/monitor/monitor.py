@@ -14,8 +14,8 @@ from bearing_ros.model.transient import TRANSIENT_STATE, model_constants, model_
 
 from .diagnostics import LEVEL_NAMES, diagnostic_message, diagnostic_values, validity_text
 from .loop import (FORCE, FORCE_MALFORMED, MONITOR_CONFIG, MONITOR_STATE, NO_CLOCK_CHECK, OUTPUT_ROW, POSITION,
-                   POSITION_MALFORMED, SPEED, SPEED_MALFORMED, VALIDITY_NAMES, config_from_settings, input_entry,
-                   new_monitor_state, replay_events, reset_entry, restart_entry, tick_entry)
+                   POSITION_MALFORMED, SPEED, SPEED_MALFORMED, VALIDITY_NAMES, config_from_settings, end_input_entry,
+                   input_entry, new_monitor_state, replay_events, reset_entry, restart_entry, tick_entry)
 from .settings import NodeSettings
 
 #: the smallest slice of events between two progress reports of :meth:`Monitor.replay`
@@ -108,6 +108,7 @@ class Monitor:
         scratch.on_malformed(3_000_000, True)
         scratch.on_tick(4_000_000)
         scratch.reset_run()
+        scratch.end_input()
         scratch.diagnostics()
 
     # --- configuration -------------------------------------------------------------------------------------
@@ -164,6 +165,12 @@ class Monitor:
     def reset_run(self) -> None:
         """Clear the heat energies, the whirl latch, the faults, the counters and the run totals (``~/reset``)."""
         reset_entry(self.model, self.state)
+
+    def end_input(self) -> bool:
+        """The input ended (the end of a recording, the node shutting down): a touchdown still in progress ends at
+        its last touch (``loop.end_input_entry``). True: it did, and its record is in the state's ``touchdown_*``
+        fields, to be finished as any other."""
+        return bool(end_input_entry(self.model, self.state))
 
     def on_force(self, t_ns: int, fx: float, fy: float, stamp_ns: int, clock_running: bool = True,
                  source: int = NO_CLOCK_CHECK, grid_offset_ns: int = 0) -> int:
@@ -309,6 +316,8 @@ class Monitor:
                                                  MONITOR_STATE.as_dict(diag_states, k))
             diagnostics.append((int(diag_times[k]), level, message, values))
         touchdowns = [MONITOR_STATE.as_dict(touchdown_states, k) for k in range(int(counters[4]))]
+        if self.end_input():               # the recording ends in a touchdown: it ends there, as the node's does
+            touchdowns.append(MONITOR_STATE.as_dict(self.state))
         return Replay(_columns(rows, 0, n_rows), diagnostics, TRANSIENT_STATE.as_dict(self.model),
                       MONITOR_STATE.as_dict(self.state), touchdowns)
 

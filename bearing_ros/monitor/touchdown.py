@@ -9,7 +9,13 @@ SI units throughout (s, N, N s, rad/s, J, W, Pa, K, m); times are integer nanose
 ``first_invalid_reason`` (a record made before the model's validity: events of an older life log read None; '' is
 "never outside"), ``recording_start_ns`` / ``recording_end_ns`` (no recording; then ``recording`` is ''),
 ``namespace`` (the node's namespace, under which the recording holds the bearing's topics; None in a record made
-before it).
+before it), ``forward_whirl_time_s`` and ``whirl_direction`` (None in a record made before them) and
+``peak_penetration_m`` (None: the node took the contact force, not the rotor's position).
+
+The whirl direction of an event is ``backward`` when the measured whirl (the force direction's or the orbit's
+angular speed) ran backward for at least ``whirl_detect_time`` at some point of it (``backward_whirl_time_s`` > 0),
+else ``forward`` when it ran forward for some time, else ``none``: a backward whirl, however short against the
+forward rolling around it, is the one that names the event.
 
 ``heat_energy_j`` is the heat generated inside the bearing during the event, ``contact_heat_energy_j`` the heat at
 the rotor-race contact; ``cumulative_heat_energy_j`` sums both over the events of this life (the energy the damage
@@ -67,6 +73,9 @@ class TouchdownEvent:
     recording_start_ns: int | None
     recording_end_ns: int | None
     namespace: str | None              # the node's namespace ('/drive_end'); None in a record made before it
+    forward_whirl_time_s: float | None       # time the measured whirl ran forward (None: a record made before it)
+    whirl_direction: str | None              # 'backward' (a sustained backward whirl), 'forward' or 'none'
+    peak_penetration_m: float | None         # the orbit's deepest |r| - c (position input; None: force input)
 
     def __post_init__(self):
         # normalise numpy scalars and check kinds once, here: the database and the diagnostics see plain Python
@@ -182,7 +191,8 @@ PARTIAL_DEFAULTS: dict[str, Any] = {
     'peak_temperature_journal_k': None, 'peak_temperature_inner_race_k': None, 'peak_temperature_balls_k': None,
     'peak_temperature_outer_race_k': None, 'min_internal_clearance_m': None,
     'outside_validity_time_s': None, 'first_invalid_reason': None, 'recording': '', 'recording_start_ns': None,
-    'recording_end_ns': None, 'namespace': None,
+    'recording_end_ns': None, 'namespace': None, 'forward_whirl_time_s': None, 'whirl_direction': None,
+    'peak_penetration_m': None,
 }
 
 
@@ -246,6 +256,8 @@ def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', reco
     impulse = float(state['touchdown_impulse_n_s'])
     temps = state['touchdown_peak_temperature_k']
     clearance = float(state['touchdown_min_clearance_m'])
+    backward, forward = state['touchdown_backward_whirl_ns'] * 1e-9, state['touchdown_forward_whirl_ns'] * 1e-9
+    penetration = float(state['touchdown_peak_penetration_m'])
     return {
         'bearing': params.name, 'start_time_ns': start, 'end_time_ns': end, 'duration_s': duration,
         'peak_contact_force_n': peak_force, 'mean_contact_force_n': impulse / duration if duration > 0 else peak_force,
@@ -255,7 +267,7 @@ def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', reco
         'stall_speed_rad_s': (float(state['touchdown_stall_speed_rad_s']) if state['touchdown_stall_known']
                               and not state['touchdown_reached_sync'] else None),
         'whirl_risk_time_s': state['touchdown_whirl_risk_ns'] * 1e-9,
-        'backward_whirl_time_s': state['touchdown_backward_whirl_ns'] * 1e-9,
+        'backward_whirl_time_s': backward,
         'heat_energy_j': max(float(state['touchdown_heat_j']), 0.0),
         'contact_heat_energy_j': max(float(state['touchdown_contact_heat_j']), 0.0),
         'peak_heat_rate_w': float(state['touchdown_peak_heat_rate_w']), 'peak_ball_load_n': ball_load,
@@ -267,8 +279,17 @@ def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', reco
         'first_invalid_reason': (VALIDITY_NAMES[int(state['touchdown_first_invalid_code'])]
                                  if state['touchdown_first_invalid_code'] >= 0 else ''),
         'recording': recording, 'recording_start_ns': recording_start_ns, 'recording_end_ns': recording_end_ns,
-        'namespace': namespace,
+        'namespace': namespace, 'forward_whirl_time_s': forward,
+        'whirl_direction': whirl_direction(backward, forward),
+        'peak_penetration_m': penetration if math.isfinite(penetration) else None,
     }
+
+
+def whirl_direction(backward_whirl_time_s: float, forward_whirl_time_s: float) -> str:
+    """The event's whirl direction (module docstring): 'backward', 'forward' or 'none'."""
+    if backward_whirl_time_s > 0.0:
+        return 'backward'
+    return 'forward' if forward_whirl_time_s > 0.0 else 'none'
 
 
 def event_status(event: TouchdownEvent, life: LifeSettings | Mapping[str, Any] | None = None) -> tuple:

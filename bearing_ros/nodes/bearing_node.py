@@ -871,6 +871,9 @@ class BearingNode(Node):
         return self._monitor
 
     def destroy_node(self) -> None:
+        monitor, events = getattr(self, '_monitor', None), getattr(self, '_event_thread', None)
+        if monitor is not None and events is not None and monitor.end_input():
+            self._finish_touchdown()   # a touchdown in progress at shutdown ends at its last touch, as in the replay
         recorder = getattr(self, '_recorder', None)
         if recorder is not None:
             recorder.close()       # finalises the recording (Ctrl-C, SIGTERM and normal shutdown all end here)

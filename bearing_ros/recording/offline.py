@@ -415,12 +415,15 @@ READ_SUFFIXES = tuple(T.BEARING_INPUTS) + tuple(topic for _, topic, _ in COMPARE
 def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = None, progress: str = 'auto',
                    plot_png: bool = True, log=None, amap=None,
                    compress_workers: int = COMPRESS_WORKERS, namespace: str | None = None,
-                   recording: Recording | None = None) -> dict[str, Any]:
+                   recording: Recording | None = None, contact_source: str | None = None) -> dict[str, Any]:
     """Re-simulate the bearing in ``namespace`` of ``path`` (the only one when None) into ``out_dir`` (module
     docstring). Returns the summary dict (also summary.json). Raises RecordingError for a recording that cannot be
     replayed (none or several bearings without a choice among them). ``log(line)`` gets the notices.
     ``compress_workers``: threads compressing the output chunks (0: the writing thread itself; the same bytes).
-    ``recording``: ``path`` already open (:func:`replay_all` reads a recording once for all its bearings)."""
+    ``recording``: ``path`` already open (:func:`replay_all` reads a recording once for all its bearings).
+    ``contact_source``: the contact input the re-simulated node takes ('force' or 'position'; default: the recorded
+    node's, or 'position' for a recording of positions only). A recording without that input raises RecordingError,
+    another value ParameterError."""
     from bearing_ros.model.accel_map import build_map
 
     log = log or (lambda line: print(line, file=sys.stderr))
@@ -436,6 +439,11 @@ def replay_offline(path: str | Path, out_dir: str | Path, bearing: str | None = 
     meta = rec.bearing_metadata(ns)
     if 'settings' not in meta and not len(inputs.force_t) and len(inputs.position_t):
         settings = settings.replace(contact_source='position')    # a recording of positions only, by anyone
+    if contact_source is not None:
+        settings = settings.replace(contact_source=contact_source)      # ParameterError naming it
+        if not len(inputs.position_t if contact_source == 'position' else inputs.force_t):
+            topic = T.ROTOR_POSITION if contact_source == 'position' else T.CONTACT_FORCE
+            raise RecordingError(f'{path}: no {T.resolve(ns, topic)} samples for contact_source {contact_source!r}')
     inputs = inputs.for_contact_source(settings.contact_source)
     t_read = time.perf_counter() - wall0
     t_map = time.perf_counter()
