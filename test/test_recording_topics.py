@@ -26,7 +26,8 @@ def make_recorded_node(context, bearing='A', namespace=None, **parameters):
     from rclpy.parameter import Parameter
     from bearing_ros.nodes.bearing_node import BearingNode
     overrides = [Parameter('bearing', value=bearing)] + [Parameter(k, value=v) for k, v in parameters.items()]
-    node = BearingNode(context=context, parameter_overrides=overrides, **({'namespace': namespace} if namespace else {}))
+    where = {'namespace': namespace} if namespace else {}
+    node = BearingNode(context=context, parameter_overrides=overrides, **where)
     if parameters.get('use_sim_time'):
         node.set_parameters([Parameter('use_sim_time', value=True)])     # rclpy reads it at init; make sure
     return node

@@ -300,9 +300,10 @@ def test_a_position_fed_node_in_its_namespace_gives_the_offline_replay_of_a_drop
                                                                                  tmp_path):
     """A drop recording (``bearing-model drop``, the example rotor at mu 0.3, 0.4 s at 1 kHz) played live on /clock
     (at a tenth of its speed: 10 ms of wall time between two samples, the clock 4 ms ahead of each; the drive end's
-    inputs) into a bearing_node in /drive_end with contact_source position, use_sim_time and the drop's friction: the race speed it answers each position with is within 1 % of the peak of the
-    offline re-simulation of the same recording from the same positions, its whirl risk the same at 99 % of the
-    inputs, and its own recording re-simulates to its own numbers."""
+    inputs) into a bearing_node in /drive_end with contact_source position, use_sim_time and the drop's friction:
+    the race speed it answers each position with is within 1 % of the peak of the offline re-simulation of the same
+    recording from the same positions, its whirl risk the same at 99 % of the inputs, and its own recording
+    re-simulates to its own numbers."""
     from bearing_ros.recording.mcap_reader import open_recording
     from bearing_ros.recording.offline import replay_offline
 
@@ -344,8 +345,9 @@ def test_a_position_fed_node_in_its_namespace_gives_the_offline_replay_of_a_drop
     assert np.mean([risk_live[k] == risk_off[k] for k in common]) >= 0.99
     assert max(risk_live.values()) == 1.0
     # the node's own recording (its positions at the times it took them) re-simulates to its numbers: to 2e-6 of
-    # the peak here (asserted 1e-4), not to the bit as from the force (the estimated W depends on the clearance after thermal growth,
-    # and the re-simulation's thermal steps start at the recording's first message, not at the node's first /clock)
+    # the peak here (asserted 1e-4), not to the bit as from the force (the estimated W depends on the clearance
+    # after thermal growth, and the re-simulation's thermal steps start at the recording's first message, not at
+    # the node's first /clock)
     replay_offline(live_path, tmp_path / 'own', namespace=ns, plot_png=False)
     own = _per_position_input(next((tmp_path / 'own').glob('*.mcap')), ns)
     assert _max_difference_per_input(live, own) <= 1e-4 * peak
