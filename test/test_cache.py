@@ -51,6 +51,8 @@ def test_make_run_and_the_console_scripts_resolve_one_cache(tmp_path, xdg):
     """The cache directory `make run` hands its command is the one a console script started from the same shell
     uses (the recipe's python replaced by one that prints it)."""
     env = _shell_env(**({'XDG_CACHE_HOME': str(tmp_path / xdg)} if xdg else {}))
+    if not xdg:
+        env.pop('XDG_CACHE_HOME', None)          # the default: a shell that sets none
     made = _make('run', f'PY={sys.executable} -c "{PROBE}"', env=env)
     assert made.returncode == 0, made.stderr
     script = subprocess.run([sys.executable, '-c', PROBE], env=env, capture_output=True, text=True, timeout=60)
