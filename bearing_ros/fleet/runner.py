@@ -132,13 +132,20 @@ def _progress_bar(total: int, progress: str, initial: int = 0):
 #: each 10 ms and keeps an hour of its profiles: over 1000 re-simulations in one worker it grew the worker by 43 MB
 #: (docs/performance.md, ``soak``); nothing here reads those profiles. One malloc arena (set before the worker
 #: process starts, where glibc reads it): each re-simulation's writer runs in a thread of its own, whose arena would
-#: keep what it freed (decision 0036).
+#: keep what it freed (decision 0036). Dask's developer logs of each worker (its state machine's transitions and
+#: stimuli, the transfer logs: ``distributed.admin.low-level-log-length`` entries each, 1000 by default) fill over
+#: the first thousand re-simulations and then stay full, a growth of their own that a soak of that length measures
+#: as a slope: kept at LOW_LEVEL_LOG_LENGTH entries.
+LOW_LEVEL_LOG_LENGTH = 50
+
+
 def worker_config() -> dict:
     """The Dask settings of the embedded cluster's workers (above), over Dask's own pre-spawn environment."""
     import dask
     environ = dict(dask.config.get('distributed.nanny.pre-spawn-environ', {}) or {})
     environ['MALLOC_ARENA_MAX'] = 1
-    return {'distributed.worker.profile.enabled': False, 'distributed.nanny.pre-spawn-environ': environ}
+    return {'distributed.worker.profile.enabled': False, 'distributed.nanny.pre-spawn-environ': environ,
+            'distributed.admin.low-level-log-length': LOW_LEVEL_LOG_LENGTH}
 
 
 def open_client(workers: int | None = None, scheduler: str | None = None):

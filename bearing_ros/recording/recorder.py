@@ -632,18 +632,25 @@ class Recorder:
                 return
             writer = self._writer
             self._part_t0 = t_ns
-        handle = topic.handle
-        if handle is None:
+        if not self._write_message(writer, topic, data, t_ns, stamp):
             return
-        if not handle.emitted and not handle.offered_qos_profiles:
-            handle.offered_qos_profiles = self._offered_qos(topic)
-        writer.write(handle, data, t_ns, stamp)
         if self._pending_change is not None:
             self._note_change()
         if self._budget_bytes and t_ns >= self._budget_next_ns:
             if self._budget_next_ns:
                 self._budget_async()
             self._budget_next_ns = t_ns + BUDGET_PERIOD_NS
+
+    def _write_message(self, writer, topic, data, t_ns: int, stamp) -> bool:
+        """One message into ``writer`` on ``topic``'s channel (its offered QoS profiles set with its first
+        message). False: the topic has no channel."""
+        handle = topic.handle
+        if handle is None:
+            return False
+        if not handle.emitted and not handle.offered_qos_profiles:
+            handle.offered_qos_profiles = self._offered_qos(topic)
+        writer.write(handle, data, t_ns, stamp)
+        return True
 
     def _flush_ring(self) -> None:
         """The pre-trigger messages, in log-time order, into the part being written."""
@@ -654,12 +661,7 @@ class Recorder:
             return
         try:
             for t_ns, topic, data, stamp in ring:
-                handle = topic.handle
-                if handle is None:
-                    continue
-                if not handle.emitted and not handle.offered_qos_profiles:
-                    handle.offered_qos_profiles = self._offered_qos(topic)
-                writer.write(handle, data, t_ns, stamp)
+                self._write_message(writer, topic, data, t_ns, stamp)
             if self._part_t0 is None and ring:
                 self._part_t0 = ring[0][0]
         except Exception as exc:  # noqa: BLE001
