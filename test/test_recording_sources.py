@@ -354,6 +354,7 @@ def test_the_live_replay_plays_the_chosen_bearing_or_all(machine, tmp_path, ros_
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from geometry_msgs.msg import WrenchStamped
     from std_msgs.msg import Float64
     from ros_helpers import wait_for
 
@@ -368,6 +369,8 @@ def test_the_live_replay_plays_the_chosen_bearing_or_all(machine, tmp_path, ros_
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
     for ns in got:
         node.create_subscription(Float64, f'{ns}/rotor/speed', lambda m, ns=ns: got.__setitem__(ns, got[ns] + 1), qos)
+        # a subscriber on every input topic, so that the replay's --wait ends at discovery, not after 20 s
+        node.create_subscription(WrenchStamped, f'{ns}/rotor/contact_force', lambda m: None, qos)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(REPO), os.environ.get('PYTHONPATH', '')) if p))
     try:
         for source, choice, expected in ((both, '/non_drive_end', {'/non_drive_end'}),

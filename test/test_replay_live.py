@@ -324,6 +324,7 @@ def test_a_position_fed_node_in_its_namespace_gives_the_offline_replay_of_a_drop
     try:
         out, err = player.communicate(timeout=180)
         assert player.returncode == 0, err
+        assert 'no subscriber yet' not in err          # the node's position stands for the force it does not take
         last_stamp = int(open_recording(drop).messages(f'{ns}/rotor/position').point_xy()[0][-1])
         wait_for(lambda: node.monitor.get('newest_stamp_ns') == last_stamp, 10.0,
                  what='the last replayed position at the node')

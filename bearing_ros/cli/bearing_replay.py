@@ -102,7 +102,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO',
                    help='live: publish topic FROM as TO (repeatable), e.g. /touchdown/rotor/speed:=/rotor1/rotor/speed')
     p.add_argument('--wait', type=float, default=5.0,
-                   help='live: wait up to this many s for a subscriber on every input topic before playing')
+                   help='live: wait up to this many s for a subscriber on every input topic (on a namespace\'s force '
+                        'or position: the node takes one) before playing')
     return p
 
 
@@ -359,6 +360,22 @@ def _shift_stamp(payload: bytes, shift_ns: int) -> bytes:
     return payload[:4] + struct.pack(e + 'iI', s, n) + payload[12:]
 
 
+def _unmatched_inputs(subscribed: dict[str, bool]) -> list[str]:
+    """The published topics (name: has a subscriber) still waiting for one: every topic, except that a namespace's
+    two contact inputs are alternatives (a node takes ``rotor/contact_force`` or ``rotor/position``, its
+    contact_source), so one subscribed stands for both."""
+    from bearing_ros.recording import topics as T
+    other = {T.CONTACT_FORCE: T.ROTOR_POSITION, T.ROTOR_POSITION: T.CONTACT_FORCE}
+    missing = []
+    for name, has in subscribed.items():
+        if has:
+            continue
+        alternative = next((name[:-len(a)] + b for a, b in other.items() if name.endswith('/' + a)), None)
+        if alternative is None or not subscribed.get(alternative, False):
+            missing.append(name)
+    return missing
+
+
 def live(args) -> int:
     from bearing_ros.recording.mcap_reader import RecordingError
 
@@ -394,9 +411,12 @@ def live(args) -> int:
 
     deadline = time.monotonic() + max(args.wait, 0.0)
     waited = pubs + ([clock_pub] if clock_pub is not None else [])
-    while not stop['now'] and time.monotonic() < deadline and not all(p.get_subscription_count() for p in waited):
+
+    def unmatched() -> list[str]:
+        return _unmatched_inputs({p.topic_name: p.get_subscription_count() > 0 for p in waited})
+    while not stop['now'] and time.monotonic() < deadline and unmatched():
         executor.spin_once(timeout_sec=0.02)
-    missing = [p.topic_name for p in waited if not p.get_subscription_count()]
+    missing = unmatched()
     if missing:
         print(f'bearing_replay: no subscriber yet on {", ".join(missing)}; playing anyway', file=sys.stderr)
     elif args.wait > 0:
