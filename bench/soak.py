@@ -225,7 +225,7 @@ def fleet_run(pairs: int, sample_every: int = 20) -> dict:
     import shutil
 
     from bearing_ros.fleet.results import record_failed
-    from bearing_ros.fleet.runner import open_client
+    from bearing_ros.fleet.runner import fleet_span, open_client
     from bearing_ros.fleet.tasks import run_pair
     from bearing_ros.model.accel_map import build_map
     from bearing_ros.model.parameters import preset
@@ -246,13 +246,14 @@ def fleet_run(pairs: int, sample_every: int = 20) -> dict:
         handles = {b: client.scatter(m, broadcast=True) for b, m in maps.items()}
         t0 = time.monotonic()
         failed = 0
-        for k in range(pairs):
-            bearing = 'AC'[k % 2]
-            record = client.submit(run_pair, recording, bearing, handles[bearing], pure=False).result()
-            failed += record_failed(record)
-            if k % sample_every == 0 or k == pairs - 1:
-                rss = next(iter(client.run(worker_rss).values()))
-                samples.append((k + 1, round(time.monotonic() - t0, 1), round(rss, 3)))
+        with fleet_span():                  # as bearing-fleet runs its pairs: in one span
+            for k in range(pairs):
+                bearing = 'AC'[k % 2]
+                record = client.submit(run_pair, recording, bearing, handles[bearing], pure=False).result()
+                failed += record_failed(record)
+                if k % sample_every == 0 or k == pairs - 1:
+                    rss = next(iter(client.run(worker_rss).values()))
+                    samples.append((k + 1, round(time.monotonic() - t0, 1), round(rss, 3)))
     shutil.rmtree(scratch, ignore_errors=True)
     warm = [(t, mb, 0) for k, t, mb in samples if k > FLEET_WARM_PAIRS]
     slope_h = rss_slope_mb_per_h(warm, warm_s=0.0)

@@ -408,17 +408,18 @@ def test_a_recording_of_two_bearings_makes_a_row_per_namespace_and_design(cluste
 def test_the_embedded_clusters_worker_keeps_no_growing_state():
     """The worker bearing-fleet starts runs without Dask's statistical profiler, on one malloc arena, and with
     Dask's developer logs kept short (fleet.runner.worker_config: what the fleet worker's soak measures)."""
-    from bearing_ros.fleet.runner import LOW_LEVEL_LOG_LENGTH, open_client
+    from bearing_ros.fleet.runner import LOW_LEVEL_LOG_LENGTH, SYSTEM_MONITOR_LOG_LENGTH, open_client
 
     def settings():
         import os
 
         import dask
         return (dask.config.get('distributed.worker.profile.enabled'),
-                dask.config.get('distributed.admin.low-level-log-length'), os.environ.get('MALLOC_ARENA_MAX'))
+                dask.config.get('distributed.admin.low-level-log-length'),
+                dask.config.get('distributed.admin.system-monitor.log-length'), os.environ.get('MALLOC_ARENA_MAX'))
 
     client, cluster = open_client(workers=1)
     with cluster, client:
         client.wait_for_workers(1, timeout=60)
         (got,) = client.run(settings).values()
-    assert got == (False, LOW_LEVEL_LOG_LENGTH, '1')
+    assert got == (False, LOW_LEVEL_LOG_LENGTH, SYSTEM_MONITOR_LOG_LENGTH, '1')

@@ -135,8 +135,10 @@ def _progress_bar(total: int, progress: str, initial: int = 0):
 #: keep what it freed (decision 0036). Dask's developer logs of each worker (its state machine's transitions and
 #: stimuli, the transfer logs: ``distributed.admin.low-level-log-length`` entries each, 1000 by default) fill over
 #: the first thousand re-simulations and then stay full, a growth of their own that a soak of that length measures
-#: as a slope: kept at LOW_LEVEL_LOG_LENGTH entries.
+#: as a slope: kept at LOW_LEVEL_LOG_LENGTH entries. Its system monitor keeps an hour of samples (every 0.5 s) of
+#: some twenty quantities for the dashboard, which nothing here opens: SYSTEM_MONITOR_LOG_LENGTH samples.
 LOW_LEVEL_LOG_LENGTH = 50
+SYSTEM_MONITOR_LOG_LENGTH = 120
 
 
 def worker_config() -> dict:
@@ -145,7 +147,17 @@ def worker_config() -> dict:
     environ = dict(dask.config.get('distributed.nanny.pre-spawn-environ', {}) or {})
     environ['MALLOC_ARENA_MAX'] = 1
     return {'distributed.worker.profile.enabled': False, 'distributed.nanny.pre-spawn-environ': environ,
-            'distributed.admin.low-level-log-length': LOW_LEVEL_LOG_LENGTH}
+            'distributed.admin.low-level-log-length': LOW_LEVEL_LOG_LENGTH,
+            'distributed.admin.system-monitor.log-length': SYSTEM_MONITOR_LOG_LENGTH}
+
+
+def fleet_span():
+    """The Dask span of one fleet run (``distributed.span('bearing-fleet')``, a context manager): the tasks
+    submitted inside it share it, so the workers' and the scheduler's per-span metrics stay one entry however many
+    pairs run (outside a span, each batch of tasks that starts after the last one finished opens a new default
+    span, and the workers keep metrics for each)."""
+    from distributed import span
+    return span('bearing-fleet')
 
 
 def open_client(workers: int | None = None, scheduler: str | None = None):
@@ -207,46 +219,47 @@ def run_fleet(recordings: list[str | os.PathLike], bearings: list[str], out_dir:
             from distributed import as_completed
 
             client.run(warm_up)
-            shared = {b: client.scatter(maps[b], broadcast=True, hash=False) for b in needed}
+            with fleet_span():         # one span for the run's tasks, resubmitted ones too
+                shared = {b: client.scatter(maps[b], broadcast=True, hash=False) for b in needed}
 
-            def submit(rec, ns, spec, attempt: int = 0):
-                keep = str(out_dir / 'pairs' / dirs[(rec, ns, spec)]) if keep_pairs else None
-                key = (f'pair-{Path(rec).name}-{bearing_label(spec)}-'
-                       f'{hashlib.sha1(repr((rec, ns, spec)).encode()).hexdigest()[:10]}'
-                       + (f'-{attempt}' if attempt else ''))
-                fut = client.submit(run_pair, rec, spec, shared[spec], keep, ns or None, retries=RETRIES, pure=False,
-                                    key=key)
-                futures.append((fut, rec, spec))
-                meta[fut.key] = (rec, ns, spec, attempt)
-                return fut
+                def submit(rec, ns, spec, attempt: int = 0):
+                    keep = str(out_dir / 'pairs' / dirs[(rec, ns, spec)]) if keep_pairs else None
+                    key = (f'pair-{Path(rec).name}-{bearing_label(spec)}-'
+                           f'{hashlib.sha1(repr((rec, ns, spec)).encode()).hexdigest()[:10]}'
+                           + (f'-{attempt}' if attempt else ''))
+                    fut = client.submit(run_pair, rec, spec, shared[spec], keep, ns or None, retries=RETRIES,
+                                        pure=False, key=key)
+                    futures.append((fut, rec, spec))
+                    meta[fut.key] = (rec, ns, spec, attempt)
+                    return fut
 
-            meta: dict[str, tuple] = {}
-            for rec, ns, spec in todo:
-                submit(rec, ns, spec)
-            bar = _progress_bar(len(todo), progress)
-            try:
-                pending = as_completed([f for f, _, _ in futures])
-                for fut in pending:
-                    rec, ns, spec, attempt = meta[fut.key]
-                    try:
-                        record = fut.result()
-                    except Exception as exc:  # noqa: BLE001 - the task was lost (KilledWorker, ...) or raised
-                        if fut.status == 'cancelled' and attempt < LOST_PAIR_RESUBMITS:
-                            # cancelled by the scheduler, not by us: a dying worker took the scattered map (or the
-                            # task) with it; scatter the map again if it is gone, and run the pair again
-                            if shared[spec].status != 'finished':
-                                shared[spec] = client.scatter(maps[spec], broadcast=True, hash=False)
-                            pending.add(submit(rec, ns, spec, attempt + 1))
-                            continue
-                        record = {'recording': rec, 'namespace': ns, 'bearing': spec,
-                                  'rows': [error_row(rec, spec, f'{type(exc).__name__}: {exc}', ns)], 'notices': []}
-                    journal.append(record)
-                    completed += 1
-                    for line in record.get('notices', []):
-                        bar.write(line, file=sys.stderr)
-                    bar.update(1)
-            finally:
-                bar.close()
+                meta: dict[str, tuple] = {}
+                for rec, ns, spec in todo:
+                    submit(rec, ns, spec)
+                bar = _progress_bar(len(todo), progress)
+                try:
+                    pending = as_completed([f for f, _, _ in futures])
+                    for fut in pending:
+                        rec, ns, spec, attempt = meta[fut.key]
+                        try:
+                            record = fut.result()
+                        except Exception as exc:  # noqa: BLE001 - the task was lost (KilledWorker, ...) or raised
+                            if fut.status == 'cancelled' and attempt < LOST_PAIR_RESUBMITS:
+                                # cancelled by the scheduler, not by us: a dying worker took the scattered map (or the
+                                # task) with it; scatter the map again if it is gone, and run the pair again
+                                if shared[spec].status != 'finished':
+                                    shared[spec] = client.scatter(maps[spec], broadcast=True, hash=False)
+                                pending.add(submit(rec, ns, spec, attempt + 1))
+                                continue
+                            record = {'recording': rec, 'namespace': ns, 'bearing': spec,
+                                      'rows': [error_row(rec, spec, f'{type(exc).__name__}: {exc}', ns)], 'notices': []}
+                        journal.append(record)
+                        completed += 1
+                        for line in record.get('notices', []):
+                            bar.write(line, file=sys.stderr)
+                        bar.update(1)
+                finally:
+                    bar.close()
     except KeyboardInterrupt:
         interrupted = True
         log(f'bearing-fleet: interrupted after {completed} of {len(todo)} pairs; writing what is done')

@@ -101,9 +101,14 @@ class ChunkIndex:
                       + _string(self.compression) + struct.pack('<QQ', self.compressed_size, self.uncompressed_size))
 
 
-def _close_all(ref) -> None:
-    w = ref()
-    if w is not None:
+#: the writers not closed yet: each is closed at interpreter exit (one atexit hook for all, so that a process that
+#: writes thousands of files, a fleet worker or a long recording's parts, keeps no entry per closed writer)
+_OPEN_WRITERS: 'weakref.WeakSet[McapWriter]' = weakref.WeakSet()
+
+
+@atexit.register
+def _close_open_writers() -> None:
+    for w in list(_OPEN_WRITERS):
         w.close()
 
 
@@ -180,7 +185,7 @@ class McapWriter:
         if background and self.error is None:
             self._thread = threading.Thread(target=self._run, name=f'mcap-flush:{self.path.name}', daemon=True)
             self._thread.start()
-        atexit.register(_close_all, weakref.ref(self))
+        _OPEN_WRITERS.add(self)
 
     # --- topics ------------------------------------------------------------------------------------------------
     def add_topic(self, name: str, type_name: str, offered_qos_profiles: list | None = None,
@@ -536,6 +541,7 @@ class McapWriter:
             if self._closed:
                 return self.error
             self._closed = True
+            _OPEN_WRITERS.discard(self)
             for topic in self._topics.values():      # channels without messages still belong to the recording
                 if not topic.emitted:
                     self._emit_channel(topic)
