@@ -290,9 +290,15 @@ time). `tracemalloc` in the worker put the growth in Dask's own statistical prof
 sampling the worker's threads every 10 ms and keeping an hour of profiles: +0.5 MB per site and 100 pairs); the
 re-simulation also starts a thread per pair (`resim-writer`). The embedded cluster's workers now run without the
 profiler and on one malloc arena (`fleet.runner.worker_config`): 300 pairs without the profiler 6.2 MB per 1000
-pairs (85 before), and the 1000 pairs with both (`fleet_*`, measured after the hour): 236.0 -> 240.4 MB, 2.6 MB per
-1000 pairs, falling (+0.55 MB in pairs 1-61, +0.10 MB in 901-961) but 22.8 MB/h over its 7 minutes: the 5 MB/h
-target is not met by this worker yet (what still grows after the fix was not traced in the time of issue 26).
+pairs (85 before), and the 1000 pairs with both (`fleet_after_first_fix`, measured after the hour): 236.0 -> 240.4
+MB, 2.6 MB per 1000 pairs, 22.8 MB/h over its 7 minutes. Snapshots of `tracemalloc` in the worker after 150 and 700
+more pairs then found the rest (605 KB of Python heap over 550 pairs): an atexit hook per `McapWriter` that the
+process kept (86 KB; one hook for all open writers now), Dask's fine metrics keyed by span, a new default span for
+each task submitted after the last one finished (127 KB; the run's tasks share one `fleet.runner.fleet_span()`), its
+developer logs (1000 entries each, filling; 50 now) and its system monitor's hour of samples (120 now). The 3000
+pairs after all of it (`fleet_*`): 228.9 -> 231.0 MB, 0.29 MB per 1000 pairs (0.29 kB a re-simulation), 8.5 MB/h
+over the 6 minutes (8.1 MB/h without the first 2 minutes, the node's rule): the 5 MB/h target is still not met by
+this worker, whose re-simulations run 8 a second (the node's hour runs at one touchdown in 3 s).
 '''}
 
 PERFORMANCE_INTRO = """\
