@@ -246,6 +246,15 @@ diagnostics): `cpu_ratio_to_io_floor` 1.27, 2 overruns outside steal; after 2 of
 2 and 6 outside steal, 8 and 6 beside the neighbour. Those runs measured the load of the machine more than the
 node; the targets (`cpu_ratio_to_io_floor` <= 1.5, 0 overruns outside steal quiet and beside the neighbour) are to
 be checked by a `make bench` on a quiet machine.
+
+Checked in session 9 on the quiet machine, three runs of `bench/run_all.py --only node` (the section below is the
+third; `*_runs` holds all three): `cpu_ratio_to_io_floor` 2.144, 2.188, 2.188 (median 2.19; 0.46-0.49 core against
+an I/O floor of 0.21-0.22), overruns outside steal 15, 20, 14 quiet and 18, 7, 4 beside the neighbour, and the
+node's own longest callback (its diagnostics) 118, 125 and 107 ms in each run, where the probe's subscription
+callbacks stay under 6.4 ms: **the targets are not met**, and 0 overruns of the section of 2026-12-17 became 14-20.
+Not the first touchdown's load model (built at start for the third run: no change). A lead: the model's validity
+flips between `valid`, `near_fold` and `no_solution` every few ms at the edge of A's map branch under 4 kN (seen in
+the node's log), and every flip publishes `bearing/model_valid`, formats its reason and logs a line.
 ''', 'soak': '''\
 ### Memory over hours (issue 26)
 

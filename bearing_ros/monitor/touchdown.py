@@ -238,6 +238,18 @@ def finish_event(partial_fields: Mapping[str, Any], totals: Totals,
     return TouchdownEvent(**fields)
 
 
+def prepare_touchdown_record(params) -> None:
+    """Build now what :func:`touchdown_fields` needs of the bearing (its load distribution model, solved once at
+    1 kN, and the Hertz contacts of both races), so that the record of the first touchdown costs only its own solve:
+    a node builds it at start, not in the event thread while its callbacks wait for the GIL."""
+    from bearing_ros.model.contact import hertz_contact
+    from bearing_ros.model.load_distribution import solve_load_distribution
+
+    solve_load_distribution(params, 1000.0)
+    for race in ('inner', 'outer'):
+        hertz_contact(params, race)
+
+
 def touchdown_fields(state: Mapping[str, Any], params, recording: str = '', recording_start_ns: int | None = None,
                      recording_end_ns: int | None = None, namespace: str | None = None) -> dict[str, Any]:
     """What the monitor measured of the touchdown that just ended (a monitor record as a dict, its ``touchdown_*``

@@ -81,7 +81,8 @@ from bearing_ros.monitor import (CLOCK_RESTARTED, DIAGNOSTICS, NEW_RUN, NODE_PAR
 from bearing_ros.events import EventJournal, LifeLogError, default_path
 from bearing_ros.monitor.damage import LIFE_PARAMETERS, LifeSettings, damage_level
 from bearing_ros.monitor.loop import MONITOR_STATE, OUTPUT_ROW, VALID, VALIDITY
-from bearing_ros.monitor.touchdown import Totals, event_status, finish_event, touchdown_fields
+from bearing_ros.monitor.touchdown import (Totals, event_status, finish_event, prepare_touchdown_record,
+                                           touchdown_fields)
 from bearing_ros.nodes.malloc import limit_malloc_arenas
 from bearing_ros.nodes.map_loader import LoadCancelled, MapLoader, load_map
 from bearing_ros.nodes.recorder import (PARAMETERS as RECORDER_PARAMETERS, NodeRecorder, RecorderParameterError,
@@ -184,7 +185,7 @@ class BearingNode(Node):
         self._model_clock_ns = self._monitor.reader('clock_ns')
         self._contact_open = self._monitor.reader('contact_open')
         self._model_resets_now = self._monitor.reader('model_resets')
-        touchdown_fields(MONITOR_STATE.as_dict(self._monitor.state), self._params)   # the load model, built now
+        prepare_touchdown_record(self._params)       # the load model, built now, not in the first touchdown's record
         self._ros_time_active = self.get_clock().ros_time_is_active
         self._time_source = STEADY_CLOCK
         self._steady_to_system_ns = time.time_ns() - time.monotonic_ns()   # once: the recordings' clock offset
