@@ -252,9 +252,11 @@ third; `*_runs` holds all three): `cpu_ratio_to_io_floor` 2.144, 2.188, 2.188 (m
 an I/O floor of 0.21-0.22), overruns outside steal 15, 20, 14 quiet and 18, 7, 4 beside the neighbour, and the
 node's own longest callback (its diagnostics) 118, 125 and 107 ms in each run, where the probe's subscription
 callbacks stay under 6.4 ms: **the targets are not met**, and 0 overruns of the section of 2026-12-17 became 14-20.
-Not the first touchdown's load model (built at start for the third run: no change). A lead: the model's validity
-flips between `valid`, `near_fold` and `no_solution` every few ms at the edge of A's map branch under 4 kN (seen in
-the node's log), and every flip publishes `bearing/model_valid`, formats its reason and logs a line.
+Not the first touchdown's load model (built at start for the third run: no change). An A/B run of
+`bench/node_bench.py --step-rates 5000 --no-neighbour` with the node's handling of a validity change (publish
+`bearing/model_valid`, format the reason, log a line) made a no-op: longest callback 4.0 ms against 115 ms, so the
+100+ ms callback is one of those changes (once a run); but overruns 26 (16 outside steal) against 31 (19), CPU 0.49
+core in both: the overruns and the CPU come from elsewhere. Open for the next session.
 ''', 'soak': '''\
 ### Memory over hours (issue 26)
 
