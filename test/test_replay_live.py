@@ -65,6 +65,22 @@ def _replay(*args, timeout=120):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
 
 
+def _play_into(nodes, node, player, last_stamp: int, timeout_s: float) -> str:
+    """Waits for the replay process ``player`` to end (exit 0) and for ``node`` to take its last input (header
+    stamp ``last_stamp``), then stops the node through ``nodes`` (the recorded_node factory: its recording closed);
+    returns the replay's stderr."""
+    try:
+        _out, err = player.communicate(timeout=timeout_s)
+        assert player.returncode == 0, err
+        wait_for(lambda: node.monitor.get('newest_stamp_ns') == last_stamp, 10.0,
+                 what='the last replayed input at the node')
+    finally:
+        if player.poll() is None:
+            player.kill()
+        nodes.stop(node)
+    return err
+
+
 def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_context,
                                                                         recorded_node,  # noqa: F811 (the fixture)
                                                                         tmp_path):
@@ -102,17 +118,9 @@ def test_live_replay_reproduces_the_recorded_outputs_and_offline_agrees(ros_cont
     # rad/s).
     proc = _replay(first, '--clock', '--rate', '0.25', '--clock-step', '0.003', '--clock-lead', '0.008',
                    '--wait', '30')
-    try:
-        out, err = proc.communicate(timeout=120)
-        assert proc.returncode == 0, err
-        assert f'published {recorded_inputs} messages' in err
-        last_stamp = int(open_recording(first).messages('/rotor/contact_force').wrench_force()[0][-1])
-        wait_for(lambda: node2.monitor.get('newest_stamp_ns') == last_stamp, 10.0,
-                 what='the last replayed input at the node')
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        recorded_node.stop(node2)
+    last_stamp = int(open_recording(first).messages('/rotor/contact_force').wrench_force()[0][-1])
+    err = _play_into(recorded_node, node2, proc, last_stamp, 120)
+    assert f'published {recorded_inputs} messages' in err
     second = node2._recorder.path
 
     live, replayed = _series(first), _series(second)
@@ -321,17 +329,9 @@ def test_a_position_fed_node_in_its_namespace_gives_the_offline_replay_of_a_drop
     node = recorded_node('A', namespace=ns, log_dir=str(tmp_path / 'live'), input_timeout=30.0,
                          use_sim_time=True, contact_source='position', rotor_race_friction=0.3)   # the drop's mu
     player = _replay(drop, '--namespace', ns, '--clock', '--rate', '0.1', '--clock-lead', '0.004', '--wait', '30')
-    try:
-        out, err = player.communicate(timeout=180)
-        assert player.returncode == 0, err
-        assert 'no subscriber yet' not in err          # the node's position stands for the force it does not take
-        last_stamp = int(open_recording(drop).messages(f'{ns}/rotor/position').point_xy()[0][-1])
-        wait_for(lambda: node.monitor.get('newest_stamp_ns') == last_stamp, 10.0,
-                 what='the last replayed position at the node')
-    finally:
-        if player.poll() is None:
-            player.kill()
-        recorded_node.stop(node)
+    last_stamp = int(open_recording(drop).messages(f'{ns}/rotor/position').point_xy()[0][-1])
+    err = _play_into(recorded_node, node, player, last_stamp, 180)
+    assert 'no subscriber yet' not in err          # the node's position stands for the force it does not take
     live_path = node._recorder.path
     assert open_recording(live_path).topics.get(f'{ns}/rotor/contact_force') is None   # it took the positions
 
