@@ -542,6 +542,15 @@ def test_state_validity_outside_map_and_material_limit(bearing_maps):
 
 
 # --- the model clock: backwards (a looped replay), leaps forward, system time jumps -----------------------------
+def _monitor_of_a(bearing_maps):
+    """A monitor of bearing A with the default node settings, its parameters, and the rotor speed (rad/s) of
+    Omega_sync = 3000 rad/s."""
+    amap = bearing_maps['A']
+    params = amap.params
+    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
+    return monitor, params, 3000.0 * params.bore_radius_m / params.rotor_radius_m
+
+
 def _drive(monitor, source, t_from_ns, t_to_ns, force_n=0.0, rotor_rad_s=0.0, offset_ns=0, step_ns=1_000_000):
     """1 kHz force and speed samples and a tick every 10 ms from ``t_from_ns`` to ``t_to_ns`` on clock ``source``;
     returns the OR of every action and the output rows (time, race speed, heat rate, thermal, temperatures)."""
@@ -565,10 +574,7 @@ def test_clock_going_backwards_starts_a_new_run_once(bearing_maps):
     the touchdown ended with the old run, start <= end), the heat energies and counters cleared as by reset_run, the
     race and the temperatures kept; after it no negative step or duration (sub-steps and contact time only grow),
     every output finite, the thermal outputs due again at once, and the next touchdown timed on the new clock."""
-    amap = bearing_maps['A']
-    params = amap.params
-    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
-    rotor = 3000.0 * params.bore_radius_m / params.rotor_radius_m
+    monitor, params, rotor = _monitor_of_a(bearing_maps)
     ros = loop.ROS_CLOCK
     actions, rows = _drive(monitor, ros, 1000_000_000_000, 1000_500_000_000, 4000.0, rotor)
     assert not actions & (loop.NEW_RUN | loop.CLOCK_RESTARTED)            # the first reading is no restart
@@ -606,10 +612,7 @@ def test_a_forward_leap_of_hours_is_one_bounded_catch_up(bearing_maps):
     """/clock leaps 3 h ahead while the race spins down: one catch-up (the excess in one exact step: at most
     max_steps + 2 sub-steps of work, whatever the leap), the clock at the new time, the race and the thermal
     network where 3 h take them (coasted to rest, at ambient within 1 K), every output finite, no new run."""
-    amap = bearing_maps['A']
-    params = amap.params
-    monitor = Monitor(amap, NodeSettings().replace(rotor_radius=params.rotor_radius_m))
-    rotor = 3000.0 * params.bore_radius_m / params.rotor_radius_m
+    monitor, params, rotor = _monitor_of_a(bearing_maps)
     ros = loop.ROS_CLOCK
     _, rows = _drive(monitor, ros, 100_000_000_000, 101_000_000_000, 4000.0, rotor)
     _, more = _drive(monitor, ros, 101_000_000_000, 101_200_000_000, 0.0, rotor)

@@ -4,11 +4,11 @@ wait a condition with a deadline."""
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
-from test_node_topics import ROTOR_FOR_SYNC, SYNC, Probe, first_diag, start_node  # noqa: F401 (a fixture)
+from test_node_topics import (ROTOR_FOR_SYNC, SYNC, Probe, first_diag, inject_bad_input,  # noqa: F401
+                              start_node)                          # (a fixture)
 
 pytestmark = pytest.mark.ros
 
@@ -104,15 +104,7 @@ def test_bad_position_is_rejected_held_and_reported(start_node, position_probe, 
     probe.wait(lambda: probe.diag()[0] == 0 and probe.diag_value('synchronized') == 'true', 10.0,
                'a healthy synchronised baseline')
     held = float(probe.diag_value('contact_force'))
-    t_bad = time.monotonic()
-    for attr, value in changes.items():
-        setattr(probe, attr, value)
-    probe.bad_left = 5
-    fault = probe.wait(lambda: first_diag(probe, lambda d: code in d[3].get('input_fault', ''), t_bad), 5.0,
-                       f'diagnostics to report {code}')
-    level, message, hardware_id, values = fault
-    assert level == 1, f'expected WARN, got {level}: {message}'
-    assert code in message and hardware_id == 'C'
+    t_bad, values = inject_bad_input(probe, changes, code)
     # held: the model kept the last good contact (the estimate drifts only with the clearance's thermal growth)
     assert float(values['contact_force']) == pytest.approx(held, rel=0.02)
     assert abs(float(values['sync_speed']) - SYNC) < 1e-6 * SYNC

@@ -305,6 +305,22 @@ BAD_INPUTS = {
 }
 
 
+def inject_bad_input(probe, changes, code, hardware_id='C'):
+    """Five bad samples (the probe's attributes in ``changes``) after a healthy baseline: the first /diagnostics
+    after them names ``code`` in ``input_fault`` and its message, at WARN, from ``hardware_id``; returns the time
+    (monotonic s) the bad samples began and that status's values."""
+    t_bad = time.monotonic()
+    for attr, value in changes.items():
+        setattr(probe, attr, value)
+    probe.bad_left = 5
+    fault = probe.wait(lambda: first_diag(probe, lambda d: code in d[3].get('input_fault', ''), t_bad), 5.0,
+                       f'diagnostics to report {code}')
+    level, message, hardware, values = fault
+    assert level == 1, f'expected WARN, got {level}: {message}'
+    assert code in message and hardware == hardware_id
+    return t_bad, values
+
+
 @pytest.mark.parametrize('kind', sorted(BAD_INPUTS))
 def test_bad_input_is_rejected_held_and_reported(start_node, probe, kind):
     changes, code = BAD_INPUTS[kind]
@@ -314,15 +330,7 @@ def test_bad_input_is_rejected_held_and_reported(start_node, probe, kind):
     probe.connect()
     probe.wait(lambda: probe.diag()[0] == 0 and probe.diag_value('synchronized') == 'true', 5.0,
                'a healthy synchronised baseline')
-    t_bad = time.monotonic()
-    for attr, value in changes.items():
-        setattr(probe, attr, value)
-    probe.bad_left = 5
-    fault = probe.wait(lambda: first_diag(probe, lambda d: code in d[3].get('input_fault', ''), t_bad), 5.0,
-                       f'diagnostics to report {code}')
-    level, message, hardware_id, values = fault
-    assert level == 1, f'expected WARN, got {level}: {message}'
-    assert code in message and hardware_id == 'C'
+    t_bad, values = inject_bad_input(probe, changes, code)
     # held: the model kept the last good values
     assert float(values['contact_force']) == 4000.0
     assert abs(float(values['sync_speed']) - SYNC) < 1e-6 * SYNC
