@@ -16,8 +16,9 @@ In one run, on a private ROS domain with localhost-only discovery:
    (a plain Python busy loop, nice 0, as a controller sharing the machine would; it stops by itself and is killed
    after the run): ``*_with_neighbour``;
 5. the I/O floor: the node stopped, a reference process with the node's subscriptions and output row and nothing
-   else (``io_floor_main``: the same executor, QoS and CDR bytes, no model) under the step run's feed for up to
-   30 s: ``io_floor_cpu_fraction``, and ``cpu_ratio_to_io_floor`` (the node's step-run CPU over it).
+   else (``io_floor_main``: the same executor, QoS and CDR bytes, no model; its bearing/state read by this bench,
+   as the node's is in the step run) under the step run's feed for up to 30 s: ``io_floor_cpu_fraction``, and
+   ``cpu_ratio_to_io_floor`` (the node's step-run CPU over it).
 
 The node runs through bench/node_probe.py (its own ``main``, with each callback's wall and CPU time and every
 garbage collection recorded; ``--no-probe``: plain), which gives ``callback_p99_ms`` / ``callback_max_ms`` per step
@@ -79,7 +80,8 @@ def echo_main() -> int:
 def io_floor_main() -> int:
     """The reference for the node's CPU: the node's middleware traffic and nothing else. The same subscriptions (raw,
     the node's QoS) and, for each contact force sample, the node's output row as CDR bytes (bearing/state and four
-    Float64/Bool) on the same QoS, through the same executor; no model, no diagnostics, no recording."""
+    Float64/Bool) on the same QoS, through the same executor; no model, no diagnostics, no recording. The bench
+    reads its bearing/state as it reads the node's (``Bench.floor_run``)."""
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from rclpy.executors import ExternalShutdownException
@@ -428,11 +430,15 @@ class Bench(Spinner):
 
     def floor_run(self, floor_pid, duration_s):
         """The step run's feed (1 kHz force with the same touchdown pattern, 1 kHz speed) to the I/O floor node
-        (:func:`io_floor_main`): its CPU share over the run."""
+        (:func:`io_floor_main`): its CPU share over the run. Its bearing/state has a reader here, as the node's has
+        in the step run (``_on_node``): a writer with a matched reader delivers each sample (shared memory, the
+        reliable protocol's heartbeats and acknowledgements), one without drops it at once."""
+        from sensor_msgs.msg import JointState
         pub_force = self.node.create_publisher(self.WrenchStamped, '/bench_floor/rotor/contact_force', 10)
         pub_speed = self.node.create_publisher(self.Float64, '/bench_floor/rotor/speed', 10)
-        self.spin_until(lambda: pub_force.get_subscription_count() and pub_speed.get_subscription_count(), 60.0,
-                        'the I/O floor node')
+        state = self.node.create_subscription(JointState, '/bench_floor/bearing/state', self._on_node, 10)
+        self.spin_until(lambda: pub_force.get_subscription_count() and pub_speed.get_subscription_count()
+                        and state.get_publisher_count(), 60.0, 'the I/O floor node')
         self.spin_for(1.0)
         cpu0, wall0 = cpu_seconds(floor_pid), time.monotonic()
         t0 = time.perf_counter()
@@ -448,6 +454,7 @@ class Bench(Spinner):
             else:
                 self.executor.spin_once(timeout_sec=min(max(next_t - now, 0.0), 0.0005))
         cpu_fraction = (cpu_seconds(floor_pid) - cpu0) / (time.monotonic() - wall0)
+        self.node.destroy_subscription(state)
         print(f'  I/O floor (the subscriptions and output row of the node, no model): CPU {cpu_fraction:.2f} core')
         return round(cpu_fraction, 3)
 
@@ -458,9 +465,10 @@ class Bench(Spinner):
 
 
 def start_node(env: dict, bearing: str, record: bool, probe_out: Path | None = None,
-               gc_options: str = '') -> subprocess.Popen:
+               gc_options: str = '', node_params: tuple[str, ...] = ()) -> subprocess.Popen:
     """bearing_node on the bench namespace; through bench/node_probe.py (callback and GC record in ``probe_out``)
-    when ``probe_out`` is given, else plain ``python -m bearing_ros.nodes.bearing_node``."""
+    when ``probe_out`` is given, else plain ``python -m bearing_ros.nodes.bearing_node``; ``node_params``: more
+    ``NAME:=VALUE`` parameters, after the bench's own (an A/B of a setting)."""
     env = dict(env)
     if probe_out is not None:
         cmd = [sys.executable, str(Path(__file__).resolve().parent / 'node_probe.py')]
@@ -470,6 +478,7 @@ def start_node(env: dict, bearing: str, record: bool, probe_out: Path | None = N
         cmd = [sys.executable, '-m', 'bearing_ros.nodes.bearing_node']
     return subprocess.Popen(cmd + ['--ros-args', '-r', '__ns:=/bench_node', '-p', f'bearing:={bearing}',
                                    '-p', 'input_timeout:=3600.0', '-p', f'record:={str(record).lower()}',
+                                   *(arg for param in node_params for arg in ('-p', param)),
                                    '--log-level', 'warn'], env=env, stdin=subprocess.DEVNULL)
 
 
@@ -497,7 +506,7 @@ def stop(procs) -> None:
 
 def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_samples: int = 2000,
         rates=(500, 1000, 2000, 5000, 10000), rate_duration_s: float = 2.0, bearing: str = 'A',
-        record: bool = False, neighbour: bool = True, probe: bool = True) -> dict:
+        record: bool = False, neighbour: bool = True, probe: bool = True, node_params: tuple[str, ...] = ()) -> dict:
     """Run the benchmark; returns ``{'node': {...}}``."""
     import tempfile
     domain, env = bench_env()
@@ -508,7 +517,7 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
 
     tmp = tempfile.TemporaryDirectory(prefix='node_bench_')
     probe_out = Path(tmp.name) / 'probe.npz' if probe else None
-    node_proc = start_node(env, bearing, record, probe_out)
+    node_proc = start_node(env, bearing, record, probe_out, node_params=tuple(node_params))
     echo_proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--echo-node'], env=env,
                                  stdin=subprocess.DEVNULL)
     bench = None
@@ -625,6 +634,8 @@ def main(argv=None) -> int:
     parser.add_argument('--no-probe', action='store_true',
                         help='run the node plain (python -m bearing_ros.nodes.bearing_node), without the callback '
                              'and GC record of bench/node_probe.py')
+    parser.add_argument('--node-param', action='append', default=[], metavar='NAME:=VALUE',
+                        help="another parameter of the node (repeatable), e.g. 'publish_on_input:=false' for an A/B")
     parser.add_argument('--json', help='also write the result dict to this file')
     parser.add_argument('--echo-node', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--io-floor-node', action='store_true', help=argparse.SUPPRESS)
@@ -635,7 +646,8 @@ def main(argv=None) -> int:
         return io_floor_main()
     result = run(args.duration, [int(x) for x in args.step_rates.split(',') if x],
                  args.latency_samples, [int(x) for x in args.rates.split(',') if x], args.rate_duration, args.bearing,
-                 args.record, neighbour=not args.no_neighbour, probe=not args.no_probe)
+                 args.record, neighbour=not args.no_neighbour, probe=not args.no_probe,
+                 node_params=tuple(args.node_param))
     flat = {f'node.{k}': v for k, v in result['node'].items() if not isinstance(v, (list, dict))}
     width = max(map(len, flat))
     for k, v in flat.items():

@@ -11,10 +11,13 @@ outputs (race speed, heat rates) from the node's recordings (every one finite), 
 Memory: the node's resident size is sampled every ``--rss-period`` s (``rss_samples``: [s since the inputs
 started, MB, process 0 before the kill / 1 after]); ``rss_slope_mb_per_h`` is the least-squares slope over both
 processes (one intercept each, one slope), each without its first 2 minutes (``RSS_WARM_S``: start-up, the map,
-the first recorded parts). Then the offline fleet worker: one Dask worker process (``fleet.runner.open_client(1)``, the
-cluster bearing-fleet makes) re-simulates ``--fleet-pairs`` pairs (a 10 s recording of bearing A, with A
-and C in turn), its RSS read every 20 pairs: ``fleet_rss_*`` and ``fleet_rss_slope_mb_per_h`` (after the first
-``FLEET_WARM_PAIRS``, over the worker's time) and ``fleet_rss_mb_per_1000_pairs``.
+the first recorded parts). Then the offline fleet worker: one Dask worker process (``fleet.runner.open_client(1)``,
+the cluster bearing-fleet makes) re-simulates pairs (a 10 s recording of bearing A, with A and C in turn) for
+``RSS_WARM_S`` of its time and then ``--fleet-pairs`` more, its RSS read every 20 pairs from this process by its
+pid (a function run in the worker would be part of what is measured): ``fleet_rss_*``, ``fleet_rss_slope_mb_per_h``
+(over the worker's time) and ``fleet_rss_mb_per_1000_pairs``, least-squares slopes without the first
+``RSS_WARM_S``, the node's rule (a worker's first minutes fill caches and Dask's bounded logs, a curve that
+flattens, which a short run's slope reports as growth).
 
 Writes ``soak.*`` into bench/results.json (``--json``) or prints them: samples_sent, samples_bad_sent,
 inputs_rejected, touchdowns_sent, events_recorded (equal to touchdowns_sent: none lost across the kill),
@@ -46,8 +49,6 @@ from node_bench import bench_env, cpu_seconds  # noqa: E402  (bench/ is on sys.p
 ROTOR_FOR_SYNC = 3000.0 * 0.035 / 0.03425
 #: the start of each node process left out of the RSS slope, s
 RSS_WARM_S = 120.0
-#: the first re-simulations of the fleet worker left out of its slope
-FLEET_WARM_PAIRS = 100
 BAD_FORCES = ((math.nan, 0.0), (math.inf, 0.0), (1e12, 0.0), (-1e12, 0.0))
 BAD_SPEEDS = (-10.0, math.nan, math.inf)
 
@@ -219,8 +220,9 @@ def run(duration_s: float, period_s: float, max_log_bytes: int, rss_period_s: fl
         'disk_used_bytes': disk, 'max_log_bytes': max_log_bytes, 'log_dir': str(log_dir)}}
 
 
-def fleet_run(pairs: int, sample_every: int = 20) -> dict:
-    """The fleet worker's memory over ``pairs`` re-simulations in one Dask worker process (module docstring)."""
+def fleet_run(pairs: int, sample_every: int = 20, warm_s: float = RSS_WARM_S) -> dict:
+    """The fleet worker's memory in one Dask worker process: re-simulations for ``warm_s`` of its time, then
+    ``pairs`` more (module docstring)."""
     import os
     import shutil
 
@@ -236,33 +238,39 @@ def fleet_run(pairs: int, sample_every: int = 20) -> dict:
     recording = str(make_recording(scratch / 'machine.mcap', 'A', BENCH))
     maps = {b: build_map(preset(b)) for b in ('A', 'C')}
 
-    def worker_rss() -> float:
-        return rss_mb(os.getpid())
-
     samples: list[tuple[int, float, float]] = []
     client, cluster = open_client(workers=1)          # the cluster bearing-fleet makes
     with cluster, client:
         client.wait_for_workers(1, timeout=120)
         handles = {b: client.scatter(m, broadcast=True) for b, m in maps.items()}
+        # read from here, not by a function run in the worker: the measurement leaves the worker alone
+        worker_pid = next(iter(client.run(os.getpid).values()))
         t0 = time.monotonic()
         failed = 0
+        k = 0
+        warm_pairs = None
         with fleet_span():                  # as bearing-fleet runs its pairs: in one span
-            for k in range(pairs):
+            while warm_pairs is None or k < warm_pairs + pairs:
                 bearing = 'AC'[k % 2]
                 record = client.submit(run_pair, recording, bearing, handles[bearing], pure=False).result()
                 failed += record_failed(record)
-                if k % sample_every == 0 or k == pairs - 1:
-                    rss = next(iter(client.run(worker_rss).values()))
-                    samples.append((k + 1, round(time.monotonic() - t0, 1), round(rss, 3)))
+                k += 1
+                if k % sample_every == 1 or (warm_pairs is not None and k == warm_pairs + pairs):
+                    rss = rss_mb(worker_pid)
+                    samples.append((k, round(time.monotonic() - t0, 1), round(rss, 3)))
+                if warm_pairs is None and time.monotonic() - t0 >= warm_s:
+                    warm_pairs = k
     shutil.rmtree(scratch, ignore_errors=True)
-    warm = [(t, mb, 0) for k, t, mb in samples if k > FLEET_WARM_PAIRS]
+    warm = [(t, mb, 0) for done, t, mb in samples if done >= warm_pairs]
     slope_h = rss_slope_mb_per_h(warm, warm_s=0.0)
-    per_pair = [(float(k), mb, 0) for k, t, mb in samples if k > FLEET_WARM_PAIRS]
+    per_pair = [(float(done), mb, 0) for done, t, mb in samples if done >= warm_pairs]
     slope_pairs = rss_slope_mb_per_h(per_pair, warm_s=0.0) / 3600.0 * 1000.0
-    return {'fleet_pairs': pairs, 'fleet_failed_pairs': failed, 'fleet_wall_s': samples[-1][1],
-            'fleet_rss_start_mb': samples[0][2], 'fleet_rss_end_mb': samples[-1][2],
+    return {'fleet_pairs': k, 'fleet_pairs_after_warm_up': k - warm_pairs, 'fleet_rss_warm_s': warm_s,
+            'fleet_failed_pairs': failed, 'fleet_wall_s': samples[-1][1],
+            'fleet_rss_start_mb': samples[0][2], 'fleet_rss_warm_start_mb': warm[0][1],
+            'fleet_rss_end_mb': samples[-1][2],
             'fleet_rss_slope_mb_per_h': slope_h, 'fleet_rss_mb_per_1000_pairs': slope_pairs,
-            'fleet_rss_warm_pairs': FLEET_WARM_PAIRS, 'fleet_rss_samples': [list(s) for s in samples]}
+            'fleet_rss_warm_pairs': warm_pairs, 'fleet_rss_samples': [list(s) for s in samples]}
 
 
 def main(argv=None) -> int:
@@ -273,7 +281,7 @@ def main(argv=None) -> int:
                         help='the disk budget (default 20 MB)')
     parser.add_argument('--rss-period', type=float, default=10.0, help='s between RSS samples (default 10)')
     parser.add_argument('--fleet-pairs', type=int, default=1000,
-                        help='re-simulations of the fleet worker (default 1000; 0: none)')
+                        help='re-simulations of the fleet worker after its first 2 minutes (default 1000; 0: none)')
     parser.add_argument('--json', help='merge soak.* into this results file')
     args = parser.parse_args(argv)
     result = run(args.duration, args.period, args.max_log_bytes, args.rss_period)

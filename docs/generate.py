@@ -211,14 +211,17 @@ DESCRIPTIONS = {
     'soak.rss_slope_warm_s': ('s', 'start of each node process left out of the slope'),
     'soak.command': ('', 'how the section was measured'),
     'soak.fleet_pairs': ('', 're-simulations by one Dask worker process'),
+    'soak.fleet_pairs_after_warm_up': ('', 'of them after the first fleet_rss_warm_s of the worker'),
     'soak.fleet_failed_pairs': ('', 'of them failed'),
     'soak.fleet_wall_s': ('s', 'wall time of the re-simulations'),
     'soak.fleet_rss_start_mb': ('MB', "the worker's resident memory after its first re-simulation"),
+    'soak.fleet_rss_warm_start_mb': ('MB', "the worker's resident memory at the end of its warm-up"),
     'soak.fleet_rss_end_mb': ('MB', "the worker's resident memory after the last"),
     'soak.fleet_rss_slope_mb_per_h': ('MB/h', "least-squares slope of the worker's RSS over its time, after "
-                                              "fleet_rss_warm_pairs"),
+                                              "fleet_rss_warm_s"),
     'soak.fleet_rss_mb_per_1000_pairs': ('MB', 'the same slope per 1000 re-simulations'),
-    'soak.fleet_rss_warm_pairs': ('', 're-simulations left out of the slopes'),
+    'soak.fleet_rss_warm_s': ('s', "the worker's first seconds left out of the slopes (the node's rule)"),
+    'soak.fleet_rss_warm_pairs': ('', 're-simulations in fleet_rss_warm_s'),
     'soak.fleet_note': ('', 'when and how the fleet keys were measured'),
 }
 
@@ -257,6 +260,24 @@ Not the first touchdown's load model (built at start for the third run: no chang
 `bearing/model_valid`, format the reason, log a line) made a no-op: longest callback 4.0 ms against 115 ms, so the
 100+ ms callback is one of those changes (once a run); but overruns 26 (16 outside steal) against 31 (19), CPU 0.49
 core in both: the overruns and the CPU come from elsewhere. Open for the next session.
+
+Session 10, profiled first. `py-spy record` of the node (no probe) through a 5 kHz step run put 48 % of its active
+samples in the executor's native code (the spin loop) and 32 % in `Publisher.publish`, whose native frames are Fast
+DDS delivering each sample to a matched reader (the reliable writer's `deliver_sample_to_network`, shared memory
+`try_push` / `sem_post`, the heartbeat event's `notify`); the monitor itself costs 3.0 us a force and 2.9 us a
+speed sample in-process (0.8 us to read the row), and the node's Python around it a few per cent. The reference
+lacked that delivery: the bench reads the node's `bearing/state` during the step run, but nobody read the I/O
+floor's, and a writer without a matched reader drops each sample unsent. The floor's `bearing/state` now has the
+same reader (`Bench.floor_run`). Measured on the same quiet machine (steal 0.01-0.02 %): the floor 0.157, 0.165,
+0.168 core without the reader, 0.189-0.244 (median 0.222, five runs) with it. Not the cause: the output timer
+restarted at every input-triggered publish (an A/B with `publish_on_input:=false`, the timer publishing: 0.335
+core, ratio 1.99 against the old floor, as without it), nor the probe (0.292 core with it, 0.305-0.31 without).
+With the corrected floor, five runs: `cpu_ratio_to_io_floor` 1.527 and 1.197 (`bench/node_bench.py --step-rates
+5000`, without and with the probe) and 2.048, 1.297, 1.662 (`bench/run_all.py --only node`, `*_runs`): median
+1.53, least 1.20; overruns outside steal 0, 0, 3, 0, 4 quiet and 0 in all four runs beside the neighbour. The
+node's CPU is bimodal between runs, 0.27-0.31 or 0.39 core at the same feed, and the runs with overruns are the
+0.39 ones (not the validity changes: 4 of them in every run). **Not met**: the median is 1.53 against 1.5, and two
+quiet runs of five have overruns outside steal.
 ''', 'soak': '''\
 ### Memory over hours (issue 26)
 
@@ -310,6 +331,22 @@ developer logs (1000 entries each, filling; 50 now) and its system monitor's hou
 pairs after all of it (`fleet_*`): 228.9 -> 231.0 MB, 0.29 MB per 1000 pairs (0.29 kB a re-simulation), 8.5 MB/h
 over the 6 minutes (8.1 MB/h without the first 2 minutes, the node's rule): the 5 MB/h target is still not met by
 this worker, whose re-simulations run 8 a second (the node's hour runs at one touchdown in 3 s).
+
+Session 10. The re-simulation alone, in one process without Dask (`run_pair` in a loop, glibc set at start as in
+the worker: `MALLOC_ARENA_MAX=1`, `MALLOC_TRIM_THRESHOLD_=65536`): RSS 205.29 -> 205.32 MB from the 100th to the
+1000th pair, malloc's bytes in use 33.028 -> 33.034 MB, the number of Python objects and numba's runtime
+allocations unchanged: it keeps nothing. (Set after start, i.e. glibc's defaults: 1.45 MB more over 500 pairs,
+all of it free memory malloc kept.) In the worker: anonymous memory 116.7 -> 117.0 MB from the 250th to the 1500th
+task (file-backed 108.08 MB throughout), and `tracemalloc` over 800 more tasks put what stays in Dask's bookkeeping
+per task (messages decoded by its comm, 130 B a task; a key prefix per `TaskState`, 56 B; the thread pool's
+futures, 60 B). The soak measured the worker by running a function in it every 20 pairs (`client.run`), which is
+itself Dask traffic: it now reads the worker's RSS by pid from the bench process, and leaves the worker's first 2
+minutes out of the slopes, the node's rule (`fleet_rss_warm_s`). With that: 3000 pairs after the warm-up, 0.15 MB
+per 1000 (5.3 MB/h; `fleet_3000_pairs`); 10000 pairs (the `fleet_*` keys), 230.0 -> 234.0 MB, 0.42 MB per 1000
+and 17.3 MB/h, most of it one step of 3 MB between the 4400th and the 4800th pair (about 400 s of the worker),
+seen at the same place in a run of 6000 (2 MB): 0.18 MB per 1000 before the step and about 0.15 after it. **The 5
+MB/h target is not met**; the step is not traced yet (next: `mallinfo2` and `tracemalloc` snapshots either side of
+it).
 '''}
 
 PERFORMANCE_INTRO = """\

@@ -216,7 +216,7 @@ def test_clearance_closure_agrees_with_direct(name, speed, force):
     assert direct.acceleration_rad_s2 == pytest.approx(qs_point.race_acceleration_rad_s2, rel=0.05)
 
 
-@pytest.mark.slow
+@pytest.mark.validation
 def test_locked_race_loss_agrees_with_direct(bearing_maps):
     """Issue 11, heat after sync: bearing B at 4 kN held at sync, 3000 rad/s. The quasi-static locked solution (the
     branch of the sliding state the race arrives in: every ball sliding) needs 0.72 mu W and makes 30.3 kW; the

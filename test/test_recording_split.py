@@ -462,8 +462,12 @@ def _payload_bytes(bag: Path) -> tuple[int, int]:
 
 
 @pytest.mark.ros
+@pytest.mark.validation
 def test_decimated_idle_writes_at_most_a_twentieth_of_full_rate(ros_context, tmp_path, bearing_maps):
-    """Issue 13: "a 60 s idle run at 1 kHz input with record_idle: decimated writes at most a twentieth of what
+    """(``make validate``: a minute of real-time input; ``make test`` checks the decimation itself without DDS,
+    :func:`test_idle_modes_and_the_pre_trigger_ring`.)
+
+    Issue 13: "a 60 s idle run at 1 kHz input with record_idle: decimated writes at most a twentieth of what
     full-rate recording writes". 60 s of idle input at (nominally) 1 kHz over real DDS (the driver's Python timer
     reaches about 500 Hz on a loaded machine): two bearing_nodes, one recording in full and one decimated
     (idle_decimation 50), take the same published input at once; the ratio compares what the two wrote of it, per

@@ -66,3 +66,27 @@ def test_the_whole_matrix():
         misses = [s for s in scores if getattr(s, outcome) == 'miss']
         assert len(misses) <= 2, [s.drop for s in misses]
         assert all(s.whirl_onset_s - s.fail_time_s < 0.1 for s in misses), [(s.drop, s.whirl_onset_s) for s in misses]
+
+
+def test_the_condition_bound_counts_what_a_warning_by_condition_could_do():
+    """condition_bound on a made-up ensemble of three conditions of three drops each: X whirls in one drop, Y in
+    none, Z in all three (one of Y's drops stalls). Warning the conditions that ever whirl (X, Z): no miss, X's two
+    quiet drops are false alarms, of the five drops without whirl; warning only those that whirl in more than a
+    third of their drops (Z): X's whirl is missed and nothing is a false alarm."""
+    import dataclasses
+
+    from bearing_ros.rotor.scoring import PlaneScore, condition_bound
+
+    blank = {f.name: None for f in dataclasses.fields(PlaneScore)}
+
+    def plane(bearing, whirl, stalled=False):
+        return PlaneScore(**{**blank, 'bearing': bearing, 'speed_rad_s': 3065.7, 'friction': 0.2, 'load': 'gravity',
+                             'plane': 'drive_end', 'whirl': whirl, 'stalled': stalled})
+
+    ensemble = ([plane('X', True), plane('X', False), plane('X', False)]
+                + [plane('Y', False, stalled=True), plane('Y', False), plane('Y', False)]
+                + [plane('Z', True)] * 3)
+    rows = condition_bound(ensemble)
+    assert [(r['whirl_share_above'], r['conditions_warned'], r['misses'], r['false_alarms']) for r in rows] == [
+        (0.0, 2, 0, 2), (pytest.approx(1 / 3), 1, 1, 0)]
+    assert rows[0]['false_alarm_fraction'] == pytest.approx(2 / 5)

@@ -36,6 +36,10 @@ MATRIX_FRICTIONS = (0.1, 0.2, 0.3)
 #: load cases: gravity only; gravity and an 8 kN static side load (4 kN a plane on the example rotor)
 MATRIX_LOADS = {'gravity': 0.0, 'side_load_8kN': 8000.0}
 MATRIX_DURATION_S = 1.0
+#: the ensemble of a drop: the drop itself and ENSEMBLE_SIZE - 1 copies whose AMBs fail k x ENSEMBLE_STEP_S later
+#: (k = 1, 2, ...): the same machine and condition, a failure instant no monitor can know to the millisecond
+ENSEMBLE_SIZE = 9
+ENSEMBLE_STEP_S = 0.0007
 
 
 @dataclass(frozen=True)
@@ -206,6 +210,54 @@ def estimate_totals(scores: Sequence[PlaneScore]) -> dict:
     whirl = [abs(s.whirl_speed_error) for s in scores if s.whirl_speed_error is not None]
     return {'force_rms_fraction_max': max(rms), 'force_rms_fraction_median': float(np.median(rms)),
             'whirl_speed_error_max': max(whirl) if whirl else None, 'whirl_planes': len(whirl)}
+
+
+def score_ensemble(drops: Iterable[Drop], maps: dict, size: int = ENSEMBLE_SIZE,
+                   step_s: float = ENSEMBLE_STEP_S) -> list[PlaneScore]:
+    """Every drop of ``drops`` and its ensemble (:data:`ENSEMBLE_SIZE`), scored by :func:`score_drop`: the planes of
+    the drop itself first (``fail_time_s`` the matrix's), then those of each copy in the order of its delay."""
+    base = RotorParameters()
+    return [score for drop in drops for k in range(size)
+            for score in score_drop(drop, maps, base.replace(amb_fail_time_s=base.amb_fail_time_s + k * step_s))]
+
+
+def condition(score: PlaneScore) -> tuple:
+    """What a plane's drop is, apart from its failure instant: bearing, rotor speed, friction, load, plane."""
+    return (score.bearing, score.speed_rad_s, score.friction, score.load, score.plane)
+
+
+def condition_bound(scores: Sequence[PlaneScore]) -> list[dict]:
+    """The best any warning can do over an ensemble (:func:`score_ensemble`) when it depends on a plane's
+    :func:`condition` only, however it is computed: each condition whirls in a share p of its drops, and such a
+    warning is raised for all of a condition's drops or for none. Warning the conditions with p above q, for each
+    q among the shares that occur: the misses (the whirling drops of the conditions not warned), the false alarms
+    (the drops with neither whirl nor stall of the conditions warned) and their share of the drops without whirl.
+    The rows run from q = 0 (0 misses) up; a rule reaches a row's false alarms at its misses only by telling drops
+    of one condition apart, i.e. by foreseeing which bounces whirl."""
+    groups = by_condition(scores)
+    share = whirl_shares(scores)
+    without = sum(1 for s in scores if not s.whirl)
+    rows = []
+    for q in sorted(set(share.values()) - {1.0}):
+        warned = [key for key in groups if share[key] > q]
+        false_alarms = sum(1 for key in warned for s in groups[key] if not s.whirl and not s.stalled)
+        misses = sum(1 for key in groups if share[key] <= q for s in groups[key] if s.whirl)
+        rows.append({'whirl_share_above': q, 'conditions_warned': len(warned), 'misses': misses,
+                     'false_alarms': false_alarms, 'false_alarm_fraction': false_alarms / without if without else 0.0})
+    return rows
+
+
+def by_condition(scores: Sequence[PlaneScore]) -> dict[tuple, list[PlaneScore]]:
+    """``scores`` grouped by :func:`condition`, in their order."""
+    groups: dict[tuple, list[PlaneScore]] = {}
+    for score in scores:
+        groups.setdefault(condition(score), []).append(score)
+    return groups
+
+
+def whirl_shares(scores: Sequence[PlaneScore]) -> dict[tuple, float]:
+    """The share of each :func:`condition`'s drops in ``scores`` that whirl."""
+    return {key: sum(s.whirl for s in group) / len(group) for key, group in by_condition(scores).items()}
 
 
 def as_rows(scores: Sequence[PlaneScore]) -> list[dict]:
