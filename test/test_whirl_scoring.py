@@ -90,3 +90,19 @@ def test_the_condition_bound_counts_what_a_warning_by_condition_could_do():
     assert [(r['whirl_share_above'], r['conditions_warned'], r['misses'], r['false_alarms']) for r in rows] == [
         (0.0, 2, 0, 2), (pytest.approx(1 / 3), 1, 1, 0)]
     assert rows[0]['false_alarm_fraction'] == pytest.approx(2 / 5)
+
+
+@pytest.mark.validation
+def test_no_warning_by_condition_meets_both_targets_over_the_ensemble():
+    """The 48 drops and their ensembles (432 drops, 864 planes): every condition that ever whirls has to be warned for
+    0 misses, and warning them all gives more than 10 % false alarms (docs/validation.md "The ensemble"); the
+    node's rule warns before the onset in at least 90 % of the whirling planes."""
+    from bearing_ros.rotor.scoring import condition_bound, score_ensemble
+
+    drops = whirl_matrix()
+    ensemble = score_ensemble(drops, maps_for(drops))
+    assert len(ensemble) == 864
+    bound = condition_bound(ensemble)
+    assert bound[0]['misses'] == 0 and bound[0]['false_alarm_fraction'] > 0.10, bound[0]
+    summary = totals(ensemble, 'force')
+    assert summary['hits'] >= 0.9 * summary['whirl_planes'], summary
