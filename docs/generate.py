@@ -345,8 +345,12 @@ minutes out of the slopes, the node's rule (`fleet_rss_warm_s`). With that: 3000
 per 1000 (5.3 MB/h; `fleet_3000_pairs`); 10000 pairs (the `fleet_*` keys), 230.0 -> 234.0 MB, 0.42 MB per 1000
 and 17.3 MB/h, most of it one step of 3 MB between the 4400th and the 4800th pair (about 400 s of the worker),
 seen at the same place in a run of 6000 (2 MB): 0.18 MB per 1000 before the step and about 0.15 after it. **The 5
-MB/h target is not met**; the step is not traced yet (next: `mallinfo2` and `tracemalloc` snapshots either side of
-it).
+MB/h target is not met**. The step, caught in two more runs: between the 4400th and the 4500th task the worker's
+anonymous memory rose by 1.55 MB and malloc's memory in mmapped blocks (`mallinfo2().hblkhd`) from 6.14 to 8.07 MB,
+its heap's bytes in use unchanged (39.39 MB), and it stayed; `tracemalloc` from the 3900th to the 4800th task
+found one object of 3.8 MB made by Dask's comm (`distributed/protocol/core.py`, `msgpack.loads` of a message's
+sub-header) and still held: one large message the worker decoded and keeps. Which message, and what holds it, is
+the next step.
 '''}
 
 PERFORMANCE_INTRO = """\
