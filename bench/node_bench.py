@@ -517,7 +517,7 @@ def run(duration_s: float = 60.0, step_rates=(5000, 10000, 20000), latency_sampl
 
     tmp = tempfile.TemporaryDirectory(prefix='node_bench_')
     probe_out = Path(tmp.name) / 'probe.npz' if probe else None
-    node_proc = start_node(env, bearing, record, probe_out, node_params=tuple(node_params))
+    node_proc = start_node(env, bearing, record, probe_out, node_params=node_params)
     echo_proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), '--echo-node'], env=env,
                                  stdin=subprocess.DEVNULL)
     bench = None
